@@ -1,0 +1,29 @@
+# The paper's dataset (Shetty & Gao 2019, §II DATASET): ~27K train, ~3K val
+# pairs from 9 seen cities, ~3K test pairs from 3 unseen cities.
+name: paper
+seed: 0                      # same seed + config -> identical labels and images
+counts:
+  train: 27000               # §II: ~27K (x4 by rotation augmentation at training time)
+  val: 3000                  # §II: ~3K, same cities as train
+  test: 3000                 # §II: ~3K, unseen cities
+world:
+  # Names of procedural cities (xview.sim.cities) or keys of `orthophotos`.
+  train: [atlanta, austin, boston, champaign, chicago, miami, san_francisco, springfield, st_louis]   # §II
+  test: [detroit, orlando, portland]                                                                 # §II
+  gsd_m: 0.5                 # procedural cities' raster resolution, m/px (<= 0.5)
+  cuboid_m: 1000.0           # side of the square of sampled UAV positions per city, m
+  orthophotos: {}            # name: {path: ..., gsd_m: ..., uav_path: null}
+camera:                      # SPEC §1
+  hfov_deg: 60.0
+  width_px: 224              # §III: 224-px network inputs
+  height_px: 224
+satellite:                   # SPEC §2: north-up nadir crop from 300 m with a 60° FOV
+  side_m: 346.41             # 2 * 300 m * tan(30°)
+  size_px: 224
+sampling:                    # §II: cuboid 100-200 m above ground, tilt 0-45°, roll 0, any heading
+  z_m: [100.0, 200.0]
+  tilt_deg: [0.0, 45.0]
+render:
+  flat: false                # true: ignore building heights (pure homography views)
+  antialias: true            # mip-pyramid sampling; false: plain bilinear (aliases)
+  noise_std: 2.0             # UAV sensor noise, grey levels

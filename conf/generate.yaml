@@ -1,0 +1,12 @@
+# Dataset generation: python -m xview.sim.generate dataset=<demo|cpu|paper> [overrides]
+# Writes ${paths.data_dir}/${dataset.name}/ in the format of docs/DATASET.md.
+defaults:
+  - paths: default
+  - hydra: default
+  - dataset: demo
+  - _self_
+
+task_name: generate
+# Run-time only (do not change what is generated; a resumed run may change them):
+num_workers: 2
+progress: true

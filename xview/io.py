@@ -1,0 +1,96 @@
+"""Files that are never half-written, and reads that fail with the file's name.
+
+Every long job writes through these: data goes to a temporary name in the
+same folder and is renamed into place, so an interrupted run leaves either the
+whole file or nothing under its final name.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import cv2
+import numpy as np
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_image(path: str | os.PathLike, image: np.ndarray, png_compression: int = 1) -> None:
+    """Write an RGB (H, W, 3), grey (H, W) or 16-bit image; PNG unless the suffix says otherwise."""
+    path = Path(path)
+    data = image[..., ::-1] if image.ndim == 3 and image.shape[2] in (3, 4) else image
+    params = [cv2.IMWRITE_PNG_COMPRESSION, png_compression] if path.suffix.lower() == ".png" else []
+    ok, buf = cv2.imencode(path.suffix or ".png", np.ascontiguousarray(data), params)
+    if not ok:
+        raise OSError(f"could not encode {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def read_image(path: str | os.PathLike, *, unchanged: bool = False) -> np.ndarray:
+    """Read an image as RGB uint8 (or as stored with ``unchanged``); a clear error if it cannot be."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"image file not found: {path}")
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if unchanged else cv2.IMREAD_COLOR)
+    if image is None:
+        raise ValueError(f"image file cannot be decoded (corrupt or not an image): {path}")
+    if image.ndim == 3:
+        image = image[..., ::-1] if image.shape[2] == 3 else image[..., [2, 1, 0, 3]]
+    return np.ascontiguousarray(image)
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> None:
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False) + "\n").encode())
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"file not found: {path}")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path} is not valid JSON ({e})") from e
+
+
+def write_csv(path: str | os.PathLike, columns: Sequence[str], rows: Iterable[Mapping[str, Any] | Sequence[Any]]) -> None:
+    """Write rows (dicts keyed by ``columns`` or sequences in their order) atomically."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for row in rows:
+        w.writerow([_fmt(row[c]) for c in columns] if isinstance(row, Mapping) else [_fmt(v) for v in row])
+    atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"file not found: {path}")
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (float, np.floating)):
+        return f"{float(v):.6f}"
+    return str(v)

@@ -1,0 +1,149 @@
+"""What a dataset is made of: the validated generation config and its derived geometry.
+
+Every impossible value stops here, before anything is written, with the
+config key and what to do.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from xview import geometry as G
+from xview.sim.render import Camera
+
+log = logging.getLogger(__name__)
+
+SPLITS = ("train", "val", "test")
+#: Extra ground beyond the farthest sample, metres: the mip filter's reach.
+FILTER_GUARD_M = 10.0
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    name: str
+    seed: int
+    counts: Mapping[str, int]
+    worlds_by_split: Mapping[str, tuple[str, ...]]
+    orthophotos: Mapping[str, Mapping[str, Any]]
+    gsd_m: float
+    cuboid_m: float
+    camera: Camera
+    sat_side_m: float
+    sat_size_px: int
+    z_range: tuple[float, float]
+    tilt_range: tuple[float, float]
+    flat: bool
+    antialias: bool
+    noise_std: float
+
+    @property
+    def reach_m(self) -> float:
+        """Largest horizontal offset UAV ↔ ground point, z_max·tan θ_max (metres)."""
+        return self.z_range[1] * math.tan(math.radians(self.tilt_range[1]))
+
+    @property
+    def margin_m(self) -> float:
+        """Ground needed around a sampled UAV position: its view and its pair's satellite crop."""
+        view = G.view_margin_m(self.camera.hfov_deg, self.camera.width_px, self.camera.height_px, self.z_range[1], self.tilt_range[1])
+        sat = self.reach_m + self.sat_side_m / math.sqrt(2.0)
+        return max(view, sat) + FILTER_GUARD_M
+
+    @property
+    def world_names(self) -> tuple[str, ...]:
+        seen: dict[str, None] = {}
+        for split in SPLITS:
+            seen.update(dict.fromkeys(self.worlds_by_split[split]))
+        return tuple(seen)
+
+    def city_size_px(self) -> int:
+        """Side of a procedural city raster: its cuboid plus the margin on every side."""
+        return int(math.ceil((self.cuboid_m + 2.0 * self.margin_m) / self.gsd_m))
+
+
+def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
+    """Validate a ``dataset`` config node (see conf/dataset/paper.yaml)."""
+    from xview.sim.cities import CITY_NAMES
+
+    def need(cond: bool, key: str, msg: str) -> None:
+        if not cond:
+            raise ValueError(f"dataset.{key}: {msg}")
+
+    name = str(cfg["name"])
+    need(bool(name) and "/" not in name and name not in (".", ".."), "name", f"{name!r} must be a plain folder name")
+    counts = {s: int(cfg["counts"][s]) for s in SPLITS}
+    for s, n in counts.items():
+        need(n >= 1, f"counts.{s}", f"{n} pairs; every split needs at least 1")
+    world = cfg["world"]
+    orthophotos = {str(k): dict(v) for k, v in (world.get("orthophotos") or {}).items()}
+    for key, o in orthophotos.items():
+        need(o.get("path") is not None, f"world.orthophotos.{key}.path", "the raster file of this world is required")
+        if o.get("gsd_m") is not None:
+            need(float(o["gsd_m"]) > 0, f"world.orthophotos.{key}.gsd_m", f"{o['gsd_m']} must be > 0 (metres per pixel)")
+    worlds_by_split = {"train": tuple(world["train"]), "val": tuple(world["train"]), "test": tuple(world["test"])}
+    for key in ("train", "test"):
+        need(len(world[key]) >= 1, f"world.{key}", "name at least one world")
+        for w in world[key]:
+            need(w in orthophotos or w in CITY_NAMES, f"world.{key}", f"unknown world {w!r}: use a procedural city ({', '.join(CITY_NAMES)}) or a key of dataset.world.orthophotos")
+    overlap = set(world["train"]) & set(world["test"])
+    if overlap:
+        log.warning("worlds %s are in both train and test: the test split is not of unseen worlds", sorted(overlap))
+    gsd = float(world["gsd_m"])
+    need(gsd > 0, "world.gsd_m", f"{gsd} must be > 0 (metres per pixel)")
+    cuboid = float(world["cuboid_m"])
+    need(cuboid > 0, "world.cuboid_m", f"{cuboid} must be > 0 metres")
+    cam_cfg = cfg["camera"]
+    hfov = float(cam_cfg["hfov_deg"])
+    need(0 < hfov < 180, "camera.hfov_deg", f"{hfov} must lie in (0, 180)")
+    for k in ("width_px", "height_px"):
+        need(int(cam_cfg[k]) >= 8, f"camera.{k}", f"{cam_cfg[k]} must be >= 8 pixels")
+    camera = Camera(hfov, int(cam_cfg["width_px"]), int(cam_cfg["height_px"]))
+    z = tuple(float(v) for v in cfg["sampling"]["z_m"])
+    tilt = tuple(float(v) for v in cfg["sampling"]["tilt_deg"])
+    need(len(z) == 2 and 0 < z[0] <= z[1], "sampling.z_m", f"{list(z)}: give [min, max] altitudes above ground with 0 < min <= max (metres)")
+    need(len(tilt) == 2 and 0 <= tilt[0] <= tilt[1] < 90, "sampling.tilt_deg", f"{list(tilt)}: give [min, max] tilts from nadir within [0, 90) degrees")
+    half_vfov = G.vfov_deg(hfov, camera.width_px, camera.height_px) / 2
+    need(tilt[1] + half_vfov < 90, "sampling.tilt_deg", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; lower the tilt or camera.hfov_deg")
+    side = float(cfg["satellite"]["side_m"])
+    size = int(cfg["satellite"]["size_px"])
+    need(side > 0, "satellite.side_m", f"{side} must be > 0 metres")
+    need(size >= 8, "satellite.size_px", f"{size} must be >= 8 pixels")
+    reach = z[1] * math.tan(math.radians(tilt[1]))
+    need(
+        reach <= G.CELL_RANGE_M,
+        "sampling",
+        f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of SPEC §3; lower sampling.z_m or sampling.tilt_deg",
+    )
+    need(
+        side >= reach,
+        "satellite.side_m",
+        f"{side} m cannot hold the label range: UAV positions lie up to {reach:.1f} m from the crop centre; use side_m >= {reach:.1f}",
+    )
+    render = cfg["render"]
+    noise = float(render["noise_std"])
+    need(noise >= 0, "render.noise_std", f"{noise} must be >= 0")
+    return DatasetSpec(
+        name=name,
+        seed=int(cfg["seed"]),
+        counts=counts,
+        worlds_by_split=worlds_by_split,
+        orthophotos=orthophotos,
+        gsd_m=gsd,
+        cuboid_m=cuboid,
+        camera=camera,
+        sat_side_m=side,
+        sat_size_px=size,
+        z_range=z,  # type: ignore[arg-type]
+        tilt_range=tilt,  # type: ignore[arg-type]
+        flat=bool(render["flat"]),
+        antialias=bool(render["antialias"]),
+        noise_std=noise,
+    )
+
+
+def resolve_path(path: str | Path, root: str | Path) -> Path:
+    p = Path(path)
+    return p if p.is_absolute() else Path(root) / p

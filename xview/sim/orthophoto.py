@@ -1,0 +1,154 @@
+"""Orthophoto worlds: a user's own north-up raster as a world.
+
+Any RGB raster (PNG, JPEG, TIFF) with its ground sample distance, or a
+GeoTIFF whose transform gives it; optionally a second raster of the same area
+for the UAV (earth) appearance, otherwise a photometric domain shift of the
+map raster stands in for it. No-data (alpha = 0, or pure white / pure black
+regions touching the border) is masked, and every view that touches it is
+rejected by the pose sampler.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from xview.io import read_image
+from xview.sim.world import World
+
+_TIFF = {".tif", ".tiff"}
+
+
+def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: str | Path | None = None, name: str | None = None, seed: int = 0) -> World:
+    """Read an orthophoto world.
+
+    Args:
+        path: the map raster (north-up).
+        gsd_m: metres per pixel; required unless ``path`` is a GeoTIFF with a
+            transform (a given value must then agree with it).
+        uav_path: optional raster of the same area and size for UAV views.
+        seed: seeds the photometric shift when ``uav_path`` is None.
+    """
+    path = Path(path)
+    rgb, alpha, transform = _read_raster(path)
+    x0, y0 = 0.0, None
+    if transform is not None:
+        t_gsd, x0, y0 = transform
+        if gsd_m is not None and abs(gsd_m - t_gsd) > 1e-6 * t_gsd:
+            raise ValueError(f"{path}: world.gsd_m={gsd_m} disagrees with the GeoTIFF transform ({t_gsd} m/px); drop world.gsd_m")
+        gsd_m = t_gsd
+    if gsd_m is None:
+        raise ValueError(f"{path} has no georeferencing: give its ground sample distance as world.gsd_m (metres per pixel)")
+    if not gsd_m > 0:
+        raise ValueError(f"world.gsd_m={gsd_m}: must be > 0 (metres per pixel)")
+    h, w = rgb.shape[:2]
+    if y0 is None:
+        y0 = h * gsd_m  # the raster's south-west corner at the origin
+    valid = no_data_mask(rgb, alpha)
+    if uav_path is not None:
+        earth, _, _ = _read_raster(Path(uav_path))
+        if earth.shape != rgb.shape:
+            raise ValueError(f"{uav_path}: UAV raster is {earth.shape[1]}x{earth.shape[0]} px, the map raster {path} is {w}x{h}; they must cover the same area at the same size")
+    else:
+        earth = photometric_shift(rgb, np.random.default_rng(seed))
+    return World(
+        name=name or path.stem,
+        gsd_m=float(gsd_m),
+        x0_m=float(x0),
+        y0_m=float(y0),
+        map_rgb=rgb,
+        earth_rgb=earth,
+        dsm_m=np.zeros((h, w), np.float32),
+        valid=None if valid.all() else valid,
+        kind="orthophoto",
+    )
+
+
+def no_data_mask(rgb: np.ndarray, alpha: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool, True where the raster has data.
+
+    No-data is alpha = 0, and pure white or pure black regions connected to the
+    raster border (the padding of a mosaic); black or white pixels inside the
+    imagery (shadows, roofs) stay valid.
+    """
+    valid = np.ones(rgb.shape[:2], bool) if alpha is None else alpha > 0
+    for value in (0, 255):
+        pure = np.all(rgb == value, axis=-1).astype(np.uint8)
+        if not pure.any():
+            continue
+        n, labels = cv2.connectedComponents(pure, connectivity=4)
+        border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+        border = border[border > 0]
+        valid &= ~np.isin(labels, border)
+    return valid
+
+
+def photometric_shift(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A second appearance of the same raster: colour grading, gamma, blur and sensor noise.
+
+    Stands in for a separate UAV capture when the user has only one raster.
+    """
+    x = rgb.astype(np.float32) / 255.0
+    grade = np.eye(3, dtype=np.float32) + rng.uniform(-0.08, 0.08, (3, 3)).astype(np.float32)
+    x = x @ grade.T
+    x = np.clip(x * rng.uniform(0.85, 1.1) + rng.uniform(-0.04, 0.04, 3).astype(np.float32), 0, 1) ** rng.uniform(0.8, 1.2)
+    x = cv2.GaussianBlur(x, (0, 0), 0.8)
+    x = x * 255.0 + rng.normal(0.0, 3.0, x.shape).astype(np.float32)
+    return np.clip(x + 0.5, 0, 255).astype(np.uint8)
+
+
+def _read_raster(path: Path) -> tuple[np.ndarray, np.ndarray | None, tuple[float, float, float] | None]:
+    """RGB uint8, alpha (or None) and, for a GeoTIFF, (gsd, x0, y0) of its transform."""
+    if not path.is_file():
+        raise FileNotFoundError(f"orthophoto raster not found: {path} (set world.orthophoto.path)")
+    transform = None
+    if path.suffix.lower() in _TIFF:
+        import tifffile
+
+        try:
+            with tifffile.TiffFile(path) as tif:
+                page = tif.pages[0]
+                image = page.asarray()
+                transform = _geotiff_transform(page, path)
+        except (tifffile.TiffFileError, ValueError, OSError) as e:
+            if isinstance(e, ValueError) and "GeoTIFF" in str(e):
+                raise
+            raise ValueError(f"orthophoto raster cannot be decoded: {path} ({e})") from e
+    else:
+        image = read_image(path, unchanged=True)
+    if image.dtype == np.uint16:
+        image = (image / 257.0 + 0.5).astype(np.uint8)
+    if image.dtype != np.uint8:
+        raise ValueError(f"{path}: {image.dtype} rasters are not supported; give 8- or 16-bit RGB(A)")
+    if image.ndim == 2:
+        image = np.repeat(image[..., None], 3, axis=-1)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise ValueError(f"{path}: expected an RGB or RGBA raster, got shape {image.shape}")
+    alpha = image[..., 3] if image.shape[2] == 4 else None
+    return np.ascontiguousarray(image[..., :3]), alpha, transform
+
+
+def _geotiff_transform(page, path: Path) -> tuple[float, float, float] | None:
+    """(gsd, x0, y0) of a north-up GeoTIFF with square pixels; None without georeferencing."""
+    tags = page.tags
+    if "ModelTransformationTag" in tags:
+        m = np.asarray(tags["ModelTransformationTag"].value, float).reshape(4, 4)
+        sx, rx, tx, ry, sy, ty = m[0, 0], m[0, 1], m[0, 3], m[1, 0], m[1, 1], m[1, 3]
+        if abs(rx) > 1e-9 or abs(ry) > 1e-9:
+            raise ValueError(f"{path}: rotated GeoTIFF transforms are not supported; warp it north-up (e.g. gdalwarp)")
+        scale, tie = (sx, -sy), (0.0, 0.0, tx, ty)
+    elif "ModelPixelScaleTag" in tags and "ModelTiepointTag" in tags:
+        scale = tags["ModelPixelScaleTag"].value[:2]
+        t = tags["ModelTiepointTag"].value
+        tie = (t[0], t[1], t[3], t[4])
+    else:
+        return None
+    if abs(scale[0] - scale[1]) > 1e-6 * abs(scale[0]) or scale[0] <= 0:
+        raise ValueError(f"{path}: GeoTIFF pixels are {scale[0]} x {scale[1]} m; only square, north-up pixels are supported")
+    gsd = float(scale[0])
+    # The tie point maps raster (i, j) (pixel-corner convention) to (x, y).
+    x0 = float(tie[2] - tie[0] * gsd)
+    y0 = float(tie[3] + tie[1] * gsd)
+    return gsd, x0, y0

@@ -1,0 +1,294 @@
+"""Rendering of UAV views and satellite crops from a :class:`~xview.sim.world.World`.
+
+* **UAV view**: the pinhole camera of SPEC §1 over the earth appearance. Each
+  pixel's ray is marched against the DSM, so roofs shift with parallax and hide
+  what lies behind them; walls get a facade shade. ``flat=True`` intersects the
+  ground plane only (a pure homography of the raster).
+* **Satellite view**: a north-up nadir orthographic crop of the map appearance.
+
+Both sample the raster through :class:`Texture`, a mip pyramid with
+anisotropic taps: at 45° tilt one output pixel covers tens of raster pixels
+along the view direction, and a plain bilinear warp would alias.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import cv2
+import numpy as np
+
+from xview import geometry as G
+from xview.sim.world import World
+
+#: Horizontal length of one coarse ray-march segment, metres (DSM skipping).
+_COARSE_STEP_M = 8.0
+#: Fine samples per coarse segment, and bisection rounds after the first hit.
+_FINE_STEPS = 16
+_BISECTIONS = 6
+#: Taps along the major axis of an elongated pixel footprint.
+_ANISO_TAPS = 4
+#: A hit whose ray is this far below the DSM top is on a wall, metres.
+_WALL_DEPTH_M = 0.5
+_STOREY_M = 3.5
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The UAV camera: pinhole, square pixels, horizontal FOV (SPEC §1)."""
+
+    hfov_deg: float = 60.0
+    width_px: int = 224
+    height_px: int = 224
+
+    @cached_property
+    def k(self) -> np.ndarray:
+        return G.intrinsics(self.hfov_deg, self.width_px, self.height_px)
+
+    @cached_property
+    def pixel_grid(self) -> np.ndarray:
+        """(H, W, 2) pixel-centre coordinates (u, v)."""
+        u, v = np.meshgrid(np.arange(self.width_px, dtype=np.float64), np.arange(self.height_px, dtype=np.float64))
+        return np.stack([u, v], -1)
+
+
+class Texture:
+    """An RGB raster with a validity channel, as a mip pyramid for anti-aliased sampling.
+
+    Level ``l`` is ``l`` rounds of ``cv2.pyrDown`` (Gaussian 5-tap, then
+    decimation by 2), so raster coordinate ``u`` at level 0 is ``u / 2**l`` at
+    level ``l``. The fourth channel is 255 where the raster has data and 0
+    elsewhere; sampling outside the raster also gives 0 there, so a sampled
+    alpha below 255 means the view touched no-data.
+    """
+
+    def __init__(self, rgb: np.ndarray, valid: np.ndarray | None = None):
+        alpha = np.full(rgb.shape[:2], 255, np.uint8) if valid is None else valid.astype(np.uint8) * 255
+        self.levels = [np.dstack([rgb, alpha])]
+        while min(self.levels[-1].shape[:2]) > 8:
+            self.levels.append(cv2.pyrDown(self.levels[-1]))
+
+    def sample(self, u: np.ndarray, v: np.ndarray, antialias: bool = True) -> np.ndarray:
+        """Sample at raster coordinates (H, W) of a regular output grid.
+
+        With ``antialias`` the footprint of each output pixel (from the
+        Jacobian of ``u, v`` over the output grid) picks the pyramid level, and
+        elongated footprints take several taps along their major axis.
+
+        Returns:
+            (H, W, 4) float32: RGB in [0, 255] and alpha (255 = all data).
+        """
+        u = u.astype(np.float32)
+        v = v.astype(np.float32)
+        if not antialias:
+            return self._remap(0, u, v)
+        major, minor, axis_u, axis_v = _footprint(u, v)
+        taps = np.where(major > 2.0 * minor, _ANISO_TAPS, 1)
+        lod = np.log2(np.maximum(np.maximum(major / taps, minor), 1.0)).astype(np.float32)
+        lod = np.minimum(lod, len(self.levels) - 1)
+        base = np.floor(lod).astype(np.int32)
+        frac = lod - base
+        out = np.zeros(u.shape + (4,), np.float32)
+        for t in range(_ANISO_TAPS):
+            offset = np.where(taps > 1, ((t + 0.5) / _ANISO_TAPS - 0.5) * major, 0.0).astype(np.float32)
+            ut, vt = u + offset * axis_u, v + offset * axis_v
+            for level in np.unique(np.concatenate([base.ravel(), np.minimum(base + 1, len(self.levels) - 1).ravel()])):
+                weight = np.where(base == level, 1.0 - frac, 0.0) + np.where(base + 1 == level, frac, 0.0)
+                if level == len(self.levels) - 1:
+                    weight = np.where(base == level, 1.0, weight)
+                if not weight.any():
+                    continue
+                out += (weight / _ANISO_TAPS)[..., None] * self._remap(int(level), ut, vt)
+        return out
+
+    def _remap(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        s = np.float32(0.5**level)
+        return cv2.remap(self.levels[level], u * s, v * s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(np.float32)
+
+
+def _footprint(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Footprint ellipse of each output pixel in raster pixels: major, minor axis lengths and the major direction.
+
+    One-sided differences, taking the smaller of forward and backward, so that
+    an occlusion edge (a jump in ``u, v``) does not blur its neighbours.
+    """
+
+    def deriv(a: np.ndarray, axis: int) -> np.ndarray:
+        d = np.diff(a, axis=axis)
+        fwd = np.concatenate([d, np.take(d, [-1], axis)], axis)
+        bwd = np.concatenate([np.take(d, [0], axis), d], axis)
+        return np.where(np.abs(fwd) < np.abs(bwd), fwd, bwd)
+
+    ux, vx, uy, vy = deriv(u, 1), deriv(v, 1), deriv(u, 0), deriv(v, 0)
+    # Singular values of J = [[ux, uy], [vx, vy]] from the eigenvalues of J·Jᵀ.
+    a, b, c = ux * ux + uy * uy, ux * vx + uy * vy, vx * vx + vy * vy
+    root = np.sqrt(np.maximum((a - c) ** 2 + 4 * b * b, 0.0))
+    major = np.sqrt(np.maximum(0.5 * (a + c + root), 0.0))
+    minor = np.sqrt(np.maximum(0.5 * (a + c - root), 0.0))
+    angle = 0.5 * np.arctan2(2 * b, a - c)
+    return major, minor, np.cos(angle).astype(np.float32), np.sin(angle).astype(np.float32)
+
+
+class Renderer:
+    """Renders one world: build once (pyramids, DSM bounds), then render many views."""
+
+    def __init__(self, world: World, camera: Camera, *, flat: bool = False, antialias: bool = True):
+        self.world = world if not flat else world.flat()
+        self.camera = camera
+        self.antialias = antialias
+        self.earth = Texture(world.earth_rgb, world.valid)
+        self.map = Texture(world.map_rgb, world.valid)
+        self.dsm = np.ascontiguousarray(self.world.dsm_m, dtype=np.float32)
+        self.h_max = float(self.dsm.max()) if self.dsm.size else 0.0
+        if self.h_max > 0:
+            # Max of the DSM within half a coarse segment of every pixel: a ray
+            # segment above this bound cannot meet a surface (square kernel ⊇ disc).
+            r = int(math.ceil(0.5 * _COARSE_STEP_M / world.gsd_m)) + 1
+            self.dsm_bound = cv2.dilate(self.dsm, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+
+    # -- UAV ------------------------------------------------------------------
+    def uav_coords(self, position: np.ndarray, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0):
+        """Where each UAV pixel's ray meets the world.
+
+        Returns:
+            ``(u, v)`` raster coordinates (H, W) of the hit points, and the
+            height above the hit's DSM top (H, W, metres; > 0 on walls only, 0
+            on roofs and ground).
+        """
+        position = np.asarray(position, dtype=np.float64)
+        r_wc = G.rotation_wc(heading_deg, tilt_deg, roll_deg)
+        d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
+        if (d[:, 2] >= 0).any():
+            raise ValueError(f"tilt {tilt_deg}°: part of the view looks above the horizon")
+        if self.h_max <= 0:
+            t = -position[2] / d[:, 2]
+            depth_below_top = np.zeros(len(d))
+        else:
+            if position[2] <= self.h_max:
+                raise ValueError(f"UAV altitude {position[2]:.1f} m is not above the tallest structure ({self.h_max:.1f} m)")
+            t, depth_below_top = self._march(position, d)
+        hit = position[:2] + t[:, None] * d[:, :2]
+        uv = self.world.to_pixel(hit)
+        shape = (self.camera.height_px, self.camera.width_px)
+        return uv[:, 0].reshape(shape), uv[:, 1].reshape(shape), depth_below_top.reshape(shape)
+
+    def _march(self, c: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First intersection of rays ``c + t·d`` with the DSM height field.
+
+        Coarse segments whose lowest point stays above the dilated DSM bound are
+        skipped; the first candidate segment is fine-sampled, then the crossing
+        refined by bisection. Returns ray parameters and wall depths.
+        """
+        t_top = np.maximum((self.h_max - c[2]) / d[:, 2], 0.0)
+        t_gnd = -c[2] / d[:, 2]
+        horiz = np.hypot(d[:, 0], d[:, 1])
+        n_seg = max(1, int(math.ceil(float(((t_gnd - t_top) * horiz).max()) / _COARSE_STEP_M)))
+        edges = t_top[:, None] + (t_gnd - t_top)[:, None] * (np.arange(n_seg + 1) / n_seg)
+        mid = 0.5 * (edges[:, :-1] + edges[:, 1:])
+        low = c[2] + edges[:, 1:] * d[:, 2:3]  # ray height at each segment's end
+        candidate = low <= self._height(self.dsm_bound, c, d, mid)
+        candidate[:, -1] = True  # the last segment ends on the ground
+        t_hit = np.empty(len(d))
+        todo = np.arange(len(d))
+        next_seg = np.zeros(len(d), np.int64)
+        while todo.size:
+            cand = candidate[todo]
+            cand[np.arange(cand.shape[1])[None, :] < next_seg[todo, None]] = False
+            seg = cand.argmax(1)
+            t0, t1 = edges[todo, seg], edges[todo, seg + 1]
+            steps = t0[:, None] + (t1 - t0)[:, None] * (np.arange(1, _FINE_STEPS + 1) / _FINE_STEPS)
+            below = c[2] + steps * d[todo, 2:3] <= self._height(self.dsm, c, d[todo], steps) + 1e-6
+            below[seg == n_seg - 1, -1] = True  # the ground ends every ray
+            found = below.any(1)
+            first = below.argmax(1)
+            hi = steps[np.arange(len(todo)), first]
+            lo = np.where(first > 0, steps[np.arange(len(todo)), np.maximum(first - 1, 0)], t0)
+            done = todo[found]
+            t_hit[done] = self._bisect(c, d[done], lo[found], hi[found])
+            next_seg[todo[~found]] = seg[~found] + 1
+            todo = todo[~found]
+        depth = self._height(self.dsm, c, d, t_hit[:, None])[:, 0] - (c[2] + t_hit * d[:, 2])
+        return t_hit, np.where(depth > _WALL_DEPTH_M, depth, 0.0)
+
+    def _bisect(self, c: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            below = c[2] + mid * d[:, 2] <= self._height(self.dsm, c, d, mid[:, None])[:, 0]
+            hi = np.where(below, mid, hi)
+            lo = np.where(below, lo, mid)
+        return hi
+
+    def _height(self, field: np.ndarray, c: np.ndarray, d: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Samples of a height field at ray points ``c + t·d``; t is (N, S)."""
+        x = c[0] + t * d[:, 0:1]
+        y = c[1] + t * d[:, 1:2]
+        u = ((x - self.world.x0_m) / self.world.gsd_m - 0.5).astype(np.float32)
+        v = ((self.world.y0_m - y) / self.world.gsd_m - 0.5).astype(np.float32)
+        return _remap_any(field, u, v)
+
+
+    def uav(self, position, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0, *, noise_std: float = 0.0, rng: np.random.Generator | None = None) -> tuple[np.ndarray, bool]:
+        """Render the UAV image at a pose (SPEC §1).
+
+        Args:
+            position: (3,) metres, world frame; z above ground.
+            noise_std: sensor noise, grey levels (needs ``rng``).
+        Returns:
+            (H, W, 3) uint8 RGB image, and whether every pixel saw valid data.
+        """
+        u, v, wall = self.uav_coords(position, heading_deg, tilt_deg, roll_deg)
+        rgba = self.earth.sample(u, v, self.antialias)
+        rgb = rgba[..., :3]
+        if (wall > 0).any():
+            rgb = np.where((wall > 0)[..., None], _facade(rgb, wall), rgb)
+        if noise_std > 0:
+            if rng is None:
+                raise ValueError("sensor noise needs a random generator (rng)")
+            rgb = rgb + rng.normal(0.0, noise_std, rgb.shape).astype(np.float32)
+        return _to_uint8(rgb), bool(rgba[..., 3].min() >= 254.5)
+
+    # -- satellite --------------------------------------------------------------
+    def satellite_coords(self, center_xy: np.ndarray, side_m: float, size_px: int) -> tuple[np.ndarray, np.ndarray]:
+        """Raster coordinates (N, N) of a north-up crop of side ``side_m`` centred on ``center_xy``."""
+        step = side_m / size_px
+        offs = (np.arange(size_px) + 0.5) * step - side_m / 2.0
+        x, y = np.meshgrid(center_xy[0] + offs, center_xy[1] - offs)
+        uv = self.world.to_pixel(np.stack([x, y], -1))
+        return uv[..., 0], uv[..., 1]
+
+    def satellite(self, center_xy, side_m: float, size_px: int) -> tuple[np.ndarray, bool]:
+        """The satellite image of a pair: (N, N, 3) uint8 map crop, and whether it is all valid data."""
+        u, v = self.satellite_coords(np.asarray(center_xy, dtype=np.float64), side_m, size_px)
+        rgba = self.map.sample(u, v, self.antialias)
+        return _to_uint8(rgba[..., :3]), bool(rgba[..., 3].min() >= 254.5)
+
+
+def _facade(rgb: np.ndarray, depth_below_top: np.ndarray) -> np.ndarray:
+    """Wall shade: the roof-edge colour toward concrete grey, darker, with window bands per storey."""
+    base = 0.55 * rgb + 0.45 * np.float32(150.0)
+    band = ((depth_below_top / _STOREY_M) % 1.0 > 0.45) & ((depth_below_top / _STOREY_M) % 1.0 < 0.8)
+    shade = np.where(band, 0.58, 0.72).astype(np.float32)
+    return base * shade[..., None]
+
+
+def _to_uint8(rgb: np.ndarray) -> np.ndarray:
+    return np.clip(rgb + 0.5, 0, 255).astype(np.uint8)
+
+
+def _remap_any(field: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Nearest samples of a 2-D height field at maps of any shape (cv2.remap takes < 32767 rows).
+
+    Nearest, not bilinear: a DSM is a step function at building edges, and a
+    bilinear ramp would put wall hits half-way up a one-pixel slope.
+    """
+    n = u.size
+    if n == 0:
+        return np.zeros(u.shape)
+    width = 1024
+    pad = (-n) % width
+    uf = np.concatenate([u.ravel(), np.zeros(pad, np.float32)]).reshape(-1, width)
+    vf = np.concatenate([v.ravel(), np.zeros(pad, np.float32)]).reshape(-1, width)
+    out = cv2.remap(field, uf, vf, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+    return out.ravel()[:n].reshape(u.shape).astype(np.float64)
