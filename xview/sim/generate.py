@@ -87,6 +87,9 @@ def sampling_region(spec: DatasetSpec, world: World) -> tuple[float, float, floa
     if world.kind == "procedural":
         c = 0.5 * spec.cuboid_m
         region = (max(region[0], -c), min(region[1], c), max(region[2], -c), min(region[3], c))
+    top = float(world.dsm_m.max())
+    if top >= spec.z_range[0]:
+        raise ValueError(f"dataset.sampling.z_m: the lowest altitude {spec.z_range[0]} m is not above world {world.name!r}'s tallest structure ({top:.1f} m); raise it")
     if region[0] >= region[1] or region[2] >= region[3]:
         raise ValueError(
             f"world {world.name!r} ({x_max - x_min:.0f} x {y_max - y_min:.0f} m) is too small for its views: every UAV "
