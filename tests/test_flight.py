@@ -1,0 +1,129 @@
+"""Flight generation: smooth dynamics, frames that match the trajectory, the satellite database."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from tests.test_generate import TINY
+from xview import geometry as G
+from xview.io import read_csv, read_image, read_json
+from xview.sim import generate as gen
+from xview.sim.dataset_spec import spec_from_config
+from xview.sim.flight import flight_spec, generate_flight, trajectory
+from xview.sim.render import Renderer
+from xview.sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+FLIGHT = ["flight.frames=80", "flight.rate_hz=5", "flight.speed_mps=10", "flight.straight_s=11", "flight.satdb_spacing_m=25", "flight.tilt_deg=[2,14]"]
+DATA = [*TINY, "dataset.world.cuboid_m=320", "dataset.world.test=[detroit]", "dataset.counts.train=2", "dataset.counts.val=1", "dataset.counts.test=1"]
+
+
+def cfgs(*overrides: str) -> tuple[dict, dict]:
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("generate_flight", overrides=["dataset=demo", *DATA, *FLIGHT, *overrides])
+    return OmegaConf.to_container(cfg.dataset, resolve=True), OmegaConf.to_container(cfg.flight, resolve=True)
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory) -> Path:
+    ds, fl = cfgs()
+    data = gen.generate(ds, tmp_path_factory.mktemp("data") / "tiny", root=ROOT, progress=False)
+    return generate_flight(ds, fl, data, progress=False)
+
+
+def test_paper_trajectory_matches_spec():
+    ds, fl = cfgs("flight.frames=4000", "flight.rate_hz=20", "flight.speed_mps=12.5", "flight.straight_s=10", "dataset.world.cuboid_m=1000", "dataset.sampling.z_m=[100,200]", "dataset.sampling.tilt_deg=[0,45]", "dataset.satellite.side_m=346.41", "flight.tilt_deg=[5,40]")
+    d = spec_from_config(ds)
+    spec = flight_spec(fl, d.z_range, d.tilt_range)
+    traj = trajectory(spec, (-500.0, 500.0, -500.0, 500.0))
+    steps = np.hypot(np.diff(traj["x"]), np.diff(traj["y"]))
+    assert len(traj["t"]) == 4000 and np.isclose(traj["t"][-1], 199.95)
+    assert 2300 < steps.sum() < 2700
+    straight = traj["t"] < 10.0
+    assert steps[straight[1:]].sum() > 100.0
+    for k in ("z", "heading_deg", "tilt_deg"):
+        assert np.ptp(traj[k][straight]) < 1e-9  # pure translation
+    assert np.ptp(traj["z"]) > 20 and np.ptp(traj["tilt_deg"]) > 10  # they do vary later
+    assert 100 <= traj["z"].min() and traj["z"].max() <= 200
+    assert 0 <= traj["tilt_deg"].min() and traj["tilt_deg"].max() <= 45
+    turn = np.abs(G.angle_diff_deg(traj["heading_deg"][1:], traj["heading_deg"][:-1])) * 20
+    assert turn.max() <= 12.0 + 1e-9
+    # Smooth: no jumps in speed or heading rate.
+    assert np.abs(np.diff(steps * 20)).max() < 0.5
+    # Travel direction is the heading.
+    travel = np.degrees(np.arctan2(np.diff(traj["x"]), np.diff(traj["y"])))
+    assert np.abs(G.angle_diff_deg(travel, traj["heading_deg"][1:])).max() < 1.0
+
+
+def test_frames_are_renders_of_the_trajectory(flight):
+    meta = read_json(flight / "flight.json")
+    assert meta["complete"] and meta["frames"] == 80
+    rows = read_csv(flight / "trajectory.csv")
+    assert list(rows[0]) == ["frame", "image", "t", "x", "y", "z", "heading_deg", "tilt_deg", "roll_deg"]
+    world = World.load((flight / meta["world"]).resolve())
+    ds, _ = cfgs()
+    spec = spec_from_config(ds)
+    r = Renderer(world, spec.camera)
+    for row in rows[::37]:
+        pos = np.array([float(row["x"]), float(row["y"]), float(row["z"])])
+        img, ok = r.uav(pos, float(row["heading_deg"]), float(row["tilt_deg"]))
+        frame = read_image(flight / row["image"])
+        assert ok and np.abs(frame.astype(float) - img).mean() < 3.0  # up to sensor noise
+
+
+def test_satellite_database_covers_the_flight(flight):
+    meta = read_json(flight / "flight.json")
+    db = read_csv(flight / "satdb.csv")
+    assert len(db) == meta["satdb_count"] and list(db[0]) == ["sat_id", "sat_x", "sat_y", "sat_image"]
+    centres = np.array([[float(r["sat_x"]), float(r["sat_y"])] for r in db])
+    steps = np.diff(np.unique(centres[:, 0]))
+    assert np.allclose(steps, 25.0)
+    traj = read_csv(flight / "trajectory.csv")
+    for row in traj[::10]:
+        d = np.hypot(centres[:, 0] - float(row["x"]), centres[:, 1] - float(row["y"]))
+        assert (d < 40).sum() >= 4  # neighbours on every side
+    img = read_image(flight / db[0]["sat_image"])
+    assert img.shape == (32, 32, 3)
+
+
+def test_resume_keeps_frames_and_refuses_other_config(flight):
+    before = (flight / "frames" / "000010.png").stat().st_mtime_ns
+    (flight / "frames" / "000011.png").unlink()
+    ds, fl = cfgs()
+    generate_flight(ds, fl, flight.parents[1], progress=False)
+    assert (flight / "frames" / "000010.png").stat().st_mtime_ns == before
+    assert (flight / "frames" / "000011.png").exists()
+    _, other = cfgs("flight.speed_mps=10.5")
+    with pytest.raises(ValueError, match=r"flight\.speed_mps"):
+        generate_flight(ds, other, flight.parents[1], progress=False)
+
+
+def test_bad_flight_values(tmp_path):
+    ds, fl = cfgs("flight.straight_s=5")
+    d = spec_from_config(ds)
+    with pytest.raises(ValueError, match=r"flight\.straight_s.*100 m"):
+        flight_spec(fl, d.z_range, d.tilt_range)
+    _, fl = cfgs("flight.tilt_deg=[0,60]")
+    with pytest.raises(ValueError, match=r"flight\.tilt_deg"):
+        flight_spec(fl, d.z_range, d.tilt_range)
+    with pytest.raises(FileNotFoundError, match="generate the dataset first"):
+        generate_flight(*cfgs(), tmp_path / "nothing", progress=False)
+
+
+def test_flight_entry_point_runs_through_hydra(flight, tmp_path):
+    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
+    (tmp_path / "data").symlink_to(flight.parents[2])
+    cmd = [sys.executable, "-m", "xview.sim.flight", "dataset=demo", *DATA, *FLIGHT, "flight.name=again", "progress=false", "num_workers=2"]
+    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    again = tmp_path / "data" / "tiny" / "flights" / "again"
+    assert (again / "trajectory.csv").read_bytes() == (flight / "trajectory.csv").read_bytes()
+    assert (again / "frames" / "000042.png").read_bytes() == (flight / "frames" / "000042.png").read_bytes()

@@ -1,0 +1,271 @@
+"""Flight generation: ``python -m xview.sim.flight dataset=<name> flight=<paper|demo>``.
+
+A smooth UAV flight over an unseen test city of a generated dataset (SPEC §6:
+4000 frames at 20 Hz, ~2.5 km in ~200 s, starting with pure translation), its
+rendered frames, and a satellite database of map crops every 50 m over the
+flight region. Written to ``<dataset>/flights/<flight.name>/`` (docs/DATASET.md):
+
+* ``frames/NNNNNN.png`` and ``trajectory.csv`` (``frame, image, t, x, y, z,
+  heading_deg, tilt_deg, roll_deg``; world frame of the city, metres, degrees);
+* ``satdb/NNNNNN.png`` and ``satdb.csv`` (``sat_id, sat_x, sat_y, sat_image``);
+* ``flight.json``: the config, camera, satellite, world and counts;
+  ``preview.png``: the path over the map.
+
+Resumable (frames and crops that exist are kept), deterministic, parallel.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import multiprocessing as mp
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import cv2
+import numpy as np
+
+from xview import geometry as G
+from xview.io import read_json, write_csv, write_image, write_json
+from xview.sim.dataset_spec import spec_from_config
+from xview.sim.generate import _bar, _stable_seed, config_diff, sampling_region, world_dir
+from xview.sim.render import Renderer
+from xview.sim.world import World
+
+log = logging.getLogger(__name__)
+
+TRAJECTORY_COLUMNS = ("frame", "image", "t", "x", "y", "z", "heading_deg", "tilt_deg", "roll_deg")
+SATDB_COLUMNS = ("sat_id", "sat_x", "sat_y", "sat_image")
+_CHUNK = 50
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    name: str
+    city: str
+    seed: int
+    frames: int
+    rate_hz: float
+    speed_mps: float
+    straight_s: float
+    max_turn_dps: float
+    z_m: tuple[float, float]
+    tilt_deg: tuple[float, float]
+    satdb_spacing_m: float
+
+
+def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range) -> FlightSpec:
+    """Validate a ``flight`` config node against the dataset's altitude and tilt ranges."""
+
+    def need(cond: bool, key: str, msg: str) -> None:
+        if not cond:
+            raise ValueError(f"flight.{key}: {msg}")
+
+    frames, rate, speed, straight = int(cfg["frames"]), float(cfg["rate_hz"]), float(cfg["speed_mps"]), float(cfg["straight_s"])
+    need(frames >= 2, "frames", f"{frames} must be >= 2")
+    need(rate > 0, "rate_hz", f"{rate} must be > 0")
+    need(speed > 0, "speed_mps", f"{speed} must be > 0")
+    need(straight * speed > 100.0, "straight_s", f"the first pure translation is {straight * speed:.0f} m; it must exceed 100 m (VO scale is fixed on the first 100 m)")
+    need(straight < frames / rate, "straight_s", f"{straight} s is longer than the flight ({frames / rate:.0f} s)")
+    z = tuple(float(v) for v in (cfg.get("z_m") or z_range))
+    tilt = tuple(float(v) for v in (cfg.get("tilt_deg") or tilt_range))
+    need(z_range[0] <= z[0] <= z[1] <= z_range[1], "z_m", f"{list(z)} must lie within the dataset's altitudes {list(z_range)}")
+    need(tilt_range[0] <= tilt[0] <= tilt[1] <= tilt_range[1], "tilt_deg", f"{list(tilt)} must lie within the dataset's tilts {list(tilt_range)}")
+    spacing = float(cfg["satdb_spacing_m"])
+    need(spacing > 0, "satdb_spacing_m", f"{spacing} must be > 0 metres")
+    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing)  # type: ignore[arg-type]
+
+
+def _smooth(rng: np.random.Generator, t: np.ndarray, period_s: tuple[float, float], n: int = 4) -> np.ndarray:
+    """A smooth signal in about [−1, 1]: a few sinusoids of random periods and phases."""
+    out = np.zeros_like(t)
+    for _ in range(n):
+        out += np.sin(2 * np.pi * t / rng.uniform(*period_s) + rng.uniform(0, 2 * np.pi))
+    return out / math.sqrt(n) / 1.2
+
+
+def trajectory(spec: FlightSpec, region: tuple[float, float, float, float]) -> dict[str, np.ndarray]:
+    """Positions (metres, world frame), heading and tilt (degrees) at every frame.
+
+    Travel direction = camera heading. Heading rate, speed, altitude and tilt
+    follow smooth random signals, held constant for the first ``straight_s``
+    seconds (pure translation), and the path is steered back toward the
+    region's centre when it strays, so it stays over the imagery.
+    """
+    rng = np.random.default_rng(_stable_seed(spec.seed, "flight", spec.city))
+    dt = 1.0 / spec.rate_hz
+    t = np.arange(spec.frames) * dt
+    ramp = np.clip((t - spec.straight_s) / 10.0, 0.0, 1.0)  # 10 s blend out of the straight stretch
+    cx, cy = 0.5 * (region[0] + region[1]), 0.5 * (region[2] + region[3])
+    radius = 0.5 * min(region[1] - region[0], region[3] - region[2])
+    z_mid, z_amp = 0.5 * (spec.z_m[0] + spec.z_m[1]), 0.45 * (spec.z_m[1] - spec.z_m[0])
+    tilt_mid, tilt_amp = 0.5 * (spec.tilt_deg[0] + spec.tilt_deg[1]), 0.45 * (spec.tilt_deg[1] - spec.tilt_deg[0])
+    z = z_mid + z_amp * np.clip(ramp * _smooth(rng, t, (40, 120)), -1, 1)
+    tilt = tilt_mid + tilt_amp * np.clip(ramp * _smooth(rng, t, (30, 90)), -1, 1)
+    speed = spec.speed_mps * (1.0 + 0.12 * ramp * _smooth(rng, t, (20, 60)))
+    turn = 0.5 * spec.max_turn_dps * ramp * _smooth(rng, t, (15, 45))
+    # Start on one side of the region, heading across it.
+    start_bearing = rng.uniform(-180, 180)
+    x, y = cx - 0.6 * radius * math.sin(math.radians(start_bearing)), cy - 0.6 * radius * math.cos(math.radians(start_bearing))
+    heading = start_bearing
+    xs, ys, hs = np.empty(spec.frames), np.empty(spec.frames), np.empty(spec.frames)
+    for i in range(spec.frames):
+        xs[i], ys[i], hs[i] = x, y, heading
+        dist = math.hypot(x - cx, y - cy)
+        home = math.degrees(math.atan2(cx - x, cy - y))
+        pull = min(1.0, max(0.0, (dist - 0.45 * radius) / (0.3 * radius))) * ramp[i]
+        rate = turn[i] + pull * float(np.clip(G.angle_diff_deg(home, heading), -90, 90)) * 0.25
+        heading = float(G.wrap_deg(heading + dt * float(np.clip(rate, -spec.max_turn_dps, spec.max_turn_dps))))
+        step = speed[i] * dt
+        x += step * math.sin(math.radians(heading))
+        y += step * math.cos(math.radians(heading))
+    inside = (xs >= region[0]) & (xs <= region[1]) & (ys >= region[2]) & (ys <= region[3])
+    if not inside.all():
+        raise ValueError(
+            f"the flight leaves city {spec.city!r}'s imagery at t = {t[~inside][0]:.1f} s; lower flight.speed_mps or "
+            "flight.frames, or generate the dataset with a larger dataset.world.cuboid_m"
+        )
+    return {"t": t, "x": xs, "y": ys, "z": z, "heading_deg": hs, "tilt_deg": tilt, "roll_deg": np.zeros_like(t)}
+
+
+def satdb_centres(traj: Mapping[str, np.ndarray], spacing: float, reach: float, limits: tuple[float, float, float, float]) -> np.ndarray:
+    """(N, 2) crop centres on a ``spacing`` grid covering the flight path plus the label reach, within ``limits``."""
+    pad = reach + spacing
+    lo_x = max(limits[0], traj["x"].min() - pad)
+    hi_x = min(limits[1], traj["x"].max() + pad)
+    lo_y = max(limits[2], traj["y"].min() - pad)
+    hi_y = min(limits[3], traj["y"].max() + pad)
+    gx = np.arange(math.floor(lo_x / spacing), math.floor(hi_x / spacing) + 1) * spacing
+    gy = np.arange(math.floor(hi_y / spacing), math.floor(lo_y / spacing) - 1, -1) * spacing
+    gx, gy = gx[(gx >= lo_x) & (gx <= hi_x)], gy[(gy >= lo_y) & (gy <= hi_y)]
+    xx, yy = np.meshgrid(gx, gy)
+    return np.column_stack([xx.ravel(), yy.ravel()])
+
+
+_STATE: dict[str, Any] = {}
+
+
+def _render_frames(indices: tuple[int, ...]) -> int:
+    out, traj, renderer, noise, seed = _STATE["out"], _STATE["traj"], _STATE["renderer"], _STATE["noise"], _STATE["seed"]
+    for i in indices:
+        path = out / "frames" / f"{i:06d}.png"
+        if path.exists():
+            continue
+        rng = np.random.default_rng(_stable_seed(seed, "frame", i))
+        pos = np.array([traj["x"][i], traj["y"][i], traj["z"][i]])
+        img, ok = renderer.uav(pos, traj["heading_deg"][i], traj["tilt_deg"][i], noise_std=noise, rng=rng)
+        if not ok:
+            raise RuntimeError(f"frame {i} sees outside the city's imagery; lower flight.speed_mps or enlarge dataset.world.cuboid_m")
+        write_image(path, img)
+    return len(indices)
+
+
+def _render_crops(rows: list[dict[str, Any]]) -> int:
+    out, renderer, side, size = _STATE["out"], _STATE["renderer"], _STATE["side"], _STATE["size"]
+    for r in rows:
+        path = out / r["sat_image"]
+        if not path.exists():
+            img, _ = renderer.satellite(np.array([r["sat_x"], r["sat_y"]]), side, size)
+            write_image(path, img)
+    return len(rows)
+
+
+def _parallel(fn, jobs: list, workers: int, bar) -> None:
+    if workers > 1 and len(jobs) > 1:
+        with mp.get_context("fork").Pool(workers) as pool:
+            for n in pool.imap_unordered(fn, jobs):
+                bar.update(n)
+    else:
+        for j in jobs:
+            bar.update(fn(j))
+    bar.close()
+
+
+def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any], dataset_dir: Path, *, num_workers: int = 1, progress: bool = True) -> Path:
+    """Generate (or resume) a flight and its satellite database inside a generated dataset."""
+    ds = spec_from_config(dataset_cfg)
+    spec = flight_spec(flight_cfg, ds.z_range, ds.tilt_range)
+    world_json = world_dir(dataset_dir, spec.city) / "world.json"
+    if not world_json.exists():
+        raise FileNotFoundError(f"{world_json} not found: generate the dataset first (python -m xview.sim.generate dataset={ds.name})")
+    if spec.city not in ds.worlds_by_split["test"]:
+        log.warning("flight city %r is not a test city of %s: the flight is not over unseen imagery", spec.city, ds.name)
+    out = dataset_dir / "flights" / spec.name
+    meta_path = out / "flight.json"
+    if meta_path.exists():
+        diff = config_diff(read_json(meta_path).get("config", {}), dict(flight_cfg), "flight")
+        if diff:
+            raise ValueError(f"{out} was made by a different flight config ({'; '.join(diff)}); use another flight.name or delete the folder")
+    world = World.load(world_json)
+    region = sampling_region(ds, world)
+    traj = trajectory(spec, region)
+    x_min, x_max, y_min, y_max = world.extent
+    half = ds.sat_side_m / math.sqrt(2.0) + 10.0
+    centres = satdb_centres(traj, spec.satdb_spacing_m, ds.reach_m, (x_min + half, x_max - half, y_min + half, y_max - half))
+    sat_rows = [{"sat_id": i, "sat_x": c[0], "sat_y": c[1], "sat_image": f"satdb/{i:06d}.png"} for i, c in enumerate(centres)]
+    length = float(np.sum(np.hypot(np.diff(traj["x"]), np.diff(traj["y"]))))
+    meta = {
+        "format_version": 1,
+        "config": dict(flight_cfg),
+        "dataset": ds.name,
+        "city": spec.city,
+        "world": f"../../worlds/{spec.city}/world.json",
+        "camera": {"hfov_deg": ds.camera.hfov_deg, "width_px": ds.camera.width_px, "height_px": ds.camera.height_px},
+        "satellite": {"side_m": ds.sat_side_m, "size_px": ds.sat_size_px},
+        "rate_hz": spec.rate_hz,
+        "frames": spec.frames,
+        "duration_s": spec.frames / spec.rate_hz,
+        "length_m": length,
+        "satdb_spacing_m": spec.satdb_spacing_m,
+        "satdb_count": len(sat_rows),
+        "complete": False,
+    }
+    write_json(meta_path, meta)
+    renderer = Renderer(world, ds.camera, flat=ds.flat, antialias=ds.antialias)
+    _STATE.update(out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px)
+    try:
+        chunks = [tuple(range(i, min(i + _CHUNK, spec.frames))) for i in range(0, spec.frames, _CHUNK)]
+        _parallel(_render_frames, chunks, num_workers, _bar(spec.frames, "frames", progress))
+        crop_chunks = [sat_rows[i : i + _CHUNK] for i in range(0, len(sat_rows), _CHUNK)]
+        _parallel(_render_crops, crop_chunks, num_workers, _bar(len(sat_rows), "crops", progress))
+    finally:
+        _STATE.clear()
+    rows = [{"frame": i, "image": f"frames/{i:06d}.png", **{k: traj[k][i] for k in TRAJECTORY_COLUMNS[2:]}} for i in range(spec.frames)]
+    write_csv(out / "trajectory.csv", TRAJECTORY_COLUMNS, rows)
+    write_csv(out / "satdb.csv", SATDB_COLUMNS, sat_rows)
+    write_image(out / "preview.png", preview(world, traj, centres))
+    meta["complete"] = True
+    write_json(meta_path, meta)
+    log.info("wrote %s: %d frames, %.0f m in %.0f s, %d satellite crops", out, spec.frames, length, meta["duration_s"], len(sat_rows))
+    return out
+
+
+def preview(world: World, traj: Mapping[str, np.ndarray], centres: np.ndarray, max_px: int = 1000) -> np.ndarray:
+    """The map with the flight path (red, start in green) and the satellite database centres (yellow)."""
+    scale = min(1.0, max_px / max(world.shape))
+    img = cv2.resize(world.map_rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    img = np.ascontiguousarray(img)
+    for c in np.round(world.to_pixel(centres) * scale).astype(int):
+        cv2.circle(img, tuple(int(v) for v in c), 1, (255, 220, 0), -1)
+    path = np.round(world.to_pixel(np.column_stack([traj["x"], traj["y"]])) * scale).astype(np.int32)
+    cv2.polylines(img, [path.reshape(-1, 1, 2)], False, (255, 0, 0), 2, cv2.LINE_AA)
+    cv2.circle(img, tuple(int(v) for v in path[0]), 5, (0, 255, 0), -1)
+    return img
+
+
+def main() -> None:
+    import hydra
+    from omegaconf import DictConfig, OmegaConf
+
+    @hydra.main(version_base="1.3", config_path=str(Path(__file__).resolve().parents[2] / "conf"), config_name="generate_flight")
+    def _run(cfg: DictConfig) -> None:
+        ds = OmegaConf.to_container(cfg.dataset, resolve=True)
+        fl = OmegaConf.to_container(cfg.flight, resolve=True)
+        generate_flight(ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+
+    _run()
+
+
+if __name__ == "__main__":
+    main()
