@@ -1,0 +1,101 @@
+"""Generation throughput vs the bare warp of the same views, measured side by side.
+
+    make bench-generate            # or: .venv/bin/python benchmarks/bench_generate.py --pairs 200
+
+1. Generates a dataset (worlds + pairs) once, to have the worlds.
+2. Generates it again into a fresh folder that already holds those worlds, so
+   the time is the pairs alone: sampling, ray-marched anti-aliased rendering,
+   PNG encoding and atomic writes, labels.
+3. Warps the same views with bare ``cv2.warpPerspective`` (UAV, flat ground,
+   bilinear, no anti-aliasing) and ``cv2.warpAffine`` (satellite), in memory.
+
+Prints pairs/s for each and their ratio (generation / bare warp).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from xview import geometry as G
+from xview.io import read_csv
+from xview.sim import generate as gen
+from xview.sim.dataset_spec import spec_from_config
+from xview.sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dataset", default="cpu", help="dataset preset whose geometry and image sizes to use")
+    ap.add_argument("--pairs", type=int, default=240, help="train pairs to generate (val/test get a tenth each)")
+    ap.add_argument("--workers", type=int, default=1, help="generation worker processes (the warp loop runs on one)")
+    args = ap.parse_args()
+    n_small = max(1, args.pairs // 10)
+    overrides = [
+        f"dataset={args.dataset}",
+        "dataset.name=bench",
+        f"dataset.counts.train={args.pairs}",
+        f"dataset.counts.val={n_small}",
+        f"dataset.counts.test={n_small}",
+        "dataset.world.train=[chicago]",
+        "dataset.world.test=[detroit]",
+    ]
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("generate", overrides=overrides).dataset, resolve=True)
+    spec = spec_from_config(cfg)
+    tmp = Path(tempfile.mkdtemp(prefix="xview-bench-"))
+    try:
+        t0 = time.perf_counter()
+        first = gen.generate(cfg, tmp / "a" / "bench", root=ROOT, num_workers=args.workers, progress=False)
+        t_first = time.perf_counter() - t0
+        second = tmp / "b" / "bench"
+        second.mkdir(parents=True)
+        shutil.copytree(first / "worlds", second / "worlds", copy_function=os.link)
+        from xview.io import read_json, write_json
+
+        manifest = read_json(first / "manifest.json")
+        manifest.update(complete=False)
+        write_json(second / "manifest.json", manifest)
+        t0 = time.perf_counter()
+        gen.generate(cfg, second, root=ROOT, num_workers=args.workers, progress=False)
+        t_pairs = time.perf_counter() - t0
+        total = sum(spec.counts.values())
+
+        rows = [r for s in gen.SPLITS for r in read_csv(second / s / "labels.csv")]
+        worlds = {n: World.load(second / "worlds" / n / "world.json") for n in spec.world_names}
+        cam, side, size = spec.camera, spec.sat_side_m, spec.sat_size_px
+        t0 = time.perf_counter()
+        for r in rows:
+            w = worlds[r["city"]]
+            pos = np.array([float(r["x"]), float(r["y"]), float(r["z"])])
+            h = G.homography_ground_to_image(pos, G.rotation_wc(float(r["heading_deg"]), float(r["tilt_deg"])), cam.k)
+            a = np.array([[w.gsd_m, 0, w.x0_m + 0.5 * w.gsd_m], [0, -w.gsd_m, w.y0_m - 0.5 * w.gsd_m], [0, 0, 1]])
+            cv2.warpPerspective(w.earth_rgb, h @ a, (cam.width_px, cam.height_px), flags=cv2.INTER_LINEAR)
+            uv = w.to_pixel(np.array([float(r["sat_x"]), float(r["sat_y"])]))
+            s = size / (side / w.gsd_m)
+            m = np.array([[s, 0, size / 2 - 0.5 - s * (uv[0] + 0.5) + 0.5 * s], [0, s, size / 2 - 0.5 - s * (uv[1] + 0.5) + 0.5 * s]])
+            cv2.warpAffine(w.map_rgb, m, (size, size), flags=cv2.INTER_LINEAR)
+        t_warp = time.perf_counter() - t0
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    gen_rate, warp_rate = total / t_pairs, len(rows) / t_warp
+    print(f"dataset preset {args.dataset}: {cam.width_px}x{cam.height_px} UAV, {size}x{size} satellite, {spec.gsd_m} m/px worlds")
+    print(f"worlds + {total} pairs, first run:          {t_first:7.1f} s")
+    print(f"generation, pairs written to disk:         {gen_rate:7.1f} pairs/s  ({args.workers} worker(s), {t_pairs:.1f} s)")
+    print(f"bare warpPerspective + warpAffine, memory: {warp_rate:7.1f} pairs/s  (1 process)")
+    print(f"ratio generation / bare warp:              {gen_rate / warp_rate:7.3f}")
+
+
+if __name__ == "__main__":
+    main()
