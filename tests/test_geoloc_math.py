@@ -1,0 +1,99 @@
+"""Weighted pose and covariance of one geolocalization correction (SPEC §5, paper eq. 3–4)."""
+
+import numpy as np
+import pytest
+
+from xview.geometry import angle_diff_deg
+from xview.geoloc_math import nearest_satellites, scene_only_pose, weighted_pose
+
+
+def _inputs(k: int = 3):
+    centres = np.array([[0.0, 0.0], [50.0, 0.0], [0.0, 50.0]])[:k]
+    rel = np.array([[1.0, 2.0, 100.0], [-3.0, 4.0, 110.0], [5.0, -6.0, 120.0]])[:k]
+    return centres, rel, np.array([10.0, 20.0, 30.0])[:k], np.array([5.0, 10.0, 20.0])[:k], np.array([1.0, 2.0, 4.0])[:k]
+
+
+def test_weighted_pose_matches_hand_computation():
+    centres, rel, heading, tilt, d = _inputs()
+    # Three points span a plane: their position covariance is singular, so the
+    # floor matters; a tiny one leaves the sample covariance unchanged.
+    est = weighted_pose(centres, rel, heading, tilt, d, min_variance=(1e-6,) * 5)
+    w = np.array([1.0, 0.5, 0.25])
+    positions = np.array([[1.0, 2.0, 100.0], [47.0, 4.0, 110.0], [5.0, 44.0, 120.0]])
+    np.testing.assert_allclose(est.position, (w[:, None] * positions).sum(0) / 1.75)
+    rad = np.radians(heading)
+    np.testing.assert_allclose(est.heading_deg, np.degrees(np.arctan2(w @ np.sin(rad), w @ np.cos(rad))))
+    np.testing.assert_allclose(est.tilt_deg, (5.0 + 5.0 + 5.0) / 1.75)
+    # Plain (unweighted) sample covariance, k − 1 normalisation, block diagonal.
+    expected = np.zeros((5, 5))
+    expected[:3, :3] = np.cov(positions.T)
+    expected[3, 3] = (10.0**2 + 0.0 + 10.0**2) / 2  # deviations from the circular mean 20°
+    expected[4, 4] = np.var(tilt, ddof=1)
+    np.testing.assert_allclose(est.covariance, expected, atol=1e-5)
+    assert est.measured.all() and est.measured.dtype == bool
+
+
+def test_heading_mean_and_spread_across_the_seam():
+    centres, rel, _, tilt, _ = _inputs(2)
+    est = weighted_pose(centres, rel, np.array([170.0, -170.0]), tilt, np.array([1.0, 1.0]))
+    assert abs(angle_diff_deg(est.heading_deg, 180.0)) < 1e-9
+    assert -180.0 <= est.heading_deg < 180.0
+    np.testing.assert_allclose(est.covariance[3, 3], 2 * 10.0**2)  # ±10° deviations, not ±170°
+
+
+def test_closer_feature_distance_dominates():
+    centres, rel, heading, tilt, _ = _inputs()
+    est = weighted_pose(centres, rel, heading, tilt, np.array([1e-3, 10.0, 10.0]))
+    np.testing.assert_allclose(est.position, [1.0, 2.0, 100.0], atol=0.1)
+    assert abs(est.heading_deg - 10.0) < 0.01 and abs(est.tilt_deg - 5.0) < 0.01
+    exact = weighted_pose(centres, rel, heading, tilt, np.array([0.0, 1.0, 1.0]))
+    assert np.all(np.isfinite(exact.position))
+    np.testing.assert_allclose(exact.position, [1.0, 2.0, 100.0], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "rel",
+    [
+        np.array([[1.0, 2.0, 100.0]]),  # k = 1
+        np.tile([1.0, 2.0, 100.0], (4, 1)),  # identical estimates
+        np.array([[0.0, 0.0, 100.0], [10.0, 10.0, 110.0], [20.0, 20.0, 120.0]]),  # collinear: rank 1
+    ],
+)
+def test_covariance_is_never_singular(rel):
+    k = rel.shape[0]
+    centres = np.zeros((k, 2))
+    est = weighted_pose(centres, rel, np.full(k, 45.0), np.full(k, 10.0), np.ones(k), min_variance=(1.0, 2.0, 3.0, 4.0, 5.0))
+    np.linalg.cholesky(est.covariance)
+    assert np.all(np.diag(est.covariance) >= np.array([1.0, 2.0, 3.0, 4.0, 5.0]) - 1e-9)
+    if k > 1:  # the floor only adds: M ⪰ the sample covariance
+        assert np.linalg.eigvalsh(est.covariance[:3, :3] - np.cov(rel.T)).min() > -1e-9
+
+
+def test_wrong_shapes_and_distances_raise():
+    centres, rel, heading, tilt, d = _inputs()
+    with pytest.raises(ValueError, match="rel"):
+        weighted_pose(centres, rel[:, :2], heading, tilt, d)
+    with pytest.raises(ValueError, match="distances"):
+        weighted_pose(centres, rel, heading, tilt, -d)
+
+
+def test_nearest_satellites_order_and_k_errors():
+    gx, gy = np.meshgrid(np.arange(5) * 50.0, np.arange(4) * 50.0)
+    db = np.column_stack([gx.ravel(), gy.ravel()])
+    idx = nearest_satellites(db, np.array([60.0, 45.0]), 4)
+    np.testing.assert_array_equal(idx, [6, 7, 1, 11])  # (50,50), (100,50), (50,0), (50,100)
+    dist = np.hypot(*(db[idx] - [60.0, 45.0]).T)
+    assert np.all(np.diff(dist) >= 0)
+    for bad in (0, db.shape[0] + 1):
+        with pytest.raises(ValueError, match=rf"geoloc\.k={bad}.*{db.shape[0]}"):
+            nearest_satellites(db, np.array([0.0, 0.0]), bad)
+
+
+def test_scene_only_pose_measures_horizontal_position_only():
+    centres = np.array([[0.0, 0.0], [50.0, 0.0], [0.0, 50.0], [50.0, 50.0]])
+    est = scene_only_pose(centres, np.array([1.0, 1.0, 1.0, 3.0]))
+    np.testing.assert_array_equal(est.measured, [True, True, False, False, False])
+    np.testing.assert_allclose(est.position[:2], [20.0, 20.0])  # weights 1, 1, 1, 1/3
+    assert np.isnan(est.position[2]) and np.isnan(est.heading_deg) and np.isnan(est.tilt_deg)
+    np.testing.assert_allclose(est.covariance[:2, :2], np.cov(centres.T))
+    np.linalg.cholesky(est.covariance[:2, :2])

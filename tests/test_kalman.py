@@ -1,0 +1,115 @@
+"""VO + geolocalization Kalman filter (SPEC §6)."""
+
+import numpy as np
+import pytest
+
+from xview.geometry import rotation_wc
+from xview.geoloc_math import GeolocEstimate, scene_only_pose
+from xview.kalman import PoseKalman
+
+
+def _rotation(axis: np.ndarray, angle_deg: float) -> np.ndarray:
+    """Right-handed rotation about a world axis (Rodrigues)."""
+    a = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    t = np.radians(angle_deg)
+    return np.eye(3) + np.sin(t) * k + (1 - np.cos(t)) * k @ k
+
+
+def _estimate(position, heading, tilt, cov) -> GeolocEstimate:
+    return GeolocEstimate(np.asarray(position, float), heading, tilt, np.asarray(cov, float), np.ones(5, dtype=bool))
+
+
+def test_predict_and_update_match_hand_computation():
+    p0 = np.diag([4.0, 4.0, 9.0, 25.0, 16.0, 1.0])
+    kf = PoseKalman([10.0, 20.0, 100.0, 30.0, 15.0, 0.0], p0)
+    kf.predict([1.0, 2.0, -1.0], np.eye(3))
+    x_pred = np.array([11.0, 22.0, 99.0, 30.0, 15.0, 0.0])
+    p_pred = p0 + 0.01 * np.eye(6)
+    np.testing.assert_allclose(kf.state, x_pred, atol=1e-9)
+    np.testing.assert_allclose(kf.covariance, p_pred)
+
+    m = np.array(
+        [
+            [2.0, 0.5, 0.0, 0.0, 0.0],
+            [0.5, 3.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 9.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 4.0],
+        ]
+    )
+    assert kf.update(_estimate([13.0, 21.0, 101.0], 40.0, 12.0, m))
+    h = np.eye(6)[:5]
+    y = np.array([13.0, 21.0, 101.0, 40.0, 12.0]) - h @ x_pred
+    k = p_pred @ h.T @ np.linalg.inv(h @ p_pred @ h.T + m)
+    np.testing.assert_allclose(kf.state, x_pred + k @ y, atol=1e-9)
+    np.testing.assert_allclose(kf.covariance, (np.eye(6) - k @ h) @ p_pred, atol=1e-9)
+    assert kf.num_applied == 1 and kf.num_rejected == 0
+
+
+def test_heading_innovation_wraps_across_the_seam():
+    kf = PoseKalman([0.0, 0.0, 100.0, 179.0, 10.0, 0.0], np.diag([1.0, 1.0, 1.0, 25.0, 1.0, 1.0]), process_noise=0.0)
+    kf.update(_estimate([0.0, 0.0, 100.0], -177.0, 10.0, np.diag([1.0, 1.0, 1.0, 25.0, 1.0])))
+    # Innovation +4° (not −356°), gain 1/2: 179 + 2 = 181, wrapped to −179.
+    np.testing.assert_allclose(kf.state[3], -179.0, atol=1e-9)
+    _, heading, _, _ = kf.pose()
+    assert -180.0 <= heading < 180.0
+
+
+def test_predict_composes_rotations():
+    kf = PoseKalman([0.0, 0.0, 100.0, 30.0, 20.0, 0.0], np.eye(6))
+    # Heading is clockwise: +10° of heading is a rotation about world z by −10°.
+    kf.predict(np.zeros(3), _rotation([0.0, 0.0, 1.0], -10.0))
+    _, heading, tilt, roll = kf.pose()
+    np.testing.assert_allclose([heading, tilt, roll], [40.0, 20.0, 0.0], atol=1e-9)
+    # Pitching about the camera's x axis (in the world) tilts further toward the heading.
+    x_cam = rotation_wc(heading, tilt)[:, 0]
+    kf.predict([1.0, 0.0, 0.0], _rotation(x_cam, 5.0))
+    position, heading, tilt, roll = kf.pose()
+    np.testing.assert_allclose([heading, tilt, roll], [40.0, 25.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(position, [1.0, 0.0, 100.0])
+    np.testing.assert_allclose(kf.covariance, np.eye(6) + 0.02 * np.eye(6))
+
+
+def test_gating_rejects_an_outlier_and_accepts_an_inlier():
+    kf = PoseKalman([0.0, 0.0, 100.0, 0.0, 10.0, 0.0], np.eye(6), gate_chi2=20.5)
+    cov = np.eye(5)
+    before = kf.state
+    assert not kf.update(_estimate([300.0, 0.0, 100.0], 0.0, 10.0, cov))
+    np.testing.assert_array_equal(kf.state, before)
+    assert kf.num_rejected == 1 and kf.last_mahalanobis2 == pytest.approx(300.0**2 / 2)
+    assert kf.update(_estimate([1.0, -1.0, 101.0], 2.0, 11.0, cov))
+    assert kf.num_applied == 1 and kf.state[0] == pytest.approx(0.5)
+
+
+def test_scene_only_update_corrects_horizontal_position_only():
+    kf = PoseKalman([0.0, 0.0, 100.0, 30.0, 10.0, 0.0], np.diag([100.0, 100.0, 50.0, 50.0, 50.0, 50.0]))
+    est = scene_only_pose(np.array([[40.0, 0.0], [60.0, 0.0], [50.0, 10.0], [50.0, -10.0]]), np.ones(4))
+    assert kf.update(est)
+    var_xy = np.diag(est.covariance)[:2]
+    np.testing.assert_allclose(kf.state[:2], 100.0 / (100.0 + var_xy) * np.array([50.0, 0.0]))
+    np.testing.assert_allclose(kf.state[2:], [100.0, 30.0, 10.0, 0.0])
+
+
+def test_tilt_stays_at_or_above_nadir():
+    kf = PoseKalman([0.0, 0.0, 100.0, 30.0, 1.0, 0.0], np.eye(6) * 4.0)
+    kf.update(_estimate([0.0, 0.0, 100.0], 30.0, -5.0, np.eye(5)))
+    assert kf.state[4] == 0.0 and kf.state[3] == pytest.approx(30.0)
+
+
+def test_wrong_shapes_raise_naming_the_input():
+    kf = PoseKalman(np.zeros(6), np.eye(6))
+    good = _estimate([0.0, 0.0, 100.0], 0.0, 10.0, np.eye(5))
+    with pytest.raises(ValueError, match="estimate.position"):
+        kf.update(GeolocEstimate(np.zeros(2), 0.0, 10.0, np.eye(5), good.measured))
+    with pytest.raises(ValueError, match="estimate.covariance"):
+        kf.update(GeolocEstimate(good.position, 0.0, 10.0, np.eye(6), good.measured))
+    with pytest.raises(ValueError, match="estimate.measured"):
+        kf.update(GeolocEstimate(good.position, 0.0, 10.0, np.eye(5), np.ones(5, dtype=int)))
+    with pytest.raises(ValueError, match="delta_p"):
+        kf.predict(np.zeros(2), np.eye(3))
+    with pytest.raises(ValueError, match="delta_r"):
+        kf.predict(np.zeros(3), np.eye(2))
+    with pytest.raises(ValueError, match="x0"):
+        PoseKalman(np.zeros(5), np.eye(6))
+    np.testing.assert_array_equal(kf.state, np.zeros(6))  # nothing was applied

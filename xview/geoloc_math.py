@@ -1,0 +1,196 @@
+"""Numeric core of one cross-view geolocalization correction (SPEC §5, paper eq. 3–4).
+
+The networks run elsewhere; this module turns their outputs for the ``k``
+nearest satellite images into one global pose estimate and its covariance ``M``
+for the Kalman correction (:mod:`xview.kalman`).
+
+Frames and units (SPEC §1): world ``x`` east, ``y`` north, ``z`` up, metres;
+satellite centres are ground points (``z = 0``); relative positions are the
+UAV relative to the satellite centre, so a global position is
+``(centre + r_xy, r_z)``. Headings are compass degrees in ``[−180, 180)``, tilts
+degrees from nadir. Variances are m² for positions and deg² for angles.
+
+Measurement components, in order: ``(x, y, z, heading, tilt)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from xview.geometry import angle_diff_deg, circular_mean_deg
+
+#: Names of the five measurement components, in order.
+COMPONENTS = ("x", "y", "z", "heading", "tilt")
+
+#: Default variance floors of ``M``: (x, y, z) m², heading deg², tilt deg².
+DEFAULT_MIN_VARIANCE = (1.0, 1.0, 1.0, 1.0, 1.0)
+
+#: Feature distances below this count as this (weights ``1/d`` stay finite).
+DISTANCE_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class GeolocEstimate:
+    """One global pose measurement for the filter.
+
+    Attributes:
+        position: (3,) metres, world frame; NaN where not measured.
+        heading_deg: compass degrees in ``[−180, 180)``; NaN if not measured.
+        tilt_deg: degrees from nadir; NaN if not measured.
+        covariance: (5, 5) over ``(x, y, z, heading, tilt)``, m² and deg²;
+            positive definite on the measured components, NaN elsewhere.
+        measured: (5,) bool, which components the filter should correct.
+    """
+
+    position: np.ndarray
+    heading_deg: float
+    tilt_deg: float
+    covariance: np.ndarray
+    measured: np.ndarray
+
+    @property
+    def vector(self) -> np.ndarray:
+        """(5,) measurement ``(x, y, z, heading, tilt)`` (NaN where not measured)."""
+        return np.array([*self.position, self.heading_deg, self.tilt_deg], dtype=np.float64)
+
+
+def nearest_satellites(db_xy: np.ndarray, position_xy: np.ndarray, k: int) -> np.ndarray:
+    """Indices (k,) of the ``k`` database centres nearest to ``position_xy``, nearest first.
+
+    Args:
+        db_xy: (M, 2) satellite image centres, metres, world frame.
+        position_xy: (2,) horizontal position (the filter's prediction), metres.
+        k: how many (config ``geoloc.k``; paper: 9).
+    """
+    db_xy = np.asarray(db_xy, dtype=np.float64)
+    position_xy = np.asarray(position_xy, dtype=np.float64)
+    if db_xy.ndim != 2 or db_xy.shape[1] != 2:
+        raise ValueError(f"db_xy has shape {db_xy.shape}: expected (M, 2) satellite centres")
+    if position_xy.shape != (2,):
+        raise ValueError(f"position_xy has shape {position_xy.shape}: expected (2,)")
+    m = db_xy.shape[0]
+    if not 1 <= k <= m:
+        raise ValueError(f"geoloc.k={k}: must be in [1, {m}], the size of the satellite database")
+    dist2 = np.sum((db_xy - position_xy) ** 2, axis=1)
+    # Stable sort: equidistant centres keep database order (reproducible picks).
+    return np.argsort(dist2, kind="stable")[:k]
+
+
+def weighted_pose(
+    centres: np.ndarray,
+    rel: np.ndarray,
+    heading_deg: np.ndarray,
+    tilt_deg: np.ndarray,
+    distances: np.ndarray,
+    min_variance: Sequence[float] = DEFAULT_MIN_VARIANCE,
+) -> GeolocEstimate:
+    """Weighted global pose of ``k`` camera-network estimates (paper eq. 3 and 4).
+
+    Args:
+        centres: (k, 2) satellite centres, metres, world frame.
+        rel: (k, 3) estimated UAV position relative to each centre, metres.
+        heading_deg: (k,) estimated headings, compass degrees.
+        tilt_deg: (k,) estimated tilts, degrees from nadir.
+        distances: (k,) scene-network feature distances ``d_i ≥ 0``.
+        min_variance: (5,) floors of the variances of ``(x, y, z, heading, tilt)``,
+            m² and deg², so that ``M`` is never singular.
+    Returns:
+        Position and tilt weighted by ``1/d_i``, heading by the ``1/d_i``
+        weighted circular mean; covariance ``M`` is block diagonal
+        (position 3×3, heading, tilt): the plain, unweighted sample covariance
+        (normalised by ``k − 1``) of the ``k`` estimates, as paper eq. 4 writes
+        ``cov(p̂^i)`` with no weights; heading deviations are wrapped and taken
+        from the unweighted circular mean. All five components are measured.
+        With k ≤ 3 the position block is always rank deficient; the floor
+        makes it invertible.
+    """
+    w = _weights(distances)
+    k = w.shape[0]
+    centres = _check_shape("centres", centres, (k, 2))
+    rel = _check_shape("rel", rel, (k, 3))
+    heading = _check_shape("heading_deg", heading_deg, (k,))
+    tilt = _check_shape("tilt_deg", tilt_deg, (k,))
+    floors = _check_shape("min_variance", min_variance, (5,))
+
+    positions = np.column_stack([centres + rel[:, :2], rel[:, 2]])
+    heading_dev = angle_diff_deg(heading, circular_mean_deg(heading))
+    cov = np.zeros((5, 5))
+    cov[:3, :3] = _floored_covariance(positions, floors[:3])
+    cov[3:4, 3:4] = _floored_covariance(heading_dev[:, None], floors[3:4])
+    cov[4:, 4:] = _floored_covariance(tilt[:, None], floors[4:])
+    return GeolocEstimate(
+        position=w @ positions / w.sum(),
+        heading_deg=float(circular_mean_deg(heading, w)),
+        tilt_deg=float(w @ tilt / w.sum()),
+        covariance=cov,
+        measured=np.ones(5, dtype=bool),
+    )
+
+
+def scene_only_pose(
+    centres: np.ndarray,
+    distances: np.ndarray,
+    min_variance: Sequence[float] = DEFAULT_MIN_VARIANCE,
+) -> GeolocEstimate:
+    """Scene-network-only estimate: the satellite centres are the position estimates.
+
+    Corrects horizontal position only (the paper's VO + scene baseline):
+    ``position[:2]`` is the ``1/d_i`` weighted mean of the centres, the (x, y)
+    block of the covariance their plain sample covariance floored by
+    ``min_variance[:2]`` (m²); z, heading and tilt are NaN and unmeasured.
+
+    Args:
+        centres: (k, 2) satellite centres, metres, world frame.
+        distances: (k,) scene-network feature distances ``d_i ≥ 0``.
+        min_variance: (5,) variance floors as in :func:`weighted_pose` (only x, y used).
+    """
+    w = _weights(distances)
+    centres = _check_shape("centres", centres, (w.shape[0], 2))
+    floors = _check_shape("min_variance", min_variance, (5,))
+    cov = np.full((5, 5), np.nan)
+    cov[:2, :2] = _floored_covariance(centres, floors[:2])
+    return GeolocEstimate(
+        position=np.array([*(w @ centres / w.sum()), np.nan]),
+        heading_deg=float("nan"),
+        tilt_deg=float("nan"),
+        covariance=cov,
+        measured=np.array([True, True, False, False, False]),
+    )
+
+
+def _weights(distances: np.ndarray) -> np.ndarray:
+    """(k,) weights ``1/d_i`` of paper eq. 3, with ``d_i`` floored at :data:`DISTANCE_EPS`."""
+    d = np.asarray(distances, dtype=np.float64)
+    if d.ndim != 1 or d.shape[0] < 1:
+        raise ValueError(f"distances has shape {d.shape}: expected (k,) with k >= 1")
+    if not np.all(np.isfinite(d)) or np.any(d < 0):
+        raise ValueError(f"distances must be finite and >= 0 (feature distances), got {d}")
+    return 1.0 / np.maximum(d, DISTANCE_EPS)
+
+
+def _floored_covariance(samples: np.ndarray, floors: np.ndarray) -> np.ndarray:
+    """Sample covariance (n, n) of (k, n) samples, made ``⪰ C`` and ``⪰ diag(floors)``.
+
+    Flooring only the diagonal would leave degenerate spreads (all estimates on
+    a line) singular, so the eigenvalues are floored in coordinates scaled by
+    ``1/sqrt(floors)``. For k = 1 the sample covariance is taken as 0.
+    """
+    if np.any(floors <= 0):
+        raise ValueError(f"min_variance must be > 0 (m², deg²), got {floors}")
+    k, n = samples.shape
+    cov = np.cov(samples, rowvar=False).reshape(n, n) if k > 1 else np.zeros((n, n))
+    scale = np.sqrt(floors)
+    eigval, eigvec = np.linalg.eigh(cov / np.outer(scale, scale))
+    whitened = (eigvec * np.maximum(eigval, 1.0)) @ eigvec.T
+    return whitened * np.outer(scale, scale)
+
+
+def _check_shape(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as float64, or a ValueError naming ``name`` and both shapes."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != shape:
+        raise ValueError(f"{name} has shape {arr.shape}: expected {shape}")
+    return arr

@@ -1,0 +1,186 @@
+"""Kalman filter fusing visual odometry with cross-view geolocalization (SPEC §6).
+
+State ``X = (x, y, z, ψ, θ, φ)``: position in metres (world frame: ``x`` east,
+``y`` north, ``z`` up), heading ``ψ`` in compass degrees ``[−180, 180)``, tilt
+``θ`` in degrees from nadir, roll ``φ`` in degrees (SPEC §1). The prediction
+applies the VO increments (``F = I`` on the covariance, ``P += Q``); the
+correction takes a :class:`~xview.geoloc_math.GeolocEstimate` with
+``H`` = the rows of ``I₆`` of its measured components and ``R = M``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from numpy.typing import ArrayLike
+
+from xview.geoloc_math import COMPONENTS, GeolocEstimate
+from xview.geometry import heading_tilt_roll, rotation_wc, wrap_deg
+
+#: State index of the heading (also its index among the measured components).
+HEADING = 3
+#: State index of the tilt.
+TILT = 4
+#: State index of the roll.
+ROLL = 5
+
+#: Default process noise variance per predict step (paper: Q = diag(0.01 × 6)), m² and deg².
+DEFAULT_PROCESS_NOISE = 0.01
+
+#: Tolerance of the rotation check on ΔR (VO output may be float32).
+_ROTATION_TOL = 1e-5
+
+
+class PoseKalman:
+    """6-DoF pose filter wrapping ``filterpy.kalman.KalmanFilter(dim_x=6, dim_z=5)``.
+
+    Args:
+        x0: (6,) initial state ``(x, y, z, ψ, θ, φ)``, metres and degrees.
+        p0: initial covariance: a scalar, (6,) variances or a (6, 6) matrix, m² and deg².
+        process_noise: ``Q`` added at every predict: a scalar, (6,) variances
+            or a (6, 6) matrix (default ``diag(0.01 × 6)``).
+        gate_chi2: if set, corrections whose squared Mahalanobis innovation
+            ``yᵀ S⁻¹ y`` exceeds it are rejected; pick it for the number of
+            measured components (e.g. χ²₀.₉₉₉: 20.5 for 5, 13.8 for 2).
+
+    Counters ``num_applied`` and ``num_rejected`` count corrections;
+    ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
+    """
+
+    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None) -> None:
+        x0 = _vector("x0", x0, 6)
+        p0 = _covariance("p0", p0, 6)
+        try:
+            np.linalg.cholesky(p0)
+        except np.linalg.LinAlgError:
+            raise ValueError("p0 must be symmetric positive definite") from None
+        if gate_chi2 is not None and not gate_chi2 > 0:
+            raise ValueError(f"gate_chi2={gate_chi2}: must be > 0 or None (no gating)")
+        self._kf = KalmanFilter(dim_x=6, dim_z=5)
+        self._kf.x = x0[:, None]
+        self._kf.P = p0
+        self._kf.Q = _covariance("process_noise", process_noise, 6)
+        self._wrap_angles()
+        self.gate_chi2 = gate_chi2
+        self.num_applied = 0
+        self.num_rejected = 0
+        self.last_mahalanobis2: float | None = None
+
+    @property
+    def state(self) -> np.ndarray:
+        """(6,) copy of ``(x, y, z, ψ, θ, φ)``, metres and degrees."""
+        return self._kf.x[:, 0].copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """(6, 6) copy of the state covariance ``P``, m² and deg²."""
+        return self._kf.P.copy()
+
+    def pose(self) -> tuple[np.ndarray, float, float, float]:
+        """``(position (3,) m, heading °, tilt °, roll °)`` of the current state."""
+        x = self.state
+        return x[:3], float(x[HEADING]), float(x[TILT]), float(x[ROLL])
+
+    def predict(self, delta_p: ArrayLike, delta_r: ArrayLike) -> None:
+        """Apply one VO increment: ``p += Δp``, ``R ← ΔR · R(ψ, θ, φ)``, ``P += Q``.
+
+        Args:
+            delta_p: (3,) position increment, metres, world frame.
+            delta_r: (3, 3) world-frame rotation increment (``R_{k+1} = ΔR · R_k``
+                on camera-to-world rotations).
+        """
+        delta_p = _vector("delta_p", delta_p, 3)
+        delta_r = np.asarray(delta_r, dtype=np.float64)
+        if delta_r.shape != (3, 3):
+            raise ValueError(f"delta_r has shape {delta_r.shape}: expected (3, 3)")
+        if not (np.allclose(delta_r @ delta_r.T, np.eye(3), atol=_ROTATION_TOL) and np.linalg.det(delta_r) > 0):
+            raise ValueError("delta_r must be a rotation matrix (orthonormal, det +1)")
+        x = self._kf.x[:, 0]
+        r_new = delta_r @ rotation_wc(x[HEADING], x[TILT], x[ROLL])
+        angles = np.array(heading_tilt_roll(r_new), dtype=np.float64)
+        self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
+        self._kf.predict()  # F = I: x unchanged, P = P + Q
+
+    def update(self, estimate: GeolocEstimate) -> bool:
+        """Correct with one geolocalization estimate; returns whether it was applied.
+
+        ``z`` and ``R = M`` are restricted to ``estimate.measured``; the heading
+        innovation is wrapped to ``[−180, 180)`` before filterpy sees it (its
+        ``y = z − Hx`` does not wrap), and the heading is re-wrapped afterwards.
+        """
+        mask = _check_estimate(estimate)
+        idx = np.flatnonzero(mask)
+        h = np.eye(6)[idx]
+        r = estimate.covariance[np.ix_(idx, idx)]
+        x = self._kf.x[:, 0]
+        y = estimate.vector[idx] - h @ x
+        y[idx == HEADING] = wrap_deg(y[idx == HEADING])
+        s = h @ self._kf.P @ h.T + r
+        self.last_mahalanobis2 = float(y @ np.linalg.solve(s, y))
+        if self.gate_chi2 is not None and self.last_mahalanobis2 > self.gate_chi2:
+            self.num_rejected += 1
+            return False
+        # filterpy forms y = z − Hx itself: hand it the z that gives the wrapped y.
+        self._kf.update((h @ x + y)[:, None], R=r, H=h)
+        self._wrap_angles()
+        self.num_applied += 1
+        return True
+
+    def _wrap_angles(self) -> None:
+        """Heading and roll to ``[−180, 180)``, tilt to ``≥ 0``.
+
+        A negative tilt is the same rotation as heading + 180°, roll + 180°;
+        the next predict would turn it into that and flip the heading, so the
+        tilt is clamped at nadir instead.
+        """
+        x = self._kf.x
+        x[HEADING, 0] = wrap_deg(x[HEADING, 0])
+        x[ROLL, 0] = wrap_deg(x[ROLL, 0])
+        x[TILT, 0] = max(x[TILT, 0], 0.0)
+
+
+def _check_estimate(estimate: GeolocEstimate) -> np.ndarray:
+    """The (5,) bool mask of ``estimate`` after checking every field's shape and values."""
+    position = np.asarray(estimate.position)
+    if position.shape != (3,):
+        raise ValueError(f"estimate.position has shape {position.shape}: expected (3,)")
+    cov = np.asarray(estimate.covariance)
+    if cov.shape != (5, 5):
+        raise ValueError(f"estimate.covariance has shape {cov.shape}: expected (5, 5)")
+    mask = np.asarray(estimate.measured)
+    if mask.shape != (5,) or mask.dtype != bool:
+        raise ValueError(f"estimate.measured has shape {mask.shape} and dtype {mask.dtype}: expected (5,) bool")
+    if not mask.any():
+        raise ValueError("estimate.measured selects no component")
+    names = [c for c, m in zip(COMPONENTS, mask) if m]
+    if not np.all(np.isfinite(estimate.vector[mask])):
+        raise ValueError(f"estimate has non-finite measured components among {names}")
+    if not np.all(np.isfinite(cov[np.ix_(mask, mask)])):
+        raise ValueError(f"estimate.covariance is not finite on the measured components {names}")
+    return mask
+
+
+def _vector(name: str, value: ArrayLike, n: int) -> np.ndarray:
+    """``value`` as a finite float64 (n,) vector, or a ValueError naming ``name``."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} has shape {arr.shape}: expected ({n},)")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
+    """(n, n) symmetric matrix from a scalar, (n,) variances or an (n, n) matrix."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape == (n,):
+        if np.any(arr < 0):
+            raise ValueError(f"{name} variances must be >= 0, got {arr}")
+        arr = np.diag(arr)
+    if arr.shape != (n, n):
+        raise ValueError(f"{name} has shape {arr.shape}: expected a scalar, ({n},) or ({n}, {n})")
+    if not (np.all(np.isfinite(arr)) and np.allclose(arr, arr.T)):
+        raise ValueError(f"{name} must be a finite symmetric matrix")
+    return arr
