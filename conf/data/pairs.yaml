@@ -1,0 +1,14 @@
+# Pairs of any dataset in the format of docs/DATASET.md (xview.data.datamodule.PairDataModule).
+_target_: xview.data.datamodule.PairDataModule
+_convert_: all
+data_dir: ${paths.data_dir}/${dataset.name}
+generate: ${dataset}       # made by prepare_data when missing; null to require an existing dataset
+image_size: 224            # paper §III: 224-px inputs
+batch_size: 64             # paper §III-B (camera); scene: UAV images per batch, x2 pairs (64 + 64 = 128, §III-A)
+num_workers: 2
+rotations: all4            # paper §II: every training pair with all four satellite rotations (~27K -> ~108K)
+mean: [0.485, 0.456, 0.406]
+std: [0.229, 0.224, 0.225]
+min_negative_distance_m: 100.0   # paper §III-A: non-matching satellite images >= 100 m away
+pin_memory: false
+seed: ${seed}

@@ -1,0 +1,25 @@
+# Training: python train.py [experiment=<demo|cpu|paper>_<model>] [overrides]
+# compose -> instantiate -> fit -> test on the best checkpoint -> return the optimised metric.
+defaults:
+  - paths: default
+  - hydra: default
+  - dataset: demo          # the dataset preset; prepare_data generates it when data.data_dir lacks it
+  - data: pairs
+  - model: camera_hybrid
+  - trainer: cpu
+  - logger: tensorboard
+  - callbacks: default
+  - debug: null
+  - experiment: null
+  - hparams_search: null
+  - _self_
+
+task_name: train
+tags: [dev]
+seed: 42
+train: true
+test: true                 # test on the best checkpoint after training (unseen cities)
+ckpt_path: null            # "last" (this run folder's last.ckpt) or a checkpoint path: resume
+run_dir: null              # resume into this earlier run folder (with ckpt_path=last)
+optimized_metric: null     # null: the model's own (camera: val/horizontal_m_mean, scene: val/auroc)
+optimized_mode: null       # min | max; null: the model's own

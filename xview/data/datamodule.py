@@ -1,0 +1,107 @@
+"""LightningDataModule over any dataset in the format of docs/DATASET.md."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import lightning as L
+from torch.utils.data import DataLoader
+
+from xview.data.datasets import ImageLoader, PairDataset, SceneDataset
+from xview.data.format import DatasetIndex, open_dataset
+from xview.io import read_json
+
+log = logging.getLogger(__name__)
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+class PairDataModule(L.LightningDataModule):
+    """Train / val / test pairs; ``mode`` is ``camera`` (pairs) or ``scene`` (matching + non-matching).
+
+    Args:
+        data_dir: the dataset folder.
+        generate: the ``dataset`` config that makes ``data_dir`` when it is
+            missing (``prepare_data`` then generates it, and says so); None to
+            require an existing dataset.
+        image_size: network input side, pixels (images are resized).
+        batch_size: pairs per batch; for ``scene`` UAV images per batch, each
+            giving one matching and one non-matching pair (paper: 64 → 128).
+        rotations: satellite rotation augmentation for training:
+            ``all4`` (paper, ×4 per epoch), ``random`` or ``none``.
+    """
+
+    def __init__(
+        self,
+        data_dir: str,
+        generate: Mapping[str, Any] | None = None,
+        mode: str = "camera",
+        image_size: int = 224,
+        batch_size: int = 64,
+        num_workers: int = 2,
+        rotations: str = "all4",
+        mean: Sequence[float] = IMAGENET_MEAN,
+        std: Sequence[float] = IMAGENET_STD,
+        min_negative_distance_m: float = 100.0,
+        pin_memory: bool = False,
+        seed: int = 0,
+    ):
+        super().__init__()
+        if mode not in ("camera", "scene"):
+            raise ValueError(f"data mode {mode!r}: use camera or scene")
+        if batch_size < 1:
+            raise ValueError(f"data.batch_size={batch_size}: must be >= 1")
+        self.save_hyperparameters(ignore=["generate"])
+        self.data_dir = Path(data_dir)
+        self.generate_cfg = dict(generate) if generate is not None else None
+        self.loader = ImageLoader(image_size, mean, std)
+        self.index: DatasetIndex | None = None
+
+    def prepare_data(self) -> None:
+        manifest = self.data_dir / "manifest.json"
+        if manifest.exists() and read_json(manifest).get("complete", False):
+            return
+        if self.generate_cfg is None:
+            open_dataset(self.data_dir, splits=(), check_files=False)  # raises the explanation
+        from xview.sim.generate import generate
+
+        log.warning("dataset %s is missing or incomplete: generating it now (dataset=%s)", self.data_dir, self.generate_cfg.get("name"))
+        generate(self.generate_cfg, self.data_dir, root=Path.cwd(), num_workers=max(1, self.hparams.num_workers))
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.index is None:
+            self.index = open_dataset(self.data_dir)
+        h = self.hparams
+
+        def make(split: str, train: bool):
+            rot = h.rotations if train else "none"
+            s = self.index.splits[split]
+            if h.mode == "scene":
+                return SceneDataset(s, self.loader, rot, h.min_negative_distance_m, train=train, seed=h.seed)
+            return PairDataset(s, self.loader, rot)
+
+        self.train_set, self.val_set, self.test_set = make("train", True), make("val", False), make("test", False)
+
+    def _loader(self, ds, shuffle: bool) -> DataLoader:
+        h = self.hparams
+        return DataLoader(
+            ds,
+            batch_size=h.batch_size,
+            shuffle=shuffle,
+            num_workers=h.num_workers,
+            pin_memory=h.pin_memory,
+            persistent_workers=h.num_workers > 0,
+            drop_last=shuffle and len(ds) > h.batch_size,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_set, True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader(self.val_set, False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader(self.test_set, False)

@@ -1,0 +1,129 @@
+"""Torch datasets of UAV–satellite pairs.
+
+* :class:`PairDataset` (camera networks): a UAV image, its satellite image,
+  and the labels (SPEC §2), with the rotation augmentation of the satellite
+  image for training.
+* :class:`SceneDataset` (scene network): for each UAV image its matching
+  satellite image and a non-matching one ≥ 100 m away in the same city.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Sequence
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from xview import geometry as G
+from xview.data.format import Split
+from xview.io import read_image
+
+log = logging.getLogger(__name__)
+
+#: ``none``: no augmentation; ``random``: one random k·90° per access;
+#: ``all4``: every pair with all four rotations per epoch (paper: ~27K → ~108K).
+ROTATION_MODES = ("none", "random", "all4")
+
+
+class ImageLoader:
+    """Decode, resize and normalise images into (3, S, S) float tensors."""
+
+    def __init__(self, image_size: int, mean: Sequence[float], std: Sequence[float]):
+        if image_size < 16:
+            raise ValueError(f"data.image_size={image_size}: must be >= 16 pixels")
+        self.size = int(image_size)
+        self.mean = np.asarray(mean, np.float32).reshape(1, 1, 3) * 255.0
+        self.std = np.asarray(std, np.float32).reshape(1, 1, 3) * 255.0
+
+    def __call__(self, path, rot90: int = 0) -> torch.Tensor:
+        img = read_image(path)
+        if rot90 % 4:
+            img = np.rot90(img, rot90)
+        if img.shape[:2] != (self.size, self.size):
+            interp = cv2.INTER_AREA if img.shape[0] > self.size else cv2.INTER_LINEAR
+            img = cv2.resize(np.ascontiguousarray(img), (self.size, self.size), interpolation=interp)
+        x = (img.astype(np.float32) - self.mean) / self.std
+        return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
+
+
+class PairDataset(Dataset):
+    """Matching pairs with labels in the satellite image's frame (SPEC §2)."""
+
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none"):
+        if rotations not in ROTATION_MODES:
+            raise ValueError(f"data.rotations={rotations!r}: use one of {ROTATION_MODES}")
+        self.split, self.loader, self.rotations = split, loader, rotations
+
+    def __len__(self) -> int:
+        return len(self.split) * (4 if self.rotations == "all4" else 1)
+
+    def _rotation(self, index: int) -> tuple[int, int]:
+        if self.rotations == "all4":
+            return index // 4, index % 4
+        if self.rotations == "random":
+            return index, int(np.random.randint(4))
+        return index, 0
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        i, k = self._rotation(index)
+        s = self.split
+        rel_xy, heading = G.rotate_labels(s.rel[i, :2], np.float64(s.heading_deg[i]), k)
+        return {
+            "uav": self.loader(s.uav_paths[i]),
+            "sat": self.loader(s.sat_paths[i], k),
+            "rel": torch.tensor([rel_xy[0], rel_xy[1], s.rel[i, 2]], dtype=torch.float32),
+            "heading": torch.tensor(float(heading), dtype=torch.float32),
+            "tilt": torch.tensor(float(s.tilt_deg[i]), dtype=torch.float32),
+            "index": torch.tensor(i),
+            "rot90": torch.tensor(k),
+        }
+
+
+class SceneDataset(Dataset):
+    """Each item: a UAV image, its satellite image, and a non-matching one.
+
+    The non-matching satellite image comes from the same city, with its centre
+    at least ``min_distance_m`` from the matching one (paper §III-A). Training
+    draws a new one at every access; evaluation fixes it per item.
+    """
+
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", min_distance_m: float = 100.0, train: bool = False, seed: int = 0):
+        self.pairs = PairDataset(split, loader, rotations)
+        self.train, self.seed = train, seed
+        self.candidates = _negatives(split, min_distance_m)
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        item = self.pairs[index]
+        i = int(item["index"])
+        options = self.candidates[i]
+        rng = np.random if self.train else np.random.default_rng([self.seed, index])
+        j = int(options[rng.randint(len(options)) if self.train else rng.integers(len(options))])
+        k = int(item["rot90"])
+        item["sat_neg"] = self.pairs.loader(self.pairs.split.sat_paths[j], k)
+        item["neg_index"] = torch.tensor(j)
+        return item
+
+
+def _negatives(split: Split, min_distance_m: float) -> list[np.ndarray]:
+    """Indices of valid non-matching satellite images for each pair."""
+    out = []
+    warned = False
+    for i in range(len(split)):
+        d = np.hypot(*(split.sat_xy - split.sat_xy[i]).T)
+        same = split.cities == split.cities[i]
+        ok = np.nonzero(same & (d >= min_distance_m))[0]
+        if ok.size == 0:
+            ok = np.nonzero(~same)[0]
+            if not warned:
+                log.warning("split %s: pair %s has no satellite image >= %.0f m away in its city; non-matching images come from other cities", split.name, split.pair_ids[i], min_distance_m)
+                warned = True
+        if ok.size == 0:
+            raise ValueError(f"split {split.name}: no satellite image is >= {min_distance_m} m from pair {split.pair_ids[i]}; the scene network needs non-matching pairs (generate more pairs or a larger dataset.world.cuboid_m)")
+        out.append(ok)
+    return out

@@ -1,0 +1,131 @@
+"""Reading and validating a dataset folder (docs/DATASET.md).
+
+Everything a data module needs is checked here once, before training starts:
+the manifest, every split's columns, that every listed image exists, and that
+each row's relative position agrees with its pose. Errors name the file, the
+row or the key, and say what to do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from xview import geometry as G
+from xview.io import read_csv, read_json
+
+SPLITS = ("train", "val", "test")
+REQUIRED_COLUMNS = (
+    "pair_id", "city", "uav_image", "sat_image", "x", "y", "z",
+    "heading_deg", "tilt_deg", "sat_x", "sat_y", "rel_x", "rel_y", "rel_z",
+)  # fmt: skip
+_NUMERIC = ("x", "y", "z", "heading_deg", "tilt_deg", "sat_x", "sat_y", "rel_x", "rel_y", "rel_z")
+#: Largest disagreement tolerated between a row's rel_* and its pose, metres.
+LABEL_TOLERANCE_M = 0.5
+
+
+@dataclass(frozen=True)
+class Split:
+    """One split's labels as arrays (row order of its labels.csv)."""
+
+    name: str
+    pair_ids: list[str]
+    cities: np.ndarray  # (N,) str
+    uav_paths: list[Path]
+    sat_paths: list[Path]
+    position: np.ndarray  # (N, 3) m, world frame of each row's city
+    heading_deg: np.ndarray  # (N,)
+    tilt_deg: np.ndarray  # (N,)
+    sat_xy: np.ndarray  # (N, 2) m, world frame
+    rel: np.ndarray  # (N, 3) m, satellite frame (east, north, up)
+
+    def __len__(self) -> int:
+        return len(self.pair_ids)
+
+
+@dataclass(frozen=True)
+class DatasetIndex:
+    root: Path
+    manifest: dict
+    splits: dict[str, Split]
+
+    @property
+    def camera(self) -> dict:
+        return self.manifest["camera"]
+
+    @property
+    def satellite(self) -> dict:
+        return self.manifest["satellite"]
+
+
+def open_dataset(root: str | Path, splits: tuple[str, ...] = SPLITS, check_files: bool = True) -> DatasetIndex:
+    """Read and validate ``root``; a clear error for anything not in the format."""
+    root = Path(root)
+    manifest_path = root / "manifest.json"
+    if not manifest_path.exists():
+        raise FileNotFoundError(
+            f"no dataset at {root} (no manifest.json). Generate one with `python -m xview.sim.generate dataset=<demo|cpu|paper>` "
+            "or point data.data_dir at a folder in the format of docs/DATASET.md"
+        )
+    manifest = read_json(manifest_path)
+    for key in ("format_version", "counts", "camera", "satellite"):
+        if key not in manifest:
+            raise ValueError(f"{manifest_path}: missing key {key!r} (see docs/DATASET.md)")
+    if not manifest.get("complete", False):
+        raise ValueError(f"{root} is incomplete (manifest.json says complete: false): its generation was interrupted; run the same generate command again to finish it")
+    return DatasetIndex(root, manifest, {s: read_split(root, s, check_files) for s in splits})
+
+
+def read_split(root: Path, name: str, check_files: bool = True) -> Split:
+    path = root / name / "labels.csv"
+    rows = read_csv(path)
+    if not rows:
+        raise ValueError(f"{path} has no rows")
+    missing = [c for c in REQUIRED_COLUMNS if c not in rows[0]]
+    if missing:
+        raise ValueError(f"{path}: missing columns {missing} (see docs/DATASET.md)")
+    values = np.empty((len(rows), len(_NUMERIC)))
+    for i, r in enumerate(rows):
+        try:
+            values[i] = [float(r[c]) for c in _NUMERIC]
+        except ValueError as e:
+            raise ValueError(f"{path} row {i + 2} ({r['pair_id']}): a value is not a number ({e})") from e
+    col = {c: values[:, j] for j, c in enumerate(_NUMERIC)}
+    split = Split(
+        name=name,
+        pair_ids=[r["pair_id"] for r in rows],
+        cities=np.array([r["city"] for r in rows]),
+        uav_paths=[root / r["uav_image"] for r in rows],
+        sat_paths=[root / r["sat_image"] for r in rows],
+        position=np.column_stack([col["x"], col["y"], col["z"]]),
+        heading_deg=col["heading_deg"],
+        tilt_deg=col["tilt_deg"],
+        sat_xy=np.column_stack([col["sat_x"], col["sat_y"]]),
+        rel=np.column_stack([col["rel_x"], col["rel_y"], col["rel_z"]]),
+    )
+    _check_labels(path, split)
+    if check_files:
+        for paths, column in ((split.uav_paths, "uav_image"), (split.sat_paths, "sat_image")):
+            for i, p in enumerate(paths):
+                if not p.is_file():
+                    raise FileNotFoundError(f"{path} row {i + 2} ({split.pair_ids[i]}): {column} {p} does not exist; regenerate the dataset or fix the row")
+    return split
+
+
+def _check_labels(path: Path, s: Split) -> None:
+    """Every row's rel_* must be its pose relative to its satellite centre (SPEC §2)."""
+    expected = G.relative_position(s.position[:, 2], s.heading_deg, s.tilt_deg)
+    err = np.maximum(np.abs(s.rel - expected).max(1), np.abs(s.rel[:, :2] - (s.position[:, :2] - s.sat_xy)).max(1))
+    bad = np.nonzero(err > LABEL_TOLERANCE_M)[0]
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"{path} row {i + 2} ({s.pair_ids[i]}): rel_x, rel_y, rel_z = {s.rel[i].round(3).tolist()} disagree with its pose "
+            f"(expected {expected[i].round(3).tolist()} from x, y, z, heading_deg, tilt_deg, sat_x, sat_y); {bad.size} row(s) disagree. "
+            "Fix the labels (docs/DATASET.md) or regenerate the dataset"
+        )
+    if (np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any():
+        i = int(np.nonzero((np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any(1))[0][0])
+        raise ValueError(f"{path} row {i + 2} ({s.pair_ids[i]}): |rel_x|, |rel_y| must be <= {G.CELL_RANGE_M} m (SPEC §3)")

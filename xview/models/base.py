@@ -1,0 +1,73 @@
+"""What the three networks share: optimiser/scheduler from config, checkpoint identity, hparams logging."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any, Callable
+
+import lightning as L
+import torch
+
+log = logging.getLogger(__name__)
+
+
+class XviewModule(L.LightningModule):
+    """Base LightningModule.
+
+    Args:
+        optimizer: a partial optimiser (``_partial_: true`` config) taking ``params``.
+        scheduler: a partial LR scheduler taking ``optimizer``, stepped per epoch; or None.
+    """
+
+    #: Which pairs the data module must serve: ``camera`` or ``scene``.
+    pair_mode = "camera"
+    #: The metric a sweep optimises and checkpoints monitor, and its direction.
+    monitor = ("val/loss", "min")
+    #: Validation scalars shown beside the hparams in TensorBoard.
+    hparam_metrics: tuple[str, ...] = ("val/loss",)
+
+    def __init__(self, optimizer: Callable[..., torch.optim.Optimizer], scheduler: Callable[..., Any] | None = None):
+        super().__init__()
+        self._optimizer_factory = optimizer
+        self._scheduler_factory = scheduler
+
+    def configure_optimizers(self):
+        params = [p for p in self.parameters()]
+        opt = self._optimizer_factory(params=params)
+        if self._scheduler_factory is None:
+            return opt
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": self._scheduler_factory(optimizer=opt), "interval": "epoch"}}
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["xview_model"] = type(self).__name__
+
+    def on_train_start(self) -> None:
+        # hparams linked to the validation metrics they led to (TensorBoard HPARAMS tab
+        # joins them by tag name).
+        for logger in self.loggers:
+            if isinstance(logger, L.pytorch.loggers.TensorBoardLogger):
+                logger.log_hyperparams(self.hparams, {tag: float("nan") for tag in self.hparam_metrics})
+
+    def tensorboard(self):
+        """The TensorBoard SummaryWriter, or None when no TensorBoard logger is attached."""
+        for logger in self.loggers:
+            if isinstance(logger, L.pytorch.loggers.TensorBoardLogger):
+                return logger.experiment
+        return None
+
+
+def load_checkpoint(path: str | Path, cls: type[XviewModule], slot: str = "ckpt_path") -> XviewModule:
+    """Load a model checkpoint, refusing one of another model class (naming both)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{slot}={path}: checkpoint not found")
+    blob = torch.load(path, map_location="cpu", weights_only=False)
+    found = blob.get("xview_model") if isinstance(blob, dict) else None
+    if found != cls.__name__:
+        raise ValueError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {cls.__name__}; give a checkpoint trained with model={_config_name(cls)}")
+    return cls.load_from_checkpoint(path, map_location="cpu")
+
+
+def _config_name(cls: type) -> str:
+    return {"SceneModel": "scene", "CameraHybrid": "camera_hybrid", "CameraRegression": "camera_regression"}.get(cls.__name__, cls.__name__)

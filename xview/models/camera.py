@@ -1,0 +1,265 @@
+"""The camera localization networks (SPEC §4): the hybrid of the paper and the regression baseline.
+
+Both take (UAV image, satellite image) and estimate the UAV pose relative to
+the satellite image's centre: ``r̂ = (r̂_x, r̂_y, ẑ)`` metres (east, north, up)
+and ``ψ̂, θ̂`` degrees. Regressed outputs are affine in metres/degrees of a
+unit-scale network output (``*_scale``), so that they start near the middle of
+their ranges; every loss and metric is in metres and degrees.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+from torch import nn
+
+from xview import geometry as G
+from xview.models.backbone import AlexNetTrunk, load_pretrained
+from xview.models.base import XviewModule
+from xview.models.losses import angle_l1
+from xview.models.metrics import PairErrors
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, dropout: float) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for h in hidden:
+        layers += [nn.Linear(in_dim, h), nn.ReLU(inplace=True), nn.Dropout(dropout)]
+        in_dim = h
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class CameraModel(XviewModule):
+    """What both camera networks share: Siamese trunks, metrics, steps, the TensorBoard pair grid."""
+
+    monitor = ("val/horizontal_m_mean", "min")
+    hparam_metrics = ("val/horizontal_m_mean", "val/vertical_m_mean", "val/error3d_m_mean", "val/heading_deg_mean", "val/tilt_deg_mean", "val/loss")
+
+    def _init_common(self, pretrained: str | None, last_pool: bool, image_size: int, channels_last: bool) -> int:
+        self.uav_trunk = AlexNetTrunk(last_pool)  # f_C
+        self.sat_trunk = AlexNetTrunk(last_pool)  # f_D
+        load_pretrained(self.uav_trunk, pretrained, f"{type(self).__name__} UAV trunk")
+        load_pretrained(self.sat_trunk, pretrained, f"{type(self).__name__} satellite trunk")
+        self.channels_last = channels_last
+        self.val_errors, self.test_errors = PairErrors(), PairErrors()
+        return 2 * self.uav_trunk.out_dim(image_size)
+
+    def features(self, uav: torch.Tensor, sat: torch.Tensor) -> torch.Tensor:
+        """Concatenated trunk features (B, 2·D)."""
+        return torch.cat([self.uav_trunk_features(uav), self.sat_trunk_features(sat)], 1)
+
+    def uav_trunk_features(self, uav: torch.Tensor) -> torch.Tensor:
+        return self.uav_trunk(self._layout(uav))
+
+    def sat_trunk_features(self, sat: torch.Tensor) -> torch.Tensor:
+        return self.sat_trunk(self._layout(sat))
+
+    def _layout(self, x: torch.Tensor) -> torch.Tensor:
+        return x.contiguous(memory_format=torch.channels_last) if self.channels_last else x
+
+    # -- per model --------------------------------------------------------------
+    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+        raise NotImplementedError
+
+    def pose(self, out: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(r̂ (B, 3) m, ψ̂ (B,) °, θ̂ (B,) °) from the heads' outputs."""
+        raise NotImplementedError
+
+    def loss(self, out: dict[str, torch.Tensor], batch: dict) -> dict[str, torch.Tensor]:
+        raise NotImplementedError
+
+    def forward(self, uav: torch.Tensor, sat: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.heads(self.features(uav, sat))
+
+    # -- steps ------------------------------------------------------------------
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        losses = self.loss(self(batch["uav"], batch["sat"]), batch)
+        n = len(batch["uav"])
+        self.log("train/loss", losses["loss"], prog_bar=True, batch_size=n)
+        self.log_dict({f"train/{k}": v for k, v in losses.items() if k != "loss"}, batch_size=n)
+        return losses["loss"]
+
+    def _eval_step(self, batch: dict, batch_idx: int, stage: str) -> dict[str, torch.Tensor]:
+        out = self(batch["uav"], batch["sat"])
+        losses = self.loss(out, batch)
+        rel_hat, heading_hat, tilt_hat = self.pose(out)
+        errors = self.val_errors if stage == "val" else self.test_errors
+        errors.update(rel_hat, batch["rel"], heading_hat, batch["heading"], tilt_hat, batch["tilt"])
+        self.log_dict({f"{stage}/{k}": v for k, v in losses.items()}, batch_size=len(batch["uav"]), sync_dist=True)
+        if stage == "val" and batch_idx == 0 and not self.trainer.sanity_checking:
+            self._log_pair_grid(batch, out, rel_hat)
+        return out
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._eval_step(batch, batch_idx, "val")
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._eval_step(batch, batch_idx, "test")
+
+    def _log_errors(self, errors: PairErrors, stage: str) -> None:
+        self.log_dict({f"{stage}/{k}": v for k, v in errors.compute().items()}, prog_bar=False)
+        errors.reset()
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_errors(self.val_errors, "val")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_errors(self.test_errors, "test")
+
+    def _log_pair_grid(self, batch: dict, out: dict, rel_hat: torch.Tensor) -> None:
+        tb = self.tensorboard()
+        if tb is None:
+            return
+        from xview.viz import pair_grid
+
+        n = min(8, len(batch["uav"]))
+        dm = getattr(self.trainer, "datamodule", None)
+        side = dm.index.satellite["side_m"] if dm is not None and dm.index is not None else 346.41
+        grid = pair_grid(batch["uav"][:n], batch["sat"][:n], batch["rel"][:n, :2], rel_hat[:n, :2].detach(), self.num_cells_for_grid(), getattr(dm, "loader", None), side)
+        tb.add_image("val/pairs", grid, self.current_epoch, dataformats="HWC")
+
+    def num_cells_for_grid(self) -> int | None:
+        return None
+
+
+class CameraHybrid(CameraModel):
+    """The paper's camera-hybrid network: cell classification of (r_x, r_y), regression of (z, ψ, θ).
+
+    Args:
+        alpha, beta, gamma: loss weights of CE, heading and tilt (paper: 30, 1, 0.5).
+        num_cells: n² cells over [−200, 200]² m (paper: 64); a perfect square ≥ 4.
+        xy_estimate: ``argmax`` (paper) or ``expectation`` (probability-weighted cell centres).
+        heading_loss: ``wrapped`` (SPEC §4) or ``plain`` (the paper's L1).
+        freeze_trunk_epochs: epochs training the heads alone before fine-tuning all.
+    """
+
+    def __init__(
+        self,
+        optimizer,
+        scheduler=None,
+        alpha: float = 30.0,
+        beta: float = 1.0,
+        gamma: float = 0.5,
+        num_cells: int = 64,
+        xy_estimate: str = "argmax",
+        heading_loss: str = "wrapped",
+        freeze_trunk_epochs: int = 1,
+        hidden: Sequence[int] = (1024,),
+        dropout: float = 0.5,
+        pretrained: str | None = None,
+        image_size: int = 224,
+        channels_last: bool = False,
+        z_mean_m: float = 150.0,
+        z_scale_m: float = 50.0,
+        tilt_mean_deg: float = 22.5,
+        tilt_scale_deg: float = 22.5,
+        heading_scale_deg: float = 90.0,
+    ):
+        super().__init__(optimizer, scheduler)
+        G.cells_per_side(num_cells)  # a clear error unless a perfect square >= 4
+        if xy_estimate not in ("argmax", "expectation"):
+            raise ValueError(f"model.xy_estimate={xy_estimate!r}: use argmax or expectation")
+        if heading_loss not in ("wrapped", "plain"):
+            raise ValueError(f"model.heading_loss={heading_loss!r}: use wrapped or plain")
+        if freeze_trunk_epochs < 0:
+            raise ValueError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
+        self.save_hyperparameters()
+        dim = self._init_common(pretrained, True, image_size, channels_last)
+        self.cell_head = mlp(dim, hidden, num_cells, dropout)
+        self.pose_head = mlp(dim, hidden, 3, dropout)
+        self.register_buffer("cell_centres", torch.as_tensor(G.cell_centers(num_cells), dtype=torch.float32), persistent=False)
+
+    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+        h = self.hparams
+        raw = self.pose_head(features).float()
+        return {
+            "cell_logits": self.cell_head(features).float(),
+            "z": h.z_mean_m + h.z_scale_m * raw[:, 0],
+            "heading": h.heading_scale_deg * raw[:, 1],
+            "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 2],
+        }
+
+    def xy(self, cell_logits: torch.Tensor) -> torch.Tensor:
+        """Horizontal estimate (B, 2) m: the arg-max cell centre, or the expectation over cells."""
+        if self.hparams.xy_estimate == "argmax":
+            return self.cell_centres[cell_logits.argmax(1)]
+        return torch.softmax(cell_logits, 1) @ self.cell_centres
+
+    def pose(self, out):
+        rel = torch.cat([self.xy(out["cell_logits"]), out["z"][:, None]], 1)
+        return rel, G.wrap_deg(out["heading"]), out["tilt"]
+
+    def loss(self, out, batch):
+        h = self.hparams
+        cells = G.cell_index(batch["rel"][:, :2], h.num_cells)
+        ce = nn.functional.cross_entropy(out["cell_logits"], cells)
+        l_z = (out["z"] - batch["rel"][:, 2]).abs().mean()
+        l_psi = angle_l1(out["heading"], batch["heading"], h.heading_loss == "wrapped").mean()
+        l_th = (out["tilt"] - batch["tilt"]).abs().mean()
+        total = h.alpha * ce + l_z + h.beta * l_psi + h.gamma * l_th  # paper eq. 6
+        acc = (out["cell_logits"].argmax(1) == cells).float().mean()
+        return {"loss": total, "ce": ce, "l1_z": l_z, "l1_heading": l_psi, "l1_tilt": l_th, "cell_acc": acc}
+
+    def num_cells_for_grid(self) -> int | None:
+        return self.hparams.num_cells
+
+    def on_train_epoch_start(self) -> None:
+        # Two-stage training (paper §III-B): heads first, then everything.
+        trainable = self.current_epoch >= self.hparams.freeze_trunk_epochs
+        for p in list(self.uav_trunk.parameters()) + list(self.sat_trunk.parameters()):
+            p.requires_grad_(trainable)
+        for m in (self.uav_trunk, self.sat_trunk):
+            m.train(trainable)
+
+
+class CameraRegression(CameraModel):
+    """The camera-regression baseline (Melekhov et al. 2017): conv trunks without the last max-pool, one FC layer to (r_x, r_y, r_z, ψ, θ).
+
+    Loss: ``|r̂_xy − r_xy|₁ + |ẑ − z| + β·|ψ̂ − ψ| + γ·|θ̂ − θ|`` (metres, degrees), heading wrapped unless ``heading_loss=plain``.
+    """
+
+    def __init__(
+        self,
+        optimizer,
+        scheduler=None,
+        beta: float = 1.0,
+        gamma: float = 0.5,
+        heading_loss: str = "wrapped",
+        pretrained: str | None = None,
+        image_size: int = 224,
+        channels_last: bool = False,
+        xy_scale_m: float = 100.0,
+        z_mean_m: float = 150.0,
+        z_scale_m: float = 50.0,
+        tilt_mean_deg: float = 22.5,
+        tilt_scale_deg: float = 22.5,
+        heading_scale_deg: float = 90.0,
+    ):
+        super().__init__(optimizer, scheduler)
+        if heading_loss not in ("wrapped", "plain"):
+            raise ValueError(f"model.heading_loss={heading_loss!r}: use wrapped or plain")
+        self.save_hyperparameters()
+        dim = self._init_common(pretrained, False, image_size, channels_last)
+        self.fc = nn.Linear(dim, 5)
+
+    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+        h = self.hparams
+        raw = self.fc(features).float()
+        return {
+            "rel_xy": h.xy_scale_m * raw[:, :2],
+            "z": h.z_mean_m + h.z_scale_m * raw[:, 2],
+            "heading": h.heading_scale_deg * raw[:, 3],
+            "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 4],
+        }
+
+    def pose(self, out):
+        return torch.cat([out["rel_xy"], out["z"][:, None]], 1), G.wrap_deg(out["heading"]), out["tilt"]
+
+    def loss(self, out, batch):
+        h = self.hparams
+        l_xy = (out["rel_xy"] - batch["rel"][:, :2]).abs().sum(1).mean()
+        l_z = (out["z"] - batch["rel"][:, 2]).abs().mean()
+        l_psi = angle_l1(out["heading"], batch["heading"], h.heading_loss == "wrapped").mean()
+        l_th = (out["tilt"] - batch["tilt"]).abs().mean()
+        return {"loss": l_xy + l_z + h.beta * l_psi + h.gamma * l_th, "l1_xy": l_xy, "l1_z": l_z, "l1_heading": l_psi, "l1_tilt": l_th}

@@ -1,0 +1,61 @@
+"""Pair errors (SPEC §7) as one torchmetrics Metric, used by validation and by evaluate.py.
+
+The metric keeps every sample's errors, so means, medians and recall at
+thresholds come from one place, and evaluate.py can dump them per pair.
+"""
+
+from __future__ import annotations
+
+import torch
+from torchmetrics import Metric
+
+from xview import geometry as G
+
+ERROR_NAMES = ("horizontal_m", "vertical_m", "error3d_m", "heading_deg", "tilt_deg")
+RECALL_THRESHOLDS_M = (25.0, 50.0)
+
+
+def pair_errors(rel_hat: torch.Tensor, rel: torch.Tensor, heading_hat: torch.Tensor, heading: torch.Tensor, tilt_hat: torch.Tensor, tilt: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Per-sample errors: horizontal ``‖r̂_xy − r_xy‖``, vertical ``|ẑ − z|``, 3D ``‖r̂ − r‖`` (m), heading ``|wrap(ψ̂ − ψ)|``, tilt ``|θ̂ − θ|`` (°)."""
+    d = rel_hat - rel
+    return {
+        "horizontal_m": torch.linalg.vector_norm(d[:, :2], dim=1),
+        "vertical_m": d[:, 2].abs(),
+        "error3d_m": torch.linalg.vector_norm(d, dim=1),
+        "heading_deg": G.angle_diff_deg(heading_hat, heading).abs(),
+        "tilt_deg": (tilt_hat - tilt).abs(),
+    }
+
+
+class PairErrors(Metric):
+    """Accumulates per-sample pair errors; ``compute`` gives means, medians and recalls."""
+
+    full_state_update = False
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for name in ERROR_NAMES:
+            self.add_state(name, default=[], dist_reduce_fx="cat")
+
+    def update(self, rel_hat, rel, heading_hat, heading, tilt_hat, tilt) -> None:
+        for name, value in pair_errors(rel_hat.float(), rel.float(), heading_hat.float(), heading.float(), tilt_hat.float(), tilt.float()).items():
+            getattr(self, name).append(value.detach())
+
+    def samples(self) -> dict[str, torch.Tensor]:
+        """Every sample's errors, concatenated (after a distributed gather)."""
+        out = {}
+        for name in ERROR_NAMES:
+            value = getattr(self, name)
+            out[name] = torch.cat(value) if isinstance(value, list) and value else (value if isinstance(value, torch.Tensor) else torch.zeros(0))
+        return out
+
+    def compute(self) -> dict[str, torch.Tensor]:
+        s = self.samples()
+        out = {}
+        for name, v in s.items():
+            out[f"{name}_mean"] = v.mean() if v.numel() else torch.tensor(float("nan"))
+            out[f"{name}_median"] = v.median() if v.numel() else torch.tensor(float("nan"))
+        for t in RECALL_THRESHOLDS_M:
+            h = s["horizontal_m"]
+            out[f"recall_{t:.0f}m"] = (h <= t).float().mean() if h.numel() else torch.tensor(float("nan"))
+        return out

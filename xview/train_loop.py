@@ -1,0 +1,124 @@
+"""The training run behind ``train.py``: instantiate from config, fit, test on the best checkpoint.
+
+Kept importable (tests, benchmarks) and separate from the thin Hydra entry point.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import traceback
+from pathlib import Path
+from typing import Any
+
+import hydra
+import lightning as L
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from xview.io import atomic_write_bytes
+from xview.sim.generate import config_diff
+
+log = logging.getLogger(__name__)
+
+#: Keys a resumed run may change: where and how long it runs, not what it learns.
+RUNTIME_KEYS = (
+    "ckpt_path", "train", "test", "tags", "paths", "hydra",
+    "data.num_workers", "data.pin_memory", "data.generate",
+    "trainer.max_epochs", "trainer.min_epochs", "trainer.accelerator", "trainer.devices", "trainer.num_nodes",
+    "trainer.strategy", "trainer.log_every_n_steps", "trainer.default_root_dir", "trainer.enable_progress_bar",
+    "callbacks.progress_bar", "callbacks.early_stopping", "logger",
+)  # fmt: skip
+RUN_CONFIG = "run_config.yaml"
+
+
+def model_class(cfg: DictConfig) -> type:
+    return hydra.utils.get_class(cfg.model._target_)
+
+
+def resolve_monitor(cfg: DictConfig) -> None:
+    """Fill ``optimized_metric`` / ``optimized_mode`` from the model class when null."""
+    metric, mode = model_class(cfg).monitor
+    with open_dict(cfg):
+        if cfg.get("optimized_metric") is None:
+            cfg.optimized_metric = metric
+        if cfg.get("optimized_mode") is None:
+            cfg.optimized_mode = mode
+
+
+def resolve_ckpt(cfg: DictConfig) -> str | None:
+    """``ckpt_path``: null, ``last`` (this run folder's last checkpoint) or a path; checked against the saved run's config."""
+    ckpt = cfg.get("ckpt_path")
+    if ckpt is None:
+        return None
+    out = Path(cfg.paths.output_dir)
+    path = out / "checkpoints" / "last.ckpt" if str(ckpt) == "last" else Path(str(ckpt))
+    if not path.is_file():
+        hint = "pass hydra.run.dir=<the earlier run folder> with ckpt_path=last" if str(ckpt) == "last" else "check the path"
+        raise FileNotFoundError(f"ckpt_path={ckpt}: no checkpoint at {path}; {hint}")
+    saved = path.parent.parent / RUN_CONFIG
+    if saved.exists():
+        diff = [d for d in config_diff(_plain(OmegaConf.load(saved)), _plain(cfg), "") if not _runtime(d)]
+        if diff:
+            raise ValueError(f"ckpt_path={ckpt}: the saved run {saved.parent} was made by a different config ({'; '.join(d.lstrip('.') for d in diff)}). Resume with the same config, or start a new run without ckpt_path")
+    return str(path)
+
+
+def _runtime(diff_line: str) -> bool:
+    key = diff_line.split(":", 1)[0].lstrip(".")
+    return any(key == k or key.startswith(k + ".") for k in RUNTIME_KEYS)
+
+
+def _plain(cfg: Any) -> dict:
+    return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
+
+
+def train(cfg: DictConfig) -> dict[str, Any]:
+    """Fit and test one run; returns the metrics and the best checkpoint path."""
+    resolve_monitor(cfg)
+    ckpt_path = resolve_ckpt(cfg)
+    if cfg.get("seed") is not None:
+        L.seed_everything(cfg.seed, workers=True)
+    out = Path(cfg.paths.output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / RUN_CONFIG).exists():
+        atomic_write_bytes(out / RUN_CONFIG, OmegaConf.to_yaml(cfg, resolve=True).encode())
+
+    cls = model_class(cfg)
+    datamodule = hydra.utils.instantiate(cfg.data, mode=cls.pair_mode)
+    model = hydra.utils.instantiate(cfg.model)
+    callbacks = [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None and "_target_" in c]
+    loggers = [hydra.utils.instantiate(c) for c in (cfg.get("logger") or {}).values() if c is not None and "_target_" in c]
+    trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+
+    if cfg.get("train", True):
+        trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    best = next((c.best_model_path for c in callbacks if isinstance(c, L.pytorch.callbacks.ModelCheckpoint)), "") or None
+    if cfg.get("test", True):
+        use = best if best and not trainer.fast_dev_run else None
+        if use is None and not trainer.fast_dev_run:
+            log.warning("no best checkpoint: testing the current weights")
+        trainer.test(model, datamodule=datamodule, ckpt_path=use)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")})
+    value = metrics.get(cfg.optimized_metric, float("nan"))
+    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics}
+    atomic_write_bytes(out / "metrics.json", (json.dumps(result, indent=2) + "\n").encode())
+    log.info("%s = %s; best checkpoint %s", cfg.optimized_metric, value, best)
+    return result
+
+
+def train_in_sweep(cfg: DictConfig) -> float:
+    """``train`` for a Hydra app: in a multirun a failed job is logged and scored NaN so the sweep goes on."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    multirun = HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+    try:
+        return float(train(cfg)["value"])
+    except Exception:
+        if not multirun:
+            raise
+        log.error("job failed; the sweep goes on:\n%s", traceback.format_exc())
+        atomic_write_bytes(Path(cfg.paths.output_dir) / "failed.txt", traceback.format_exc().encode())
+        return math.nan
