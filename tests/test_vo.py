@@ -1,0 +1,136 @@
+"""Monocular VO (xview.vo) on a rendered flight over a procedural city.
+
+Sequence: 128 px, 60° FOV, 20 Hz, 15 m/s, 140 m altitude, 25° tilt, sensor
+noise 2 grey levels; 140 frames (~105 m) of pure translation, then a 12°/s
+turn of ~36° with a 10 m descent and 5° more tilt. Measured on this sequence
+(defaults): direction of travel within ~1.4°, turn within ~2.5°, end
+position error ~2.1 m = 1.4 % of the ~150 m flown, tilt within ~0.8°, descent
+within ~0.6 m; with 6 or 16 bad frames at frame 100: 1.2 % and 1.6 %.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from xview import geometry as G
+from xview.sim.cities import generate_city
+from xview.sim.render import Camera, Renderer
+from xview.sim.world import World
+from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
+
+RATE_HZ, SPEED, STRAIGHT, TURN = 20.0, 15.0, 140, 60
+
+
+def _path_length(p: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+
+@pytest.fixture(scope="module")
+def flight() -> dict:
+    layers = generate_city("detroit", 1600, 1.0, 0)
+    world = World("detroit", 1.0, -800, 800, layers.map_rgb, layers.earth_rgb, layers.dsm_m)
+    renderer = Renderer(world, Camera(60.0, 128, 128))
+    n, dt = STRAIGHT + TURN, 1.0 / RATE_HZ
+    rate = np.where(np.arange(n) >= STRAIGHT, 12.0, 0.0)
+    heading = 30.0 + np.concatenate([[0.0], np.cumsum(rate[:-1] * dt)])
+    ramp = np.clip((np.arange(n) - STRAIGHT) / TURN, 0.0, 1.0)
+    tilt = 25.0 + 5.0 * ramp
+    step = SPEED * dt * np.column_stack([np.sin(np.radians(heading)), np.cos(np.radians(heading))])
+    xy = np.array([-200.0, -200.0]) + np.concatenate([[[0.0, 0.0]], np.cumsum(step[:-1], axis=0)])
+    pos = np.column_stack([xy, 140.0 - 10.0 * ramp])
+    rng = np.random.default_rng(0)
+    frames = [renderer.uav(pos[i], heading[i], tilt[i], noise_std=2.0, rng=rng)[0] for i in range(n)]
+    return {"frames": frames, "pos": pos, "heading": heading, "tilt": tilt, "rot": G.rotation_wc(heading, tilt), "k": renderer.camera.k}
+
+
+@pytest.fixture(scope="module")
+def aligned(flight) -> VOTrajectory:
+    vo = MonocularVO(flight["k"]).run(iter(flight["frames"]))
+    return align_to_ground_truth(vo, flight["pos"], flight["rot"], distance_m=100.0)
+
+
+def test_vo_recovers_direction_turn_and_position(flight, aligned):
+    pos, traj = flight["pos"], aligned
+    assert not traj.lost.any() and len(traj.keyframes) >= 8
+    d_vo, d_gt = traj.positions[-1] - traj.positions[0], pos[-1] - pos[0]
+    angle = np.degrees(np.arccos(d_vo @ d_gt / np.linalg.norm(d_vo) / np.linalg.norm(d_gt)))
+    assert angle < 5.0  # measured ~1.4°
+    heading, tilt, _ = G.heading_tilt_roll(traj.rotations)
+    turn_vo = G.angle_diff_deg(heading[-1], heading[STRAIGHT])
+    turn_gt = flight["heading"][-1] - flight["heading"][STRAIGHT]
+    assert turn_gt > 30.0 and abs(turn_vo - turn_gt) < 5.0  # measured ~2.5°
+    assert np.abs(tilt - flight["tilt"]).max() < 3.0  # measured ~0.8°
+    end_err = np.linalg.norm(traj.positions[-1] - pos[-1])
+    assert end_err < 0.05 * _path_length(pos)  # measured ~1.4 %
+    # The descent through the turn is seen (scale carried by the ground plane).
+    assert abs((traj.positions[-1, 2] - traj.positions[STRAIGHT, 2]) - (pos[-1, 2] - pos[STRAIGHT, 2])) < 3.0
+
+
+def test_increments_reproduce_the_trajectory(aligned):
+    dp, dr = aligned.increments()
+    n = len(aligned.positions)
+    assert dp.shape == (n - 1, 3) and dr.shape == (n - 1, 3, 3)
+    np.testing.assert_allclose(aligned.positions[0] + np.cumsum(dp, axis=0), aligned.positions[1:], atol=1e-9)
+    r = aligned.rotations[0]
+    for k in range(n - 1):
+        r = dr[k] @ r
+    np.testing.assert_allclose(r, aligned.rotations[-1], atol=1e-9)
+    np.testing.assert_allclose(dr @ np.swapaxes(dr, -1, -2), np.broadcast_to(np.eye(3), dr.shape), atol=1e-9)
+
+
+@pytest.mark.parametrize("use_rotations", [True, False])
+def test_alignment_of_a_similar_trajectory_is_exact(flight, use_rotations):
+    pos, rot = flight["pos"], flight["rot"]
+    if not use_rotations:
+        # Positions alone fix the rotation only off a straight line: bend the path from the start.
+        pos = pos + np.column_stack([np.zeros(len(pos)), 0.002 * (pos[:, 0] - pos[0, 0]) ** 2, np.zeros(len(pos))])
+    q, _ = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    scale, shift = 0.037, np.array([3.0, -1.0, 0.5])
+    vo = VOTrajectory((pos - shift) @ q / scale, q.T @ rot, np.zeros(len(pos), bool), np.arange(len(pos)))
+    out = align_to_ground_truth(vo, pos, rot if use_rotations else None)
+    np.testing.assert_allclose(out.positions, pos, atol=1e-6)
+    np.testing.assert_allclose(out.rotations, rot, atol=1e-9)
+
+
+def test_alignment_needs_the_distance(flight):
+    vo = VOTrajectory(flight["pos"][:50], flight["rot"][:50], np.zeros(50, bool), np.arange(50))
+    with pytest.raises(ValueError, match="distance_m"):
+        align_to_ground_truth(vo, flight["pos"][:50], distance_m=100.0)
+
+
+@pytest.mark.parametrize("gap", [(100, 4, 2), (100, 14, 2)], ids=["short-bridged", "long-reinitialised"])
+def test_tracking_loss_is_detected_and_survived(flight, gap):
+    start, black, noise = gap
+    frames = list(flight["frames"])
+    rng = np.random.default_rng(2)
+    bad = range(start, start + black + noise)
+    for i in bad:
+        frames[i] = np.zeros_like(frames[i]) if i < start + black else rng.integers(0, 256, frames[i].shape, dtype=np.uint8)
+    vo = MonocularVO(flight["k"], max_gap=10).run(frames)
+    assert vo.lost[list(bad)].all()
+    assert not vo.lost[: start].any() and vo.lost.sum() <= len(bad) + 2
+    assert np.isfinite(vo.positions).all() and np.isfinite(vo.rotations).all()
+    assert (vo.keyframes > bad[-1]).sum() >= 3  # tracking resumed after the gap
+    traj = align_to_ground_truth(vo, flight["pos"], flight["rot"])
+    err = np.linalg.norm(traj.positions - flight["pos"], axis=1)
+    assert err[-1] < 0.10 * _path_length(flight["pos"])
+
+
+def test_total_failure_raises(flight):
+    blank = [np.zeros_like(f) for f in flight["frames"][:30]]
+    with pytest.raises(RuntimeError, match="failed on all 30 frames"):
+        MonocularVO(flight["k"]).run(blank)
+
+
+def test_noise_model_vo_drifts(flight):
+    pos, rot = flight["pos"], flight["rot"]
+    exact = noise_model_vo(pos, rot, np.random.default_rng(0), sigma_p=0.0, sigma_deg=0.0, scale_bias=0.0)
+    np.testing.assert_allclose(exact.positions, pos, atol=1e-9)
+    np.testing.assert_allclose(exact.rotations, rot, atol=1e-9)
+    errs = np.array([np.linalg.norm(noise_model_vo(pos, rot, np.random.default_rng(s)).positions - pos, axis=1) for s in range(20)])
+    assert errs.shape == (20, len(pos))
+    mean = errs.mean(0)
+    assert mean[0] == 0.0 and mean[len(pos) // 4] < mean[len(pos) // 2] < mean[-1]
+    assert mean[-1] > 0.5  # metres: the default noise drifts visibly over ~150 m
