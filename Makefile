@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-all bench demo data-demo data-cpu clean
+.PHONY: install test test-all bench bench-generate bench-train bench-geoloc demo data-demo data-cpu clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +21,19 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -q -m ''
 
-bench: $(STAMP)
+demo: $(STAMP)
+	$(PY) -m xview.demo
+
+bench: bench-generate bench-train bench-geoloc
+
+bench-generate: $(STAMP)
 	$(PY) benchmarks/bench_generate.py
+
+bench-train: $(STAMP)
+	$(PY) benchmarks/bench_train.py
+
+bench-geoloc: $(STAMP)
+	$(PY) benchmarks/bench_geoloc.py
 
 data-demo: $(STAMP)
 	$(PY) -m xview.sim.generate dataset=demo

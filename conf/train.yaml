@@ -5,6 +5,7 @@ defaults:
   - hydra: default
   - dataset: demo          # the dataset preset; prepare_data generates it when data.data_dir lacks it
   - data: pairs
+  - optimizer: sgd
   - model: camera_hybrid
   - trainer: cpu
   - logger: tensorboard

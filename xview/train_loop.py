@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import hydra.errors
 import lightning as L
 from omegaconf import DictConfig, OmegaConf, open_dict
 
@@ -73,6 +74,17 @@ def _plain(cfg: Any) -> dict:
     return OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
 
 
+def build(node: DictConfig, **kwargs: Any) -> Any:
+    """``hydra.utils.instantiate``, raising our own clear errors (bad value, missing file) unwrapped."""
+    try:
+        return hydra.utils.instantiate(node, **kwargs)
+    except hydra.errors.InstantiationException as e:
+        cause = e.__cause__
+        if isinstance(cause, (ValueError, FileNotFoundError)):
+            raise cause from None
+        raise
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Fit and test one run; returns the metrics and the best checkpoint path."""
     resolve_monitor(cfg)
@@ -85,11 +97,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         atomic_write_bytes(out / RUN_CONFIG, OmegaConf.to_yaml(cfg, resolve=True).encode())
 
     cls = model_class(cfg)
-    datamodule = hydra.utils.instantiate(cfg.data, mode=cls.pair_mode)
-    model = hydra.utils.instantiate(cfg.model)
-    callbacks = [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None and "_target_" in c]
-    loggers = [hydra.utils.instantiate(c) for c in (cfg.get("logger") or {}).values() if c is not None and "_target_" in c]
-    trainer: L.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    datamodule = build(cfg.data, mode=cls.pair_mode)
+    model = build(cfg.model)
+    callbacks = [build(c) for c in (cfg.get("callbacks") or {}).values() if c is not None and "_target_" in c]
+    loggers = [build(c) for c in (cfg.get("logger") or {}).values() if c is not None and "_target_" in c]
+    trainer: L.Trainer = build(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
     if cfg.get("train", True):
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)

@@ -87,15 +87,16 @@ def distance_histogram_figure(match: np.ndarray, non_match: np.ndarray, title: s
     return fig
 
 
-def save_figure(fig, path: str | Path) -> Path:
-    """Save a matplotlib figure as PNG (atomically) and close it."""
+def save_figure(fig, path: str | Path, close: bool = True) -> Path:
+    """Save a matplotlib figure as PNG (atomically), and close it unless ``close=False``."""
     import io
 
     from xview.io import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
-    _figure().close(fig)
+    if close:
+        _figure().close(fig)
     atomic_write_bytes(path, buf.getvalue())
     return Path(path)
 

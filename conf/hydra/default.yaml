@@ -6,3 +6,6 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+callbacks:
+  best_result:
+    _target_: xview.sweep.BestResult   # multiruns: <sweep dir>/best.yaml names the best job

@@ -1,11 +1,8 @@
 # The paper's camera-hybrid network (§III-B, SPEC §4).
 _target_: xview.models.camera.CameraHybrid
-optimizer:
-  _target_: torch.optim.SGD
-  _partial_: true
+_convert_: all             # plain lists and dicts in checkpoints' hparams
+optimizer:                # the rest comes from the optimizer group (conf/optimizer/)
   lr: 3.0e-5               # §III-B
-  momentum: 0.9            # not stated in the paper
-  weight_decay: 0.0
 scheduler:
   _target_: torch.optim.lr_scheduler.StepLR
   _partial_: true

@@ -1,11 +1,8 @@
 # The camera-regression baseline (Melekhov et al. 2017; paper §IV-A).
 _target_: xview.models.camera.CameraRegression
-optimizer:
-  _target_: torch.optim.SGD
-  _partial_: true
+_convert_: all             # plain lists and dicts in checkpoints' hparams
+optimizer:                # the rest comes from the optimizer group (conf/optimizer/)
   lr: 3.0e-5               # trained like the hybrid (§IV-A)
-  momentum: 0.9
-  weight_decay: 0.0
 scheduler:
   _target_: torch.optim.lr_scheduler.StepLR
   _partial_: true

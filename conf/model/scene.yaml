@@ -1,11 +1,8 @@
 # The scene-localization network (§III-A, SPEC §4).
 _target_: xview.models.scene.SceneModel
-optimizer:
-  _target_: torch.optim.SGD
-  _partial_: true
+_convert_: all             # plain lists and dicts in checkpoints' hparams
+optimizer:                # the rest comes from the optimizer group (conf/optimizer/)
   lr: 1.0e-5               # §III-A
-  momentum: 0.9            # not stated in the paper
-  weight_decay: 0.0
 scheduler:
   _target_: torch.optim.lr_scheduler.StepLR
   _partial_: true

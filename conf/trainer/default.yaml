@@ -2,6 +2,7 @@ _target_: lightning.pytorch.trainer.Trainer
 default_root_dir: ${paths.output_dir}
 min_epochs: 1
 max_epochs: 30
+max_time: null            # "DD:HH:MM:SS" stops fitting after that long
 accelerator: cpu
 devices: 1
 precision: 32-true

@@ -39,7 +39,10 @@ class ImageLoader:
         self.std = np.asarray(std, np.float32).reshape(1, 1, 3) * 255.0
 
     def __call__(self, path, rot90: int = 0) -> torch.Tensor:
-        img = read_image(path)
+        return self.tensor(read_image(path), rot90)
+
+    def tensor(self, img: np.ndarray, rot90: int = 0) -> torch.Tensor:
+        """An RGB uint8 image (H, W, 3), rotated ``rot90``·90° counter-clockwise, as a network input."""
         if rot90 % 4:
             img = np.rot90(img, rot90)
         if img.shape[:2] != (self.size, self.size):
@@ -111,7 +114,13 @@ class SceneDataset(Dataset):
 
 
 def _negatives(split: Split, min_distance_m: float) -> list[np.ndarray]:
-    """Indices of valid non-matching satellite images for each pair."""
+    """Indices of valid non-matching satellite images for each pair.
+
+    Same city and ≥ ``min_distance_m`` away (paper); where a city has none (tiny
+    datasets), other cities', else the farthest of its own, with a warning.
+    """
+    if len(split) < 2:
+        raise ValueError(f"split {split.name} has {len(split)} pair: the scene network needs non-matching pairs; generate more pairs")
     out = []
     warned = False
     for i in range(len(split)):
@@ -120,10 +129,10 @@ def _negatives(split: Split, min_distance_m: float) -> list[np.ndarray]:
         ok = np.nonzero(same & (d >= min_distance_m))[0]
         if ok.size == 0:
             ok = np.nonzero(~same)[0]
+            if ok.size == 0:
+                ok = np.array([int(np.argmax(np.where(same, d, -1.0)))])
             if not warned:
-                log.warning("split %s: pair %s has no satellite image >= %.0f m away in its city; non-matching images come from other cities", split.name, split.pair_ids[i], min_distance_m)
+                log.warning("split %s: pair %s has no satellite image >= %.0f m away in its city; using other cities or the farthest image (generate more pairs)", split.name, split.pair_ids[i], min_distance_m)
                 warned = True
-        if ok.size == 0:
-            raise ValueError(f"split {split.name}: no satellite image is >= {min_distance_m} m from pair {split.pair_ids[i]}; the scene network needs non-matching pairs (generate more pairs or a larger dataset.world.cuboid_m)")
         out.append(ok)
     return out

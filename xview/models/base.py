@@ -27,14 +27,15 @@ class XviewModule(L.LightningModule):
     #: Validation scalars shown beside the hparams in TensorBoard.
     hparam_metrics: tuple[str, ...] = ("val/loss",)
 
-    def __init__(self, optimizer: Callable[..., torch.optim.Optimizer], scheduler: Callable[..., Any] | None = None):
+    def __init__(self, optimizer: Callable[..., torch.optim.Optimizer] | None = None, scheduler: Callable[..., Any] | None = None):
         super().__init__()
         self._optimizer_factory = optimizer
         self._scheduler_factory = scheduler
 
     def configure_optimizers(self):
-        params = [p for p in self.parameters()]
-        opt = self._optimizer_factory(params=params)
+        if self._optimizer_factory is None:
+            raise ValueError(f"{type(self).__name__} was built without an optimizer (model.optimizer); it can evaluate but not train")
+        opt = self._optimizer_factory(params=list(self.parameters()))
         if self._scheduler_factory is None:
             return opt
         return {"optimizer": opt, "lr_scheduler": {"scheduler": self._scheduler_factory(optimizer=opt), "interval": "epoch"}}
@@ -47,7 +48,8 @@ class XviewModule(L.LightningModule):
         # joins them by tag name).
         for logger in self.loggers:
             if isinstance(logger, L.pytorch.loggers.TensorBoardLogger):
-                logger.log_hyperparams(self.hparams, {tag: float("nan") for tag in self.hparam_metrics})
+                params = {**self.hparams, "optimizer": _describe(self._optimizer_factory), "scheduler": _describe(self._scheduler_factory)}
+                logger.log_hyperparams(params, {tag: float("nan") for tag in self.hparam_metrics})
 
     def tensorboard(self):
         """The TensorBoard SummaryWriter, or None when no TensorBoard logger is attached."""
@@ -66,7 +68,16 @@ def load_checkpoint(path: str | Path, cls: type[XviewModule], slot: str = "ckpt_
     found = blob.get("xview_model") if isinstance(blob, dict) else None
     if found != cls.__name__:
         raise ValueError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {cls.__name__}; give a checkpoint trained with model={_config_name(cls)}")
-    return cls.load_from_checkpoint(path, map_location="cpu")
+    return cls.load_from_checkpoint(path, map_location="cpu", weights_only=False)  # our own checkpoint: its class was checked above
+
+
+def _describe(factory: Any) -> str:
+    """``AdamW(lr=0.0001, weight_decay=0.0001)`` for a partial optimiser or scheduler."""
+    if factory is None:
+        return "none"
+    func = getattr(factory, "func", factory)
+    kw = ", ".join(f"{k}={v}" for k, v in sorted(getattr(factory, "keywords", {}).items()))
+    return f"{getattr(func, '__name__', str(func))}({kw})"
 
 
 def _config_name(cls: type) -> str:

@@ -98,6 +98,9 @@ class CameraModel(XviewModule):
         self._eval_step(batch, batch_idx, "test")
 
     def _log_errors(self, errors: PairErrors, stage: str) -> None:
+        if self.trainer.sanity_checking:  # a couple of batches: not worth a point on the curves
+            errors.reset()
+            return
         self.log_dict({f"{stage}/{k}": v for k, v in errors.compute().items()}, prog_bar=False)
         errors.reset()
 
@@ -136,7 +139,7 @@ class CameraHybrid(CameraModel):
 
     def __init__(
         self,
-        optimizer,
+        optimizer=None,
         scheduler=None,
         alpha: float = 30.0,
         beta: float = 1.0,
@@ -164,7 +167,7 @@ class CameraHybrid(CameraModel):
             raise ValueError(f"model.heading_loss={heading_loss!r}: use wrapped or plain")
         if freeze_trunk_epochs < 0:
             raise ValueError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
-        self.save_hyperparameters()
+        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         dim = self._init_common(pretrained, True, image_size, channels_last)
         self.cell_head = mlp(dim, hidden, num_cells, dropout)
         self.pose_head = mlp(dim, hidden, 3, dropout)
@@ -221,7 +224,7 @@ class CameraRegression(CameraModel):
 
     def __init__(
         self,
-        optimizer,
+        optimizer=None,
         scheduler=None,
         beta: float = 1.0,
         gamma: float = 0.5,
@@ -239,7 +242,7 @@ class CameraRegression(CameraModel):
         super().__init__(optimizer, scheduler)
         if heading_loss not in ("wrapped", "plain"):
             raise ValueError(f"model.heading_loss={heading_loss!r}: use wrapped or plain")
-        self.save_hyperparameters()
+        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         dim = self._init_common(pretrained, False, image_size, channels_last)
         self.fc = nn.Linear(dim, 5)
 

@@ -21,11 +21,11 @@ class SceneModel(XviewModule):
     monitor = ("val/auroc", "max")
     hparam_metrics = ("val/auroc", "val/loss", "val/d_match", "val/d_non_match")
 
-    def __init__(self, optimizer, scheduler=None, margin: float = 100.0, pretrained: str | None = None, dropout: float = 0.5, channels_last: bool = False):
+    def __init__(self, optimizer=None, scheduler=None, margin: float = 100.0, pretrained: str | None = None, dropout: float = 0.5, channels_last: bool = False):
         super().__init__(optimizer, scheduler)
         if margin <= 0:
             raise ValueError(f"model.margin={margin}: must be > 0")
-        self.save_hyperparameters()
+        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         self.uav_branch = AlexNetFeatures(dropout)  # f_A
         self.sat_branch = AlexNetFeatures(dropout)  # f_B
         load_pretrained(self.uav_branch, pretrained, "scene UAV branch")

@@ -1,0 +1,16 @@
+# Pair-level evaluation (Table I) and the scene network's histograms, ROC-AUC and retrieval:
+#   python evaluate.py dataset=<demo|cpu|paper> hybrid_ckpt=... regression_ckpt=... scene_ckpt=...
+defaults:
+  - paths: default
+  - hydra: default
+  - dataset: demo
+  - _self_
+
+task_name: evaluate
+data_dir: ${paths.data_dir}/${dataset.name}   # any dataset in the format of docs/DATASET.md
+hybrid_ckpt: null          # model=camera_hybrid checkpoint
+regression_ckpt: null      # model=camera_regression checkpoint
+scene_ckpt: null           # model=scene checkpoint
+splits: [val, test]        # val: seen cities; test: unseen cities (paper Table I)
+batch_size: 32
+num_workers: 2

@@ -1,0 +1,30 @@
+# The simulated flight of Table II (paper §IV-B):
+#   python simulate_flight.py dataset=<demo|cpu|paper> scene_ckpt=... hybrid_ckpt=... regression_ckpt=...
+#   python simulate_flight.py -m geoloc.k=1,5,9,16 ...      # sweep k
+defaults:
+  - paths: default
+  - hydra: default
+  - dataset: demo
+  - _self_
+
+task_name: simulate_flight
+flight_name: paper
+flight_dir: ${paths.data_dir}/${dataset.name}/flights/${flight_name}
+scene_ckpt: null           # model=scene checkpoint (all geolocalization variants weigh by its distances)
+hybrid_ckpt: null          # model=camera_hybrid checkpoint
+regression_ckpt: null      # model=camera_regression checkpoint
+variants: [vo, vo_scene, vo_regression, vo_hybrid]   # Table II rows; drop those you have no checkpoint for
+
+geoloc:                    # SPEC §5
+  k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)
+  min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
+fusion:                    # SPEC §6
+  correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
+  process_noise: 0.01      # Q = diag(0.01 x 6)
+  init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
+  gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
+vo:
+  kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
+  align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth
+  seed: 0
+  params: {}               # MonocularVO keyword settings (xview/vo.py)

@@ -1,0 +1,25 @@
+"""Simulate the flight of Table II: ``python simulate_flight.py scene_ckpt=... hybrid_ckpt=... regression_ckpt=...``.
+
+VO alone and VO fused with each cross-view geolocalization variant; writes
+Table II (JSON, Markdown), trajectory and error plots (PNG, TensorBoard) into
+the run folder. See README.md.
+"""
+
+import sys
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from xview.flight_sim import simulate
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="flight")
+def main(cfg: DictConfig) -> float:
+    summary = simulate(OmegaConf.to_container(cfg, resolve=True), Path(cfg.paths.output_dir), " ".join(["python simulate_flight.py", *sys.argv[1:]]))
+    best = summary["results"].get("vo_hybrid") or next(iter(summary["results"].values()))
+    return best["position_rmse_m"]
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,153 @@
+"""Evaluation, cached geolocalization and the simulated flight, on tiny checkpoints."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tests.test_flight import FLIGHT, cfgs
+from tests.test_train import train_cfg
+from xview.data.datasets import ImageLoader
+from xview.evaluation import evaluate
+from xview.flight_sim import load_flight, make_geolocalizer, simulate
+from xview.geoloc import SatelliteDatabase
+from xview.io import read_image
+from xview.sim import generate as gen
+from xview.sim.flight import generate_flight
+from xview.train_loop import train
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = [
+    "dataset.camera.width_px=96",
+    "dataset.camera.height_px=96",
+    "dataset.satellite.size_px=64",
+    "dataset.counts.train=8",
+    "dataset.counts.val=4",
+    "dataset.counts.test=4",
+]
+SHORT = ("debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1.0", "test=false", "logger=csv")
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    """A tiny dataset with a flight and one checkpoint of each model."""
+    root = tmp_path_factory.mktemp("pipeline")
+    ds, fl = cfgs(*DATA)
+    data = gen.generate(ds, root / "data" / "tiny", root=ROOT, progress=False)
+    flight = generate_flight(ds, fl, data, progress=False)
+    ckpts = {}
+    for model in ("scene", "camera_hybrid", "camera_regression"):
+        out = root / "runs" / model
+        result = train(train_cfg(root / "data", out, f"model={model}", *SHORT, *[f"dataset.{o.split('.', 1)[1]}" for o in DATA], "dataset.world.cuboid_m=320", "dataset.world.test=[detroit]", *_flight_geometry()))
+        ckpts[model] = {"path": result["best_ckpt"], "metrics": result["metrics"]}
+    return {"root": root, "data": data, "flight": flight, "ckpts": ckpts}
+
+
+def _flight_geometry() -> list[str]:
+    from tests.test_flight import DATA as FLIGHT_DATA
+
+    return [o for o in FLIGHT_DATA if "counts" not in o and "cuboid" not in o and "world.test" not in o]
+
+
+def test_evaluate_agrees_with_the_validation_metrics_of_training(world, tmp_path):
+    res = evaluate({"data_dir": str(world["data"]), "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"], "regression_ckpt": world["ckpts"]["camera_regression"]["path"], "scene_ckpt": world["ckpts"]["scene"]["path"], "splits": ["val", "test"], "batch_size": 4, "num_workers": 0}, tmp_path)
+    for model, row in (("camera_hybrid", "hybrid"), ("camera_regression", "regression")):
+        logged = world["ckpts"][model]["metrics"]
+        for name in ("horizontal_m_mean", "vertical_m_mean", "heading_deg_mean", "tilt_deg_mean"):
+            assert res["camera"][row]["val"][name] == pytest.approx(logged[f"val/{name}"], rel=1e-4, abs=1e-3), (model, name)
+    assert res["scene"]["val"]["auroc"] == pytest.approx(world["ckpts"]["scene"]["metrics"]["val/auroc"], abs=1e-4)
+    assert 0.0 <= res["scene"]["test"]["recall@1"] <= res["scene"]["test"]["recall@5"] <= 1.0
+    table = (tmp_path / "table_i.md").read_text()
+    assert "hybrid, test (unseen cities)" in table and "regression, validation (seen cities)" in table
+    assert (tmp_path / "pairs_hybrid_test.csv").exists() and (tmp_path / "scene_distances_val.png").exists()
+    assert json.loads((tmp_path / "metrics.json").read_text())["camera"]["hybrid"]["test"]
+
+
+def test_evaluate_refuses_a_checkpoint_in_the_wrong_slot(world, tmp_path):
+    with pytest.raises(ValueError, match="hybrid_ckpt=.*SceneModel checkpoint, not a CameraHybrid"):
+        evaluate({"data_dir": str(world["data"]), "hybrid_ckpt": world["ckpts"]["scene"]["path"], "splits": ["val"], "batch_size": 4, "num_workers": 0}, tmp_path)
+
+
+@pytest.mark.parametrize("variant", ["vo_scene", "vo_hybrid", "vo_regression"])
+def test_cached_geolocalization_equals_running_the_full_networks(world, variant):
+    ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"], "regression_ckpt": world["ckpts"]["camera_regression"]["path"]}
+    db = SatelliteDatabase.load(world["flight"])
+    geo = make_geolocalizer(variant, db, ckpts, {"k": 3})
+    flight = load_flight(world["flight"])
+    for i in (5, 40):
+        img = read_image(flight.frames[i])
+        a, b = geo.correct(img, flight.positions[i, :2]), geo.correct_naive(img, flight.positions[i, :2])
+        np.testing.assert_allclose(a.position[a.measured[:3]], b.position[b.measured[:3]], rtol=1e-4, atol=1e-3)
+        np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-3, atol=1e-3)
+        if a.measured[3]:
+            assert abs(a.heading_deg - b.heading_deg) < 1e-2 and abs(a.tilt_deg - b.tilt_deg) < 1e-3
+    # The database features are stored beside the database and reused.
+    assert list(world["flight"].glob("satdb_features_*.pt"))
+
+
+def test_k_larger_than_the_database_is_refused(world):
+    db = SatelliteDatabase.load(world["flight"])
+    with pytest.raises(ValueError, match=r"geoloc\.k=.*size of the satellite database"):
+        make_geolocalizer("vo_scene", db, {"scene_ckpt": world["ckpts"]["scene"]["path"]}, {"k": len(db) + 1})
+
+
+def test_flight_without_database_is_refused(world, tmp_path):
+    with pytest.raises(FileNotFoundError, match="no satellite database"):
+        SatelliteDatabase.load(tmp_path)
+
+
+def _flight_cfg(world, **over) -> dict:
+    cfg = {
+        "flight_dir": str(world["flight"]),
+        "scene_ckpt": world["ckpts"]["scene"]["path"],
+        "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"],
+        "regression_ckpt": world["ckpts"]["camera_regression"]["path"],
+        "variants": ["vo", "vo_scene", "vo_regression", "vo_hybrid"],
+        "geoloc": {"k": 2, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0]},
+        "fusion": {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None},
+        "vo": {"kind": "opencv", "align_distance_m": 100.0, "seed": 0, "params": {}},
+    }
+    cfg.update(over)
+    return cfg
+
+
+def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
+    summary = simulate(_flight_cfg(world), tmp_path)
+    assert set(summary["results"]) == {"vo", "vo_scene", "vo_regression", "vo_hybrid"}
+    for r in summary["results"].values():
+        assert all(np.isfinite(v) for v in r.values())
+    assert summary["stats"]["vo_hybrid"]["corrections"] > 0 and summary["stats"]["vo"]["corrections"] == 0
+    # VO alone stays close over this short flight (it was aligned on the first 100 m).
+    assert summary["results"]["vo"]["position_rmse_m"] < 20.0
+    for f in ("table_ii.json", "table_ii.md", "trajectories.png", "errors.png", "trajectories.csv"):
+        assert (tmp_path / f).exists(), f
+    assert "VO + camera hybrid" in (tmp_path / "table_ii.md").read_text()
+    assert list((tmp_path / "tensorboard").glob("events.*"))
+
+
+def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
+    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
+    c = world["ckpts"]
+    cmd = [
+        sys.executable, "simulate_flight.py", "-m", "geoloc.k=1,2", f"flight_dir={world['flight']}",
+        f"scene_ckpt={c['scene']['path']}", f"hybrid_ckpt={c['camera_hybrid']['path']}", "variants=[vo,vo_hybrid]", "vo.kind=noise_model",
+    ]  # fmt: skip
+    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    sweep = next((tmp_path / "outputs" / "simulate_flight" / "multiruns").iterdir())
+    ks = sorted(json.loads((d / "table_ii.json").read_text())["k"] for d in sweep.iterdir() if (d / "table_ii.json").exists())
+    assert ks == [1, 2]
+
+
+def test_bad_vo_kind_and_missing_checkpoint(world, tmp_path):
+    with pytest.raises(ValueError, match="vo.kind"):
+        simulate(_flight_cfg(world, variants=["vo"], vo={"kind": "magic", "align_distance_m": 100.0}), tmp_path)
+    with pytest.raises(ValueError, match="needs hybrid_ckpt"):
+        simulate(_flight_cfg(world, hybrid_ckpt=None), tmp_path)

@@ -1,0 +1,331 @@
+"""Training through train.py's own config composition: every model, every experiment, sweeps, resume."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf, open_dict
+
+from tests.test_generate import TINY, dataset_cfg
+from xview import geometry as G
+from xview.data.datamodule import PairDataModule
+from xview.data.datasets import ImageLoader, PairDataset
+from xview.data.format import open_dataset
+from xview.models.backbone import AlexNetFeatures, AlexNetTrunk, load_pretrained
+from xview.models.base import load_checkpoint
+from xview.models.camera import CameraHybrid
+from xview.models.losses import angle_l1, contrastive_loss
+from xview.models.metrics import PairErrors, pair_errors
+from xview.models.scene import SceneModel
+from xview.sim import generate as gen
+from xview.train_loop import train
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ("camera_hybrid", "camera_regression", "scene")
+EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
+TRAIN_DATA = [o for o in TINY if "counts" not in o] + ["dataset.world.cuboid_m=250", "dataset.counts.train=8", "dataset.counts.val=4", "dataset.counts.test=4"]
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("data")
+    cfg = dataset_cfg(*TRAIN_DATA)
+    gen.generate(cfg, root / cfg["name"], root=ROOT, progress=False)
+    return root
+
+
+def train_cfg(data_dir: Path, out: Path, *overrides: str):
+    """The real train.yaml, shrunk: tiny dataset, 64 px, CPU, a tmp run folder."""
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(
+            "train",
+            return_hydra_config=True,
+            overrides=[
+                *overrides,
+                *TRAIN_DATA,
+                f"paths.data_dir={data_dir}",
+                f"paths.root_dir={ROOT}",
+                f"paths.output_dir={out}",
+                "data.image_size=64",
+                "data.batch_size=4",
+                "data.num_workers=0",
+                "trainer.accelerator=cpu",
+                "callbacks.progress_bar=null",
+            ],
+        )
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        del cfg.hydra
+    return cfg
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_fast_dev_run_each_model(model, data_dir, tmp_path):
+    result = train(train_cfg(data_dir, tmp_path, f"model={model}", "debug=fdr"))
+    assert np.isfinite(result["metrics"]["train/loss"])
+    assert any(k.startswith("test/") for k in result["metrics"])
+    assert json.loads((tmp_path / "metrics.json").read_text())["metric"] == result["metric"]
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_experiment_composes_and_runs_one_step(experiment, data_dir, tmp_path):
+    cfg = train_cfg(data_dir, tmp_path, f"experiment={experiment}", "debug=fdr", "trainer.precision=bf16-mixed", "trainer.max_time=null")
+    assert cfg.dataset.name == "tiny"
+    with open_dict(cfg):
+        cfg.trainer.devices = 1
+    train(cfg)
+
+
+def test_config_typo_is_an_error(data_dir, tmp_path):
+    with pytest.raises(ConfigCompositionException, match="alpah"):
+        train_cfg(data_dir, tmp_path, "model.alpah=3")
+
+
+def test_num_cells_must_be_square(data_dir, tmp_path):
+    with pytest.raises(ValueError, match="num_cells=15"):
+        train(train_cfg(data_dir, tmp_path, "model.num_cells=15", "debug=fdr"))
+
+
+def test_missing_dataset_says_what_to_do(tmp_path):
+    cfg = train_cfg(tmp_path / "nowhere", tmp_path / "out", "debug=fdr", "data.generate=null")
+    with pytest.raises(FileNotFoundError, match="xview.sim.generate"):
+        train(cfg)
+
+
+def test_missing_dataset_is_generated_when_configured(tmp_path):
+    result = train(train_cfg(tmp_path / "data", tmp_path / "out", "debug=fdr"))
+    assert (tmp_path / "data" / "tiny" / "manifest.json").exists() and np.isfinite(result["metrics"]["train/loss"])
+
+
+def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir, tmp_path):
+    common = ("debug=limit", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1", "test=false", "logger=csv")
+    train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1"))
+    assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["epoch"] == 0
+    train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=2", "ckpt_path=last"))
+    ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
+    assert ckpt["epoch"] == 1 and ckpt["global_step"] == 2
+    with pytest.raises(ValueError, match=r"model\.alpha: 30\.0 -> 10\.0"):
+        train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=3", "ckpt_path=last", "model.alpha=10"))
+
+
+def test_checkpoint_of_another_model_is_refused(data_dir, tmp_path):
+    train(train_cfg(data_dir, tmp_path, "model=camera_regression", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "logger=csv"))
+    with pytest.raises(ValueError, match="CameraRegression checkpoint, not a CameraHybrid"):
+        load_checkpoint(tmp_path / "checkpoints" / "last.ckpt", CameraHybrid, "hybrid_ckpt")
+
+
+def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
+    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
+    cmd = [sys.executable, "train.py", "-m", "model.alpha=10,30", "debug=fdr", *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
+    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    sweep = next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+    jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit())
+    assert len(jobs) == 2 and all((j / "metrics.json").exists() for j in jobs)
+    best = OmegaConf.load(sweep / "best.yaml")
+    assert best.metric == "val/horizontal_m_mean" and len(best.jobs) == 2 and best.best.overrides
+
+
+def test_failed_job_does_not_stop_the_sweep(data_dir, tmp_path):
+    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
+    cmd = [sys.executable, "train.py", "-m", "model.num_cells=15,16", "debug=fdr", *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
+    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    sweep = next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+    assert (sweep / "0" / "failed.txt").exists() and "num_cells=15" in (sweep / "0" / "failed.txt").read_text()
+    assert (sweep / "1" / "metrics.json").exists()
+
+
+def test_tensorboard_shows_pairs_histograms_and_hparams(data_dir, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    for model, tag in (("camera_hybrid", "val/pairs"), ("scene", "val/distance_match")):
+        out = tmp_path / model
+        train(train_cfg(data_dir, out, f"model={model}", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false"))
+        events = EventAccumulator(str(out / "tensorboard"), size_guidance={"images": 0, "histograms": 0}).Reload()
+        tags = events.Tags()
+        assert tag in tags["images"] + tags["histograms"], tags
+        assert "lr-AdamW" in tags["scalars"] or any(t.startswith("lr-") for t in tags["scalars"])
+        assert any(t.startswith("val/") for t in tags["scalars"])
+        assert (out / "tensorboard").glob("events.*")
+    hp = [p for p in (tmp_path / "scene" / "tensorboard").rglob("events.*")]
+    assert hp
+
+
+# -- Places365 loader ------------------------------------------------------------
+def _places365_state(rng_seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(rng_seed)
+    state = {f"module.{k}": torch.randn(v.shape, generator=g) for k, v in AlexNetFeatures().state_dict().items()}
+    state["module.classifier.6.weight"] = torch.randn(365, 4096, generator=g)
+    state["module.classifier.6.bias"] = torch.randn(365, generator=g)
+    return state
+
+
+def test_places365_checkpoint_loads_into_both_backbones(tmp_path):
+    state = _places365_state()
+    path = tmp_path / "alexnet_places365.pth.tar"
+    torch.save({"epoch": 90, "arch": "alexnet", "state_dict": state}, path)
+    full, trunk = AlexNetFeatures(), AlexNetTrunk(last_pool=False)
+    load_pretrained(full, path)
+    load_pretrained(trunk, path)
+    assert torch.equal(full.classifier[4].weight, state["module.classifier.4.weight"])
+    assert torch.equal(trunk.features[10].weight, state["module.features.10.weight"])
+    plain = tmp_path / "plain.pt"
+    torch.save({k.removeprefix("module."): v for k, v in state.items()}, plain)
+    load_pretrained(AlexNetFeatures(), plain)
+
+
+def test_wrong_checkpoints_are_refused_with_key_names(tmp_path):
+    state = _places365_state()
+    del state["module.features.3.weight"]
+    state["module.features.3.bias"] = torch.zeros(7)
+    state["module.extra.weight"] = torch.zeros(1)
+    path = tmp_path / "bad.pth.tar"
+    torch.save({"state_dict": state}, path)
+    with pytest.raises(ValueError, match=r"missing keys \['features.3.weight'\].*unexpected keys \['extra.weight'\].*features.3.bias"):
+        load_pretrained(AlexNetFeatures(), path)
+    with pytest.raises(FileNotFoundError, match="model.pretrained"):
+        load_pretrained(AlexNetTrunk(), tmp_path / "none.pth")
+    (tmp_path / "junk.pth").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable torch checkpoint"):
+        load_pretrained(AlexNetTrunk(), tmp_path / "junk.pth")
+
+
+# -- loss and metric identities ------------------------------------------------
+def test_heading_error_across_the_seam():
+    e = pair_errors(torch.zeros(2, 3), torch.zeros(2, 3), torch.tensor([179.0, -170.0]), torch.tensor([-179.0, 175.0]), torch.zeros(2), torch.zeros(2))
+    assert torch.allclose(e["heading_deg"], torch.tensor([2.0, 15.0]))
+    assert torch.allclose(angle_l1(torch.tensor([179.0]), torch.tensor([-179.0])), torch.tensor([2.0]))
+    assert torch.allclose(angle_l1(torch.tensor([179.0]), torch.tensor([-179.0]), wrapped=False), torch.tensor([358.0]))
+
+
+def test_pair_errors_metric_means_medians_recalls():
+    m = PairErrors()
+    rel = torch.zeros(4, 3)
+    rel_hat = torch.tensor([[3.0, 4.0, 0.0], [30.0, 40.0, 2.0], [0.0, 10.0, -1.0], [0.0, 0.0, 0.0]])
+    m.update(rel_hat[:2], rel[:2], torch.zeros(2), torch.zeros(2), torch.ones(2), torch.zeros(2))
+    m.update(rel_hat[2:], rel[2:], torch.zeros(2), torch.zeros(2), torch.ones(2), torch.zeros(2))
+    out = m.compute()
+    assert torch.isclose(out["horizontal_m_mean"], torch.tensor((5 + 50 + 10 + 0) / 4))
+    assert torch.isclose(out["vertical_m_mean"], torch.tensor(0.75))
+    assert torch.isclose(out["recall_25m"], torch.tensor(0.75)) and torch.isclose(out["recall_50m"], torch.tensor(1.0))
+    assert torch.isclose(out["tilt_deg_median"], torch.tensor(1.0))
+
+
+def test_contrastive_loss_on_known_distances():
+    d = torch.tensor([3.0, 50.0, 120.0, 0.0])
+    l = torch.tensor([1, 0, 0, 1])
+    expected = (9.0 + 50.0**2 + 0.0 + 0.0) / 4
+    assert torch.isclose(contrastive_loss(d, l, 100.0), torch.tensor(expected))
+
+
+def test_rotation_augmentation_keeps_labels_consistent(data_dir):
+    split = open_dataset(data_dir / "tiny").splits["train"]
+    ds = PairDataset(split, ImageLoader(32, (0, 0, 0), (1 / 255, 1 / 255, 1 / 255)), rotations="all4")
+    assert len(ds) == 4 * len(split)
+    for index in range(8):
+        item = ds[index]
+        i, k = index // 4, index % 4
+        rel = G.relative_position(item["rel"][2].double(), item["heading"].double(), item["tilt"].double())
+        assert torch.allclose(item["rel"].double(), rel, atol=1e-3)  # rel_xy = −z·tanθ·(sinψ, cosψ)
+        raw = torch.from_numpy(np.rot90(ImageLoader(32, (0, 0, 0), (1 / 255, 1 / 255, 1 / 255))(split.sat_paths[i]).numpy(), k, axes=(1, 2)).copy())
+        assert torch.allclose(item["sat"], raw)
+
+
+def test_corrupt_image_and_missing_file_are_named(data_dir, tmp_path):
+    import shutil
+
+    copy = tmp_path / "tiny"
+    shutil.copytree(data_dir / "tiny", copy)
+    rows = (copy / "train" / "labels.csv").read_text().splitlines()
+    first_uav = rows[1].split(",")[2]
+    (copy / first_uav).write_bytes(b"garbage")
+    ds = PairDataset(open_dataset(copy).splits["train"], ImageLoader(32, (0, 0, 0), (1, 1, 1)))
+    with pytest.raises(ValueError, match=first_uav.split("/")[-1]):
+        ds[0]
+    (copy / first_uav).unlink()
+    with pytest.raises(FileNotFoundError, match=r"row 2 .*uav_image"):
+        open_dataset(copy)
+
+
+def test_labels_that_disagree_with_poses_are_named(data_dir, tmp_path):
+    import shutil
+
+    copy = tmp_path / "tiny"
+    shutil.copytree(data_dir / "tiny", copy)
+    path = copy / "val" / "labels.csv"
+    lines = path.read_text().splitlines()
+    cells = lines[2].split(",")
+    cells[-3] = str(float(cells[-3]) + 5.0)  # rel_x off by 5 m
+    lines[2] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=r"labels.csv row 3 .*disagree"):
+        open_dataset(copy)
+
+
+def test_overfitting_a_handful_of_pairs(data_dir):
+    """Cell accuracy 100 % and regressed errors near zero: catches label and frame mistakes."""
+    torch.manual_seed(0)
+    dm = PairDataModule(str(data_dir / "tiny"), image_size=64, batch_size=8, num_workers=0, rotations="none")
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    model = CameraHybrid(partial(torch.optim.AdamW, lr=3e-4), image_size=64, freeze_trunk_epochs=0, dropout=0.0, num_cells=16)
+    opt = model.configure_optimizers()
+    for _ in range(300):
+        loss = model.loss(model(batch["uav"], batch["sat"]), batch)["loss"]
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        out = model(batch["uav"], batch["sat"])
+        rel_hat, heading_hat, tilt_hat = model.pose(out)
+        e = pair_errors(rel_hat, batch["rel"], heading_hat, batch["heading"], tilt_hat, batch["tilt"])
+    assert (out["cell_logits"].argmax(1) == G.cell_index(batch["rel"][:, :2], 16)).all()
+    assert e["vertical_m"].max() < 1.5 and e["heading_deg"].max() < 3.0 and e["tilt_deg"].max() < 1.5
+
+
+def test_scene_model_separates_a_handful_of_pairs(data_dir):
+    torch.manual_seed(0)
+    dm = PairDataModule(str(data_dir / "tiny"), mode="scene", image_size=64, batch_size=8, num_workers=0, rotations="none")
+    dm.setup()
+    batch = next(iter(dm.train_dataloader()))
+    model = SceneModel(partial(torch.optim.AdamW, lr=1e-4), margin=10.0, dropout=0.0)
+    opt = model.configure_optimizers()
+    for _ in range(60):
+        loss, d, label = model._step(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        _, d, label = model._step(batch)
+    assert d[label == 1].max() < d[label == 0].min()
+
+
+@pytest.mark.parametrize("search,key", [("weights_grid", "model.alpha"), ("num_cells", "model.num_cells"), ("optuna", "model.optimizer.lr")])
+def test_hparams_searches_compose_with_a_named_metric(search, key, data_dir, tmp_path):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("train", overrides=[f"hparams_search={search}", "experiment=cpu_camera_hybrid"], return_hydra_config=True)
+    assert cfg.optimized_metric.startswith("val/") and cfg.hydra.mode.name == "MULTIRUN"
+    assert key in cfg.hydra.sweeper.params
+
+
+def test_optuna_search_launches(data_dir, tmp_path):
+    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
+    cmd = [sys.executable, "train.py", "hparams_search=optuna", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.n_startup_trials=2", "debug=fdr", *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
+    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    sweep = next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+    assert (sweep / "optimization_results.yaml").exists() and (sweep / "best.yaml").exists()

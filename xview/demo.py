@@ -1,0 +1,55 @@
+"""``make demo``: the whole pipeline on the embedded default world, step by step.
+
+generate the demo dataset → its flight → train scene, camera_hybrid and
+camera_regression (``demo_`` experiments) → evaluate them (Table I) →
+simulate the flight (Table II). Each step is the README's own command, run
+as a subprocess; the tables and the paths of the plots and TensorBoard logs
+are printed at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = ("scene", "camera_hybrid", "camera_regression")
+
+
+def run(args: list[str], title: str) -> float:
+    print(f"\n=== {title}\n$ {' '.join(['python', *args])}", flush=True)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, *args], cwd=ROOT, check=True)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    t_start = time.perf_counter()
+    stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
+    base = ROOT / "outputs" / "demo" / stamp
+    times = {}
+    times["generate"] = run(["-m", "xview.sim.generate", "dataset=demo"], "1/5 dataset (data/demo)")
+    times["flight"] = run(["-m", "xview.sim.flight", "dataset=demo", "flight=demo"], "2/5 flight and satellite database (data/demo/flights/demo)")
+    ckpts = {}
+    for m in MODELS:
+        run_dir = base / f"train_{m}"
+        times[f"train_{m}"] = run(["train.py", f"experiment=demo_{m}", f"hydra.run.dir={run_dir}"], f"3/5 train {m}")
+        ckpts[m] = json.loads((run_dir / "metrics.json").read_text())["best_ckpt"]
+    slots = [f"scene_ckpt={ckpts['scene']}", f"hybrid_ckpt={ckpts['camera_hybrid']}", f"regression_ckpt={ckpts['camera_regression']}"]
+    times["evaluate"] = run(["evaluate.py", "dataset=demo", *slots, f"hydra.run.dir={base / 'evaluate'}"], "4/5 evaluate (Table I)")
+    times["flight_sim"] = run(["simulate_flight.py", "dataset=demo", "flight_name=demo", *slots, f"hydra.run.dir={base / 'flight'}"], "5/5 simulate the flight (Table II)")
+    total = time.perf_counter() - t_start
+    print("\n" + (base / "evaluate" / "table_i.md").read_text())
+    print((base / "flight" / "table_ii.md").read_text())
+    print("Plots:")
+    for p in sorted([*(base / "evaluate").glob("*.png"), *(base / "flight").glob("*.png")]):
+        print(f"  {p.relative_to(ROOT)}")
+    print(f"TensorBoard: .venv/bin/tensorboard --logdir {base.relative_to(ROOT)}")
+    print("Wall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()) + f"; total {total / 60:.1f} min")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,258 @@
+"""The simulated flight of Table II: VO alone, and VO fused with each geolocalization variant.
+
+Kept importable (tests, benchmarks); ``simulate_flight.py`` is its thin Hydra entry point.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+
+from xview import geometry as G
+from xview.data.datasets import ImageLoader
+from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase, _file_key
+from xview.io import atomic_write_bytes, read_csv, read_image, read_json
+from xview.kalman import PoseKalman
+from xview.models.base import load_checkpoint
+from xview.models.camera import CameraHybrid, CameraRegression
+from xview.models.scene import SceneModel
+from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
+
+log = logging.getLogger(__name__)
+
+SLOTS = {"vo_scene": ("scene_ckpt", None), "vo_regression": ("scene_ckpt", "regression_ckpt"), "vo_hybrid": ("scene_ckpt", "hybrid_ckpt")}
+LABELS = {"vo": "VO", "vo_scene": "VO + scene", "vo_regression": "VO + camera regression", "vo_hybrid": "VO + camera hybrid"}
+
+
+@dataclass(frozen=True)
+class Flight:
+    folder: Path
+    meta: dict
+    t: np.ndarray  # (N,) s
+    positions: np.ndarray  # (N, 3) m, world frame
+    heading: np.ndarray  # (N,) deg
+    tilt: np.ndarray
+    roll: np.ndarray
+    frames: list[Path]
+
+    @property
+    def rotations(self) -> np.ndarray:
+        return G.rotation_wc(self.heading, self.tilt, self.roll)
+
+    @property
+    def length_m(self) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(self.positions[:, :2], axis=0), axis=1)))
+
+
+def load_flight(folder: str | Path) -> Flight:
+    folder = Path(folder)
+    meta_path = folder / "flight.json"
+    if not meta_path.exists():
+        raise FileNotFoundError(f"no flight at {folder} (flight.json missing); generate one with `python -m xview.sim.flight dataset=<name> flight=<paper|demo>`")
+    meta = read_json(meta_path)
+    if not meta.get("complete"):
+        raise ValueError(f"{folder}: the flight's generation was interrupted (flight.json complete: false); run it again to finish")
+    rows = read_csv(folder / "trajectory.csv")
+    col = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
+    return Flight(folder, meta, col("t"), np.column_stack([col("x"), col("y"), col("z")]), col("heading_deg"), col("tilt_deg"), col("roll_deg"), [folder / r["image"] for r in rows])
+
+
+def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
+    """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (SPEC §6).
+
+    ``kind: opencv`` is the real monocular VO; ``kind: noise_model`` a noise model
+    of the true increments for fast tests only. Cached beside the flight.
+    """
+    kind = cfg["kind"]
+    params = dict(cfg.get("params") or {})
+    key = hashlib.sha1(json.dumps({"kind": kind, "params": params, "align": cfg["align_distance_m"], "seed": cfg.get("seed", 0)}, sort_keys=True).encode()).hexdigest()[:12]
+    cache = flight.folder / f"vo_{kind}_{key}.npz"
+    if cache.exists():
+        z = np.load(cache)
+        return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"])
+    t0 = time.perf_counter()
+    k = G.intrinsics(flight.meta["camera"]["hfov_deg"], flight.meta["camera"]["width_px"], flight.meta["camera"]["height_px"])
+    if kind == "opencv":
+        raw = MonocularVO(k, **params).run(read_image(p) for p in flight.frames)
+        vo = align_to_ground_truth(raw, flight.positions, flight.rotations, float(cfg["align_distance_m"]))
+    elif kind == "noise_model":
+        vo = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
+    else:
+        raise ValueError(f"vo.kind={kind!r}: use opencv (the real VO) or noise_model (fast tests only)")
+    if not np.isfinite(vo.positions).all():
+        raise RuntimeError(f"visual odometry of {flight.folder} produced non-finite poses")
+    log.info("VO (%s): %d frames in %.1f s, %d lost", kind, len(vo.positions), time.perf_counter() - t0, int(vo.lost.sum()))
+    buf = io.BytesIO()
+    np.savez(buf, positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes)
+    atomic_write_bytes(cache, buf.getvalue())
+    return vo
+
+
+def loader_from_checkpoint(path: str | Path) -> ImageLoader:
+    """The image size and normalisation a checkpoint was trained with."""
+    hp = torch.load(path, map_location="cpu", weights_only=False).get("datamodule_hyper_parameters") or {}
+    return ImageLoader(int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)))
+
+
+def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, str | None], geoloc_cfg: Mapping[str, Any]) -> Geolocalizer:
+    scene_slot, camera_slot = SLOTS[variant]
+    scene_path = ckpts.get(scene_slot)
+    if scene_path is None:
+        raise ValueError(f"variant {variant} needs {scene_slot} (a checkpoint of model=scene)")
+    scene = load_checkpoint(scene_path, SceneModel, scene_slot)
+    camera, camera_loader, camera_path = None, None, None
+    if camera_slot is not None:
+        camera_path = ckpts.get(camera_slot)
+        if camera_path is None:
+            raise ValueError(f"variant {variant} needs {camera_slot}")
+        cls = CameraHybrid if camera_slot == "hybrid_ckpt" else CameraRegression
+        camera = load_checkpoint(camera_path, cls, camera_slot)
+        camera_loader = loader_from_checkpoint(camera_path)
+    key = _file_key(Path(scene_path), Path(camera_path) if camera_path else None)
+    return Geolocalizer(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), cache_key=key)
+
+
+def fuse(flight: Flight, vo: VOTrajectory, geolocalizer: Geolocalizer | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+    """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
+    correct with the geolocalization at ``fusion.correction_hz``.
+
+    Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics.
+    """
+    delta_p, delta_r = vo.increments()
+    x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
+    kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
+    rate = float(flight.meta["rate_hz"])
+    every = max(1, int(round(rate / float(fusion["correction_hz"]))))
+    states = np.empty((len(flight.t), 6))
+    states[0] = kf.state
+    corrections, latency = 0, 0.0
+    for i in range(1, len(flight.t)):
+        kf.predict(delta_p[i - 1], delta_r[i - 1])
+        if geolocalizer is not None and i % every == 0:
+            t0 = time.perf_counter()
+            estimate = geolocalizer.correct(read_image(flight.frames[i]), kf.state[:2])
+            latency += time.perf_counter() - t0
+            corrections += kf.update(estimate)
+        states[i] = kf.state
+    n = len(range(every, len(flight.t), every)) if geolocalizer is not None else 0
+    return states, {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
+
+
+def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
+    """Table II figures: RMSE of position (m, % of length), heading (wrapped) and tilt (°)."""
+    pos = np.sqrt(np.mean(np.sum((states[:, :3] - flight.positions) ** 2, axis=1)))
+    heading = np.sqrt(np.mean(G.angle_diff_deg(states[:, 3], flight.heading) ** 2))
+    tilt = np.sqrt(np.mean((states[:, 4] - flight.tilt) ** 2))
+    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt)}
+
+
+def table_ii_markdown(results: Mapping[str, Mapping[str, float]], flight: Flight, command: str) -> str:
+    lines = [
+        f"# Table II — simulated flight ({flight.meta['city']}, {len(flight.t)} frames, {flight.length_m:.0f} m)",
+        "",
+        f"Generated by `{command}`.",
+        "",
+        "| method | position RMSE | heading RMSE | tilt RMSE |",
+        "|---|---|---|---|",
+    ]
+    for v, r in results.items():
+        lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° |")
+    lines += ["", "Paper (Detroit, Google Earth): VO 141.8 m (5.5 %), VO + scene 97.6 m (3.8 %), VO + regression 73.3 m (2.8 %), VO + hybrid 36.0 m (1.4 %)."]
+    return "\n".join(lines) + "\n"
+
+
+def trajectory_figure(flight: Flight, estimates: Mapping[str, np.ndarray], world_map: np.ndarray | None = None, extent=None):
+    """Top view of every trajectory over the map, with the ground truth."""
+    from xview.viz import _figure
+
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    if world_map is not None:
+        ax.imshow(world_map, extent=extent, alpha=0.8)
+    ax.plot(flight.positions[:, 0], flight.positions[:, 1], "k-", lw=2.5, label="ground truth")
+    for v, s in estimates.items():
+        ax.plot(s[:, 0], s[:, 1], lw=1.3, label=LABELS[v])
+    ax.plot(*flight.positions[0, :2], "go", ms=8, label="start")
+    pad = 150.0
+    ax.set_xlim(flight.positions[:, 0].min() - pad, flight.positions[:, 0].max() + pad)
+    ax.set_ylim(flight.positions[:, 1].min() - pad, flight.positions[:, 1].max() + pad)
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_aspect("equal")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
+    """Position and heading error against time."""
+    from xview.viz import _figure
+
+    plt = _figure()
+    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for v, s in estimates.items():
+        a.plot(flight.t, np.linalg.norm(s[:, :3] - flight.positions, axis=1), label=LABELS[v])
+        b.plot(flight.t, np.abs(G.angle_diff_deg(s[:, 3], flight.heading)), label=LABELS[v])
+    a.set_ylabel("position error (m)")
+    b.set_ylabel("heading error (°)")
+    b.set_xlabel("time (s)")
+    a.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_flight.py") -> dict[str, Any]:
+    """Run every requested variant over the flight; write Table II, plots and TensorBoard into ``out``."""
+    from xview.sim.world import World
+    from xview.viz import save_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    flight = load_flight(cfg["flight_dir"])
+    db = SatelliteDatabase.load(flight.folder)
+    ckpts = {s: cfg.get(s) for s in ("scene_ckpt", "hybrid_ckpt", "regression_ckpt")}
+    variants = list(cfg["variants"])
+    unknown = [v for v in variants if v not in VARIANTS]
+    if unknown:
+        raise ValueError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
+    # Check every checkpoint slot before the (long) VO run.
+    geolocalizers = {v: make_geolocalizer(v, db, ckpts, cfg["geoloc"]) for v in variants if v != "vo"}
+    vo = visual_odometry(flight, cfg["vo"])
+    if vo.lost.all():
+        raise RuntimeError(f"visual odometry lost track over the whole flight {flight.folder}")
+    estimates, results, stats = {}, {}, {}
+    for v in variants:
+        t0 = time.perf_counter()
+        estimates[v], stats[v] = fuse(flight, vo, geolocalizers.get(v), cfg["fusion"])
+        stats[v]["wall_s"] = time.perf_counter() - t0
+        results[v] = errors(flight, estimates[v])
+        log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
+    summary = {"flight": str(flight.folder), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
+    atomic_write_bytes(out / "table_ii.md", table_ii_markdown(results, flight, command).encode())
+    header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))
+    rows = [f"{i},{flight.t[i]:.3f}," + ",".join(f"{estimates[v][i, j]:.3f}" for v in variants for j in range(5)) for i in range(len(flight.t))]
+    atomic_write_bytes(out / "trajectories.csv", ("\n".join([header, *rows]) + "\n").encode())
+    world = World.load((flight.folder / flight.meta["world"]).resolve())
+    x_min, x_max, y_min, y_max = world.extent
+    step = max(1, max(world.shape) // 1500)
+    figs = {"trajectories": trajectory_figure(flight, estimates, world.map_rgb[::step, ::step], (x_min, x_max, y_min, y_max)), "errors": error_figure(flight, estimates)}
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(str(out / "tensorboard"))
+    for name, fig in figs.items():
+        save_figure(fig, out / f"{name}.png", close=False)
+        writer.add_figure(f"flight/{name}", fig)  # closes it
+    for v, r in results.items():
+        for key, value in r.items():
+            writer.add_scalar(f"flight/{v}/{key}", value)
+    writer.close()
+    return summary

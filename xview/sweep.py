@@ -1,0 +1,58 @@
+"""Where a sweep's best result is: a Hydra callback writing ``best.yaml`` in the sweep folder.
+
+Every job of a multirun writes ``metrics.json`` (train.py: the optimised
+metric's name, direction and value); at the end of the sweep this callback
+ranks them and writes ``<sweep dir>/best.yaml`` with the best job's overrides,
+value and folder, plus every job's result. Failed jobs (NaN) rank last.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from xview.io import atomic_write_bytes
+
+log = logging.getLogger(__name__)
+
+
+class BestResult(Callback):
+    def __init__(self, filename: str = "best.yaml"):
+        self.filename = filename
+        self.jobs: list[dict[str, Any]] = []
+
+    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        out = Path(job_return.hydra_cfg.hydra.runtime.output_dir)
+        entry: dict[str, Any] = {"job": out.name, "dir": str(out), "overrides": list(job_return.overrides or [])}
+        metrics = out / "metrics.json"
+        if metrics.exists():
+            m = json.loads(metrics.read_text())
+            entry.update(metric=m["metric"], mode=m["mode"], value=m["value"])
+        else:
+            entry.update(metric=None, mode=None, value=math.nan)
+        self.jobs.append(entry)
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        if not self.jobs:
+            return
+        done = [j for j in self.jobs if j["metric"] and not math.isnan(j["value"])]
+        mode = done[0]["mode"] if done else "min"
+        ranked = sorted(done, key=lambda j: j["value"], reverse=mode == "max")
+        sweep_dir = Path(config.hydra.sweep.dir)
+        summary = {
+            "metric": done[0]["metric"] if done else None,
+            "mode": mode,
+            "best": ranked[0] if ranked else None,
+            "jobs": self.jobs,
+        }
+        atomic_write_bytes(sweep_dir / self.filename, OmegaConf.to_yaml(OmegaConf.create(summary)).encode())
+        if ranked:
+            log.info("best of %d jobs: %s = %.4g (%s) in %s", len(self.jobs), summary["metric"], ranked[0]["value"], " ".join(ranked[0]["overrides"]), ranked[0]["dir"])
+        else:
+            log.warning("no job of the sweep finished; see %s", sweep_dir / self.filename)
