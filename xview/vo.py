@@ -19,22 +19,25 @@ UAV's downward-looking camera, built on OpenCV:
   physically valid solution: reference points in front of the camera, the
   plane normal closest to the optical axis (the ground lies below a camera
   tilted ≤ 45° from nadir). That fixes the ground plane in the VO frame and the
-  VO unit: the first camera's distance to the plane is 1. Every later keyframe
-  back-projects its tracked corners onto that plane and the next keyframe's
-  pose comes from the homography inliers by planar PnP (``SOLVEPNP_IPPE`` then
-  Levenberg–Marquardt refinement). The plane thus carries the monocular scale
-  from keyframe to keyframe, so altitude changes are observed and the scale
-  drifts only through accumulated pose error. Roofs off the ground plane are
-  rejected as homography outliers, but low roofs within the threshold bias
-  the pose: over a flat world the drift is ~0.9 % of the distance with ~1°
-  heading error, over the procedural city ~1.5–2 % with up to ~4° (128 px,
-  140 m, 25° tilt, 150 m flown; see tests/test_vo.py).
+  VO unit: the first camera's distance to the plane is 1. After that every
+  track carries a 3-D landmark: born on the plane (back-projected from its
+  keyframe's pose), then re-triangulated (midpoint of the rays from its birth
+  keyframe and the current keyframe, once the parallax exceeds
+  ``min_parallax_deg``, kept between 20 % of the camera height below and 80 %
+  above the plane). Roofs thus get their own depth instead of biasing a planar
+  fit (Detroit's buildings reach 55 m under a 100-200 m flight). Each keyframe's
+  pose is RANSAC PnP on those landmarks from the constant-velocity guess, then
+  Levenberg-Marquardt; a pose that jumps more than ``max_rotation_jump_deg``
+  from the guess is rejected. Keyframes come at ``keyframe_min_flow_px`` median
+  flow or ``keyframe_max_frames`` frames, whichever is first. The landmarks
+  carry the monocular scale from keyframe to keyframe.
 * **Tracking loss** (too few tracks or homography inliers, a pose below the
   plane or with a large reprojection error): the frame is marked ``lost`` and
   the last good frame stays the reference, so a short gap is bridged by
   tracking across it; after ``max_gap`` lost frames the features are
   re-initialised on the current frame, whose pose is extrapolated with the
-  constant velocity of the last keyframes.
+  constant velocity of the last keyframes, with landmarks on the known plane
+  (scale and frame are kept, the plane is not re-estimated).
 
 The VO frame is the first camera's frame (OpenCV axes) with the unit above;
 :func:`align_to_ground_truth` maps it to the world frame. :func:`noise_model_vo`
@@ -107,6 +110,25 @@ class _Reference:
     pts: np.ndarray  # (M, 2) pixels in this frame
     pts_kf: np.ndarray  # (M, 2) the same corners in the keyframe
     fresh: bool = False  # set by a (re-)initialisation until a frame tracks from it
+    xyz: np.ndarray | None = None  # (M, 3) landmarks in the VO frame (NaN: unknown)
+    uv0: np.ndarray | None = None  # (M, 2) pixels in the keyframe where each track was born
+    kf0: np.ndarray | None = None  # (M,) that keyframe's index
+    tri: np.ndarray | None = None  # (M,) bool, landmark triangulated (else on the plane)
+
+    def __post_init__(self):
+        m = len(self.pts)
+        if self.xyz is None:
+            self.xyz = np.full((m, 3), np.nan)
+        if self.uv0 is None:
+            self.uv0 = self.pts_kf.astype(np.float64).copy()
+        if self.kf0 is None:
+            self.kf0 = np.full(m, -1, int)
+        if self.tri is None:
+            self.tri = np.zeros(m, bool)
+
+    def take(self, grey: np.ndarray, pts: np.ndarray, keep: np.ndarray) -> "_Reference":
+        """The tracks ``keep`` at their new pixels ``pts`` (already subset) in frame ``grey``."""
+        return _Reference(grey, pts, self.pts_kf[keep], self.fresh, self.xyz[keep], self.uv0[keep], self.kf0[keep], self.tri[keep])
 
 
 class MonocularVO:
@@ -126,6 +148,10 @@ class MonocularVO:
         init_flow_factor: the first (initialising) pair needs this many times
             ``keyframe_min_flow_px``: the plane normal from a homography
             decomposition needs a longer baseline than planar PnP does.
+        keyframe_max_frames: frames after which a keyframe is made whatever the flow.
+        pnp_threshold_px: RANSAC PnP inlier threshold on the landmarks.
+        min_parallax_deg: ray angle needed to (re-)triangulate a landmark.
+        max_rotation_jump_deg: largest rotation from the constant-velocity guess accepted.
     """
 
     def __init__(
@@ -141,6 +167,10 @@ class MonocularVO:
         min_distance_px: float = 5.0,
         max_gap: int = 10,
         init_flow_factor: float = 2.0,
+        keyframe_max_frames: int = 20,
+        pnp_threshold_px: float = 2.0,
+        min_parallax_deg: float = 1.0,
+        max_rotation_jump_deg: float = 10.0,
     ):
         self.k = np.asarray(k, dtype=np.float64)
         self.max_features = max_features
@@ -152,6 +182,10 @@ class MonocularVO:
         self.min_distance_px = min_distance_px
         self.max_gap = max_gap
         self.init_flow_factor = init_flow_factor
+        self.keyframe_max_frames = keyframe_max_frames
+        self.pnp_threshold_px = pnp_threshold_px
+        self.min_parallax_deg = min_parallax_deg
+        self.max_rotation_jump_deg = max_rotation_jump_deg
         self._klt = dict(winSize=(15, 15), maxLevel=3, criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 20, 0.03))
 
     # -- features ---------------------------------------------------------------
@@ -272,25 +306,35 @@ class MonocularVO:
                 ref, kf = self._start(grey, i, poses), i
                 continue
             pts, ok = self._track(ref.grey, grey, ref.pts)
-            pts, pts_kf = pts[ok], ref.pts_kf[ok]
-            if len(pts) >= self.min_tracked:
-                flow = float(np.median(np.linalg.norm(pts - pts_kf, axis=1)))
-                few = len(pts) < max(2 * self.min_tracked, self.max_features // 3)
-                if flow < self.keyframe_min_flow_px * (self.init_flow_factor if plane is None else 1.0) and not few and gap == 0:
-                    ref = _Reference(grey, pts, pts_kf)
+            cur = ref.take(grey, pts[ok], ok)
+            if len(cur.pts) >= self.min_tracked:
+                flow = float(np.median(np.linalg.norm(cur.pts - cur.pts_kf, axis=1)))
+                few = len(cur.pts) < max(2 * self.min_tracked, self.max_features // 3)
+                long = plane is not None and i - kf >= self.keyframe_max_frames
+                if flow < self.keyframe_min_flow_px * (self.init_flow_factor if plane is None else 1.0) and not few and not long and gap == 0:
+                    ref = cur
                     continue
                 if plane is None and flow < self.init_flow_factor * self.keyframe_min_flow_px:
                     # Too short a baseline to initialise and too few corners to wait: start over here.
                     poses.clear()
                     ref, kf, gap = self._start(grey, i, poses), i, 0
                     continue
-                pose = self._keyframe_pose(pts_kf, pts, kf, poses, plane)
+                if plane is None:
+                    init = self._initialise(cur.pts_kf, cur.pts)
+                    pose = None
+                    if init is not None:
+                        r, t, n = init
+                        pose, plane = (-r.T @ t, r.T), (n, 1.0)
+                        cur.xyz = self._plane_points(cur.pts_kf, *poses[kf], plane)
+                        cur.kf0[:] = kf
+                else:
+                    pose, inl = self._pnp(cur, self._predict(poses, kf, i), plane)
+                    if pose is not None:
+                        cur = cur.take(grey, cur.pts[inl], inl)
                 if pose is not None:
-                    if plane is None:
-                        pose, plane = pose
                     poses[i], kf, gap = pose, i, 0
-                    fresh = self._detect(grey, pts)
-                    ref = _Reference(grey, fresh, fresh.copy())
+                    self._triangulate(cur, poses, pose, plane)
+                    ref = self._keyframe_ref(grey, cur, i, pose, plane)
                     continue
             # Lost: keep the last good frame as the reference, unless the gap is too
             # long or the reference is a re-initialisation that never tracked (a bad frame).
@@ -302,15 +346,96 @@ class MonocularVO:
                 poses.clear()
                 ref, kf, gap = self._start(grey, i, poses), i, 0
             else:
+                # Re-initialise from the last good motion and the known plane: scale and frame are kept.
                 poses[i] = self._extrapolate(poses, i)
-                fresh = self._detect(grey, np.zeros((0, 2), np.float32))
-                ref, kf, gap = _Reference(grey, fresh, fresh.copy(), fresh=True), i, 0
+                empty = _Reference(grey, np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32))
+                ref = self._keyframe_ref(grey, empty, i, poses[i], plane)
+                ref.fresh, kf, gap = True, i, 0
         if plane is None or len(poses) < 2:
             raise RuntimeError(
                 f"visual odometry failed on all {len(lost)} frames: no pair of frames gave a valid pose "
                 f"(need >= {self.min_tracked} tracked corners and homography inliers; blank, textureless or too short a sequence?)"
             )
         return self._fill(poses, np.array(lost))
+
+    def _keyframe_ref(self, grey, cur: _Reference, i: int, pose, plane) -> _Reference:
+        """The new keyframe's reference: the surviving tracks plus new corners, landmarks on the plane."""
+        pts = self._detect(grey, cur.pts.astype(np.float32))
+        m, new = len(cur.pts), len(pts) - len(cur.pts)
+        xyz = np.vstack([cur.xyz, self._plane_points(pts[m:], *pose, plane)]) if new else cur.xyz
+        uv0 = np.vstack([cur.uv0, pts[m:].astype(np.float64)]) if new else cur.uv0
+        kf0 = np.concatenate([cur.kf0, np.full(new, i, int)])
+        tri = np.concatenate([cur.tri, np.zeros(new, bool)])
+        return _Reference(grey, pts, pts.copy(), False, xyz, uv0, kf0, tri)
+
+    def _predict(self, poses: dict, kf: int, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Constant-velocity guess of frame ``i``'s pose (the last keyframe's pose with one keyframe)."""
+        return self._extrapolate(poses, i) if len(poses) >= 2 else poses[kf]
+
+    def _pnp(self, cur: _Reference, guess, plane):
+        """Pose (position, R_wc) from the tracks' landmarks by RANSAC PnP from ``guess``, and the inlier mask; (None, None) if rejected."""
+        good = np.isfinite(cur.xyz).all(1)
+        if good.sum() < self.min_tracked:
+            return None, None
+        idx = np.flatnonzero(good)
+        x, uv = cur.xyz[idx], cur.pts[idx].astype(np.float64)
+        p0, r0 = guess
+        rvec = _log_so3(r0.T).reshape(3, 1)
+        tvec = (-r0.T @ p0).reshape(3, 1)
+        ok, rvec, tvec, inl = cv2.solvePnPRansac(
+            x, uv, self.k, None, rvec.copy(), tvec.copy(), useExtrinsicGuess=True, iterationsCount=100,
+            reprojectionError=self.pnp_threshold_px, confidence=0.99, flags=cv2.SOLVEPNP_ITERATIVE,
+        )
+        if not ok or inl is None or len(inl) < self.min_tracked:
+            return None, None
+        inl = inl.ravel()
+        rvec, tvec = cv2.solvePnPRefineLM(x[inl], uv[inl], self.k, None, rvec, tvec)
+        proj, _ = cv2.projectPoints(x, rvec, tvec, self.k, None)
+        err = np.linalg.norm(proj.reshape(-1, 2) - uv, axis=1)
+        keep = err < self.pnp_threshold_px
+        if keep.sum() < self.min_tracked or np.median(err[keep]) > self.max_reprojection_px:
+            return None, None
+        r_cw = _exp_so3(rvec)
+        pos = -r_cw.T @ tvec.ravel()
+        n, d = plane
+        if d - n @ pos <= 0:  # the camera must stay on its side of the ground
+            return None, None
+        # An implausible jump from the constant-velocity guess is a failure, not a motion.
+        if np.degrees(np.linalg.norm(_log_so3(r_cw.T @ r0.T))) > self.max_rotation_jump_deg:
+            return None, None
+        mask = np.zeros(len(cur.pts), bool)
+        mask[idx[keep]] = True
+        return (pos, r_cw.T), mask
+
+    def _triangulate(self, cur: _Reference, poses: dict, pose, plane) -> None:
+        """Re-triangulate every track from its birth keyframe and this keyframe (midpoint), where the parallax suffices."""
+        if len(cur.pts) == 0:
+            return
+        pos, r = pose
+        known = np.array([k0 in poses for k0 in cur.kf0])
+        if not known.any():
+            return
+        c1 = np.array([poses[k0][0] if ok else pos for k0, ok in zip(cur.kf0, known)])
+        r1 = np.array([poses[k0][1] if ok else r for k0, ok in zip(cur.kf0, known)])
+        d1 = np.einsum("nij,nj->ni", r1, self._rays(cur.uv0))
+        d2 = self._rays(cur.pts.astype(np.float64)) @ r.T
+        d1 /= np.linalg.norm(d1, axis=1, keepdims=True)
+        d2 /= np.linalg.norm(d2, axis=1, keepdims=True)
+        w = c1 - pos
+        b, dd, e = np.sum(d1 * d2, 1), np.sum(d1 * w, 1), np.sum(d2 * w, 1)
+        den = 1.0 - b**2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s1 = (b * e - dd) / den
+            s2 = (e - b * dd) / den
+        x = 0.5 * (c1 + s1[:, None] * d1 + pos + s2[:, None] * d2)
+        n, dist = plane
+        height = dist - n @ pos  # camera height over the plane
+        above = dist - x @ n  # landmark height over the plane (positive: above the ground)
+        parallax = np.degrees(np.arccos(np.clip(b, -1.0, 1.0)))
+        ok = known & (parallax > self.min_parallax_deg) & (s1 > 0) & (s2 > 0) & (above > -0.2 * height) & (above < 0.8 * height)
+        ok &= np.isfinite(x).all(1)
+        cur.xyz[ok] = x[ok]
+        cur.tri |= ok
 
     def _start(self, grey: np.ndarray, i: int, poses: dict) -> _Reference | None:
         """A first keyframe (identity pose) when the image has enough corners."""
