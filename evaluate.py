@@ -7,6 +7,8 @@ CSVs, scene distance histograms (PNG) and TensorBoard logs into the run folder.
 import sys
 from pathlib import Path
 
+import os
+
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
@@ -19,4 +21,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    os.environ.setdefault("XVIEW_ROOT", os.getcwd())  # absolute paths in configs and logs
     main()

@@ -8,6 +8,8 @@ the run folder. See README.md.
 import sys
 from pathlib import Path
 
+import os
+
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
@@ -22,4 +24,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    os.environ.setdefault("XVIEW_ROOT", os.getcwd())  # absolute paths in configs and logs
     main()

@@ -4,6 +4,8 @@ compose → instantiate → fit → test on the best checkpoint → return the
 optimised metric (for Hydra sweepers). See README.md and docs/TRAINING.md.
 """
 
+import os
+
 import hydra
 from omegaconf import DictConfig
 
@@ -16,4 +18,5 @@ def main(cfg: DictConfig) -> float:
 
 
 if __name__ == "__main__":
+    os.environ.setdefault("XVIEW_ROOT", os.getcwd())  # absolute paths in configs and logs
     main()

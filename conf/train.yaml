@@ -1,6 +1,7 @@
 # Training: python train.py [experiment=<demo|cpu|paper>_<model>] [overrides]
 # compose -> instantiate -> fit -> test on the best checkpoint -> return the optimised metric.
 defaults:
+  - _self_                 # first: experiment, hparams_search and debug files override these values
   - paths: default
   - hydra: default
   - dataset: demo          # the dataset preset; prepare_data generates it when data.data_dir lacks it
@@ -13,7 +14,6 @@ defaults:
   - debug: null
   - experiment: null
   - hparams_search: null
-  - _self_
 
 task_name: train
 tags: [dev]

@@ -18,7 +18,7 @@ from xview.data.datasets import ImageLoader
 from xview.evaluation import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
 from xview.geoloc import SatelliteDatabase
-from xview.io import read_image
+from xview.io import read_image, write_image
 from xview.sim import generate as gen
 from xview.sim.flight import generate_flight
 from xview.train_loop import train
@@ -119,7 +119,9 @@ def _flight_cfg(world, **over) -> dict:
 
 
 def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
-    summary = simulate(_flight_cfg(world), tmp_path)
+    # The noise-model VO: this 80-frame, 5 Hz flight is too short for the real VO's
+    # start-up (tests/test_vo.py and make demo run the real one).
+    summary = simulate(_flight_cfg(world, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}), tmp_path)
     assert set(summary["results"]) == {"vo", "vo_scene", "vo_regression", "vo_hybrid"}
     for r in summary["results"].values():
         assert all(np.isfinite(v) for v in r.values())
@@ -144,6 +146,17 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     sweep = next((tmp_path / "outputs" / "simulate_flight" / "multiruns").iterdir())
     ks = sorted(json.loads((d / "table_ii.json").read_text())["k"] for d in sweep.iterdir() if (d / "table_ii.json").exists())
     assert ks == [1, 2]
+
+
+def test_vo_failure_over_the_whole_flight_is_a_clear_error(world, tmp_path):
+    import shutil
+
+    copy = tmp_path / "flight"
+    shutil.copytree(world["flight"], copy)
+    for p in (copy / "frames").glob("*.png"):
+        write_image(p, np.zeros((96, 96, 3), np.uint8))
+    with pytest.raises(RuntimeError, match="visual odometry failed on all 80 frames"):
+        simulate(_flight_cfg(world, flight_dir=str(copy), variants=["vo"]), tmp_path / "out")
 
 
 def test_bad_vo_kind_and_missing_checkpoint(world, tmp_path):

@@ -19,7 +19,7 @@ import torch
 
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
-from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase, _file_key
+from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase, checkpoint_key
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import PoseKalman
 from xview.models.base import load_checkpoint
@@ -117,7 +117,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         cls = CameraHybrid if camera_slot == "hybrid_ckpt" else CameraRegression
         camera = load_checkpoint(camera_path, cls, camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
-    key = _file_key(Path(scene_path), Path(camera_path) if camera_path else None)
+    key = checkpoint_key(Path(scene_path), Path(camera_path) if camera_path else None)
     return Geolocalizer(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), cache_key=key)
 
 

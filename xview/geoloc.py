@@ -57,7 +57,8 @@ class SatelliteDatabase:
         return len(self.paths)
 
 
-def _file_key(*paths: Path | None) -> str:
+def checkpoint_key(*paths: Path | None) -> str:
+    """A short key naming checkpoint files by path, size and time: the cache of their database features."""
     h = hashlib.sha1()
     for p in paths:
         if p is not None:

@@ -26,9 +26,11 @@ class BestResult(Callback):
     def __init__(self, filename: str = "best.yaml"):
         self.filename = filename
         self.jobs: list[dict[str, Any]] = []
+        self.sweep_dir: Path | None = None
 
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
         out = Path(job_return.hydra_cfg.hydra.runtime.output_dir)
+        self.sweep_dir = out.parent  # jobs run in <sweep dir>/<job number>
         entry: dict[str, Any] = {"job": out.name, "dir": str(out), "overrides": list(job_return.overrides or [])}
         metrics = out / "metrics.json"
         if metrics.exists():
@@ -39,12 +41,12 @@ class BestResult(Callback):
         self.jobs.append(entry)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        if not self.jobs:
+        if not self.jobs or self.sweep_dir is None:
             return
         done = [j for j in self.jobs if j["metric"] and not math.isnan(j["value"])]
         mode = done[0]["mode"] if done else "min"
         ranked = sorted(done, key=lambda j: j["value"], reverse=mode == "max")
-        sweep_dir = Path(config.hydra.sweep.dir)
+        sweep_dir = self.sweep_dir
         summary = {
             "metric": done[0]["metric"] if done else None,
             "mode": mode,

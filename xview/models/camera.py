@@ -62,6 +62,11 @@ class CameraModel(XviewModule):
     def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
         raise NotImplementedError
 
+    def _z_heading_tilt(self, raw: torch.Tensor) -> dict[str, torch.Tensor]:
+        """(B, 3) unit-scale outputs → ẑ (m), ψ̂, θ̂ (°), affine around the middle of their ranges."""
+        h = self.hparams
+        return {"z": h.z_mean_m + h.z_scale_m * raw[:, 0], "heading": h.heading_scale_deg * raw[:, 1], "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 2]}
+
     def pose(self, out: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """(r̂ (B, 3) m, ψ̂ (B,) °, θ̂ (B,) °) from the heads' outputs."""
         raise NotImplementedError
@@ -174,14 +179,7 @@ class CameraHybrid(CameraModel):
         self.register_buffer("cell_centres", torch.as_tensor(G.cell_centers(num_cells), dtype=torch.float32), persistent=False)
 
     def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
-        h = self.hparams
-        raw = self.pose_head(features).float()
-        return {
-            "cell_logits": self.cell_head(features).float(),
-            "z": h.z_mean_m + h.z_scale_m * raw[:, 0],
-            "heading": h.heading_scale_deg * raw[:, 1],
-            "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 2],
-        }
+        return {"cell_logits": self.cell_head(features).float(), **self._z_heading_tilt(self.pose_head(features).float())}
 
     def xy(self, cell_logits: torch.Tensor) -> torch.Tensor:
         """Horizontal estimate (B, 2) m: the arg-max cell centre, or the expectation over cells."""
@@ -247,14 +245,8 @@ class CameraRegression(CameraModel):
         self.fc = nn.Linear(dim, 5)
 
     def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
-        h = self.hparams
         raw = self.fc(features).float()
-        return {
-            "rel_xy": h.xy_scale_m * raw[:, :2],
-            "z": h.z_mean_m + h.z_scale_m * raw[:, 2],
-            "heading": h.heading_scale_deg * raw[:, 3],
-            "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 4],
-        }
+        return {"rel_xy": self.hparams.xy_scale_m * raw[:, :2], **self._z_heading_tilt(raw[:, 2:])}
 
     def pose(self, out):
         return torch.cat([out["rel_xy"], out["z"][:, None]], 1), G.wrap_deg(out["heading"]), out["tilt"]

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 import math
-import multiprocessing as mp
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -29,7 +28,7 @@ import numpy as np
 from xview import geometry as G
 from xview.io import read_json, write_csv, write_image, write_json
 from xview.sim.dataset_spec import spec_from_config
-from xview.sim.generate import _bar, _stable_seed, config_diff, sampling_region, world_dir
+from xview.sim.generate import _bar, _stable_seed, config_diff, run_parallel, sampling_region, world_dir
 from xview.sim.render import Renderer
 from xview.sim.world import World
 
@@ -171,17 +170,6 @@ def _render_crops(rows: list[dict[str, Any]]) -> int:
     return len(rows)
 
 
-def _parallel(fn, jobs: list, workers: int, bar) -> None:
-    if workers > 1 and len(jobs) > 1:
-        with mp.get_context("fork").Pool(workers) as pool:
-            for n in pool.imap_unordered(fn, jobs):
-                bar.update(n)
-    else:
-        for j in jobs:
-            bar.update(fn(j))
-    bar.close()
-
-
 def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any], dataset_dir: Path, *, num_workers: int = 1, progress: bool = True) -> Path:
     """Generate (or resume) a flight and its satellite database inside a generated dataset."""
     ds = spec_from_config(dataset_cfg)
@@ -226,9 +214,13 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
     _STATE.update(out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px)
     try:
         chunks = [tuple(range(i, min(i + _CHUNK, spec.frames))) for i in range(0, spec.frames, _CHUNK)]
-        _parallel(_render_frames, chunks, num_workers, _bar(spec.frames, "frames", progress))
+        bar = _bar(spec.frames, "frames", progress)
+        run_parallel(_render_frames, chunks, num_workers, bar)
+        bar.close()
         crop_chunks = [sat_rows[i : i + _CHUNK] for i in range(0, len(sat_rows), _CHUNK)]
-        _parallel(_render_crops, crop_chunks, num_workers, _bar(len(sat_rows), "crops", progress))
+        bar = _bar(len(sat_rows), "crops", progress)
+        run_parallel(_render_crops, crop_chunks, num_workers, bar)
+        bar.close()
     finally:
         _STATE.clear()
     rows = [{"frame": i, "image": f"frames/{i:06d}.png", **{k: traj[k][i] for k in TRAJECTORY_COLUMNS[2:]}} for i in range(spec.frames)]
@@ -255,8 +247,12 @@ def preview(world: World, traj: Mapping[str, np.ndarray], centres: np.ndarray, m
 
 
 def main() -> None:
+    import os
+
     import hydra
     from omegaconf import DictConfig, OmegaConf
+
+    os.environ.setdefault("XVIEW_ROOT", os.getcwd())  # absolute paths in configs and logs
 
     @hydra.main(version_base="1.3", config_path=str(Path(__file__).resolve().parents[2] / "conf"), config_name="generate_flight")
     def _run(cfg: DictConfig) -> None:

@@ -21,7 +21,7 @@ import shutil
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -99,12 +99,12 @@ def sampling_region(spec: DatasetSpec, world: World) -> tuple[float, float, floa
     return region
 
 
-def _generate_world_job(args: tuple[DatasetSpec, str, str, str]) -> str:
+def _generate_world_job(args: tuple[DatasetSpec, str, str, str]) -> int:
     spec, name, out, root = args
     folder = world_dir(Path(out), name)
     if not (folder / "world.json").exists():
         build_world(spec, name, Path(root)).save(folder)
-    return name
+    return 1
 
 
 # ----------------------------------------------------------------------------
@@ -205,13 +205,9 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
     if todo:
         log.info("generating %d world(s): %s", len(todo), ", ".join(todo))
         jobs = [(spec, n, str(out), str(root)) for n in todo]
-        if num_workers > 1 and len(jobs) > 1:
-            with mp.get_context("fork").Pool(min(num_workers, len(jobs))) as pool:
-                for _ in _progress(pool.imap_unordered(_generate_world_job, jobs), len(jobs), "worlds", progress):
-                    pass
-        else:
-            for _ in _progress(map(_generate_world_job, jobs), len(jobs), "worlds", progress):
-                pass
+        bar = _bar(len(jobs), "worlds", progress)
+        run_parallel(_generate_world_job, jobs, num_workers, bar)
+        bar.close()
     chunks = [c for c in plan_chunks(spec) if not (out / c.split / ".parts" / c.part_name).exists()]
     total = sum(spec.counts.values())
     bar = _bar(total, "pairs", progress, initial=total - sum(len(c.indices) for c in chunks))
@@ -224,13 +220,7 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
             continue
         _STATE.update(spec=spec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias))
         try:
-            if num_workers > 1 and len(mine) > 1:
-                with mp.get_context("fork").Pool(num_workers) as pool:
-                    for n in pool.imap_unordered(_render_chunk, mine):
-                        bar.update(n)
-            else:
-                for c in mine:
-                    bar.update(_render_chunk(c))
+            run_parallel(_render_chunk, mine, num_workers, bar)
         finally:
             _STATE.clear()
     bar.close()
@@ -299,23 +289,30 @@ def config_diff(old: Any, new: Any, prefix: str = "dataset") -> list[str]:
     return [] if old == new else [f"{prefix}: {old!r} -> {new!r}"]
 
 
+def run_parallel(fn, jobs: list, workers: int, bar) -> None:
+    """``fn`` over ``jobs`` in forked workers (they inherit ``_STATE``); ``bar`` advances by what each returns."""
+    if workers > 1 and len(jobs) > 1:
+        with mp.get_context("fork").Pool(min(workers, len(jobs))) as pool:
+            for n in pool.imap_unordered(fn, jobs):
+                bar.update(n)
+    else:
+        for job in jobs:
+            bar.update(fn(job))
+
+
 def _bar(total: int, unit: str, enabled: bool, initial: int = 0):
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, unit=unit, disable=not enabled, dynamic_ncols=True)
 
 
-def _progress(it: Iterator, total: int, unit: str, enabled: bool) -> Iterator:
-    bar = _bar(total, unit, enabled)
-    for x in it:
-        bar.update(1)
-        yield x
-    bar.close()
-
-
 def main() -> None:
+    import os
+
     import hydra
     from omegaconf import DictConfig, OmegaConf
+
+    os.environ.setdefault("XVIEW_ROOT", os.getcwd())  # absolute paths in configs and logs
 
     @hydra.main(version_base="1.3", config_path=str(Path(__file__).resolve().parents[2] / "conf"), config_name="generate")
     def _run(cfg: DictConfig) -> None:
