@@ -13,4 +13,5 @@ regression_ckpt: null      # model=camera_regression checkpoint
 scene_ckpt: null           # model=scene checkpoint
 splits: [val, test]        # val: seen cities; test: unseen cities (paper Table I)
 batch_size: 32
+precision: null            # null: the checkpoint's training precision (bf16-mixed -> bf16 autocast); or 32-true
 num_workers: 2

@@ -308,14 +308,16 @@ def _pose_and_truth(model, batch):
     return rel_hat, batch["rel"], heading_hat, batch["heading"], tilt_hat, batch["tilt"]
 
 
+@pytest.mark.slow  # ~2.5 min: 150 AdamW steps on 110 M parameters; fast_dev_run and the loss identity cover the path
 def test_scene_model_separates_a_handful_of_pairs(data_dir):
+    """Matching pairs end up closer than every non-matching one (escaping the d = m/2 plateau)."""
     torch.manual_seed(0)
     dm = PairDataModule(str(data_dir / "tiny"), mode="scene", image_size=64, batch_size=8, num_workers=0, rotations="none")
     dm.setup()
     batch = next(iter(dm.train_dataloader()))
     model = SceneModel(partial(torch.optim.AdamW, lr=1e-4), margin=10.0, dropout=0.0)
     opt = model.configure_optimizers()
-    for _ in range(60):
+    for _ in range(150):
         loss, d, label = model._step(batch)
         opt.zero_grad()
         loss.backward()

@@ -133,13 +133,18 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     for slot, path in given.items():
         model = load_checkpoint(path, SLOTS[slot], slot)
         dm = datamodule_for(path, cfg["data_dir"], model.pair_mode, int(cfg["batch_size"]), int(cfg["num_workers"]))
+        precision = str(cfg.get("precision") or torch.load(path, map_location="cpu", weights_only=False).get("xview_precision", "32-true"))
+        autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision.startswith("bf16"))
         for split in cfg["splits"]:
+            with autocast:
+                if slot == "scene_ckpt":
+                    results["scene"][split] = evaluate_scene(model, dm, split, out, writer)
+                else:
+                    results["camera"].setdefault(ROW_NAMES[slot], {})[split] = evaluate_camera(model, dm, split, out, ROW_NAMES[slot])
             if slot == "scene_ckpt":
-                results["scene"][split] = evaluate_scene(model, dm, split, out, writer)
                 log.info("scene %s: %s", split, results["scene"][split])
             else:
-                m = evaluate_camera(model, dm, split, out, ROW_NAMES[slot])
-                results["camera"].setdefault(ROW_NAMES[slot], {})[split] = m
+                m = results["camera"][ROW_NAMES[slot]][split]
                 for k, v in m.items():
                     writer.add_scalar(f"{ROW_NAMES[slot]}/{split}/{k}", v)
                 log.info("%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°", ROW_NAMES[slot], split, m["horizontal_m_mean"], m["vertical_m_mean"], m["heading_deg_mean"], m["tilt_deg_mean"])

@@ -42,6 +42,8 @@ class XviewModule(L.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["xview_model"] = type(self).__name__
+        # evaluate.py runs at the same precision, so that its numbers are the validation's.
+        checkpoint["xview_precision"] = str(self.trainer.precision) if self._trainer is not None else "32-true"
 
     def on_train_start(self) -> None:
         # hparams linked to the validation metrics they led to (TensorBoard HPARAMS tab
