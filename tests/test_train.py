@@ -129,12 +129,17 @@ def test_checkpoint_of_another_model_is_refused(data_dir, tmp_path):
         load_checkpoint(tmp_path / "checkpoints" / "last.ckpt", CameraHybrid, "hybrid_ckpt")
 
 
-def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
+def run_train_cli(data_dir: Path, tmp_path: Path, *args: str) -> Path:
+    """``python train.py <args>`` on the tiny dataset, shrunk; returns the sweep folder."""
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
-    cmd = [sys.executable, "train.py", "-m", "model.alpha=10,30", "debug=fdr", *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
+    cmd = [sys.executable, "train.py", *args, *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
-    sweep = next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+    return next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+
+
+def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
+    sweep = run_train_cli(data_dir, tmp_path, "-m", "model.alpha=10,30", "debug=fdr")
     jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit())
     assert len(jobs) == 2 and all((j / "metrics.json").exists() for j in jobs)
     best = OmegaConf.load(sweep / "best.yaml")
@@ -142,11 +147,7 @@ def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
 
 
 def test_failed_job_does_not_stop_the_sweep(data_dir, tmp_path):
-    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
-    cmd = [sys.executable, "train.py", "-m", "model.num_cells=15,16", "debug=fdr", *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
-    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-3000:]
-    sweep = next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+    sweep = run_train_cli(data_dir, tmp_path, "-m", "model.num_cells=15,16", "debug=fdr")
     assert (sweep / "0" / "failed.txt").exists() and "num_cells=15" in (sweep / "0" / "failed.txt").read_text()
     assert (sweep / "1" / "metrics.json").exists()
 
@@ -337,9 +338,5 @@ def test_hparams_searches_compose_with_a_named_metric(search, key, data_dir, tmp
 
 
 def test_optuna_search_launches(data_dir, tmp_path):
-    env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
-    cmd = [sys.executable, "train.py", "hparams_search=optuna", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.n_startup_trials=2", "debug=fdr", *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
-    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-3000:]
-    sweep = next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
+    sweep = run_train_cli(data_dir, tmp_path, "hparams_search=optuna", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.n_startup_trials=2", "debug=fdr")
     assert (sweep / "optimization_results.yaml").exists() and (sweep / "best.yaml").exists()
