@@ -29,12 +29,16 @@ class BestResult(Callback):
         self.sweep_dir: Path | None = None
 
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        from hydra.types import RunMode
+
+        if job_return.hydra_cfg.hydra.mode != RunMode.MULTIRUN:
+            return
         out = Path(job_return.hydra_cfg.hydra.runtime.output_dir)
         self.sweep_dir = out.parent  # jobs run in <sweep dir>/<job number>
         entry: dict[str, Any] = {"job": out.name, "dir": str(out), "overrides": list(job_return.overrides or [])}
         metrics = out / "metrics.json"
-        if metrics.exists():
-            m = json.loads(metrics.read_text())
+        m = json.loads(metrics.read_text()) if metrics.exists() else {}
+        if "metric" in m:  # written by train.py
             entry.update(metric=m["metric"], mode=m["mode"], value=m["value"])
         else:
             entry.update(metric=None, mode=None, value=math.nan)
