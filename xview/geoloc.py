@@ -2,8 +2,9 @@
 
 The satellite branches' outputs do not depend on the UAV image, so they are
 computed once per database (and per checkpoint) and stored beside it
-(``satdb_features_<key>.pt``). A correction then runs the UAV branches once,
-and only the heads for the k candidates; :meth:`Geolocalizer.correct_naive`
+(``satdb_features_<key>.pt``): the scene features, and the satellite half of
+the camera heads' first layer. A correction then runs the UAV branches once,
+and only the rest of the heads for the k candidates; :meth:`Geolocalizer.correct_naive`
 runs the k pairs through the full networks, as the paper did, for checks and
 the benchmark.
 """
@@ -87,8 +88,8 @@ class Geolocalizer:
 
     # -- database features, once ------------------------------------------------
     @torch.no_grad()
-    def _database_features(self, cache_key: str, batch_size: int) -> tuple[torch.Tensor, torch.Tensor | None]:
-        path = self.db.folder / f"satdb_features_{cache_key}.pt" if cache_key else None
+    def _database_features(self, cache_key: str, batch_size: int) -> tuple[torch.Tensor, dict[str, torch.Tensor] | None]:
+        path = self.db.folder / f"satdb_features_v2_{cache_key}.pt" if cache_key else None  # v2: head halves
         if path is not None and path.exists():
             blob = torch.load(path, map_location="cpu", weights_only=True)
             if blob["count"] == len(self.db):
@@ -100,9 +101,11 @@ class Geolocalizer:
             if self.camera is not None:
                 camera.append(self.camera.sat_trunk_features(torch.stack([self.camera_loader(p) for p in chunk])))
         out = (torch.cat(scene), torch.cat(camera) if camera else None)
+        if out[1] is not None:  # the satellite half of the heads' first layers, per crop
+            out = (out[0], self.camera.first_layer_part(out[1], "sat"))
         if path is not None:
             buf = io.BytesIO()
-            torch.save({"count": len(self.db), "scene": out[0], **({"camera": out[1]} if out[1] is not None else {})}, buf)
+            torch.save({"count": len(self.db), "scene": out[0], **({"camera": out[1]} if out[1] is not None else {})}, buf)  # camera: {head: (M, hidden)}
             atomic_write_bytes(path, buf.getvalue())
             log.info("cached satellite features of %d crops in %s", len(self.db), path)
         return out
@@ -117,7 +120,7 @@ class Geolocalizer:
         if self.camera is None:
             return scene_only_pose(self.db.centres[idx], d, **self._floor())
         f_c = self.camera.uav_trunk_features(self.camera_loader.tensor(uav_rgb)[None])
-        out = self.camera.heads(torch.cat([f_c.expand(len(idx), -1), self.sat_camera[idx]], 1))
+        out = self.camera.heads_from_parts(self.camera.first_layer_part(f_c, "uav"), {n: v[idx] for n, v in self.sat_camera.items()})
         return self._estimate(idx, d, out)
 
     @torch.no_grad()

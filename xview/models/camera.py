@@ -30,6 +30,10 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, dropout: float) -> nn.
     return nn.Sequential(*layers)
 
 
+def _first_linear(head: nn.Module) -> nn.Linear:
+    return head[0] if isinstance(head, nn.Sequential) else head
+
+
 class CameraModel(XviewModule):
     """What both camera networks share: Siamese trunks, metrics, steps, the TensorBoard pair grid."""
 
@@ -59,8 +63,36 @@ class CameraModel(XviewModule):
         return x.contiguous(memory_format=torch.channels_last) if self.channels_last else x
 
     # -- per model --------------------------------------------------------------
-    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+    def head_modules(self) -> dict[str, nn.Module]:
+        """The heads on the concatenated features; each starts with a Linear layer."""
         raise NotImplementedError
+
+    def outputs(self, raw: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Named outputs (metres, degrees, logits) from the heads' raw outputs."""
+        raise NotImplementedError
+
+    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.outputs({name: head(features).float() for name, head in self.head_modules().items()})
+
+    # The first Linear of every head is W·[f_uav; f_sat] + b = W_uav·f_uav + (W_sat·f_sat + b):
+    # geolocalization precomputes the satellite half once per database crop.
+    def first_layer_part(self, features: torch.Tensor, side: str) -> dict[str, torch.Tensor]:
+        """Each head's first-layer pre-activation from one branch's features (``side``: uav or sat; sat adds the bias)."""
+        out = {}
+        for name, head in self.head_modules().items():
+            first = _first_linear(head)
+            d = features.shape[1]
+            w = first.weight[:, :d] if side == "uav" else first.weight[:, d:]
+            out[name] = features @ w.T + (first.bias if side == "sat" else 0.0)
+        return out
+
+    def heads_from_parts(self, uav_part: dict[str, torch.Tensor], sat_part: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The heads' outputs from the two halves of their first layer (broadcast over candidates)."""
+        raw = {}
+        for name, head in self.head_modules().items():
+            x = uav_part[name] + sat_part[name]
+            raw[name] = (head[1:](x) if isinstance(head, nn.Sequential) else x).float()
+        return self.outputs(raw)
 
     def _z_heading_tilt(self, raw: torch.Tensor) -> dict[str, torch.Tensor]:
         """(B, 3) unit-scale outputs → ẑ (m), ψ̂, θ̂ (°), affine around the middle of their ranges."""
@@ -178,8 +210,11 @@ class CameraHybrid(CameraModel):
         self.pose_head = mlp(dim, hidden, 3, dropout)
         self.register_buffer("cell_centres", torch.as_tensor(G.cell_centers(num_cells), dtype=torch.float32), persistent=False)
 
-    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
-        return {"cell_logits": self.cell_head(features).float(), **self._z_heading_tilt(self.pose_head(features).float())}
+    def head_modules(self) -> dict[str, nn.Module]:
+        return {"cell": self.cell_head, "pose": self.pose_head}
+
+    def outputs(self, raw: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return {"cell_logits": raw["cell"], **self._z_heading_tilt(raw["pose"])}
 
     def xy(self, cell_logits: torch.Tensor) -> torch.Tensor:
         """Horizontal estimate (B, 2) m: the arg-max cell centre, or the expectation over cells."""
@@ -244,9 +279,11 @@ class CameraRegression(CameraModel):
         dim = self._init_common(pretrained, False, image_size, channels_last)
         self.fc = nn.Linear(dim, 5)
 
-    def heads(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
-        raw = self.fc(features).float()
-        return {"rel_xy": self.hparams.xy_scale_m * raw[:, :2], **self._z_heading_tilt(raw[:, 2:])}
+    def head_modules(self) -> dict[str, nn.Module]:
+        return {"fc": self.fc}
+
+    def outputs(self, raw: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return {"rel_xy": self.hparams.xy_scale_m * raw["fc"][:, :2], **self._z_heading_tilt(raw["fc"][:, 2:])}
 
     def pose(self, out):
         return torch.cat([out["rel_xy"], out["z"][:, None]], 1), G.wrap_deg(out["heading"]), out["tilt"]
