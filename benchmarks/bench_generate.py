@@ -80,7 +80,7 @@ def main() -> None:
             w = worlds[r["city"]]
             pos = np.array([float(r["x"]), float(r["y"]), float(r["z"])])
             h = G.homography_ground_to_image(pos, G.rotation_wc(float(r["heading_deg"]), float(r["tilt_deg"])), cam.k)
-            a = np.array([[w.gsd_m, 0, w.x0_m + 0.5 * w.gsd_m], [0, -w.gsd_m, w.y0_m - 0.5 * w.gsd_m], [0, 0, 1]])
+            a = w.raster_to_world()
             cv2.warpPerspective(w.earth_rgb, h @ a, (cam.width_px, cam.height_px), flags=cv2.INTER_LINEAR)
             uv = w.to_pixel(np.array([float(r["sat_x"]), float(r["sat_y"])]))
             s = size / (side / w.gsd_m)

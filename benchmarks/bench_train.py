@@ -20,6 +20,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
+from xview.models.scene import SceneModel
 from xview.train_loop import build, model_class, resolve_monitor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,13 +39,9 @@ class _Clock(L.Callback):
 
 
 def _loss(model, batch):
-    if model_class_name(model) == "SceneModel":
+    if isinstance(model, SceneModel):
         return model._step(batch)[0]
     return model.loss(model(batch["uav"], batch["sat"]), batch)["loss"]
-
-
-def model_class_name(model) -> str:
-    return type(model).__name__
 
 
 def matmul_peak(dtype: torch.dtype, n: int = 2048, reps: int = 10) -> float:

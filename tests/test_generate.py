@@ -100,7 +100,7 @@ def test_flat_uav_image_is_the_homography_warp_of_its_labels(tmp_path):
         world = World.load(out / "worlds" / r["city"] / "world.json")
         pos = np.array([float(r["x"]), float(r["y"]), float(r["z"])])
         h = G.homography_ground_to_image(pos, G.rotation_wc(float(r["heading_deg"]), float(r["tilt_deg"])), cam.k)
-        a = np.array([[world.gsd_m, 0, world.x0_m + 0.5 * world.gsd_m], [0, -world.gsd_m, world.y0_m - 0.5 * world.gsd_m], [0, 0, 1]])
+        a = world.raster_to_world()
         ref = cv2.warpPerspective(world.earth_rgb, h @ a, (cam.width_px, cam.height_px), flags=cv2.INTER_LINEAR)
         diff = np.abs(read_image(out / r["uav_image"]).astype(int) - ref)
         assert diff.mean() < 1.0 and np.percentile(diff, 99) <= 4

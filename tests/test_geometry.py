@@ -199,3 +199,11 @@ def test_rotate_labels_keeps_label_consistency():
     for k in range(4):
         r2, psi2 = G.rotate_labels(r[:, :2], psi, k)
         np.testing.assert_allclose(r2, G.relative_position(z, psi2, th)[:, :2], atol=1e-9)
+
+
+def test_raster_matrix_agrees_with_pixel_to_world():
+    gsd, x0, y0 = 0.5, 100.0, 900.0
+    uv = RNG.uniform(0, 1000, (20, 2))
+    xy = (np.column_stack([uv, np.ones(20)]) @ G.raster_to_world_matrix(gsd, x0, y0).T)[:, :2]
+    np.testing.assert_allclose(xy, G.pixel_to_world(uv, gsd, x0, y0), atol=1e-9)
+    assert np.isclose(G.label_reach_m(200.0, 45.0), 200.0)

@@ -14,7 +14,7 @@ CAM = Camera(60.0, 160, 120)
 def _raster_to_image_homography(world, position, heading, tilt, cam):
     h_ground = G.homography_ground_to_image(np.asarray(position, float), G.rotation_wc(heading, tilt), cam.k)
     # (u, v, 1) raster → (x, y, 1) ground (SPEC §1)
-    a = np.array([[world.gsd_m, 0, world.x0_m + 0.5 * world.gsd_m], [0, -world.gsd_m, world.y0_m - 0.5 * world.gsd_m], [0, 0, 1]])
+    a = world.raster_to_world()
     return h_ground @ a
 
 

@@ -175,9 +175,9 @@ def table_ii_markdown(results: Mapping[str, Mapping[str, float]], flight: Flight
 
 def trajectory_figure(flight: Flight, estimates: Mapping[str, np.ndarray], world_map: np.ndarray | None = None, extent=None):
     """Top view of every trajectory over the map, with the ground truth."""
-    from xview.viz import _figure
+    from xview.viz import pyplot
 
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 7))
     if world_map is not None:
         ax.imshow(world_map, extent=extent, alpha=0.8)
@@ -198,9 +198,9 @@ def trajectory_figure(flight: Flight, estimates: Mapping[str, np.ndarray], world
 
 def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
     """Position and heading error against time."""
-    from xview.viz import _figure
+    from xview.viz import pyplot
 
-    plt = _figure()
+    plt = pyplot()
     fig, (a, b) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     for v, s in estimates.items():
         a.plot(flight.t, np.linalg.norm(s[:, :3] - flight.positions, axis=1), label=LABELS[v])

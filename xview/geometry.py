@@ -203,6 +203,11 @@ def view_margin_m(hfov_deg: float, width_px: int, height_px: int, z_max_m: float
 # ----------------------------------------------------------------------------
 # Raster <-> world
 # ----------------------------------------------------------------------------
+def raster_to_world_matrix(gsd_m: float, x0_m: float, y0_m: float) -> np.ndarray:
+    """(3, 3) affine map of homogeneous raster (u, v, 1) to ground (x, y, 1) (SPEC §1)."""
+    return np.array([[gsd_m, 0.0, x0_m + 0.5 * gsd_m], [0.0, -gsd_m, y0_m - 0.5 * gsd_m], [0.0, 0.0, 1.0]])
+
+
 def world_to_pixel(xy: np.ndarray, gsd_m: float, x0_m: float, y0_m: float) -> np.ndarray:
     """(…, 2) world metres → (…, 2) raster (u, v), integers at pixel centres."""
     xy = np.asarray(xy, dtype=np.float64)
@@ -227,6 +232,11 @@ def relative_position(z_m, heading_deg, tilt_deg):
     psi = heading_deg * (math.pi / 180.0)
     reach = z_m * xp.tan(tilt_deg * (math.pi / 180.0))
     return xp.stack([-reach * xp.sin(psi), -reach * xp.cos(psi), z_m + 0.0 * reach], -1)
+
+
+def label_reach_m(z_max_m: float, tilt_max_deg: float) -> float:
+    """Largest horizontal UAV ↔ ground-point offset ``z_max·tan θ_max`` (metres)."""
+    return float(z_max_m * math.tan(math.radians(tilt_max_deg)))
 
 
 def ground_point(position: np.ndarray, heading_deg, tilt_deg) -> np.ndarray:

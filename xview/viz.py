@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
-
 import cv2
 import numpy as np
 
@@ -14,7 +12,8 @@ _IMAGENET_MEAN = np.array([0.485, 0.456, 0.406]) * 255
 _IMAGENET_STD = np.array([0.229, 0.224, 0.225]) * 255
 
 
-def _figure():
+def pyplot():
+    """matplotlib.pyplot on the headless Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,7 +72,7 @@ def _draw_cells(sat: np.ndarray, rel_true: np.ndarray, rel_pred: np.ndarray, num
 
 def distance_histogram_figure(match: np.ndarray, non_match: np.ndarray, title: str = ""):
     """Histograms of feature distances for matching and non-matching pairs (paper Fig. 6)."""
-    plt = _figure()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.5))
     both = np.concatenate([match, non_match])
     bins = np.linspace(float(both.min()), float(both.max()) + 1e-6, 40) if both.size else 10
@@ -96,21 +95,6 @@ def save_figure(fig, path: str | Path, close: bool = True) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     if close:
-        _figure().close(fig)
+        pyplot().close(fig)
     atomic_write_bytes(path, buf.getvalue())
     return Path(path)
-
-
-def error_histograms_figure(errors: dict[str, np.ndarray], names: Sequence[str], title: str = ""):
-    """One histogram per error (pair errors of SPEC §7)."""
-    plt = _figure()
-    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3))
-    for ax, name in zip(np.atleast_1d(axes), names):
-        v = np.asarray(errors[name])
-        ax.hist(v, bins=30, color="tab:blue")
-        ax.axvline(np.mean(v), color="k", ls="--", label=f"mean {np.mean(v):.1f}")
-        ax.set_title(name)
-        ax.legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig

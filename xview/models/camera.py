@@ -41,6 +41,8 @@ class CameraModel(XviewModule):
     hparam_metrics = ("val/horizontal_m_mean", "val/vertical_m_mean", "val/error3d_m_mean", "val/heading_deg_mean", "val/tilt_deg_mean", "val/loss")
 
     def _init_common(self, pretrained: str | None, last_pool: bool, image_size: int, channels_last: bool) -> int:
+        if self.hparams.heading_loss not in ("wrapped", "plain"):
+            raise ValueError(f"model.heading_loss={self.hparams.heading_loss!r}: use wrapped or plain")
         self.uav_trunk = AlexNetTrunk(last_pool)  # f_C
         self.sat_trunk = AlexNetTrunk(last_pool)  # f_D
         load_pretrained(self.uav_trunk, pretrained, f"{type(self).__name__} UAV trunk")
@@ -200,8 +202,6 @@ class CameraHybrid(CameraModel):
         G.cells_per_side(num_cells)  # a clear error unless a perfect square >= 4
         if xy_estimate not in ("argmax", "expectation"):
             raise ValueError(f"model.xy_estimate={xy_estimate!r}: use argmax or expectation")
-        if heading_loss not in ("wrapped", "plain"):
-            raise ValueError(f"model.heading_loss={heading_loss!r}: use wrapped or plain")
         if freeze_trunk_epochs < 0:
             raise ValueError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
@@ -273,8 +273,6 @@ class CameraRegression(CameraModel):
         heading_scale_deg: float = 90.0,
     ):
         super().__init__(optimizer, scheduler)
-        if heading_loss not in ("wrapped", "plain"):
-            raise ValueError(f"model.heading_loss={heading_loss!r}: use wrapped or plain")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         dim = self._init_common(pretrained, False, image_size, channels_last)
         self.fc = nn.Linear(dim, 5)

@@ -43,7 +43,7 @@ class DatasetSpec:
     @property
     def reach_m(self) -> float:
         """Largest horizontal offset UAV ↔ ground point, z_max·tan θ_max (metres)."""
-        return self.z_range[1] * math.tan(math.radians(self.tilt_range[1]))
+        return G.label_reach_m(self.z_range[1], self.tilt_range[1])
 
     @property
     def margin_m(self) -> float:
@@ -111,7 +111,7 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
     size = int(cfg["satellite"]["size_px"])
     need(side > 0, "satellite.side_m", f"{side} must be > 0 metres")
     need(size >= 8, "satellite.size_px", f"{size} must be >= 8 pixels")
-    reach = z[1] * math.tan(math.radians(tilt[1]))
+    reach = G.label_reach_m(z[1], tilt[1])
     need(
         reach <= G.CELL_RANGE_M,
         "sampling",

@@ -63,6 +63,10 @@ class World:
     def to_world(self, uv: np.ndarray) -> np.ndarray:
         return G.pixel_to_world(uv, self.gsd_m, self.x0_m, self.y0_m)
 
+    def raster_to_world(self) -> np.ndarray:
+        """(3, 3) homogeneous raster → ground affine map."""
+        return G.raster_to_world_matrix(self.gsd_m, self.x0_m, self.y0_m)
+
     def flat(self) -> "World":
         """The same world with every height set to 0 (``render.flat=true``)."""
         return dataclasses.replace(self, dsm_m=np.zeros_like(self.dsm_m))
