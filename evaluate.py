@@ -2,22 +2,25 @@
 
 Writes metrics.json, table_i.md (the paper's Table I layout), per-pair error
 CSVs, scene distance histograms (PNG) and TensorBoard logs into the run folder.
+A mistake in the command (a missing checkpoint, one of another model) prints
+one line, ``error: ...``, and exits with status 2.
 """
 
+import os
 import sys
 from pathlib import Path
-
-import os
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from xview.errors import run_task
 from xview.evaluation import evaluate
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="eval")
 def main(cfg: DictConfig) -> None:
-    evaluate(OmegaConf.to_container(cfg, resolve=True), Path(cfg.paths.output_dir), " ".join(["python evaluate.py", *sys.argv[1:]]))
+    command = " ".join(["python evaluate.py", *sys.argv[1:]])
+    run_task(lambda c: evaluate(OmegaConf.to_container(c, resolve=True), Path(c.paths.output_dir), command), cfg, cfg.paths.output_dir)
 
 
 if __name__ == "__main__":

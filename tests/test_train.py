@@ -148,7 +148,8 @@ def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
 
 def test_failed_job_does_not_stop_the_sweep(data_dir, tmp_path):
     sweep = run_train_cli(data_dir, tmp_path, "-m", "model.num_cells=15,16", "debug=fdr")
-    assert (sweep / "0" / "failed.txt").exists() and "num_cells=15" in (sweep / "0" / "failed.txt").read_text()
+    failed = (sweep / "0" / "failed.txt").read_text()
+    assert failed.startswith("error: model.num_cells=15") and "Traceback" not in failed  # a user error: one line
     assert (sweep / "1" / "metrics.json").exists()
 
 

@@ -10,26 +10,53 @@ are printed at the end.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from xview.errors import USER_ERROR_STATUS
+
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("scene", "camera_hybrid", "camera_regression")
+
+
+class StepFailed(Exception):
+    """A step's command failed; it has printed its own message."""
+
+    def __init__(self, title: str, status: int):
+        super().__init__(f"{title}: exit status {status}")
+        self.status = status
 
 
 def run(args: list[str], title: str) -> float:
     print(f"\n=== {title}\n$ {' '.join(['python', *args])}", flush=True)
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, *args], cwd=ROOT, check=True)
+    status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
+    if status != 0:
+        raise StepFailed(title, status)
     return time.perf_counter() - t0
 
 
+def _shown(path: Path) -> Path:
+    """``path`` relative to the repository when it lies inside it."""
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+
+
 def main() -> None:
+    try:
+        pipeline()
+    except StepFailed as e:
+        # The step printed its own one-line error (status 2) or its traceback (a bug).
+        print(f"demo stopped at step {e}", file=sys.stderr)
+        sys.exit(e.status if e.status == USER_ERROR_STATUS else 1)
+
+
+def pipeline() -> None:
     t_start = time.perf_counter()
     stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
-    base = ROOT / "outputs" / "demo" / stamp
+    base = Path(os.environ.get("XVIEW_ROOT", ROOT)) / "outputs" / "demo" / stamp
     times = {}
     times["generate"] = run(["-m", "xview.sim.generate", "dataset=demo"], "1/5 dataset (data/demo)")
     times["flight"] = run(["-m", "xview.sim.flight", "dataset=demo", "flight=demo"], "2/5 flight and satellite database (data/demo/flights/demo)")
@@ -46,8 +73,8 @@ def main() -> None:
     print((base / "flight" / "table_ii.md").read_text())
     print("Plots:")
     for p in sorted([*(base / "evaluate").glob("*.png"), *(base / "flight").glob("*.png")]):
-        print(f"  {p.relative_to(ROOT)}")
-    print(f"TensorBoard: .venv/bin/tensorboard --logdir {base.relative_to(ROOT)}")
+        print(f"  {_shown(p)}")
+    print(f"TensorBoard: .venv/bin/tensorboard --logdir {_shown(base)}")
     print("Wall time: " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()) + f"; total {total / 60:.1f} min")
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from torchmetrics.classification import BinaryAUROC
 
+from xview.errors import ConfigError
 from xview.data.datamodule import PairDataModule
 from xview.io import atomic_write_bytes, write_csv
 from xview.models.base import load_checkpoint
@@ -127,7 +128,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     out.mkdir(parents=True, exist_ok=True)
     given = {slot: cfg.get(slot) for slot in SLOTS if cfg.get(slot)}
     if not given:
-        raise ValueError("give at least one of hybrid_ckpt=, regression_ckpt=, scene_ckpt=")
+        raise ConfigError("give at least one of hybrid_ckpt=, regression_ckpt=, scene_ckpt=")
     writer = SummaryWriter(str(out / "tensorboard"))
     results: dict[str, Any] = {"camera": {}, "scene": {}}
     for slot, path in given.items():

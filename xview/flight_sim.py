@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 import torch
 
+from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase, checkpoint_key
@@ -57,10 +58,10 @@ def load_flight(folder: str | Path) -> Flight:
     folder = Path(folder)
     meta_path = folder / "flight.json"
     if not meta_path.exists():
-        raise FileNotFoundError(f"no flight at {folder} (flight.json missing); generate one with `python -m xview.sim.flight dataset=<name> flight=<paper|demo>`")
+        raise DataNotFoundError(f"no flight at {folder} (flight.json missing); generate one with `python -m xview.sim.flight dataset=<name> flight=<paper|demo>`")
     meta = read_json(meta_path)
     if not meta.get("complete"):
-        raise ValueError(f"{folder}: the flight's generation was interrupted (flight.json complete: false); run it again to finish")
+        raise DataError(f"{folder}: the flight's generation was interrupted (flight.json complete: false); run it again to finish")
     rows = read_csv(folder / "trajectory.csv")
     col = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
     return Flight(folder, meta, col("t"), np.column_stack([col("x"), col("y"), col("z")]), col("heading_deg"), col("tilt_deg"), col("roll_deg"), [folder / r["image"] for r in rows])
@@ -90,7 +91,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
     elif kind == "noise_model":
         vo = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
     else:
-        raise ValueError(f"vo.kind={kind!r}: use opencv (the real VO) or noise_model (fast tests only)")
+        raise ConfigError(f"vo.kind={kind!r}: use opencv (the real VO) or noise_model (fast tests only)")
     if not np.isfinite(vo.positions).all():
         raise RuntimeError(f"visual odometry of {flight.folder} produced non-finite poses")
     log.info("VO (%s): %d frames in %.1f s, %d lost", kind, len(vo.positions), time.perf_counter() - t0, int(vo.lost.sum()))
@@ -110,13 +111,13 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
     scene_slot, camera_slot = SLOTS[variant]
     scene_path = ckpts.get(scene_slot)
     if scene_path is None:
-        raise ValueError(f"variant {variant} needs {scene_slot} (a checkpoint of model=scene)")
+        raise ConfigError(f"variant {variant} needs {scene_slot} (a checkpoint of model=scene)")
     scene = load_checkpoint(scene_path, SceneModel, scene_slot)
     camera, camera_loader, camera_path = None, None, None
     if camera_slot is not None:
         camera_path = ckpts.get(camera_slot)
         if camera_path is None:
-            raise ValueError(f"variant {variant} needs {camera_slot}")
+            raise ConfigError(f"variant {variant} needs {camera_slot}")
         cls = CameraHybrid if camera_slot == "hybrid_ckpt" else CameraRegression
         camera = load_checkpoint(camera_path, cls, camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
@@ -225,7 +226,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     variants = list(cfg["variants"])
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
-        raise ValueError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
+        raise ConfigError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
     # Check every checkpoint slot before the (long) VO run.
     geolocalizers = {v: make_geolocalizer(v, db, ckpts, cfg["geoloc"]) for v in variants if v != "vo"}
     vo = visual_odometry(flight, cfg["vo"])

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.data.datasets import ImageLoader
 from xview.geoloc_math import GeolocEstimate, nearest_satellites, scene_only_pose, weighted_pose
 from xview.io import atomic_write_bytes, read_csv
@@ -44,14 +45,14 @@ class SatelliteDatabase:
         flight_dir = Path(flight_dir)
         csv_path = flight_dir / "satdb.csv"
         if not csv_path.exists():
-            raise FileNotFoundError(f"{flight_dir} has no satellite database (satdb.csv); generate the flight with `python -m xview.sim.flight`")
+            raise DataNotFoundError(f"{flight_dir} has no satellite database (satdb.csv); generate the flight with `python -m xview.sim.flight`")
         rows = read_csv(csv_path)
         if not rows:
-            raise ValueError(f"{csv_path} lists no satellite images")
+            raise DataError(f"{csv_path} lists no satellite images")
         paths = [flight_dir / r["sat_image"] for r in rows]
         missing = [p for p in paths if not p.exists()]
         if missing:
-            raise FileNotFoundError(f"{csv_path}: {len(missing)} satellite image(s) missing, e.g. {missing[0]}; regenerate the flight (it resumes)")
+            raise DataNotFoundError(f"{csv_path}: {len(missing)} satellite image(s) missing, e.g. {missing[0]}; regenerate the flight (it resumes)")
         return cls(flight_dir, np.array([[float(r["sat_x"]), float(r["sat_y"])] for r in rows]), paths)
 
     def __len__(self) -> int:
@@ -80,7 +81,7 @@ class Geolocalizer:
 
     def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, cache_key: str = "", batch_size: int = 64):
         if not 1 <= k <= len(db):
-            raise ValueError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
+            raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k
         self.scene_loader, self.camera_loader = scene_loader, camera_loader or scene_loader
         self.min_variance = min_variance

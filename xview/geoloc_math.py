@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from xview.errors import ConfigError
 from xview.geometry import angle_diff_deg, circular_mean_deg
 
 #: Names of the five measurement components, in order.
@@ -73,7 +74,7 @@ def nearest_satellites(db_xy: np.ndarray, position_xy: np.ndarray, k: int) -> np
         raise ValueError(f"position_xy has shape {position_xy.shape}: expected (2,)")
     m = db_xy.shape[0]
     if not 1 <= k <= m:
-        raise ValueError(f"geoloc.k={k}: must be in [1, {m}], the size of the satellite database")
+        raise ConfigError(f"geoloc.k={k}: must be in [1, {m}], the size of the satellite database")
     dist2 = np.sum((db_xy - position_xy) ** 2, axis=1)
     # Stable sort: equidistant centres keep database order (reproducible picks).
     return np.argsort(dist2, kind="stable")[:k]

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from xview.errors import ConfigError
+
 #: Half side of the square of relative positions cut into cells (SPEC §3), metres.
 CELL_RANGE_M = 200.0
 
@@ -122,9 +124,9 @@ def optical_axis(heading_deg, tilt_deg) -> np.ndarray:
 def intrinsics(hfov_deg: float, width_px: int, height_px: int) -> np.ndarray:
     """(3, 3) pinhole matrix: square pixels, principal point at the image centre."""
     if not 0.0 < hfov_deg < 180.0:
-        raise ValueError(f"camera.hfov_deg={hfov_deg}: a horizontal field of view must lie in (0, 180) degrees")
+        raise ConfigError(f"camera.hfov_deg={hfov_deg}: a horizontal field of view must lie in (0, 180) degrees")
     if width_px < 1 or height_px < 1:
-        raise ValueError(f"camera size {width_px}x{height_px}: width_px and height_px must be >= 1")
+        raise ConfigError(f"camera size {width_px}x{height_px}: width_px and height_px must be >= 1")
     f = 0.5 * width_px / math.tan(math.radians(hfov_deg) / 2.0)
     return np.array([[f, 0.0, (width_px - 1) / 2.0], [0.0, f, (height_px - 1) / 2.0], [0.0, 0.0, 1.0]])
 
@@ -189,7 +191,7 @@ def view_margin_m(hfov_deg: float, width_px: int, height_px: int, z_max_m: float
     maximum is at one of the image corners at the largest altitude and tilt.
     """
     if tilt_max_deg + vfov_deg(hfov_deg, width_px, height_px) / 2.0 >= 90.0:
-        raise ValueError(
+        raise ConfigError(
             f"tilt {tilt_max_deg}° + half the vertical FOV reaches the horizon: the view would be unbounded; "
             "lower sampling.tilt_deg or camera.hfov_deg"
         )
@@ -271,7 +273,7 @@ def cells_per_side(num_cells: int) -> int:
     """n for an n×n grid of ``num_cells`` cells; a clear error unless a square ≥ 4."""
     n = math.isqrt(int(num_cells)) if num_cells > 0 else 0
     if n < 2 or n * n != num_cells:
-        raise ValueError(f"model.num_cells={num_cells}: must be a perfect square >= 4 (e.g. 16, 64, 256)")
+        raise ConfigError(f"model.num_cells={num_cells}: must be a perfect square >= 4 (e.g. 16, 64, 256)")
     return n
 
 

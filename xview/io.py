@@ -18,6 +18,8 @@ from typing import Any, Iterable, Mapping, Sequence
 import cv2
 import numpy as np
 
+from xview.errors import DataError, DataNotFoundError
+
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
@@ -49,10 +51,10 @@ def read_image(path: str | os.PathLike, *, unchanged: bool = False) -> np.ndarra
     """Read an image as RGB uint8 (or as stored with ``unchanged``); a clear error if it cannot be."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"image file not found: {path}")
+        raise DataNotFoundError(f"image file not found: {path}")
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if unchanged else cv2.IMREAD_COLOR)
     if image is None:
-        raise ValueError(f"image file cannot be decoded (corrupt or not an image): {path}")
+        raise DataError(f"image file cannot be decoded (corrupt or not an image): {path}")
     if image.ndim == 3:
         image = image[..., ::-1] if image.shape[2] == 3 else image[..., [2, 1, 0, 3]]
     return np.ascontiguousarray(image)
@@ -65,11 +67,11 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
 def read_json(path: str | os.PathLike) -> Any:
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"file not found: {path}")
+        raise DataNotFoundError(f"file not found: {path}")
     try:
         return json.loads(path.read_text())
     except json.JSONDecodeError as e:
-        raise ValueError(f"{path} is not valid JSON ({e})") from e
+        raise DataError(f"{path} is not valid JSON ({e})") from e
 
 
 def write_csv(path: str | os.PathLike, columns: Sequence[str], rows: Iterable[Mapping[str, Any] | Sequence[Any]]) -> None:
@@ -85,7 +87,7 @@ def write_csv(path: str | os.PathLike, columns: Sequence[str], rows: Iterable[Ma
 def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"file not found: {path}")
+        raise DataNotFoundError(f"file not found: {path}")
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
 

@@ -14,6 +14,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from numpy.typing import ArrayLike
 
+from xview.errors import ConfigError
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.geometry import heading_tilt_roll, rotation_wc, wrap_deg
 
@@ -53,9 +54,9 @@ class PoseKalman:
         try:
             np.linalg.cholesky(p0)
         except np.linalg.LinAlgError:
-            raise ValueError("p0 must be symmetric positive definite") from None
+            raise ConfigError("fusion.init_variance (p0): must be symmetric positive definite") from None
         if gate_chi2 is not None and not gate_chi2 > 0:
-            raise ValueError(f"gate_chi2={gate_chi2}: must be > 0 or None (no gating)")
+            raise ConfigError(f"fusion.gate_chi2={gate_chi2}: must be > 0 or null (no gating)")
         self._kf = KalmanFilter(dim_x=6, dim_z=5)
         self._kf.x = x0[:, None]
         self._kf.P = p0

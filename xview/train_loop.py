@@ -7,16 +7,16 @@ from __future__ import annotations
 
 import json
 import logging
-import math
-import traceback
 from pathlib import Path
 from typing import Any
 
 import hydra
 import hydra.errors
 import lightning as L
+from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from xview.errors import ConfigError, DataNotFoundError, UserError, run_task
 from xview.io import atomic_write_bytes
 from xview.sim.generate import config_diff
 
@@ -56,12 +56,12 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
     path = out / "checkpoints" / "last.ckpt" if str(ckpt) == "last" else Path(str(ckpt))
     if not path.is_file():
         hint = "pass hydra.run.dir=<the earlier run folder> with ckpt_path=last" if str(ckpt) == "last" else "check the path"
-        raise FileNotFoundError(f"ckpt_path={ckpt}: no checkpoint at {path}; {hint}")
+        raise DataNotFoundError(f"ckpt_path={ckpt}: no checkpoint at {path}; {hint}")
     saved = path.parent.parent / RUN_CONFIG
     if saved.exists():
         diff = [d for d in config_diff(_plain(OmegaConf.load(saved)), _plain(cfg), "") if not _runtime(d)]
         if diff:
-            raise ValueError(f"ckpt_path={ckpt}: the saved run {saved.parent} was made by a different config ({'; '.join(d.lstrip('.') for d in diff)}). Resume with the same config, or start a new run without ckpt_path")
+            raise ConfigError(f"ckpt_path={ckpt}: the saved run {saved.parent} was made by a different config ({'; '.join(d.lstrip('.') for d in diff)}). Resume with the same config, or start a new run without ckpt_path")
     return str(path)
 
 
@@ -75,14 +75,37 @@ def _plain(cfg: Any) -> dict:
 
 
 def build(node: DictConfig, **kwargs: Any) -> Any:
-    """``hydra.utils.instantiate``, raising our own clear errors (bad value, missing file) unwrapped."""
+    """``hydra.utils.instantiate``; a user's mistake comes out as one clear error, not Hydra's wrapper.
+
+    Our own checks (:class:`~xview.errors.UserError`) are re-raised as they are;
+    a keyword the target does not take, or a value a library refuses (Lightning's
+    Trainer, a torch optimiser), becomes a :class:`~xview.errors.ConfigError`
+    naming the config node.
+    """
     try:
         return hydra.utils.instantiate(node, **kwargs)
     except hydra.errors.InstantiationException as e:
         cause = e.__cause__
-        if isinstance(cause, (ValueError, FileNotFoundError)):
+        if isinstance(cause, UserError):
             raise cause from None
+        target = str(OmegaConf.select(node, "_target_") or "")
+        if _is_config_mistake(cause, target):
+            raise ConfigError(f"{_node_key(node)} ({target}): {cause}") from e
         raise
+
+
+def _is_config_mistake(error: BaseException | None, target: str) -> bool:
+    """A keyword the target does not take, or a value a library's constructor refuses (ours raise UserError)."""
+    if isinstance(error, MisconfigurationException):
+        return True
+    if isinstance(error, ValueError) and not target.startswith("xview."):
+        return True
+    return isinstance(error, TypeError) and any(s in str(error) for s in ("unexpected keyword argument", "required positional argument", "got multiple values"))
+
+
+def _node_key(node: DictConfig) -> str:
+    key = node._get_full_key(None) if hasattr(node, "_get_full_key") else ""
+    return key or "config"
 
 
 def train(cfg: DictConfig) -> dict[str, Any]:
@@ -121,16 +144,6 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
 
 def train_in_sweep(cfg: DictConfig) -> float:
-    """``train`` for a Hydra app: in a multirun a failed job is logged and scored NaN so the sweep goes on."""
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-
-    multirun = HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
-    try:
-        return float(train(cfg)["value"])
-    except Exception:
-        if not multirun:
-            raise
-        log.error("job failed; the sweep goes on:\n%s", traceback.format_exc())
-        atomic_write_bytes(Path(cfg.paths.output_dir) / "failed.txt", traceback.format_exc().encode())
-        return math.nan
+    """``train`` for a Hydra app: a user error is one line (exit 2); in a multirun a failed job scores NaN and the sweep goes on."""
+    result = run_task(train, cfg, cfg.paths.output_dir)
+    return result if isinstance(result, float) else float(result["value"])

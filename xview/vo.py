@@ -52,6 +52,8 @@ from typing import Iterable
 import cv2
 import numpy as np
 
+from xview.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class VOTrajectory:
@@ -503,7 +505,7 @@ def align_to_ground_truth(vo: VOTrajectory, gt_positions: np.ndarray, gt_rotatio
     path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gt, axis=0), axis=1))])
     m = int(np.searchsorted(path, distance_m)) + 1
     if m > len(gt) or path[-1] < distance_m:
-        raise ValueError(f"the trajectory is {path[-1]:.1f} m long: it must exceed distance_m={distance_m} m to fix the VO scale")
+        raise ConfigError(f"the trajectory is {path[-1]:.1f} m long: it must exceed distance_m={distance_m} m to fix the VO scale")
     p, q = vo.positions[:m], gt[:m]
     pc, qc = p - p.mean(0), q - q.mean(0)
     sp, sq = np.sqrt((pc**2).sum(1).mean()), np.sqrt((qc**2).sum(1).mean())

@@ -9,6 +9,7 @@ from typing import Any, Mapping, Sequence
 import lightning as L
 from torch.utils.data import DataLoader
 
+from xview.errors import ConfigError
 from xview.data.datasets import ImageLoader, PairDataset, SceneDataset
 from xview.data.format import DatasetIndex, open_dataset
 from xview.io import read_json
@@ -51,9 +52,9 @@ class PairDataModule(L.LightningDataModule):
     ):
         super().__init__()
         if mode not in ("camera", "scene"):
-            raise ValueError(f"data mode {mode!r}: use camera or scene")
+            raise ConfigError(f"data mode {mode!r}: use camera or scene")
         if batch_size < 1:
-            raise ValueError(f"data.batch_size={batch_size}: must be >= 1")
+            raise ConfigError(f"data.batch_size={batch_size}: must be >= 1")
         self.save_hyperparameters(ignore=["generate"])
         self.data_dir = Path(data_dir)
         self.generate_cfg = dict(generate) if generate is not None else None

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from xview.errors import ConfigError, DataError
 from xview import geometry as G
 from xview.data.format import Split
 from xview.io import read_image
@@ -33,7 +34,7 @@ class ImageLoader:
 
     def __init__(self, image_size: int, mean: Sequence[float], std: Sequence[float]):
         if image_size < 16:
-            raise ValueError(f"data.image_size={image_size}: must be >= 16 pixels")
+            raise ConfigError(f"data.image_size={image_size}: must be >= 16 pixels")
         self.size = int(image_size)
         self.mean = np.asarray(mean, np.float32).reshape(1, 1, 3) * 255.0
         self.std = np.asarray(std, np.float32).reshape(1, 1, 3) * 255.0
@@ -57,7 +58,7 @@ class PairDataset(Dataset):
 
     def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none"):
         if rotations not in ROTATION_MODES:
-            raise ValueError(f"data.rotations={rotations!r}: use one of {ROTATION_MODES}")
+            raise ConfigError(f"data.rotations={rotations!r}: use one of {ROTATION_MODES}")
         self.split, self.loader, self.rotations = split, loader, rotations
 
     def __len__(self) -> int:
@@ -120,7 +121,7 @@ def _negatives(split: Split, min_distance_m: float) -> list[np.ndarray]:
     datasets), other cities', else the farthest of its own, with a warning.
     """
     if len(split) < 2:
-        raise ValueError(f"split {split.name} has {len(split)} pair: the scene network needs non-matching pairs; generate more pairs")
+        raise DataError(f"split {split.name} has {len(split)} pair: the scene network needs non-matching pairs; generate more pairs")
     out = []
     warned = False
     for i in range(len(split)):

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from xview.errors import DataError, DataNotFoundError
 from xview import geometry as G
 from xview.io import read_csv, read_json
 
@@ -65,16 +66,16 @@ def open_dataset(root: str | Path, splits: tuple[str, ...] = SPLITS, check_files
     root = Path(root)
     manifest_path = root / "manifest.json"
     if not manifest_path.exists():
-        raise FileNotFoundError(
+        raise DataNotFoundError(
             f"no dataset at {root} (no manifest.json). Generate one with `python -m xview.sim.generate dataset=<demo|cpu|paper>` "
             "or point data.data_dir at a folder in the format of docs/DATASET.md"
         )
     manifest = read_json(manifest_path)
     for key in ("format_version", "counts", "camera", "satellite"):
         if key not in manifest:
-            raise ValueError(f"{manifest_path}: missing key {key!r} (see docs/DATASET.md)")
+            raise DataError(f"{manifest_path}: missing key {key!r} (see docs/DATASET.md)")
     if not manifest.get("complete", False):
-        raise ValueError(f"{root} is incomplete (manifest.json says complete: false): its generation was interrupted; run the same generate command again to finish it")
+        raise DataError(f"{root} is incomplete (manifest.json says complete: false): its generation was interrupted; run the same generate command again to finish it")
     return DatasetIndex(root, manifest, {s: read_split(root, s, check_files) for s in splits})
 
 
@@ -82,16 +83,16 @@ def read_split(root: Path, name: str, check_files: bool = True) -> Split:
     path = root / name / "labels.csv"
     rows = read_csv(path)
     if not rows:
-        raise ValueError(f"{path} has no rows")
+        raise DataError(f"{path} has no rows")
     missing = [c for c in REQUIRED_COLUMNS if c not in rows[0]]
     if missing:
-        raise ValueError(f"{path}: missing columns {missing} (see docs/DATASET.md)")
+        raise DataError(f"{path}: missing columns {missing} (see docs/DATASET.md)")
     values = np.empty((len(rows), len(_NUMERIC)))
     for i, r in enumerate(rows):
         try:
             values[i] = [float(r[c]) for c in _NUMERIC]
         except ValueError as e:
-            raise ValueError(f"{path} row {i + 2} ({r['pair_id']}): a value is not a number ({e})") from e
+            raise DataError(f"{path} row {i + 2} ({r['pair_id']}): a value is not a number ({e})") from e
     col = {c: values[:, j] for j, c in enumerate(_NUMERIC)}
     split = Split(
         name=name,
@@ -110,7 +111,7 @@ def read_split(root: Path, name: str, check_files: bool = True) -> Split:
         for paths, column in ((split.uav_paths, "uav_image"), (split.sat_paths, "sat_image")):
             for i, p in enumerate(paths):
                 if not p.is_file():
-                    raise FileNotFoundError(f"{path} row {i + 2} ({split.pair_ids[i]}): {column} {p} does not exist; regenerate the dataset or fix the row")
+                    raise DataNotFoundError(f"{path} row {i + 2} ({split.pair_ids[i]}): {column} {p} does not exist; regenerate the dataset or fix the row")
     return split
 
 
@@ -121,11 +122,11 @@ def _check_labels(path: Path, s: Split) -> None:
     bad = np.nonzero(err > LABEL_TOLERANCE_M)[0]
     if bad.size:
         i = int(bad[0])
-        raise ValueError(
+        raise DataError(
             f"{path} row {i + 2} ({s.pair_ids[i]}): rel_x, rel_y, rel_z = {s.rel[i].round(3).tolist()} disagree with its pose "
             f"(expected {expected[i].round(3).tolist()} from x, y, z, heading_deg, tilt_deg, sat_x, sat_y); {bad.size} row(s) disagree. "
             "Fix the labels (docs/DATASET.md) or regenerate the dataset"
         )
     if (np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any():
         i = int(np.nonzero((np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any(1))[0][0])
-        raise ValueError(f"{path} row {i + 2} ({s.pair_ids[i]}): |rel_x|, |rel_y| must be <= {G.CELL_RANGE_M} m (SPEC §3)")
+        raise DataError(f"{path} row {i + 2} ({s.pair_ids[i]}): |rel_x|, |rel_y| must be <= {G.CELL_RANGE_M} m (SPEC §3)")

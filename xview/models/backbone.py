@@ -14,6 +14,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from xview.errors import DataError, DataNotFoundError
+
 log = logging.getLogger(__name__)
 
 TRUNK_DIM = 256 * 6 * 6  # 9216
@@ -83,21 +85,21 @@ def load_pretrained(module: nn.Module, path: str | Path | None, what: str = "bac
         return
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"model.pretrained={path}: file not found; give the path of alexnet_places365.pth.tar (or a state dict of the same layout), or null for random init")
+        raise DataNotFoundError(f"model.pretrained={path}: file not found; give the path of alexnet_places365.pth.tar (or a state dict of the same layout), or null for random init")
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for a file that is not a checkpoint
-        raise ValueError(f"model.pretrained={path}: not a readable torch checkpoint ({e})") from e
+        raise DataError(f"model.pretrained={path}: not a readable torch checkpoint ({e})") from e
     state = blob.get("state_dict", blob) if isinstance(blob, dict) else None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise ValueError(f"model.pretrained={path}: expected a state dict (or a dict with 'state_dict') of AlexNet tensors")
+        raise DataError(f"model.pretrained={path}: expected a state dict (or a dict with 'state_dict') of AlexNet tensors")
     state = {k.removeprefix("module."): v for k, v in state.items()}
     own = module.state_dict()
     missing = sorted(k for k in own if k not in state)
     unexpected = sorted(k for k in state if k not in own and not k.startswith("classifier."))
     shapes = sorted(f"{k}: {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in own if k in state and state[k].shape != own[k].shape)
     if missing or unexpected or shapes:
-        raise ValueError(
+        raise DataError(
             f"model.pretrained={path} does not match the AlexNet {what}: "
             + "; ".join(p for p in (f"missing keys {missing}" if missing else "", f"unexpected keys {unexpected}" if unexpected else "", f"shape mismatch {shapes}" if shapes else "") if p)
         )

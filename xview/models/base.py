@@ -9,6 +9,8 @@ from typing import Any, Callable
 import lightning as L
 import torch
 
+from xview.errors import ConfigError, DataError, DataNotFoundError
+
 log = logging.getLogger(__name__)
 
 
@@ -34,11 +36,11 @@ class XviewModule(L.LightningModule):
 
     def configure_optimizers(self):
         if self._optimizer_factory is None:
-            raise ValueError(f"{type(self).__name__} was built without an optimizer (model.optimizer); it can evaluate but not train")
-        opt = self._optimizer_factory(params=list(self.parameters()))
+            raise ConfigError(f"{type(self).__name__} was built without an optimizer (model.optimizer); it can evaluate but not train")
+        opt = _configured("model.optimizer", self._optimizer_factory, params=list(self.parameters()))
         if self._scheduler_factory is None:
             return opt
-        return {"optimizer": opt, "lr_scheduler": {"scheduler": self._scheduler_factory(optimizer=opt), "interval": "epoch"}}
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": _configured("model.scheduler", self._scheduler_factory, optimizer=opt), "interval": "epoch"}}
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["xview_model"] = type(self).__name__
@@ -65,12 +67,20 @@ def load_checkpoint(path: str | Path, cls: type[XviewModule], slot: str = "ckpt_
     """Load a model checkpoint, refusing one of another model class (naming both)."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{slot}={path}: checkpoint not found")
+        raise DataNotFoundError(f"{slot}={path}: checkpoint not found")
     blob = torch.load(path, map_location="cpu", weights_only=False)
     found = blob.get("xview_model") if isinstance(blob, dict) else None
     if found != cls.__name__:
-        raise ValueError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {cls.__name__}; give a checkpoint trained with model={_config_name(cls)}")
+        raise DataError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {cls.__name__}; give a checkpoint trained with model={_config_name(cls)}")
     return cls.load_from_checkpoint(path, map_location="cpu", weights_only=False)  # our own checkpoint: its class was checked above
+
+
+def _configured(key: str, factory: Callable[..., Any], **kwargs: Any) -> Any:
+    """Call a partial from the config; a value torch refuses (lr < 0, an unknown keyword) names the config key."""
+    try:
+        return factory(**kwargs)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{key} ({_describe(factory)}): {e}") from e
 
 
 def _describe(factory: Any) -> str:

@@ -14,6 +14,7 @@ from typing import Sequence
 import torch
 from torch import nn
 
+from xview.errors import ConfigError
 from xview import geometry as G
 from xview.models.backbone import AlexNetTrunk, load_pretrained
 from xview.models.base import XviewModule
@@ -42,7 +43,7 @@ class CameraModel(XviewModule):
 
     def _init_common(self, pretrained: str | None, last_pool: bool, image_size: int, channels_last: bool) -> int:
         if self.hparams.heading_loss not in ("wrapped", "plain"):
-            raise ValueError(f"model.heading_loss={self.hparams.heading_loss!r}: use wrapped or plain")
+            raise ConfigError(f"model.heading_loss={self.hparams.heading_loss!r}: use wrapped or plain")
         self.uav_trunk = AlexNetTrunk(last_pool)  # f_C
         self.sat_trunk = AlexNetTrunk(last_pool)  # f_D
         load_pretrained(self.uav_trunk, pretrained, f"{type(self).__name__} UAV trunk")
@@ -201,9 +202,9 @@ class CameraHybrid(CameraModel):
         super().__init__(optimizer, scheduler)
         G.cells_per_side(num_cells)  # a clear error unless a perfect square >= 4
         if xy_estimate not in ("argmax", "expectation"):
-            raise ValueError(f"model.xy_estimate={xy_estimate!r}: use argmax or expectation")
+            raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use argmax or expectation")
         if freeze_trunk_epochs < 0:
-            raise ValueError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
+            raise ConfigError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         dim = self._init_common(pretrained, True, image_size, channels_last)
         self.cell_head = mlp(dim, hidden, num_cells, dropout)

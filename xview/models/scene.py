@@ -11,6 +11,7 @@ from __future__ import annotations
 import torch
 from torchmetrics.classification import BinaryAUROC
 
+from xview.errors import ConfigError
 from xview.models.backbone import AlexNetFeatures, load_pretrained
 from xview.models.base import XviewModule
 from xview.models.losses import contrastive_loss
@@ -24,7 +25,7 @@ class SceneModel(XviewModule):
     def __init__(self, optimizer=None, scheduler=None, margin: float = 100.0, pretrained: str | None = None, dropout: float = 0.5, channels_last: bool = False):
         super().__init__(optimizer, scheduler)
         if margin <= 0:
-            raise ValueError(f"model.margin={margin}: must be > 0")
+            raise ConfigError(f"model.margin={margin}: must be > 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         self.uav_branch = AlexNetFeatures(dropout)  # f_A
         self.sat_branch = AlexNetFeatures(dropout)  # f_B

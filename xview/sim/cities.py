@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from xview.errors import ConfigError
+
 TRAIN_CITIES = (
     "atlanta",
     "austin",
@@ -275,7 +277,7 @@ def city_style(name: str) -> CityStyle:
     try:
         return _STYLES[name]
     except KeyError:
-        raise ValueError(f"unknown city {name!r}; valid names: {', '.join(CITY_NAMES)}") from None
+        raise ConfigError(f"unknown city {name!r}; valid names: {', '.join(CITY_NAMES)}") from None
 
 
 @dataclass

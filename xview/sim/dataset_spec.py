@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from xview.errors import ConfigError
 from xview import geometry as G
 from xview.sim.render import Camera
 
@@ -70,7 +71,7 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
 
     def need(cond: bool, key: str, msg: str) -> None:
         if not cond:
-            raise ValueError(f"dataset.{key}: {msg}")
+            raise ConfigError(f"dataset.{key}: {msg}")
 
     name = str(cfg["name"])
     need(bool(name) and "/" not in name and name not in (".", ".."), "name", f"{name!r} must be a plain folder name")

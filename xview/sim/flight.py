@@ -25,6 +25,7 @@ from typing import Any, Mapping
 import cv2
 import numpy as np
 
+from xview.errors import ConfigError, DataError, DataNotFoundError, run_task
 from xview import geometry as G
 from xview.io import read_json, write_csv, write_image, write_json
 from xview.sim.dataset_spec import spec_from_config
@@ -59,7 +60,7 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range) -> FlightSpec:
 
     def need(cond: bool, key: str, msg: str) -> None:
         if not cond:
-            raise ValueError(f"flight.{key}: {msg}")
+            raise ConfigError(f"flight.{key}: {msg}")
 
     frames, rate, speed, straight = int(cfg["frames"]), float(cfg["rate_hz"]), float(cfg["speed_mps"]), float(cfg["straight_s"])
     need(frames >= 2, "frames", f"{frames} must be >= 2")
@@ -121,7 +122,7 @@ def trajectory(spec: FlightSpec, region: tuple[float, float, float, float]) -> d
         y += step * math.cos(math.radians(heading))
     inside = (xs >= region[0]) & (xs <= region[1]) & (ys >= region[2]) & (ys <= region[3])
     if not inside.all():
-        raise ValueError(
+        raise ConfigError(
             f"the flight leaves city {spec.city!r}'s imagery at t = {t[~inside][0]:.1f} s; lower flight.speed_mps or "
             "flight.frames, or generate the dataset with a larger dataset.world.cuboid_m"
         )
@@ -155,7 +156,7 @@ def _render_frames(indices: tuple[int, ...]) -> int:
         pos = np.array([traj["x"][i], traj["y"][i], traj["z"][i]])
         img, ok = renderer.uav(pos, traj["heading_deg"][i], traj["tilt_deg"][i], noise_std=noise, rng=rng)
         if not ok:
-            raise RuntimeError(f"frame {i} sees outside the city's imagery; lower flight.speed_mps or enlarge dataset.world.cuboid_m")
+            raise ConfigError(f"frame {i} sees outside the city's imagery; lower flight.speed_mps or enlarge dataset.world.cuboid_m")
         write_image(path, img)
     return len(indices)
 
@@ -176,7 +177,7 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
     spec = flight_spec(flight_cfg, ds.z_range, ds.tilt_range)
     world_json = world_dir(dataset_dir, spec.city) / "world.json"
     if not world_json.exists():
-        raise FileNotFoundError(f"{world_json} not found: generate the dataset first (python -m xview.sim.generate dataset={ds.name})")
+        raise DataNotFoundError(f"{world_json} not found: generate the dataset first (python -m xview.sim.generate dataset={ds.name})")
     if spec.city not in ds.worlds_by_split["test"]:
         log.warning("flight city %r is not a test city of %s: the flight is not over unseen imagery", spec.city, ds.name)
     out = dataset_dir / "flights" / spec.name
@@ -184,7 +185,7 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
     if meta_path.exists():
         diff = config_diff(read_json(meta_path).get("config", {}), dict(flight_cfg), "flight")
         if diff:
-            raise ValueError(f"{out} was made by a different flight config ({'; '.join(diff)}); use another flight.name or delete the folder")
+            raise DataError(f"{out} was made by a different flight config ({'; '.join(diff)}); use another flight.name or delete the folder")
     world = World.load(world_json)
     region = sampling_region(ds, world)
     traj = trajectory(spec, region)
@@ -256,9 +257,12 @@ def main() -> None:
 
     @hydra.main(version_base="1.3", config_path=str(Path(__file__).resolve().parents[2] / "conf"), config_name="generate_flight")
     def _run(cfg: DictConfig) -> None:
-        ds = OmegaConf.to_container(cfg.dataset, resolve=True)
-        fl = OmegaConf.to_container(cfg.flight, resolve=True)
-        generate_flight(ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+        def task(cfg: DictConfig) -> None:
+            ds = OmegaConf.to_container(cfg.dataset, resolve=True)
+            fl = OmegaConf.to_container(cfg.flight, resolve=True)
+            generate_flight(ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+
+        run_task(task, cfg)
 
     _run()
 

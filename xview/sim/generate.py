@@ -25,6 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from xview.errors import ConfigError, DataError, run_task
 from xview import geometry as G
 from xview.io import read_csv, read_json, write_csv, write_image, write_json
 from xview.sim.dataset_spec import SPLITS, DatasetSpec, resolve_path, spec_from_config
@@ -89,9 +90,9 @@ def sampling_region(spec: DatasetSpec, world: World) -> tuple[float, float, floa
         region = (max(region[0], -c), min(region[1], c), max(region[2], -c), min(region[3], c))
     top = float(world.dsm_m.max())
     if top >= spec.z_range[0]:
-        raise ValueError(f"dataset.sampling.z_m: the lowest altitude {spec.z_range[0]} m is not above world {world.name!r}'s tallest structure ({top:.1f} m); raise it")
+        raise ConfigError(f"dataset.sampling.z_m: the lowest altitude {spec.z_range[0]} m is not above world {world.name!r}'s tallest structure ({top:.1f} m); raise it")
     if region[0] >= region[1] or region[2] >= region[3]:
-        raise ValueError(
+        raise ConfigError(
             f"world {world.name!r} ({x_max - x_min:.0f} x {y_max - y_min:.0f} m) is too small for its views: every UAV "
             f"position needs {m:.0f} m of imagery around it (sampling.z_m, sampling.tilt_deg, satellite.side_m); "
             "lower the altitude or tilt, or give a larger raster"
@@ -130,7 +131,7 @@ def sample_pair(spec: DatasetSpec, renderer: Renderer, region, split: str, index
         uav, uav_ok = renderer.uav(pos, heading, tilt, noise_std=spec.noise_std, rng=rng)
         if uav_ok:
             return pos, heading, tilt, g, uav, sat
-    raise RuntimeError(
+    raise ConfigError(
         f"world {renderer.world.name!r}: no pose with valid imagery in {MAX_ATTEMPTS} tries (pair {split}/{index}); "
         "the world has too little data for these views: lower sampling.z_m / sampling.tilt_deg or satellite.side_m"
     )
@@ -253,7 +254,7 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
         old = manifest.get("config", {})
         diff = config_diff(old, dict(cfg))
         if diff:
-            raise ValueError(
+            raise DataError(
                 f"{out} was made by a different config ({'; '.join(diff)}). Nothing was changed. "
                 "Use another dataset.name, or delete the folder to regenerate it."
             )
@@ -261,7 +262,7 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
             log.info("resuming %s", out)
         return manifest
     if out.exists() and any(out.iterdir()):
-        raise ValueError(f"{out} exists and is not an xview dataset (no manifest.json); nothing was changed. Choose another dataset.name or paths.data_dir.")
+        raise DataError(f"{out} exists and is not an xview dataset (no manifest.json); nothing was changed. Choose another dataset.name or paths.data_dir.")
     manifest = {
         "format_version": FORMAT_VERSION,
         "complete": False,
@@ -316,9 +317,12 @@ def main() -> None:
 
     @hydra.main(version_base="1.3", config_path=str(Path(__file__).resolve().parents[2] / "conf"), config_name="generate")
     def _run(cfg: DictConfig) -> None:
-        ds = OmegaConf.to_container(cfg.dataset, resolve=True)
-        out = Path(cfg.paths.data_dir) / ds["name"]
-        generate(ds, out, root=Path(cfg.paths.root_dir), num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+        def task(cfg: DictConfig) -> None:
+            ds = OmegaConf.to_container(cfg.dataset, resolve=True)
+            out = Path(cfg.paths.data_dir) / ds["name"]
+            generate(ds, out, root=Path(cfg.paths.root_dir), num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+
+        run_task(task, cfg)
 
     _run()
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.io import read_image
 from xview.sim.world import World
 
@@ -37,12 +38,12 @@ def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: s
     if transform is not None:
         t_gsd, x0, y0 = transform
         if gsd_m is not None and abs(gsd_m - t_gsd) > 1e-6 * t_gsd:
-            raise ValueError(f"{path}: world.gsd_m={gsd_m} disagrees with the GeoTIFF transform ({t_gsd} m/px); drop world.gsd_m")
+            raise ConfigError(f"{path}: world.gsd_m={gsd_m} disagrees with the GeoTIFF transform ({t_gsd} m/px); drop world.gsd_m")
         gsd_m = t_gsd
     if gsd_m is None:
-        raise ValueError(f"{path} has no georeferencing: give its ground sample distance as world.gsd_m (metres per pixel)")
+        raise ConfigError(f"{path} has no georeferencing: give its ground sample distance as world.gsd_m (metres per pixel)")
     if not gsd_m > 0:
-        raise ValueError(f"world.gsd_m={gsd_m}: must be > 0 (metres per pixel)")
+        raise ConfigError(f"world.gsd_m={gsd_m}: must be > 0 (metres per pixel)")
     h, w = rgb.shape[:2]
     if y0 is None:
         y0 = h * gsd_m  # the raster's south-west corner at the origin
@@ -50,7 +51,7 @@ def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: s
     if uav_path is not None:
         earth, _, _ = _read_raster(Path(uav_path))
         if earth.shape != rgb.shape:
-            raise ValueError(f"{uav_path}: UAV raster is {earth.shape[1]}x{earth.shape[0]} px, the map raster {path} is {w}x{h}; they must cover the same area at the same size")
+            raise DataError(f"{uav_path}: UAV raster is {earth.shape[1]}x{earth.shape[0]} px, the map raster {path} is {w}x{h}; they must cover the same area at the same size")
     else:
         earth = photometric_shift(rgb, np.random.default_rng(seed))
     return World(
@@ -102,7 +103,7 @@ def photometric_shift(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def _read_raster(path: Path) -> tuple[np.ndarray, np.ndarray | None, tuple[float, float, float] | None]:
     """RGB uint8, alpha (or None) and, for a GeoTIFF, (gsd, x0, y0) of its transform."""
     if not path.is_file():
-        raise FileNotFoundError(f"orthophoto raster not found: {path} (set world.orthophoto.path)")
+        raise DataNotFoundError(f"orthophoto raster not found: {path} (set world.orthophoto.path)")
     transform = None
     if path.suffix.lower() in _TIFF:
         import tifffile
@@ -115,17 +116,17 @@ def _read_raster(path: Path) -> tuple[np.ndarray, np.ndarray | None, tuple[float
         except (tifffile.TiffFileError, ValueError, OSError) as e:
             if isinstance(e, ValueError) and "GeoTIFF" in str(e):
                 raise
-            raise ValueError(f"orthophoto raster cannot be decoded: {path} ({e})") from e
+            raise DataError(f"orthophoto raster cannot be decoded: {path} ({e})") from e
     else:
         image = read_image(path, unchanged=True)
     if image.dtype == np.uint16:
         image = (image / 257.0 + 0.5).astype(np.uint8)
     if image.dtype != np.uint8:
-        raise ValueError(f"{path}: {image.dtype} rasters are not supported; give 8- or 16-bit RGB(A)")
+        raise DataError(f"{path}: {image.dtype} rasters are not supported; give 8- or 16-bit RGB(A)")
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=-1)
     if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise ValueError(f"{path}: expected an RGB or RGBA raster, got shape {image.shape}")
+        raise DataError(f"{path}: expected an RGB or RGBA raster, got shape {image.shape}")
     alpha = image[..., 3] if image.shape[2] == 4 else None
     return np.ascontiguousarray(image[..., :3]), alpha, transform
 
@@ -137,7 +138,7 @@ def _geotiff_transform(page, path: Path) -> tuple[float, float, float] | None:
         m = np.asarray(tags["ModelTransformationTag"].value, float).reshape(4, 4)
         sx, rx, tx, ry, sy, ty = m[0, 0], m[0, 1], m[0, 3], m[1, 0], m[1, 1], m[1, 3]
         if abs(rx) > 1e-9 or abs(ry) > 1e-9:
-            raise ValueError(f"{path}: rotated GeoTIFF transforms are not supported; warp it north-up (e.g. gdalwarp)")
+            raise DataError(f"{path}: rotated GeoTIFF transforms are not supported; warp it north-up (e.g. gdalwarp)")
         scale, tie = (sx, -sy), (0.0, 0.0, tx, ty)
     elif "ModelPixelScaleTag" in tags and "ModelTiepointTag" in tags:
         scale = tags["ModelPixelScaleTag"].value[:2]
@@ -146,7 +147,7 @@ def _geotiff_transform(page, path: Path) -> tuple[float, float, float] | None:
     else:
         return None
     if abs(scale[0] - scale[1]) > 1e-6 * abs(scale[0]) or scale[0] <= 0:
-        raise ValueError(f"{path}: GeoTIFF pixels are {scale[0]} x {scale[1]} m; only square, north-up pixels are supported")
+        raise DataError(f"{path}: GeoTIFF pixels are {scale[0]} x {scale[1]} m; only square, north-up pixels are supported")
     gsd = float(scale[0])
     # The tie point maps raster (i, j) (pixel-corner convention) to (x, y).
     x0 = float(tie[2] - tie[0] * gsd)

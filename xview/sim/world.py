@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from xview.errors import DataError
 from xview import geometry as G
 from xview.io import read_image, read_json, write_image, write_json
 
@@ -41,11 +42,11 @@ class World:
 
     def __post_init__(self) -> None:
         if not self.gsd_m > 0:
-            raise ValueError(f"world {self.name!r}: gsd_m={self.gsd_m} must be > 0 (metres per pixel)")
+            raise DataError(f"world {self.name!r}: gsd_m={self.gsd_m} must be > 0 (metres per pixel)")
         h, w = self.map_rgb.shape[:2]
         for label, arr in (("earth_rgb", self.earth_rgb), ("dsm_m", self.dsm_m), ("valid", self.valid)):
             if arr is not None and arr.shape[:2] != (h, w):
-                raise ValueError(f"world {self.name!r}: {label} is {arr.shape[:2]}, the map raster is {(h, w)}")
+                raise DataError(f"world {self.name!r}: {label} is {arr.shape[:2]}, the map raster is {(h, w)}")
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -107,14 +108,14 @@ class World:
         meta = read_json(world_json)
         for key in ("name", "gsd_m", "x0_m", "y0_m", "map_image", "earth_image"):
             if key not in meta:
-                raise ValueError(f"{world_json}: missing key {key!r} (see docs/DATASET.md)")
+                raise DataError(f"{world_json}: missing key {key!r} (see docs/DATASET.md)")
         base = world_json.parent
         map_rgb = read_image(base / meta["map_image"])
         earth_rgb = read_image(base / meta["earth_image"])
         if meta.get("dsm_image"):
             dsm = read_image(base / meta["dsm_image"], unchanged=True)
             if dsm.ndim != 2:
-                raise ValueError(f"{base / meta['dsm_image']}: a DSM must be a single-channel image")
+                raise DataError(f"{base / meta['dsm_image']}: a DSM must be a single-channel image")
             dsm_m = dsm.astype(np.float32) * float(meta.get("dsm_scale_m", DSM_SCALE_M))
         else:
             dsm_m = np.zeros(map_rgb.shape[:2], np.float32)
@@ -134,4 +135,4 @@ class World:
                 kind=meta.get("kind", "procedural"),
             )
         except ValueError as e:
-            raise ValueError(f"{world_json}: {e}") from e
+            raise DataError(f"{world_json}: {e}") from e
