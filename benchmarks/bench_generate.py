@@ -1,15 +1,19 @@
-"""Generation throughput vs the bare warp of the same views, measured side by side.
+"""Generation throughput of both render engines vs the bare warp of the same views, side by side in one run.
 
     make bench-generate            # or: .venv/bin/python benchmarks/bench_generate.py --pairs 200
 
 1. Generates a dataset (worlds + pairs) once, to have the worlds.
-2. Generates it again into a fresh folder that already holds those worlds, so
-   the time is the pairs alone: sampling, ray-marched anti-aliased rendering,
-   PNG encoding and atomic writes, labels.
+2. Generates it again, once per render engine (``numba``, the default, and
+   ``numpy``, the reference it replaced), into fresh folders that already hold
+   those worlds, so the time is the pairs alone: sampling, ray-marched
+   anti-aliased rendering, PNG encoding and atomic writes, labels.
 3. Warps the same views with bare ``cv2.warpPerspective`` (UAV, flat ground,
    bilinear, no anti-aliasing) and ``cv2.warpAffine`` (satellite), in memory.
+4. Renders flight frames at a real camera's resolution (``--flight-px``,
+   512 by default) over the same world with each engine.
 
-Prints pairs/s for each and their ratio (generation / bare warp).
+Prints pairs/s and pixels/s per worker for each, the ratio of the engines,
+and each engine's ratio to the bare warp.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from xview import geometry as G
 from xview.io import read_csv
 from xview.sim import generate as gen
 from xview.sim.dataset_spec import spec_from_config
+from xview.sim.render import ENGINES
 from xview.sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,6 +45,8 @@ def main() -> None:
     ap.add_argument("--dataset", default="cpu", help="dataset preset whose geometry and image sizes to use")
     ap.add_argument("--pairs", type=int, default=240, help="train pairs to generate (val/test get a tenth each)")
     ap.add_argument("--workers", type=int, default=1, help="generation worker processes (the warp loop runs on one)")
+    ap.add_argument("--flight-px", type=int, default=512, help="side of the flight frames rendered by each engine")
+    ap.add_argument("--flight-frames", type=int, default=8, help="flight frames per engine")
     args = ap.parse_args()
     n_small = max(1, args.pairs // 10)
     overrides = [
@@ -59,17 +66,19 @@ def main() -> None:
         t0 = time.perf_counter()
         first = gen.generate(cfg, tmp / "a" / "bench", root=ROOT, num_workers=args.workers, progress=False)
         t_first = time.perf_counter() - t0
-        second = tmp / "b" / "bench"
-        second.mkdir(parents=True)
-        shutil.copytree(first / "worlds", second / "worlds", copy_function=os.link)
         from xview.io import read_json, write_json
 
-        manifest = read_json(first / "manifest.json")
-        manifest.update(complete=False)
-        write_json(second / "manifest.json", manifest)
-        t0 = time.perf_counter()
-        gen.generate(cfg, second, root=ROOT, num_workers=args.workers, progress=False)
-        t_pairs = time.perf_counter() - t0
+        t_pairs = {}
+        for engine in ENGINES:
+            second = tmp / engine / "bench"
+            second.mkdir(parents=True)
+            shutil.copytree(first / "worlds", second / "worlds", copy_function=os.link)
+            manifest = read_json(first / "manifest.json")
+            manifest.update(complete=False)
+            write_json(second / "manifest.json", manifest)
+            t0 = time.perf_counter()
+            gen.generate(cfg, second, root=ROOT, num_workers=args.workers, progress=False, engine=engine)
+            t_pairs[engine] = time.perf_counter() - t0
         total = sum(spec.counts.values())
 
         rows = [r for s in gen.SPLITS for r in read_csv(second / s / "labels.csv")]
@@ -87,14 +96,37 @@ def main() -> None:
             m = np.array([[s, 0, size / 2 - 0.5 - s * (uv[0] + 0.5) + 0.5 * s], [0, s, size / 2 - 0.5 - s * (uv[1] + 0.5) + 0.5 * s]])
             cv2.warpAffine(w.map_rgb, m, (size, size), flags=cv2.INTER_LINEAR)
         t_warp = time.perf_counter() - t0
+        flight = _flight_frames(worlds[spec.worlds_by_split["test"][0]], rows, cam.hfov_deg, args.flight_px, args.flight_frames)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    gen_rate, warp_rate = total / t_pairs, len(rows) / t_warp
+    warp_rate = len(rows) / t_warp
     print(f"dataset preset {args.dataset}: {cam.width_px}x{cam.height_px} UAV, {size}x{size} satellite, {spec.gsd_m} m/px worlds")
-    print(f"worlds + {total} pairs, first run:          {t_first:7.1f} s")
-    print(f"generation, pairs written to disk:         {gen_rate:7.1f} pairs/s  ({args.workers} worker(s), {t_pairs:.1f} s)")
-    print(f"bare warpPerspective + warpAffine, memory: {warp_rate:7.1f} pairs/s  (1 process)")
-    print(f"ratio generation / bare warp:              {gen_rate / warp_rate:7.3f}")
+    print(f"worlds + {total} pairs, first run:            {t_first:8.1f} s")
+    for engine in ENGINES:
+        rate = total / t_pairs[engine]
+        print(f"generation ({engine:5s}), pairs written to disk: {rate:8.1f} pairs/s  ({args.workers} worker(s), {t_pairs[engine]:.1f} s); / bare warp {rate / warp_rate:.3f}")
+    print(f"bare warpPerspective + warpAffine, memory:   {warp_rate:8.1f} pairs/s  (1 process)")
+    print(f"ratio numba / numpy, dataset pairs:          {t_pairs['numpy'] / t_pairs['numba']:8.2f} x")
+    px = args.flight_px
+    for engine in ENGINES:
+        print(f"flight frames {px}x{px} ({engine:5s}):            {flight[engine]:8.2f} frames/s = {flight[engine] * px * px / 1e6:.2f} Mpx/s per worker")
+    print(f"ratio numba / numpy, flight frames:          {flight['numba'] / flight['numpy']:8.2f} x  (target >= 10x)")
+
+
+def _flight_frames(world: World, rows: list, hfov_deg: float, size: int, n: int) -> dict[str, float]:
+    """UAV frames/s of each engine at ``size`` px over the views of the first ``n`` test pairs (one process)."""
+    from xview.sim.render import Camera, Renderer
+
+    views = [r for r in rows if r["city"] == world.name][:n]
+    out = {}
+    for engine in ENGINES:
+        r = Renderer(world, Camera(hfov_deg, size, size), engine=engine)
+        r.uav(np.array([float(views[0]["x"]), float(views[0]["y"]), float(views[0]["z"])]), float(views[0]["heading_deg"]), float(views[0]["tilt_deg"]))  # compile / warm up
+        t0 = time.perf_counter()
+        for v in views:
+            r.uav(np.array([float(v["x"]), float(v["y"]), float(v["z"])]), float(v["heading_deg"]), float(v["tilt_deg"]))
+        out[engine] = len(views) / (time.perf_counter() - t0)
+    return out
 
 
 if __name__ == "__main__":

@@ -10,3 +10,4 @@ task_name: generate
 # Run-time only (do not change what is generated; a resumed run may change them):
 num_workers: 2
 progress: true
+render_engine: numba       # numba (compiled kernels) | numpy (the reference they are tested against; ~4-11x slower)

@@ -11,3 +11,4 @@ defaults:
 task_name: generate_flight
 num_workers: 2
 progress: true
+render_engine: numba       # numba (compiled kernels) | numpy (the reference they are tested against; ~4-11x slower)

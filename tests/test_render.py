@@ -6,9 +6,15 @@ import pytest
 
 from tests.conftest import textured_world
 from xview import geometry as G
-from xview.sim.render import Camera, Renderer, Texture
+from xview.sim.render import ENGINES, Camera, Renderer, Texture
 
 CAM = Camera(60.0, 160, 120)
+
+
+@pytest.fixture(params=ENGINES)
+def engine(request) -> str:
+    """Every identity holds for both engines: the compiled one and the numpy reference."""
+    return request.param
 
 
 def _raster_to_image_homography(world, position, heading, tilt, cam):
@@ -19,9 +25,9 @@ def _raster_to_image_homography(world, position, heading, tilt, cam):
 
 
 @pytest.mark.parametrize("pose", [((10.0, -20.0, 150.0), 30.0, 40.0), ((-5.0, 7.0, 120.0), -150.0, 0.0), ((0.0, 0.0, 100.0), 95.0, 25.0)])
-def test_flat_render_is_the_homography_warp(world, pose):
+def test_flat_render_is_the_homography_warp(world, pose, engine):
     position, heading, tilt = pose
-    r = Renderer(world, CAM, flat=True, antialias=False)
+    r = Renderer(world, CAM, flat=True, antialias=False, engine=engine)
     img, ok = r.uav(position, heading, tilt)
     assert ok
     h = _raster_to_image_homography(world, position, heading, tilt, CAM)
@@ -30,16 +36,16 @@ def test_flat_render_is_the_homography_warp(world, pose):
     assert diff.mean() < 0.6 and np.percentile(diff, 99) <= 3
 
 
-def test_antialiased_flat_render_matches_homography_on_smooth_world():
+def test_antialiased_flat_render_matches_homography_on_smooth_world(engine):
     world = textured_world(smooth=True)
-    r = Renderer(world, CAM, flat=True, antialias=True)
+    r = Renderer(world, CAM, flat=True, antialias=True, engine=engine)
     img, ok = r.uav((0.0, 0.0, 150.0), 60.0, 30.0)
     assert ok
     ref = cv2.warpPerspective(world.earth_rgb, _raster_to_image_homography(world, (0, 0, 150), 60.0, 30.0, CAM), (CAM.width_px, CAM.height_px))
     assert np.abs(img.astype(float) - ref).mean() < 2.0
 
 
-def test_antialiasing_suppresses_aliasing_at_high_tilt():
+def test_antialiasing_suppresses_aliasing_at_high_tilt(engine):
     # A fine checkerboard (period 2 px) seen obliquely: a plain warp keeps its
     # full contrast as moiré, the pyramid averages it to its mean grey.
     n = 1600
@@ -47,15 +53,15 @@ def test_antialiasing_suppresses_aliasing_at_high_tilt():
     world = textured_world(size_px=n)
     world.earth_rgb[:] = board[..., None]
     pose = ((0.0, 0.0, 150.0), 0.0, 40.0)
-    plain, _ = Renderer(world, CAM, flat=True, antialias=False).uav(*pose)
-    smooth, _ = Renderer(world, CAM, flat=True, antialias=True).uav(*pose)
+    plain, _ = Renderer(world, CAM, flat=True, antialias=False, engine=engine).uav(*pose)
+    smooth, _ = Renderer(world, CAM, flat=True, antialias=True, engine=engine).uav(*pose)
     far = slice(0, CAM.height_px // 2)  # upper half: each pixel covers many board squares
     assert plain[far].std() > 40
     assert smooth[far].std() < 12
     assert abs(smooth[far].mean() - 127.5) < 10
 
 
-def test_world_point_projects_where_it_is_rendered():
+def test_world_point_projects_where_it_is_rendered(engine):
     # A 1-px-scale marker: render it and find it at the projected pixel.
     world = textured_world(smooth=True)
     world.earth_rgb[:] = 0
@@ -63,7 +69,7 @@ def test_world_point_projects_where_it_is_rendered():
     world.earth_rgb[uv[1] - 4 : uv[1] + 5, uv[0] - 4 : uv[0] + 5] = 255
     marker = world.to_world(uv.astype(float))
     position, heading, tilt = np.array([0.0, 0.0, 120.0]), -20.0, 30.0
-    img, _ = Renderer(world, CAM, flat=True).uav(position, heading, tilt)
+    img, _ = Renderer(world, CAM, flat=True, engine=engine).uav(position, heading, tilt)
     expected, _ = G.project(np.array([[marker[0], marker[1], 0.0]]), position, G.rotation_wc(heading, tilt), CAM.k)
     ys, xs = np.nonzero(img[..., 0] > 100)
     weights = img[ys, xs, 0].astype(float)
@@ -71,14 +77,14 @@ def test_world_point_projects_where_it_is_rendered():
     np.testing.assert_allclose(found, expected[0], atol=0.75)
 
 
-def test_roof_parallax_matches_pinhole():
+def test_roof_parallax_matches_pinhole(engine):
     # A roof of height h at horizontal offset appears where the pinhole model
     # puts (X, Y, h), not where its footprint (X, Y, 0) would project.
     h = 40.0
     box = (30.0, 50.0, 10.0, 30.0, h)
     world = textured_world(smooth=True, buildings=[box])
     position, heading, tilt = np.array([0.0, 0.0, 150.0]), 0.0, 0.0
-    img, _ = Renderer(world, CAM).uav(position, heading, tilt)
+    img, _ = Renderer(world, CAM, engine=engine).uav(position, heading, tilt)
     red = (img[..., 0] > 200) & (img[..., 1] < 60) & (img[..., 2] < 60)
     ys, xs = np.nonzero(red)
     centre = np.array([0.5 * (box[0] + box[1]), 0.5 * (box[2] + box[3])])
@@ -93,11 +99,11 @@ def test_roof_parallax_matches_pinhole():
     assert abs(width_px - 20.0 * CAM.k[0, 0] / (150.0 - h)) <= 2.0
 
 
-def test_building_hides_what_lies_behind_it():
+def test_building_hides_what_lies_behind_it(engine):
     world = textured_world(smooth=True, buildings=[(-10.0, 10.0, 60.0, 80.0, 60.0)])
     world.earth_rgb[world.to_pixel(np.array([[0.0, 100.0]])).astype(int)[0][1] - 10 :, :][:0] = 0
     position, heading, tilt = np.array([0.0, 0.0, 150.0]), 0.0, 35.0
-    r = Renderer(world, CAM)
+    r = Renderer(world, CAM, engine=engine)
     u, v, wall = r.uav_coords(position, heading, tilt)
     hit_y = world.to_world(np.stack([u, v], -1))[..., 1]
     # No pixel sees the ground strip right behind the building (occluded).
@@ -107,9 +113,9 @@ def test_building_hides_what_lies_behind_it():
     assert (wall[:, col] > 0).any()  # the south wall faces the camera
 
 
-def test_satellite_is_a_crop_of_the_map():
+def test_satellite_is_a_crop_of_the_map(engine):
     world = textured_world()
-    r = Renderer(world, CAM, antialias=True)
+    r = Renderer(world, CAM, antialias=True, engine=engine)
     # Centre on a pixel corner, side = 200 px at 0.5 m, 100 output px: each
     # output pixel is a 2×2 block average of the raster.
     c = world.to_world(np.array([799.5, 799.5]))
@@ -120,22 +126,22 @@ def test_satellite_is_a_crop_of_the_map():
     assert ok and err < 10.0 and err < 0.7 * shifted
     # (Gaussian pyramid vs box filter: close, not equal.)
     # At native resolution it is the exact crop.
-    sat1, _ = Renderer(world, CAM, antialias=False).satellite(c, 100.0, 200)
+    sat1, _ = Renderer(world, CAM, antialias=False, engine=engine).satellite(c, 100.0, 200)
     np.testing.assert_array_equal(sat1, world.map_rgb[700:900, 700:900])
 
 
-def test_satellite_is_north_up():
+def test_satellite_is_north_up(engine):
     world = textured_world(smooth=True)
     world.map_rgb[:] = 0
     uv = np.round(world.to_pixel(np.array([[0.0, 50.0]]))).astype(int)[0]  # 50 m north of centre
     world.map_rgb[uv[1] - 3 : uv[1] + 4, uv[0] - 3 : uv[0] + 4] = 255
-    sat, _ = Renderer(world, CAM).satellite(np.array([0.0, 0.0]), 200.0, 100)
+    sat, _ = Renderer(world, CAM, engine=engine).satellite(np.array([0.0, 0.0]), 200.0, 100)
     ys, xs = np.nonzero(sat[..., 0] > 60)
     assert abs(xs.mean() - 49.5) < 1.0 and abs(ys.mean() - 24.5) < 1.0
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
-def test_rotation_augmentation_equals_rendering_a_rotated_world(k):
+def test_rotation_augmentation_equals_rendering_a_rotated_world(k, engine):
     """Rotating the world by k·90° CCW about g: the same UAV image comes from the rotated labels (SPEC §2)."""
     world = textured_world(size_px=1600)
     position, heading, tilt = np.array([30.0, -45.0, 140.0]), 37.0, 30.0
@@ -147,21 +153,21 @@ def test_rotation_augmentation_equals_rendering_a_rotated_world(k):
     rotated.earth_rgb = np.ascontiguousarray(np.rot90(world.earth_rgb, k))
     rotated.map_rgb = np.ascontiguousarray(np.rot90(world.map_rgb, k))
     cam = Camera(60.0, 96, 96)
-    img, _ = Renderer(world, cam, flat=True).uav(position, heading, tilt)
-    sat, _ = Renderer(world, cam, flat=True).satellite(g, 200.0, 96)
+    img, _ = Renderer(world, cam, flat=True, engine=engine).uav(position, heading, tilt)
+    sat, _ = Renderer(world, cam, flat=True, engine=engine).satellite(g, 200.0, 96)
     rel = G.relative_position(position[2], heading, tilt)
     rel2, heading2 = G.rotate_labels(rel[:2], heading, k)
-    img2, _ = Renderer(rotated, cam, flat=True).uav(np.array([g[0] + rel2[0], g[1] + rel2[1], position[2]]), heading2, tilt)
-    sat2, _ = Renderer(rotated, cam, flat=True).satellite(g, 200.0, 96)
+    img2, _ = Renderer(rotated, cam, flat=True, engine=engine).uav(np.array([g[0] + rel2[0], g[1] + rel2[1], position[2]]), heading2, tilt)
+    sat2, _ = Renderer(rotated, cam, flat=True, engine=engine).satellite(g, 200.0, 96)
     assert np.abs(img.astype(int) - img2.astype(int)).mean() < 1.0
     assert np.abs(np.rot90(sat, k).astype(int) - sat2.astype(int)).mean() < 1.0
 
 
-def test_no_data_is_reported():
+def test_no_data_is_reported(engine):
     world = textured_world()
     world.valid = np.ones(world.shape, bool)
     world.valid[:, :200] = False  # a no-data strip along the west edge
-    r = Renderer(world, CAM)
+    r = Renderer(world, CAM, engine=engine)
     _, ok = r.uav((0.0, 0.0, 120.0), 0.0, 0.0)
     assert ok
     _, ok = r.uav((-250.0, 0.0, 120.0), -90.0, 30.0)
@@ -173,3 +179,25 @@ def test_no_data_is_reported():
 def test_texture_pyramid_levels_halve():
     t = Texture(np.zeros((100, 64, 3), np.uint8))
     assert [lv.shape[:2] for lv in t.levels[:3]] == [(100, 64), (50, 32), (25, 16)]
+
+
+def test_the_two_engines_render_the_same_views():
+    """The compiled engine is the numpy reference's algorithm: same views, same looks, up to building edges."""
+    rng = np.random.default_rng(3)
+    boxes = [(x, x + rng.uniform(8, 30), y, y + rng.uniform(8, 30), rng.uniform(5, 45)) for x, y in rng.uniform(-150, 130, (25, 2))]
+    world = textured_world(buildings=boxes)
+    ref, fast = Renderer(world, CAM, engine="numpy"), Renderer(world, CAM, engine="numba")
+    for position, heading, tilt in (((0.0, 0.0, 140.0), 20.0, 35.0), ((-40.0, 25.0, 110.0), -120.0, 10.0), ((30.0, -30.0, 180.0), 170.0, 44.0)):
+        a, b = ref.uav(position, heading, tilt)[0].astype(float), fast.uav(position, heading, tilt)[0].astype(float)
+        diff = np.abs(a - b)
+        assert diff.mean() < 1.0 and (diff > 8).mean() < 0.03, (diff.mean(), (diff > 8).mean())
+        ua, va, _ = ref.uav_coords(np.array(position), heading, tilt)
+        ub, vb, _ = fast.uav_coords(np.array(position), heading, tilt)
+        assert np.median(np.hypot(ua - ub, va - vb)) < 0.05  # the hit points agree to a twentieth of a raster pixel
+    sa, sb = ref.satellite(np.array([5.0, -8.0]), 200.0, 96)[0].astype(float), fast.satellite(np.array([5.0, -8.0]), 200.0, 96)[0].astype(float)
+    assert np.abs(sa - sb).max() <= 2.0
+
+
+def test_unknown_engine_is_refused():
+    with pytest.raises(ValueError, match="render.engine"):
+        Renderer(textured_world(size_px=64), CAM, engine="cuda")

@@ -9,6 +9,10 @@
 Both sample the raster through :class:`Texture`, a mip pyramid with
 anisotropic taps: at 45° tilt one output pixel covers tens of raster pixels
 along the view direction, and a plain bilinear warp would alias.
+
+Two engines compute the same thing (``render.engine``): ``numba`` (default),
+compiled per-ray and per-pixel kernels in :mod:`xview.sim.render_kernels`,
+and ``numpy``, the whole-array reference they are tested against.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import cv2
 import numpy as np
 
 from xview import geometry as G
+from xview.errors import ConfigError
 from xview.sim.world import World
 
 #: Horizontal length of one coarse ray-march segment, metres (DSM skipping).
@@ -33,6 +38,12 @@ _ANISO_TAPS = 4
 #: A hit whose ray is this far below the DSM top is on a wall, metres.
 _WALL_DEPTH_M = 0.5
 _STOREY_M = 3.5
+ENGINES = ("numba", "numpy")
+
+
+def _check_engine(engine: str) -> None:
+    if engine not in ENGINES:
+        raise ConfigError(f"render.engine={engine!r}: use one of {ENGINES}")
 
 
 @dataclass(frozen=True)
@@ -64,11 +75,21 @@ class Texture:
     alpha below 255 means the view touched no-data.
     """
 
-    def __init__(self, rgb: np.ndarray, valid: np.ndarray | None = None):
+    def __init__(self, rgb: np.ndarray, valid: np.ndarray | None = None, engine: str = "numba"):
+        _check_engine(engine)
+        self.engine = engine
         alpha = np.full(rgb.shape[:2], 255, np.uint8) if valid is None else valid.astype(np.uint8) * 255
         self.levels = [np.dstack([rgb, alpha])]
         while min(self.levels[-1].shape[:2]) > 8:
             self.levels.append(cv2.pyrDown(self.levels[-1]))
+
+    @cached_property
+    def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The pyramid as one flat uint8 buffer with each level's offset, height and width (for the kernels)."""
+        sizes = [lv.size for lv in self.levels]
+        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        data = np.concatenate([lv.ravel() for lv in self.levels])
+        return data, offsets, np.array([lv.shape[0] for lv in self.levels], np.int64), np.array([lv.shape[1] for lv in self.levels], np.int64)
 
     def sample(self, u: np.ndarray, v: np.ndarray, antialias: bool = True) -> np.ndarray:
         """Sample at raster coordinates (H, W) of a regular output grid.
@@ -84,6 +105,10 @@ class Texture:
         v = v.astype(np.float32)
         if not antialias:
             return self._remap(0, u, v)
+        if self.engine == "numba":
+            from xview.sim.render_kernels import sample
+
+            return sample(*self.packed, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS)
         major, minor, axis_u, axis_v = _footprint(u, v)
         taps = np.where(major > 2.0 * minor, _ANISO_TAPS, 1)
         lod = np.log2(np.maximum(np.maximum(major / taps, minor), 1.0)).astype(np.float32)
@@ -134,12 +159,14 @@ def _footprint(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
 class Renderer:
     """Renders one world: build once (pyramids, DSM bounds), then render many views."""
 
-    def __init__(self, world: World, camera: Camera, *, flat: bool = False, antialias: bool = True):
+    def __init__(self, world: World, camera: Camera, *, flat: bool = False, antialias: bool = True, engine: str = "numba"):
+        _check_engine(engine)
         self.world = world if not flat else world.flat()
         self.camera = camera
         self.antialias = antialias
-        self.earth = Texture(world.earth_rgb, world.valid)
-        self.map = Texture(world.map_rgb, world.valid)
+        self.engine = engine
+        self.earth = Texture(world.earth_rgb, world.valid, engine)
+        self.map = Texture(world.map_rgb, world.valid, engine)
         self.dsm = np.ascontiguousarray(self.world.dsm_m, dtype=np.float32)
         self.h_max = float(self.dsm.max()) if self.dsm.size else 0.0
         if self.h_max > 0:
@@ -159,20 +186,44 @@ class Renderer:
         """
         position = np.asarray(position, dtype=np.float64)
         r_wc = G.rotation_wc(heading_deg, tilt_deg, roll_deg)
-        d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
-        if (d[:, 2] >= 0).any():
+        shape = (self.camera.height_px, self.camera.width_px)
+        corners = np.array([[0.0, 0.0], [shape[1] - 1.0, 0.0], [0.0, shape[0] - 1.0], [shape[1] - 1.0, shape[0] - 1.0]])
+        if (G.pixel_rays(corners, r_wc, self.camera.k)[:, 2] >= 0).any():  # a ray's z is affine in the pixel: extreme at a corner
             raise ValueError(f"tilt {tilt_deg}°: part of the view looks above the horizon")
+        if self.h_max > 0 and position[2] <= self.h_max:
+            raise ValueError(f"UAV altitude {position[2]:.1f} m is not above the tallest structure ({self.h_max:.1f} m)")
+        if self.engine == "numba":
+            from xview.sim.render_kernels import march
+
+            w = self.world
+            bounds, sizes = self._block_bounds
+            return march(position, r_wc, self.camera.k, shape[0], shape[1], self.dsm, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, self.h_max, _COARSE_STEP_M, _FINE_STEPS, _BISECTIONS, _WALL_DEPTH_M)
+        d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
         if self.h_max <= 0:
             t = -position[2] / d[:, 2]
             depth_below_top = np.zeros(len(d))
         else:
-            if position[2] <= self.h_max:
-                raise ValueError(f"UAV altitude {position[2]:.1f} m is not above the tallest structure ({self.h_max:.1f} m)")
             t, depth_below_top = self._march(position, d)
         hit = position[:2] + t[:, None] * d[:, :2]
         uv = self.world.to_pixel(hit)
-        shape = (self.camera.height_px, self.camera.width_px)
         return uv[:, 0].reshape(shape), uv[:, 1].reshape(shape), depth_below_top.reshape(shape)
+
+    @cached_property
+    def _block_bounds(self) -> tuple[tuple[np.ndarray, ...], tuple[int, ...]]:
+        """The numba engine's DSM maxima over blocks of half the length of a group of 4 segments, a segment and a quarter segment."""
+        from xview.sim.render_kernels import block_bounds
+
+        # Blocks of 2**shift pixels, at least half the length each level skips (larger blocks only skip less).
+        shifts = tuple(max(0, math.ceil(math.log2(max(1.0, 0.5 * length / self.world.gsd_m)))) for length in (4 * _COARSE_STEP_M, _COARSE_STEP_M, _COARSE_STEP_M / 4))
+        return tuple(block_bounds(self.dsm, s) for s in shifts), shifts
+
+    def _segments(self, c: np.ndarray, d: np.ndarray) -> int:
+        """How many coarse segments of ≤ ``_COARSE_STEP_M`` cover the longest ray from the DSM top to the ground."""
+        if self.h_max <= 0:
+            return 1
+        t_top = np.maximum((self.h_max - c[2]) / d[:, 2], 0.0)
+        t_gnd = -c[2] / d[:, 2]
+        return max(1, int(math.ceil(float(((t_gnd - t_top) * np.hypot(d[:, 0], d[:, 1])).max()) / _COARSE_STEP_M)))
 
     def _march(self, c: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """First intersection of rays ``c + t·d`` with the DSM height field.
@@ -183,8 +234,7 @@ class Renderer:
         """
         t_top = np.maximum((self.h_max - c[2]) / d[:, 2], 0.0)
         t_gnd = -c[2] / d[:, 2]
-        horiz = np.hypot(d[:, 0], d[:, 1])
-        n_seg = max(1, int(math.ceil(float(((t_gnd - t_top) * horiz).max()) / _COARSE_STEP_M)))
+        n_seg = self._segments(c, d)
         edges = t_top[:, None] + (t_gnd - t_top)[:, None] * (np.arange(n_seg + 1) / n_seg)
         mid = 0.5 * (edges[:, :-1] + edges[:, 1:])
         low = c[2] + edges[:, 1:] * d[:, 2:3]  # ray height at each segment's end
