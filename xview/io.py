@@ -37,9 +37,12 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 
 def write_image(path: str | os.PathLike, image: np.ndarray, png_compression: int = 1) -> None:
-    """Write an RGB (H, W, 3), grey (H, W) or 16-bit image; PNG unless the suffix says otherwise."""
+    """Write an RGB (H, W, 3), RGBA (H, W, 4), grey (H, W) or 16-bit image; PNG unless the suffix says otherwise."""
     path = Path(path)
-    data = image[..., ::-1] if image.ndim == 3 and image.shape[2] in (3, 4) else image
+    if image.ndim == 3 and image.shape[2] == 4:
+        data = image[..., [2, 1, 0, 3]]  # RGBA -> OpenCV's BGRA
+    else:
+        data = image[..., ::-1] if image.ndim == 3 and image.shape[2] == 3 else image
     params = [cv2.IMWRITE_PNG_COMPRESSION, png_compression] if path.suffix.lower() == ".png" else []
     ok, buf = cv2.imencode(path.suffix or ".png", np.ascontiguousarray(data), params)
     if not ok:
