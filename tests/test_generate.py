@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -58,7 +59,7 @@ def test_layout_and_manifest(tiny):
     m = read_json(tiny / "manifest.json")
     assert m["complete"] and m["counts"] == {"train": 6, "val": 2, "test": 3}
     assert m["camera"] == {"hfov_deg": 60.0, "width_px": 32, "height_px": 32}
-    assert m["satellite"] == {"side_m": 60.0, "size_px": 32}
+    assert m["satellite"] == {"side_m": 60.0, "size_px": 32, "jitter_m": 0.0}
     assert set(m["worlds"]) == {"boston", "miami", "portland"}
     assert m["worlds"]["portland"]["splits"] == ["test"]
     for split, n in m["counts"].items():
@@ -80,6 +81,28 @@ def test_labels_are_consistent(tiny):
             np.testing.assert_allclose([v["rel_x"], v["rel_y"]], [v["x"] - v["sat_x"], v["y"] - v["sat_y"]], atol=2e-6)
             np.testing.assert_allclose([v["rel_x"], v["rel_y"], v["rel_z"]], G.relative_position(v["z"], v["heading_deg"], v["tilt_deg"]), atol=2e-5)
             assert 90 <= v["z"] <= 110 and 0 <= v["tilt_deg"] <= 15 and -180 <= v["heading_deg"] < 180
+
+
+def test_centre_jitter_moves_the_crop_and_its_labels(tmp_path):
+    """SPEC §2: c = g + j with |j| <= jitter_m, labels r = (x − c_x, y − c_y, z), still in the cell square."""
+    from xview.data.format import open_dataset
+
+    out = gen.generate(dataset_cfg("dataset.satellite.jitter_m=8", "dataset.satellite.side_m=80"), tmp_path / "jit", root=ROOT, progress=False)
+    assert read_json(out / "manifest.json")["satellite"]["jitter_m"] == 8.0
+    offsets = []
+    for r in read_csv(out / "train" / "labels.csv"):
+        v = {k: float(r[k]) for k in ("x", "y", "z", "heading_deg", "tilt_deg", "sat_x", "sat_y", "rel_x", "rel_y", "rel_z")}
+        np.testing.assert_allclose([v["rel_x"], v["rel_y"], v["rel_z"]], [v["x"] - v["sat_x"], v["y"] - v["sat_y"], v["z"]], atol=2e-6)
+        g = G.ground_point(np.array([v["x"], v["y"], v["z"]]), v["heading_deg"], v["tilt_deg"])
+        offsets.append(np.hypot(v["sat_x"] - g[0], v["sat_y"] - g[1]))
+    assert max(offsets) <= 8.0 + 1e-6 and np.mean(offsets) > 2.0
+    index = open_dataset(out)  # the reader accepts offsets within the manifest's jitter_m ...
+    assert np.abs(index.splits["train"].rel[:, :2]).max() <= G.CELL_RANGE_M
+    manifest = read_json(out / "manifest.json")
+    manifest["satellite"]["jitter_m"] = 0.0
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match=r"from the look point \(manifest satellite.jitter_m = 0.0\)"):  # ... and no farther
+        open_dataset(out)
 
 
 def test_stored_satellite_image_is_the_map_crop_at_its_centre(tiny):

@@ -20,6 +20,7 @@ camera:                      # SPEC §1
 satellite:                   # SPEC §2: north-up nadir crop from 300 m with a 60° FOV
   side_m: 346.41             # 2 * 300 m * tan(30°)
   size_px: 224
+  jitter_m: 0.0              # SPEC §2 centre jitter (beyond the paper): crop centre = look point + a uniform draw in this disc
 sampling:                    # §II: cuboid 100-200 m above ground, tilt 0-45°, roll 0, any heading
   z_m: [100.0, 200.0]
   tilt_deg: [0.0, 45.0]

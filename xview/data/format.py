@@ -76,10 +76,12 @@ def open_dataset(root: str | Path, splits: tuple[str, ...] = SPLITS, check_files
             raise DataError(f"{manifest_path}: missing key {key!r} (see docs/DATASET.md)")
     if not manifest.get("complete", False):
         raise DataError(f"{root} is incomplete (manifest.json says complete: false): its generation was interrupted; run the same generate command again to finish it")
-    return DatasetIndex(root, manifest, {s: read_split(root, s, check_files) for s in splits})
+    jitter = float(manifest["satellite"].get("jitter_m", 0.0))
+    return DatasetIndex(root, manifest, {s: read_split(root, s, check_files, jitter) for s in splits})
 
 
-def read_split(root: Path, name: str, check_files: bool = True) -> Split:
+def read_split(root: Path, name: str, check_files: bool = True, jitter_m: float = 0.0) -> Split:
+    """One split's labels; ``jitter_m`` is how far crop centres may lie from the look point (SPEC §2, manifest ``satellite.jitter_m``)."""
     path = root / name / "labels.csv"
     rows = read_csv(path)
     if not rows:
@@ -106,7 +108,7 @@ def read_split(root: Path, name: str, check_files: bool = True) -> Split:
         sat_xy=np.column_stack([col["sat_x"], col["sat_y"]]),
         rel=np.column_stack([col["rel_x"], col["rel_y"], col["rel_z"]]),
     )
-    _check_labels(path, split)
+    _check_labels(path, split, jitter_m)
     if check_files:
         for paths, column in ((split.uav_paths, "uav_image"), (split.sat_paths, "sat_image")):
             for i, p in enumerate(paths):
@@ -115,16 +117,19 @@ def read_split(root: Path, name: str, check_files: bool = True) -> Split:
     return split
 
 
-def _check_labels(path: Path, s: Split) -> None:
-    """Every row's rel_* must be its pose relative to its satellite centre (SPEC §2)."""
-    expected = G.relative_position(s.position[:, 2], s.heading_deg, s.tilt_deg)
-    err = np.maximum(np.abs(s.rel - expected).max(1), np.abs(s.rel[:, :2] - (s.position[:, :2] - s.sat_xy)).max(1))
+def _check_labels(path: Path, s: Split, jitter_m: float = 0.0) -> None:
+    """Every row's rel_* must be its pose relative to its satellite centre, and that centre within ``jitter_m`` of the look point (SPEC §2)."""
+    closed_form = G.relative_position(s.position[:, 2], s.heading_deg, s.tilt_deg)  # relative to the look point g
+    expected = np.column_stack([s.position[:, :2] - s.sat_xy, s.position[:, 2]])
+    off_centre = np.hypot(*(closed_form[:, :2] - expected[:, :2]).T)  # |c − g|
+    err = np.maximum(np.abs(s.rel - expected).max(1), np.maximum(off_centre - jitter_m, 0.0))
     bad = np.nonzero(err > LABEL_TOLERANCE_M)[0]
     if bad.size:
         i = int(bad[0])
+        where = f"its satellite centre lies {off_centre[i]:.2f} m from the look point (manifest satellite.jitter_m = {jitter_m})" if off_centre[i] > jitter_m + LABEL_TOLERANCE_M else "they are not (x − sat_x, y − sat_y, z)"
         raise DataError(
             f"{path} row {i + 2} ({s.pair_ids[i]}): rel_x, rel_y, rel_z = {s.rel[i].round(3).tolist()} disagree with its pose "
-            f"(expected {expected[i].round(3).tolist()} from x, y, z, heading_deg, tilt_deg, sat_x, sat_y); {bad.size} row(s) disagree. "
+            f"(x, y, z, heading_deg, tilt_deg, sat_x, sat_y): {where}; {bad.size} row(s) disagree. "
             "Fix the labels (docs/DATASET.md) or regenerate the dataset"
         )
     if (np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any():

@@ -35,6 +35,7 @@ class DatasetSpec:
     camera: Camera
     sat_side_m: float
     sat_size_px: int
+    sat_jitter_m: float
     z_range: tuple[float, float]
     tilt_range: tuple[float, float]
     flat: bool
@@ -50,7 +51,7 @@ class DatasetSpec:
     def margin_m(self) -> float:
         """Ground needed around a sampled UAV position: its view and its pair's satellite crop."""
         view = G.view_margin_m(self.camera.hfov_deg, self.camera.width_px, self.camera.height_px, self.z_range[1], self.tilt_range[1])
-        sat = self.reach_m + self.sat_side_m / math.sqrt(2.0)
+        sat = self.reach_m + self.sat_jitter_m + self.sat_side_m / math.sqrt(2.0)
         return max(view, sat) + FILTER_GUARD_M
 
     @property
@@ -112,6 +113,8 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
     size = int(cfg["satellite"]["size_px"])
     need(side > 0, "satellite.side_m", f"{side} must be > 0 metres")
     need(size >= 8, "satellite.size_px", f"{size} must be >= 8 pixels")
+    jitter = float(cfg["satellite"].get("jitter_m", 0.0))
+    need(0 <= jitter <= G.CELL_RANGE_M / 2, "satellite.jitter_m", f"{jitter} must lie in [0, {G.CELL_RANGE_M / 2:.0f}] metres")
     reach = G.label_reach_m(z[1], tilt[1])
     need(
         reach <= G.CELL_RANGE_M,
@@ -137,6 +140,7 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
         camera=camera,
         sat_side_m=side,
         sat_size_px=size,
+        sat_jitter_m=jitter,
         z_range=z,  # type: ignore[arg-type]
         tilt_range=tilt,  # type: ignore[arg-type]
         flat=bool(render["flat"]),

@@ -16,6 +16,7 @@ files and finally ``manifest.json`` with ``complete: true``.
 from __future__ import annotations
 
 import logging
+import math
 import multiprocessing as mp
 import shutil
 import zlib
@@ -43,7 +44,7 @@ LABEL_COLUMNS = (
 CHUNK = 32
 MAX_ATTEMPTS = 2000
 #: Config keys that do not change what is generated.
-RUNTIME_KEYS = ("num_workers", "progress")
+RUNTIME_KEYS = ("num_workers", "progress", "render_engine")
 
 
 @dataclass(frozen=True)
@@ -123,18 +124,28 @@ def sample_pair(spec: DatasetSpec, renderer: Renderer, region, split: str, index
         heading = float(G.wrap_deg(rng.uniform(-180.0, 180.0)))
         tilt = float(rng.uniform(*spec.tilt_range))
         g = G.ground_point(pos, heading, tilt)
-        if not _quick_valid(renderer.world, pos, g):
+        c = g + _jitter(rng, spec.sat_jitter_m, pos[:2] - g) if spec.sat_jitter_m > 0 else g
+        if not _quick_valid(renderer.world, pos, c):
             continue
-        sat, sat_ok = renderer.satellite(g, spec.sat_side_m, spec.sat_size_px)
+        sat, sat_ok = renderer.satellite(c, spec.sat_side_m, spec.sat_size_px)
         if not sat_ok:
             continue
         uav, uav_ok = renderer.uav(pos, heading, tilt, noise_std=spec.noise_std, rng=rng)
         if uav_ok:
-            return pos, heading, tilt, g, uav, sat
+            return pos, heading, tilt, c, uav, sat
     raise ConfigError(
         f"world {renderer.world.name!r}: no pose with valid imagery in {MAX_ATTEMPTS} tries (pair {split}/{index}); "
         "the world has too little data for these views: lower sampling.z_m / sampling.tilt_deg or satellite.side_m"
     )
+
+
+def _jitter(rng: np.random.Generator, radius_m: float, rel_g: np.ndarray) -> np.ndarray:
+    """A crop-centre offset ``j`` uniform in the disc of ``radius_m`` (SPEC §2), redrawn until the label ``rel_g − j`` stays in the cell square."""
+    while True:
+        r, a = radius_m * math.sqrt(rng.uniform()), rng.uniform(0.0, 2.0 * math.pi)
+        j = np.array([r * math.cos(a), r * math.sin(a)])
+        if np.all(np.abs(rel_g - j) <= G.CELL_RANGE_M):
+            return j
 
 
 def _quick_valid(world: World, pos: np.ndarray, g: np.ndarray) -> bool:
@@ -147,8 +158,9 @@ def _quick_valid(world: World, pos: np.ndarray, g: np.ndarray) -> bool:
     return bool(inside.all() and world.valid[uv[:, 1], uv[:, 0]].all())
 
 
-def label_row(split: str, world: str, index: int, pos, heading: float, tilt: float, g) -> dict[str, Any]:
-    rel = G.relative_position(pos[2], heading, tilt)
+def label_row(split: str, world: str, index: int, pos, heading: float, tilt: float, centre) -> dict[str, Any]:
+    """A labels.csv row; ``centre`` is the crop centre, the look point plus any jitter (SPEC §2)."""
+    rel = (pos[0] - centre[0], pos[1] - centre[1], pos[2])
     return {
         "pair_id": f"{split}_{index:06d}",
         "city": world,
@@ -156,7 +168,7 @@ def label_row(split: str, world: str, index: int, pos, heading: float, tilt: flo
         "sat_image": f"{split}/sat/{index:06d}.png",
         "x": pos[0], "y": pos[1], "z": pos[2],
         "heading_deg": heading, "tilt_deg": tilt, "roll_deg": 0.0,
-        "sat_x": g[0], "sat_y": g[1],
+        "sat_x": centre[0], "sat_y": centre[1],
         "rel_x": rel[0], "rel_y": rel[1], "rel_z": rel[2],
     }  # fmt: skip
 
@@ -170,8 +182,8 @@ def _render_chunk(chunk: Chunk) -> int:
     out: Path = _STATE["out"]
     rows = []
     for i in chunk.indices:
-        pos, heading, tilt, g, uav, sat = sample_pair(spec, _STATE["renderer"], _STATE["region"], chunk.split, i)
-        row = label_row(chunk.split, chunk.world, i, pos, heading, tilt, g)
+        pos, heading, tilt, centre, uav, sat = sample_pair(spec, _STATE["renderer"], _STATE["region"], chunk.split, i)
+        row = label_row(chunk.split, chunk.world, i, pos, heading, tilt, centre)
         write_image(out / row["uav_image"], uav)
         write_image(out / row["sat_image"], sat)
         rows.append(row)
@@ -193,7 +205,7 @@ def plan_chunks(spec: DatasetSpec) -> list[Chunk]:
 # ----------------------------------------------------------------------------
 # The run
 # ----------------------------------------------------------------------------
-def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int = 1, progress: bool = True) -> Path:
+def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int = 1, progress: bool = True, engine: str = "numba") -> Path:
     """Generate (or resume) the dataset of ``cfg`` (the ``dataset`` node) into ``out``."""
     spec = spec_from_config(cfg)
     out = Path(out)
@@ -219,7 +231,7 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
         mine = [c for c in chunks if c.world == name]
         if not mine:
             continue
-        _STATE.update(spec=spec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias))
+        _STATE.update(spec=spec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine))
         try:
             run_parallel(_render_chunk, mine, num_workers, bar)
         finally:
@@ -251,7 +263,7 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
     manifest_path = out / "manifest.json"
     if manifest_path.exists():
         manifest = read_json(manifest_path)
-        old = manifest.get("config", {})
+        old = with_added_defaults(manifest.get("config", {}))
         diff = config_diff(old, dict(cfg))
         if diff:
             raise DataError(
@@ -270,12 +282,25 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
         "config": dict(cfg),
         "counts": dict(spec.counts),
         "camera": {"hfov_deg": spec.camera.hfov_deg, "width_px": spec.camera.width_px, "height_px": spec.camera.height_px},
-        "satellite": {"side_m": spec.sat_side_m, "size_px": spec.sat_size_px},
+        "satellite": {"side_m": spec.sat_side_m, "size_px": spec.sat_size_px, "jitter_m": spec.sat_jitter_m},
         "splits": {s: list(spec.worlds_by_split[s]) for s in SPLITS},
         "worlds": {n: {"world": f"worlds/{n}/world.json"} for n in spec.world_names},
     }
     write_json(manifest_path, manifest)
     return manifest
+
+
+#: Dataset keys added after format version 1 and the value every older dataset was made with.
+ADDED_KEYS = {("satellite", "jitter_m"): 0.0}
+
+
+def with_added_defaults(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """A stored dataset config with the keys added since it was made, at the values it was made with."""
+    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in cfg.items()}
+    for (group, key), value in ADDED_KEYS.items():
+        if isinstance(out.get(group), dict):
+            out[group].setdefault(key, value)
+    return out
 
 
 def config_diff(old: Any, new: Any, prefix: str = "dataset") -> list[str]:
@@ -320,7 +345,7 @@ def main() -> None:
         def task(cfg: DictConfig) -> None:
             ds = OmegaConf.to_container(cfg.dataset, resolve=True)
             out = Path(cfg.paths.data_dir) / ds["name"]
-            generate(ds, out, root=Path(cfg.paths.root_dir), num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+            generate(ds, out, root=Path(cfg.paths.root_dir), num_workers=int(cfg.num_workers), progress=bool(cfg.progress), engine=str(cfg.render_engine))
 
         run_task(task, cfg)
 
