@@ -22,7 +22,7 @@ from xview.sim.render import Renderer
 from xview.sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
-FLIGHT = ["flight.frames=80", "flight.rate_hz=5", "flight.speed_mps=10", "flight.straight_s=11", "flight.satdb_spacing_m=25", "flight.tilt_deg=[2,14]"]
+FLIGHT = ["flight.camera.width_px=48", "flight.camera.height_px=48", "flight.frames=80", "flight.rate_hz=5", "flight.speed_mps=10", "flight.straight_s=11", "flight.satdb_spacing_m=25", "flight.tilt_deg=[2,14]"]
 DATA = [*TINY, "dataset.world.cuboid_m=320", "dataset.world.test=[detroit]", "dataset.counts.train=2", "dataset.counts.val=1", "dataset.counts.test=1"]
 
 
@@ -69,14 +69,16 @@ def test_frames_are_renders_of_the_trajectory(flight):
     rows = read_csv(flight / "trajectory.csv")
     assert list(rows[0]) == ["frame", "image", "t", "x", "y", "z", "heading_deg", "tilt_deg", "roll_deg"]
     world = World.load((flight / meta["world"]).resolve())
-    ds, _ = cfgs()
-    spec = spec_from_config(ds)
-    r = Renderer(world, spec.camera)
+    ds, fl = cfgs()
+    d = spec_from_config(ds)
+    camera = flight_spec(fl, d.z_range, d.tilt_range, d.camera).camera
+    assert meta["camera"] == {"hfov_deg": 60.0, "width_px": 48, "height_px": 48} and meta["network_camera"]["width_px"] == 32  # its own camera
+    r = Renderer(world, camera)
     for row in rows[::37]:
         pos = np.array([float(row["x"]), float(row["y"]), float(row["z"])])
         img, ok = r.uav(pos, float(row["heading_deg"]), float(row["tilt_deg"]))
         frame = read_image(flight / row["image"])
-        assert ok and np.abs(frame.astype(float) - img).mean() < 3.0  # up to sensor noise
+        assert ok and frame.shape == (48, 48, 3) and np.abs(frame.astype(float) - img).mean() < 3.0  # up to sensor noise
 
 
 def test_satellite_database_covers_the_flight(flight):
@@ -127,3 +129,27 @@ def test_flight_entry_point_runs_through_hydra(flight, tmp_path):
     again = tmp_path / "data" / "tiny" / "flights" / "again"
     assert (again / "trajectory.csv").read_bytes() == (flight / "trajectory.csv").read_bytes()
     assert (again / "frames" / "000042.png").read_bytes() == (flight / "frames" / "000042.png").read_bytes()
+
+
+def test_flight_camera_must_contain_the_networks_field_of_view():
+    ds, fl = cfgs("flight.camera.hfov_deg=50")
+    d = spec_from_config(ds)
+    with pytest.raises(ValueError, match=r"flight\.camera: .*does not contain the dataset camera's field of view"):
+        flight_spec(fl, d.z_range, d.tilt_range, d.camera)
+
+
+def test_networks_see_their_training_field_of_view_of_a_wider_frame():
+    """A 90° frame's centre crop at 60° is what a 60° camera at the same pose films (flat world: a homography)."""
+    from tests.conftest import textured_world
+    from xview.geoloc import field_of_view_crop
+    from xview.sim.render import Camera
+
+    world = textured_world(smooth=True)
+    pose = (np.array([5.0, -10.0, 130.0]), 40.0, 20.0)
+    wide, _ = Renderer(world, Camera(90.0, 200, 160), flat=True).uav(*pose)
+    narrow, _ = Renderer(world, Camera(60.0, 115, 115), flat=True).uav(*pose)
+    crop = field_of_view_crop(wide, 90.0, 60.0, 1.0)
+    assert crop.shape == (115, 115, 3)
+    assert np.abs(crop.astype(float) - narrow).mean() < 4.0
+    with pytest.raises(ValueError, match="widen flight.camera"):
+        field_of_view_crop(wide, 90.0, 60.0, 0.5)

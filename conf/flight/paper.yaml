@@ -10,3 +10,7 @@ max_turn_dps: 12.0         # heading rate limit, deg/s
 z_m: null                  # null: the dataset's altitude range
 tilt_deg: [5.0, 40.0]      # within the dataset's 0-45°
 satdb_spacing_m: 50.0      # satellite database every 50 m over the flight region
+camera:                    # the flight's own camera, not the networks' input: a real camera's resolution
+  hfov_deg: 60.0           # >= the dataset's: the networks see the centre crop of their training field of view
+  width_px: 512
+  height_px: 512

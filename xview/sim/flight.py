@@ -30,7 +30,7 @@ from xview import geometry as G
 from xview.io import read_json, write_csv, write_image, write_json
 from xview.sim.dataset_spec import spec_from_config
 from xview.sim.generate import _bar, _stable_seed, config_diff, run_parallel, sampling_region, world_dir
-from xview.sim.render import Renderer
+from xview.sim.render import Camera, Renderer
 from xview.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -53,10 +53,11 @@ class FlightSpec:
     z_m: tuple[float, float]
     tilt_deg: tuple[float, float]
     satdb_spacing_m: float
+    camera: Camera
 
 
-def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range) -> FlightSpec:
-    """Validate a ``flight`` config node against the dataset's altitude and tilt ranges."""
+def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Camera | None = None) -> FlightSpec:
+    """Validate a ``flight`` config node against the dataset's altitude and tilt ranges and its camera."""
 
     def need(cond: bool, key: str, msg: str) -> None:
         if not cond:
@@ -74,7 +75,20 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range) -> FlightSpec:
     need(tilt_range[0] <= tilt[0] <= tilt[1] <= tilt_range[1], "tilt_deg", f"{list(tilt)} must lie within the dataset's tilts {list(tilt_range)}")
     spacing = float(cfg["satdb_spacing_m"])
     need(spacing > 0, "satdb_spacing_m", f"{spacing} must be > 0 metres")
-    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing)  # type: ignore[arg-type]
+    cam = cfg.get("camera") or {}
+    camera = Camera(float(cam.get("hfov_deg", 60.0)), int(cam.get("width_px", 512)), int(cam.get("height_px", 512)))
+    need(0 < camera.hfov_deg < 180, "camera.hfov_deg", f"{camera.hfov_deg} must lie in (0, 180)")
+    need(min(camera.width_px, camera.height_px) >= 16, "camera", f"{camera.width_px}x{camera.height_px} px: both sides must be >= 16 pixels")
+    half_vfov = G.vfov_deg(camera.hfov_deg, camera.width_px, camera.height_px) / 2
+    need(tilt[1] + half_vfov < 90, "camera", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; narrow flight.camera.hfov_deg")
+    if network_camera is not None:
+        need(
+            camera.hfov_deg >= network_camera.hfov_deg - 1e-9 and G.vfov_deg(camera.hfov_deg, camera.width_px, camera.height_px) >= G.vfov_deg(network_camera.hfov_deg, network_camera.width_px, network_camera.height_px) - 1e-9,
+            "camera",
+            f"{camera.hfov_deg}° over {camera.width_px}x{camera.height_px} px does not contain the dataset camera's field of view "
+            f"({network_camera.hfov_deg}° over {network_camera.width_px}x{network_camera.height_px}), which the networks need; widen flight.camera",
+        )
+    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing, camera)  # type: ignore[arg-type]
 
 
 def _smooth(rng: np.random.Generator, t: np.ndarray, period_s: tuple[float, float], n: int = 4) -> np.ndarray:
@@ -171,10 +185,10 @@ def _render_crops(rows: list[dict[str, Any]]) -> int:
     return len(rows)
 
 
-def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any], dataset_dir: Path, *, num_workers: int = 1, progress: bool = True) -> Path:
+def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any], dataset_dir: Path, *, num_workers: int = 1, progress: bool = True, engine: str = "numba") -> Path:
     """Generate (or resume) a flight and its satellite database inside a generated dataset."""
     ds = spec_from_config(dataset_cfg)
-    spec = flight_spec(flight_cfg, ds.z_range, ds.tilt_range)
+    spec = flight_spec(flight_cfg, ds.z_range, ds.tilt_range, ds.camera)
     world_json = world_dir(dataset_dir, spec.city) / "world.json"
     if not world_json.exists():
         raise DataNotFoundError(f"{world_json} not found: generate the dataset first (python -m xview.sim.generate dataset={ds.name})")
@@ -200,7 +214,8 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
         "dataset": ds.name,
         "city": spec.city,
         "world": f"../../worlds/{spec.city}/world.json",
-        "camera": {"hfov_deg": ds.camera.hfov_deg, "width_px": ds.camera.width_px, "height_px": ds.camera.height_px},
+        "camera": {"hfov_deg": spec.camera.hfov_deg, "width_px": spec.camera.width_px, "height_px": spec.camera.height_px},
+        "network_camera": {"hfov_deg": ds.camera.hfov_deg, "width_px": ds.camera.width_px, "height_px": ds.camera.height_px},
         "satellite": {"side_m": ds.sat_side_m, "size_px": ds.sat_size_px},
         "rate_hz": spec.rate_hz,
         "frames": spec.frames,
@@ -211,7 +226,7 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
         "complete": False,
     }
     write_json(meta_path, meta)
-    renderer = Renderer(world, ds.camera, flat=ds.flat, antialias=ds.antialias)
+    renderer = Renderer(world, spec.camera, flat=ds.flat, antialias=ds.antialias, engine=engine)
     _STATE.update(out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px)
     try:
         chunks = [tuple(range(i, min(i + _CHUNK, spec.frames))) for i in range(0, spec.frames, _CHUNK)]
@@ -260,7 +275,7 @@ def main() -> None:
         def task(cfg: DictConfig) -> None:
             ds = OmegaConf.to_container(cfg.dataset, resolve=True)
             fl = OmegaConf.to_container(cfg.flight, resolve=True)
-            generate_flight(ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress))
+            generate_flight(ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress), engine=str(cfg.render_engine))
 
         run_task(task, cfg)
 
