@@ -12,6 +12,7 @@ from torch.utils.data import DataLoader
 from xview.errors import ConfigError
 from xview.data.datasets import ImageLoader, PairDataset, SceneDataset
 from xview.data.format import DatasetIndex, open_dataset
+from xview.data.jitter import SatelliteJitter
 from xview.io import read_json
 
 log = logging.getLogger(__name__)
@@ -33,6 +34,12 @@ class PairDataModule(L.LightningDataModule):
             giving one matching and one non-matching pair (paper: 64 → 128).
         rotations: satellite rotation augmentation for training:
             ``all4`` (paper, ×4 per epoch), ``random`` or ``none``.
+        cache: decode every image once into RAM (uint8 at ``image_size``)
+            instead of at every access.
+        sat_jitter_m, sat_jitter_fraction: camera training pairs only: that
+            share of accesses moves the satellite crop's centre by a draw from
+            a disc of this radius, labels with it (SPEC §2; 0 = the paper's
+            centred crops). Needs the dataset's worlds.
     """
 
     def __init__(
@@ -49,12 +56,17 @@ class PairDataModule(L.LightningDataModule):
         min_negative_distance_m: float = 100.0,
         pin_memory: bool = False,
         seed: int = 0,
+        cache: bool = False,
+        sat_jitter_m: float = 0.0,
+        sat_jitter_fraction: float = 1.0,
     ):
         super().__init__()
         if mode not in ("camera", "scene"):
             raise ConfigError(f"data mode {mode!r}: use camera or scene")
         if batch_size < 1:
             raise ConfigError(f"data.batch_size={batch_size}: must be >= 1")
+        if sat_jitter_m < 0:
+            raise ConfigError(f"data.sat_jitter_m={sat_jitter_m}: must be >= 0 metres (0 = centred crops, the paper)")
         self.save_hyperparameters(ignore=["generate"])
         self.data_dir = Path(data_dir)
         self.generate_cfg = dict(generate) if generate is not None else None
@@ -73,16 +85,18 @@ class PairDataModule(L.LightningDataModule):
         generate(self.generate_cfg, self.data_dir, root=Path.cwd(), num_workers=max(1, self.hparams.num_workers))
 
     def setup(self, stage: str | None = None) -> None:
-        if self.index is None:
-            self.index = open_dataset(self.data_dir)
+        if self.index is not None:  # fit, then test: the splits (and any RAM cache) are built once
+            return
+        self.index = open_dataset(self.data_dir)
         h = self.hparams
 
         def make(split: str, train: bool):
             rot = h.rotations if train else "none"
             s = self.index.splits[split]
             if h.mode == "scene":
-                return SceneDataset(s, self.loader, rot, h.min_negative_distance_m, train=train, seed=h.seed)
-            return PairDataset(s, self.loader, rot)
+                return SceneDataset(s, self.loader, rot, h.min_negative_distance_m, train=train, seed=h.seed, cache=h.cache)
+            jitter = SatelliteJitter(self.index, s, h.sat_jitter_m, h.sat_jitter_fraction) if train and h.sat_jitter_m > 0 else None
+            return PairDataset(s, self.loader, rot, h.cache, jitter)
 
         self.train_set, self.val_set, self.test_set = make("train", True), make("val", False), make("test", False)
 

@@ -42,24 +42,64 @@ class ImageLoader:
     def __call__(self, path, rot90: int = 0) -> torch.Tensor:
         return self.tensor(read_image(path), rot90)
 
-    def tensor(self, img: np.ndarray, rot90: int = 0) -> torch.Tensor:
-        """An RGB uint8 image (H, W, 3), rotated ``rot90``·90° counter-clockwise, as a network input."""
+    def resized(self, img: np.ndarray) -> np.ndarray:
+        """An RGB uint8 image (H, W, 3) at the network's input size (S, S, 3), uint8."""
+        if img.shape[:2] == (self.size, self.size):
+            return img
+        interp = cv2.INTER_AREA if img.shape[0] > self.size else cv2.INTER_LINEAR
+        return cv2.resize(np.ascontiguousarray(img), (self.size, self.size), interpolation=interp)
+
+    def normalised(self, img: np.ndarray, rot90: int = 0) -> torch.Tensor:
+        """An (S, S, 3) uint8 image, rotated ``rot90``·90° counter-clockwise, as a (3, S, S) float input."""
         if rot90 % 4:
             img = np.rot90(img, rot90)
-        if img.shape[:2] != (self.size, self.size):
-            interp = cv2.INTER_AREA if img.shape[0] > self.size else cv2.INTER_LINEAR
-            img = cv2.resize(np.ascontiguousarray(img), (self.size, self.size), interpolation=interp)
         x = (img.astype(np.float32) - self.mean) / self.std
         return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
 
+    def tensor(self, img: np.ndarray, rot90: int = 0) -> torch.Tensor:
+        """An RGB uint8 image (H, W, 3), rotated ``rot90``·90° counter-clockwise, as a network input."""
+        return self.normalised(self.resized(img), rot90)
+
+
+class ImageStore:
+    """A split's images at the network's input size: decoded on each access, or all once into RAM (``data.cache``).
+
+    The cache holds uint8 images (6000 pairs at 128 px: 590 MB); forked loader
+    workers share it, and rotations are applied on access.
+    """
+
+    def __init__(self, paths: Sequence, loader: ImageLoader, cache: bool = False):
+        self.paths, self.loader = list(paths), loader
+        self.images: np.ndarray | None = None
+        if cache:
+            self.images = np.empty((len(self.paths), loader.size, loader.size, 3), np.uint8)
+            for i, p in enumerate(self.paths):
+                self.images[i] = loader.resized(read_image(p))
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def rgb(self, i: int) -> np.ndarray:
+        return self.images[i] if self.images is not None else self.loader.resized(read_image(self.paths[i]))
+
+    def tensor(self, i: int, rot90: int = 0) -> torch.Tensor:
+        return self.loader.normalised(self.rgb(i), rot90)
+
 
 class PairDataset(Dataset):
-    """Matching pairs with labels in the satellite image's frame (SPEC §2)."""
+    """Matching pairs with labels in the satellite image's frame (SPEC §2).
 
-    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none"):
+    ``jitter`` (training only): each access may move the satellite crop's
+    centre off the look point (:class:`~xview.data.jitter.SatelliteJitter`),
+    with its labels, before the rotation augmentation.
+    """
+
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", cache: bool = False, jitter=None):
         if rotations not in ROTATION_MODES:
             raise ConfigError(f"data.rotations={rotations!r}: use one of {ROTATION_MODES}")
-        self.split, self.loader, self.rotations = split, loader, rotations
+        self.split, self.loader, self.rotations, self.jitter = split, loader, rotations, jitter
+        self.uav = ImageStore(split.uav_paths, loader, cache)
+        self.sat = ImageStore(split.sat_paths, loader, cache)
 
     def __len__(self) -> int:
         return len(self.split) * (4 if self.rotations == "all4" else 1)
@@ -74,11 +114,16 @@ class PairDataset(Dataset):
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         i, k = self._rotation(index)
         s = self.split
-        rel_xy, heading = G.rotate_labels(s.rel[i, :2], np.float64(s.heading_deg[i]), k)
+        moved = self.jitter.crop(i) if self.jitter is not None else None
+        if moved is None:
+            sat, rel = self.sat.tensor(i, k), s.rel[i]
+        else:
+            sat, rel = self.loader.normalised(self.loader.resized(moved[0]), k), moved[1]
+        rel_xy, heading = G.rotate_labels(rel[:2], np.float64(s.heading_deg[i]), k)
         return {
-            "uav": self.loader(s.uav_paths[i]),
-            "sat": self.loader(s.sat_paths[i], k),
-            "rel": torch.tensor([rel_xy[0], rel_xy[1], s.rel[i, 2]], dtype=torch.float32),
+            "uav": self.uav.tensor(i),
+            "sat": sat,
+            "rel": torch.tensor([rel_xy[0], rel_xy[1], rel[2]], dtype=torch.float32),
             "heading": torch.tensor(float(heading), dtype=torch.float32),
             "tilt": torch.tensor(float(s.tilt_deg[i]), dtype=torch.float32),
             "index": torch.tensor(i),
@@ -94,22 +139,26 @@ class SceneDataset(Dataset):
     draws a new one at every access; evaluation fixes it per item.
     """
 
-    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", min_distance_m: float = 100.0, train: bool = False, seed: int = 0):
-        self.pairs = PairDataset(split, loader, rotations)
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", min_distance_m: float = 100.0, train: bool = False, seed: int = 0, cache: bool = False):
+        self.pairs = PairDataset(split, loader, rotations, cache)
         self.train, self.seed = train, seed
         self.candidates = _negatives(split, min_distance_m)
 
     def __len__(self) -> int:
         return len(self.pairs)
 
+    def negative(self, index: int, pair: int) -> int:
+        """The non-matching crop of item ``index`` (pair ``pair``): a fresh draw in training, fixed per item in evaluation."""
+        options = self.candidates[pair]
+        if self.train:
+            return int(options[np.random.randint(len(options))])
+        return int(options[np.random.default_rng([self.seed, index]).integers(len(options))])
+
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         item = self.pairs[index]
-        i = int(item["index"])
-        options = self.candidates[i]
-        rng = np.random if self.train else np.random.default_rng([self.seed, index])
-        j = int(options[rng.randint(len(options)) if self.train else rng.integers(len(options))])
+        j = self.negative(index, int(item["index"]))
         k = int(item["rot90"])
-        item["sat_neg"] = self.pairs.loader(self.pairs.split.sat_paths[j], k)
+        item["sat_neg"] = self.pairs.sat.tensor(j, k)
         item["neg_index"] = torch.tensor(j)
         return item
 
