@@ -32,7 +32,7 @@ from xview.sim import generate as gen
 from xview.train_loop import train
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ("camera_hybrid", "camera_regression", "scene")
+MODELS = ("camera_hybrid", "camera_regression", "scene", "camera_polar_hybrid", "scene_polar")
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
 TRAIN_DATA = [o for o in TINY if "counts" not in o] + ["dataset.world.cuboid_m=250", "dataset.counts.train=8", "dataset.counts.val=4", "dataset.counts.test=4"]
 
@@ -290,11 +290,13 @@ def test_overfitting_a_handful_of_pairs(data_dir):
     opt = model.configure_optimizers()
     with torch.no_grad():
         start = pair_errors(*_pose_and_truth(model, batch))
+    decay = torch.optim.lr_scheduler.CosineAnnealingLR(opt, 300)  # settle at the end instead of hopping around the minimum
     for _ in range(300):
         loss = model.loss(model(batch["uav"], batch["sat"]), batch)["loss"]
         opt.zero_grad()
         loss.backward()
         opt.step()
+        decay.step()
     model.eval()
     with torch.no_grad():
         out = model(batch["uav"], batch["sat"])
@@ -330,10 +332,13 @@ def test_scene_model_separates_a_handful_of_pairs(data_dir):
     assert d[label == 1].max() < d[label == 0].min()
 
 
-@pytest.mark.parametrize("search,key", [("weights_grid", "model.alpha"), ("num_cells", "model.num_cells"), ("optuna", "model.optimizer.lr")])
-def test_hparams_searches_compose_with_a_named_metric(search, key, data_dir, tmp_path):
+@pytest.mark.parametrize(
+    "search,key,experiment",
+    [("weights_grid", "model.alpha", "cpu_paper_camera_hybrid"), ("num_cells", "model.num_cells", "cpu_paper_camera_hybrid"), ("polar_weights", "model.tilt_weight", "cpu_camera_hybrid"), ("optuna", "model.optimizer.lr", "cpu_paper_camera_hybrid")],
+)
+def test_hparams_searches_compose_with_a_named_metric(search, key, experiment, data_dir, tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=[f"hparams_search={search}", "experiment=cpu_camera_hybrid"], return_hydra_config=True)
+        cfg = compose("train", overrides=[f"hparams_search={search}", f"experiment={experiment}"], return_hydra_config=True)
     assert cfg.optimized_metric.startswith("val/") and cfg.hydra.mode.name == "MULTIRUN"
     assert key in cfg.hydra.sweeper.params
 

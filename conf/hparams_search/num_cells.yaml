@@ -1,7 +1,7 @@
 # @package _global_
 # The cell count of the hybrid (paper: 64 cells of 50 m); 256 cells of 25 m can beat the
 # paper's ~25 m arg-max error floor. <sweep dir>/best.yaml names the best job.
-#   python train.py hparams_search=num_cells experiment=cpu_camera_hybrid
+#   python train.py hparams_search=num_cells experiment=cpu_paper_camera_hybrid
 defaults:
   - override /model: camera_hybrid
 

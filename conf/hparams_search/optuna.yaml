@@ -1,7 +1,7 @@
 # @package _global_
 # Optuna (TPE) search over the hybrid's learning rate and loss weights.
 # The sweeper writes <sweep dir>/optimization_results.yaml; best.yaml names the best job too.
-#   python train.py hparams_search=optuna experiment=cpu_camera_hybrid hydra.sweeper.n_trials=20
+#   python train.py hparams_search=optuna experiment=cpu_paper_camera_hybrid hydra.sweeper.n_trials=20
 defaults:
   - override /hydra/sweeper: optuna
   - override /hydra/sweeper/sampler: tpe

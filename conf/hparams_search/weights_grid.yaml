@@ -1,7 +1,7 @@
 # @package _global_
 # Grid over the hybrid's loss weights (paper §III-B: "we test different values";
 # best alpha = 30, beta = 1.0, gamma = 0.5). <sweep dir>/best.yaml names the best job.
-#   python train.py hparams_search=weights_grid experiment=cpu_camera_hybrid
+#   python train.py hparams_search=weights_grid experiment=cpu_paper_camera_hybrid
 defaults:
   - override /model: camera_hybrid
 

@@ -63,16 +63,20 @@ class XviewModule(L.LightningModule):
         return None
 
 
-def load_checkpoint(path: str | Path, cls: type[XviewModule], slot: str = "ckpt_path") -> XviewModule:
-    """Load a model checkpoint, refusing one of another model class (naming both)."""
+def load_checkpoint(path: str | Path, cls: type[XviewModule] | tuple[type[XviewModule], ...], slot: str = "ckpt_path") -> XviewModule:
+    """Load a model checkpoint of one of the classes ``cls``, refusing any other (naming both)."""
+    classes = cls if isinstance(cls, tuple) else (cls,)
     path = Path(path)
     if not path.is_file():
         raise DataNotFoundError(f"{slot}={path}: checkpoint not found")
     blob = torch.load(path, map_location="cpu", weights_only=False)
     found = blob.get("xview_model") if isinstance(blob, dict) else None
-    if found != cls.__name__:
-        raise DataError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {cls.__name__}; give a checkpoint trained with model={_config_name(cls)}")
-    return cls.load_from_checkpoint(path, map_location="cpu", weights_only=False)  # our own checkpoint: its class was checked above
+    match = next((c for c in classes if c.__name__ == found), None)
+    if match is None:
+        wanted = " or ".join(c.__name__ for c in classes)
+        models = " or ".join(f"model={_config_name(c)}" for c in classes)
+        raise DataError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {wanted}; give a checkpoint trained with {models}")
+    return match.load_from_checkpoint(path, map_location="cpu", weights_only=False)  # our own checkpoint: its class was checked above
 
 
 def _configured(key: str, factory: Callable[..., Any], **kwargs: Any) -> Any:
@@ -93,4 +97,5 @@ def _describe(factory: Any) -> str:
 
 
 def _config_name(cls: type) -> str:
-    return {"SceneModel": "scene", "CameraHybrid": "camera_hybrid", "CameraRegression": "camera_regression"}.get(cls.__name__, cls.__name__)
+    names = {"SceneModel": "scene", "ScenePolar": "scene_polar", "CameraHybrid": "camera_hybrid", "CameraRegression": "camera_regression", "CameraPolarHybrid": "camera_polar_hybrid"}
+    return names.get(cls.__name__, cls.__name__)

@@ -36,12 +36,101 @@ def _first_linear(head: nn.Module) -> nn.Linear:
 
 
 class CameraModel(XviewModule):
-    """What both camera networks share: Siamese trunks, metrics, steps, the TensorBoard pair grid."""
+    """What every camera network shares: metrics, steps, the TensorBoard pair grid, and the
+    split into a UAV code, a satellite code and their decoding that geolocalization caches.
+
+    Subclasses define ``forward(uav, sat) -> outputs``, :meth:`pose`, :meth:`loss`,
+    :meth:`encode_uav`, :meth:`encode_sat` and :meth:`decode`.
+    """
 
     monitor = ("val/horizontal_m_mean", "min")
     hparam_metrics = ("val/horizontal_m_mean", "val/vertical_m_mean", "val/error3d_m_mean", "val/heading_deg_mean", "val/tilt_deg_mean", "val/loss")
 
-    def _init_common(self, pretrained: str | None, last_pool: bool, image_size: int, channels_last: bool) -> int:
+    def _init_metrics(self) -> None:
+        self.val_errors, self.test_errors = PairErrors(), PairErrors()
+
+    # -- geolocalization: the satellite code of a database crop does not depend on the UAV image --------
+    def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
+        """What the network computes from UAV images alone (B, 3, S, S): a dict of (B, …) tensors."""
+        raise NotImplementedError
+
+    def encode_sat(self, sat: torch.Tensor) -> dict[str, torch.Tensor]:
+        """What the network computes from satellite images alone: a dict of (B, …) tensors, cached per crop."""
+        raise NotImplementedError
+
+    def decode(self, uav_code: dict[str, torch.Tensor], sat_code: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The outputs of ``forward`` from the two codes; a (1, …) UAV code broadcasts over (k, …) candidates."""
+        raise NotImplementedError
+
+    def pose(self, out: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(r̂ (B, 3) m, ψ̂ (B,) °, θ̂ (B,) °) from the network's outputs."""
+        raise NotImplementedError
+
+    def loss(self, out: dict[str, torch.Tensor], batch: dict) -> dict[str, torch.Tensor]:
+        raise NotImplementedError
+
+    # -- steps ------------------------------------------------------------------
+    def training_forward(self, batch: dict) -> dict[str, torch.Tensor]:
+        """The outputs the training loss sees (a model may use the labels here, e.g. to align by the true heading)."""
+        return self(batch["uav"], batch["sat"])
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        losses = self.loss(self.training_forward(batch), batch)
+        n = len(batch["uav"])
+        self.log("train/loss", losses["loss"], prog_bar=True, batch_size=n)
+        self.log_dict({f"train/{k}": v for k, v in losses.items() if k != "loss"}, batch_size=n)
+        return losses["loss"]
+
+    def _eval_step(self, batch: dict, batch_idx: int, stage: str) -> dict[str, torch.Tensor]:
+        out = self(batch["uav"], batch["sat"])
+        losses = self.loss(out, batch)
+        rel_hat, heading_hat, tilt_hat = self.pose(out)
+        errors = self.val_errors if stage == "val" else self.test_errors
+        errors.update(rel_hat, batch["rel"], heading_hat, batch["heading"], tilt_hat, batch["tilt"])
+        self.log_dict({f"{stage}/{k}": v for k, v in losses.items()}, batch_size=len(batch["uav"]), sync_dist=True)
+        if stage == "val" and batch_idx == 0 and not self.trainer.sanity_checking:
+            self._log_pair_grid(batch, out, rel_hat)
+        return out
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._eval_step(batch, batch_idx, "val")
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._eval_step(batch, batch_idx, "test")
+
+    def _log_errors(self, errors: PairErrors, stage: str) -> None:
+        if self.trainer.sanity_checking:  # a couple of batches: not worth a point on the curves
+            errors.reset()
+            return
+        self.log_dict({f"{stage}/{k}": v for k, v in errors.compute().items()}, prog_bar=False)
+        errors.reset()
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_errors(self.val_errors, "val")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_errors(self.test_errors, "test")
+
+    def _log_pair_grid(self, batch: dict, out: dict, rel_hat: torch.Tensor) -> None:
+        tb = self.tensorboard()
+        if tb is None:
+            return
+        from xview.viz import pair_grid
+
+        n = min(8, len(batch["uav"]))
+        dm = getattr(self.trainer, "datamodule", None)
+        side = dm.index.satellite["side_m"] if dm is not None and dm.index is not None else 346.41
+        grid = pair_grid(batch["uav"][:n], batch["sat"][:n], batch["rel"][:n, :2], rel_hat[:n, :2].detach(), self.num_cells_for_grid(), getattr(dm, "loader", None), side)
+        tb.add_image("val/pairs", grid, self.current_epoch, dataformats="HWC")
+
+    def num_cells_for_grid(self) -> int | None:
+        return None
+
+
+class AlexNetCamera(CameraModel):
+    """The paper's camera networks: Siamese AlexNet conv trunks (unshared), FC heads on their concatenated features."""
+
+    def _init_trunks(self, pretrained: str | None, last_pool: bool, image_size: int, channels_last: bool) -> int:
         if self.hparams.heading_loss not in ("wrapped", "plain"):
             raise ConfigError(f"model.heading_loss={self.hparams.heading_loss!r}: use wrapped or plain")
         self.uav_trunk = AlexNetTrunk(last_pool)  # f_C
@@ -49,7 +138,7 @@ class CameraModel(XviewModule):
         load_pretrained(self.uav_trunk, pretrained, f"{type(self).__name__} UAV trunk")
         load_pretrained(self.sat_trunk, pretrained, f"{type(self).__name__} satellite trunk")
         self.channels_last = channels_last
-        self.val_errors, self.test_errors = PairErrors(), PairErrors()
+        self._init_metrics()
         return 2 * self.uav_trunk.out_dim(image_size)
 
     def features(self, uav: torch.Tensor, sat: torch.Tensor) -> torch.Tensor:
@@ -102,71 +191,22 @@ class CameraModel(XviewModule):
         h = self.hparams
         return {"z": h.z_mean_m + h.z_scale_m * raw[:, 0], "heading": h.heading_scale_deg * raw[:, 1], "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 2]}
 
-    def pose(self, out: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(r̂ (B, 3) m, ψ̂ (B,) °, θ̂ (B,) °) from the heads' outputs."""
-        raise NotImplementedError
-
-    def loss(self, out: dict[str, torch.Tensor], batch: dict) -> dict[str, torch.Tensor]:
-        raise NotImplementedError
-
     def forward(self, uav: torch.Tensor, sat: torch.Tensor) -> dict[str, torch.Tensor]:
         return self.heads(self.features(uav, sat))
 
-    # -- steps ------------------------------------------------------------------
-    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
-        losses = self.loss(self(batch["uav"], batch["sat"]), batch)
-        n = len(batch["uav"])
-        self.log("train/loss", losses["loss"], prog_bar=True, batch_size=n)
-        self.log_dict({f"train/{k}": v for k, v in losses.items() if k != "loss"}, batch_size=n)
-        return losses["loss"]
+    # The first Linear of every head is W·[f_uav; f_sat] + b = W_uav·f_uav + (W_sat·f_sat + b):
+    # the codes are those two halves, and the satellite half is computed once per database crop.
+    def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.first_layer_part(self.uav_trunk_features(uav), "uav")
 
-    def _eval_step(self, batch: dict, batch_idx: int, stage: str) -> dict[str, torch.Tensor]:
-        out = self(batch["uav"], batch["sat"])
-        losses = self.loss(out, batch)
-        rel_hat, heading_hat, tilt_hat = self.pose(out)
-        errors = self.val_errors if stage == "val" else self.test_errors
-        errors.update(rel_hat, batch["rel"], heading_hat, batch["heading"], tilt_hat, batch["tilt"])
-        self.log_dict({f"{stage}/{k}": v for k, v in losses.items()}, batch_size=len(batch["uav"]), sync_dist=True)
-        if stage == "val" and batch_idx == 0 and not self.trainer.sanity_checking:
-            self._log_pair_grid(batch, out, rel_hat)
-        return out
+    def encode_sat(self, sat: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.first_layer_part(self.sat_trunk_features(sat), "sat")
 
-    def validation_step(self, batch: dict, batch_idx: int) -> None:
-        self._eval_step(batch, batch_idx, "val")
-
-    def test_step(self, batch: dict, batch_idx: int) -> None:
-        self._eval_step(batch, batch_idx, "test")
-
-    def _log_errors(self, errors: PairErrors, stage: str) -> None:
-        if self.trainer.sanity_checking:  # a couple of batches: not worth a point on the curves
-            errors.reset()
-            return
-        self.log_dict({f"{stage}/{k}": v for k, v in errors.compute().items()}, prog_bar=False)
-        errors.reset()
-
-    def on_validation_epoch_end(self) -> None:
-        self._log_errors(self.val_errors, "val")
-
-    def on_test_epoch_end(self) -> None:
-        self._log_errors(self.test_errors, "test")
-
-    def _log_pair_grid(self, batch: dict, out: dict, rel_hat: torch.Tensor) -> None:
-        tb = self.tensorboard()
-        if tb is None:
-            return
-        from xview.viz import pair_grid
-
-        n = min(8, len(batch["uav"]))
-        dm = getattr(self.trainer, "datamodule", None)
-        side = dm.index.satellite["side_m"] if dm is not None and dm.index is not None else 346.41
-        grid = pair_grid(batch["uav"][:n], batch["sat"][:n], batch["rel"][:n, :2], rel_hat[:n, :2].detach(), self.num_cells_for_grid(), getattr(dm, "loader", None), side)
-        tb.add_image("val/pairs", grid, self.current_epoch, dataformats="HWC")
-
-    def num_cells_for_grid(self) -> int | None:
-        return None
+    def decode(self, uav_code: dict[str, torch.Tensor], sat_code: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return self.heads_from_parts(uav_code, sat_code)
 
 
-class CameraHybrid(CameraModel):
+class CameraHybrid(AlexNetCamera):
     """The paper's camera-hybrid network: cell classification of (r_x, r_y), regression of (z, ψ, θ).
 
     Args:
@@ -206,7 +246,7 @@ class CameraHybrid(CameraModel):
         if freeze_trunk_epochs < 0:
             raise ConfigError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        dim = self._init_common(pretrained, True, image_size, channels_last)
+        dim = self._init_trunks(pretrained, True, image_size, channels_last)
         self.cell_head = mlp(dim, hidden, num_cells, dropout)
         self.pose_head = mlp(dim, hidden, 3, dropout)
         self.register_buffer("cell_centres", torch.as_tensor(G.cell_centers(num_cells), dtype=torch.float32), persistent=False)
@@ -250,7 +290,7 @@ class CameraHybrid(CameraModel):
             m.train(trainable)
 
 
-class CameraRegression(CameraModel):
+class CameraRegression(AlexNetCamera):
     """The camera-regression baseline (Melekhov et al. 2017): conv trunks without the last max-pool, one FC layer to (r_x, r_y, r_z, ψ, θ).
 
     Loss: ``|r̂_xy − r_xy|₁ + |ẑ − z| + β·|ψ̂ − ψ| + γ·|θ̂ − θ|`` (metres, degrees), heading wrapped unless ``heading_loss=plain``.
@@ -275,7 +315,7 @@ class CameraRegression(CameraModel):
     ):
         super().__init__(optimizer, scheduler)
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        dim = self._init_common(pretrained, False, image_size, channels_last)
+        dim = self._init_trunks(pretrained, False, image_size, channels_last)
         self.fc = nn.Linear(dim, 5)
 
     def head_modules(self) -> dict[str, nn.Module]:

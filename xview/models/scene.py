@@ -33,6 +33,9 @@ class SceneModel(XviewModule):
         load_pretrained(self.sat_branch, pretrained, "scene satellite branch")
         if channels_last:
             self.to(memory_format=torch.channels_last)
+        self._init_metrics()
+
+    def _init_metrics(self) -> None:
         self.val_auroc = BinaryAUROC()
         self.test_auroc = BinaryAUROC()
         self._dist: dict[str, list[torch.Tensor]] = {"match": [], "non_match": []}
@@ -46,7 +49,12 @@ class SceneModel(XviewModule):
 
     @staticmethod
     def distance(f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
+        """Distances (B,) of feature pairs; a (1, …) UAV feature broadcasts over (k, …) satellite features."""
         return torch.linalg.vector_norm(f_uav.float() - f_sat.float(), dim=-1)
+
+    def pairwise_distance(self, f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
+        """(N, M) distances of every UAV feature to every satellite feature (retrieval)."""
+        return torch.cdist(f_uav.float(), f_sat.float())
 
     def forward(self, uav: torch.Tensor, sat: torch.Tensor) -> torch.Tensor:
         """Feature distances (B,) of UAV/satellite image pairs."""
@@ -57,12 +65,16 @@ class SceneModel(XviewModule):
 
     # -- steps ------------------------------------------------------------------
     def _step(self, batch: dict) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The loss, and the distances (2B,) of the B matching then the B non-matching pairs with their labels."""
         f_uav = self.uav_features(batch["uav"])
-        sats = torch.cat([batch["sat"], batch["sat_neg"]])
-        f_sat = self.sat_features(sats)
+        f_sat = self.sat_features(torch.cat([batch["sat"], batch["sat_neg"]]))
         d = self.distance(torch.cat([f_uav, f_uav]), f_sat)
         label = torch.cat([torch.ones(len(f_uav)), torch.zeros(len(f_uav))]).to(d.device)
-        return contrastive_loss(d, label, self.hparams.margin), d, label
+        return self.objective(f_uav, f_sat, d, label), d, label
+
+    def objective(self, f_uav: torch.Tensor, f_sat: torch.Tensor, d: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+        """The paper's contrastive loss on the pair distances (eq. 2)."""
+        return contrastive_loss(d, label, self.hparams.margin)
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         loss, d, label = self._step(batch)

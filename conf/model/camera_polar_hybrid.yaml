@@ -1,0 +1,29 @@
+# xview's rotation-aware camera network (beyond the paper; xview/models/camera_polar.py):
+# heading classified by circular correlation of polar feature maps, altitude, tilt
+# and the horizontal offset regressed in the heading-aligned frame.
+_target_: xview.models.camera_polar.CameraPolarHybrid
+_convert_: all
+optimizer:
+  lr: 2.0e-3
+scheduler:                 # cosine decay to 0 over the run's epochs (stepped per epoch)
+  _target_: torch.optim.lr_scheduler.CosineAnnealingLR
+  _partial_: true
+  T_max: ${trainer.max_epochs}
+  eta_min: 0.0
+angles: 72                 # heading bins of 5°; a multiple of 4 (k·90° rotations are whole shifts)
+radii: 32
+log_radius: false          # true: log-polar (a change of scale, i.e. altitude, is a shift along the radius)
+min_radius: 0.015625       # log-polar only: innermost radius, a fraction of half the image side
+max_radius: 1.0            # outermost radius, a fraction of half the image side
+supersample: 2             # polar samples per bin and axis, averaged (anti-aliasing of the outer rings)
+widths: [32, 64, 64, 96, 96]
+radial_strides: [1, 2]     # trunk layers that halve the radius
+pose_widths: [128, 128]
+pose_hidden: 256
+pose_angle_pool: 4
+heading_weight: 1.0        # cross-entropy over the heading bins
+z_weight: 0.1              # per metre
+tilt_weight: 0.5           # per degree
+xy_weight: 0.05            # per metre (L1 over forward and right)
+align_noise_bins: 1
+xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only)

@@ -1,0 +1,153 @@
+"""The rotation-aware networks: polar views, the rotation identity, heading from correlation, and that they learn."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from xview import geometry as G
+from xview.models.camera_polar import CameraPolarHybrid
+from xview.models.polar import (
+    PolarHeadingHead,
+    PolarSampler,
+    align,
+    circular_correlation,
+    from_uav_frame,
+    heading_bin,
+    heading_from_logits,
+    heading_targets,
+    pairwise_circular_correlation,
+    to_uav_frame,
+)
+from xview.models.scene_polar import ScenePolar
+
+
+def _smooth_image(seed: int, size: int = 64) -> torch.Tensor:
+    rng = np.random.default_rng(seed)
+    img = cv2.GaussianBlur(rng.uniform(0, 1, (size, size, 3)).astype(np.float32), (0, 0), 2.0)
+    return torch.from_numpy(img.transpose(2, 0, 1).copy())[None]
+
+
+def test_polar_sampler_is_cv2_warp_polar():
+    img = _smooth_image(0)[0].numpy().transpose(1, 2, 0)
+    a, r = 72, 32
+    ref = cv2.warpPolar(img, (r, a), ((64 - 1) / 2, (64 - 1) / 2), 32, cv2.INTER_LINEAR | cv2.WARP_POLAR_LINEAR)
+    ours = PolarSampler(a, r, 1.0, supersample=1)(torch.from_numpy(img.transpose(2, 0, 1).copy())[None])[0].numpy().transpose(1, 2, 0)
+    np.testing.assert_allclose(ours[:, :-1], ref[:, :-1], atol=1e-4)  # (cv2's outermost ring reads its border differently)
+
+
+@pytest.mark.parametrize("log_radius", [False, True])
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_rot90_of_the_image_is_a_shift_of_its_polar_rows(k, log_radius):
+    """SPEC §2: a k·90° counter-clockwise rotation is np.roll(polar, −k·A/4) along the angle."""
+    sampler = PolarSampler(72, 24, log_radius=log_radius, min_radius=0.1)
+    x = _smooth_image(1)
+    np.testing.assert_allclose(sampler(torch.rot90(x, k, dims=(2, 3))), torch.roll(sampler(x), -k * 72 // 4, dims=2), atol=1e-5)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_rotating_the_satellite_shifts_the_heading_peak_as_the_label_rule_says(k):
+    """Rotating the satellite image by k·90° shifts the correlation by −k·A/4 bins, i.e. ψ' = wrap(ψ − k·90°) (SPEC §2)."""
+    torch.manual_seed(0)
+    head = PolarHeadingHead(72, 24, widths=(8, 16), radial_strides=(1,)).eval()
+    uav, sat = _smooth_image(2), _smooth_image(3)
+    with torch.no_grad():
+        u = head.uav_trunk(uav)
+        logits = head.logits(u, head.sat_trunk(sat))
+        rotated = head.logits(u, head.sat_trunk(torch.rot90(sat, k, dims=(2, 3))))
+    np.testing.assert_allclose(rotated, torch.roll(logits, -k * 72 // 4, dims=1), atol=1e-4)
+    psi = heading_from_logits(logits)
+    _, psi_label = G.rotate_labels(np.zeros(2), float(psi), k)
+    assert abs(float(G.angle_diff_deg(heading_from_logits(rotated), torch.tensor(psi_label)))) < 1e-3
+
+
+def test_correlation_peaks_at_the_rotation_between_two_views():
+    """A UAV image that is the satellite image turned by ψ (clockwise on screen, heading ψ) gives the peak at ψ."""
+    sampler = PolarSampler(72, 24)
+    sat = _smooth_image(4)
+    psi = 100.0  # a multiple of the 5° bin
+    m = cv2.getRotationMatrix2D(((64 - 1) / 2, (64 - 1) / 2), psi, 1.0)  # counter-clockwise by ψ: what the UAV sees of a north-up map
+    uav = torch.from_numpy(cv2.warpAffine(sat[0].numpy().transpose(1, 2, 0), m, (64, 64), flags=cv2.INTER_LINEAR).transpose(2, 0, 1).copy())[None]
+    u, v = sampler(uav).mean(1), sampler(sat).mean(1)  # (1, A, R) → correlate rows as channels
+    corr = circular_correlation(u.transpose(1, 2), v.transpose(1, 2))
+    assert abs(float(G.angle_diff_deg(heading_from_logits(50 * corr), torch.tensor(psi)))) < 2.5
+
+
+def test_heading_targets_bins_and_alignment():
+    h = torch.tensor([0.0, 2.5, 357.5 - 360.0, 90.0])
+    t = heading_targets(h, 72)
+    assert torch.allclose(t.sum(1), torch.ones(4)) and t[0, 0] == 1 and abs(float(t[1, 0]) - 0.5) < 1e-6 and abs(float(t[2, 71]) - 0.5) < 1e-6
+    assert heading_bin(torch.tensor([90.0, -5.0]), 72).tolist() == [18, 71]
+    feat = torch.arange(72.0).view(1, 1, 72, 1)
+    assert align(feat, torch.tensor([18]))[0, 0, 0, 0] == 18  # row φ of the aligned map is row φ + shift
+    rel = torch.tensor([[30.0, -40.0], [-5.0, 12.0]])
+    psi = torch.tensor([35.0, -160.0])
+    torch.testing.assert_close(from_uav_frame(to_uav_frame(rel, psi), psi), rel)
+    # A camera behind its look point: forward offset −z·tanθ, no lateral offset (SPEC §2).
+    r = G.relative_position(np.array([150.0]), np.array([35.0]), np.array([30.0]))[0]
+    fr = to_uav_frame(torch.as_tensor(r[None, :2], dtype=torch.float32), torch.tensor([35.0]))[0]
+    assert abs(float(fr[0]) + 150 * np.tan(np.radians(30))) < 1e-3 and abs(float(fr[1])) < 1e-3
+
+
+def test_pairwise_correlation_matches_the_pairs():
+    torch.manual_seed(1)
+    u, v = torch.randn(3, 4, 72), torch.randn(5, 4, 72)
+    full = pairwise_circular_correlation(u, v)
+    for i in range(3):
+        torch.testing.assert_close(full[i], circular_correlation(u[i : i + 1].expand(5, -1, -1), v), atol=1e-4, rtol=1e-4)
+
+
+def test_scene_polar_distance_is_rotation_invariant_and_starts_from_camera_trunks(tmp_path):
+    torch.manual_seed(0)
+    cam = CameraPolarHybrid(radii=16, widths=(8, 16), radial_strides=(1,), pose_widths=(16,), pose_hidden=16)
+    path = tmp_path / "cam.ckpt"
+    torch.save({"state_dict": cam.state_dict(), "xview_model": "CameraPolarHybrid"}, path)
+    scene = ScenePolar(radii=16, widths=(8, 16), radial_strides=(1,), pretrained=str(path)).eval()
+    for name, p in scene.trunks.state_dict().items():
+        torch.testing.assert_close(p, cam.heading_head.state_dict()[name])
+    uav, sat = _smooth_image(5), _smooth_image(6)
+    with torch.no_grad():
+        d = scene.distance(scene.uav_features(uav), scene.sat_features(sat))
+        d_rot = scene.distance(scene.uav_features(uav), scene.sat_features(torch.rot90(sat, 1, dims=(2, 3))))
+    assert 0 <= float(d) <= 2 and abs(float(d - d_rot)) < 1e-4
+    with pytest.raises(ValueError, match="holds no polar trunks"):
+        torch.save({"state_dict": {"x": torch.zeros(1)}, "xview_model": "SceneModel"}, tmp_path / "other.ckpt")
+        ScenePolar(pretrained=str(tmp_path / "other.ckpt"))
+
+
+@pytest.mark.slow  # a few minutes on 2 cores; the fast path (model, loss, steps) is covered by test_train's fast_dev_run of camera_polar_hybrid
+def test_the_heading_head_learns_heading_well_below_chance(tmp_path):
+    """The cpu_ hybrid's heading head on a small fixed dataset: a minute of training, then held-out pairs of unseen views."""
+    from tests.test_generate import ROOT, dataset_cfg
+    from xview.data.datamodule import PairDataModule
+    from xview.sim import generate as gen
+
+    cfg = dataset_cfg(
+        "dataset.counts.train=320", "dataset.counts.val=64", "dataset.counts.test=1", "dataset.world.train=[boston,chicago]",
+        "dataset.world.cuboid_m=400", "dataset.camera.width_px=64", "dataset.camera.height_px=64", "dataset.satellite.size_px=64",
+        "dataset.satellite.side_m=160", "dataset.sampling.z_m=[80,120]", "dataset.sampling.tilt_deg=[0,30]",
+    )  # fmt: skip
+    data = gen.generate(cfg, tmp_path / "learn", root=ROOT, progress=False, num_workers=2)
+    dm = PairDataModule(str(data), image_size=64, batch_size=32, num_workers=0, rotations="random", cache=True)
+    dm.setup()
+    torch.manual_seed(0)
+    model = CameraPolarHybrid(log_radius=True, min_radius=0.0625)
+    opt = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-4)
+    steps = 0
+    while steps < 120:
+        for batch in dm.train_dataloader():
+            loss = model.loss(model.training_forward(batch), batch)["loss"]
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            steps += 1
+    model.eval()
+    errors = []
+    with torch.no_grad():
+        for batch in dm.val_dataloader():
+            _, heading, _ = model.pose(model(batch["uav"], batch["sat"]))
+            errors.append(G.angle_diff_deg(heading, batch["heading"]).abs())
+    err = torch.cat(errors)
+    assert float(err.mean()) < 40.0 and float(err.median()) < 12.0, (float(err.mean()), float(err.median()))  # chance: 90°

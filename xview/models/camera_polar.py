@@ -1,0 +1,140 @@
+"""xview's rotation-aware camera network (beyond the paper; ``model=camera_polar_hybrid``).
+
+The paper's hybrid (:class:`~xview.models.camera.CameraHybrid`) regresses the
+heading from concatenated global AlexNet features; from random initialisation
+on a CPU budget it stays at chance (90°), and the horizontal position, which
+follows the heading (``|Δr| ≈ z·tanθ·|Δψ|``, SPEC §2), stays at the
+predict-the-centre floor. This network keeps the hybrid's split into a
+classification and regressions, but makes each follow the geometry:
+
+1. **Heading**, classified over ``A`` angle bins by circular correlation of
+   polar feature maps (:class:`~xview.models.polar.PolarHeadingHead`).
+2. **Altitude, tilt and the horizontal offset**, regressed from the two
+   feature maps with the satellite one rotated into the UAV's frame by that
+   heading (:class:`~xview.models.polar.AlignedPoseHead`). The offset is
+   regressed in the UAV frame (forward, right) and turned into east/north by
+   ψ̂ (``xy_estimate=regressed``); it includes any centre jitter of the crop.
+   ``xy_estimate=geometric`` instead uses ``−ẑ·tanθ̂`` along ψ̂ (centred crops only).
+
+Training aligns by the true heading's bin plus a random ±``align_noise_bins``,
+so that the pose head learns to tolerate the small errors of the predicted
+heading it is given at evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import torch
+
+from xview.errors import ConfigError
+from xview.models.camera import CameraModel
+from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, to_uav_frame
+
+XY_ESTIMATES = ("regressed", "geometric")
+
+
+class CameraPolarHybrid(CameraModel):
+    """Polar heading classification + pose regression in the heading-aligned frame.
+
+    Args:
+        angles, radii, log_radius, min_radius, max_radius, supersample, widths,
+            radial_strides: the polar views and trunks (:mod:`xview.models.polar`).
+        pose_widths, pose_hidden, pose_angle_pool: the aligned pose head.
+        heading_weight, z_weight, tilt_weight, xy_weight: loss weights of the
+            heading cross-entropy and the L1 errors in metres and degrees.
+        align_noise_bins: training alignment = true heading bin ± a uniform draw of this many bins.
+        xy_estimate: ``regressed`` (UAV-frame offset, rotated by ψ̂) or ``geometric`` (``−ẑ·tanθ̂`` along ψ̂).
+    """
+
+    def __init__(
+        self,
+        optimizer=None,
+        scheduler=None,
+        angles: int = 72,
+        radii: int = 32,
+        log_radius: bool = False,
+        min_radius: float = 1.0 / 64,
+        max_radius: float = 1.0,
+        supersample: int = 2,
+        widths: Sequence[int] = (32, 64, 64, 96, 96),
+        radial_strides: Sequence[int] = (1, 2),
+        pose_widths: Sequence[int] = (128, 128),
+        pose_hidden: int = 256,
+        pose_angle_pool: int = 4,
+        heading_weight: float = 1.0,
+        z_weight: float = 0.1,
+        tilt_weight: float = 0.5,
+        xy_weight: float = 0.05,
+        align_noise_bins: int = 1,
+        xy_estimate: str = "regressed",
+        z_mean_m: float = 150.0,
+        z_scale_m: float = 50.0,
+        tilt_mean_deg: float = 22.5,
+        tilt_scale_deg: float = 22.5,
+        xy_scale_m: float = 100.0,
+    ):
+        super().__init__(optimizer, scheduler)
+        if xy_estimate not in XY_ESTIMATES:
+            raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use one of {XY_ESTIMATES}")
+        if align_noise_bins < 0:
+            raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
+        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
+        self.heading_head = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
+        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden)
+        self._init_metrics()
+
+    # -- codes and decoding (geolocalization caches the satellite map per crop) -------
+    def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {"map": self.heading_head.uav_trunk(uav)}
+
+    def encode_sat(self, sat: torch.Tensor) -> dict[str, torch.Tensor]:
+        return {"map": self.heading_head.sat_trunk(sat)}
+
+    def decode(self, uav_code: dict[str, torch.Tensor], sat_code: dict[str, torch.Tensor], align_heading: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        """Heading logits and estimate, then the pose head on the maps aligned by ``align_heading`` (default: the estimate)."""
+        u, v = uav_code["map"], sat_code["map"]
+        logits = self.heading_head.logits(u, v).float()
+        heading = heading_from_logits(logits)
+        shift = heading_bin(heading if align_heading is None else align_heading, self.hparams.angles)
+        raw = self.pose_head(u, align(v, shift))
+        h = self.hparams
+        return {
+            "heading_logits": logits,
+            "heading": heading,
+            "z": h.z_mean_m + h.z_scale_m * raw[:, 0],
+            "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 1],
+            "rel_fr": h.xy_scale_m * raw[:, 2:4],
+        }
+
+    def forward(self, uav: torch.Tensor, sat: torch.Tensor, align_heading: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+        return self.decode(self.encode_uav(uav), self.encode_sat(sat), align_heading)
+
+    def training_forward(self, batch: dict) -> dict[str, torch.Tensor]:
+        noise = self.hparams.align_noise_bins
+        heading = batch["heading"]
+        if noise > 0:
+            bins = torch.randint(-noise, noise + 1, heading.shape, device=heading.device)
+            heading = heading + bins * (360.0 / self.hparams.angles)
+        return self(batch["uav"], batch["sat"], align_heading=heading)
+
+    # -- estimates and loss -------------------------------------------------------------
+    def pose(self, out):
+        if self.hparams.xy_estimate == "regressed":
+            rel_fr = out["rel_fr"]
+        else:  # the camera lies z·tanθ behind its look point, the crop's centre
+            reach = out["z"] * torch.tan(out["tilt"].clamp(0.0, 89.0) * (math.pi / 180.0))
+            rel_fr = torch.stack([-reach, torch.zeros_like(reach)], -1)
+        rel = torch.cat([from_uav_frame(rel_fr, out["heading"]), out["z"][:, None]], 1)
+        return rel, out["heading"], out["tilt"]
+
+    def loss(self, out, batch):
+        h = self.hparams
+        ce = self.heading_head.loss(out["heading_logits"], batch["heading"])
+        l_z = (out["z"] - batch["rel"][:, 2]).abs().mean()
+        l_th = (out["tilt"] - batch["tilt"]).abs().mean()
+        l_xy = (out["rel_fr"] - to_uav_frame(batch["rel"][:, :2], batch["heading"])).abs().sum(1).mean()
+        total = h.heading_weight * ce + h.z_weight * l_z + h.tilt_weight * l_th + h.xy_weight * l_xy
+        acc = (out["heading_logits"].argmax(1) == heading_bin(batch["heading"], h.angles)).float().mean()
+        return {"loss": total, "heading_ce": ce, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}

@@ -1,0 +1,250 @@
+"""Rotation-aware building blocks: polar views, circular CNN trunks, heading by circular correlation.
+
+Both images of a pair are resampled in polar coordinates about their centres
+(SPEC §2 "Polar view": rows = angle, columns = radius, as ``cv2.warpPolar``).
+The satellite crop is centred where the UAV's optical axis meets the ground,
+and so is the UAV image, so a rotation about that point is a circular shift of
+the polar rows. Trunks that convolve circularly along the angle keep that
+exactly: rotating the satellite image by ``m`` angle bins shifts its feature
+map by ``m`` rows. The heading is then the shift that best aligns the two
+feature maps (a circular cross-correlation over the ``A`` shifts); it is
+learned as a classification over the shifts, which converges within minutes
+where concatenated global features (SPEC §4) stay at chance.
+
+Angles: the polar row ``i`` is the screen angle ``φ_i = 360°·i/A`` from image
++x toward image +y (clockwise on screen). The UAV's forward direction (image
+up) lies at satellite azimuth ψ, so ``sat_polar(φ + ψ) ≈ uav_polar(φ)`` and the
+correlation peaks at the shift ``s = ψ / (360°/A)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from xview import geometry as G
+from xview.errors import ConfigError
+
+
+class PolarSampler(nn.Module):
+    """``cv2.warpPolar`` on tensors: (B, C, S, S) → (B, C, A, R), rows = angle, columns = radius.
+
+    Row ``i`` samples the angle ``2π·i/A`` and column ``j`` the radius
+    ``j/R·max_radius·S/2`` (``cv2.warpPolar`` with ``maxRadius = max_radius·S/2``),
+    or with ``log_radius`` the radius ``min_radius·(max_radius/min_radius)^(j/R)·S/2``,
+    so that a change of scale (altitude) is a shift along the columns.
+    With ``supersample > 1`` each output bin averages a ``supersample²`` grid of
+    bilinear samples around it, symmetric in angle, so that the outer rings do
+    not alias and the k·90° identity stays exact.
+    """
+
+    def __init__(self, angles: int = 72, radii: int = 32, max_radius: float = 1.0, supersample: int = 2, log_radius: bool = False, min_radius: float = 1.0 / 64):
+        super().__init__()
+        if angles < 4 or angles % 4:
+            raise ConfigError(f"model.polar.angles={angles}: must be a multiple of 4 (so that k·90° rotations are whole shifts)")
+        if radii < 2:
+            raise ConfigError(f"model.polar.radii={radii}: must be >= 2")
+        if not 0 < max_radius <= math.sqrt(2):
+            raise ConfigError(f"model.polar.max_radius={max_radius}: a fraction of half the image side in (0, 1.41]")
+        if supersample < 1:
+            raise ConfigError(f"model.polar.supersample={supersample}: must be >= 1")
+        self.angles, self.radii, self.supersample = angles, radii, supersample
+        ss = supersample
+        sub = (torch.arange(ss, dtype=torch.float64) - (ss - 1) / 2) / ss  # symmetric offsets within a bin
+        phi = 2 * math.pi * (torch.arange(angles, dtype=torch.float64)[:, None] + sub[None, :]) / angles  # (A, ss)
+        steps = (torch.arange(radii, dtype=torch.float64)[:, None] + sub[None, :] + (ss - 1) / (2 * ss)) / radii  # (R, ss) in [0, 1)
+        if log_radius:  # cv2.WARP_POLAR_LOG: a scale change about the centre is a shift along the radius
+            if not 0 < min_radius < max_radius:
+                raise ConfigError(f"model.polar.min_radius={min_radius}: must lie in (0, max_radius={max_radius})")
+            rho = min_radius * (max_radius / min_radius) ** steps
+        else:
+            rho = max_radius * steps
+        phi = phi.reshape(-1)[:, None]  # (A·ss, 1)
+        rho = rho.reshape(-1)[None, :]  # (1, R·ss)
+        # grid_sample's normalised coordinates (align_corners=False): the image centre is 0, the edge ±1.
+        grid = torch.stack([rho * torch.cos(phi), rho * torch.sin(phi)], -1)  # (A·ss, R·ss, 2): x, y
+        self.register_buffer("grid", grid.float()[None], persistent=False)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        b = images.shape[0]
+        out = F.grid_sample(images, self.grid.to(images.dtype).expand(b, -1, -1, -1), mode="bilinear", padding_mode="zeros", align_corners=False)
+        if self.supersample > 1:
+            out = F.avg_pool2d(out, self.supersample)
+        return out
+
+
+class CircularConv(nn.Module):
+    """Conv + BatchNorm + ReLU on polar maps (B, C, A, R): circular along the angle, zero-padded along the radius."""
+
+    def __init__(self, c_in: int, c_out: int, kernel: int = 3, radial_stride: int = 1):
+        super().__init__()
+        self.pad = kernel // 2
+        self.conv = nn.Conv2d(c_in, c_out, kernel, stride=(1, radial_stride), bias=False)
+        self.bn = nn.BatchNorm2d(c_out)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        p = self.pad
+        x = F.pad(F.pad(x, (0, 0, p, p), mode="circular"), (p, p, 0, 0))
+        return F.relu(self.bn(self.conv(x)), inplace=True)
+
+
+class PolarTrunk(nn.Module):
+    """A small CNN on one image's polar view: (B, 3, S, S) → (B, D, A, R') feature map.
+
+    Strides are along the radius only, so every layer, and the trunk, commutes
+    with circular shifts along the angle (rotations about the image centre).
+    ``widths`` are the channels of each layer; ``radial_strides`` where the
+    radius is halved.
+    """
+
+    def __init__(self, sampler: PolarSampler, widths: Sequence[int] = (32, 64, 64, 96, 96), radial_strides: Sequence[int] = (1, 2), kernel: int = 3):
+        super().__init__()
+        self.sampler = sampler
+        layers, c = [], 3
+        for i, w in enumerate(widths):
+            layers.append(CircularConv(c, int(w), kernel, 2 if i in set(radial_strides) else 1))
+            c = int(w)
+        self.layers = nn.Sequential(*layers)
+        self.out_channels = c
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.layers(self.sampler(images))
+
+    def radial_size(self) -> int:
+        r = self.sampler.radii
+        for layer in self.layers:
+            r = (r - 1) // layer.conv.stride[1] + 1
+        return r
+
+
+def angular_descriptor(feature_map: torch.Tensor) -> torch.Tensor:
+    """(B, D, A, R') → (B, D, A): mean over the radius, unit Frobenius norm per sample."""
+    d = feature_map.float().mean(-1)
+    return d / d.flatten(1).norm(dim=1).clamp_min(1e-6)[:, None, None]
+
+
+def circular_correlation(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """``c[s] = Σ_{d,φ} u[d, φ]·v[d, φ + s]`` over every circular shift ``s``: (B, D, A) × (B, D, A) → (B, A)."""
+    a = u.shape[-1]
+    spec = torch.fft.rfft(u.float(), dim=-1).conj() * torch.fft.rfft(v.float(), dim=-1)
+    return torch.fft.irfft(spec.sum(1), n=a, dim=-1)
+
+
+def pairwise_circular_correlation(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """Every UAV against every satellite descriptor: (N, D, A) × (M, D, A) → (N, M, A)."""
+    a = u.shape[-1]
+    fu = torch.fft.rfft(u.float(), dim=-1).conj()
+    fv = torch.fft.rfft(v.float(), dim=-1)
+    spec = torch.einsum("ndf,mdf->nmf", fu, fv)
+    return torch.fft.irfft(spec, n=a, dim=-1)
+
+
+def bin_width_deg(angles: int) -> float:
+    return 360.0 / angles
+
+
+def heading_targets(heading_deg: torch.Tensor, angles: int) -> torch.Tensor:
+    """Soft targets (B, A) over the shifts: the two bins around ψ, weighted linearly (sums to 1)."""
+    pos = torch.remainder(heading_deg.float(), 360.0) / bin_width_deg(angles)
+    lo = torch.floor(pos)
+    frac = pos - lo
+    lo = lo.long() % angles
+    target = torch.zeros(len(heading_deg), angles, device=heading_deg.device)
+    target.scatter_(1, lo[:, None], (1 - frac)[:, None])
+    target.scatter_add_(1, ((lo + 1) % angles)[:, None], frac[:, None])
+    return target
+
+
+def heading_from_logits(logits: torch.Tensor, window: int = 2) -> torch.Tensor:
+    """ψ̂ (B,) degrees in [−180, 180): the arg-max shift, refined by the softmax-weighted mean of its ±window neighbours."""
+    a = logits.shape[-1]
+    best = logits.argmax(-1)
+    offsets = torch.arange(-window, window + 1, device=logits.device)
+    idx = (best[:, None] + offsets[None, :]) % a
+    w = torch.softmax(logits.float().gather(1, idx), -1)
+    pos = best.float() + (w * offsets[None, :].float()).sum(-1)
+    return G.wrap_deg(pos * bin_width_deg(a))
+
+
+def heading_bin(heading_deg: torch.Tensor, angles: int) -> torch.Tensor:
+    """Nearest shift (B,) long of headings (B,) degrees."""
+    return torch.round(torch.remainder(heading_deg.float(), 360.0) / bin_width_deg(angles)).long() % angles
+
+
+def align(feature_map: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:
+    """Rows of (B, D, A, R) satellite maps rotated into the UAV frame: ``out[..., φ, :] = map[..., φ + shift, :]``."""
+    b, d, a, r = feature_map.shape
+    idx = (torch.arange(a, device=feature_map.device)[None, :] + shift[:, None]) % a  # (B, A)
+    return feature_map.gather(2, idx[:, None, :, None].expand(b, d, a, r))
+
+
+def to_uav_frame(rel_xy: torch.Tensor, heading_deg: torch.Tensor) -> torch.Tensor:
+    """(B, 2) east/north metres → (forward, right) metres of a UAV heading ψ (compass)."""
+    psi = heading_deg.float() * (math.pi / 180.0)
+    s, c = torch.sin(psi), torch.cos(psi)
+    x, y = rel_xy[:, 0], rel_xy[:, 1]
+    return torch.stack([x * s + y * c, x * c - y * s], -1)
+
+
+def from_uav_frame(rel_fr: torch.Tensor, heading_deg: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`to_uav_frame`: (forward, right) metres → (east, north) metres."""
+    psi = heading_deg.float() * (math.pi / 180.0)
+    s, c = torch.sin(psi), torch.cos(psi)
+    f, r = rel_fr[:, 0], rel_fr[:, 1]
+    return torch.stack([f * s + r * c, f * c - r * s], -1)
+
+
+class PolarHeadingHead(nn.Module):
+    """Heading by circular correlation of the two polar feature maps (the rotation-aware heading head).
+
+    Two unshared :class:`PolarTrunk` (UAV, satellite); their radially pooled,
+    normalised angular descriptors are correlated over all ``A`` shifts, and
+    the correlation, times a learned temperature, is the heading's logits over
+    the ``A`` bins (trained by cross-entropy on :func:`heading_targets`).
+    """
+
+    def __init__(self, angles: int = 72, radii: int = 32, *, max_radius: float = 1.0, supersample: int = 2, log_radius: bool = False, min_radius: float = 1.0 / 64, widths: Sequence[int] = (32, 64, 64, 96, 96), radial_strides: Sequence[int] = (1, 2)):
+        super().__init__()
+        self.angles = angles
+        self.uav_trunk = PolarTrunk(PolarSampler(angles, radii, max_radius, supersample, log_radius, min_radius), widths, radial_strides)
+        self.sat_trunk = PolarTrunk(PolarSampler(angles, radii, max_radius, supersample, log_radius, min_radius), widths, radial_strides)
+        self.log_temperature = nn.Parameter(torch.tensor(math.log(10.0)))
+
+    def logits(self, uav_map: torch.Tensor, sat_map: torch.Tensor) -> torch.Tensor:
+        """(B, A) heading logits; a (1, …) UAV map broadcasts over (k, …) satellite maps."""
+        return self.log_temperature.exp() * circular_correlation(angular_descriptor(uav_map), angular_descriptor(sat_map))
+
+    def loss(self, logits: torch.Tensor, heading_deg: torch.Tensor) -> torch.Tensor:
+        """Cross-entropy of the logits against the two-bin soft target of the true heading."""
+        return -(heading_targets(heading_deg, self.angles) * F.log_softmax(logits.float(), -1)).sum(-1).mean()
+
+
+class AlignedPoseHead(nn.Module):
+    """Altitude, tilt and the horizontal offset from the two feature maps, the satellite one rotated into the UAV frame.
+
+    Input: the UAV map and the satellite map aligned by the heading
+    (:func:`align`), concatenated: (B, 2D, A, R'). Circular convolutions, a
+    mean over the radius and angular pooling keep where around the UAV each
+    feature lies (forward, behind, left, right), which tilt and the offset
+    depend on. Output: (B, 4) unit-scale (z, θ, r_forward, r_right).
+    """
+
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256):
+        super().__init__()
+        if angles % angle_pool:
+            raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
+        layers, c = [], in_channels
+        for w in widths:
+            layers.append(CircularConv(c, int(w), 3, 2))
+            c = int(w)
+        self.convs = nn.Sequential(*layers)
+        self.angle_pool = angle_pool
+        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool), hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4))
+
+    def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
+        x = self.convs(torch.cat([uav_map.expand(len(sat_aligned), -1, -1, -1), sat_aligned], 1)).mean(-1)
+        return self.mlp(F.avg_pool1d(x, self.angle_pool).flatten(1)).float()

@@ -1,0 +1,116 @@
+"""xview's rotation-aware scene network (beyond the paper; ``model=scene_polar``).
+
+The paper's scene network (:class:`~xview.models.scene.SceneModel`) compares
+global AlexNet features of a UAV image, whose heading is arbitrary, with a
+north-up satellite crop; it must learn rotation invariance from data, and from
+random initialisation on a CPU budget it stays on the contrastive plateau
+(ROC-AUC 0.5). Here each image becomes an angular descriptor of its polar
+feature map (:mod:`xview.models.polar`), and the similarity of a pair is the
+best circular correlation over every rotation, so rotation costs nothing to
+learn. ``d = 1 − similarity`` (in [0, 2]) keeps the paper's distance
+interface (weights ``1/d`` in geolocalization, SPEC §5).
+
+Objectives: ``infonce`` (every other satellite crop of the batch, the hard
+same-city non-matching ones included, is a negative) or ``contrastive`` (the
+paper's eq. 2 on ``d``). ``pretrained`` may name a ``camera_polar_hybrid`` or
+``scene_polar`` checkpoint whose polar trunks start this network.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Sequence
+
+import torch
+import torch.nn.functional as F
+
+from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview.models.losses import contrastive_loss
+from xview.models.polar import PolarHeadingHead, angular_descriptor, circular_correlation, pairwise_circular_correlation
+from xview.models.scene import SceneModel
+
+log = logging.getLogger(__name__)
+
+OBJECTIVES = ("infonce", "contrastive")
+
+
+class ScenePolar(SceneModel):
+    """Polar descriptors; similarity = the best circular correlation; ``d = 1 − similarity``.
+
+    Args:
+        objective: ``infonce`` or ``contrastive`` (margin ``margin`` on d).
+        temperature: InfoNCE's similarity scale.
+        pretrained: a camera_polar_hybrid / scene_polar checkpoint whose trunks start this network, or None.
+        angles … radial_strides: the polar trunks (as ``camera_polar_hybrid``).
+    """
+
+    def __init__(
+        self,
+        optimizer=None,
+        scheduler=None,
+        objective: str = "infonce",
+        temperature: float = 20.0,
+        margin: float = 0.5,
+        pretrained: str | None = None,
+        angles: int = 72,
+        radii: int = 32,
+        log_radius: bool = False,
+        min_radius: float = 1.0 / 64,
+        max_radius: float = 1.0,
+        supersample: int = 2,
+        widths: Sequence[int] = (32, 64, 64, 96, 96),
+        radial_strides: Sequence[int] = (1, 2),
+    ):
+        super(SceneModel, self).__init__(optimizer, scheduler)  # the base module, not SceneModel's AlexNet branches
+        if objective not in OBJECTIVES:
+            raise ConfigError(f"model.objective={objective!r}: use one of {OBJECTIVES}")
+        if temperature <= 0 or margin <= 0:
+            raise ConfigError(f"model.temperature={temperature}, model.margin={margin}: both must be > 0")
+        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
+        self.trunks = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
+        if pretrained:
+            load_polar_trunks(self.trunks, pretrained)
+        self._init_metrics()
+
+    def uav_features(self, uav: torch.Tensor) -> torch.Tensor:
+        """(B, D, A) unit-norm angular descriptors."""
+        return angular_descriptor(self.trunks.uav_trunk(uav))
+
+    def sat_features(self, sat: torch.Tensor) -> torch.Tensor:
+        return angular_descriptor(self.trunks.sat_trunk(sat))
+
+    @staticmethod
+    def distance(f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
+        """``1 − max_s corr(s)`` (B,); a (1, D, A) UAV descriptor broadcasts over (k, D, A)."""
+        return 1.0 - circular_correlation(f_uav, f_sat).amax(-1)
+
+    def pairwise_distance(self, f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
+        return 1.0 - pairwise_circular_correlation(f_uav, f_sat).amax(-1)
+
+    def objective(self, f_uav, f_sat, d, label):
+        if self.hparams.objective == "contrastive":
+            return contrastive_loss(d, label, self.hparams.margin)
+        # InfoNCE: UAV i against every satellite crop of the batch (B matching, B hard non-matching).
+        similarity = 1.0 - self.pairwise_distance(f_uav, f_sat)  # (B, 2B)
+        return F.cross_entropy(self.hparams.temperature * similarity, torch.arange(len(f_uav), device=similarity.device))
+
+
+def load_polar_trunks(head: PolarHeadingHead, path: str | Path) -> None:
+    """Start ``head``'s trunks from a camera_polar_hybrid or scene_polar checkpoint."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataNotFoundError(f"model.pretrained={path}: checkpoint not found; give a camera_polar_hybrid or scene_polar checkpoint, or null")
+    blob = torch.load(path, map_location="cpu", weights_only=False)
+    state = blob.get("state_dict", {}) if isinstance(blob, dict) else {}
+    prefix = next((p for p in ("heading_head.", "trunks.") if any(k.startswith(p) for k in state)), None)
+    if prefix is None:
+        raise DataError(f"model.pretrained={path} holds no polar trunks ({blob.get('xview_model', 'not an xview checkpoint') if isinstance(blob, dict) else 'not a checkpoint'}); give a camera_polar_hybrid or scene_polar checkpoint")
+    own = head.state_dict()
+    theirs = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+    shapes = [k for k in own if k in theirs and theirs[k].shape != own[k].shape]
+    missing = [k for k in own if k not in theirs]
+    if shapes or missing:
+        raise DataError(f"model.pretrained={path}: its polar trunks differ from this model's (missing {missing[:3]}, shapes {shapes[:3]}); use the same angles, radii and widths")
+    head.load_state_dict({k: theirs[k] for k in own})
+    log.info("scene_polar: trunks from %s (%s)", path, blob.get("xview_model"))
