@@ -11,7 +11,11 @@ data_dir: ${paths.data_dir}/${dataset.name}   # any dataset in the format of doc
 hybrid_ckpt: null          # model=camera_hybrid checkpoint
 regression_ckpt: null      # model=camera_regression checkpoint
 scene_ckpt: null           # model=scene checkpoint
+jitter_data_dir: null      # a dataset whose crops lie off their look point (e.g. ${paths.data_dir}/cpu_jitter25): camera networks also on its val split
 splits: [val, test]        # val: seen cities; test: unseen cities (paper Table I)
+baselines: true            # the chance rows (from each split's labels)
+classical: true            # the classical rows: SIFT + RANSAC homography (about a minute per split)
+progress: true
 batch_size: 32
 precision: null            # null: the checkpoint's training precision (bf16-mixed -> bf16 autocast); or 32-true
 num_workers: 2
