@@ -13,7 +13,13 @@ flight_dir: ${paths.data_dir}/${dataset.name}/flights/${flight_name}
 scene_ckpt: null           # model=scene checkpoint (all geolocalization variants weigh by its distances)
 hybrid_ckpt: null          # model=camera_hybrid checkpoint
 regression_ckpt: null      # model=camera_regression checkpoint
-variants: [vo, vo_scene, vo_regression, vo_hybrid]   # Table II rows; drop those you have no checkpoint for
+variants: [vo, vo_scene, vo_regression, vo_hybrid, vo_oracle]   # Table II rows; drop those you have no checkpoint for
+oracle:                    # vo_oracle: corrections = truth + Gaussian noise with these mean errors (Table I's, cpu_ hybrid, val)
+  horizontal_m: 20.0       # set them from your evaluate.py run (python -m xview.results does)
+  vertical_m: 10.0
+  heading_deg: 6.0
+  tilt_deg: 5.0
+  seed: 0
 
 geoloc:                    # SPEC §5
   k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)

@@ -88,8 +88,10 @@ def test_cached_geolocalization_equals_running_the_full_networks(world, variant)
         np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-3, atol=1e-3)
         if a.measured[3]:
             assert abs(a.heading_deg - b.heading_deg) < 1e-2 and abs(a.tilt_deg - b.tilt_deg) < 1e-3
-    # The database features are stored beside the database and reused.
-    assert list(world["flight"].glob("satdb_features_*.pt"))
+    # Each database crop went through the satellite branches once: a repeated correction encodes nothing new.
+    seen = geo.encoded_crops
+    geo.correct(read_image(flight.frames[40]), flight.positions[40, :2])
+    assert 3 <= seen == geo.encoded_crops
 
 
 def test_k_larger_than_the_database_is_refused(world):

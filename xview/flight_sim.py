@@ -12,26 +12,26 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import torch
 
-from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
-from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase, checkpoint_key
+from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase
+from xview.geoloc_math import GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import PoseKalman
 from xview.models.base import load_checkpoint
-from xview.models.camera import CameraHybrid, CameraRegression
-from xview.models.scene import SceneModel
+from xview.models.slots import SLOT_CLASSES
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
 
 log = logging.getLogger(__name__)
 
 SLOTS = {"vo_scene": ("scene_ckpt", None), "vo_regression": ("scene_ckpt", "regression_ckpt"), "vo_hybrid": ("scene_ckpt", "hybrid_ckpt")}
-LABELS = {"vo": "VO", "vo_scene": "VO + scene", "vo_regression": "VO + camera regression", "vo_hybrid": "VO + camera hybrid"}
+LABELS = {"vo": "VO", "vo_scene": "VO + scene", "vo_regression": "VO + camera regression", "vo_hybrid": "VO + camera hybrid", "vo_oracle": "VO + oracle (truth + Table I noise)"}
 
 
 @dataclass(frozen=True)
@@ -112,22 +112,55 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
     scene_path = ckpts.get(scene_slot)
     if scene_path is None:
         raise ConfigError(f"variant {variant} needs {scene_slot} (a checkpoint of model=scene)")
-    scene = load_checkpoint(scene_path, SceneModel, scene_slot)
+    scene = load_checkpoint(scene_path, SLOT_CLASSES[scene_slot], scene_slot)
     camera, camera_loader, camera_path = None, None, None
     if camera_slot is not None:
         camera_path = ckpts.get(camera_slot)
         if camera_path is None:
             raise ConfigError(f"variant {variant} needs {camera_slot}")
-        cls = CameraHybrid if camera_slot == "hybrid_ckpt" else CameraRegression
-        camera = load_checkpoint(camera_path, cls, camera_slot)
+        camera = load_checkpoint(camera_path, SLOT_CLASSES[camera_slot], camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
-    key = checkpoint_key(Path(scene_path), Path(camera_path) if camera_path else None)
-    return Geolocalizer(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), cache_key=key)
+    meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
+    return Geolocalizer(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"))
 
 
-def fuse(flight: Flight, vo: VOTrajectory, geolocalizer: Geolocalizer | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+class NetworkCorrector:
+    """One correction from the networks: frame ``i``'s image, the k crops around the filter's search centre (SPEC §5)."""
+
+    def __init__(self, geolocalizer: Geolocalizer):
+        self.geolocalizer = geolocalizer
+
+    def __call__(self, flight: Flight, i: int, state: np.ndarray) -> GeolocEstimate:
+        return self.geolocalizer.correct(read_image(flight.frames[i]), self.geolocalizer.search_centre(state))
+
+
+class OracleCorrector:
+    """Corrections drawn from the true pose plus Gaussian noise: what the fusion gives with a network as good as Table I says.
+
+    The errors are the mean absolute errors of Table I (``oracle.*``: horizontal
+    m, vertical m, heading °, tilt °); each becomes the σ of a Gaussian with
+    that mean error (a 2-D horizontal error has the Rayleigh mean σ·√(π/2), a
+    1-D one the half-normal mean σ·√(2/π)). The covariance ``M`` is diag(σ²).
+    It needs no network, so it also tests the filter on its own.
+    """
+
+    def __init__(self, errors: Mapping[str, float], seed: int = 0):
+        for key in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg"):
+            if not float(errors.get(key, -1)) > 0:
+                raise ConfigError(f"oracle.{key}={errors.get(key)}: give the mean error of Table I, > 0")
+        self.sigma = np.array([errors["horizontal_m"] / np.sqrt(np.pi / 2)] * 2 + [float(errors[k]) * np.sqrt(np.pi / 2) for k in ("vertical_m", "heading_deg", "tilt_deg")])
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, flight: Flight, i: int, state: np.ndarray) -> GeolocEstimate:
+        noise = self.rng.normal(0.0, self.sigma)
+        truth = np.array([*flight.positions[i], flight.heading[i], flight.tilt[i]])
+        z = truth + noise
+        return GeolocEstimate(position=z[:3], heading_deg=float(G.wrap_deg(z[3])), tilt_deg=float(z[4]), covariance=np.diag(self.sigma**2), measured=np.ones(5, bool))
+
+
+def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
-    correct with the geolocalization at ``fusion.correction_hz``.
+    correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
 
     Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics.
     """
@@ -141,13 +174,13 @@ def fuse(flight: Flight, vo: VOTrajectory, geolocalizer: Geolocalizer | None, fu
     corrections, latency = 0, 0.0
     for i in range(1, len(flight.t)):
         kf.predict(delta_p[i - 1], delta_r[i - 1])
-        if geolocalizer is not None and i % every == 0:
+        if corrector is not None and i % every == 0:
             t0 = time.perf_counter()
-            estimate = geolocalizer.correct(read_image(flight.frames[i]), kf.state[:2])
+            estimate = corrector(flight, i, kf.state)
             latency += time.perf_counter() - t0
             corrections += kf.update(estimate)
         states[i] = kf.state
-    n = len(range(every, len(flight.t), every)) if geolocalizer is not None else 0
+    n = len(range(every, len(flight.t), every)) if corrector is not None else 0
     return states, {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
 
 
@@ -159,18 +192,27 @@ def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
     return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt)}
 
 
-def table_ii_markdown(results: Mapping[str, Mapping[str, float]], flight: Flight, command: str) -> str:
+#: The paper's Table II (SPEC §7): position RMSE m (% of length), heading and tilt RMSE °.
+PAPER_TABLE_II = {"vo": (141.8, 5.5, 3.2, 10.9), "vo_scene": (97.6, 3.8, 3.2, 10.9), "vo_regression": (73.3, 2.8, 4.6, 7.5), "vo_hybrid": (36.0, 1.4, 4.0, 8.1)}
+
+
+def table_ii_markdown(summary: Mapping[str, Any]) -> str:
+    """Table II from a simulation summary (``table_ii.json``), with the paper's rows beside ours."""
+    cam = summary.get("camera") or {}
+    res = f", frames {cam['width_px']}x{cam['height_px']} px at {cam['hfov_deg']:g}°" if cam else ""
     lines = [
-        f"# Table II — simulated flight ({flight.meta['city']}, {len(flight.t)} frames, {flight.length_m:.0f} m)",
+        f"# Table II — simulated flight ({summary.get('city', '?')}, {summary['frames']} frames, {summary['length_m']:.0f} m{res}; k = {summary['k']})",
         "",
-        f"Generated by `{command}`.",
+        f"Generated by `{summary['command']}`.",
         "",
-        "| method | position RMSE | heading RMSE | tilt RMSE |",
-        "|---|---|---|---|",
+        "| method | position RMSE | heading RMSE | tilt RMSE | paper |",
+        "|---|---|---|---|---|",
     ]
-    for v, r in results.items():
-        lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° |")
-    lines += ["", "Paper (Detroit, Google Earth): VO 141.8 m (5.5 %), VO + scene 97.6 m (3.8 %), VO + regression 73.3 m (2.8 %), VO + hybrid 36.0 m (1.4 %)."]
+    for v, r in summary["results"].items():
+        p = PAPER_TABLE_II.get(v)
+        paper = f"{p[0]:.1f} m ({p[1]:.1f} %), {p[2]:.1f}°, {p[3]:.1f}°" if p else "—"
+        lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |")
+    lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
     return "\n".join(lines) + "\n"
 
 
@@ -227,21 +269,25 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise ConfigError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
-    # Check every checkpoint slot before the (long) VO run.
-    geolocalizers = {v: make_geolocalizer(v, db, ckpts, cfg["geoloc"]) for v in variants if v != "vo"}
+    correctors: dict[str, Callable] = {}
+    for v in variants:  # every checkpoint slot is checked before the (long) VO run
+        if v == "vo_oracle":
+            correctors[v] = OracleCorrector(cfg["oracle"], int(cfg["oracle"].get("seed", 0)))
+        elif v != "vo":
+            correctors[v] = NetworkCorrector(make_geolocalizer(v, db, ckpts, cfg["geoloc"]))
     vo = visual_odometry(flight, cfg["vo"])
     if vo.lost.all():
         raise RuntimeError(f"visual odometry lost track over the whole flight {flight.folder}")
     estimates, results, stats = {}, {}, {}
     for v in variants:
         t0 = time.perf_counter()
-        estimates[v], stats[v] = fuse(flight, vo, geolocalizers.get(v), cfg["fusion"])
+        estimates[v], stats[v] = fuse(flight, vo, correctors.get(v), cfg["fusion"])
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
-    atomic_write_bytes(out / "table_ii.md", table_ii_markdown(results, flight, command).encode())
+    atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))
     rows = [f"{i},{flight.t[i]:.3f}," + ",".join(f"{estimates[v][i, j]:.3f}" for v in variants for j in range(5)) for i in range(len(flight.t))]
     atomic_write_bytes(out / "trajectories.csv", ("\n".join([header, *rows]) + "\n").encode())

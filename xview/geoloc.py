@@ -1,35 +1,35 @@
 """Cross-view geolocalization (SPEC §5): networks + satellite database → one pose estimate.
 
-The satellite branches' outputs do not depend on the UAV image, so they are
-computed once per database (and per checkpoint) and stored beside it
-(``satdb_features_<key>.pt``): the scene features, and the satellite half of
-the camera heads' first layer. A correction then runs the UAV branches once,
-and only the rest of the heads for the k candidates; :meth:`Geolocalizer.correct_naive`
-runs the k pairs through the full networks, as the paper did, for checks and
-the benchmark.
+The satellite branches' outputs do not depend on the UAV image, so each
+database crop goes through them once, the first time a correction needs it
+(the scene features, and the camera network's satellite code: the satellite
+half of the heads' first layer, or the polar feature map). A correction then
+runs the UAV branches once, and only the decoding for the k candidates;
+:meth:`Geolocalizer.correct_naive` runs the k pairs through the full
+networks, as the paper did, for checks and the benchmark.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
 import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview import geometry as G
 from xview.data.datasets import ImageLoader
+from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc_math import GeolocEstimate, nearest_satellites, scene_only_pose, weighted_pose
-from xview.io import atomic_write_bytes, read_csv
+from xview.io import read_csv
 from xview.models.camera import CameraModel
 from xview.models.scene import SceneModel
 
 log = logging.getLogger(__name__)
 
-VARIANTS = ("vo", "vo_scene", "vo_regression", "vo_hybrid")
+VARIANTS = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
 
 
 @dataclass(frozen=True)
@@ -59,14 +59,23 @@ class SatelliteDatabase:
         return len(self.paths)
 
 
-def checkpoint_key(*paths: Path | None) -> str:
-    """A short key naming checkpoint files by path, size and time: the cache of their database features."""
-    h = hashlib.sha1()
-    for p in paths:
-        if p is not None:
-            st = Path(p).stat()
-            h.update(f"{Path(p).resolve()}:{st.st_size}:{st.st_mtime_ns}".encode())
-    return h.hexdigest()[:16]
+def field_of_view_crop(frame: np.ndarray, frame_hfov_deg: float, hfov_deg: float, aspect: float) -> np.ndarray:
+    """The centre of a frame (H, W, 3) with the horizontal field of view ``hfov_deg`` and width/height ``aspect``.
+
+    A flight camera films at its own resolution (and may see wider); the
+    networks learned on pairs of the dataset camera, so they get the part of
+    the frame with that camera's field of view and aspect (then resized to
+    their input): the geometry they learned still holds.
+    """
+    h, w = frame.shape[:2]
+    f = 0.5 * w / math.tan(math.radians(frame_hfov_deg) / 2)
+    crop_w = 2.0 * f * math.tan(math.radians(hfov_deg) / 2)
+    crop_h = crop_w / aspect
+    if crop_w > w + 1e-6 or crop_h > h + 1e-6:
+        raise ConfigError(f"a {frame_hfov_deg}° frame of {w}x{h} px does not contain the networks' field of view ({hfov_deg}°, aspect {aspect:.3f}); widen flight.camera")
+    cw, ch = int(round(crop_w)), int(round(crop_h))
+    x0, y0 = (w - cw) // 2, (h - ch) // 2
+    return frame if (cw, ch) == (w, h) else np.ascontiguousarray(frame[y0 : y0 + ch, x0 : x0 + cw])
 
 
 class Geolocalizer:
@@ -79,55 +88,78 @@ class Geolocalizer:
         k: candidates per correction (paper: 9).
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, cache_key: str = "", batch_size: int = 64):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, frame_camera: dict | None = None, network_camera: dict | None = None):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
+        self.frame_camera, self.network_camera = frame_camera, network_camera
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k
         self.scene_loader, self.camera_loader = scene_loader, camera_loader or scene_loader
         self.min_variance = min_variance
-        self.sat_scene, self.sat_camera = self._database_features(cache_key, batch_size)
+        self._scene_codes: dict[int, torch.Tensor] = {}
+        self._camera_codes: dict[int, dict[str, torch.Tensor]] = {}
 
-    # -- database features, once ------------------------------------------------
+    # -- satellite codes, once per crop ---------------------------------------------
     @torch.no_grad()
-    def _database_features(self, cache_key: str, batch_size: int) -> tuple[torch.Tensor, dict[str, torch.Tensor] | None]:
-        path = self.db.folder / f"satdb_features_v2_{cache_key}.pt" if cache_key else None  # v2: head halves
-        if path is not None and path.exists():
-            blob = torch.load(path, map_location="cpu", weights_only=True)
-            if blob["count"] == len(self.db):
-                return blob["scene"], blob.get("camera")
-        scene, camera = [], []
-        for i in range(0, len(self.db), batch_size):
-            chunk = self.db.paths[i : i + batch_size]
-            scene.append(self.scene.sat_features(torch.stack([self.scene_loader(p) for p in chunk])))
+    def _codes(self, idx: np.ndarray) -> tuple[torch.Tensor, dict[str, torch.Tensor] | None]:
+        """The scene features (k, …) and camera codes {name: (k, …)} of database crops ``idx``, computed on first use."""
+        new = [int(i) for i in idx if int(i) not in self._scene_codes]
+        if new:
+            scene = self.scene.sat_features(torch.stack([self.scene_loader(self.db.paths[i]) for i in new]))
+            for j, i in enumerate(new):
+                self._scene_codes[i] = scene[j]
             if self.camera is not None:
-                camera.append(self.camera.sat_trunk_features(torch.stack([self.camera_loader(p) for p in chunk])))
-        out = (torch.cat(scene), torch.cat(camera) if camera else None)
-        if out[1] is not None:  # the satellite half of the heads' first layers, per crop
-            out = (out[0], self.camera.first_layer_part(out[1], "sat"))
-        if path is not None:
-            buf = io.BytesIO()
-            torch.save({"count": len(self.db), "scene": out[0], **({"camera": out[1]} if out[1] is not None else {})}, buf)  # camera: {head: (M, hidden)}
-            atomic_write_bytes(path, buf.getvalue())
-            log.info("cached satellite features of %d crops in %s", len(self.db), path)
-        return out
+                code = self.camera.encode_sat(torch.stack([self.camera_loader(self.db.paths[i]) for i in new]))
+                for j, i in enumerate(new):
+                    self._camera_codes[i] = {n: v[j] for n, v in code.items()}
+        scene = torch.stack([self._scene_codes[int(i)] for i in idx])
+        if self.camera is None:
+            return scene, None
+        return scene, {n: torch.stack([self._camera_codes[int(i)][n] for i in idx]) for n in self._camera_codes[int(idx[0])]}
+
+    def search_centre(self, state: np.ndarray) -> np.ndarray:
+        """Where to look for the k crops (SPEC §5): the predicted look point ``g(p, ψ, θ)`` for the camera
+        variants, whose networks were trained on crops centred there; the predicted position ``p`` for the
+        scene-only variant (the paper's "near the predicted pose").
+
+        Args:
+            state: (≥ 5,) the filter's (x, y, z, ψ, θ, …): metres, world frame; degrees.
+        """
+        state = np.asarray(state, dtype=np.float64)
+        if self.camera is None:
+            return state[:2].copy()
+        return G.ground_point(state[:3], state[3], state[4])
+
+    def network_view(self, frame: np.ndarray) -> np.ndarray:
+        """The part of a flight frame the networks see: their training camera's field of view and aspect (:func:`field_of_view_crop`)."""
+        if self.frame_camera is None or self.network_camera is None:
+            return frame
+        n = self.network_camera
+        return field_of_view_crop(frame, float(self.frame_camera["hfov_deg"]), float(n["hfov_deg"]), n["width_px"] / n["height_px"])
+
+    @property
+    def encoded_crops(self) -> int:
+        """How many database crops have been through the satellite branches so far."""
+        return len(self._scene_codes)
 
     # -- one correction ------------------------------------------------------------
     @torch.no_grad()
     def correct(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
-        """The weighted pose of the k nearest database crops (cached satellite features)."""
+        """The weighted pose of the k database crops nearest to ``prior_xy`` (satellite codes computed once per crop)."""
         idx = nearest_satellites(self.db.centres, np.asarray(prior_xy, float)[:2], self.k)
+        uav_rgb = self.network_view(uav_rgb)
+        sat_scene, sat_camera = self._codes(idx)
         f_uav = self.scene.uav_features(self.scene_loader.tensor(uav_rgb)[None])
-        d = self.scene.distance(f_uav, self.sat_scene[idx]).numpy()
+        d = self.scene.distance(f_uav, sat_scene).numpy()
         if self.camera is None:
             return scene_only_pose(self.db.centres[idx], d, **self._floor())
-        f_c = self.camera.uav_trunk_features(self.camera_loader.tensor(uav_rgb)[None])
-        out = self.camera.heads_from_parts(self.camera.first_layer_part(f_c, "uav"), {n: v[idx] for n, v in self.sat_camera.items()})
+        out = self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera)
         return self._estimate(idx, d, out)
 
     @torch.no_grad()
     def correct_naive(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
         """The same correction with every pair through both full networks (the paper's way)."""
         idx = nearest_satellites(self.db.centres, np.asarray(prior_xy, float)[:2], self.k)
+        uav_rgb = self.network_view(uav_rgb)
         sats = torch.stack([self.scene_loader(self.db.paths[i]) for i in idx])
         uav = self.scene_loader.tensor(uav_rgb)[None].expand(len(idx), -1, -1, -1)
         d = self.scene(uav, sats).numpy()
