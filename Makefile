@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-all bench bench-generate bench-train bench-geoloc demo data-demo data-cpu clean
+.PHONY: install test test-all bench bench-generate bench-train bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -24,7 +24,7 @@ test-all: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m xview.demo
 
-bench: bench-generate bench-train bench-geoloc
+bench: bench-generate bench-train bench-geoloc bench-vo
 
 bench-generate: $(STAMP)
 	$(PY) benchmarks/bench_generate.py
@@ -34,6 +34,16 @@ bench-train: $(STAMP)
 
 bench-geoloc: $(STAMP)
 	$(PY) benchmarks/bench_geoloc.py
+
+bench-vo: $(STAMP)
+	$(PY) benchmarks/bench_vo.py
+
+# docs/RESULTS.md from the runs under outputs/results/ (results-run makes them: ~4 h on 2 cores, resumable)
+results: $(STAMP)
+	$(PY) -m xview.results
+
+results-run: $(STAMP)
+	$(PY) -m xview.results run
 
 data-demo: $(STAMP)
 	$(PY) -m xview.sim.generate dataset=demo

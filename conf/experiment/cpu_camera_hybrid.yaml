@@ -1,29 +1,31 @@
 # @package _global_
-# The best recipe found for camera_hybrid on a 2-core CPU in <= 45 minutes (measured; README):
+# The camera-hybrid role on a 2-core CPU in <= 30 minutes (measured: docs/TRAINING.md, docs/RESULTS.md):
 #   python train.py experiment=cpu_camera_hybrid
-# 128-px inputs, bf16 autocast with channels_last (~1.3x faster here), AdamW from
-# random init, one random rotation per pair per epoch, stopped by max_time.
+# xview's rotation-aware network (model=camera_polar_hybrid: polar heading classification,
+# pose regression in the heading-aligned frame) from random init; decoded images in RAM;
+# half the training crops re-cut up to 25 m off their look point (the flight's database grid).
+# The paper's network at the same budget: experiment=cpu_paper_camera_hybrid.
 defaults:
   - override /dataset: cpu
   - override /optimizer: adamw
-  - override /model: camera_hybrid
+  - override /model: camera_polar_hybrid
   - override /trainer: cpu
 
 tags: [cpu, camera_hybrid]
 data:
   image_size: 128
-  batch_size: 32
+  batch_size: 64
   rotations: random
-  num_workers: 2
+  num_workers: 0             # images come from RAM (data.cache): workers would only compete for the 2 cores
+  cache: true
+  sat_jitter_m: 25.0
+  sat_jitter_fraction: 0.5
 model:
   optimizer:
-    lr: 1.0e-4
-  scheduler:
-    step_size: 3
-    gamma: 0.7
-  channels_last: true
-  freeze_trunk_epochs: 0     # random init: no pretrained trunk to protect (the paper freezes Places365 trunks)
+    lr: 2.0e-3
+  log_radius: true
+  min_radius: 0.0625
 trainer:
   precision: bf16-mixed
-  max_epochs: 40
-  max_time: "00:00:14:00"    # 14 min of fitting; with validation and test the run stays well under 45 min
+  max_epochs: 24             # the cosine schedule's length
+  max_time: "00:00:28:00"    # a safety stop on a slower machine

@@ -1,8 +1,10 @@
 # @package _global_
-# The best recipe found for camera_regression on a 2-core CPU in <= 45 minutes (measured; README):
+# The camera-regression role on a 2-core CPU in <= 30 minutes (measured: docs/RESULTS.md):
 #   python train.py experiment=cpu_camera_regression
-# 128-px inputs, bf16 autocast with channels_last (~1.3x faster here), AdamW from
-# random init, one random rotation per pair per epoch, stopped by max_time.
+# The Melekhov-faithful network (model=camera_regression) with the cpu training recipe:
+# 128-px inputs, bf16 autocast with channels_last (~1.3x faster here), AdamW from random
+# init, one random rotation per pair per epoch, decoded images in RAM, stopped by max_time.
+# The paper's optimiser and schedule at the same budget: experiment=cpu_paper_camera_regression.
 defaults:
   - override /dataset: cpu
   - override /optimizer: adamw
@@ -14,7 +16,8 @@ data:
   image_size: 128
   batch_size: 32
   rotations: random
-  num_workers: 2
+  num_workers: 0
+  cache: true
 model:
   optimizer:
     lr: 1.0e-4
@@ -26,4 +29,4 @@ model:
 trainer:
   precision: bf16-mixed
   max_epochs: 40
-  max_time: "00:00:14:00"    # 14 min of fitting; with validation and test the run stays well under 45 min
+  max_time: "00:00:28:00"

@@ -1,29 +1,29 @@
 # @package _global_
-# The best recipe found for scene on a 2-core CPU in <= 45 minutes (measured; README):
-#   python train.py experiment=cpu_scene
-# 128-px inputs, bf16 autocast with channels_last (~1.3x faster here), AdamW from
-# random init, one random rotation per pair per epoch, stopped by max_time.
+# The scene role on a 2-core CPU in <= 30 minutes (measured: docs/TRAINING.md, docs/RESULTS.md):
+#   python train.py experiment=cpu_scene [model.pretrained=<a cpu_camera_hybrid checkpoint>]
+# xview's rotation-aware scene network (model=scene_polar: polar descriptors, the best
+# circular correlation as similarity, InfoNCE over the batch with same-city hard negatives).
+# model.pretrained starts its trunks from a camera_polar_hybrid checkpoint (pretraining on the
+# generated worlds). The paper's network at the same budget: experiment=cpu_paper_scene.
 defaults:
   - override /dataset: cpu
   - override /optimizer: adamw
-  - override /model: scene
+  - override /model: scene_polar
   - override /trainer: cpu
 
 tags: [cpu, scene]
 data:
   image_size: 128
-  batch_size: 32
+  batch_size: 64             # 64 UAV images, their 64 crops and 64 same-city crops >= 100 m away
   rotations: random
-  num_workers: 2
+  num_workers: 0
+  cache: true
 model:
   optimizer:
-    lr: 1.0e-4
-  scheduler:
-    step_size: 3
-    gamma: 0.7
-  channels_last: true
-
+    lr: 1.0e-3
+  log_radius: true
+  min_radius: 0.0625
 trainer:
   precision: bf16-mixed
-  max_epochs: 40
-  max_time: "00:00:14:00"    # 14 min of fitting; with validation and test the run stays well under 45 min
+  max_epochs: 20
+  max_time: "00:00:28:00"

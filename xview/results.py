@@ -1,0 +1,265 @@
+"""docs/RESULTS.md, generated from real runs: ``make results`` (write) and ``make results-run`` (run, then write).
+
+``python -m xview.results run`` runs every step the results come from, each
+the README's own command, and records its command, wall time and machine in
+``outputs/results/runs.json``; a step whose output exists is skipped, so an
+interrupted run resumes. ``python -m xview.results`` (``write``) then builds
+docs/RESULTS.md from those outputs alone: Table I and the scene table
+(``evaluate.py``: chance and classical rows, the paper's numbers), the
+ablation (the paper's recipe against the cpu_ recipe on the same data and
+budget), Table II (``simulate_flight.py``, with the oracle row), the plots,
+and every target of the issue marked met or missed with its number.
+
+Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
+data, data_jitter, flight, train_<role> (cpu_ recipes) and
+train_paper_<role> (the paper's recipes at the same budget), evaluate,
+evaluate_paper, simulate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "outputs" / "results"
+DOC = ROOT / "docs" / "RESULTS.md"
+ASSETS = ROOT / "docs" / "results"
+ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
+
+
+def machine() -> str:
+    """The CPU model, core count and torch version, for every figure's context."""
+    model = platform.processor() or platform.machine()
+    try:
+        model = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    import torch
+
+    return f"{model}, {os.cpu_count()} cores, torch {torch.__version__}, {platform.system()}"
+
+
+# ----------------------------------------------------------------------------
+# run
+# ----------------------------------------------------------------------------
+class Runner:
+    """Runs the steps as subprocesses from the repository root; records each in runs.json."""
+
+    def __init__(self, out: Path = OUT):
+        self.out = out
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.path = out / "runs.json"
+        self.runs: dict[str, Any] = json.loads(self.path.read_text()) if self.path.exists() else {}
+
+    def step(self, name: str, args: list[str], done: Path) -> None:
+        if done.exists() and name in self.runs:
+            print(f"[results] {name}: done ({done.relative_to(ROOT)})", flush=True)
+            return
+        command = " ".join(["python", *args])
+        print(f"\n[results] {name}\n$ {command}", flush=True)
+        t0 = time.perf_counter()
+        status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
+        if status != 0:
+            raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)")
+        self.runs[name] = {"command": command, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.runs, indent=2) + "\n")
+        tmp.replace(self.path)
+
+
+def best_ckpt(run_dir: Path) -> str:
+    return json.loads((run_dir / "metrics.json").read_text())["best_ckpt"]
+
+
+def run(dataset: str, only: set[str] | None) -> None:
+    r = Runner()
+    want = (lambda name: only is None or name in only)  # noqa: E731
+    data = ROOT / "data" / dataset
+    jitter = f"{dataset}_jitter25"
+    if want("data"):
+        r.step("data", ["-m", "xview.sim.generate", f"dataset={dataset}"], data / "manifest.json")
+    if want("data_jitter"):
+        r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], ROOT / "data" / jitter / "manifest.json")
+    if want("flight"):
+        r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], data / "flights" / "paper" / "satdb.csv")
+    for role in ROLES:
+        for kind, experiment in (("", f"{dataset}_{role}"), ("paper_", f"{dataset}_paper_{role}")):
+            name = f"train_{kind}{role}"
+            if not want(name):
+                continue
+            run_dir = r.out / name
+            extra = []
+            if role == "scene" and not kind:  # the scene network starts from the hybrid's polar trunks
+                extra = [f"model.pretrained={best_ckpt(r.out / 'train_camera_hybrid')}"]
+            r.step(name, ["train.py", f"experiment={experiment}", *extra, f"hydra.run.dir={run_dir}"], run_dir / "metrics.json")
+    slots = lambda kind: [f"scene_ckpt={best_ckpt(r.out / f'train_{kind}scene')}", f"hybrid_ckpt={best_ckpt(r.out / f'train_{kind}camera_hybrid')}", f"regression_ckpt={best_ckpt(r.out / f'train_{kind}camera_regression')}"]  # noqa: E731
+    if want("evaluate"):
+        r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / "evaluate" / "metrics.json")
+    if want("evaluate_paper"):
+        r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / "evaluate_paper" / "metrics.json")
+    if want("simulate"):
+        m = json.loads((r.out / "evaluate" / "metrics.json").read_text())["camera"]["hybrid"]["val"]
+        oracle = [f"oracle.horizontal_m={m['horizontal_m_mean']:.3f}", f"oracle.vertical_m={m['vertical_m_mean']:.3f}", f"oracle.heading_deg={m['heading_deg_mean']:.3f}", f"oracle.tilt_deg={m['tilt_deg_mean']:.3f}"]
+        r.step("simulate", ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, f"hydra.run.dir={r.out / 'flight'}"], r.out / "flight" / "table_ii.json")
+
+
+# ----------------------------------------------------------------------------
+# write
+# ----------------------------------------------------------------------------
+def _load(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def write(out: Path = OUT, doc: Path = DOC) -> str:
+    """docs/RESULTS.md from the outputs under ``out``; missing steps are said to be missing."""
+    from xview.evaluation import scene_markdown, table_i_markdown
+    from xview.flight_sim import table_ii_markdown
+
+    runs = _load(out / "runs.json") or {}
+    ev, ev_paper, flight = _load(out / "evaluate" / "metrics.json"), _load(out / "evaluate_paper" / "metrics.json"), _load(out / "flight" / "table_ii.json")
+    lines = [
+        "# Results",
+        "",
+        "Generated by `python -m xview.results` from the runs below (`python -m xview.results run` made them); never edited by hand.",
+        "Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
+        "",
+    ]
+    ASSETS.mkdir(parents=True, exist_ok=True)
+    if ev:
+        lines += [_demote(table_i_markdown(ev, ev["command"])), ""]
+        if ev.get("scene"):
+            lines += [_demote(scene_markdown(ev, ev["command"])), ""]
+            for split in ("val", "test"):
+                png = out / "evaluate" / f"scene_distances_{split}.png"
+                if png.exists():
+                    shutil.copy(png, ASSETS / png.name)
+                    lines.append(f"![scene distances, {split}](results/{png.name})")
+            lines.append("")
+    else:
+        lines += ["## Table I", "", "Not run yet: `python -m xview.results run --only evaluate`.", ""]
+    lines += [ablation_markdown(ev, ev_paper), ""]
+    if flight:
+        lines += [_demote(table_ii_markdown(flight)), ""]
+        for name in ("trajectories", "errors"):
+            png = out / "flight" / f"{name}.png"
+            if png.exists():
+                shutil.copy(png, ASSETS / f"flight_{name}.png")
+                lines.append(f"![flight {name}](results/flight_{name}.png)")
+        lines.append("")
+    else:
+        lines += ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
+    lines += [targets_markdown(ev, flight, runs), ""]
+    lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
+    for name, r in runs.items():
+        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']} |")
+    text = "\n".join(lines) + "\n"
+    tmp = doc.with_suffix(".tmp")
+    tmp.write_text(text)
+    tmp.replace(doc)
+    return text
+
+
+def ablation_markdown(ev: dict | None, ev_paper: dict | None) -> str:
+    """Each role's paper recipe against its cpu_ recipe, on the same data and budget."""
+    lines = [
+        "## Ablation — the paper's recipe and the cpu_ recipe, same data (cpu), same budget (28 min of fitting)",
+        "",
+        "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops.",
+        "",
+        "| role | recipe | model | validation | test | validation, crops off-centre |",
+        "|---|---|---|---|---|---|",
+    ]
+    if not ev and not ev_paper:
+        return "\n".join(lines[:1] + ["", "Not run yet: `python -m xview.results run`."])
+    fmt = lambda m: "—" if m is None else f"{m['horizontal_m_mean']:.1f} / {m['vertical_m_mean']:.1f} / {m['heading_deg_mean']:.1f} / {m['tilt_deg_mean']:.1f}"  # noqa: E731
+    for role in ("hybrid", "regression"):
+        for recipe, e in (("paper (`cpu_paper_camera_" + role + "`)", ev_paper), ("cpu_ (`cpu_camera_" + role + "`)", ev)):
+            row = (e or {}).get("camera", {}).get(role)
+            if row:
+                lines.append(f"| camera {role} | {recipe} | {row['model']} | {fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |")
+    for recipe, e in (("paper (`cpu_paper_scene`)", ev_paper), ("cpu_ (`cpu_scene`)", ev)):
+        s = (e or {}).get("scene")
+        if s:
+            cell = lambda m: "—" if m is None else f"{m['auroc']:.3f}, R@1 {100 * m['recall@1']:.1f} %"  # noqa: E731
+            lines.append(f"| scene | {recipe} | {e.get('scene_model')} | {cell(s.get('val'))} | {cell(s.get('test'))} | |")
+    return "\n".join(lines)
+
+
+def _check(ok: bool | None) -> str:
+    return "—" if ok is None else ("met" if ok else "**missed**")
+
+
+def targets_markdown(ev: dict | None, flight: dict | None, runs: dict) -> str:
+    """Every target of the issue, with the measured number and whether it is met."""
+    rows: list[tuple[str, str, bool | None]] = []
+    cam = (ev or {}).get("camera", {})
+    hyb, reg = cam.get("hybrid", {}), cam.get("regression", {})
+    chance = (ev or {}).get("reference", {}).get("chance", {})
+    limits = {"val": {"heading_deg": 10, "horizontal_m": 20, "tilt_deg": 4, "vertical_m": 12}, "test": {"heading_deg": 12, "horizontal_m": 25, "tilt_deg": 4, "vertical_m": 12}, "val_jitter": {"heading_deg": 15, "horizontal_m": 30}}
+    for split, lim in limits.items():
+        for key, limit in lim.items():
+            m = hyb.get(split)
+            v = None if m is None else m[f"{key}_mean"]
+            rows.append((f"cpu_ hybrid, {split}: mean {key.replace('_', ' ')} ≤ {limit}", "—" if v is None else f"{v:.2f}", None if v is None else v <= limit))
+    for split in ("val", "test"):
+        r, h, c = reg.get(split), hyb.get(split), chance.get(split)
+        if r and c:
+            rows.append((f"regression, {split}: horizontal below chance ({c['horizontal_m_mean']:.1f} m)", f"{r['horizontal_m_mean']:.2f}", r["horizontal_m_mean"] < c["horizontal_m_mean"]))
+        if r and h:
+            rows.append((f"regression, {split}: horizontal worse than the hybrid ({h['horizontal_m_mean']:.1f} m)", f"{r['horizontal_m_mean']:.2f}", r["horizontal_m_mean"] > h["horizontal_m_mean"]))
+    scene, sref = (ev or {}).get("scene", {}), (ev or {}).get("scene_reference", {})
+    for split in ("val", "test"):
+        s = scene.get(split)
+        if s:
+            rows.append((f"scene, {split}: ROC-AUC ≥ 0.85", f"{s['auroc']:.3f}", s["auroc"] >= 0.85))
+            cl = sref.get("classical", {}).get(split)
+            if cl:
+                rows.append((f"scene, {split}: ROC-AUC above the classical row ({cl['auroc']:.3f})", f"{s['auroc']:.3f}", s["auroc"] > cl["auroc"]))
+    s, c = scene.get("test"), sref.get("chance", {}).get("test")
+    if s and c:
+        rows.append((f"scene, test: Recall@1 ≥ 10 × chance ({100 * c['recall@1']:.2f} %)", f"{100 * s['recall@1']:.1f} %", s["recall@1"] >= 10 * c["recall@1"]))
+    if flight:
+        r = {k: v["position_rmse_m"] for k, v in flight["results"].items()}
+        order = [k for k in ("vo", "vo_scene", "vo_regression", "vo_hybrid") if k in r]
+        if len(order) == 4:
+            rows.append(("Table II: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", " ≥ ".join(f"{r[k]:.1f}" for k in order), all(r[a] >= r[b] for a, b in zip(order, order[1:]))))
+        if "vo" in r and "vo_hybrid" in r:
+            rows.append(("Table II: VO+hybrid ≤ 0.5 × VO", f"{r['vo_hybrid']:.1f} vs {0.5 * r['vo']:.1f}", r["vo_hybrid"] <= 0.5 * r["vo"]))
+        if "vo" in r and "vo_oracle" in r:
+            rows.append(("Table II: the oracle beats VO alone by a wide margin (≤ 0.5 ×)", f"{r['vo_oracle']:.1f} vs {r['vo']:.1f}", r["vo_oracle"] <= 0.5 * r["vo"]))
+    for name, run in runs.items():
+        if name.startswith("train_") and not name.startswith("train_paper_"):
+            rows.append((f"{name}: python train.py ≤ 30 min", f"{run['wall_s'] / 60:.1f} min", run["wall_s"] <= 30 * 60))
+    lines = ["## Targets (issue 7)", "", "| target | measured | |", "|---|---|---|"]
+    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows]
+    return "\n".join(lines)
+
+
+def _demote(markdown: str) -> str:
+    """A generated table's own '# Title' as a '## Title' section of RESULTS.md."""
+    return markdown.replace("\n# ", "\n## ") if not markdown.startswith("# ") else "#" + markdown
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("action", nargs="?", default="write", choices=("write", "run"))
+    ap.add_argument("--dataset", default="cpu")
+    ap.add_argument("--only", nargs="*", help="steps to run (default: all)")
+    args = ap.parse_args()
+    if args.action == "run":
+        run(args.dataset, set(args.only) if args.only else None)
+    write()
+    print(f"wrote {DOC.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
