@@ -77,7 +77,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
     params = dict(cfg.get("params") or {})
     import xview.vo
 
-    code = hashlib.sha1(Path(xview.vo.__file__).read_bytes()).hexdigest()  # a changed VO never reuses an old cache
+    code = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(xview.vo.__file__).parent.glob("*.py")))).hexdigest()  # a changed VO never reuses an old cache
     key = hashlib.sha1(json.dumps({"kind": kind, "params": params, "align": cfg["align_distance_m"], "seed": cfg.get("seed", 0), "code": code}, sort_keys=True).encode()).hexdigest()[:12]
     cache = flight.folder / f"vo_{kind}_{key}.npz"
     if cache.exists():

@@ -1,0 +1,140 @@
+"""The monocular VO loop: tracking → initialisation → keyframes → pose → recovery (see the package docstring)."""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+import cv2
+import numpy as np
+
+from xview.vo.initialisation import PlaneInitialiser, plane_points
+from xview.vo.keyframes import RESTART, WAIT, KeyframePolicy, keyframe_tracks
+from xview.vo.pose import PnPPose, Triangulator
+from xview.vo.recovery import Recovery, extrapolate, predict
+from xview.vo.tracking import FeatureTracker, Tracks
+from xview.vo.trajectory import VOTrajectory, fill
+
+
+class MonocularVO:
+    """Monocular VO of a downward-looking camera over near-planar ground.
+
+    Args:
+        k: (3, 3) camera intrinsics, pixels.
+        max_features: corners kept per frame.
+        min_tracked: fewer tracked corners (or homography inliers) means tracking loss.
+        keyframe_min_flow_px: median flow since the keyframe that makes a new keyframe.
+        ransac_threshold_px: homography RANSAC inlier threshold.
+        max_reprojection_px: median reprojection error above which a pose is rejected.
+        fb_max_px: forward–backward KLT error above which a track is dropped.
+        min_distance_px: minimum spacing of detected corners.
+        max_gap: lost frames bridged by tracking from the last good frame
+            before the features are re-initialised.
+        init_flow_factor: the first (initialising) pair needs this many times
+            ``keyframe_min_flow_px``.
+        keyframe_max_frames: frames after which a keyframe is made whatever the flow.
+        pnp_threshold_px: RANSAC PnP inlier threshold on the landmarks.
+        min_parallax_deg: ray angle needed to (re-)triangulate a landmark.
+        max_rotation_jump_deg: largest rotation from the constant-velocity guess accepted.
+    """
+
+    def __init__(
+        self,
+        k: np.ndarray,
+        *,
+        max_features: int = 300,
+        min_tracked: int = 30,
+        keyframe_min_flow_px: float = 8.0,
+        ransac_threshold_px: float = 1.0,
+        max_reprojection_px: float = 1.5,
+        fb_max_px: float = 0.5,
+        min_distance_px: float = 5.0,
+        max_gap: int = 10,
+        init_flow_factor: float = 2.0,
+        keyframe_max_frames: int = 20,
+        pnp_threshold_px: float = 2.0,
+        min_parallax_deg: float = 1.0,
+        max_rotation_jump_deg: float = 10.0,
+    ):
+        self.k = np.asarray(k, dtype=np.float64)
+        self.min_tracked = min_tracked
+        self.tracker = FeatureTracker(max_features, min_distance_px, fb_max_px)
+        self.initialiser = PlaneInitialiser(self.k, min_tracked, ransac_threshold_px)
+        self.keyframes = KeyframePolicy(keyframe_min_flow_px, init_flow_factor, keyframe_max_frames, min_tracked, max_features)
+        self.pnp = PnPPose(self.k, min_tracked, pnp_threshold_px, max_reprojection_px, max_rotation_jump_deg)
+        self.triangulator = Triangulator(self.k, min_parallax_deg)
+        self.recovery = Recovery(max_gap)
+
+    def run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
+        """Run over a sequence of RGB uint8 (H, W, 3) or grey (H, W) frames (streamed).
+
+        Returns:
+            The trajectory in the VO frame (first camera's axes, unit = its
+            distance to the ground plane), up to a similarity of the world.
+        Raises:
+            RuntimeError: when no keyframe pair ever initialises (no trajectory).
+        """
+        poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe index -> (position, R_wc)
+        lost: list[bool] = []
+        plane: tuple[np.ndarray, float] | None = None
+        ref: Tracks | None = None
+        kf, gap = -1, 0
+        for i, frame in enumerate(frames):
+            grey = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY) if frame.ndim == 3 else np.asarray(frame, np.uint8)
+            lost.append(False)
+            if ref is None:
+                ref, kf = self._start(grey, i, poses), i
+                continue
+            pts, ok = self.tracker.track(ref.grey, grey, ref.pts)
+            cur = ref.take(grey, pts[ok], ok)
+            if len(cur.pts) >= self.min_tracked:
+                decision = self.keyframes.decide(cur, plane is not None, i - kf, gap)
+                if decision == WAIT:
+                    ref = cur
+                    continue
+                if decision == RESTART:  # too short a baseline to initialise and too few corners to wait: start over here
+                    poses.clear()
+                    ref, kf, gap = self._start(grey, i, poses), i, 0
+                    continue
+                pose = None
+                if plane is None:
+                    init = self.initialiser.initialise(cur.pts_kf, cur.pts)
+                    if init is not None:
+                        r, t, n = init
+                        pose, plane = (-r.T @ t, r.T), (n, 1.0)
+                        cur.xyz = plane_points(self.k, cur.pts_kf, *poses[kf], plane)
+                        cur.kf0[:] = kf
+                else:
+                    pose, inl = self.pnp.solve(cur, predict(poses, kf, i), plane)
+                    if pose is not None:
+                        cur = cur.take(grey, cur.pts[inl], inl)
+                if pose is not None:
+                    poses[i], kf, gap = pose, i, 0
+                    self.triangulator.update(cur, poses, pose, plane)
+                    ref = keyframe_tracks(self.tracker, self.k, grey, cur, i, pose, plane)
+                    continue
+            lost[i] = True
+            gap += 1
+            if self.recovery.bridge(gap, ref):
+                continue
+            if plane is None:
+                poses.clear()
+                ref, kf, gap = self._start(grey, i, poses), i, 0
+            else:  # re-initialise from the last good motion and the known plane: scale and frame are kept
+                poses[i] = extrapolate(poses, i)
+                empty = Tracks(grey, np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32))
+                ref = keyframe_tracks(self.tracker, self.k, grey, empty, i, poses[i], plane)
+                ref.fresh, kf, gap = True, i, 0
+        if plane is None or len(poses) < 2:
+            raise RuntimeError(
+                f"visual odometry failed on all {len(lost)} frames: no pair of frames gave a valid pose "
+                f"(need >= {self.min_tracked} tracked corners and homography inliers; blank, textureless or too short a sequence?)"
+            )
+        return fill(poses, np.array(lost))
+
+    def _start(self, grey: np.ndarray, i: int, poses: dict) -> Tracks | None:
+        """A first keyframe (identity pose) when the image has enough corners."""
+        pts = self.tracker.detect(grey, np.zeros((0, 2), np.float32))
+        if len(pts) < self.min_tracked:
+            return None
+        poses[i] = (np.zeros(3), np.eye(3))
+        return Tracks(grey, pts, pts.copy(), fresh=True)
