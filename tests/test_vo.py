@@ -10,6 +10,7 @@ within ~0.6 m; with 6 or 16 bad frames at frame 100: 1.2 % and 1.6 %.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -134,3 +135,28 @@ def test_noise_model_vo_drifts(flight):
     mean = errs.mean(0)
     assert mean[0] == 0.0 and mean[len(pos) // 4] < mean[len(pos) // 2] < mean[-1]
     assert mean[-1] > 0.5  # metres: the default noise drifts visibly over ~150 m
+
+
+def test_window_adjustment_recovers_perturbed_keyframes():
+    """Exact observations of ground points from five keyframes; perturbed poses and points come back to the truth."""
+    from xview.vo.refinement import WindowAdjustment
+    from xview.vo.trajectory import exp_so3
+
+    rng = np.random.default_rng(0)
+    k = G.intrinsics(60.0, 256, 256)
+    plane = (np.array([0.0, 0.0, 1.0]), 0.0)  # the ground z = 0 of a world-like VO frame
+    truth = {f: (np.array([12.0 * f, 2.0 * f, 100.0 + f]), G.rotation_wc(80.0 + 2 * f, 25.0)) for f in range(5)}
+    points = np.column_stack([rng.uniform(-20, 160, 400), rng.uniform(-40, 60, 400), np.zeros(400)])
+    observations = {}
+    for f, (c, r) in truth.items():
+        uv, depth = G.project(points, c, r, k)
+        seen = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 256) & (uv[:, 1] >= 0) & (uv[:, 1] < 256)
+        observations[f] = (np.flatnonzero(seen), uv[seen])
+    noisy = {f: (c + (f > 0) * rng.normal(0, 1.0, 3), exp_so3(np.radians(rng.normal(0, 0.5, 3)) * (f > 0)) @ r) for f, (c, r) in truth.items()}
+    landmarks = {i: points[i] + rng.normal(0, 1.5, 3) for i in range(len(points))}
+    new_poses, new_points = WindowAdjustment(k, window=5).adjust(noisy, observations, landmarks, set(landmarks), plane)
+    assert set(new_poses) == {1, 2, 3, 4}  # the oldest keyframe holds the frame
+    for f, (c, r) in new_poses.items():
+        assert np.linalg.norm(c - truth[f][0]) < 0.05
+        assert np.degrees(np.linalg.norm(cv2.Rodrigues(r @ truth[f][1].T)[0])) < 0.02
+    assert np.median([np.linalg.norm(new_points[i] - points[i]) for i in new_points]) < 0.05

@@ -37,12 +37,13 @@ class KeyframePolicy:
         return ESTIMATE
 
 
-def keyframe_tracks(tracker: FeatureTracker, k: np.ndarray, grey: np.ndarray, cur: Tracks, i: int, pose, plane) -> Tracks:
-    """The new keyframe's tracks: the surviving ones plus new corners, whose landmarks start on the plane."""
+def keyframe_tracks(tracker: FeatureTracker, k: np.ndarray, grey: np.ndarray, cur: Tracks, i: int, pose, plane, first_id: int) -> Tracks:
+    """The new keyframe's tracks: the surviving ones plus new corners (ids from ``first_id``), whose landmarks start on the plane."""
     pts = tracker.detect(grey, cur.pts.astype(np.float32))
     m, new = len(cur.pts), len(pts) - len(cur.pts)
     xyz = np.vstack([cur.xyz, plane_points(k, pts[m:], *pose, plane)]) if new else cur.xyz
     uv0 = np.vstack([cur.uv0, pts[m:].astype(np.float64)]) if new else cur.uv0
     kf0 = np.concatenate([cur.kf0, np.full(new, i, int)])
     tri = np.concatenate([cur.tri, np.zeros(new, bool)])
-    return Tracks(grey, pts, pts.copy(), False, xyz, uv0, kf0, tri)
+    ids = np.concatenate([cur.ids, first_id + np.arange(new, dtype=np.int64)])
+    return Tracks(grey, pts, pts.copy(), False, xyz, uv0, kf0, tri, ids)

@@ -7,10 +7,13 @@ from typing import Iterable
 import cv2
 import numpy as np
 
+from xview.errors import ConfigError
+
 from xview.vo.initialisation import PlaneInitialiser, plane_points
 from xview.vo.keyframes import RESTART, WAIT, KeyframePolicy, keyframe_tracks
 from xview.vo.pose import PnPPose, Triangulator
 from xview.vo.recovery import Recovery, extrapolate, predict
+from xview.vo.refinement import WindowAdjustment
 from xview.vo.tracking import FeatureTracker, Tracks
 from xview.vo.trajectory import VOTrajectory, fill
 
@@ -22,11 +25,12 @@ class MonocularVO:
         k: (3, 3) camera intrinsics, pixels.
         max_features: corners kept per frame.
         min_tracked: fewer tracked corners (or homography inliers) means tracking loss.
-        keyframe_min_flow_px: median flow since the keyframe that makes a new keyframe.
+        keyframe_min_flow_px: median flow since the keyframe that makes a new keyframe
+            (for a ``reference_width_px`` wide frame: it scales with the width).
         ransac_threshold_px: homography RANSAC inlier threshold.
         max_reprojection_px: median reprojection error above which a pose is rejected.
         fb_max_px: forward–backward KLT error above which a track is dropped.
-        min_distance_px: minimum spacing of detected corners.
+        min_distance_px: minimum spacing of detected corners (scales with the width, too).
         max_gap: lost frames bridged by tracking from the last good frame
             before the features are re-initialised.
         init_flow_factor: the first (initialising) pair needs this many times
@@ -35,13 +39,17 @@ class MonocularVO:
         pnp_threshold_px: RANSAC PnP inlier threshold on the landmarks.
         min_parallax_deg: ray angle needed to (re-)triangulate a landmark.
         max_rotation_jump_deg: largest rotation from the constant-velocity guess accepted.
+        window: keyframes of the local bundle adjustment (:mod:`~xview.vo.refinement`); 0 turns it off.
+        plane_sigma: its prior on ground landmarks: σ of their distance to the plane, in camera heights.
+        reference_width_px: the frame width the two scaled settings are given for. The
+            resolution is a config value: the same settings hold a 128 px and a 512 px camera.
     """
 
     def __init__(
         self,
         k: np.ndarray,
         *,
-        max_features: int = 300,
+        max_features: int = 400,
         min_tracked: int = 30,
         keyframe_min_flow_px: float = 8.0,
         ransac_threshold_px: float = 1.0,
@@ -54,15 +62,23 @@ class MonocularVO:
         pnp_threshold_px: float = 2.0,
         min_parallax_deg: float = 1.0,
         max_rotation_jump_deg: float = 10.0,
+        window: int = 10,
+        plane_sigma: float = 0.02,
+        reference_width_px: int = 128,
     ):
         self.k = np.asarray(k, dtype=np.float64)
         self.min_tracked = min_tracked
-        self.tracker = FeatureTracker(max_features, min_distance_px, fb_max_px)
+        if reference_width_px < 1:
+            raise ConfigError(f"vo.params.reference_width_px={reference_width_px}: must be >= 1 pixel")
+        scale = (2.0 * self.k[0, 2] + 1.0) / reference_width_px  # the frame width, from the principal point at its centre
+        self.tracker = FeatureTracker(max_features, min_distance_px * scale, fb_max_px)
         self.initialiser = PlaneInitialiser(self.k, min_tracked, ransac_threshold_px)
-        self.keyframes = KeyframePolicy(keyframe_min_flow_px, init_flow_factor, keyframe_max_frames, min_tracked, max_features)
+        self.keyframes = KeyframePolicy(keyframe_min_flow_px * scale, init_flow_factor, keyframe_max_frames, min_tracked, max_features)
         self.pnp = PnPPose(self.k, min_tracked, pnp_threshold_px, max_reprojection_px, max_rotation_jump_deg)
         self.triangulator = Triangulator(self.k, min_parallax_deg)
         self.recovery = Recovery(max_gap)
+        self.refinement = WindowAdjustment(self.k, window, plane_sigma=plane_sigma)
+        self.window = window
 
     def run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
         """Run over a sequence of RGB uint8 (H, W, 3) or grey (H, W) frames (streamed).
@@ -74,6 +90,7 @@ class MonocularVO:
             RuntimeError: when no keyframe pair ever initialises (no trajectory).
         """
         poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe index -> (position, R_wc)
+        self._map = _Map()
         lost: list[bool] = []
         plane: tuple[np.ndarray, float] | None = None
         ref: Tracks | None = None
@@ -103,6 +120,7 @@ class MonocularVO:
                         pose, plane = (-r.T @ t, r.T), (n, 1.0)
                         cur.xyz = plane_points(self.k, cur.pts_kf, *poses[kf], plane)
                         cur.kf0[:] = kf
+                        self._map.observe(kf, cur.ids, cur.pts_kf)
                 else:
                     pose, inl = self.pnp.solve(cur, predict(poses, kf, i), plane)
                     if pose is not None:
@@ -110,7 +128,8 @@ class MonocularVO:
                 if pose is not None:
                     poses[i], kf, gap = pose, i, 0
                     self.triangulator.update(cur, poses, pose, plane)
-                    ref = keyframe_tracks(self.tracker, self.k, grey, cur, i, pose, plane)
+                    self._refine(cur, i, poses, plane)
+                    ref = self._map.claim(keyframe_tracks(self.tracker, self.k, grey, cur, i, poses[i], plane, self._map.next_id))
                     continue
             lost[i] = True
             gap += 1
@@ -122,8 +141,9 @@ class MonocularVO:
             else:  # re-initialise from the last good motion and the known plane: scale and frame are kept
                 poses[i] = extrapolate(poses, i)
                 empty = Tracks(grey, np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32))
-                ref = keyframe_tracks(self.tracker, self.k, grey, empty, i, poses[i], plane)
+                ref = self._map.claim(keyframe_tracks(self.tracker, self.k, grey, empty, i, poses[i], plane, self._map.next_id))
                 ref.fresh, kf, gap = True, i, 0
+                self._map.reset()  # the extrapolated pose shares no landmark with the keyframes before it
         if plane is None or len(poses) < 2:
             raise RuntimeError(
                 f"visual odometry failed on all {len(lost)} frames: no pair of frames gave a valid pose "
@@ -131,10 +151,60 @@ class MonocularVO:
             )
         return fill(poses, np.array(lost))
 
+    def _refine(self, cur: Tracks, i: int, poses: dict, plane) -> None:
+        """Record keyframe ``i``'s observations, mark its ground tracks, and adjust the window (:mod:`~xview.vo.refinement`)."""
+        m = self._map
+        m.observe(i, cur.ids, cur.pts)
+        ground = self.initialiser.inliers(cur.pts_kf, cur.pts)  # the plane's homography: roofs, with parallax, are outliers
+        if ground is not None:
+            m.ground.update(int(t) for t in cur.ids[ground])
+        finite = np.isfinite(cur.xyz).all(1)
+        m.landmarks.update({int(t): x for t, x in zip(cur.ids[finite], cur.xyz[finite])})
+        if self.window < 2:
+            return
+        new_poses, new_points = self.refinement.adjust(poses, m.observations, m.landmarks, m.ground, plane)
+        poses.update(new_poses)
+        m.landmarks.update(new_points)
+        for j, t in enumerate(cur.ids):
+            if int(t) in new_points:
+                cur.xyz[j] = new_points[int(t)]
+        m.forget(keep=max(self.window, 2))
+
     def _start(self, grey: np.ndarray, i: int, poses: dict) -> Tracks | None:
         """A first keyframe (identity pose) when the image has enough corners."""
         pts = self.tracker.detect(grey, np.zeros((0, 2), np.float32))
         if len(pts) < self.min_tracked:
             return None
         poses[i] = (np.zeros(3), np.eye(3))
-        return Tracks(grey, pts, pts.copy(), fresh=True)
+        self._map.reset()
+        return self._map.claim(Tracks(grey, pts, pts.copy(), fresh=True, ids=self._map.next_id + np.arange(len(pts), dtype=np.int64)))
+
+
+class _Map:
+    """What the local refinement needs: each recent keyframe's observations, the landmarks, which are on the ground."""
+
+    def __init__(self):
+        self.next_id = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self.observations: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.landmarks: dict[int, np.ndarray] = {}
+        self.ground: set[int] = set()
+
+    def claim(self, tracks: Tracks) -> Tracks:
+        """Mark the ids of new tracks (numbered from ``next_id``) as used."""
+        if len(tracks.ids):
+            self.next_id = max(self.next_id, int(tracks.ids.max()) + 1)
+        return tracks
+
+    def observe(self, frame: int, ids: np.ndarray, pts: np.ndarray) -> None:
+        self.observations[frame] = (ids.copy(), np.asarray(pts, np.float64).copy())
+
+    def forget(self, keep: int) -> None:
+        """Drop all but the last ``keep`` keyframes, and the landmarks none of them sees."""
+        for f in sorted(self.observations)[:-keep]:
+            del self.observations[f]
+        seen = set(int(t) for ids, _ in self.observations.values() for t in ids)
+        self.landmarks = {t: x for t, x in self.landmarks.items() if t in seen}
+        self.ground &= seen

@@ -20,9 +20,12 @@ class Tracks:
     uv0: np.ndarray | None = None  # (M, 2) pixels in the keyframe where each track was born
     kf0: np.ndarray | None = None  # (M,) that keyframe's index
     tri: np.ndarray | None = None  # (M,) bool, landmark triangulated (else on the plane)
+    ids: np.ndarray | None = None  # (M,) int, each track's identity for its whole life
 
     def __post_init__(self):
         m = len(self.pts)
+        if self.ids is None:
+            self.ids = np.full(m, -1, np.int64)
         if self.xyz is None:
             self.xyz = np.full((m, 3), np.nan)
         if self.uv0 is None:
@@ -34,7 +37,7 @@ class Tracks:
 
     def take(self, grey: np.ndarray, pts: np.ndarray, keep: np.ndarray) -> "Tracks":
         """The tracks ``keep`` at their new pixels ``pts`` (already subset) in frame ``grey``."""
-        return Tracks(grey, pts, self.pts_kf[keep], self.fresh, self.xyz[keep], self.uv0[keep], self.kf0[keep], self.tri[keep])
+        return Tracks(grey, pts, self.pts_kf[keep], self.fresh, self.xyz[keep], self.uv0[keep], self.kf0[keep], self.tri[keep], self.ids[keep])
 
     @property
     def flow_px(self) -> float:

@@ -1,0 +1,202 @@
+"""VO stage 6, local refinement: a small bundle adjustment over the last keyframes.
+
+PnP against landmarks born from the previous keyframe's pose passes that
+pose's error on: over a 2.5 km flight the attitude drifts by tens of degrees.
+The attitude relative to the ground is observable, though, from several views
+of the same ground points. At each keyframe this jointly refines the poses of
+the last ``window`` keyframes (the oldest held fixed: it fixes the frame) and
+the landmarks seen in at least two of them, minimising the reprojection
+errors (robust, soft-L1 with a scale of ``pixel_scale`` px) plus a prior
+that the landmarks marked as ground lie on the VO ground plane ``n·X = d``
+(σ = ``plane_sigma`` of the camera height). The plane, fixed at
+initialisation, holds the scale. Levenberg–Marquardt with analytic
+Jacobians and the landmarks eliminated (the Schur complement: a 6·(W−1)
+system per step) does it in milliseconds, where a general sparse solver
+(scipy's ``least_squares``, tried first) took a third of a second.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from xview.vo.trajectory import exp_so3, log_so3
+
+Pose = tuple[np.ndarray, np.ndarray]
+
+
+class WindowAdjustment:
+    """Bundle adjustment of the last ``window`` keyframes and their landmarks.
+
+    Args:
+        k: (3, 3) intrinsics.
+        window: keyframes refined together (the oldest fixed); < 2 turns it off.
+        pixel_scale: reprojection error (px) where the robust loss starts to flatten.
+        plane_sigma: σ of a ground landmark's distance to the plane, in camera heights.
+        max_evaluations: cost evaluations per adjustment.
+    """
+
+    def __init__(self, k: np.ndarray, window: int = 6, pixel_scale: float = 1.0, plane_sigma: float = 0.02, max_evaluations: int = 30):
+        self.k, self.window, self.pixel_scale, self.plane_sigma, self.max_evaluations = k, window, pixel_scale, plane_sigma, max_evaluations
+
+    def adjust(self, poses: dict[int, Pose], observations: dict[int, tuple[np.ndarray, np.ndarray]], landmarks: dict[int, np.ndarray], ground: set[int], plane: tuple[np.ndarray, float]) -> tuple[dict[int, Pose], dict[int, np.ndarray]]:
+        """Refined poses of the window's keyframes and positions of its landmarks.
+
+        Args:
+            poses: every keyframe's (position, R_wc) in the VO frame.
+            observations: keyframe → (track ids (M,), pixels (M, 2)).
+            landmarks: track id → (3,) position in the VO frame.
+            ground: ids of the landmarks on the ground.
+            plane: (n, d) of the ground plane ``n·X = d``.
+        Returns:
+            The keyframes and landmarks that changed, as new dicts.
+        """
+        frames = [f for f in sorted(observations) if f in poses][-self.window :]
+        if self.window < 2 or len(frames) < 3:
+            return {}, {}
+        counts: dict[int, int] = {}
+        for f in frames:
+            for t in observations[f][0]:
+                if int(t) in landmarks:
+                    counts[int(t)] = counts.get(int(t), 0) + 1
+        ids = sorted(t for t, c in counts.items() if c >= 2)
+        if len(ids) < 20:
+            return {}, {}
+        col = {t: j for j, t in enumerate(ids)}
+        free = frames[1:]
+        obs_f, obs_l, obs_uv = [], [], []
+        for fi, f in enumerate(frames):
+            tids, uv = observations[f]
+            for t, p in zip(tids, uv):
+                j = col.get(int(t))
+                if j is not None:
+                    obs_f.append(fi)
+                    obs_l.append(j)
+                    obs_uv.append(p)
+        obs_f, obs_l, obs_uv = np.array(obs_f), np.array(obs_l), np.array(obs_uv, dtype=np.float64)
+        n, d = plane
+        height = abs(d - n @ poses[frames[-1]][0])
+        on_plane = np.array([t in ground for t in ids])
+        fixed = poses[frames[0]]
+        # Parameters: a rotation perturbation δ (R_cw = exp(δ)·R_cw,0) and the centre of each free keyframe, then the landmarks.
+        r0 = np.stack([poses[f][1].T for f in frames])
+        x0 = np.concatenate([np.concatenate([np.zeros(3), poses[f][0]]) for f in free] + [np.array([landmarks[t] for t in ids]).ravel()])
+        n_pose, n_obs, n_plane = 6 * len(free), len(obs_f), int(on_plane.sum())
+        fx, fy, cx, cy = self.k[0, 0], self.k[1, 1], self.k[0, 2], self.k[1, 2]
+        w_plane = self.pixel_scale / (self.plane_sigma * height)
+        moving = obs_f > 0
+        plane_idx = np.flatnonzero(on_plane)
+
+        def unpack(x: np.ndarray):
+            deltas = np.vstack([np.zeros(3), x[:n_pose].reshape(-1, 6)[:, :3]])
+            centres = np.vstack([fixed[0], x[:n_pose].reshape(-1, 6)[:, 3:]])
+            r_cw = np.stack([exp_so3(dl) for dl in deltas]) @ r0
+            return deltas, centres, r_cw, x[n_pose:].reshape(-1, 3)
+
+        def project(x: np.ndarray):
+            deltas, centres, r_cw, pts = unpack(x)
+            q = pts[obs_l] - centres[obs_f]
+            pc = np.einsum("nij,nj->ni", r_cw[obs_f], q)
+            return deltas, r_cw, pts, q, pc, np.maximum(pc[:, 2], 1e-6)
+
+        n_free = len(free)
+        # Each landmark's observations, padded: (L, W) indices into the observations (−1: none).
+        by_point = np.full((len(ids), len(frames)), -1)
+        by_point[obs_l, obs_f] = np.arange(n_obs)
+
+        def evaluate(x: np.ndarray, with_jacobian: bool):
+            deltas, r_cw, pts, _, pc, z = project(x)
+            r = np.column_stack([fx * pc[:, 0] / z + cx - obs_uv[:, 0], fy * pc[:, 1] / z + cy - obs_uv[:, 1]])
+            plane_r = (pts[plane_idx] @ n - d) * w_plane
+            if not with_jacobian:
+                return r, plane_r, None, None
+            dproj = np.zeros((n_obs, 2, 3))  # ∂(u, v)/∂pc
+            dproj[:, 0, 0], dproj[:, 0, 2] = fx / z, -fx * pc[:, 0] / z**2
+            dproj[:, 1, 1], dproj[:, 1, 2] = fy / z, -fy * pc[:, 1] / z**2
+            j_point = dproj @ r_cw[obs_f]  # ∂/∂X = ∂/∂pc·R_cw; ∂/∂C is its negative
+            jl = np.stack([_left_jacobian(dl) for dl in deltas])[obs_f]
+            j_pose = np.concatenate([-dproj @ _skew(pc) @ jl, -j_point], axis=2)  # ∂pc/∂δ = −[pc]×·J_l(δ)
+            return r, plane_r, j_pose, j_point
+
+        def cost(r: np.ndarray, plane_r: np.ndarray) -> float:
+            e = np.linalg.norm(r, axis=1) / self.pixel_scale
+            return float(np.sum(2 * (np.sqrt(1 + e**2) - 1))) * self.pixel_scale**2 + float(plane_r @ plane_r)
+
+        x = x0.copy()
+        r, plane_r, j_pose, j_point = evaluate(x, True)
+        current, lam = cost(r, plane_r), 1e-3
+        for _ in range(self.max_evaluations):
+            # Levenberg-Marquardt on the soft-L1 cost by reweighting, the landmarks eliminated (Schur complement).
+            e2 = np.sum(r**2, axis=1) / self.pixel_scale**2
+            w = 1.0 / np.sqrt(1.0 + e2)  # soft_l1's IRLS weight
+            jw_p, jw_x = j_pose * w[:, None, None], j_point * w[:, None, None]
+            h_pp = np.zeros((n_free, 6, 6))
+            g_p = np.zeros((n_free, 6))
+            np.add.at(h_pp, obs_f[moving] - 1, np.einsum("nai,naj->nij", jw_p[moving], j_pose[moving]))
+            np.add.at(g_p, obs_f[moving] - 1, np.einsum("nai,na->ni", jw_p[moving], r[moving]))
+            h_ll = np.zeros((len(ids), 3, 3))
+            g_l = np.zeros((len(ids), 3))
+            np.add.at(h_ll, obs_l, np.einsum("nai,naj->nij", jw_x, j_point))
+            np.add.at(g_l, obs_l, np.einsum("nai,na->ni", jw_x, r))
+            h_ll[plane_idx] += w_plane**2 * np.outer(n, n)
+            g_l[plane_idx] += w_plane * plane_r[:, None] * n
+            h_pl = np.einsum("nai,naj->nij", jw_p, j_point)  # (n_obs, 6, 3): pose–landmark blocks
+            h_pp_d = h_pp + lam * np.einsum("nii->ni", h_pp)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
+            h_ll_d = h_ll + lam * np.einsum("nii->ni", h_ll)[:, :, None] * np.eye(3) + 1e-9 * np.eye(3)
+            inv_ll = np.linalg.inv(h_ll_d)
+            s_mat = np.zeros((n_free * 6, n_free * 6))
+            for f in range(n_free):
+                s_mat[6 * f : 6 * f + 6, 6 * f : 6 * f + 6] = h_pp_d[f]
+            b = g_p.ravel().copy()
+            y = np.einsum("nij,njk->nik", h_pl, inv_ll[obs_l])  # H_pl·H_ll⁻¹ per observation
+            for a in range(1, len(frames)):
+                oa = by_point[:, a]
+                has_a = oa >= 0
+                b[6 * (a - 1) : 6 * a] -= np.einsum("nij,nj->i", y[oa[has_a]], g_l[has_a])
+                for c in range(1, len(frames)):
+                    oc = by_point[:, c]
+                    both = has_a & (oc >= 0)
+                    if both.any():
+                        s_mat[6 * (a - 1) : 6 * a, 6 * (c - 1) : 6 * c] -= np.einsum("nij,nkj->ik", y[oa[both]], h_pl[oc[both]])
+            try:
+                dp = np.linalg.solve(s_mat, -b)
+            except np.linalg.LinAlgError:
+                break
+            dp_obs = np.zeros((n_obs, 6))
+            dp_obs[moving] = dp.reshape(-1, 6)[obs_f[moving] - 1]
+            rhs = -g_l.copy()
+            np.add.at(rhs, obs_l, -np.einsum("nij,ni->nj", h_pl, dp_obs))
+            dx = np.einsum("nij,nj->ni", inv_ll, rhs)
+            trial = x + np.concatenate([dp, dx.ravel()])
+            r_t, plane_t, _, _ = evaluate(trial, False)
+            new = cost(r_t, plane_t)
+            if new < current:
+                converged = current - new < 1e-6 * current
+                x, current, lam = trial, new, max(lam / 3, 1e-7)
+                if converged:
+                    break
+                r, plane_r, j_pose, j_point = evaluate(x, True)
+            else:
+                lam *= 4
+                if lam > 1e4:
+                    break
+
+        _, centres, r_cw, pts = unpack(x)
+        new_poses = {f: (centres[i + 1].copy(), r_cw[i + 1].T.copy()) for i, f in enumerate(free)}
+        return new_poses, {t: pts[j].copy() for t, j in col.items()}
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """(N, 3) → (N, 3, 3) cross-product matrices ``[v]×``."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def _left_jacobian(w: np.ndarray) -> np.ndarray:
+    """SO(3)'s left Jacobian: d(exp(w)·q)/dw = −[exp(w)·q]×·J_l(w)."""
+    theta = float(np.linalg.norm(w))
+    k = _skew(w)
+    if theta < 1e-8:
+        return np.eye(3) + 0.5 * k
+    return np.eye(3) + (1 - np.cos(theta)) / theta**2 * k + (theta - np.sin(theta)) / theta**3 * (k @ k)
