@@ -14,6 +14,7 @@ import torch
 
 from tests.test_flight import FLIGHT, cfgs
 from tests.test_train import train_cfg
+from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.evaluation import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
@@ -43,7 +44,7 @@ def world(tmp_path_factory):
     data = gen.generate(ds, root / "data" / "tiny", root=ROOT, progress=False)
     flight = generate_flight(ds, fl, data, progress=False)
     ckpts = {}
-    for model in ("scene", "camera_hybrid", "camera_regression"):
+    for model in ("scene", "camera_hybrid", "camera_regression", "camera_polar_hybrid", "scene_polar"):
         out = root / "runs" / model
         result = train(train_cfg(root / "data", out, f"model={model}", *SHORT, *[f"dataset.{o.split('.', 1)[1]}" for o in DATA], "dataset.world.cuboid_m=320", "dataset.world.test=[detroit]", *_flight_geometry()))
         ckpts[model] = {"path": result["best_ckpt"], "metrics": result["metrics"]}
@@ -70,14 +71,32 @@ def test_evaluate_agrees_with_the_validation_metrics_of_training(world, tmp_path
     assert json.loads((tmp_path / "metrics.json").read_text())["camera"]["hybrid"]["test"]
 
 
+def test_evaluate_puts_chance_and_classical_rows_beside_the_rotation_aware_networks(world, tmp_path):
+    c = world["ckpts"]
+    res = evaluate({"data_dir": str(world["data"]), "jitter_data_dir": str(world["data"]), "hybrid_ckpt": c["camera_polar_hybrid"]["path"], "scene_ckpt": c["scene_polar"]["path"], "splits": ["val", "test"], "batch_size": 4, "num_workers": 0, "progress": False}, tmp_path)
+    chance = res["reference"]["chance"]["val"]
+    s = world["data"]
+    from xview.data.format import open_dataset
+
+    split = open_dataset(s).splits["val"]
+    assert chance["horizontal_m_mean"] == pytest.approx(np.hypot(split.rel[:, 0], split.rel[:, 1]).mean(), rel=1e-5)  # the centre predictor
+    assert chance["vertical_m_mean"] == pytest.approx(np.abs(split.rel[:, 2] - split.rel[:, 2].mean()).mean(), rel=1e-4)
+    assert 0.0 <= res["reference"]["classical"]["test"]["success_rate"] <= 1.0
+    assert res["scene_reference"]["chance"]["test"]["auroc"] == 0.5 and res["scene_model"] == "ScenePolar"
+    assert res["camera"]["hybrid"]["model"] == "CameraPolarHybrid" and "val_jitter" in res["camera"]["hybrid"]
+    table = (tmp_path / "table_i.md").read_text()
+    assert "chance, validation (seen cities)" in table and "classical (SIFT + RANSAC), test (unseen cities)" in table and "paper hybrid" in table
+    assert "chance, test" in (tmp_path / "scene.md").read_text()
+
+
 def test_evaluate_refuses_a_checkpoint_in_the_wrong_slot(world, tmp_path):
-    with pytest.raises(ValueError, match="hybrid_ckpt=.*SceneModel checkpoint, not a CameraHybrid"):
+    with pytest.raises(ValueError, match="hybrid_ckpt=.*SceneModel checkpoint, not a CameraHybrid or CameraPolarHybrid"):
         evaluate({"data_dir": str(world["data"]), "hybrid_ckpt": world["ckpts"]["scene"]["path"], "splits": ["val"], "batch_size": 4, "num_workers": 0}, tmp_path)
 
 
-@pytest.mark.parametrize("variant", ["vo_scene", "vo_hybrid", "vo_regression"])
-def test_cached_geolocalization_equals_running_the_full_networks(world, variant):
-    ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"], "regression_ckpt": world["ckpts"]["camera_regression"]["path"]}
+@pytest.mark.parametrize("variant,polar", [("vo_scene", False), ("vo_hybrid", False), ("vo_regression", False), ("vo_scene", True), ("vo_hybrid", True)])
+def test_cached_geolocalization_equals_running_the_full_networks(world, variant, polar):
+    ckpts = {"scene_ckpt": world["ckpts"]["scene_polar" if polar else "scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_polar_hybrid" if polar else "camera_hybrid"]["path"], "regression_ckpt": world["ckpts"]["camera_regression"]["path"]}
     db = SatelliteDatabase.load(world["flight"])
     geo = make_geolocalizer(variant, db, ckpts, {"k": 3})
     flight = load_flight(world["flight"])
@@ -134,6 +153,33 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
         assert (tmp_path / f).exists(), f
     assert "VO + camera hybrid" in (tmp_path / "table_ii.md").read_text()
     assert list((tmp_path / "tensorboard").glob("events.*"))
+
+
+def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path):
+    """Truth + Table I noise at 1 Hz: the filter must pull a drifting VO back (a test of the fusion alone)."""
+    drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}
+    oracle = {"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5, "seed": 0}
+    fusion = {"correction_hz": 1.0, "process_noise": 1.0, "init_variance": [1.0] * 6, "gate_chi2": None}  # a filter that expects this VO's drift
+    summary = simulate(_flight_cfg(world, variants=["vo", "vo_oracle"], scene_ckpt=None, hybrid_ckpt=None, regression_ckpt=None, vo=drift, oracle=oracle, fusion=fusion), tmp_path)
+    r = summary["results"]
+    assert r["vo_oracle"]["position_rmse_m"] < 0.5 * r["vo"]["position_rmse_m"]
+    assert "VO + oracle" in (tmp_path / "table_ii.md").read_text()
+
+
+def test_camera_variants_search_around_the_look_point(world):
+    """SPEC §5: the k crops nearest to g(p, ψ, θ) for the camera variants, nearest to p for the scene-only one."""
+    from xview.geoloc_math import nearest_satellites
+
+    c = world["ckpts"]
+    db = SatelliteDatabase.load(world["flight"])
+    state = np.array([3.0, -4.0, 100.0, 60.0, 12.0])
+    g = G.ground_point(state[:3], state[3], state[4])
+    hybrid = make_geolocalizer("vo_hybrid", db, {"scene_ckpt": c["scene"]["path"], "hybrid_ckpt": c["camera_hybrid"]["path"]}, {"k": 3})
+    scene = make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3})
+    np.testing.assert_allclose(hybrid.search_centre(state), g)
+    np.testing.assert_allclose(scene.search_centre(state), state[:2])
+    assert np.linalg.norm(g - state[:2]) > 20  # z·tanθ: the two are far apart
+    assert list(nearest_satellites(db.centres, hybrid.search_centre(state), 3)) != list(nearest_satellites(db.centres, state[:2], 3))
 
 
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):

@@ -19,7 +19,7 @@ from pathlib import Path
 from xview.errors import USER_ERROR_STATUS
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ("scene", "camera_hybrid", "camera_regression")
+MODELS = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its polar trunks
 
 
 class StepFailed(Exception):
@@ -63,13 +63,18 @@ def pipeline() -> None:
     ckpts = {}
     for m in MODELS:
         run_dir = base / f"train_{m}"
-        times[f"train_{m}"] = run(["train.py", f"experiment=demo_{m}", f"hydra.run.dir={run_dir}"], f"3/5 train {m}")
+        extra = [f"model.pretrained={ckpts['camera_hybrid']}"] if m == "scene" else []
+        times[f"train_{m}"] = run(["train.py", f"experiment=demo_{m}", *extra, f"hydra.run.dir={run_dir}"], f"3/5 train {m}")
         ckpts[m] = json.loads((run_dir / "metrics.json").read_text())["best_ckpt"]
     slots = [f"scene_ckpt={ckpts['scene']}", f"hybrid_ckpt={ckpts['camera_hybrid']}", f"regression_ckpt={ckpts['camera_regression']}"]
     times["evaluate"] = run(["evaluate.py", "dataset=demo", *slots, f"hydra.run.dir={base / 'evaluate'}"], "4/5 evaluate (Table I)")
-    times["flight_sim"] = run(["simulate_flight.py", "dataset=demo", "flight_name=demo", *slots, f"hydra.run.dir={base / 'flight'}"], "5/5 simulate the flight (Table II)")
+    from xview.flight_sim import oracle_overrides
+
+    oracle = oracle_overrides(base / "evaluate" / "metrics.json")  # the oracle row at the hybrid's own validation errors
+    times["flight_sim"] = run(["simulate_flight.py", "dataset=demo", "flight_name=demo", *slots, *oracle, f"hydra.run.dir={base / 'flight'}"], "5/5 simulate the flight (Table II)")
     total = time.perf_counter() - t_start
     print("\n" + (base / "evaluate" / "table_i.md").read_text())
+    print((base / "evaluate" / "scene.md").read_text())
     print((base / "flight" / "table_ii.md").read_text())
     print("Plots:")
     for p in sorted([*(base / "evaluate").glob("*.png"), *(base / "flight").glob("*.png")]):

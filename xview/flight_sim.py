@@ -158,6 +158,12 @@ class OracleCorrector:
         return GeolocEstimate(position=z[:3], heading_deg=float(G.wrap_deg(z[3])), tilt_deg=float(z[4]), covariance=np.diag(self.sigma**2), measured=np.ones(5, bool))
 
 
+def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val") -> list[str]:
+    """``oracle.*=`` overrides of simulate_flight.py from an evaluate.py ``metrics.json``: the errors of its ``row`` on ``split``."""
+    m = read_json(evaluate_metrics)["camera"][row][split]
+    return [f"oracle.{k}={m[f'{k}_mean']:.3f}" for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")]
+
+
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.

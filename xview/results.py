@@ -13,7 +13,7 @@ and every target of the issue marked met or missed with its number.
 Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
 train_paper_<role> (the paper's recipes at the same budget), evaluate,
-evaluate_paper, simulate.
+evaluate_paper, simulate, simulate_paper_vo.
 """
 
 from __future__ import annotations
@@ -107,9 +107,15 @@ def run(dataset: str, only: set[str] | None) -> None:
     if want("evaluate_paper"):
         r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / "evaluate_paper" / "metrics.json")
     if want("simulate"):
-        m = json.loads((r.out / "evaluate" / "metrics.json").read_text())["camera"]["hybrid"]["val"]
-        oracle = [f"oracle.horizontal_m={m['horizontal_m_mean']:.3f}", f"oracle.vertical_m={m['vertical_m_mean']:.3f}", f"oracle.heading_deg={m['heading_deg_mean']:.3f}", f"oracle.tilt_deg={m['tilt_deg_mean']:.3f}"]
+        from xview.flight_sim import oracle_overrides
+
+        oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")  # the oracle row at the cpu_ hybrid's validation errors
         r.step("simulate", ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, f"hydra.run.dir={r.out / 'flight'}"], r.out / "flight" / "table_ii.json")
+    if want("simulate_paper_vo"):  # the same, with a VO that drifts like the paper's ORB-SLAM2 (no local bundle adjustment)
+        from xview.flight_sim import oracle_overrides
+
+        oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
+        r.step("simulate_paper_vo", ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, "+vo.params.window=0", f"hydra.run.dir={r.out / 'flight_paper_vo'}"], r.out / "flight_paper_vo" / "table_ii.json")
 
 
 # ----------------------------------------------------------------------------
@@ -157,6 +163,17 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         lines.append("")
     else:
         lines += ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
+    paper_vo = _load(out / "flight_paper_vo" / "table_ii.json")
+    if paper_vo:
+        lines += [
+            "### Table II with a VO that drifts like the paper's",
+            "",
+            "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`): "
+            "a drift of the order of the paper's ORB-SLAM2, where the corrections have something to correct.",
+            "",
+            _demote(table_ii_markdown(paper_vo)).split("\n", 1)[1],
+            "",
+        ]
     lines += [targets_markdown(ev, flight, runs), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
@@ -171,7 +188,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
 def ablation_markdown(ev: dict | None, ev_paper: dict | None) -> str:
     """Each role's paper recipe against its cpu_ recipe, on the same data and budget."""
     lines = [
-        "## Ablation — the paper's recipe and the cpu_ recipe, same data (cpu), same budget (28 min of fitting)",
+        "## Ablation — the paper's recipe and the cpu_ recipe, same data (cpu), same budget (26 min of fitting)",
         "",
         "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops.",
         "",

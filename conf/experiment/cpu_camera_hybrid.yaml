@@ -27,5 +27,5 @@ model:
   min_radius: 0.0625
 trainer:
   precision: bf16-mixed
-  max_epochs: 24             # the cosine schedule's length
-  max_time: "00:00:28:00"    # a safety stop on a slower machine
+  max_epochs: 20             # the cosine schedule's length (~70 s an epoch here)
+  max_time: "00:00:26:00"    # a safety stop on a slower machine

@@ -29,4 +29,4 @@ model:
 trainer:
   precision: bf16-mixed
   max_epochs: 40
-  max_time: "00:00:28:00"
+  max_time: "00:00:26:00"

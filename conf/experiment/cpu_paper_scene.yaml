@@ -1,7 +1,7 @@
 # @package _global_
 # The paper's scene recipe (§III-A) on the cpu_ recipes' data and budget, for the ablation
 # (docs/RESULTS.md): the paper's network, optimiser, learning rate, schedule and rotation
-# augmentation from random init on the cpu dataset (128 px), in 28 minutes.
+# augmentation from random init on the cpu dataset (128 px), in 26 minutes.
 #   python train.py experiment=cpu_paper_scene
 # Only how fast it runs differs from experiment=paper_scene: bf16 autocast with channels_last,
 # and decoded images in RAM.
@@ -29,4 +29,4 @@ model:
 trainer:
   precision: bf16-mixed
   max_epochs: 30
-  max_time: "00:00:28:00"    # the cpu_ recipes' budget
+  max_time: "00:00:26:00"    # the cpu_ recipes' budget

@@ -1,27 +1,26 @@
 # @package _global_
 # A couple of minutes on a 2-core CPU, over the demo dataset (make demo):
 #   python train.py experiment=demo_camera_hybrid
+# The rotation-aware hybrid (model=camera_polar_hybrid), as the cpu_ recipe.
 defaults:
   - override /dataset: demo
   - override /optimizer: adamw
-  - override /model: camera_hybrid
+  - override /model: camera_polar_hybrid
   - override /trainer: cpu
 
 tags: [demo, camera_hybrid]
 data:
   image_size: 96
-  batch_size: 24
+  batch_size: 32
   rotations: random
-  num_workers: 2
+  num_workers: 0
+  cache: true
 model:
   optimizer:
-    lr: 2.0e-4
-  scheduler:
-    step_size: 2
-    gamma: 0.7
-  channels_last: true
-  freeze_trunk_epochs: 0     # random init: no pretrained trunk to protect (the paper freezes Places365 trunks)
+    lr: 2.0e-3
+  log_radius: true
+  min_radius: 0.0625
 trainer:
   precision: bf16-mixed
-  max_epochs: 4
+  max_epochs: 12
   max_time: "00:00:03:00"
