@@ -32,7 +32,6 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "outputs" / "results"
 DOC = ROOT / "docs" / "RESULTS.md"
-ASSETS = ROOT / "docs" / "results"
 ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
 
 
@@ -139,7 +138,8 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         "Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
         "",
     ]
-    ASSETS.mkdir(parents=True, exist_ok=True)
+    assets = doc.parent / "results"
+    assets.mkdir(parents=True, exist_ok=True)
     if ev:
         lines += [_demote(table_i_markdown(ev, ev["command"])), ""]
         if ev.get("scene"):
@@ -147,7 +147,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             for split in ("val", "test"):
                 png = out / "evaluate" / f"scene_distances_{split}.png"
                 if png.exists():
-                    shutil.copy(png, ASSETS / png.name)
+                    shutil.copy(png, assets / png.name)
                     lines.append(f"![scene distances, {split}](results/{png.name})")
             lines.append("")
     else:
@@ -158,7 +158,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         for name in ("trajectories", "errors"):
             png = out / "flight" / f"{name}.png"
             if png.exists():
-                shutil.copy(png, ASSETS / f"flight_{name}.png")
+                shutil.copy(png, assets / f"flight_{name}.png")
                 lines.append(f"![flight {name}](results/flight_{name}.png)")
         lines.append("")
     else:
@@ -275,7 +275,7 @@ def main() -> None:
     if args.action == "run":
         run(args.dataset, set(args.only) if args.only else None)
     write()
-    print(f"wrote {DOC.relative_to(ROOT)}")
+    print(f"wrote {DOC.relative_to(ROOT)} from {OUT.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,45 @@
+"""docs/RESULTS.md is written from run outputs alone: every section, the targets with their numbers, the runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from xview.results import write
+
+
+def _camera(h: float, z: float, psi: float, tilt: float) -> dict:
+    names = {"horizontal_m": h, "vertical_m": z, "error3d_m": h + z, "heading_deg": psi, "tilt_deg": tilt}
+    out = {f"{k}_{s}": v for k, v in names.items() for s in ("mean", "median")}
+    return {**out, "recall_25m": 0.5, "recall_50m": 0.8}
+
+
+def test_results_are_written_from_the_outputs(tmp_path: Path):
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    (out / "evaluate").mkdir(parents=True)
+    (out / "flight").mkdir()
+    ev = {
+        "command": "python evaluate.py dataset=cpu",
+        "camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(15, 9, 4, 3), "test": _camera(18, 10, 5, 3.5), "val_jitter": _camera(25, 11, 9, 4)}, "regression": {"model": "CameraRegression", "val": _camera(60, 20, 90, 9), "test": _camera(62, 21, 91, 9)}},
+        "reference": {"chance": {"val": _camera(64, 24, 90, 11.3), "test": _camera(64.4, 24.3, 90, 11.3)}},
+        "jitter_m": {"val": 0.0, "test": 0.0, "val_jitter": 25.0},
+        "scene": {"val": {"auroc": 0.95, "recall@1": 0.8, "recall@5": 0.9, "recall@10": 0.95}, "test": {"auroc": 0.96, "recall@1": 0.82, "recall@5": 0.9, "recall@10": 0.93}},
+        "scene_model": "ScenePolar",
+        "scene_reference": {"chance": {"test": {"auroc": 0.5, "recall@1": 0.005, "recall@5": 0.025, "recall@10": 0.05}}, "classical": {"test": {"auroc": 0.72}}},
+    }
+    (out / "evaluate" / "metrics.json").write_text(json.dumps(ev))
+    flight = {"command": "python simulate_flight.py", "city": "detroit", "camera": {"hfov_deg": 60, "width_px": 512, "height_px": 512}, "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0,
+              "results": {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 100.0), ("vo_scene", 90.0), ("vo_regression", 80.0), ("vo_hybrid", 40.0), ("vo_oracle", 20.0))}}  # fmt: skip
+    (out / "flight" / "table_ii.json").write_text(json.dumps(flight))
+    (out / "runs.json").write_text(json.dumps({"train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid", "wall_s": 1700.0, "machine": "test cpu", "finished": "2026-12-13 12:00:00"}}))
+    text = write(out, doc)
+    assert doc.read_text() == text
+    for section in ("## Table I", "## Scene localization", "## Ablation", "## Table II", "## Targets (issue 7)", "## Runs"):
+        assert section in text, section
+    assert "| cpu_ hybrid, val: mean heading deg ≤ 10 | 4.00 | met |" in text
+    assert "| cpu_ hybrid, val: mean tilt deg ≤ 4 | 3.00 | met |" in text
+    assert "| regression, val: horizontal below chance (64.0 m) | 60.00 | met |" in text
+    assert "Table II: VO+hybrid ≤ 0.5 × VO | 40.0 vs 50.0 | met |" in text
+    assert "| train_camera_hybrid: python train.py ≤ 30 min | 28.3 min | met |" in text
+    assert "`python train.py experiment=cpu_camera_hybrid` | 28.3 min | test cpu |" in text
+    assert "paper hybrid, validation (seen cities) | 33.23" in text and "chance, validation (seen cities)" in text
