@@ -41,7 +41,7 @@ class _Clock(L.Callback):
 def _loss(model, batch):
     if isinstance(model, SceneModel):
         return model._step(batch)[0]
-    return model.loss(model(batch["uav"], batch["sat"]), batch)["loss"]
+    return model.loss(model.training_forward(batch), batch)["loss"]  # as CameraModel.training_step
 
 
 def matmul_peak(dtype: torch.dtype, n: int = 2048, reps: int = 10) -> float:
