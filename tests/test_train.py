@@ -346,3 +346,32 @@ def test_hparams_searches_compose_with_a_named_metric(search, key, experiment, d
 def test_optuna_search_launches(data_dir, tmp_path):
     sweep = run_train_cli(data_dir, tmp_path, "hparams_search=optuna", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.n_startup_trials=2", "debug=fdr")
     assert (sweep / "optimization_results.yaml").exists() and (sweep / "best.yaml").exists()
+
+
+def test_jittered_training_crop_is_the_render_at_its_new_centre(data_dir):
+    """data.sat_jitter_m: a re-cut crop equals the satellite render at its (grid-snapped) centre, and its labels move with it."""
+    from xview.data.jitter import SatelliteJitter
+    from xview.sim.render import Camera, Renderer
+    from xview.sim.world import World
+
+    index = open_dataset(data_dir / "tiny")
+    split = index.splits["train"]
+    np.random.seed(0)
+    jitter = SatelliteJitter(index, split, radius_m=6.0)
+    side, size = index.satellite["side_m"], index.satellite["size_px"]
+    moved = 0
+    for i in range(len(split)):
+        got = jitter.crop(i)
+        if got is None:
+            continue
+        image, rel = got
+        centre = split.position[i, :2] - rel[:2]
+        assert np.hypot(*(centre - split.sat_xy[i])) <= 6.0 + side / size  # within the disc, up to the grid snap
+        assert rel[2] == split.rel[i, 2]
+        world = World.load(data_dir / "tiny" / index.manifest["worlds"][split.cities[i]]["world"])
+        ref, _ = Renderer(world, Camera()).satellite(centre, side, size)
+        assert np.abs(image.astype(int) - ref.astype(int)).max() <= 1
+        moved += 1
+    assert moved >= len(split) // 2
+    with pytest.raises(ValueError, match="sat_jitter_fraction"):
+        SatelliteJitter(index, split, radius_m=6.0, fraction=0.0)
