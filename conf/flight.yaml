@@ -33,4 +33,4 @@ vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
   align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth
   seed: 0
-  params: {}               # MonocularVO keyword settings (xview/vo.py)
+  params: {}               # MonocularVO keyword settings (xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment

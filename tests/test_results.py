@@ -31,10 +31,11 @@ def test_results_are_written_from_the_outputs(tmp_path: Path):
     flight = {"command": "python simulate_flight.py", "city": "detroit", "camera": {"hfov_deg": 60, "width_px": 512, "height_px": 512}, "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0,
               "results": {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 100.0), ("vo_scene", 90.0), ("vo_regression", 80.0), ("vo_hybrid", 40.0), ("vo_oracle", 20.0))}}  # fmt: skip
     (out / "flight" / "table_ii.json").write_text(json.dumps(flight))
-    (out / "runs.json").write_text(json.dumps({"train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid", "wall_s": 1700.0, "machine": "test cpu", "finished": "2026-12-13 12:00:00"}}))
+    runs = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 306.0}, "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid", "wall_s": 1700.0}}
+    (out / "runs.json").write_text(json.dumps({k: {**r, "machine": "test cpu", "finished": "2026-12-13 12:00:00"} for k, r in runs.items()}))
     text = write(out, doc)
     assert doc.read_text() == text
-    for section in ("## Table I", "## Scene localization", "## Ablation", "## Table II", "## Targets (issue 7)", "## Runs"):
+    for section in ("## Table I", "## Scene localization", "## Ablation", "## Table II", "## Targets (issue 7)", "## Targets (issue 8)", "## Runs"):
         assert section in text, section
     assert "| cpu_ hybrid, val: mean heading deg ≤ 10 | 4.00 | met |" in text
     assert "| cpu_ hybrid, val: mean tilt deg ≤ 4 | 3.00 | met |" in text
@@ -42,4 +43,7 @@ def test_results_are_written_from_the_outputs(tmp_path: Path):
     assert "Table II: VO+hybrid ≤ 0.5 × VO | 40.0 vs 50.0 | met |" in text
     assert "| train_camera_hybrid: python train.py ≤ 30 min | 28.3 min | met |" in text
     assert "`python train.py experiment=cpu_camera_hybrid` | 28.3 min | test cpu |" in text
+    assert "| VO position RMSE ≤ 5 % of the trajectory (512x512 px frames) (aim ≤ 2 %; ORB-SLAM2 5.5 %) | 4.01 % | met |" in text
+    assert "| VO tilt RMSE ≤ 5° (ORB-SLAM2 10.9°) | 1.00° | met |" in text
+    assert "flight=paper ≤ 10 min | 5.1 min | met |" in text
     assert "paper hybrid, validation (seen cities) | 33.23" in text and "chance, validation (seen cities)" in text

@@ -258,6 +258,26 @@ def targets_markdown(ev: dict | None, flight: dict | None, runs: dict) -> str:
             rows.append((f"{name}: python train.py ≤ 30 min", f"{run['wall_s'] / 60:.1f} min", run["wall_s"] <= 30 * 60))
     lines = ["## Targets (issue 7)", "", "| target | measured | |", "|---|---|---|"]
     lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows]
+    return "\n".join(lines + ["", flight_targets_markdown(flight, runs)])
+
+
+def flight_targets_markdown(flight: dict | None, runs: dict) -> str:
+    """Issue 8's targets: the flight's generation time and the VO on the cpu paper flight (better than ORB-SLAM2)."""
+    rows: list[tuple[str, str, bool | None]] = []
+    if "flight" in runs:
+        rows.append(("python -m xview.sim.flight dataset=cpu flight=paper ≤ 10 min", f"{runs['flight']['wall_s'] / 60:.1f} min", runs["flight"]["wall_s"] <= 600))
+    vo = (flight or {}).get("results", {}).get("vo")
+    if vo:
+        cam = flight.get("camera") or {}
+        where = f" ({cam['width_px']}x{cam['height_px']} px frames)" if cam else ""
+        rows += [
+            (f"VO position RMSE ≤ 5 % of the trajectory{where} (aim ≤ 2 %; ORB-SLAM2 5.5 %)", f"{vo['position_rmse_pct']:.2f} %", vo["position_rmse_pct"] <= 5),
+            ("VO heading RMSE ≤ 3° (ORB-SLAM2 3.2°)", f"{vo['heading_rmse_deg']:.2f}°", vo["heading_rmse_deg"] <= 3),
+            ("VO tilt RMSE ≤ 5° (ORB-SLAM2 10.9°)", f"{vo['tilt_rmse_deg']:.2f}°", vo["tilt_rmse_deg"] <= 5),
+            ("VO frames lost", str(flight.get("vo_lost_frames", "—")), None),
+        ]
+    lines = ["## Targets (issue 8)", "", "Frames per second and the real-time factor: `make bench-vo`.", "", "| target | measured | |", "|---|---|---|"]
+    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows]
     return "\n".join(lines)
 
 
