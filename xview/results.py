@@ -177,8 +177,8 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     lines += [targets_markdown(ev, flight, runs), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
-        lines.append(f"| {name} | `{r['command'].replace(str(ROOT) + os.sep, '')}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']} |")
-    text = "\n".join(lines) + "\n"
+        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']} |")
+    text = ("\n".join(lines) + "\n").replace(str(ROOT) + os.sep, "")  # paths relative to the repository
     tmp = doc.with_suffix(".tmp")
     tmp.write_text(text)
     tmp.replace(doc)
