@@ -28,6 +28,7 @@ fusion:                    # SPEC §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
+  increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading corrections steer the travel too
   gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
 vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only

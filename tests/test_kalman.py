@@ -113,3 +113,47 @@ def test_wrong_shapes_raise_naming_the_input():
     with pytest.raises(ValueError, match="x0"):
         PoseKalman(np.zeros(5), np.eye(6))
     np.testing.assert_array_equal(kf.state, np.zeros(6))  # nothing was applied
+
+
+def _yawed_vo_flight(drift_deg: float):
+    """A curved flight and a VO that is exact but for a constant yaw of its frame about the start."""
+    from types import SimpleNamespace
+
+    from xview.vo.trajectory import VOTrajectory
+
+    n = 60
+    t = np.arange(n) / 20.0
+    heading = 10.0 + 1.5 * np.arange(n)  # a turn
+    tilt = 20.0 + 5.0 * np.sin(np.arange(n) / 9.0)
+    psi = np.radians(heading)
+    positions = np.cumsum(np.stack([np.sin(psi), np.cos(psi), 0.02 * np.ones(n)], 1) * 0.6, axis=0) + [100.0, 200.0, 150.0]
+    rotations = np.stack([rotation_wc(h, th) for h, th in zip(heading, tilt)])
+    a = np.radians(drift_deg)
+    yaw = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+    vo = VOTrajectory(positions=positions[0] + (positions - positions[0]) @ yaw.T, rotations=yaw @ rotations, lost=np.zeros(n, bool), keyframes=np.arange(n))
+    flight = SimpleNamespace(t=t, positions=positions, heading=heading, tilt=tilt, roll=np.zeros(n), meta={"rate_hz": 20.0})
+    return flight, vo
+
+
+def test_body_frame_increments_follow_the_filter_not_the_vo_frame():
+    """fusion.increments=body: a VO whose frame is yawed 40° still moves the filter along the true track
+    (the filter starts at the true pose); the paper's world-frame increments turn it by those 40°."""
+    from xview.flight_sim import fuse
+
+    flight, vo = _yawed_vo_flight(40.0)
+    fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0}
+    body, _ = fuse(flight, vo, None, {**fusion, "increments": "body"})
+    np.testing.assert_allclose(body[:, :3], flight.positions, atol=1e-6)
+    np.testing.assert_allclose(body[:, 3], flight.heading, atol=1e-6)
+    np.testing.assert_allclose(body[:, 4], flight.tilt, atol=1e-6)
+    world, _ = fuse(flight, vo, None, {**fusion, "increments": "world"})
+    assert np.abs(world[-1, :2] - flight.positions[-1, :2]).max() > 10.0  # ~36 m of travel, turned by 40°
+
+
+def test_unknown_increment_frame_is_a_config_error():
+    from xview.errors import ConfigError
+    from xview.flight_sim import fuse
+
+    flight, vo = _yawed_vo_flight(0.0)
+    with pytest.raises(ConfigError, match="fusion.increments='camera'"):
+        fuse(flight, vo, None, {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, "increments": "camera"})

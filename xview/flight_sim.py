@@ -164,12 +164,28 @@ def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: s
     return [f"oracle.{k}={m[f'{k}_mean']:.3f}" for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")]
 
 
+#: ``fusion.increments``: the frame the VO increments are applied in (:func:`fuse`).
+INCREMENT_FRAMES = ("world", "body")
+
+
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
 
+    ``fusion.increments`` says in which frame the VO's increments enter the
+    filter: ``world`` (the paper, SPEC §6: ``p += Δp_VO``, ``R ← ΔR_VO·R``, both
+    in the VO's world frame, so a VO whose heading has drifted moves the
+    filter in its own drifted direction whatever the corrections say), or
+    ``body`` (beyond the paper: the VO's motion in its own camera frame,
+    re-expressed in the filter's orientation, ``p += R̂·R_VOᵀ·Δp_VO`` and
+    ``R̂ ← R̂·(R_VOᵀ·R'_VO)``, so a corrected heading also corrects the
+    direction of travel).
+
     Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics.
     """
+    frame = fusion.get("increments", "world")
+    if frame not in INCREMENT_FRAMES:
+        raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
     delta_p, delta_r = vo.increments()
     x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
     kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
@@ -179,7 +195,11 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     states[0] = kf.state
     corrections, latency = 0, 0.0
     for i in range(1, len(flight.t)):
-        kf.predict(delta_p[i - 1], delta_r[i - 1])
+        dp, dr = delta_p[i - 1], delta_r[i - 1]
+        if frame == "body":  # c = R̂·R_VOᵀ maps the VO's world frame onto the filter's
+            c = G.rotation_wc(*kf.state[3:6]) @ vo.rotations[i - 1].T
+            dp, dr = c @ dp, c @ dr @ c.T
+        kf.predict(dp, dr)
         if corrector is not None and i % every == 0:
             t0 = time.perf_counter()
             estimate = corrector(flight, i, kf.state)

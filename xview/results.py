@@ -13,7 +13,8 @@ and every target of the issue marked met or missed with its number.
 Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
 train_paper_<role> (the paper's recipes at the same budget), evaluate,
-evaluate_paper, simulate, simulate_paper_vo.
+evaluate_paper, simulate, simulate_paper_vo, simulate_body and
+simulate_paper_vo_body (``fusion.increments=body``).
 """
 
 from __future__ import annotations
@@ -115,6 +116,13 @@ def run(dataset: str, only: set[str] | None) -> None:
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         r.step("simulate_paper_vo", ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, "+vo.params.window=0", f"hydra.run.dir={r.out / 'flight_paper_vo'}"], r.out / "flight_paper_vo" / "table_ii.json")
+    for name, vo_args in (("simulate_body", []), ("simulate_paper_vo_body", ["+vo.params.window=0"])):  # beyond the paper: VO increments in the body frame
+        if want(name):
+            from xview.flight_sim import oracle_overrides
+
+            oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
+            run_dir = r.out / name.replace("simulate", "flight")
+            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *vo_args, "fusion.increments=body", f"hydra.run.dir={run_dir}"], run_dir / "table_ii.json")
 
 
 # ----------------------------------------------------------------------------
@@ -174,6 +182,18 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             _demote(table_ii_markdown(paper_vo)).split("\n", 1)[1],
             "",
         ]
+    for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
+        body = _load(out / name / "table_ii.json")
+        if body:
+            lines += [
+                f"### Table II, VO increments in the body frame (`fusion.increments=body`), {what}",
+                "",
+                "Beyond the paper: the VO's motion in its own camera frame, re-expressed in the filter's orientation, "
+                "so that a corrected heading also corrects the direction of travel (the paper's filter moves along the VO's drifted frame).",
+                "",
+                _demote(table_ii_markdown(body)).split("\n", 1)[1],
+                "",
+            ]
     lines += [targets_markdown(ev, flight, runs), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
