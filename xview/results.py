@@ -174,14 +174,19 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     paper_vo = _load(out / "flight_paper_vo" / "table_ii.json")
     if paper_vo:
         lines += [
-            "### Table II with a VO that drifts like the paper's",
+            "### Table II with a VO that drifts",
             "",
-            "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`): "
-            "a drift of the order of the paper's ORB-SLAM2, where the corrections have something to correct.",
+            "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`), "
+            f"which drifts by {paper_vo['results']['vo']['position_rmse_pct']:.1f} % (the paper's ORB-SLAM2: 5.5 %), so the corrections have something to correct. "
+            "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction: even the oracle only halves the drift.",
             "",
             _demote(table_ii_markdown(paper_vo)).split("\n", 1)[1],
             "",
         ]
+        png = out / "flight_paper_vo" / "trajectories.png"
+        if png.exists():
+            shutil.copy(png, assets / "flight_paper_vo_trajectories.png")
+            lines += ["![flight trajectories, paper-like VO](results/flight_paper_vo_trajectories.png)", ""]
     for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
         body = _load(out / name / "table_ii.json")
         if body:
