@@ -9,7 +9,9 @@
    anti-aliased rendering, PNG encoding and atomic writes, labels.
 3. Warps the same views with bare ``cv2.warpPerspective`` (UAV, flat ground,
    bilinear, no anti-aliasing) and ``cv2.warpAffine`` (satellite), in memory.
-4. Renders flight frames at a real camera's resolution (``--flight-px``,
+4. Renders the dataset's own views of the train world in memory with each
+   engine (the renderer alone: no world loading, PNG encoding or writes).
+5. Renders flight frames at a real camera's resolution (``--flight-px``,
    512 by default) over the same world with each engine.
 
 Prints pairs/s and pixels/s per worker for each, the ratio of the engines,
@@ -97,6 +99,7 @@ def main() -> None:
             cv2.warpAffine(w.map_rgb, m, (size, size), flags=cv2.INTER_LINEAR)
         t_warp = time.perf_counter() - t0
         flight = _flight_frames(worlds[spec.worlds_by_split["test"][0]], rows, cam.hfov_deg, args.flight_px, args.flight_frames)
+        views = _dataset_views(worlds[spec.worlds_by_split["train"][0]], rows, cam, side, size)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     warp_rate = len(rows) / t_warp
@@ -107,6 +110,9 @@ def main() -> None:
         print(f"generation ({engine:5s}), pairs written to disk: {rate:8.1f} pairs/s  ({args.workers} worker(s), {t_pairs[engine]:.1f} s); / bare warp {rate / warp_rate:.3f}")
     print(f"bare warpPerspective + warpAffine, memory:   {warp_rate:8.1f} pairs/s  (1 process)")
     print(f"ratio numba / numpy, dataset pairs:          {t_pairs['numpy'] / t_pairs['numba']:8.2f} x")
+    for engine in ENGINES:
+        print(f"dataset views rendered in memory ({engine:5s}): {views[engine]:8.1f} pairs/s  (UAV + satellite, no world loading or PNG encoding)")
+    print(f"ratio numba / numpy, dataset views:          {views['numba'] / views['numpy']:8.2f} x")
     px = args.flight_px
     for engine in ENGINES:
         print(f"flight frames {px}x{px} ({engine:5s}):            {flight[engine]:8.2f} frames/s = {flight[engine] * px * px / 1e6:.2f} Mpx/s per worker")
@@ -125,6 +131,24 @@ def _flight_frames(world: World, rows: list, hfov_deg: float, size: int, n: int)
         t0 = time.perf_counter()
         for v in views:
             r.uav(np.array([float(v["x"]), float(v["y"]), float(v["z"])]), float(v["heading_deg"]), float(v["tilt_deg"]))
+        out[engine] = len(views) / (time.perf_counter() - t0)
+    return out
+
+
+def _dataset_views(world: World, rows: list, cam, side_m: float, size: int) -> dict[str, float]:
+    """Pairs/s of each engine rendering the dataset's own views of ``world`` (UAV + satellite), in memory, one process."""
+    from xview.sim.render import Renderer
+
+    views = [r for r in rows if r["city"] == world.name]
+    out = {}
+    for engine in ENGINES:
+        r = Renderer(world, cam, engine=engine)
+        r.uav(np.array([float(views[0]["x"]), float(views[0]["y"]), float(views[0]["z"])]), float(views[0]["heading_deg"]), float(views[0]["tilt_deg"]))  # compile / warm up
+        r.satellite(np.array([float(views[0]["sat_x"]), float(views[0]["sat_y"])]), side_m, size)
+        t0 = time.perf_counter()
+        for v in views:
+            r.uav(np.array([float(v["x"]), float(v["y"]), float(v["z"])]), float(v["heading_deg"]), float(v["tilt_deg"]))
+            r.satellite(np.array([float(v["sat_x"]), float(v["sat_y"])]), side_m, size)
         out[engine] = len(views) / (time.perf_counter() - t0)
     return out
 
