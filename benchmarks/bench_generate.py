@@ -127,12 +127,17 @@ def _flight_frames(world: World, rows: list, hfov_deg: float, size: int, n: int)
     out = {}
     for engine in ENGINES:
         r = Renderer(world, Camera(hfov_deg, size, size), engine=engine)
-        r.uav(np.array([float(views[0]["x"]), float(views[0]["y"]), float(views[0]["z"])]), float(views[0]["heading_deg"]), float(views[0]["tilt_deg"]))  # compile / warm up
+        r.uav(*_view(views[0]))  # compile / warm up
         t0 = time.perf_counter()
         for v in views:
-            r.uav(np.array([float(v["x"]), float(v["y"]), float(v["z"])]), float(v["heading_deg"]), float(v["tilt_deg"]))
+            r.uav(*_view(v))
         out[engine] = len(views) / (time.perf_counter() - t0)
     return out
+
+
+def _view(row: dict) -> tuple[np.ndarray, float, float]:
+    """A labels.csv row's camera: position (3,), heading and tilt (°)."""
+    return np.array([float(row["x"]), float(row["y"]), float(row["z"])]), float(row["heading_deg"]), float(row["tilt_deg"])
 
 
 def _dataset_views(world: World, rows: list, cam, side_m: float, size: int) -> dict[str, float]:
@@ -143,11 +148,11 @@ def _dataset_views(world: World, rows: list, cam, side_m: float, size: int) -> d
     out = {}
     for engine in ENGINES:
         r = Renderer(world, cam, engine=engine)
-        r.uav(np.array([float(views[0]["x"]), float(views[0]["y"]), float(views[0]["z"])]), float(views[0]["heading_deg"]), float(views[0]["tilt_deg"]))  # compile / warm up
+        r.uav(*_view(views[0]))  # compile / warm up
         r.satellite(np.array([float(views[0]["sat_x"]), float(views[0]["sat_y"])]), side_m, size)
         t0 = time.perf_counter()
         for v in views:
-            r.uav(np.array([float(v["x"]), float(v["y"]), float(v["z"])]), float(v["heading_deg"]), float(v["tilt_deg"]))
+            r.uav(*_view(v))
             r.satellite(np.array([float(v["sat_x"]), float(v["sat_y"])]), side_m, size)
         out[engine] = len(views) / (time.perf_counter() - t0)
     return out

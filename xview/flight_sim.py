@@ -23,7 +23,7 @@ from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase
 from xview.geoloc_math import GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
-from xview.kalman import PoseKalman
+from xview.kalman import INCREMENT_FRAMES, PoseKalman
 from xview.models.base import load_checkpoint
 from xview.models.slots import SLOT_CLASSES
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
@@ -164,10 +164,6 @@ def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: s
     return [f"oracle.{k}={m[f'{k}_mean']:.3f}" for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")]
 
 
-#: ``fusion.increments``: the frame the VO increments are applied in (:func:`fuse`).
-INCREMENT_FRAMES = ("world", "body")
-
-
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
     """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
@@ -177,8 +173,8 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     in the VO's world frame, so a VO whose heading has drifted moves the
     filter in its own drifted direction whatever the corrections say), or
     ``body`` (beyond the paper: the VO's motion in its own camera frame,
-    re-expressed in the filter's orientation, ``p += R̂·R_VOᵀ·Δp_VO`` and
-    ``R̂ ← R̂·(R_VOᵀ·R'_VO)``, so a corrected heading also corrects the
+    re-expressed in the filter's orientation (``p += R̂·R_VOᵀ·Δp_VO``,
+    ``R̂ ← R̂·R_VOᵀ·R'_VO``: :meth:`PoseKalman.predict` with ``frame="body"``), so a corrected heading also corrects the
     direction of travel).
 
     Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics.
@@ -186,7 +182,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     frame = fusion.get("increments", "world")
     if frame not in INCREMENT_FRAMES:
         raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
-    delta_p, delta_r = vo.increments()
+    delta_p, delta_r = vo.increments(frame)
     x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
     kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
     rate = float(flight.meta["rate_hz"])
@@ -195,11 +191,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     states[0] = kf.state
     corrections, latency = 0, 0.0
     for i in range(1, len(flight.t)):
-        dp, dr = delta_p[i - 1], delta_r[i - 1]
-        if frame == "body":  # c = R̂·R_VOᵀ maps the VO's world frame onto the filter's
-            c = G.rotation_wc(*kf.state[3:6]) @ vo.rotations[i - 1].T
-            dp, dr = c @ dp, c @ dr @ c.T
-        kf.predict(dp, dr)
+        kf.predict(delta_p[i - 1], delta_r[i - 1], frame)
         if corrector is not None and i % every == 0:
             t0 = time.perf_counter()
             estimate = corrector(flight, i, kf.state)

@@ -28,6 +28,9 @@ ROLL = 5
 #: Default process noise variance per predict step (paper: Q = diag(0.01 × 6)), m² and deg².
 DEFAULT_PROCESS_NOISE = 0.01
 
+#: Frames a VO increment can be given in (:meth:`PoseKalman.predict`).
+INCREMENT_FRAMES = ("world", "body")
+
 #: Tolerance of the rotation check on ΔR (VO output may be float32).
 _ROTATION_TOL = 1e-5
 
@@ -82,14 +85,20 @@ class PoseKalman:
         x = self.state
         return x[:3], float(x[HEADING]), float(x[TILT]), float(x[ROLL])
 
-    def predict(self, delta_p: ArrayLike, delta_r: ArrayLike) -> None:
-        """Apply one VO increment: ``p += Δp``, ``R ← ΔR · R(ψ, θ, φ)``, ``P += Q``.
+    def predict(self, delta_p: ArrayLike, delta_r: ArrayLike, frame: str = "world") -> None:
+        """Apply one VO increment, ``P += Q``.
+
+        ``frame="world"`` (the paper): ``p += Δp``, ``R ← ΔR · R(ψ, θ, φ)``.
+        ``frame="body"``: the increment is in the camera's frame and follows the
+        filter's orientation, ``p += R·Δp``, ``R ← R · ΔR``.
 
         Args:
-            delta_p: (3,) position increment, metres, world frame.
-            delta_r: (3, 3) world-frame rotation increment (``R_{k+1} = ΔR · R_k``
-                on camera-to-world rotations).
+            delta_p: (3,) position increment, metres.
+            delta_r: (3, 3) rotation increment on camera-to-world rotations.
+            frame: ``world`` or ``body`` (:meth:`VOTrajectory.increments`).
         """
+        if frame not in INCREMENT_FRAMES:
+            raise ValueError(f"frame={frame!r}: use one of {INCREMENT_FRAMES}")
         delta_p = _vector("delta_p", delta_p, 3)
         delta_r = np.asarray(delta_r, dtype=np.float64)
         if delta_r.shape != (3, 3):
@@ -97,7 +106,11 @@ class PoseKalman:
         if not (np.allclose(delta_r @ delta_r.T, np.eye(3), atol=_ROTATION_TOL) and np.linalg.det(delta_r) > 0):
             raise ValueError("delta_r must be a rotation matrix (orthonormal, det +1)")
         x = self._kf.x[:, 0]
-        r_new = delta_r @ rotation_wc(x[HEADING], x[TILT], x[ROLL])
+        r = rotation_wc(x[HEADING], x[TILT], x[ROLL])
+        if frame == "body":
+            delta_p, r_new = r @ delta_p, r @ delta_r
+        else:
+            r_new = delta_r @ r
         angles = np.array(heading_tilt_roll(r_new), dtype=np.float64)
         self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
         self._kf.predict()  # F = I: x unchanged, P = P + Q

@@ -106,23 +106,24 @@ def run(dataset: str, only: set[str] | None) -> None:
         r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / "evaluate" / "metrics.json")
     if want("evaluate_paper"):
         r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / "evaluate_paper" / "metrics.json")
-    if want("simulate"):
-        from xview.flight_sim import oracle_overrides
-
-        oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")  # the oracle row at the cpu_ hybrid's validation errors
-        r.step("simulate", ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, f"hydra.run.dir={r.out / 'flight'}"], r.out / "flight" / "table_ii.json")
-    if want("simulate_paper_vo"):  # the same, with a VO that drifts like the paper's ORB-SLAM2 (no local bundle adjustment)
+    # Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors, under
+    # the VO with and without its local bundle adjustment (a VO that drifts), the VO increments in the paper's
+    # world frame and in the body frame (beyond the paper).
+    flights = {
+        "simulate": ("flight", []),
+        "simulate_paper_vo": ("flight_paper_vo", ["+vo.params.window=0"]),
+        "simulate_body": ("flight_body", ["fusion.increments=body"]),
+        "simulate_paper_vo_body": ("flight_paper_vo_body", ["+vo.params.window=0", "fusion.increments=body"]),
+    }
+    wanted = [name for name in flights if want(name)]
+    if wanted:
         from xview.flight_sim import oracle_overrides
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
-        r.step("simulate_paper_vo", ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, "+vo.params.window=0", f"hydra.run.dir={r.out / 'flight_paper_vo'}"], r.out / "flight_paper_vo" / "table_ii.json")
-    for name, vo_args in (("simulate_body", []), ("simulate_paper_vo_body", ["+vo.params.window=0"])):  # beyond the paper: VO increments in the body frame
-        if want(name):
-            from xview.flight_sim import oracle_overrides
-
-            oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
-            run_dir = r.out / name.replace("simulate", "flight")
-            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *vo_args, "fusion.increments=body", f"hydra.run.dir={run_dir}"], run_dir / "table_ii.json")
+        for name in wanted:
+            folder, extra = flights[name]
+            run_dir = r.out / folder
+            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *extra, f"hydra.run.dir={run_dir}"], run_dir / "table_ii.json")
 
 
 # ----------------------------------------------------------------------------

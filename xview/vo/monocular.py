@@ -8,7 +8,6 @@ import cv2
 import numpy as np
 
 from xview.errors import ConfigError
-
 from xview.vo.initialisation import PlaneInitialiser, plane_points
 from xview.vo.keyframes import RESTART, WAIT, KeyframePolicy, keyframe_tracks
 from xview.vo.pose import PnPPose, Triangulator
@@ -153,6 +152,8 @@ class MonocularVO:
 
     def _refine(self, cur: Tracks, i: int, poses: dict, plane) -> None:
         """Record keyframe ``i``'s observations, mark its ground tracks, and adjust the window (:mod:`~xview.vo.refinement`)."""
+        if self.window < 2:  # no refinement: keep no map (it would only grow over the flight)
+            return
         m = self._map
         m.observe(i, cur.ids, cur.pts)
         ground = self.initialiser.inliers(cur.pts_kf, cur.pts)  # the plane's homography: roofs, with parallax, are outliers
@@ -160,8 +161,6 @@ class MonocularVO:
             m.ground.update(int(t) for t in cur.ids[ground])
         finite = np.isfinite(cur.xyz).all(1)
         m.landmarks.update({int(t): x for t, x in zip(cur.ids[finite], cur.xyz[finite])})
-        if self.window < 2:
-            return
         new_poses, new_points = self.refinement.adjust(poses, m.observations, m.landmarks, m.ground, plane)
         poses.update(new_poses)
         m.landmarks.update(new_points)

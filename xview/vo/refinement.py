@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from xview.vo.trajectory import exp_so3, log_so3
+from xview.vo.trajectory import exp_so3
 
 Pose = tuple[np.ndarray, np.ndarray]
 
@@ -35,7 +35,7 @@ class WindowAdjustment:
         max_evaluations: cost evaluations per adjustment.
     """
 
-    def __init__(self, k: np.ndarray, window: int = 6, pixel_scale: float = 1.0, plane_sigma: float = 0.02, max_evaluations: int = 30):
+    def __init__(self, k: np.ndarray, window: int = 10, pixel_scale: float = 1.0, plane_sigma: float = 0.02, max_evaluations: int = 30):
         self.k, self.window, self.pixel_scale, self.plane_sigma, self.max_evaluations = k, window, pixel_scale, plane_sigma, max_evaluations
 
     def adjust(self, poses: dict[int, Pose], observations: dict[int, tuple[np.ndarray, np.ndarray]], landmarks: dict[int, np.ndarray], ground: set[int], plane: tuple[np.ndarray, float]) -> tuple[dict[int, Pose], dict[int, np.ndarray]]:
@@ -80,7 +80,7 @@ class WindowAdjustment:
         # Parameters: a rotation perturbation δ (R_cw = exp(δ)·R_cw,0) and the centre of each free keyframe, then the landmarks.
         r0 = np.stack([poses[f][1].T for f in frames])
         x0 = np.concatenate([np.concatenate([np.zeros(3), poses[f][0]]) for f in free] + [np.array([landmarks[t] for t in ids]).ravel()])
-        n_pose, n_obs, n_plane = 6 * len(free), len(obs_f), int(on_plane.sum())
+        n_pose, n_obs = 6 * len(free), len(obs_f)
         fx, fy, cx, cy = self.k[0, 0], self.k[1, 1], self.k[0, 2], self.k[1, 2]
         w_plane = self.pixel_scale / (self.plane_sigma * height)
         moving = obs_f > 0
@@ -94,9 +94,8 @@ class WindowAdjustment:
 
         def project(x: np.ndarray):
             deltas, centres, r_cw, pts = unpack(x)
-            q = pts[obs_l] - centres[obs_f]
-            pc = np.einsum("nij,nj->ni", r_cw[obs_f], q)
-            return deltas, r_cw, pts, q, pc, np.maximum(pc[:, 2], 1e-6)
+            pc = np.einsum("nij,nj->ni", r_cw[obs_f], pts[obs_l] - centres[obs_f])
+            return deltas, r_cw, pts, pc, np.maximum(pc[:, 2], 1e-6)
 
         n_free = len(free)
         # Each landmark's observations, padded: (L, W) indices into the observations (−1: none).
@@ -104,7 +103,7 @@ class WindowAdjustment:
         by_point[obs_l, obs_f] = np.arange(n_obs)
 
         def evaluate(x: np.ndarray, with_jacobian: bool):
-            deltas, r_cw, pts, _, pc, z = project(x)
+            deltas, r_cw, pts, pc, z = project(x)
             r = np.column_stack([fx * pc[:, 0] / z + cx - obs_uv[:, 0], fy * pc[:, 1] / z + cy - obs_uv[:, 1]])
             plane_r = (pts[plane_idx] @ n - d) * w_plane
             if not with_jacobian:

@@ -28,16 +28,20 @@ class VOTrajectory:
     lost: np.ndarray
     keyframes: np.ndarray
 
-    def increments(self) -> tuple[np.ndarray, np.ndarray]:
-        """Frame-to-frame increments in the trajectory's frame (SPEC §6).
+    def increments(self, frame: str = "world") -> tuple[np.ndarray, np.ndarray]:
+        """Frame-to-frame increments (SPEC §6), in the trajectory's frame or in the camera's.
 
-        Returns:
-            ``delta_p`` (N−1, 3) with ``p[k+1] = p[k] + delta_p[k]`` and
-            ``delta_r`` (N−1, 3, 3) with ``R[k+1] = delta_r[k] @ R[k]``.
+        Returns, for ``frame="world"``: ``delta_p`` (N−1, 3) with
+        ``p[k+1] = p[k] + delta_p[k]`` and ``delta_r`` (N−1, 3, 3) with
+        ``R[k+1] = delta_r[k] @ R[k]``; for ``frame="body"``: the same motion in
+        camera k's frame, ``p[k+1] = p[k] + R[k] @ delta_p[k]`` and
+        ``R[k+1] = R[k] @ delta_r[k]``.
         """
         delta_p = np.diff(self.positions, axis=0)
-        delta_r = self.rotations[1:] @ np.swapaxes(self.rotations[:-1], -1, -2)
-        return delta_p, delta_r
+        r_t = np.swapaxes(self.rotations[:-1], -1, -2)
+        if frame == "body":
+            return np.einsum("nij,nj->ni", r_t, delta_p), r_t @ self.rotations[1:]
+        return delta_p, self.rotations[1:] @ r_t
 
 
 def log_so3(r: np.ndarray) -> np.ndarray:
