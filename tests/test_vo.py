@@ -10,7 +10,6 @@ within ~0.6 m; with 6 or 16 bad frames at frame 100: 1.2 % and 1.6 %.
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 
@@ -140,7 +139,7 @@ def test_noise_model_vo_drifts(flight):
 def test_window_adjustment_recovers_perturbed_keyframes():
     """Exact observations of ground points from five keyframes; perturbed poses and points come back to the truth."""
     from xview.vo.refinement import WindowAdjustment
-    from xview.vo.trajectory import exp_so3
+    from xview.vo.trajectory import exp_so3, log_so3
 
     rng = np.random.default_rng(0)
     k = G.intrinsics(60.0, 256, 256)
@@ -158,5 +157,5 @@ def test_window_adjustment_recovers_perturbed_keyframes():
     assert set(new_poses) == {1, 2, 3, 4}  # the oldest keyframe holds the frame
     for f, (c, r) in new_poses.items():
         assert np.linalg.norm(c - truth[f][0]) < 0.05
-        assert np.degrees(np.linalg.norm(cv2.Rodrigues(r @ truth[f][1].T)[0])) < 0.02
+        assert np.degrees(np.linalg.norm(log_so3(r @ truth[f][1].T))) < 0.02
     assert np.median([np.linalg.norm(new_points[i] - points[i]) for i in new_points]) < 0.05
