@@ -198,6 +198,42 @@ def test_the_two_engines_render_the_same_views():
     assert np.abs(sa - sb).max() <= 2.0
 
 
+def test_rays_start_at_the_views_top_without_changing_a_hit():
+    """The numba engine starts each ray at the DSM maximum under the view (not the world's tallest roof): the same hits."""
+    from xview.sim import render as R
+    from xview.sim.render_kernels import march
+
+    # A 60 m tower far outside the view, low houses inside it.
+    houses = [(-40.0, -25.0, 40.0, 55.0, 8.0), (10.0, 30.0, 60.0, 75.0, 12.0), (-5.0, 5.0, 20.0, 30.0, 6.0)]
+    world = textured_world(buildings=[*houses, (-190.0, -170.0, -190.0, -170.0, 60.0)])
+    r = Renderer(world, CAM)
+    position, heading, tilt = np.array([0.0, -30.0, 120.0]), 10.0, 30.0
+    r_wc = G.rotation_wc(heading, tilt)
+    top = r._view_top(position, G.pixel_rays(r._corners, r_wc, CAM.k))
+    assert 12.0 <= top < 60.0  # the houses bound the view, the tower does not
+    bounds, shifts = r._block_bounds
+    w = world
+    args = (CAM.height_px, CAM.width_px, r.dsm, bounds, shifts, w.x0_m, w.y0_m, w.gsd_m)
+    rest = (R._COARSE_STEP_M, R._FINE_STEPS, R._BISECTIONS, R._WALL_DEPTH_M)
+    u_top, v_top, wall_top = march(position, r_wc, CAM.k, *args, top, *rest)
+    u_max, v_max, wall_max = march(position, r_wc, CAM.k, *args, r.h_max, *rest)
+    miss = np.hypot(u_top - u_max, v_top - v_max)
+    assert np.percentile(miss, 99.5) < 0.05 and ((wall_top > 0) == (wall_max > 0)).mean() > 0.995
+    assert (wall_top > 0).any()  # the view does see walls
+
+
+def test_satellite_grid_is_the_per_pixel_filter():
+    """A north-up crop has one footprint everywhere: the numba engine's two-level remap equals its per-pixel filter."""
+    world = textured_world()
+    r = Renderer(world, CAM)
+    for side_m, size in ((200.0, 96), (150.0, 40), (48.0, 96)):  # level 2.06 and 2.9 (trilinear), and magnified
+        u, v = r.satellite_axes(np.array([5.0, -8.0]), side_m, size)
+        grid = r.map.sample_grid(u, v)
+        per_pixel = r.map.sample(*np.meshgrid(u, v))
+        assert grid.shape == (size, size, 4)
+        assert np.abs(grid - per_pixel).max() <= 1.0  # cv2.remap rounds each level to a grey level
+
+
 def test_unknown_engine_is_refused():
     with pytest.raises(ValueError, match="render.engine"):
         Renderer(textured_world(size_px=64), CAM, engine="cuda")

@@ -76,7 +76,7 @@ def satellite_raster(world_json: Path, step_m: float) -> SatelliteRaster:
     ys = y0 - (np.arange(rows) + 0.5) * step_m
     u_cols = world.to_pixel(np.stack([xs, np.zeros_like(xs)], -1))[:, 0]
     v_rows = world.to_pixel(np.stack([np.zeros_like(ys), ys], -1))[:, 1]
-    rgba = renderer.map.sample(*np.meshgrid(u_cols, v_rows), True)  # the filter of Renderer.satellite at this scale
+    rgba = renderer.map.sample_grid(u_cols, v_rows)  # the filter of Renderer.satellite at this scale
     rgb = np.clip(rgba[..., :3] + 0.5, 0, 255).astype(np.uint8)
     valid = rgba[..., 3] >= 254.5
     write_image(png, np.dstack([rgb, valid.astype(np.uint8) * 255]))

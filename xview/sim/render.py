@@ -38,6 +38,7 @@ _ANISO_TAPS = 4
 #: A hit whose ray is this far below the DSM top is on a wall, metres.
 _WALL_DEPTH_M = 0.5
 _STOREY_M = 3.5
+assert _FINE_STEPS >= 4 and _FINE_STEPS & (_FINE_STEPS - 1) == 0, "the kernels' alignment tests need a power of two"
 ENGINES = ("numba", "numpy")
 
 
@@ -101,14 +102,15 @@ class Texture:
         Returns:
             (H, W, 4) float32: RGB in [0, 255] and alpha (255 = all data).
         """
-        u = u.astype(np.float32)
-        v = v.astype(np.float32)
+        u = u.astype(np.float32, copy=False)
+        v = v.astype(np.float32, copy=False)
         if not antialias:
             return self._remap(0, u, v)
         if self.engine == "numba":
             from xview.sim.render_kernels import sample
 
-            return sample(*self.packed, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS)
+            data, offsets, heights, widths = self.packed
+            return sample(data.view(np.uint32), offsets, heights, widths, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS)
         major, minor, axis_u, axis_v = _footprint(u, v)
         taps = np.where(major > 2.0 * minor, _ANISO_TAPS, 1)
         lod = np.log2(np.maximum(np.maximum(major / taps, minor), 1.0)).astype(np.float32)
@@ -127,6 +129,30 @@ class Texture:
                     continue
                 out += (weight / _ANISO_TAPS)[..., None] * self._remap(int(level), ut, vt)
         return out
+
+    def sample_grid(self, u_cols: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
+        """Anti-aliased samples on an axis-aligned grid of one spacing (a north-up crop): (rows, cols, 4) float32.
+
+        ``u_cols`` and ``v_rows`` are the raster coordinates of the grid's
+        columns and rows. What :meth:`sample` gives on their mesh; the numba
+        engine takes the short way there: every pixel of such a grid has the
+        same round footprint, so the filter is one trilinear sample between
+        two pyramid levels, i.e. two ``cv2.remap`` calls and a blend. (The
+        numpy reference keeps its per-pixel path, which this is tested against.)
+        """
+        u, v = np.meshgrid(np.asarray(u_cols, np.float32), np.asarray(v_rows, np.float32))
+        steps = np.abs(np.concatenate([np.diff(u_cols), np.diff(v_rows)]))
+        if self.engine == "numpy" or steps.size < 2 or steps.max() - steps.min() > 1e-6 * steps.max():
+            return self.sample(u, v)
+        lod = min(math.log2(max(float(steps.mean()), 1.0)), len(self.levels) - 1.0)
+        base = int(math.floor(lod))
+        frac = np.float32(lod - base)
+        s = np.float32(0.5**base)
+        out = cv2.remap(self.levels[base], u * s, v * s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        if base + 1 < len(self.levels) and frac > 0:
+            nxt = cv2.remap(self.levels[base + 1], u * (s / 2), v * (s / 2), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            return cv2.addWeighted(out, float(1 - frac), nxt, float(frac), 0.0, dtype=cv2.CV_32F)
+        return out.astype(np.float32)
 
     def _remap(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         s = np.float32(0.5**level)
@@ -165,15 +191,26 @@ class Renderer:
         self.camera = camera
         self.antialias = antialias
         self.engine = engine
-        self.earth = Texture(world.earth_rgb, world.valid, engine)
-        self.map = Texture(world.map_rgb, world.valid, engine)
         self.dsm = np.ascontiguousarray(self.world.dsm_m, dtype=np.float32)
         self.h_max = float(self.dsm.max()) if self.dsm.size else 0.0
-        if self.h_max > 0:
-            # Max of the DSM within half a coarse segment of every pixel: a ray
-            # segment above this bound cannot meet a surface (square kernel ⊇ disc).
-            r = int(math.ceil(0.5 * _COARSE_STEP_M / world.gsd_m)) + 1
-            self.dsm_bound = cv2.dilate(self.dsm, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
+
+    # The pyramids and bounds are built on first use: a flight renders UAV views only, a crop satellite views only.
+    @cached_property
+    def earth(self) -> Texture:
+        return Texture(self.world.earth_rgb, self.world.valid, self.engine)
+
+    @cached_property
+    def map(self) -> Texture:
+        return Texture(self.world.map_rgb, self.world.valid, self.engine)
+
+    @cached_property
+    def dsm_bound(self) -> np.ndarray:
+        """The reference's bound: the DSM maximum within half a coarse segment of every pixel (square kernel ⊇ disc).
+
+        A ray segment above it cannot meet a surface.
+        """
+        r = int(math.ceil(0.5 * _COARSE_STEP_M / self.world.gsd_m)) + 1
+        return cv2.dilate(self.dsm, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
 
     # -- UAV ------------------------------------------------------------------
     def uav_coords(self, position: np.ndarray, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0):
@@ -187,8 +224,8 @@ class Renderer:
         position = np.asarray(position, dtype=np.float64)
         r_wc = G.rotation_wc(heading_deg, tilt_deg, roll_deg)
         shape = (self.camera.height_px, self.camera.width_px)
-        corners = np.array([[0.0, 0.0], [shape[1] - 1.0, 0.0], [0.0, shape[0] - 1.0], [shape[1] - 1.0, shape[0] - 1.0]])
-        if (G.pixel_rays(corners, r_wc, self.camera.k)[:, 2] >= 0).any():  # a ray's z is affine in the pixel: extreme at a corner
+        corner_rays = G.pixel_rays(self._corners, r_wc, self.camera.k)
+        if (corner_rays[:, 2] >= 0).any():  # a ray's z is affine in the pixel: extreme at a corner
             raise ValueError(f"tilt {tilt_deg}°: part of the view looks above the horizon")
         if self.h_max > 0 and position[2] <= self.h_max:
             raise ValueError(f"UAV altitude {position[2]:.1f} m is not above the tallest structure ({self.h_max:.1f} m)")
@@ -197,7 +234,8 @@ class Renderer:
 
             w = self.world
             bounds, sizes = self._block_bounds
-            return march(position, r_wc, self.camera.k, shape[0], shape[1], self.dsm, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, self.h_max, _COARSE_STEP_M, _FINE_STEPS, _BISECTIONS, _WALL_DEPTH_M)
+            top = self._view_top(position, corner_rays) if self.h_max > 0 else 0.0
+            return march(position, r_wc, self.camera.k, shape[0], shape[1], self.dsm, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _BISECTIONS, _WALL_DEPTH_M)
         d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
         if self.h_max <= 0:
             t = -position[2] / d[:, 2]
@@ -216,6 +254,30 @@ class Renderer:
         # Blocks of 2**shift pixels, at least half the length each level skips (larger blocks only skip less).
         shifts = tuple(max(0, math.ceil(math.log2(max(1.0, 0.5 * length / self.world.gsd_m)))) for length in (4 * _COARSE_STEP_M, _COARSE_STEP_M, _COARSE_STEP_M / 4))
         return tuple(block_bounds(self.dsm, s) for s in shifts), shifts
+
+    @cached_property
+    def _corners(self) -> np.ndarray:
+        """The centres of the view's corner pixels (4, 2)."""
+        w, h = self.camera.width_px - 1.0, self.camera.height_px - 1.0
+        return np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
+
+    def _view_top(self, position: np.ndarray, corner_rays: np.ndarray) -> float:
+        """The highest DSM top this view's rays can meet: the DSM maximum under the view's frustum between the ground and ``h_max``.
+
+        That part of the frustum is the convex hull of where the four corner
+        rays cross the planes z = 0 and z = ``h_max`` (the camera is above
+        both), so its bounding box, widened to whole blocks of the coarsest
+        block bounds (dilated by a block), holds every point a ray can meet.
+        The numba engine starts each ray there, not at the world's tallest roof.
+        """
+        d = corner_rays
+        t = np.concatenate([-position[2] / d[:, 2], (self.h_max - position[2]) / d[:, 2]])
+        xy = position[:2] + t[:, None] * np.concatenate([d, d])[:, :2]
+        uv = self.world.to_pixel(xy) + 0.5  # pixel corners at integers, as the kernels index
+        (coarse, *_), (shift, *_) = self._block_bounds
+        lo = np.clip((np.floor(uv.min(0)).astype(np.int64) - 1) >> shift, 0, np.array(coarse.shape[::-1]) - 1)
+        hi = np.clip((np.floor(uv.max(0)).astype(np.int64) + 1) >> shift, 0, np.array(coarse.shape[::-1]) - 1)
+        return min(self.h_max, float(coarse[lo[1] : hi[1] + 1, lo[0] : hi[0] + 1].max()))
 
     def _segments(self, c: np.ndarray, d: np.ndarray) -> int:
         """How many coarse segments of ≤ ``_COARSE_STEP_M`` cover the longest ray from the DSM top to the ground."""
@@ -290,28 +352,39 @@ class Renderer:
         """
         u, v, wall = self.uav_coords(position, heading_deg, tilt_deg, roll_deg)
         rgba = self.earth.sample(u, v, self.antialias)
+        if noise_std > 0 and rng is None:
+            raise ValueError("sensor noise needs a random generator (rng)")
+        if self.engine == "numba":
+            from xview.sim.render_kernels import finish
+
+            noise = rng.normal(0.0, noise_std, rgba.shape[:2] + (3,)).astype(np.float32) if noise_std > 0 else np.empty((0, 0, 3), np.float32)
+            img, alpha = finish(rgba, np.ascontiguousarray(wall, np.float64), noise, _STOREY_M)
+            return img, bool(alpha >= 254.5)
         rgb = rgba[..., :3]
         if (wall > 0).any():
             rgb = np.where((wall > 0)[..., None], _facade(rgb, wall), rgb)
         if noise_std > 0:
-            if rng is None:
-                raise ValueError("sensor noise needs a random generator (rng)")
             rgb = rgb + rng.normal(0.0, noise_std, rgb.shape).astype(np.float32)
         return _to_uint8(rgb), bool(rgba[..., 3].min() >= 254.5)
 
     # -- satellite --------------------------------------------------------------
-    def satellite_coords(self, center_xy: np.ndarray, side_m: float, size_px: int) -> tuple[np.ndarray, np.ndarray]:
-        """Raster coordinates (N, N) of a north-up crop of side ``side_m`` centred on ``center_xy``."""
+    def satellite_axes(self, center_xy: np.ndarray, side_m: float, size_px: int) -> tuple[np.ndarray, np.ndarray]:
+        """Raster coordinates of the columns (u, N) and rows (v, N) of a north-up crop of side ``side_m`` centred on ``center_xy``."""
         step = side_m / size_px
         offs = (np.arange(size_px) + 0.5) * step - side_m / 2.0
-        x, y = np.meshgrid(center_xy[0] + offs, center_xy[1] - offs)
-        uv = self.world.to_pixel(np.stack([x, y], -1))
-        return uv[..., 0], uv[..., 1]
+        u = self.world.to_pixel(np.stack([center_xy[0] + offs, np.zeros(size_px)], -1))[:, 0]
+        v = self.world.to_pixel(np.stack([np.zeros(size_px), center_xy[1] - offs], -1))[:, 1]
+        return u, v
+
+    def satellite_coords(self, center_xy: np.ndarray, side_m: float, size_px: int) -> tuple[np.ndarray, np.ndarray]:
+        """Raster coordinates (N, N) of a north-up crop of side ``side_m`` centred on ``center_xy``."""
+        u, v = np.meshgrid(*self.satellite_axes(center_xy, side_m, size_px))
+        return u, v
 
     def satellite(self, center_xy, side_m: float, size_px: int) -> tuple[np.ndarray, bool]:
         """The satellite image of a pair: (N, N, 3) uint8 map crop, and whether it is all valid data."""
-        u, v = self.satellite_coords(np.asarray(center_xy, dtype=np.float64), side_m, size_px)
-        rgba = self.map.sample(u, v, self.antialias)
+        u, v = self.satellite_axes(np.asarray(center_xy, dtype=np.float64), side_m, size_px)
+        rgba = self.map.sample_grid(u, v) if self.antialias else self.map.sample(*np.meshgrid(u, v), antialias=False)
         return _to_uint8(rgba[..., :3]), bool(rgba[..., 3].min() >= 254.5)
 
 

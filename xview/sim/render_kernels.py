@@ -12,6 +12,15 @@ differences, mip level and anisotropic taps) is the reference's, so the two
 engines agree to a fraction of a grey level (tests/test_render.py); the
 reference stays for that check and for the benchmark.
 
+Where the time went, and what took it out (``make bench-generate``): the
+march starts at the DSM maximum under the view, not the world's tallest roof
+(:meth:`Renderer._view_top`); alignment tests are bit masks, not integer
+divisions; two bisection rounds share three independent samples; the texels
+are read as one uint32 each; :func:`finish` shades, adds noise and rounds in
+one pass; and a north-up satellite crop, one footprint everywhere, is two
+``cv2.remap`` calls (:meth:`Texture.sample_grid`). Each change leaves the
+hits and colours as they were, up to rounding.
+
 The kernels are serial: generation and flights run one frame per worker
 process, so a worker is one core either way (and forked workers never
 inherit a thread pool).
@@ -27,17 +36,21 @@ import math
 import numpy as np
 from numba import njit
 
+#: LLVM may contract, reassociate and take reciprocals (~10 % here), but keeps NaN and inf semantics:
+#: none reach the kernels, and the finite-math flags would hide one that did.
+_FAST = {"contract", "reassoc", "nsz", "arcp"}
 
-@njit(inline="always")
+
+@njit(inline="always", fastmath=_FAST)
 def _at(field: np.ndarray, u: float, v: float, shift: int) -> float:
     """``field`` at raster pixel coordinates (u, v) (pixel corners at integers here), one cell per ``2**shift`` pixels, clamped."""
     h, w = field.shape
-    iu = min(max(int(math.floor(u)) >> shift, 0), w - 1)
-    iv = min(max(int(math.floor(v)) >> shift, 0), h - 1)
+    iu = min(max(int(u) >> shift, 0), w - 1)  # int() truncates: floor for u >= 0, and 0 or less (clamped to 0) below
+    iv = min(max(int(v) >> shift, 0), h - 1)
     return field[iv, iu]
 
 
-@njit(inline="always")
+@njit(inline="always", fastmath=_FAST)
 def _above(bound: np.ndarray, shift: int, i: int, span: int, t_top: float, step: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> bool:
     """Whether the ray's fine steps ``i … i + span`` end above ``bound`` at their midpoint (so meet nothing)."""
     t_mid = t_top + (i + 0.5 * span) * step
@@ -64,7 +77,7 @@ def block_bounds(dsm: np.ndarray, shift: int) -> np.ndarray:
     return cv2.dilate(blocks, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def march(
     centre: np.ndarray, r_wc: np.ndarray, k: np.ndarray, height: int, width: int,
     dsm: np.ndarray, bounds: tuple, shifts: tuple,
@@ -81,6 +94,7 @@ def march(
     end above ``bounds[0]``, ``[1]``, ``[2]`` (block maxima whose half side is
     at least half their length; ``shifts``: their blocks are ``2**shift`` pixels).
     Only the first quarter left is fine-sampled and its crossing bisected.
+    ``fine_steps`` is a power of two, at least 4 (the alignment tests are bit masks).
     """
     us = np.empty((height, width))
     vs = np.empty((height, width))
@@ -109,13 +123,14 @@ def march(
                 step = (t_gnd - t_top) / n_fine
                 i = 0  # fine steps done; the ray is at t_top + i·step
                 found = False
+                h_hit = 0.0
                 group = 4 * fine_steps
                 while i < n_fine and not found:
                     # Skip a group of four segments, a segment, or a quarter, the largest that cannot be hit.
-                    if i % group == 0 and i + group < n_fine and _above(coarse, coarse_px, i, group, t_top, step, cz, dz, u0, v0, du, dv):
+                    if i & (group - 1) == 0 and i + group < n_fine and _above(coarse, coarse_px, i, group, t_top, step, cz, dz, u0, v0, du, dv):
                         i += group
                         continue
-                    if i % fine_steps == 0 and i + fine_steps < n_fine and _above(fine, fine_px, i, fine_steps, t_top, step, cz, dz, u0, v0, du, dv):
+                    if i & (fine_steps - 1) == 0 and i + fine_steps < n_fine and _above(fine, fine_px, i, fine_steps, t_top, step, cz, dz, u0, v0, du, dv):
                         i += fine_steps
                         continue
                     if i + quarter < n_fine and _above(micro, micro_px, i, quarter, t_top, step, cz, dz, u0, v0, du, dv):
@@ -124,18 +139,35 @@ def march(
                     for _ in range(quarter):  # fine samples up to the end of this quarter
                         i += 1
                         ts = t_top + i * step
-                        if cz + ts * dz <= _at(dsm, u0 + ts * du, v0 + ts * dv, 0) + 1e-6 or i == n_fine:
+                        h_hit = _at(dsm, u0 + ts * du, v0 + ts * dv, 0)
+                        if cz + ts * dz <= h_hit + 1e-6 or i == n_fine:
                             lo, hi = ts - step, ts
-                            for _ in range(bisections):
+                            for _ in range(bisections // 2):  # two rounds at once: three independent samples, then the round-two pick
                                 m = 0.5 * (lo + hi)
-                                if cz + m * dz <= _at(dsm, u0 + m * du, v0 + m * dv, 0):
-                                    hi = m
+                                m_lo, m_hi = 0.5 * (lo + m), 0.5 * (m + hi)
+                                h_m = _at(dsm, u0 + m * du, v0 + m * dv, 0)
+                                h_lo = _at(dsm, u0 + m_lo * du, v0 + m_lo * dv, 0)
+                                h_hi = _at(dsm, u0 + m_hi * du, v0 + m_hi * dv, 0)
+                                if cz + m * dz <= h_m:
+                                    if cz + m_lo * dz <= h_lo:
+                                        hi, h_hit = m_lo, h_lo
+                                    else:
+                                        lo, hi, h_hit = m_lo, m, h_m
+                                elif cz + m_hi * dz <= h_hi:
+                                    lo, hi, h_hit = m, m_hi, h_hi
+                                else:
+                                    lo = m_hi
+                            if bisections % 2:
+                                m = 0.5 * (lo + hi)
+                                h_m = _at(dsm, u0 + m * du, v0 + m * dv, 0)
+                                if cz + m * dz <= h_m:
+                                    hi, h_hit = m, h_m
                                 else:
                                     lo = m
                             t_hit = hi
                             found = True
                             break
-                depth = _at(dsm, u0 + t_hit * du, v0 + t_hit * dv, 0) - (cz + t_hit * dz)
+                depth = h_hit - (cz + t_hit * dz)  # the DSM at the hit, as sampled there
                 if depth > wall_depth:
                     walls[row, col] = depth
             us[row, col] = u0 + t_hit * du - 0.5  # pixel centres at integers (SPEC §1, cv2)
@@ -143,7 +175,7 @@ def march(
     return us, vs, walls
 
 
-@njit(inline="always")
+@njit(inline="always", fastmath=_FAST)
 def _deriv(a: np.ndarray, row: int, col: int, axis: int) -> float:
     """One-sided difference of ``a`` along ``axis``, the smaller of forward and backward (edges replicate)."""
     h, w = a.shape
@@ -160,18 +192,28 @@ def _deriv(a: np.ndarray, row: int, col: int, axis: int) -> float:
     return fwd if abs(fwd) < abs(bwd) else bwd
 
 
-@njit(inline="always")
-def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: float, out: np.ndarray, weight: float) -> None:
-    """``out += weight ·`` the bilinear RGBA sample at (x, y) of one pyramid level; texels outside count as 0.
+@njit(inline="always", fastmath=_FAST)
+def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: float, acc: np.ndarray, weight: float) -> None:
+    """``acc += weight ·`` the bilinear RGBA sample at (x, y) of one pyramid level; texels outside count as 0.
 
-    Weights are quantised to 1/32 as cv2.remap's INTER_LINEAR does.
+    ``data`` holds one RGBA texel per uint32 (R in the low byte: little-endian machines); ``offset``
+    is the level's start in bytes. Weights are quantised to 1/32 as
+    cv2.remap's INTER_LINEAR does.
     """
-    xq = np.rint(x * 32.0)
-    yq = np.rint(y * 32.0)
-    ix = int(math.floor(xq / 32.0))
-    iy = int(math.floor(yq / 32.0))
-    ax = (xq - ix * 32.0) / 32.0
-    ay = (yq - iy * 32.0) / 32.0
+    xq = int(np.rint(x * 32.0))  # in 1/32 texel; >> 5 floors, negatives included
+    yq = int(np.rint(y * 32.0))
+    ix, iy = xq >> 5, yq >> 5
+    ax, ay = (xq & 31) * 0.03125, (yq & 31) * 0.03125
+    if ix >= 0 and iy >= 0 and ix + 1 < lw and iy + 1 < lh:  # all four texels inside (nearly every sample)
+        w00, w01 = weight * (1.0 - ay) * (1.0 - ax), weight * (1.0 - ay) * ax
+        w10, w11 = weight * ay * (1.0 - ax), weight * ay * ax
+        b0 = (offset >> 2) + iy * lw + ix
+        b1 = b0 + lw
+        t00, t01, t10, t11 = data[b0], data[b0 + 1], data[b1], data[b1 + 1]
+        for c in range(4):
+            sh = 8 * c
+            acc[c] += w00 * ((t00 >> sh) & 255) + w01 * ((t01 >> sh) & 255) + w10 * ((t10 >> sh) & 255) + w11 * ((t11 >> sh) & 255)
+        return
     for dy in range(2):
         yy = iy + dy
         if yy < 0 or yy >= lh:
@@ -182,16 +224,17 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
             if xx < 0 or xx >= lw:
                 continue
             wxy = weight * wy * (ax if dx == 1 else 1.0 - ax)
-            if wxy == 0.0:
-                continue
-            base = offset + (yy * lw + xx) * 4
+            t = data[(offset >> 2) + yy * lw + xx]
             for c in range(4):
-                out[c] += wxy * data[base + c]
+                acc[c] += wxy * ((t >> (8 * c)) & 255)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: np.ndarray, u: np.ndarray, v: np.ndarray, taps_max: int) -> np.ndarray:
     """Anti-aliased RGBA samples (H, W, 4) float32 of a packed mip pyramid at raster coordinates u, v (H, W) float32.
+
+    ``data`` is :attr:`Texture.packed`'s buffer viewed as uint32 (one RGBA
+    texel each), ``offsets`` its levels' starts in bytes.
 
     The reference's footprint filter: the Jacobian of (u, v) over the output
     grid gives an ellipse; its minor axis (or major / taps) picks the level,
@@ -200,7 +243,10 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
     """
     h, w = u.shape
     n_levels = len(offsets)
-    out = np.zeros((h, w, 4), np.float32)
+    scales = np.empty(n_levels)
+    for level in range(n_levels):
+        scales[level] = 0.5**level
+    out = np.empty((h, w, 4), np.float32)
     acc = np.zeros(4)
     for row in range(h):
         for col in range(w):
@@ -214,8 +260,24 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
             major = math.sqrt(max(lam, 0.0))
             minor = math.sqrt(max(0.5 * (a + c - root), 0.0))
             taps = taps_max if major > 2.0 * minor else 1
-            axis_u, axis_v = 1.0, 0.0
-            if taps > 1:  # the major axis: the eigenvector of λ_max (the reference's angle ½·atan2(2b, a − c))
+            lod = math.log2(max(max(major / taps, minor), 1.0))
+            lod = min(lod, n_levels - 1.0)
+            base = int(math.floor(lod))
+            frac = lod - base
+            nxt = min(base + 1, n_levels - 1)
+            both = base + 1 < n_levels and frac > 0.0  # trilinear: this level and the next
+            w_base = (1.0 if base == n_levels - 1 else 1.0 - frac) / taps
+            w_next = frac / taps
+            o0, h0, w0, s0 = offsets[base], heights[base], widths[base], scales[base]
+            o1, h1, w1, s1 = offsets[nxt], heights[nxt], widths[nxt], scales[nxt]
+            acc[0] = acc[1] = acc[2] = acc[3] = 0.0
+            if taps == 1:
+                ut, vt = u[row, col], v[row, col]
+                _bilinear(data, o0, h0, w0, ut * s0, vt * s0, acc, w_base)
+                if both:
+                    _bilinear(data, o1, h1, w1, ut * s1, vt * s1, acc, w_next)
+            else:  # along the major axis: the eigenvector of λ_max (the reference's angle ½·atan2(2b, a − c))
+                axis_u, axis_v = 1.0, 0.0
                 e1u, e1v = lam - c, b
                 e2u, e2v = b, lam - a
                 if e1u * e1u + e1v * e1v < e2u * e2u + e2v * e2v:
@@ -223,21 +285,45 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
                 n = math.sqrt(e1u * e1u + e1v * e1v)
                 if n > 0.0:
                     axis_u, axis_v = e1u / n, e1v / n
-            lod = math.log2(max(max(major / taps, minor), 1.0))
-            lod = min(lod, n_levels - 1.0)
-            base = int(math.floor(lod))
-            frac = lod - base
-            acc[:] = 0.0
-            for t in range(taps):
-                off = ((t + 0.5) / taps - 0.5) * major if taps > 1 else 0.0
-                ut = u[row, col] + off * axis_u
-                vt = v[row, col] + off * axis_v
-                w_base = 1.0 if base == n_levels - 1 else 1.0 - frac
-                s = 0.5**base
-                _bilinear(data, offsets[base], heights[base], widths[base], ut * s, vt * s, acc, w_base / taps)
-                if base + 1 < n_levels and frac > 0.0:
-                    s = 0.5 ** (base + 1)
-                    _bilinear(data, offsets[base + 1], heights[base + 1], widths[base + 1], ut * s, vt * s, acc, frac / taps)
+                for t in range(taps):
+                    off = ((t + 0.5) / taps - 0.5) * major
+                    ut = u[row, col] + off * axis_u
+                    vt = v[row, col] + off * axis_v
+                    _bilinear(data, o0, h0, w0, ut * s0, vt * s0, acc, w_base)
+                    if both:
+                        _bilinear(data, o1, h1, w1, ut * s1, vt * s1, acc, w_next)
             for ch in range(4):
                 out[row, col, ch] = acc[ch]
     return out
+
+
+@njit(cache=True, fastmath=_FAST)
+def finish(rgba: np.ndarray, wall: np.ndarray, noise: np.ndarray, storey_m: float) -> tuple:
+    """The UAV image from its samples, in one pass: wall shade, sensor noise, rounding to uint8.
+
+    ``rgba`` (H, W, 4) float32 from :func:`sample`; ``wall`` (H, W) the depth
+    below the DSM top (> 0 on walls); ``noise`` (H, W, 3) float32 grey
+    levels, or empty for none. The shade is the reference's ``_facade``: the
+    colour toward concrete grey, darker, with a window band per storey.
+    Returns (H, W, 3) uint8 and the smallest alpha.
+    """
+    h, w = wall.shape
+    out = np.empty((h, w, 3), np.uint8)
+    noisy = noise.size > 0
+    alpha = np.float32(255.0)
+    for row in range(h):
+        for col in range(w):
+            depth = wall[row, col]
+            shade = np.float32(1.0)
+            if depth > 0.0:
+                phase = (depth / storey_m) % 1.0
+                shade = np.float32(0.58) if 0.45 < phase < 0.8 else np.float32(0.72)
+            for ch in range(3):
+                x = rgba[row, col, ch]
+                if depth > 0.0:
+                    x = (np.float32(0.55) * x + np.float32(0.45) * np.float32(150.0)) * shade
+                if noisy:
+                    x += noise[row, col, ch]
+                out[row, col, ch] = np.uint8(min(max(x + np.float32(0.5), np.float32(0.0)), np.float32(255.0)))
+            alpha = min(alpha, rgba[row, col, 3])
+    return out, alpha
