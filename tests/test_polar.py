@@ -151,3 +151,65 @@ def test_the_heading_head_learns_heading_well_below_chance(tmp_path):
             errors.append(G.angle_diff_deg(heading, batch["heading"]).abs())
     err = torch.cat(errors)
     assert float(err.mean()) < 40.0 and float(err.median()) < 12.0, (float(err.mean()), float(err.median()))  # chance: 90°
+
+
+def test_soft_heading_is_the_circular_mean_of_the_bins():
+    from xview.models.camera_polar import soft_heading
+
+    a = 72
+    logits = torch.full((3, a), -30.0)
+    logits[0, 10] = 0.0  # one bin: its angle
+    logits[1, [71, 1]] = 0.0  # two bins either side of north: north, not 180°
+    logits[2, [35, 37]] = 0.0  # either side of 180°: ±180°
+    torch.testing.assert_close(soft_heading(logits)[:2], torch.tensor([50.0, 0.0]), atol=1e-3, rtol=0)
+    assert abs(abs(float(soft_heading(logits)[2])) - 180.0) < 1e-3
+    x = torch.zeros(1, a, requires_grad=True)
+    soft_heading(x + torch.nn.functional.one_hot(torch.tensor([5]), a) * 3.0).sum().backward()
+    assert x.grad.abs().sum() > 0  # differentiable: a regression target
+
+
+def test_the_polar_regression_regresses_the_heading_the_hybrid_classifies():
+    """Same network, same outputs; the regression's heading is the softmax's circular mean and its loss an L1 in degrees."""
+    from xview.errors import ConfigError
+    from xview.models.camera_polar import CameraPolarRegression, soft_heading
+
+    torch.manual_seed(0)
+    kw = dict(angles=8, radii=8, widths=(4, 4), radial_strides=(1,), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2)
+    reg, hyb = CameraPolarRegression(**kw), CameraPolarHybrid(**kw)
+    reg.load_state_dict(hyb.state_dict())
+    uav, sat = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
+    batch = {"uav": uav, "sat": sat, "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    out_r, out_h = reg(uav, sat), hyb(uav, sat)
+    torch.testing.assert_close(out_r["heading_logits"], out_h["heading_logits"])
+    torch.testing.assert_close(out_r["heading"], soft_heading(out_r["heading_logits"]))
+    loss = reg.loss(out_r, batch)
+    assert "heading_l1" in loss and "heading_ce" in hyb.loss(out_h, batch)
+    torch.testing.assert_close(loss["heading_l1"], G.angle_diff_deg(out_r["heading"], batch["heading"]).abs().mean())
+    with pytest.raises(ConfigError, match="heading_objective"):
+        CameraPolarRegression(heading_objective="classify", **kw)
+    with pytest.raises(ConfigError, match="heading_objective"):
+        CameraPolarHybrid(heading_objective="guess", **kw)
+
+
+def test_a_trained_scene_polar_loads_without_the_checkpoint_it_started_from(tmp_path):
+    """Its weights are in its own checkpoint: model.pretrained may have moved since (a re-trained hybrid, another machine)."""
+    import lightning as L
+
+    from xview.models.base import load_checkpoint
+
+    torch.manual_seed(0)
+    small = dict(radii=16, widths=(8, 16), radial_strides=(1,))
+    cam = CameraPolarHybrid(**small, pose_widths=(16,), pose_hidden=16)
+    start = tmp_path / "cam.ckpt"
+    torch.save({"state_dict": cam.state_dict(), "xview_model": "CameraPolarHybrid"}, start)
+    scene = ScenePolar(**small, pretrained=str(start))
+    with torch.no_grad():
+        for p in scene.parameters():
+            p.add_(0.01)  # trained: its weights are no longer the start's
+    trainer = L.Trainer(logger=False, enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False)
+    trainer.strategy.connect(scene)
+    trainer.save_checkpoint(tmp_path / "scene.ckpt")
+    start.unlink()
+    loaded = load_checkpoint(tmp_path / "scene.ckpt", ScenePolar, "scene_ckpt")
+    for name, p in scene.state_dict().items():
+        torch.testing.assert_close(loaded.state_dict()[name], p)

@@ -32,7 +32,7 @@ from xview.sim import generate as gen
 from xview.train_loop import train
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ("camera_hybrid", "camera_regression", "scene", "camera_polar_hybrid", "scene_polar")
+MODELS = ("camera_hybrid", "camera_regression", "scene", "camera_polar_hybrid", "camera_polar_regression", "scene_polar")
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
 TRAIN_DATA = [o for o in TINY if "counts" not in o] + ["dataset.world.cuboid_m=250", "dataset.counts.train=8", "dataset.counts.val=4", "dataset.counts.test=4"]
 

@@ -3,7 +3,10 @@
 #   python train.py experiment=cpu_camera_hybrid
 # xview's rotation-aware network (model=camera_polar_hybrid: polar heading classification,
 # pose regression in the heading-aligned frame) from random init; decoded images in RAM;
-# half the training crops re-cut up to 25 m off their look point (the flight's database grid).
+# three quarters of the training crops re-cut up to 30 m off their look point (the flight's
+# 50 m database grid puts the nearest crop up to 35 m off). Chosen on val over the last
+# recipe (half the crops up to 25 m, 20 epochs, tilt_weight 0.5): 25 m-jitter val 29.2 m /
+# 15.4° against 30.4 m / 17.1°, centred val 16.2 m / 5.2° against 15.6 m / 4.6° (docs/TRAINING.md).
 # The paper's network at the same budget: experiment=cpu_paper_camera_hybrid.
 defaults:
   - override /dataset: cpu
@@ -18,14 +21,15 @@ data:
   rotations: random
   num_workers: 0             # images come from RAM (data.cache): workers would only compete for the 2 cores
   cache: true
-  sat_jitter_m: 25.0
-  sat_jitter_fraction: 0.5
+  sat_jitter_m: 30.0
+  sat_jitter_fraction: 0.75
 model:
   optimizer:
     lr: 2.0e-3
   log_radius: true
   min_radius: 0.0625
+  tilt_weight: 1.0
 trainer:
   precision: bf16-mixed
-  max_epochs: 20             # the cosine schedule's length (~70 s an epoch here)
-  max_time: "00:00:26:00"    # a safety stop on a slower machine
+  max_epochs: 24             # the cosine schedule's length (~69 s an epoch here)
+  max_time: "00:00:29:00"    # a safety stop on a slower machine

@@ -27,3 +27,4 @@ tilt_weight: 0.5           # per degree
 xy_weight: 0.05            # per metre (L1 over forward and right)
 align_noise_bins: 1
 xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only)
+heading_objective: classify   # classify (cross-entropy over the bins) | regress (model=camera_polar_regression)

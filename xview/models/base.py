@@ -76,7 +76,10 @@ def load_checkpoint(path: str | Path, cls: type[XviewModule] | tuple[type[XviewM
         wanted = " or ".join(c.__name__ for c in classes)
         models = " or ".join(f"model={_config_name(c)}" for c in classes)
         raise DataError(f"{slot}={path} holds a {found or 'non-xview'} checkpoint, not a {wanted}; give a checkpoint trained with {models}")
-    return match.load_from_checkpoint(path, map_location="cpu", weights_only=False)  # our own checkpoint: its class was checked above
+    # The checkpoint's weights replace any initialisation: its model.pretrained file (Places365, or the trunks a
+    # scene_polar started from) is neither read nor needed, so it may have moved since.
+    init = {"pretrained": None} if "pretrained" in (blob.get("hyper_parameters") or {}) else {}
+    return match.load_from_checkpoint(path, map_location="cpu", weights_only=False, **init)  # our own checkpoint: its class was checked above
 
 
 def _configured(key: str, factory: Callable[..., Any], **kwargs: Any) -> Any:
@@ -97,5 +100,5 @@ def _describe(factory: Any) -> str:
 
 
 def _config_name(cls: type) -> str:
-    names = {"SceneModel": "scene", "ScenePolar": "scene_polar", "CameraHybrid": "camera_hybrid", "CameraRegression": "camera_regression", "CameraPolarHybrid": "camera_polar_hybrid"}
+    names = {"SceneModel": "scene", "ScenePolar": "scene_polar", "CameraHybrid": "camera_hybrid", "CameraRegression": "camera_regression", "CameraPolarHybrid": "camera_polar_hybrid", "CameraPolarRegression": "camera_polar_regression"}
     return names.get(cls.__name__, cls.__name__)

@@ -19,6 +19,13 @@ classification and regressions, but makes each follow the geometry:
 Training aligns by the true heading's bin plus a random ±``align_noise_bins``,
 so that the pose head learns to tolerate the small errors of the predicted
 heading it is given at evaluation.
+
+:class:`CameraPolarRegression` (``model=camera_polar_regression``) fills the
+paper's regression role with the same trunks: every output is regressed, the
+heading too (``heading_objective=regress``: the circular mean of the
+correlation's softmax over all bins, trained on its wrapped L1 error in
+degrees), where the hybrid classifies it. It is the paper's comparison
+(classification beside regression, §IV-A) on the rotation-aware network.
 """
 
 from __future__ import annotations
@@ -28,11 +35,20 @@ from typing import Sequence
 
 import torch
 
+from xview import geometry as G
 from xview.errors import ConfigError
 from xview.models.camera import CameraModel
 from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, to_uav_frame
 
 XY_ESTIMATES = ("regressed", "geometric")
+HEADING_OBJECTIVES = ("classify", "regress")
+
+
+def soft_heading(logits: torch.Tensor) -> torch.Tensor:
+    """ψ̂ (B,) degrees in [−180, 180): the circular mean of the softmax over all ``A`` bins (differentiable)."""
+    p = torch.softmax(logits.float(), -1)
+    angle = torch.arange(logits.shape[-1], device=logits.device, dtype=torch.float32) * (2.0 * math.pi / logits.shape[-1])
+    return torch.rad2deg(torch.atan2((p * torch.sin(angle)).sum(-1), (p * torch.cos(angle)).sum(-1)))
 
 
 class CameraPolarHybrid(CameraModel):
@@ -43,7 +59,10 @@ class CameraPolarHybrid(CameraModel):
             radial_strides: the polar views and trunks (:mod:`xview.models.polar`).
         pose_widths, pose_hidden, pose_angle_pool: the aligned pose head.
         heading_weight, z_weight, tilt_weight, xy_weight: loss weights of the
-            heading cross-entropy and the L1 errors in metres and degrees.
+            heading term (the cross-entropy, or per degree of wrapped L1 error
+            when regressed) and of the L1 errors in metres and degrees.
+        heading_objective: ``classify`` (cross-entropy over the bins, ψ̂ their
+            refined arg-max) or ``regress`` (ψ̂ the softmax's circular mean, L1).
         align_noise_bins: training alignment = true heading bin ± a uniform draw of this many bins.
         xy_estimate: ``regressed`` (UAV-frame offset, rotated by ψ̂) or ``geometric`` (``−ẑ·tanθ̂`` along ψ̂).
     """
@@ -69,6 +88,7 @@ class CameraPolarHybrid(CameraModel):
         xy_weight: float = 0.05,
         align_noise_bins: int = 1,
         xy_estimate: str = "regressed",
+        heading_objective: str = "classify",
         z_mean_m: float = 150.0,
         z_scale_m: float = 50.0,
         tilt_mean_deg: float = 22.5,
@@ -78,6 +98,8 @@ class CameraPolarHybrid(CameraModel):
         super().__init__(optimizer, scheduler)
         if xy_estimate not in XY_ESTIMATES:
             raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use one of {XY_ESTIMATES}")
+        if heading_objective not in HEADING_OBJECTIVES:
+            raise ConfigError(f"model.heading_objective={heading_objective!r}: use one of {HEADING_OBJECTIVES}")
         if align_noise_bins < 0:
             raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
@@ -96,7 +118,7 @@ class CameraPolarHybrid(CameraModel):
         """Heading logits and estimate, then the pose head on the maps aligned by ``align_heading`` (default: the estimate)."""
         u, v = uav_code["map"], sat_code["map"]
         logits = self.heading_head.logits(u, v).float()
-        heading = heading_from_logits(logits)
+        heading = soft_heading(logits) if self.hparams.get("heading_objective", "classify") == "regress" else heading_from_logits(logits)
         shift = heading_bin(heading if align_heading is None else align_heading, self.hparams.angles)
         raw = self.pose_head(u, align(v, shift))
         h = self.hparams
@@ -131,10 +153,26 @@ class CameraPolarHybrid(CameraModel):
 
     def loss(self, out, batch):
         h = self.hparams
-        ce = self.heading_head.loss(out["heading_logits"], batch["heading"])
+        if h.get("heading_objective", "classify") == "regress":
+            ce = G.angle_diff_deg(out["heading"], batch["heading"]).abs().mean()
+        else:
+            ce = self.heading_head.loss(out["heading_logits"], batch["heading"])
         l_z = (out["z"] - batch["rel"][:, 2]).abs().mean()
         l_th = (out["tilt"] - batch["tilt"]).abs().mean()
         l_xy = (out["rel_fr"] - to_uav_frame(batch["rel"][:, :2], batch["heading"])).abs().sum(1).mean()
         total = h.heading_weight * ce + h.z_weight * l_z + h.tilt_weight * l_th + h.xy_weight * l_xy
         acc = (out["heading_logits"].argmax(1) == heading_bin(batch["heading"], h.angles)).float().mean()
-        return {"loss": total, "heading_ce": ce, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
+        return {"loss": total, "heading_l1" if h.get("heading_objective", "classify") == "regress" else "heading_ce": ce, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
+
+
+class CameraPolarRegression(CameraPolarHybrid):
+    """The regression role on the rotation-aware trunks: the heading regressed as well (``heading_objective=regress``).
+
+    Same arguments as :class:`CameraPolarHybrid`; ``heading_weight`` is then
+    per degree of wrapped heading error.
+    """
+
+    def __init__(self, *args, heading_objective: str = "regress", **kwargs):
+        if heading_objective != "regress":
+            raise ConfigError(f"model.heading_objective={heading_objective!r}: camera_polar_regression regresses the heading; use model=camera_polar_hybrid to classify it")
+        super().__init__(*args, heading_objective=heading_objective, **kwargs)

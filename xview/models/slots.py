@@ -7,12 +7,12 @@ rotation-aware one trained for the same role.
 from __future__ import annotations
 
 from xview.models.camera import CameraHybrid, CameraRegression
-from xview.models.camera_polar import CameraPolarHybrid
+from xview.models.camera_polar import CameraPolarHybrid, CameraPolarRegression
 from xview.models.scene import SceneModel
 from xview.models.scene_polar import ScenePolar
 
 SLOT_CLASSES = {
     "hybrid_ckpt": (CameraHybrid, CameraPolarHybrid),
-    "regression_ckpt": (CameraRegression,),
+    "regression_ckpt": (CameraRegression, CameraPolarRegression),
     "scene_ckpt": (SceneModel, ScenePolar),
 }
