@@ -16,6 +16,7 @@ from tests.test_flight import FLIGHT, cfgs
 from tests.test_train import train_cfg
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
+from xview.errors import ConfigError
 from xview.evaluation import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
 from xview.geoloc import SatelliteDatabase
@@ -164,6 +165,14 @@ def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path
     r = summary["results"]
     assert r["vo_oracle"]["position_rmse_m"] < 0.5 * r["vo"]["position_rmse_m"]
     assert "VO + oracle" in (tmp_path / "table_ii.md").read_text()
+    # The corrections' own errors are the oracle's: a mean horizontal error of horizontal_m (Rayleigh), σ = that / √(π/2).
+    st = summary["stats"]["vo_oracle"]
+    n = st["corrections"]
+    assert n >= 10 and abs(st["correction_horizontal_m"] - 2.0) < 2.0 * 0.52 / np.sqrt(n) * 3 + 0.1
+    assert abs(st["correction_sigma_m"] - 2.0 / np.sqrt(np.pi / 2)) < 1e-9
+    assert abs(st["correction_heading_deg"] - 1.0) < 0.5
+    assert "σ claimed by M" in (tmp_path / "table_ii.md").read_text()
+    assert "correction_horizontal_m" not in summary["stats"]["vo"]
 
 
 def test_camera_variants_search_around_the_look_point(world):
@@ -180,6 +189,24 @@ def test_camera_variants_search_around_the_look_point(world):
     np.testing.assert_allclose(scene.search_centre(state), state[:2])
     assert np.linalg.norm(g - state[:2]) > 20  # z·tanθ: the two are far apart
     assert list(nearest_satellites(db.centres, hybrid.search_centre(state), 3)) != list(nearest_satellites(db.centres, state[:2], 3))
+
+
+def test_camera_variants_keep_only_the_candidates_near_the_look_point(world):
+    """geoloc.max_offset_m: of the k nearest crops the camera variants keep those within it (the nearest always); the scene-only variant all k."""
+    c = world["ckpts"]
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": c["scene"]["path"], "hybrid_ckpt": c["camera_hybrid"]["path"]}
+    prior = db.centres[len(db) // 2] + np.array([7.0, -4.0])
+    every = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 6}).candidates(prior)
+    dist = np.linalg.norm(db.centres[every] - prior, axis=1)
+    assert len(every) == 6 and np.all(np.diff(dist) >= 0)
+    radius = 0.5 * (dist[1] + dist[2])
+    near = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 6, "max_offset_m": radius}).candidates(prior)
+    assert list(near) == list(every[:2])
+    assert list(make_geolocalizer("vo_hybrid", db, ckpts, {"k": 6, "max_offset_m": 0.1}).candidates(prior)) == [every[0]]
+    assert len(make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 6, "max_offset_m": 0.1}).candidates(prior)) == 6
+    with pytest.raises(ConfigError, match="max_offset_m"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 6, "max_offset_m": -5.0})
 
 
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):

@@ -47,3 +47,20 @@ def test_results_are_written_from_the_outputs(tmp_path: Path):
     assert "| VO tilt RMSE ≤ 5° (ORB-SLAM2 10.9°) | 1.00° | met |" in text
     assert "flight=paper ≤ 10 min | 5.1 min | met |" in text
     assert "paper hybrid, validation (seen cities) | 33.23" in text and "chance, validation (seen cities)" in text
+
+
+def test_the_nearest_crops_flight_and_the_corrections_quality_are_written(tmp_path: Path):
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))}
+    stats = {"vo": {"corrections": 0}, "vo_hybrid": {"corrections": 199, "correction_horizontal_m": 21.5, "correction_sigma_m": 17.25, "correction_heading_deg": 9.5}}
+    for folder, extra in (("flight", {}), ("flight_nearest", {"max_offset_m": 40.0})):
+        (out / folder).mkdir(parents=True)
+        summary = {"command": f"python simulate_flight.py ({folder})", "city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, "stats": stats, **extra}
+        (out / folder / "table_ii.json").write_text(json.dumps(summary))
+    text = write(out, doc)
+    assert "the camera networks on their nearest crops (`geoloc.max_offset_m=40`" in text
+    from xview.flight_sim import table_ii_markdown
+
+    assert "camera variants: the candidates within 40 m" in table_ii_markdown(json.loads((out / "flight_nearest" / "table_ii.json").read_text()))
+    assert "| VO + camera hybrid | 21.5 m | 17.2 m | 9.5° |" in text  # the corrections' own errors beside M's claim
+    assert "python simulate_flight.py (flight_nearest)" in text

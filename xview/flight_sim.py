@@ -121,7 +121,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         camera = load_checkpoint(camera_path, SLOT_CLASSES[camera_slot], camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
-    return Geolocalizer(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"))
+    return Geolocalizer(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"), frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"))
 
 
 class NetworkCorrector:
@@ -158,6 +158,18 @@ class OracleCorrector:
         return GeolocEstimate(position=z[:3], heading_deg=float(G.wrap_deg(z[3])), tilt_deg=float(z[4]), covariance=np.diag(self.sigma**2), measured=np.ones(5, bool))
 
 
+def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter") -> list[str]:
+    """``geoloc.min_variance=`` from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
+
+    The mean errors become σ as :class:`OracleCorrector` reads them
+    (horizontal: Rayleigh per axis, the rest half-normal), the floors σ².
+    """
+    m = read_json(evaluate_metrics)["camera"][row][split]
+    sigma_xy = m["horizontal_m_mean"] / np.sqrt(np.pi / 2)
+    rest = [m[f"{k}_mean"] * np.sqrt(np.pi / 2) for k in ("vertical_m", "heading_deg", "tilt_deg")]
+    return ["geoloc.min_variance=[" + ",".join(f"{s**2:.2f}" for s in (sigma_xy, sigma_xy, *rest)) + "]"]
+
+
 def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val") -> list[str]:
     """``oracle.*=`` overrides of simulate_flight.py from an evaluate.py ``metrics.json``: the errors of its ``row`` on ``split``."""
     m = read_json(evaluate_metrics)["camera"][row][split]
@@ -177,7 +189,10 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     ``R̂ ← R̂·R_VOᵀ·R'_VO``: :meth:`PoseKalman.predict` with ``frame="body"``), so a corrected heading also corrects the
     direction of travel).
 
-    Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics.
+    Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics,
+    among them what the corrections themselves are worth: their mean
+    horizontal and heading errors against the truth, beside the σ their
+    covariance ``M`` claims (a filter trusts a correction by its claim).
     """
     frame = fusion.get("increments", "world")
     if frame not in INCREMENT_FRAMES:
@@ -190,6 +205,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     states = np.empty((len(flight.t), 6))
     states[0] = kf.state
     corrections, latency = 0, 0.0
+    quality: dict[str, list[float]] = {"horizontal_m": [], "sigma_m": [], "heading_deg": []}
     for i in range(1, len(flight.t)):
         kf.predict(delta_p[i - 1], delta_r[i - 1], frame)
         if corrector is not None and i % every == 0:
@@ -197,9 +213,16 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
             estimate = corrector(flight, i, kf.state)
             latency += time.perf_counter() - t0
             corrections += kf.update(estimate)
+            if estimate.measured[:2].all():
+                quality["horizontal_m"].append(float(np.hypot(*(estimate.position[:2] - flight.positions[i, :2]))))
+                quality["sigma_m"].append(float(np.sqrt(0.5 * (estimate.covariance[0, 0] + estimate.covariance[1, 1]))))
+            if estimate.measured[3]:
+                quality["heading_deg"].append(abs(float(G.angle_diff_deg(estimate.heading_deg, flight.heading[i]))))
         states[i] = kf.state
     n = len(range(every, len(flight.t), every)) if corrector is not None else 0
-    return states, {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
+    stats = {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
+    stats |= {f"correction_{key}": float(np.mean(v)) for key, v in quality.items() if v}
+    return states, stats
 
 
 def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
@@ -218,6 +241,8 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     """Table II from a simulation summary (``table_ii.json``), with the paper's rows beside ours."""
     cam = summary.get("camera") or {}
     res = f", frames {cam['width_px']}x{cam['height_px']} px at {cam['hfov_deg']:g}°" if cam else ""
+    if summary.get("max_offset_m"):
+        res += f"; camera variants: the candidates within {summary['max_offset_m']:g} m"
     lines = [
         f"# Table II — simulated flight ({summary.get('city', '?')}, {summary['frames']} frames, {summary['length_m']:.0f} m{res}; k = {summary['k']})",
         "",
@@ -231,6 +256,12 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         paper = f"{p[0]:.1f} m ({p[1]:.1f} %), {p[2]:.1f}°, {p[3]:.1f}°" if p else "—"
         lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |")
     lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
+    quality = [(v, st) for v, st in (summary.get("stats") or {}).items() if "correction_horizontal_m" in st]
+    if quality:
+        lines += ["", "The corrections themselves (the filter weighs each by the σ its covariance M claims):", "", "| method | mean horizontal error | σ claimed by M | mean heading error |", "|---|---|---|---|"]
+        for v, st in quality:
+            heading = f"{st['correction_heading_deg']:.1f}°" if "correction_heading_deg" in st else "—"
+            lines.append(f"| {LABELS[v]} | {st['correction_horizontal_m']:.1f} m | {st['correction_sigma_m']:.1f} m | {heading} |")
     return "\n".join(lines) + "\n"
 
 
@@ -303,7 +334,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -86,15 +86,24 @@ class Geolocalizer:
         camera: camera_hybrid or camera_regression network; None for the scene-only variant.
         loaders: image loaders (size, normalisation) of each network's training data.
         k: candidates per correction (paper: 9).
+        max_offset_m: camera variants only (beyond the paper; None = the
+            paper): of the k candidates, only those centred within this many
+            metres of the search centre, the nearest always. A camera network
+            trained on crops at most ``data.sat_jitter_m`` off their look point
+            knows nothing of the grid's farther crops (the paper's 3×3 block of
+            a 50 m grid reaches 100 m); the scene-only variant keeps all k.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, frame_camera: dict | None = None, network_camera: dict | None = None):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         self.frame_camera, self.network_camera = frame_camera, network_camera
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k
         self.scene_loader, self.camera_loader = scene_loader, camera_loader or scene_loader
         self.min_variance = min_variance
+        if max_offset_m is not None and not max_offset_m > 0:
+            raise ConfigError(f"geoloc.max_offset_m={max_offset_m}: must be > 0 metres, or null (all k candidates, the paper)")
+        self.max_offset_m = max_offset_m
         self._scene_codes: dict[int, torch.Tensor] = {}
         self._camera_codes: dict[int, dict[str, torch.Tensor]] = {}
 
@@ -142,10 +151,20 @@ class Geolocalizer:
         return len(self._scene_codes)
 
     # -- one correction ------------------------------------------------------------
+    def candidates(self, prior_xy: np.ndarray) -> np.ndarray:
+        """Indices of the database crops a correction uses: the k nearest to ``prior_xy``, nearest first, within ``max_offset_m`` (camera variants)."""
+        prior_xy = np.asarray(prior_xy, float)[:2]
+        idx = nearest_satellites(self.db.centres, prior_xy, self.k)
+        if self.camera is None or self.max_offset_m is None:
+            return idx
+        near = np.linalg.norm(self.db.centres[idx] - prior_xy, axis=1) <= self.max_offset_m
+        near[0] = True
+        return idx[near]
+
     @torch.no_grad()
     def correct(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
         """The weighted pose of the k database crops nearest to ``prior_xy`` (satellite codes computed once per crop)."""
-        idx = nearest_satellites(self.db.centres, np.asarray(prior_xy, float)[:2], self.k)
+        idx = self.candidates(prior_xy)
         uav_rgb = self.network_view(uav_rgb)
         sat_scene, sat_camera = self._codes(idx)
         f_uav = self.scene.uav_features(self.scene_loader.tensor(uav_rgb)[None])
@@ -158,7 +177,7 @@ class Geolocalizer:
     @torch.no_grad()
     def correct_naive(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
         """The same correction with every pair through both full networks (the paper's way)."""
-        idx = nearest_satellites(self.db.centres, np.asarray(prior_xy, float)[:2], self.k)
+        idx = self.candidates(prior_xy)
         uav_rgb = self.network_view(uav_rgb)
         sats = torch.stack([self.scene_loader(self.db.paths[i]) for i in idx])
         uav = self.scene_loader.tensor(uav_rgb)[None].expand(len(idx), -1, -1, -1)

@@ -14,7 +14,8 @@ Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
 train_paper_<role> (the paper's recipes at the same budget), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
-simulate_paper_vo_body (``fusion.increments=body``).
+simulate_paper_vo_body (``fusion.increments=body``), and simulate_nearest
+(``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors).
 """
 
 from __future__ import annotations
@@ -33,7 +34,11 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "outputs" / "results"
 DOC = ROOT / "docs" / "RESULTS.md"
-ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
+ROLES = ("camera_hybrid", "scene", "camera_regression")
+#: ``geoloc.max_offset_m`` of the nearest-crops flight: the 50 m grid's half-diagonal (35.4 m), rounded up, so
+#: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
+#: at most 30 m off (``data.sat_jitter_m``).
+NEAREST_M = 40.0  # the hybrid first: the scene network starts from its trunks
 
 
 def machine() -> str:
@@ -108,18 +113,20 @@ def run(dataset: str, only: set[str] | None) -> None:
         r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / "evaluate_paper" / "metrics.json")
     # Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors, under
     # the VO with and without its local bundle adjustment (a VO that drifts), the VO increments in the paper's
-    # world frame and in the body frame (beyond the paper).
+    # world frame and in the body frame, and the camera networks on their nearest crops only (beyond the paper).
     flights = {
         "simulate": ("flight", []),
         "simulate_paper_vo": ("flight_paper_vo", ["+vo.params.window=0"]),
         "simulate_body": ("flight_body", ["fusion.increments=body"]),
         "simulate_paper_vo_body": ("flight_paper_vo_body", ["+vo.params.window=0", "fusion.increments=body"]),
+        "simulate_nearest": ("flight_nearest", [f"geoloc.max_offset_m={NEAREST_M:g}"]),
     }
     wanted = [name for name in flights if want(name)]
     if wanted:
-        from xview.flight_sim import oracle_overrides
+        from xview.flight_sim import floor_overrides, oracle_overrides
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
+        flights["simulate_nearest"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json"))
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
@@ -200,6 +207,18 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
                 _demote(table_ii_markdown(body)).split("\n", 1)[1],
                 "",
             ]
+    nearest = _load(out / "flight_nearest" / "table_ii.json")
+    if nearest:
+        lines += [
+            f"### Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
+            "",
+            "Beyond the paper: of the k = 9 candidates (a 3×3 block of the 50 m grid, up to 100 m from the look point) the camera "
+            f"variants keep those within {NEAREST_M:g} m, which the networks' training jitter covers, and M never claims less than "
+            "the hybrid's errors on the 25 m-jitter val set (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
+            "",
+            _demote(table_ii_markdown(nearest)).split("\n", 1)[1],
+            "",
+        ]
     lines += [targets_markdown(ev, flight, runs), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
