@@ -14,6 +14,9 @@
 5. Renders flight frames at a real camera's resolution (``--flight-px``,
    512 by default) over the same world with each engine.
 
+Steps 4 and 5 take the best of three rounds, the engines taking turns in
+each, so that a busy moment of the machine does not decide the ratio.
+
 Prints pairs/s and pixels/s per worker for each, the ratio of the engines,
 and each engine's ratio to the bare warp.
 """
@@ -119,20 +122,31 @@ def main() -> None:
     print(f"ratio numba / numpy, flight frames:          {flight['numba'] / flight['numpy']:8.2f} x  (target >= 10x)")
 
 
-def _flight_frames(world: World, rows: list, hfov_deg: float, size: int, n: int) -> dict[str, float]:
-    """UAV frames/s of each engine at ``size`` px over the views of the first ``n`` test pairs (one process)."""
+def _flight_frames(world: World, rows: list, hfov_deg: float, size: int, n: int, repeats: int = 3) -> dict[str, float]:
+    """UAV frames/s of each engine at ``size`` px over the views of the first ``n`` test pairs (one process; the best of ``repeats``, engines interleaved)."""
     from xview.sim.render import Camera, Renderer
 
     views = [r for r in rows if r["city"] == world.name][:n]
-    out = {}
-    for engine in ENGINES:
-        r = Renderer(world, Camera(hfov_deg, size, size), engine=engine)
+    renderers = {engine: Renderer(world, Camera(hfov_deg, size, size), engine=engine) for engine in ENGINES}
+    for r in renderers.values():
         r.uav(*_view(views[0]))  # compile / warm up
-        t0 = time.perf_counter()
+
+    def once(r) -> None:
         for v in views:
             r.uav(*_view(v))
-        out[engine] = len(views) / (time.perf_counter() - t0)
-    return out
+
+    return _best_rates(renderers, once, len(views), repeats)
+
+
+def _best_rates(renderers: dict, once, count: int, repeats: int) -> dict[str, float]:
+    """Items/s of each engine's ``once(renderer)`` (``count`` items): the best of ``repeats`` rounds, the engines taking turns in each."""
+    best = {engine: 0.0 for engine in renderers}
+    for _ in range(repeats):
+        for engine, r in renderers.items():
+            t0 = time.perf_counter()
+            once(r)
+            best[engine] = max(best[engine], count / (time.perf_counter() - t0))
+    return best
 
 
 def _view(row: dict) -> tuple[np.ndarray, float, float]:
@@ -140,22 +154,22 @@ def _view(row: dict) -> tuple[np.ndarray, float, float]:
     return np.array([float(row["x"]), float(row["y"]), float(row["z"])]), float(row["heading_deg"]), float(row["tilt_deg"])
 
 
-def _dataset_views(world: World, rows: list, cam, side_m: float, size: int) -> dict[str, float]:
-    """Pairs/s of each engine rendering the dataset's own views of ``world`` (UAV + satellite), in memory, one process."""
+def _dataset_views(world: World, rows: list, cam, side_m: float, size: int, repeats: int = 3) -> dict[str, float]:
+    """Pairs/s of each engine rendering the dataset's own views of ``world`` (UAV + satellite), in memory, one process (the best of ``repeats``)."""
     from xview.sim.render import Renderer
 
     views = [r for r in rows if r["city"] == world.name]
-    out = {}
-    for engine in ENGINES:
-        r = Renderer(world, cam, engine=engine)
-        r.uav(*_view(views[0]))  # compile / warm up
+    renderers = {engine: Renderer(world, cam, engine=engine) for engine in ENGINES}
+    for r in renderers.values():  # compile / warm up
+        r.uav(*_view(views[0]))
         r.satellite(np.array([float(views[0]["sat_x"]), float(views[0]["sat_y"])]), side_m, size)
-        t0 = time.perf_counter()
+
+    def once(r) -> None:
         for v in views:
             r.uav(*_view(v))
             r.satellite(np.array([float(v["sat_x"]), float(v["sat_y"])]), side_m, size)
-        out[engine] = len(views) / (time.perf_counter() - t0)
-    return out
+
+    return _best_rates(renderers, once, len(views), repeats)
 
 
 if __name__ == "__main__":
