@@ -12,7 +12,7 @@ and every target of the issue marked met or missed with its number.
 
 Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
-train_paper_<role> (the paper's recipes at the same budget), evaluate,
+train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), and simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors).
@@ -233,7 +233,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
 def ablation_markdown(ev: dict | None, ev_paper: dict | None) -> str:
     """Each role's paper recipe against its cpu_ recipe, on the same data and budget."""
     lines = [
-        "## Ablation — the paper's recipe and the cpu_ recipe, same data (cpu), same budget (26 min of fitting)",
+        "## Ablation — the paper's recipe and the cpu_ recipe, same data (cpu), each fit ≤ 30 min (wall times under Runs)",
         "",
         "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops.",
         "",
