@@ -134,13 +134,22 @@ class NetworkCorrector:
         return self.geolocalizer.correct(read_image(flight.frames[i]), self.geolocalizer.search_centre(state))
 
 
+def sigma_from_mean_errors(errors: Mapping[str, float]) -> np.ndarray:
+    """σ (5,) of (x, y, z, heading, tilt) for Gaussian errors with Table I's mean errors (``horizontal_m``, ``vertical_m``, ``heading_deg``, ``tilt_deg``).
+
+    A 2-D horizontal error has the Rayleigh mean σ·√(π/2) (σ per axis); a 1-D
+    one the half-normal mean σ·√(2/π).
+    """
+    h = float(errors["horizontal_m"]) / np.sqrt(np.pi / 2)
+    return np.array([h, h] + [float(errors[k]) * np.sqrt(np.pi / 2) for k in ("vertical_m", "heading_deg", "tilt_deg")])
+
+
 class OracleCorrector:
     """Corrections drawn from the true pose plus Gaussian noise: what the fusion gives with a network as good as Table I says.
 
     The errors are the mean absolute errors of Table I (``oracle.*``: horizontal
     m, vertical m, heading °, tilt °); each becomes the σ of a Gaussian with
-    that mean error (a 2-D horizontal error has the Rayleigh mean σ·√(π/2), a
-    1-D one the half-normal mean σ·√(2/π)). The covariance ``M`` is diag(σ²).
+    that mean error (:func:`sigma_from_mean_errors`). The covariance ``M`` is diag(σ²).
     It needs no network, so it also tests the filter on its own.
     """
 
@@ -148,7 +157,7 @@ class OracleCorrector:
         for key in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg"):
             if not float(errors.get(key, -1)) > 0:
                 raise ConfigError(f"oracle.{key}={errors.get(key)}: give the mean error of Table I, > 0")
-        self.sigma = np.array([errors["horizontal_m"] / np.sqrt(np.pi / 2)] * 2 + [float(errors[k]) * np.sqrt(np.pi / 2) for k in ("vertical_m", "heading_deg", "tilt_deg")])
+        self.sigma = sigma_from_mean_errors(errors)
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, flight: Flight, i: int, state: np.ndarray) -> GeolocEstimate:
@@ -161,19 +170,21 @@ class OracleCorrector:
 def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter") -> list[str]:
     """``geoloc.min_variance=`` from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
 
-    The mean errors become σ as :class:`OracleCorrector` reads them
-    (horizontal: Rayleigh per axis, the rest half-normal), the floors σ².
+    The mean errors become σ as the oracle reads them (:func:`sigma_from_mean_errors`), the floors σ².
     """
+    sigma = sigma_from_mean_errors(_mean_errors(evaluate_metrics, row, split))
+    return ["geoloc.min_variance=[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"]
+
+
+def _mean_errors(evaluate_metrics: str | Path, row: str, split: str) -> dict[str, float]:
+    """Table I's mean errors of ``row`` on ``split`` from an evaluate.py ``metrics.json``, keyed as ``oracle.*``."""
     m = read_json(evaluate_metrics)["camera"][row][split]
-    sigma_xy = m["horizontal_m_mean"] / np.sqrt(np.pi / 2)
-    rest = [m[f"{k}_mean"] * np.sqrt(np.pi / 2) for k in ("vertical_m", "heading_deg", "tilt_deg")]
-    return ["geoloc.min_variance=[" + ",".join(f"{s**2:.2f}" for s in (sigma_xy, sigma_xy, *rest)) + "]"]
+    return {k: float(m[f"{k}_mean"]) for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")}
 
 
 def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val") -> list[str]:
     """``oracle.*=`` overrides of simulate_flight.py from an evaluate.py ``metrics.json``: the errors of its ``row`` on ``split``."""
-    m = read_json(evaluate_metrics)["camera"][row][split]
-    return [f"oracle.{k}={m[f'{k}_mean']:.3f}" for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")]
+    return [f"oracle.{k}={v:.3f}" for k, v in _mean_errors(evaluate_metrics, row, split).items()]
 
 
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:

@@ -34,11 +34,11 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "outputs" / "results"
 DOC = ROOT / "docs" / "RESULTS.md"
-ROLES = ("camera_hybrid", "scene", "camera_regression")
+ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
 #: ``geoloc.max_offset_m`` of the nearest-crops flight: the 50 m grid's half-diagonal (35.4 m), rounded up, so
 #: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
 #: at most 30 m off (``data.sat_jitter_m``).
-NEAREST_M = 40.0  # the hybrid first: the scene network starts from its trunks
+NEAREST_M = 40.0
 
 
 def machine() -> str:
@@ -212,7 +212,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         lines += [
             f"### Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
             "",
-            "Beyond the paper: of the k = 9 candidates (a 3×3 block of the 50 m grid, up to 100 m from the look point) the camera "
+            f"Beyond the paper: of the k = {nearest['k']} candidates (for 9, a 3×3 block of the 50 m grid, up to 100 m from the look point) the camera "
             f"variants keep those within {NEAREST_M:g} m, which the networks' training jitter covers, and M never claims less than "
             "the hybrid's errors on the 25 m-jitter val set (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
             "",

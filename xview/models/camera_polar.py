@@ -118,7 +118,7 @@ class CameraPolarHybrid(CameraModel):
         """Heading logits and estimate, then the pose head on the maps aligned by ``align_heading`` (default: the estimate)."""
         u, v = uav_code["map"], sat_code["map"]
         logits = self.heading_head.logits(u, v).float()
-        heading = soft_heading(logits) if self.hparams.get("heading_objective", "classify") == "regress" else heading_from_logits(logits)
+        heading = soft_heading(logits) if self.regresses_heading else heading_from_logits(logits)
         shift = heading_bin(heading if align_heading is None else align_heading, self.hparams.angles)
         raw = self.pose_head(u, align(v, shift))
         h = self.hparams
@@ -142,6 +142,11 @@ class CameraPolarHybrid(CameraModel):
         return self(batch["uav"], batch["sat"], align_heading=heading)
 
     # -- estimates and loss -------------------------------------------------------------
+    @property
+    def regresses_heading(self) -> bool:
+        """Whether ψ̂ is regressed (the softmax's circular mean, L1) rather than classified (``model.heading_objective``)."""
+        return self.hparams.heading_objective == "regress"
+
     def pose(self, out):
         if self.hparams.xy_estimate == "regressed":
             rel_fr = out["rel_fr"]
@@ -153,16 +158,16 @@ class CameraPolarHybrid(CameraModel):
 
     def loss(self, out, batch):
         h = self.hparams
-        if h.get("heading_objective", "classify") == "regress":
-            ce = G.angle_diff_deg(out["heading"], batch["heading"]).abs().mean()
+        if self.regresses_heading:
+            l_psi, psi_name = G.angle_diff_deg(out["heading"], batch["heading"]).abs().mean(), "heading_l1"
         else:
-            ce = self.heading_head.loss(out["heading_logits"], batch["heading"])
+            l_psi, psi_name = self.heading_head.loss(out["heading_logits"], batch["heading"]), "heading_ce"
         l_z = (out["z"] - batch["rel"][:, 2]).abs().mean()
         l_th = (out["tilt"] - batch["tilt"]).abs().mean()
         l_xy = (out["rel_fr"] - to_uav_frame(batch["rel"][:, :2], batch["heading"])).abs().sum(1).mean()
-        total = h.heading_weight * ce + h.z_weight * l_z + h.tilt_weight * l_th + h.xy_weight * l_xy
+        total = h.heading_weight * l_psi + h.z_weight * l_z + h.tilt_weight * l_th + h.xy_weight * l_xy
         acc = (out["heading_logits"].argmax(1) == heading_bin(batch["heading"], h.angles)).float().mean()
-        return {"loss": total, "heading_l1" if h.get("heading_objective", "classify") == "regress" else "heading_ce": ce, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
+        return {"loss": total, psi_name: l_psi, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
 
 
 class CameraPolarRegression(CameraPolarHybrid):

@@ -38,7 +38,13 @@ _ANISO_TAPS = 4
 #: A hit whose ray is this far below the DSM top is on a wall, metres.
 _WALL_DEPTH_M = 0.5
 _STOREY_M = 3.5
+#: Wall shade, both engines: the colour keeps this share, the rest is concrete grey; then darker, more so in each
+#: storey's window band (fractions of the storey).
+_FACADE_KEEP, _FACADE_GREY = 0.55, 150.0
+_WINDOW_BAND = (0.45, 0.8)
+_WINDOW_SHADE, _WALL_SHADE = 0.58, 0.72
 assert _FINE_STEPS >= 4 and _FINE_STEPS & (_FINE_STEPS - 1) == 0, "the kernels' alignment tests need a power of two"
+assert _BISECTIONS % 2 == 0, "the march bisects two rounds at a time"
 ENGINES = ("numba", "numpy")
 
 
@@ -86,10 +92,10 @@ class Texture:
 
     @cached_property
     def packed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The pyramid as one flat uint8 buffer with each level's offset, height and width (for the kernels)."""
-        sizes = [lv.size for lv in self.levels]
-        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-        data = np.concatenate([lv.ravel() for lv in self.levels])
+        """The pyramid for the kernels: one flat buffer of RGBA texels, one uint32 each, with each level's first texel, height and width."""
+        texels = [lv.shape[0] * lv.shape[1] for lv in self.levels]
+        offsets = np.concatenate([[0], np.cumsum(texels)[:-1]]).astype(np.int64)
+        data = np.concatenate([lv.ravel() for lv in self.levels]).view(np.uint32)
         return data, offsets, np.array([lv.shape[0] for lv in self.levels], np.int64), np.array([lv.shape[1] for lv in self.levels], np.int64)
 
     def sample(self, u: np.ndarray, v: np.ndarray, antialias: bool = True) -> np.ndarray:
@@ -109,8 +115,7 @@ class Texture:
         if self.engine == "numba":
             from xview.sim.render_kernels import sample
 
-            data, offsets, heights, widths = self.packed
-            return sample(data.view(np.uint32), offsets, heights, widths, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS)
+            return sample(*self.packed, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS)
         major, minor, axis_u, axis_v = _footprint(u, v)
         taps = np.where(major > 2.0 * minor, _ANISO_TAPS, 1)
         lod = np.log2(np.maximum(np.maximum(major / taps, minor), 1.0)).astype(np.float32)
@@ -147,16 +152,18 @@ class Texture:
         lod = min(math.log2(max(float(steps.mean()), 1.0)), len(self.levels) - 1.0)
         base = int(math.floor(lod))
         frac = np.float32(lod - base)
-        s = np.float32(0.5**base)
-        out = cv2.remap(self.levels[base], u * s, v * s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        out = self._remap_u8(base, u, v)
         if base + 1 < len(self.levels) and frac > 0:
-            nxt = cv2.remap(self.levels[base + 1], u * (s / 2), v * (s / 2), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            return cv2.addWeighted(out, float(1 - frac), nxt, float(frac), 0.0, dtype=cv2.CV_32F)
+            return cv2.addWeighted(out, float(1 - frac), self._remap_u8(base + 1, u, v), float(frac), 0.0, dtype=cv2.CV_32F)
         return out.astype(np.float32)
 
     def _remap(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self._remap_u8(level, u, v).astype(np.float32)
+
+    def _remap_u8(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Bilinear RGBA (uint8) of pyramid level ``level`` at level-0 raster coordinates; 0 outside."""
         s = np.float32(0.5**level)
-        return cv2.remap(self.levels[level], u * s, v * s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(np.float32)
+        return cv2.remap(self.levels[level], u * s, v * s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
 def _footprint(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -358,7 +365,8 @@ class Renderer:
             from xview.sim.render_kernels import finish
 
             noise = rng.normal(0.0, noise_std, rgba.shape[:2] + (3,)).astype(np.float32) if noise_std > 0 else np.empty((0, 0, 3), np.float32)
-            img, alpha = finish(rgba, np.ascontiguousarray(wall, np.float64), noise, _STOREY_M)
+            facade = (_FACADE_KEEP, (1.0 - _FACADE_KEEP) * _FACADE_GREY, _STOREY_M, *_WINDOW_BAND, _WINDOW_SHADE, _WALL_SHADE)
+            img, alpha = finish(rgba, np.ascontiguousarray(wall, np.float64), noise, facade)
             return img, bool(alpha >= 254.5)
         rgb = rgba[..., :3]
         if (wall > 0).any():
@@ -376,11 +384,6 @@ class Renderer:
         v = self.world.to_pixel(np.stack([np.zeros(size_px), center_xy[1] - offs], -1))[:, 1]
         return u, v
 
-    def satellite_coords(self, center_xy: np.ndarray, side_m: float, size_px: int) -> tuple[np.ndarray, np.ndarray]:
-        """Raster coordinates (N, N) of a north-up crop of side ``side_m`` centred on ``center_xy``."""
-        u, v = np.meshgrid(*self.satellite_axes(center_xy, side_m, size_px))
-        return u, v
-
     def satellite(self, center_xy, side_m: float, size_px: int) -> tuple[np.ndarray, bool]:
         """The satellite image of a pair: (N, N, 3) uint8 map crop, and whether it is all valid data."""
         u, v = self.satellite_axes(np.asarray(center_xy, dtype=np.float64), side_m, size_px)
@@ -390,9 +393,9 @@ class Renderer:
 
 def _facade(rgb: np.ndarray, depth_below_top: np.ndarray) -> np.ndarray:
     """Wall shade: the roof-edge colour toward concrete grey, darker, with window bands per storey."""
-    base = 0.55 * rgb + 0.45 * np.float32(150.0)
-    band = ((depth_below_top / _STOREY_M) % 1.0 > 0.45) & ((depth_below_top / _STOREY_M) % 1.0 < 0.8)
-    shade = np.where(band, 0.58, 0.72).astype(np.float32)
+    base = _FACADE_KEEP * rgb + np.float32((1.0 - _FACADE_KEEP) * _FACADE_GREY)
+    phase = (depth_below_top / _STOREY_M) % 1.0
+    shade = np.where((phase > _WINDOW_BAND[0]) & (phase < _WINDOW_BAND[1]), _WINDOW_SHADE, _WALL_SHADE).astype(np.float32)
     return base * shade[..., None]
 
 

@@ -94,7 +94,7 @@ def march(
     end above ``bounds[0]``, ``[1]``, ``[2]`` (block maxima whose half side is
     at least half their length; ``shifts``: their blocks are ``2**shift`` pixels).
     Only the first quarter left is fine-sampled and its crossing bisected.
-    ``fine_steps`` is a power of two, at least 4 (the alignment tests are bit masks).
+    ``fine_steps`` is a power of two, at least 4 (the alignment tests are bit masks); ``bisections`` is even.
     """
     us = np.empty((height, width))
     vs = np.empty((height, width))
@@ -142,7 +142,7 @@ def march(
                         h_hit = _at(dsm, u0 + ts * du, v0 + ts * dv, 0)
                         if cz + ts * dz <= h_hit + 1e-6 or i == n_fine:
                             lo, hi = ts - step, ts
-                            for _ in range(bisections // 2):  # two rounds at once: three independent samples, then the round-two pick
+                            for _ in range(bisections // 2):  # two rounds at once (bisections is even): three independent samples, then the round-two pick
                                 m = 0.5 * (lo + hi)
                                 m_lo, m_hi = 0.5 * (lo + m), 0.5 * (m + hi)
                                 h_m = _at(dsm, u0 + m * du, v0 + m * dv, 0)
@@ -157,13 +157,6 @@ def march(
                                     lo, hi, h_hit = m, m_hi, h_hi
                                 else:
                                     lo = m_hi
-                            if bisections % 2:
-                                m = 0.5 * (lo + hi)
-                                h_m = _at(dsm, u0 + m * du, v0 + m * dv, 0)
-                                if cz + m * dz <= h_m:
-                                    hi, h_hit = m, h_m
-                                else:
-                                    lo = m
                             t_hit = hi
                             found = True
                             break
@@ -197,7 +190,7 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
     """``acc += weight ·`` the bilinear RGBA sample at (x, y) of one pyramid level; texels outside count as 0.
 
     ``data`` holds one RGBA texel per uint32 (R in the low byte: little-endian machines); ``offset``
-    is the level's start in bytes. Weights are quantised to 1/32 as
+    is the level's first texel. Weights are quantised to 1/32 as
     cv2.remap's INTER_LINEAR does.
     """
     xq = int(np.rint(x * 32.0))  # in 1/32 texel; >> 5 floors, negatives included
@@ -207,7 +200,7 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
     if ix >= 0 and iy >= 0 and ix + 1 < lw and iy + 1 < lh:  # all four texels inside (nearly every sample)
         w00, w01 = weight * (1.0 - ay) * (1.0 - ax), weight * (1.0 - ay) * ax
         w10, w11 = weight * ay * (1.0 - ax), weight * ay * ax
-        b0 = (offset >> 2) + iy * lw + ix
+        b0 = offset + iy * lw + ix
         b1 = b0 + lw
         t00, t01, t10, t11 = data[b0], data[b0 + 1], data[b1], data[b1 + 1]
         for c in range(4):
@@ -224,7 +217,7 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
             if xx < 0 or xx >= lw:
                 continue
             wxy = weight * wy * (ax if dx == 1 else 1.0 - ax)
-            t = data[(offset >> 2) + yy * lw + xx]
+            t = data[offset + yy * lw + xx]
             for c in range(4):
                 acc[c] += wxy * ((t >> (8 * c)) & 255)
 
@@ -233,8 +226,8 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
 def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: np.ndarray, u: np.ndarray, v: np.ndarray, taps_max: int) -> np.ndarray:
     """Anti-aliased RGBA samples (H, W, 4) float32 of a packed mip pyramid at raster coordinates u, v (H, W) float32.
 
-    ``data`` is :attr:`Texture.packed`'s buffer viewed as uint32 (one RGBA
-    texel each), ``offsets`` its levels' starts in bytes.
+    ``data``, ``offsets``, ``heights``, ``widths``: :attr:`Texture.packed`
+    (uint32 RGBA texels, each level's first texel and size).
 
     The reference's footprint filter: the Jacobian of (u, v) over the output
     grid gives an ellipse; its minor axis (or major / taps) picks the level,
@@ -298,15 +291,19 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
 
 
 @njit(cache=True, fastmath=_FAST)
-def finish(rgba: np.ndarray, wall: np.ndarray, noise: np.ndarray, storey_m: float) -> tuple:
+def finish(rgba: np.ndarray, wall: np.ndarray, noise: np.ndarray, facade: tuple) -> tuple:
     """The UAV image from its samples, in one pass: wall shade, sensor noise, rounding to uint8.
 
     ``rgba`` (H, W, 4) float32 from :func:`sample`; ``wall`` (H, W) the depth
     below the DSM top (> 0 on walls); ``noise`` (H, W, 3) float32 grey
     levels, or empty for none. The shade is the reference's ``_facade``: the
-    colour toward concrete grey, darker, with a window band per storey.
+    colour toward concrete grey, darker, with a window band per storey;
+    ``facade`` = (colour kept, grey added, storey m, band start, band end,
+    window shade, wall shade), the reference's constants.
     Returns (H, W, 3) uint8 and the smallest alpha.
     """
+    keep, grey, storey_m, band_lo, band_hi, window, plain = facade
+    keep, grey, window, plain = np.float32(keep), np.float32(grey), np.float32(window), np.float32(plain)
     h, w = wall.shape
     out = np.empty((h, w, 3), np.uint8)
     noisy = noise.size > 0
@@ -317,11 +314,11 @@ def finish(rgba: np.ndarray, wall: np.ndarray, noise: np.ndarray, storey_m: floa
             shade = np.float32(1.0)
             if depth > 0.0:
                 phase = (depth / storey_m) % 1.0
-                shade = np.float32(0.58) if 0.45 < phase < 0.8 else np.float32(0.72)
+                shade = window if band_lo < phase < band_hi else plain
             for ch in range(3):
                 x = rgba[row, col, ch]
                 if depth > 0.0:
-                    x = (np.float32(0.55) * x + np.float32(0.45) * np.float32(150.0)) * shade
+                    x = (keep * x + grey) * shade
                 if noisy:
                     x += noise[row, col, ch]
                 out[row, col, ch] = np.uint8(min(max(x + np.float32(0.5), np.float32(0.0)), np.float32(255.0)))
