@@ -213,3 +213,24 @@ def test_a_trained_scene_polar_loads_without_the_checkpoint_it_started_from(tmp_
     loaded = load_checkpoint(tmp_path / "scene.ckpt", ScenePolar, "scene_ckpt")
     for name, p in scene.state_dict().items():
         torch.testing.assert_close(loaded.state_dict()[name], p)
+
+
+def test_radial_correlation_peaks_at_the_scale_shift_and_feeds_the_pose_head():
+    """A map shifted outward by m radial bins (a zoom in log-polar) peaks at column shifts + m, in every direction."""
+    from xview.errors import ConfigError
+    from xview.models.polar import AlignedPoseHead, radial_correlation
+
+    torch.manual_seed(0)
+    u = torch.randn(2, 6, 8, 16)
+    for m in (-2, 0, 3):
+        v = torch.roll(u, m, dims=-1)  # v[r + m] = u[r]: v is u seen m bins farther out
+        c = radial_correlation(u, v, 3)
+        assert c.shape == (2, 8, 7)
+        assert (c.argmax(-1) == 3 + m).all()
+        assert float(c.max()) <= 1 + 1e-5
+    head = AlignedPoseHead(12, 8, widths=(8,), angle_pool=2, hidden=16, scale_shifts=2)
+    out = head(u[:1], u)
+    assert out.shape == (2, 4) and torch.isfinite(out).all()
+    assert head.mlp[0].in_features == 8 * 4 + 4 * 5
+    with pytest.raises(ConfigError, match="scale_shifts"):
+        AlignedPoseHead(12, 8, widths=(8,), angle_pool=2, scale_shifts=-1)

@@ -163,6 +163,28 @@ def test_rotation_augmentation_equals_rendering_a_rotated_world(k, engine):
     assert np.abs(np.rot90(sat, k).astype(int) - sat2.astype(int)).mean() < 1.0
 
 
+def test_mirror_augmentation_equals_rendering_a_mirrored_world(engine):
+    """Mirroring the world about the north-south line through g: the mirrored labels' camera sees the mirrored UAV image."""
+    world = textured_world(size_px=1600)
+    position, heading, tilt = np.array([30.0, -45.0, 140.0]), 37.0, 30.0
+    g = G.ground_point(position, heading, tilt)
+    world.x0_m, world.y0_m = world.x0_m + g[0], world.y0_m + g[1]  # g at the raster's centre, the mirror's axis
+    mirrored = textured_world(size_px=1600)
+    mirrored.x0_m, mirrored.y0_m = world.x0_m, world.y0_m
+    mirrored.earth_rgb = np.ascontiguousarray(np.fliplr(world.earth_rgb))
+    mirrored.map_rgb = np.ascontiguousarray(np.fliplr(world.map_rgb))
+    cam = Camera(60.0, 96, 96)
+    img, _ = Renderer(world, cam, flat=True, engine=engine).uav(position, heading, tilt)
+    sat, _ = Renderer(world, cam, flat=True, engine=engine).satellite(g, 200.0, 96)
+    rel = G.relative_position(position[2], heading, tilt)
+    rel2, heading2 = G.mirror_labels(rel[:2], heading)
+    img2, _ = Renderer(mirrored, cam, flat=True, engine=engine).uav(np.array([g[0] + rel2[0], g[1] + rel2[1], position[2]]), heading2, tilt)
+    sat2, _ = Renderer(mirrored, cam, flat=True, engine=engine).satellite(g, 200.0, 96)
+    assert np.abs(np.fliplr(img).astype(int) - img2.astype(int)).mean() < 1.0
+    assert np.abs(np.fliplr(sat).astype(int) - sat2.astype(int)).mean() < 1.0
+    assert np.abs(img.astype(int) - img2.astype(int)).mean() > 5.0  # the test can tell a mirror from none
+
+
 def test_no_data_is_reported(engine):
     world = textured_world()
     world.valid = np.ones(world.shape, bool)

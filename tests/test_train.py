@@ -249,6 +249,21 @@ def test_rotation_augmentation_keeps_labels_consistent(data_dir):
         assert torch.allclose(item["sat"], raw)
 
 
+def test_mirror_augmentation_flips_both_images_and_keeps_labels_consistent(data_dir):
+    split = open_dataset(data_dir / "tiny").splits["train"]
+    loader = ImageLoader(32, (0, 0, 0), (1 / 255, 1 / 255, 1 / 255))
+    plain, mirrored = PairDataset(split, loader), PairDataset(split, loader, mirror=1.0)
+    for i in range(4):
+        a, b = plain[i], mirrored[i]
+        assert torch.allclose(b["uav"], torch.flip(a["uav"], dims=(2,))) and torch.allclose(b["sat"], torch.flip(a["sat"], dims=(2,)))
+        assert torch.allclose(b["rel"], a["rel"] * torch.tensor([-1.0, 1.0, 1.0]))
+        assert abs(float(G.angle_diff_deg(b["heading"], -a["heading"]))) < 1e-4 and b["tilt"] == a["tilt"]
+        rel = G.relative_position(b["rel"][2].double(), b["heading"].double(), b["tilt"].double())
+        assert torch.allclose(b["rel"].double(), rel, atol=1e-3)  # still rel_xy = −z·tanθ·(sinψ, cosψ)
+    with pytest.raises(ValueError, match="data.mirror"):
+        PairDataset(split, loader, mirror=1.5)
+
+
 def test_corrupt_image_and_missing_file_are_named(data_dir, tmp_path):
     import shutil
 

@@ -266,6 +266,18 @@ def rotate_labels(rel_xy, heading_deg, k: int):
     return xp.stack(rotated, -1), wrap_deg(heading_deg - 90.0 * k)
 
 
+def mirror_labels(rel_xy, heading_deg):
+    """Labels after mirroring both images left to right (``np.fliplr`` of the UAV and the satellite image).
+
+    The pair is then that of the world mirrored about the north-south line
+    through the look point, seen by the mirrored camera (roll 0 stays 0):
+    ``r_xy' = (−r_x, r_y)`` and ``ψ' = wrap(−ψ)``; z and θ do not change.
+    ``rel_xy`` is (…, 2) metres; numpy or torch.
+    """
+    xp = _xp(rel_xy)
+    return xp.stack([-rel_xy[..., 0], rel_xy[..., 1]], -1), wrap_deg(-heading_deg)
+
+
 # ----------------------------------------------------------------------------
 # Horizontal cells (SPEC §3)
 # ----------------------------------------------------------------------------

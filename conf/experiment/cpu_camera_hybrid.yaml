@@ -4,9 +4,9 @@
 # xview's rotation-aware network (model=camera_polar_hybrid: polar heading classification,
 # pose regression in the heading-aligned frame) from random init; decoded images in RAM;
 # three quarters of the training crops re-cut up to 30 m off their look point (the flight's
-# 50 m database grid puts the nearest crop up to 35 m off). Chosen on val over the last
-# recipe (half the crops up to 25 m, 20 epochs, tilt_weight 0.5): 25 m-jitter val 29.2 m /
-# 15.4° against 30.4 m / 17.1°, centred val 16.2 m / 5.2° against 15.6 m / 4.6° (docs/TRAINING.md).
+# 50 m database grid puts the nearest crop up to 35 m off); the radial (scale) correlation of
+# the two maps in the pose head (model.scale_shifts) and mirrored pairs (data.mirror), recipe v3.
+# docs/TRAINING.md has each recipe's val and 25 m-jitter val figures.
 # The paper's network at the same budget: experiment=cpu_paper_camera_hybrid.
 defaults:
   - override /dataset: cpu
@@ -23,13 +23,15 @@ data:
   cache: true
   sat_jitter_m: 30.0
   sat_jitter_fraction: 0.75
+  mirror: 0.5                # half the pairs mirrored left to right, labels with them (a mirrored world)
 model:
   optimizer:
     lr: 2.0e-3
   log_radius: true
   min_radius: 0.0625
   tilt_weight: 1.0
+  scale_shifts: 3            # the two maps' radial correlation over ±3 bins (log-polar: scale, i.e. altitude and tilt)
 trainer:
   precision: bf16-mixed
-  max_epochs: 24             # the cosine schedule's length (~69 s an epoch here)
+  max_epochs: 22             # the cosine schedule's length (~72 s an epoch here), so that it ends within max_time
   max_time: "00:00:29:00"    # a safety stop on a slower machine

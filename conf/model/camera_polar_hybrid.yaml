@@ -21,6 +21,7 @@ radial_strides: [1, 2]     # trunk layers that halve the radius
 pose_widths: [128, 128]
 pose_hidden: 256
 pose_angle_pool: 4
+scale_shifts: 0            # >0: the radial (log-scale) correlation of the two maps over ±shifts bins joins the pose head (altitude, tilt)
 heading_weight: 1.0        # cross-entropy over the heading bins
 z_weight: 0.1              # per metre
 tilt_weight: 0.5           # per degree

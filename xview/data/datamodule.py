@@ -40,6 +40,9 @@ class PairDataModule(L.LightningDataModule):
             share of accesses moves the satellite crop's centre by a draw from
             a disc of this radius, labels with it (SPEC §2; 0 = the paper's
             centred crops). Needs the dataset's worlds.
+        mirror: camera training pairs only: the probability that a pair is
+            mirrored left to right, both images and the labels (``r_x``, ψ);
+            0 = the paper. The mirrored pair is that of the mirrored world.
     """
 
     def __init__(
@@ -59,6 +62,7 @@ class PairDataModule(L.LightningDataModule):
         cache: bool = False,
         sat_jitter_m: float = 0.0,
         sat_jitter_fraction: float = 1.0,
+        mirror: float = 0.0,
     ):
         super().__init__()
         if mode not in ("camera", "scene"):
@@ -96,7 +100,7 @@ class PairDataModule(L.LightningDataModule):
             if h.mode == "scene":
                 return SceneDataset(s, self.loader, rot, h.min_negative_distance_m, train=train, seed=h.seed, cache=h.cache)
             jitter = SatelliteJitter(self.index, s, h.sat_jitter_m, h.sat_jitter_fraction) if train and h.sat_jitter_m > 0 else None
-            return PairDataset(s, self.loader, rot, h.cache, jitter)
+            return PairDataset(s, self.loader, rot, h.cache, jitter, h.mirror if train else 0.0)
 
         self.train_set, self.val_set, self.test_set = make("train", True), make("val", False), make("test", False)
 

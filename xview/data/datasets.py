@@ -49,8 +49,10 @@ class ImageLoader:
         interp = cv2.INTER_AREA if img.shape[0] > self.size else cv2.INTER_LINEAR
         return cv2.resize(np.ascontiguousarray(img), (self.size, self.size), interpolation=interp)
 
-    def normalised(self, img: np.ndarray, rot90: int = 0) -> torch.Tensor:
-        """An (S, S, 3) uint8 image, rotated ``rot90``·90° counter-clockwise, as a (3, S, S) float input."""
+    def normalised(self, img: np.ndarray, rot90: int = 0, mirror: bool = False) -> torch.Tensor:
+        """An (S, S, 3) uint8 image, mirrored left to right if ``mirror``, then rotated ``rot90``·90° counter-clockwise, as a (3, S, S) float input."""
+        if mirror:
+            img = img[:, ::-1]
         if rot90 % 4:
             img = np.rot90(img, rot90)
         x = (img.astype(np.float32) - self.mean) / self.std
@@ -82,8 +84,8 @@ class ImageStore:
     def rgb(self, i: int) -> np.ndarray:
         return self.images[i] if self.images is not None else self.loader.resized(read_image(self.paths[i]))
 
-    def tensor(self, i: int, rot90: int = 0) -> torch.Tensor:
-        return self.loader.normalised(self.rgb(i), rot90)
+    def tensor(self, i: int, rot90: int = 0, mirror: bool = False) -> torch.Tensor:
+        return self.loader.normalised(self.rgb(i), rot90, mirror)
 
 
 class PairDataset(Dataset):
@@ -92,12 +94,17 @@ class PairDataset(Dataset):
     ``jitter`` (training only): each access may move the satellite crop's
     centre off the look point (:class:`~xview.data.jitter.SatelliteJitter`),
     with its labels, before the rotation augmentation.
+    ``mirror`` (training only): the probability that an access mirrors both
+    images left to right, labels with them (:func:`~xview.geometry.mirror_labels`),
+    before the rotation; 0 = the paper.
     """
 
-    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", cache: bool = False, jitter=None):
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", cache: bool = False, jitter=None, mirror: float = 0.0):
         if rotations not in ROTATION_MODES:
             raise ConfigError(f"data.rotations={rotations!r}: use one of {ROTATION_MODES}")
-        self.split, self.loader, self.rotations, self.jitter = split, loader, rotations, jitter
+        if not 0.0 <= mirror <= 1.0:
+            raise ConfigError(f"data.mirror={mirror}: a probability in [0, 1] (0 = no mirroring, the paper)")
+        self.split, self.loader, self.rotations, self.jitter, self.mirror = split, loader, rotations, jitter, float(mirror)
         self.uav = ImageStore(split.uav_paths, loader, cache)
         self.sat = ImageStore(split.sat_paths, loader, cache)
 
@@ -114,14 +121,18 @@ class PairDataset(Dataset):
     def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
         i, k = self._rotation(index)
         s = self.split
+        flip = self.mirror > 0 and np.random.random() < self.mirror
         moved = self.jitter.crop(i) if self.jitter is not None else None
         if moved is None:
-            sat, rel = self.sat.tensor(i, k), s.rel[i]
+            sat, rel = self.sat.tensor(i, k, flip), s.rel[i]
         else:
-            sat, rel = self.loader.normalised(self.loader.resized(moved[0]), k), moved[1]
-        rel_xy, heading = G.rotate_labels(rel[:2], np.float64(s.heading_deg[i]), k)
+            sat, rel = self.loader.normalised(self.loader.resized(moved[0]), k, flip), moved[1]
+        rel_xy, heading = rel[:2], np.float64(s.heading_deg[i])
+        if flip:
+            rel_xy, heading = G.mirror_labels(np.asarray(rel_xy, np.float64), heading)
+        rel_xy, heading = G.rotate_labels(rel_xy, heading, k)
         return {
-            "uav": self.uav.tensor(i),
+            "uav": self.uav.tensor(i, 0, flip),
             "sat": sat,
             "rel": torch.tensor([rel_xy[0], rel_xy[1], rel[2]], dtype=torch.float32),
             "heading": torch.tensor(float(heading), dtype=torch.float32),

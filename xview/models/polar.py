@@ -143,6 +143,29 @@ def pairwise_circular_correlation(u: torch.Tensor, v: torch.Tensor) -> torch.Ten
     return torch.fft.irfft(spec, n=a, dim=-1)
 
 
+def radial_correlation(u: torch.Tensor, v: torch.Tensor, shifts: int) -> torch.Tensor:
+    """Normalised cross-correlation along the radius, per angle: (B, D, A, R) × (B, D, A, R) → (B, A, 2·shifts + 1).
+
+    ``c[a, j] = Σ_{d,r} ū[d, a, r]·v̄[d, a, r + j − shifts]`` with ``ū``, ``v̄``
+    zero-mean along the radius and of unit norm per angle; beyond the last
+    radius ``v̄`` is zero. In log-polar views a change of scale about the
+    centre is a shift along the radius, so the peak's column tells, for each
+    direction around the look point, the scale of the UAV image against the
+    satellite's: altitude overall, tilt by how it differs ahead and behind.
+    """
+    u, v = u.float(), v.float()
+    r = u.shape[-1]
+    centre = torch.eye(r, device=u.device) - 1.0 / r  # C·x: x less its mean along the radius
+
+    def gram(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:  # (B, A, R, R): Σ_d ā[r]·b̄[s], centred along the radius
+        return centre @ torch.einsum("bdar,bdas->bars", a, b) @ centre
+
+    norm_u = torch.diagonal(gram(u, u), 0, -2, -1).sum(-1).clamp_min(1e-12).sqrt()
+    norm_v = torch.diagonal(gram(v, v), 0, -2, -1).sum(-1).clamp_min(1e-12).sqrt()
+    g = gram(u, v) / (norm_u * norm_v)[..., None, None]
+    return torch.stack([torch.diagonal(g, j - shifts, -2, -1).sum(-1) for j in range(2 * shifts + 1)], -1)
+
+
 def bin_width_deg(angles: int) -> float:
     return 360.0 / angles
 
@@ -230,21 +253,35 @@ class AlignedPoseHead(nn.Module):
     (:func:`align`), concatenated: (B, 2D, A, R'). Circular convolutions, a
     mean over the radius and angular pooling keep where around the UAV each
     feature lies (forward, behind, left, right), which tilt and the offset
-    depend on. Output: (B, 4) unit-scale (z, θ, r_forward, r_right).
+    depend on. With ``scale_shifts > 0`` the :func:`radial_correlation` of the
+    two maps, each averaged over each angle pool, over ±``scale_shifts`` radial bins joins
+    the MLP's input (the scale of the UAV image against the satellite's in
+    each direction; beyond the paper, ``model.scale_shifts``). Output: (B, 4)
+    unit-scale (z, θ, r_forward, r_right).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256):
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
+        if scale_shifts < 0:
+            raise ConfigError(f"model.scale_shifts={scale_shifts}: must be >= 0 (0 = no radial correlation)")
         layers, c = [], in_channels
         for w in widths:
             layers.append(CircularConv(c, int(w), 3, 2))
             c = int(w)
         self.convs = nn.Sequential(*layers)
-        self.angle_pool = angle_pool
-        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool), hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4))
+        self.angle_pool, self.scale_shifts = angle_pool, scale_shifts
+        n_scale = (angles // angle_pool) * (2 * scale_shifts + 1) if scale_shifts else 0
+        self.scale_norm = nn.BatchNorm1d(n_scale) if n_scale else None
+        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4))
 
     def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
-        x = self.convs(torch.cat([uav_map.expand(len(sat_aligned), -1, -1, -1), sat_aligned], 1)).mean(-1)
-        return self.mlp(F.avg_pool1d(x, self.angle_pool).flatten(1)).float()
+        uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)
+        x = self.convs(torch.cat([uav_map, sat_aligned], 1)).mean(-1)
+        feats = F.avg_pool1d(x, self.angle_pool).flatten(1)
+        if self.scale_norm is not None:  # per angle pool: the two maps averaged over its angles, then correlated along the radius
+            pool = (self.angle_pool, 1)
+            corr = radial_correlation(F.avg_pool2d(uav_map, pool), F.avg_pool2d(sat_aligned, pool), self.scale_shifts)  # (B, A/pool, 2S+1)
+            feats = torch.cat([feats, self.scale_norm(corr.flatten(1)).to(feats.dtype)], 1)
+        return self.mlp(feats).float()
