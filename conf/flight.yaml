@@ -25,6 +25,8 @@ geoloc:                    # SPEC §5
   k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
+  crops: grid              # camera variants: grid = the database's crops (the paper); map = k crops cut from the flight's satmap.png, one on the look point, k-1 on a ring (beyond the paper)
+  ring_m: 15.0             # crops=map: radius of the ring of the k-1 other crops, metres
 fusion:                    # SPEC §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)

@@ -96,6 +96,30 @@ def test_satellite_database_covers_the_flight(flight):
     assert img.shape == (32, 32, 3)
 
 
+def test_satellite_map_crops_are_the_database_crops(flight):
+    """satmap.png cut at a database crop's centre is that crop (up to resampling), and a crop off the map is refused."""
+    from xview.geoloc import SatelliteMap
+
+    meta = read_json(flight / "flight.json")
+    side, size = meta["satellite"]["side_m"], meta["satellite"]["size_px"]
+    sat_map = SatelliteMap.load(flight)
+    assert np.isclose(sat_map.m_per_px, side / size)
+    db = read_csv(flight / "satdb.csv")
+    for row in db[:: max(1, len(db) // 5)]:
+        centre = np.array([float(row["sat_x"]), float(row["sat_y"])])
+        crop = sat_map.crop(centre, side, size).astype(float)
+        ref = read_image(flight / row["sat_image"]).astype(float)
+        assert crop.shape == ref.shape and np.abs(crop - ref).mean() < 6.0
+        # A crop moved east by 10 m shows the map shifted 10 m west in the image.
+        moved = sat_map.crop(centre + np.array([10.0, 0.0]), side, size).astype(float)
+        shift = int(round(10.0 / sat_map.m_per_px))
+        assert np.abs(moved[:, :-shift] - crop[:, shift:]).mean() < np.abs(moved - crop).mean()
+    far = np.array([sat_map.x_left - side, sat_map.y_top])
+    with pytest.raises(ValueError, match="leaves the satellite map"):
+        sat_map.crop(far, side, size)
+    assert sat_map.contains(sat_map.clamp(far, side), side)
+
+
 def test_resume_keeps_frames_and_refuses_other_config(flight):
     before = (flight / "frames" / "000010.png").stat().st_mtime_ns
     (flight / "frames" / "000011.png").unlink()
@@ -103,6 +127,9 @@ def test_resume_keeps_frames_and_refuses_other_config(flight):
     generate_flight(ds, fl, flight.parents[1], progress=False)
     assert (flight / "frames" / "000010.png").stat().st_mtime_ns == before
     assert (flight / "frames" / "000011.png").exists()
+    (flight / "satmap.json").unlink()  # a flight made before the map: resuming adds it
+    generate_flight(ds, fl, flight.parents[1], progress=False)
+    assert (flight / "satmap.json").exists()
     _, other = cfgs("flight.speed_mps=10.5")
     with pytest.raises(ValueError, match=r"flight\.speed_mps"):
         generate_flight(ds, other, flight.parents[1], progress=False)

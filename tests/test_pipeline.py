@@ -209,6 +209,33 @@ def test_camera_variants_keep_only_the_candidates_near_the_look_point(world):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 6, "max_offset_m": -5.0})
 
 
+def test_map_crops_centre_on_the_search_centre_and_equal_the_full_networks(world, tmp_path):
+    """geoloc.crops=map: the camera variants cut k crops from satmap.png, the first on the search centre, the rest on a ring."""
+    c = world["ckpts"]
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": c["scene_polar"]["path"], "hybrid_ckpt": c["camera_polar_hybrid"]["path"]}
+    geo = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 5, "crops": "map", "ring_m": 12.0})
+    flight = load_flight(world["flight"])
+    prior = flight.positions[40, :2] + np.array([3.0, -2.0])
+    centres = geo.map_centres(prior)
+    np.testing.assert_allclose(centres[0], prior)
+    np.testing.assert_allclose(np.linalg.norm(centres[1:] - prior, axis=1), 12.0)
+    img = read_image(flight.frames[40])
+    a, b = geo.correct(img, prior), geo.correct_naive(img, prior)
+    np.testing.assert_allclose(a.position[a.measured[:3]], b.position[b.measured[:3]], rtol=1e-4, atol=1e-3)
+    assert abs(a.heading_deg - b.heading_deg) < 1e-2
+    # The scene-only variant keeps the grid (its estimate is the crops' weighted centre).
+    assert not make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "crops": "map"}).uses_map
+    # Through the flight: each correction's crops are cut where the filter predicts the look point.
+    summary = simulate(_flight_cfg(world, variants=["vo", "vo_hybrid"], geoloc={"k": 3, "crops": "map", "ring_m": 10.0, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0]}, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}, **ckpts), tmp_path)
+    assert summary["crops"] == "map" and summary["stats"]["vo_hybrid"]["corrections"] > 0
+    assert "crops cut from the map on the predicted look point and a 10 m ring" in (tmp_path / "table_ii.md").read_text()
+    with pytest.raises(ConfigError, match="geoloc.crops"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "tiles"})
+    with pytest.raises(ConfigError, match="ring_m"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 0.0})
+
+
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
     c = world["ckpts"]

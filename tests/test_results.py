@@ -64,3 +64,18 @@ def test_the_nearest_crops_flight_and_the_corrections_quality_are_written(tmp_pa
     assert "camera variants: the candidates within 40 m" in table_ii_markdown(json.loads((out / "flight_nearest" / "table_ii.json").read_text()))
     assert "| VO + camera hybrid | 21.5 m | 17.2 m | 9.5° |" in text  # the corrections' own errors beside M's claim
     assert "python simulate_flight.py (flight_nearest)" in text
+
+
+def test_the_map_crops_flight_is_written_with_its_own_targets(tmp_path: Path):
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    rows = {"flight": (("vo", 10.0), ("vo_scene", 9.0), ("vo_regression", 10.5), ("vo_hybrid", 11.0)), "flight_map": (("vo", 10.0), ("vo_scene", 9.0), ("vo_regression", 6.0), ("vo_hybrid", 4.5))}
+    for folder, extra in (("flight", {}), ("flight_map", {"crops": "map", "ring_m": 15.0})):
+        (out / folder).mkdir(parents=True)
+        results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in rows[folder]}
+        summary = {"command": f"python simulate_flight.py ({folder})", "city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, **extra}
+        (out / folder / "table_ii.json").write_text(json.dumps(summary))
+    text = write(out, doc)
+    assert "crops cut from the map at the predicted look point (`geoloc.crops=map`" in text and "15 m ring" in text
+    assert "| Table II: VO+hybrid ≤ 0.5 × VO | 11.0 vs 5.0 | **missed** |" in text
+    assert "| Table II, crops cut from the map (`geoloc.crops=map`): VO+hybrid ≤ 0.5 × VO | 4.5 vs 5.0 | met |" in text
+    assert "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.0 ≥ 9.0 ≥ 6.0 ≥ 4.5 | met |" in text

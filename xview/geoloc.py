@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
@@ -23,7 +24,7 @@ from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc_math import GeolocEstimate, nearest_satellites, scene_only_pose, weighted_pose
-from xview.io import read_csv
+from xview.io import read_csv, read_image, read_json
 from xview.models.camera import CameraModel
 from xview.models.scene import SceneModel
 
@@ -78,6 +79,70 @@ def field_of_view_crop(frame: np.ndarray, frame_hfov_deg: float, hfov_deg: float
     return frame if (cw, ch) == (w, h) else np.ascontiguousarray(frame[y0 : y0 + ch, x0 : x0 + cw])
 
 
+@dataclass(frozen=True)
+class SatelliteMap:
+    """The flight region's map as one georeferenced north-up image (``satmap.png``, ``satmap.json``).
+
+    Beyond the paper, whose database is a grid of crops: a user with an
+    orthophoto of the region can cut a crop centred anywhere, e.g. on the
+    filter's predicted look point (``geoloc.crops=map``).
+    """
+
+    path: Path
+    image: np.ndarray  # (H, W, 3) uint8 RGB
+    x_left: float  # world x of the left edge, metres
+    y_top: float  # world y of the top edge, metres
+    m_per_px: float
+
+    @classmethod
+    def load(cls, flight_dir: str | Path) -> "SatelliteMap":
+        flight_dir = Path(flight_dir)
+        meta_path = flight_dir / "satmap.json"
+        if not meta_path.exists():
+            raise DataNotFoundError(f"{flight_dir} has no satellite map (satmap.json), which geoloc.crops=map needs; run `python -m xview.sim.flight` with the flight's config again: it resumes and adds the map")
+        meta = read_json(meta_path)
+        image = read_image(flight_dir / meta["image"])
+        if image.shape[:2] != (int(meta["height_px"]), int(meta["width_px"])):
+            raise DataError(f"{flight_dir / meta['image']} is {image.shape[1]}×{image.shape[0]} px but {meta_path} says {meta['width_px']}×{meta['height_px']}; regenerate the map (delete both files and rerun `python -m xview.sim.flight`)")
+        return cls(flight_dir / meta["image"], image, float(meta["x_left"]), float(meta["y_top"]), float(meta["m_per_px"]))
+
+    def contains(self, centre_xy: np.ndarray, side_m: float) -> bool:
+        """Whether a crop of side ``side_m`` centred on ``centre_xy`` lies inside the map."""
+        h, w = self.image.shape[:2]
+        x, y, half = float(centre_xy[0]), float(centre_xy[1]), side_m / 2.0
+        return self.x_left <= x - half and x + half <= self.x_left + w * self.m_per_px and self.y_top - h * self.m_per_px <= y - half and y + half <= self.y_top
+
+    def clamp(self, centre_xy: np.ndarray, side_m: float) -> np.ndarray:
+        """The nearest centre whose crop of side ``side_m`` lies inside the map."""
+        h, w = self.image.shape[:2]
+        half = side_m / 2.0
+        x = min(max(float(centre_xy[0]), self.x_left + half), self.x_left + w * self.m_per_px - half)
+        y = min(max(float(centre_xy[1]), self.y_top - h * self.m_per_px + half), self.y_top - half)
+        return np.array([x, y])
+
+    def crop(self, centre_xy: np.ndarray, side_m: float, size_px: int) -> np.ndarray:
+        """The north-up crop (size_px, size_px, 3) uint8 of side ``side_m`` centred on ``centre_xy`` (bilinear)."""
+        if not self.contains(centre_xy, side_m):
+            raise DataError(f"a {side_m:g} m crop at ({centre_xy[0]:.0f}, {centre_xy[1]:.0f}) m leaves the satellite map {self.path}")
+        s = side_m / size_px / self.m_per_px  # map pixels per crop pixel
+        # crop pixel (j, i) has its centre at x_left' + (j + 0.5)·step; map pixel centres sit at x_left + (c + 0.5)·m_per_px
+        c0 = (float(centre_xy[0]) - side_m / 2.0 - self.x_left) / self.m_per_px + 0.5 * s - 0.5
+        r0 = (self.y_top - float(centre_xy[1]) - side_m / 2.0) / self.m_per_px + 0.5 * s - 0.5
+        affine = np.array([[s, 0.0, c0], [0.0, s, r0]])
+        return cv2.warpAffine(self.image, affine, (size_px, size_px), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+
+
+def ring_centres(centre_xy: np.ndarray, k: int, radius_m: float) -> np.ndarray:
+    """(k, 2) crop centres: ``centre_xy`` first, then k − 1 evenly on a circle of ``radius_m`` about it (starting north)."""
+    centre_xy = np.asarray(centre_xy, dtype=np.float64)[:2]
+    ang = 2.0 * math.pi * np.arange(k - 1) / max(k - 1, 1)
+    ring = centre_xy + radius_m * np.column_stack([np.sin(ang), np.cos(ang)])
+    return np.vstack([centre_xy[None], ring])
+
+
+CROPS = ("grid", "map")
+
+
 class Geolocalizer:
     """One correction from a UAV image and a position prior (SPEC §5).
 
@@ -92,11 +157,25 @@ class Geolocalizer:
             trained on crops at most ``data.sat_jitter_m`` off their look point
             knows nothing of the grid's farther crops (the paper's 3×3 block of
             a 50 m grid reaches 100 m); the scene-only variant keeps all k.
+        crops: camera variants only. ``grid``: the database's crops (the
+            paper). ``map`` (beyond the paper): k crops cut from ``sat_map``,
+            one centred on the search centre and k − 1 on a circle of
+            ``ring_m`` about it, each of the database crops' side and size
+            (``satellite``: {side_m, size_px}). The scene-only variant always
+            uses the grid: its estimate is the crops' weighted centre.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float = 15.0, satellite: dict | None = None):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
+        if crops not in CROPS:
+            raise ConfigError(f"geoloc.crops={crops!r}: use one of {CROPS}")
+        if crops == "map" and camera is not None:
+            if sat_map is None or satellite is None:
+                raise ConfigError("geoloc.crops=map needs the flight's satellite map (satmap.json) and its crops' side and size (flight.json 'satellite')")
+            if k > 1 and not ring_m > 0:
+                raise ConfigError(f"geoloc.ring_m={ring_m}: must be > 0 metres when geoloc.k > 1")
+        self.crops, self.sat_map, self.ring_m, self.satellite = crops, sat_map, float(ring_m), satellite
         self.frame_camera, self.network_camera = frame_camera, network_camera
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k
         self.scene_loader, self.camera_loader = scene_loader, camera_loader or scene_loader
@@ -161,36 +240,62 @@ class Geolocalizer:
         near[0] = True
         return idx[near]
 
+    @property
+    def uses_map(self) -> bool:
+        """Whether the corrections cut their crops from the satellite map (``geoloc.crops=map``, camera variants)."""
+        return self.crops == "map" and self.camera is not None
+
+    def map_centres(self, prior_xy: np.ndarray) -> np.ndarray:
+        """(k, 2) centres of the crops cut from the map: ``prior_xy`` and a ring about it, each kept inside the map."""
+        side = float(self.satellite["side_m"])
+        return np.array([self.sat_map.clamp(c, side) for c in ring_centres(prior_xy, self.k, self.ring_m)])
+
+    def _map_crops(self, centres: np.ndarray) -> list[np.ndarray]:
+        return [self.sat_map.crop(c, float(self.satellite["side_m"]), int(self.satellite["size_px"])) for c in centres]
+
     @torch.no_grad()
     def correct(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
-        """The weighted pose of the k database crops nearest to ``prior_xy`` (satellite codes computed once per crop)."""
-        idx = self.candidates(prior_xy)
+        """The weighted pose of the k candidate crops about ``prior_xy`` (database crops: satellite codes computed once per crop)."""
         uav_rgb = self.network_view(uav_rgb)
-        sat_scene, sat_camera = self._codes(idx)
+        if self.uses_map:
+            centres = self.map_centres(prior_xy)
+            crops = self._map_crops(centres)
+            sat_scene = self.scene.sat_features(torch.stack([self.scene_loader.tensor(c) for c in crops]))
+            sat_camera = self.camera.encode_sat(torch.stack([self.camera_loader.tensor(c) for c in crops]))
+        else:
+            idx = self.candidates(prior_xy)
+            centres = self.db.centres[idx]
+            sat_scene, sat_camera = self._codes(idx)
         f_uav = self.scene.uav_features(self.scene_loader.tensor(uav_rgb)[None])
         d = self.scene.distance(f_uav, sat_scene).numpy()
         if self.camera is None:
-            return scene_only_pose(self.db.centres[idx], d, **self._floor())
+            return scene_only_pose(centres, d, **self._floor())
         out = self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera)
-        return self._estimate(idx, d, out)
+        return self._estimate(centres, d, out)
 
     @torch.no_grad()
     def correct_naive(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
         """The same correction with every pair through both full networks (the paper's way)."""
-        idx = self.candidates(prior_xy)
         uav_rgb = self.network_view(uav_rgb)
-        sats = torch.stack([self.scene_loader(self.db.paths[i]) for i in idx])
-        uav = self.scene_loader.tensor(uav_rgb)[None].expand(len(idx), -1, -1, -1)
+        if self.uses_map:
+            centres = self.map_centres(prior_xy)
+            crops = self._map_crops(centres)
+        else:
+            idx = self.candidates(prior_xy)
+            centres = self.db.centres[idx]
+            crops = [read_image(self.db.paths[i]) for i in idx]
+        sats = torch.stack([self.scene_loader.tensor(c) for c in crops])
+        uav = self.scene_loader.tensor(uav_rgb)[None].expand(len(crops), -1, -1, -1)
         d = self.scene(uav, sats).numpy()
         if self.camera is None:
-            return scene_only_pose(self.db.centres[idx], d, **self._floor())
-        sats_c = torch.stack([self.camera_loader(self.db.paths[i]) for i in idx])
-        uav_c = self.camera_loader.tensor(uav_rgb)[None].expand(len(idx), -1, -1, -1)
-        return self._estimate(idx, d, self.camera(uav_c, sats_c))
+            return scene_only_pose(centres, d, **self._floor())
+        sats_c = torch.stack([self.camera_loader.tensor(c) for c in crops])
+        uav_c = self.camera_loader.tensor(uav_rgb)[None].expand(len(crops), -1, -1, -1)
+        return self._estimate(centres, d, self.camera(uav_c, sats_c))
 
-    def _estimate(self, idx: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
+    def _estimate(self, centres: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
         rel, heading, tilt = (t.double().numpy() for t in self.camera.pose(out))
-        return weighted_pose(self.db.centres[idx], rel, heading, tilt, d, **self._floor())
+        return weighted_pose(centres, rel, heading, tilt, d, **self._floor())
 
     def _floor(self) -> dict:
         return {} if self.min_variance is None else {"min_variance": tuple(self.min_variance)}

@@ -14,8 +14,9 @@ Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
 train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
-simulate_paper_vo_body (``fusion.increments=body``), and simulate_nearest
-(``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors).
+simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
+(``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
+simulate_map (``geoloc.crops=map``, M floored at its centred val errors).
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def run(dataset: str, only: set[str] | None) -> None:
     if want("data_jitter"):
         r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], ROOT / "data" / jitter / "manifest.json")
     if want("flight"):
-        r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], data / "flights" / "paper" / "satdb.csv")
+        r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], data / "flights" / "paper" / "satmap.json")
     for role in ROLES:
         for kind, experiment in (("", f"{dataset}_{role}"), ("paper_", f"{dataset}_paper_{role}")):
             name = f"train_{kind}{role}"
@@ -120,6 +121,7 @@ def run(dataset: str, only: set[str] | None) -> None:
         "simulate_body": ("flight_body", ["fusion.increments=body"]),
         "simulate_paper_vo_body": ("flight_paper_vo_body", ["+vo.params.window=0", "fusion.increments=body"]),
         "simulate_nearest": ("flight_nearest", [f"geoloc.max_offset_m={NEAREST_M:g}"]),
+        "simulate_map": ("flight_map", ["geoloc.crops=map"]),
     }
     wanted = [name for name in flights if want(name)]
     if wanted:
@@ -127,6 +129,7 @@ def run(dataset: str, only: set[str] | None) -> None:
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         flights["simulate_nearest"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json"))
+        flights["simulate_map"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json", split="val"))
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
@@ -219,7 +222,20 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             _demote(table_ii_markdown(nearest)).split("\n", 1)[1],
             "",
         ]
-    lines += [targets_markdown(ev, flight, runs), ""]
+    map_flight = _load(out / "flight_map" / "table_ii.json")
+    if map_flight:
+        lines += [
+            "### Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's centred val errors)",
+            "",
+            f"Beyond the paper: instead of the 50 m grid's crops, the camera variants cut their k = {map_flight['k']} crops from the flight region's "
+            f"georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, the others on a {map_flight['ring_m']:g} m ring "
+            "about it. Their crops are then off the true look point by the filter's own error, not by up to 35 m of grid, which is closer to the centred "
+            "val set than to the 25 m-jitter one, hence the floors of M (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
+            "",
+            _demote(table_ii_markdown(map_flight)).split("\n", 1)[1],
+            "",
+        ]
+    lines += [targets_markdown(ev, flight, runs, map_flight), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
         lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']} |")
@@ -260,7 +276,23 @@ def _check(ok: bool | None) -> str:
     return "—" if ok is None else ("met" if ok else "**missed**")
 
 
-def targets_markdown(ev: dict | None, flight: dict | None, runs: dict) -> str:
+def table_ii_targets(flight: dict | None, label: str) -> list[tuple[str, str, bool | None]]:
+    """Table II's targets on one flight summary: the paper's ordering, VO+hybrid ≤ 0.5 × VO, and the oracle's margin."""
+    if not flight:
+        return []
+    rows: list[tuple[str, str, bool | None]] = []
+    r = {k: v["position_rmse_m"] for k, v in flight["results"].items()}
+    order = [k for k in ("vo", "vo_scene", "vo_regression", "vo_hybrid") if k in r]
+    if len(order) == 4:
+        rows.append((f"{label}: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", " ≥ ".join(f"{r[k]:.1f}" for k in order), all(r[a] >= r[b] for a, b in zip(order, order[1:]))))
+    if "vo" in r and "vo_hybrid" in r:
+        rows.append((f"{label}: VO+hybrid ≤ 0.5 × VO", f"{r['vo_hybrid']:.1f} vs {0.5 * r['vo']:.1f}", r["vo_hybrid"] <= 0.5 * r["vo"]))
+    if "vo" in r and "vo_oracle" in r:
+        rows.append((f"{label}: the oracle beats VO alone by a wide margin (≤ 0.5 ×)", f"{r['vo_oracle']:.1f} vs {r['vo']:.1f}", r["vo_oracle"] <= 0.5 * r["vo"]))
+    return rows
+
+
+def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None) -> str:
     """Every target of the issue, with the measured number and whether it is met."""
     rows: list[tuple[str, str, bool | None]] = []
     cam = (ev or {}).get("camera", {})
@@ -289,15 +321,8 @@ def targets_markdown(ev: dict | None, flight: dict | None, runs: dict) -> str:
     s, c = scene.get("test"), sref.get("chance", {}).get("test")
     if s and c:
         rows.append((f"scene, test: Recall@1 ≥ 10 × chance ({100 * c['recall@1']:.2f} %)", f"{100 * s['recall@1']:.1f} %", s["recall@1"] >= 10 * c["recall@1"]))
-    if flight:
-        r = {k: v["position_rmse_m"] for k, v in flight["results"].items()}
-        order = [k for k in ("vo", "vo_scene", "vo_regression", "vo_hybrid") if k in r]
-        if len(order) == 4:
-            rows.append(("Table II: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", " ≥ ".join(f"{r[k]:.1f}" for k in order), all(r[a] >= r[b] for a, b in zip(order, order[1:]))))
-        if "vo" in r and "vo_hybrid" in r:
-            rows.append(("Table II: VO+hybrid ≤ 0.5 × VO", f"{r['vo_hybrid']:.1f} vs {0.5 * r['vo']:.1f}", r["vo_hybrid"] <= 0.5 * r["vo"]))
-        if "vo" in r and "vo_oracle" in r:
-            rows.append(("Table II: the oracle beats VO alone by a wide margin (≤ 0.5 ×)", f"{r['vo_oracle']:.1f} vs {r['vo']:.1f}", r["vo_oracle"] <= 0.5 * r["vo"]))
+    rows += table_ii_targets(flight, "Table II")
+    rows += table_ii_targets(map_flight, "Table II, crops cut from the map (`geoloc.crops=map`)")
     for name, run in runs.items():
         if name.startswith("train_") and not name.startswith("train_paper_"):
             rows.append((f"{name}: python train.py ≤ 30 min", f"{run['wall_s'] / 60:.1f} min", run["wall_s"] <= 30 * 60))

@@ -8,10 +8,14 @@ flight region. Written to ``<dataset>/flights/<flight.name>/`` (docs/DATASET.md)
 * ``frames/NNNNNN.png`` and ``trajectory.csv`` (``frame, image, t, x, y, z,
   heading_deg, tilt_deg, roll_deg``; world frame of the city, metres, degrees);
 * ``satdb/NNNNNN.png`` and ``satdb.csv`` (``sat_id, sat_x, sat_y, sat_image``);
+* ``satmap.png`` and ``satmap.json``: the same map as one georeferenced
+  north-up orthophoto over the database's extent, at the crops' metres per
+  pixel, from which ``geoloc.crops=map`` cuts crops centred anywhere (beyond
+  the paper's grid; :class:`xview.geoloc.SatelliteMap`);
 * ``flight.json``: the config, camera, satellite, world and counts;
   ``preview.png``: the path over the map.
 
-Resumable (frames and crops that exist are kept), deterministic, parallel.
+Resumable (frames, crops and the map that exist are kept), deterministic, parallel.
 """
 
 from __future__ import annotations
@@ -157,6 +161,26 @@ def satdb_centres(traj: Mapping[str, np.ndarray], spacing: float, reach: float, 
     return np.column_stack([xx.ravel(), yy.ravel()])
 
 
+def write_satellite_map(out: Path, renderer: Renderer, centres: np.ndarray, side_m: float, size_px: int, limits: tuple[float, float, float, float]) -> None:
+    """``satmap.png`` + ``satmap.json``: the map over the crops' extent plus one crop side, at their metres per pixel, within ``limits``.
+
+    Each crop of the database is (up to resampling) the map's pixels around its
+    centre; ``satmap.json`` holds the world coordinates of the top-left corner
+    and the pixel size. Skipped when both files exist (resume).
+    """
+    if (out / "satmap.png").exists() and (out / "satmap.json").exists():
+        return
+    m_per_px = side_m / size_px
+    x_left = max(limits[0], float(centres[:, 0].min()) - side_m)
+    x_right = min(limits[1], float(centres[:, 0].max()) + side_m)
+    y_bottom = max(limits[2], float(centres[:, 1].min()) - side_m)
+    y_top = min(limits[3], float(centres[:, 1].max()) + side_m)
+    width, height = int((x_right - x_left) / m_per_px), int((y_top - y_bottom) / m_per_px)
+    img, _ = renderer.orthophoto(x_left, y_top, m_per_px, width, height)
+    write_image(out / "satmap.png", img)
+    write_json(out / "satmap.json", {"image": "satmap.png", "x_left": x_left, "y_top": y_top, "m_per_px": m_per_px, "width_px": width, "height_px": height})
+
+
 _STATE: dict[str, Any] = {}
 
 
@@ -237,6 +261,7 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
         bar = _bar(len(sat_rows), "crops", progress)
         run_parallel(_render_crops, crop_chunks, num_workers, bar)
         bar.close()
+        write_satellite_map(out, renderer, centres, ds.sat_side_m, ds.sat_size_px, world.extent)
     finally:
         _STATE.clear()
     rows = [{"frame": i, "image": f"frames/{i:06d}.png", **{k: traj[k][i] for k in TRAJECTORY_COLUMNS[2:]}} for i in range(spec.frames)]

@@ -378,15 +378,26 @@ class Renderer:
     # -- satellite --------------------------------------------------------------
     def satellite_axes(self, center_xy: np.ndarray, side_m: float, size_px: int) -> tuple[np.ndarray, np.ndarray]:
         """Raster coordinates of the columns (u, N) and rows (v, N) of a north-up crop of side ``side_m`` centred on ``center_xy``."""
-        step = side_m / size_px
-        offs = (np.arange(size_px) + 0.5) * step - side_m / 2.0
-        u = self.world.to_pixel(np.stack([center_xy[0] + offs, np.zeros(size_px)], -1))[:, 0]
-        v = self.world.to_pixel(np.stack([np.zeros(size_px), center_xy[1] - offs], -1))[:, 1]
+        return self.orthophoto_axes(center_xy[0] - side_m / 2.0, center_xy[1] + side_m / 2.0, side_m / size_px, size_px, size_px)
+
+    def orthophoto_axes(self, x_left: float, y_top: float, m_per_px: float, width_px: int, height_px: int) -> tuple[np.ndarray, np.ndarray]:
+        """Raster coordinates of the columns (u, W) and rows (v, H) of a north-up image whose top-left corner is (x_left, y_top)."""
+        cols = x_left + (np.arange(width_px) + 0.5) * m_per_px
+        rows = y_top - (np.arange(height_px) + 0.5) * m_per_px
+        u = self.world.to_pixel(np.stack([cols, np.zeros(width_px)], -1))[:, 0]
+        v = self.world.to_pixel(np.stack([np.zeros(height_px), rows], -1))[:, 1]
         return u, v
+
+    def orthophoto(self, x_left: float, y_top: float, m_per_px: float, width_px: int, height_px: int) -> tuple[np.ndarray, bool]:
+        """A north-up map image (H, W, 3) uint8 of any extent at ``m_per_px``, and whether it is all valid data."""
+        u, v = self.orthophoto_axes(x_left, y_top, m_per_px, width_px, height_px)
+        return self._map_image(u, v)
 
     def satellite(self, center_xy, side_m: float, size_px: int) -> tuple[np.ndarray, bool]:
         """The satellite image of a pair: (N, N, 3) uint8 map crop, and whether it is all valid data."""
-        u, v = self.satellite_axes(np.asarray(center_xy, dtype=np.float64), side_m, size_px)
+        return self._map_image(*self.satellite_axes(np.asarray(center_xy, dtype=np.float64), side_m, size_px))
+
+    def _map_image(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, bool]:
         rgba = self.map.sample_grid(u, v) if self.antialias else self.map.sample(*np.meshgrid(u, v), antialias=False)
         return _to_uint8(rgba[..., :3]), bool(rgba[..., 3].min() >= 254.5)
 
