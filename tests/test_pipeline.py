@@ -234,6 +234,8 @@ def test_map_crops_centre_on_the_search_centre_and_equal_the_full_networks(world
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "tiles"})
     with pytest.raises(ConfigError, match="ring_m"):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 0.0})
+    with pytest.raises(ConfigError, match="max_offset_m"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "max_offset_m": 40.0})
 
 
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):

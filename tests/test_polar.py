@@ -228,6 +228,10 @@ def test_radial_correlation_peaks_at_the_scale_shift_and_feeds_the_pose_head():
         assert c.shape == (2, 8, 7)
         assert (c.argmax(-1) == 3 + m).all()
         assert float(c.max()) <= 1 + 1e-5
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # a bf16-mixed run computes it in fp32 all the same
+        bf = radial_correlation(u, torch.roll(u, 1, dims=-1), 3)
+    assert bf.dtype == torch.float32
+    torch.testing.assert_close(bf, radial_correlation(u, torch.roll(u, 1, dims=-1), 3))
     head = AlignedPoseHead(12, 8, widths=(8,), angle_pool=2, hidden=16, scale_shifts=2)
     out = head(u[:1], u)
     assert out.shape == (2, 4) and torch.isfinite(out).all()

@@ -20,7 +20,7 @@ import torch
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.geoloc import VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap
+from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap
 from xview.geoloc_math import GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import INCREMENT_FRAMES, PoseKalman
@@ -107,6 +107,12 @@ def loader_from_checkpoint(path: str | Path) -> ImageLoader:
     return ImageLoader(int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)))
 
 
+def ring_m(geoloc_cfg: Mapping[str, Any]) -> float:
+    """``geoloc.ring_m``, its default where absent or null."""
+    value = geoloc_cfg.get("ring_m")
+    return RING_M if value is None else float(value)
+
+
 def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, str | None], geoloc_cfg: Mapping[str, Any]) -> Geolocalizer:
     scene_slot, camera_slot = SLOTS[variant]
     scene_path = ckpts.get(scene_slot)
@@ -125,7 +131,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
     sat_map = SatelliteMap.load(db.folder) if crops == "map" and camera is not None else None
     return Geolocalizer(
         db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"),
-        frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=float(geoloc_cfg.get("ring_m", 15.0)), satellite=meta.get("satellite"),
+        frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
     )
 
 
@@ -352,7 +358,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": cfg["geoloc"].get("ring_m"), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -109,7 +109,7 @@ class SatelliteMap:
     def contains(self, centre_xy: np.ndarray, side_m: float) -> bool:
         """Whether a crop of side ``side_m`` centred on ``centre_xy`` lies inside the map."""
         h, w = self.image.shape[:2]
-        x, y, half = float(centre_xy[0]), float(centre_xy[1]), side_m / 2.0
+        x, y, half = float(centre_xy[0]), float(centre_xy[1]), side_m / 2.0 - 1e-6  # a micrometre of slack: a clamped centre is inside
         return self.x_left <= x - half and x + half <= self.x_left + w * self.m_per_px and self.y_top - h * self.m_per_px <= y - half and y + half <= self.y_top
 
     def clamp(self, centre_xy: np.ndarray, side_m: float) -> np.ndarray:
@@ -141,6 +141,7 @@ def ring_centres(centre_xy: np.ndarray, k: int, radius_m: float) -> np.ndarray:
 
 
 CROPS = ("grid", "map")
+RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitter (data.sat_jitter_m = 30 m)
 
 
 class Geolocalizer:
@@ -165,7 +166,7 @@ class Geolocalizer:
             uses the grid: its estimate is the crops' weighted centre.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float = 15.0, satellite: dict | None = None):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float = RING_M, satellite: dict | None = None):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -175,6 +176,10 @@ class Geolocalizer:
                 raise ConfigError("geoloc.crops=map needs the flight's satellite map (satmap.json) and its crops' side and size (flight.json 'satellite')")
             if k > 1 and not ring_m > 0:
                 raise ConfigError(f"geoloc.ring_m={ring_m}: must be > 0 metres when geoloc.k > 1")
+            if max_offset_m is not None:
+                raise ConfigError(f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other")
+            if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
+                raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
         self.crops, self.sat_map, self.ring_m, self.satellite = crops, sat_map, float(ring_m), satellite
         self.frame_camera, self.network_camera = frame_camera, network_camera
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k

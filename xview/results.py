@@ -16,7 +16,7 @@ train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
-simulate_map (``geoloc.crops=map``, M floored at its centred val errors).
+simulate_map (``geoloc.crops=map``, the same floors).
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ def run(dataset: str, only: set[str] | None) -> None:
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         flights["simulate_nearest"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json"))
-        flights["simulate_map"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json", split="val"))
+        flights["simulate_map"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json"))
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
@@ -225,12 +225,12 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     map_flight = _load(out / "flight_map" / "table_ii.json")
     if map_flight:
         lines += [
-            "### Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's centred val errors)",
+            "### Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
             "",
             f"Beyond the paper: instead of the 50 m grid's crops, the camera variants cut their k = {map_flight['k']} crops from the flight region's "
             f"georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, the others on a {map_flight['ring_m']:g} m ring "
-            "about it. Their crops are then off the true look point by the filter's own error, not by up to 35 m of grid, which is closer to the centred "
-            "val set than to the 25 m-jitter one, hence the floors of M (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
+            "about it. Their crops are then off the true look point by the filter's own error (and the ring), not by up to 35 m of grid. M has the floors "
+            "of the nearest-crops table above (`geoloc.min_variance`, from evaluate.py), so that the two differ only in their crops. The scene-only row is the paper's.",
             "",
             _demote(table_ii_markdown(map_flight)).split("\n", 1)[1],
             "",

@@ -153,17 +153,12 @@ def radial_correlation(u: torch.Tensor, v: torch.Tensor, shifts: int) -> torch.T
     direction around the look point, the scale of the UAV image against the
     satellite's: altitude overall, tilt by how it differs ahead and behind.
     """
-    u, v = u.float(), v.float()
-    r = u.shape[-1]
-    centre = torch.eye(r, device=u.device) - 1.0 / r  # C·x: x less its mean along the radius
-
-    def gram(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:  # (B, A, R, R): Σ_d ā[r]·b̄[s], centred along the radius
-        return centre @ torch.einsum("bdar,bdas->bars", a, b) @ centre
-
-    norm_u = torch.diagonal(gram(u, u), 0, -2, -1).sum(-1).clamp_min(1e-12).sqrt()
-    norm_v = torch.diagonal(gram(v, v), 0, -2, -1).sum(-1).clamp_min(1e-12).sqrt()
-    g = gram(u, v) / (norm_u * norm_v)[..., None, None]
-    return torch.stack([torch.diagonal(g, j - shifts, -2, -1).sum(-1) for j in range(2 * shifts + 1)], -1)
+    with torch.autocast(u.device.type, enabled=False):  # fp32 even in a bf16 run: the correlations differ in their third digit
+        un, vn = (x.float() - x.float().mean(-1, keepdim=True) for x in (u, v))
+        gram = torch.einsum("bdar,bdas->bars", un, vn)  # (B, A, R, R): Σ_d ū[r]·v̄[s]
+        norm = (un.square().sum((1, 3)) * vn.square().sum((1, 3))).clamp_min(1e-24).sqrt()  # (B, A)
+        g = gram / norm[..., None, None]
+        return torch.stack([torch.diagonal(g, j - shifts, -2, -1).sum(-1) for j in range(2 * shifts + 1)], -1)
 
 
 def bin_width_deg(angles: int) -> float:
