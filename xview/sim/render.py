@@ -86,6 +86,7 @@ class Texture:
         _check_engine(engine)
         self.engine = engine
         alpha = np.full(rgb.shape[:2], 255, np.uint8) if valid is None else valid.astype(np.uint8) * 255
+        self.opaque = valid is None or bool(valid.all())  # alpha 255 on every level (a pyramid of a constant is that constant)
         self.levels = [np.dstack([rgb, alpha])]
         while min(self.levels[-1].shape[:2]) > 8:
             self.levels.append(cv2.pyrDown(self.levels[-1]))
@@ -115,7 +116,7 @@ class Texture:
         if self.engine == "numba":
             from xview.sim.render_kernels import sample
 
-            return sample(*self.packed, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS)
+            return sample(*self.packed, np.ascontiguousarray(u), np.ascontiguousarray(v), _ANISO_TAPS, self.opaque)
         major, minor, axis_u, axis_v = _footprint(u, v)
         taps = np.where(major > 2.0 * minor, _ANISO_TAPS, 1)
         lod = np.log2(np.maximum(np.maximum(major / taps, minor), 1.0)).astype(np.float32)

@@ -16,8 +16,8 @@ Where the time went, and what took it out (``make bench-generate``): the
 march starts at the DSM maximum under the view, not the world's tallest roof
 (:meth:`Renderer._view_top`); alignment tests are bit masks, not integer
 divisions; two bisection rounds share three independent samples; the texels
-are read as one uint32 each; :func:`finish` shades, adds noise and rounds in
-one pass; and a north-up satellite crop, one footprint everywhere, is two
+are read as one uint32 each, and the alpha of an opaque texture is not read
+at all; :func:`finish` shades, adds noise and rounds in one pass; and a north-up satellite crop, one footprint everywhere, is two
 ``cv2.remap`` calls (:meth:`Texture.sample_grid`). Each change leaves the
 hits and colours as they were, up to rounding.
 
@@ -186,12 +186,13 @@ def _deriv(a: np.ndarray, row: int, col: int, axis: int) -> float:
 
 
 @njit(inline="always", fastmath=_FAST)
-def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: float, acc: np.ndarray, weight: float) -> None:
+def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: float, acc: np.ndarray, weight: float, opaque: bool) -> None:
     """``acc += weight ·`` the bilinear RGBA sample at (x, y) of one pyramid level; texels outside count as 0.
 
     ``data`` holds one RGBA texel per uint32 (R in the low byte: little-endian machines); ``offset``
     is the level's first texel. Weights are quantised to 1/32 as
-    cv2.remap's INTER_LINEAR does.
+    cv2.remap's INTER_LINEAR does. ``opaque``: every texel's alpha is 255, so
+    a sample whose four texels are all inside has alpha 255 without reading it.
     """
     xq = int(np.rint(x * 32.0))  # in 1/32 texel; >> 5 floors, negatives included
     yq = int(np.rint(y * 32.0))
@@ -203,7 +204,9 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
         b0 = offset + iy * lw + ix
         b1 = b0 + lw
         t00, t01, t10, t11 = data[b0], data[b0 + 1], data[b1], data[b1 + 1]
-        for c in range(4):
+        if opaque:
+            acc[3] += weight * 255.0
+        for c in range(3 if opaque else 4):
             sh = 8 * c
             acc[c] += w00 * ((t00 >> sh) & 255) + w01 * ((t01 >> sh) & 255) + w10 * ((t10 >> sh) & 255) + w11 * ((t11 >> sh) & 255)
         return
@@ -223,11 +226,12 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
 
 
 @njit(cache=True, fastmath=_FAST)
-def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: np.ndarray, u: np.ndarray, v: np.ndarray, taps_max: int) -> np.ndarray:
+def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: np.ndarray, u: np.ndarray, v: np.ndarray, taps_max: int, opaque: bool) -> np.ndarray:
     """Anti-aliased RGBA samples (H, W, 4) float32 of a packed mip pyramid at raster coordinates u, v (H, W) float32.
 
     ``data``, ``offsets``, ``heights``, ``widths``: :attr:`Texture.packed`
-    (uint32 RGBA texels, each level's first texel and size).
+    (uint32 RGBA texels, each level's first texel and size); ``opaque``:
+    :attr:`Texture.opaque` (no texel without data).
 
     The reference's footprint filter: the Jacobian of (u, v) over the output
     grid gives an ellipse; its minor axis (or major / taps) picks the level,
@@ -266,9 +270,9 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
             acc[0] = acc[1] = acc[2] = acc[3] = 0.0
             if taps == 1:
                 ut, vt = u[row, col], v[row, col]
-                _bilinear(data, o0, h0, w0, ut * s0, vt * s0, acc, w_base)
+                _bilinear(data, o0, h0, w0, ut * s0, vt * s0, acc, w_base, opaque)
                 if both:
-                    _bilinear(data, o1, h1, w1, ut * s1, vt * s1, acc, w_next)
+                    _bilinear(data, o1, h1, w1, ut * s1, vt * s1, acc, w_next, opaque)
             else:  # along the major axis: the eigenvector of λ_max (the reference's angle ½·atan2(2b, a − c))
                 axis_u, axis_v = 1.0, 0.0
                 e1u, e1v = lam - c, b
@@ -282,9 +286,9 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
                     off = ((t + 0.5) / taps - 0.5) * major
                     ut = u[row, col] + off * axis_u
                     vt = v[row, col] + off * axis_v
-                    _bilinear(data, o0, h0, w0, ut * s0, vt * s0, acc, w_base)
+                    _bilinear(data, o0, h0, w0, ut * s0, vt * s0, acc, w_base, opaque)
                     if both:
-                        _bilinear(data, o1, h1, w1, ut * s1, vt * s1, acc, w_next)
+                        _bilinear(data, o1, h1, w1, ut * s1, vt * s1, acc, w_next, opaque)
             for ch in range(4):
                 out[row, col, ch] = acc[ch]
     return out
