@@ -33,6 +33,14 @@ log = logging.getLogger(__name__)
 VARIANTS = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
 
 
+def _flight_file(flight_dir: Path, name: str, what: str, hint: str) -> Path:
+    """``flight_dir / name``, or an error naming the folder, the file and what to do."""
+    path = flight_dir / name
+    if not path.exists():
+        raise DataNotFoundError(f"{flight_dir} has no {what} ({name}); {hint}")
+    return path
+
+
 @dataclass(frozen=True)
 class SatelliteDatabase:
     """Georeferenced satellite crops: centres (M, 2) metres in the world frame, and their image files."""
@@ -44,9 +52,7 @@ class SatelliteDatabase:
     @classmethod
     def load(cls, flight_dir: str | Path) -> "SatelliteDatabase":
         flight_dir = Path(flight_dir)
-        csv_path = flight_dir / "satdb.csv"
-        if not csv_path.exists():
-            raise DataNotFoundError(f"{flight_dir} has no satellite database (satdb.csv); generate the flight with `python -m xview.sim.flight`")
+        csv_path = _flight_file(flight_dir, "satdb.csv", "satellite database", "generate the flight with `python -m xview.sim.flight`")
         rows = read_csv(csv_path)
         if not rows:
             raise DataError(f"{csv_path} lists no satellite images")
@@ -97,9 +103,7 @@ class SatelliteMap:
     @classmethod
     def load(cls, flight_dir: str | Path) -> "SatelliteMap":
         flight_dir = Path(flight_dir)
-        meta_path = flight_dir / "satmap.json"
-        if not meta_path.exists():
-            raise DataNotFoundError(f"{flight_dir} has no satellite map (satmap.json), which geoloc.crops=map needs; run `python -m xview.sim.flight` with the flight's config again: it resumes and adds the map")
+        meta_path = _flight_file(flight_dir, "satmap.json", "satellite map", "geoloc.crops=map needs it; run `python -m xview.sim.flight` with the flight's config again: it resumes and adds the map")
         meta = read_json(meta_path)
         image = read_image(flight_dir / meta["image"])
         if image.shape[:2] != (int(meta["height_px"]), int(meta["width_px"])):

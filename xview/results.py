@@ -128,8 +128,9 @@ def run(dataset: str, only: set[str] | None) -> None:
         from xview.flight_sim import floor_overrides, oracle_overrides
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
-        flights["simulate_nearest"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json"))
-        flights["simulate_map"][1].extend(floor_overrides(r.out / "evaluate" / "metrics.json"))
+        floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for both beyond-the-paper crop choices
+        for name in ("simulate_nearest", "simulate_map"):
+            flights[name][1].extend(floors)
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
@@ -139,6 +140,13 @@ def run(dataset: str, only: set[str] | None) -> None:
 # ----------------------------------------------------------------------------
 # write
 # ----------------------------------------------------------------------------
+def _variant_section(title: str, text: str, summary: dict[str, Any]) -> list[str]:
+    """A Table II variant: its heading, what differs from the paper's flight, and its table (without the table's own title)."""
+    from xview.flight_sim import table_ii_markdown
+
+    return [f"### {title}", "", text, "", _demote(table_ii_markdown(summary)).split("\n", 1)[1], ""]
+
+
 def _load(path: Path) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
@@ -184,16 +192,13 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         lines += ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
     paper_vo = _load(out / "flight_paper_vo" / "table_ii.json")
     if paper_vo:
-        lines += [
-            "### Table II with a VO that drifts",
-            "",
+        lines += _variant_section(
+            "Table II with a VO that drifts",
             "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`), "
             f"which drifts by {paper_vo['results']['vo']['position_rmse_pct']:.1f} % (the paper's ORB-SLAM2: 5.5 %), so the corrections have something to correct. "
             "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction: even the oracle only halves the drift.",
-            "",
-            _demote(table_ii_markdown(paper_vo)).split("\n", 1)[1],
-            "",
-        ]
+            paper_vo,
+        )
         png = out / "flight_paper_vo" / "trajectories.png"
         if png.exists():
             shutil.copy(png, assets / "flight_paper_vo_trajectories.png")
@@ -201,40 +206,31 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
         body = _load(out / name / "table_ii.json")
         if body:
-            lines += [
-                f"### Table II, VO increments in the body frame (`fusion.increments=body`), {what}",
-                "",
+            lines += _variant_section(
+                f"Table II, VO increments in the body frame (`fusion.increments=body`), {what}",
                 "Beyond the paper: the VO's motion in its own camera frame, re-expressed in the filter's orientation, "
                 "so that a corrected heading also corrects the direction of travel (the paper's filter moves along the VO's drifted frame).",
-                "",
-                _demote(table_ii_markdown(body)).split("\n", 1)[1],
-                "",
-            ]
+                body,
+            )
     nearest = _load(out / "flight_nearest" / "table_ii.json")
     if nearest:
-        lines += [
-            f"### Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
-            "",
+        lines += _variant_section(
+            f"Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
             f"Beyond the paper: of the k = {nearest['k']} candidates (for 9, a 3×3 block of the 50 m grid, up to 100 m from the look point) the camera "
             f"variants keep those within {NEAREST_M:g} m, which the networks' training jitter covers, and M never claims less than "
             "the hybrid's errors on the 25 m-jitter val set (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
-            "",
-            _demote(table_ii_markdown(nearest)).split("\n", 1)[1],
-            "",
-        ]
+            nearest,
+        )
     map_flight = _load(out / "flight_map" / "table_ii.json")
     if map_flight:
-        lines += [
-            "### Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
-            "",
+        lines += _variant_section(
+            "Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
             f"Beyond the paper: instead of the 50 m grid's crops, the camera variants cut their k = {map_flight['k']} crops from the flight region's "
             f"georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, the others on a {map_flight['ring_m']:g} m ring "
             "about it. Their crops are then off the true look point by the filter's own error (and the ring), not by up to 35 m of grid. M has the floors "
             "of the nearest-crops table above (`geoloc.min_variance`, from evaluate.py), so that the two differ only in their crops. The scene-only row is the paper's.",
-            "",
-            _demote(table_ii_markdown(map_flight)).split("\n", 1)[1],
-            "",
-        ]
+            map_flight,
+        )
     lines += [targets_markdown(ev, flight, runs, map_flight), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
