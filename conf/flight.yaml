@@ -6,6 +6,7 @@ defaults:
   - hydra: default
   - dataset: demo
   - _self_
+  - correction: paper      # paper | search (beyond the paper: conf/correction/search.yaml)
 
 task_name: simulate_flight
 flight_name: paper
@@ -26,13 +27,19 @@ geoloc:                    # SPEC §5
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
   crops: grid              # camera variants: grid = the database's crops (the paper); map = k crops cut from the flight's satmap.png, one on the look point, k-1 on a ring (beyond the paper)
-  ring_m: 15.0             # crops=map: radius of the ring of the k-1 other crops, metres
+  ring_m: 15.0             # crops=map: radius of the ring of the k-1 other crops, metres; a list: k-1 crops on each ring, e.g. [10, 20]
+  weights: inverse         # camera variants: inverse = paper eq. 3 (1/d); softmin = exp(-(z - min z)/tau) of the standardised scene distances (beyond the paper)
+  softmin_tau: 0.3         # weights=softmin: sharpness (small: the nearest-looking crop alone)
+  look_point_from: network # camera variants' look point: network = crop centre + the network's offset; centres = the crop centres alone (with softmin: a search)
+  look_point_min_variance: null   # floors (m^2, x and y) of the camera networks' look point covariance, for fusion.position=look_point; null: those of x and y
 fusion:                    # SPEC §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
   increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading corrections steer the travel too
   gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
+  position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper); look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
+  components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]: position only, the VO keeps the orientation (beyond the paper)
 vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
   align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from xview.geometry import angle_diff_deg
-from xview.geoloc_math import nearest_satellites, scene_only_pose, weighted_pose
+from xview.geometry import ground_point, look_point_offset
+from xview.geoloc_math import nearest_satellites, scene_only_pose, softmin_weights, weighted_pose
 
 
 def _inputs(k: int = 3):
@@ -97,3 +98,33 @@ def test_scene_only_pose_measures_horizontal_position_only():
     assert np.isnan(est.position[2]) and np.isnan(est.heading_deg) and np.isnan(est.tilt_deg)
     np.testing.assert_allclose(est.covariance[:2, :2], np.cov(centres.T))
     np.linalg.cholesky(est.covariance[:2, :2])
+
+
+def test_softmin_weights_are_scale_free_and_sharpen_with_tau():
+    d = np.array([0.30, 0.32, 0.35, 0.31])
+    w = softmin_weights(d, 0.3)
+    assert w.argmax() == 0 and np.all(np.diff(w[[0, 3, 1, 2]]) < 0)  # nearer looks heavier
+    np.testing.assert_allclose(softmin_weights(10.0 * d + 3.0, 0.3), w)  # standardised: the feature scale does not matter
+    sharp = softmin_weights(d, 0.01)
+    assert sharp[0] / sharp.sum() > 0.99
+    np.testing.assert_allclose(softmin_weights(np.full(3, 0.4), 0.3), 1.0)  # equal distances, equal weights
+    with pytest.raises(Exception, match="softmin_tau"):
+        softmin_weights(d, 0.0)
+
+
+def test_look_point_from_the_network_and_from_the_centres():
+    centres, rel, heading, tilt, d = _inputs()
+    net = weighted_pose(centres, rel, heading, tilt, d)
+    w = 1.0 / d
+    positions = np.column_stack([centres + rel[:, :2], rel[:, 2]])
+    np.testing.assert_allclose(net.look_point, w @ ground_point(positions, heading, tilt) / w.sum())  # each estimate's own look point, weighted
+    np.testing.assert_allclose(net.look_point, w @ (centres + look_point_offset(rel, heading, tilt)) / w.sum())
+    sharp = softmin_weights(d, 0.05)
+    search = weighted_pose(centres, rel, heading, tilt, d, weights=sharp, look_point_from="centres")
+    np.testing.assert_allclose(search.look_point, sharp @ centres / sharp.sum())
+    np.testing.assert_allclose(search.position, sharp @ positions / sharp.sum())  # the pose takes the same weights
+    assert np.linalg.eigvalsh(search.look_point_covariance).min() >= 1.0 - 1e-9  # floored (min_variance[:2] = 1 m²)
+    floored = weighted_pose(centres, rel, heading, tilt, d, look_point_min_variance=(36.0, 49.0), look_point_from="centres")
+    assert floored.look_point_covariance[0, 0] >= 36.0 - 1e-9 and floored.look_point_covariance[1, 1] >= 49.0 - 1e-9
+    with pytest.raises(Exception, match="look_point_from"):
+        weighted_pose(centres, rel, heading, tilt, d, look_point_from="sky")

@@ -119,6 +119,22 @@ def test_relative_position_torch_matches_numpy():
     np.testing.assert_allclose(rt, G.relative_position(z, psi, th), atol=1e-9)
 
 
+def test_look_point_offset_is_the_crop_jitter():
+    """A crop centred on the look point has offset 0; one shifted by −j from it (the centre j behind the look point) has offset j; torch agrees."""
+    z, psi, th = RNG.uniform(100, 200, 50), RNG.uniform(-180, 180, 50), RNG.uniform(0, 45, 50)
+    centred = G.relative_position(z, psi, th)  # the label of a crop centred on the look point
+    np.testing.assert_allclose(G.look_point_offset(centred, psi, th), 0.0, atol=1e-9)
+    jitter = RNG.uniform(-30, 30, (50, 2))
+    shifted = centred + np.column_stack([jitter, np.zeros(50)])  # the crop centre moved by −jitter: the UAV is jitter further from it
+    np.testing.assert_allclose(G.look_point_offset(shifted, psi, th), jitter, atol=1e-9)
+    # The world-frame identity: centre + offset is the ground point of the pose.
+    centre = RNG.uniform(-100, 100, (50, 2))
+    position = np.column_stack([centre + shifted[:, :2], z])
+    np.testing.assert_allclose(centre + G.look_point_offset(shifted, psi, th), G.ground_point(position, psi, th), atol=1e-9)
+    t = G.look_point_offset(torch.tensor(shifted), torch.tensor(psi), torch.tensor(th)).numpy()
+    np.testing.assert_allclose(t, jitter, atol=1e-9)
+
+
 @pytest.mark.parametrize("num_cells", [4, 16, 64, 256])
 def test_cell_round_trip_including_edges(num_cells):
     n = G.cells_per_side(num_cells)

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from xview.geometry import rotation_wc
+from xview.errors import ConfigError
+from xview.geometry import ground_point, rotation_wc
 from xview.geoloc_math import GeolocEstimate, scene_only_pose
-from xview.kalman import PoseKalman
+from xview.kalman import PoseKalman, look_point_model
 
 
 def _rotation(axis: np.ndarray, angle_deg: float) -> np.ndarray:
@@ -142,11 +143,11 @@ def test_body_frame_increments_follow_the_filter_not_the_vo_frame():
 
     flight, vo = _yawed_vo_flight(40.0)
     fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0}
-    body, _ = fuse(flight, vo, None, {**fusion, "increments": "body"})
+    body, _, _ = fuse(flight, vo, None, {**fusion, "increments": "body"})
     np.testing.assert_allclose(body[:, :3], flight.positions, atol=1e-6)
     np.testing.assert_allclose(body[:, 3], flight.heading, atol=1e-6)
     np.testing.assert_allclose(body[:, 4], flight.tilt, atol=1e-6)
-    world, _ = fuse(flight, vo, None, {**fusion, "increments": "world"})
+    world, _, _ = fuse(flight, vo, None, {**fusion, "increments": "world"})
     assert np.abs(world[-1, :2] - flight.positions[-1, :2]).max() > 10.0  # ~36 m of travel, turned by 40°
 
 
@@ -157,3 +158,65 @@ def test_unknown_increment_frame_is_a_config_error():
     flight, vo = _yawed_vo_flight(0.0)
     with pytest.raises(ConfigError, match="fusion.increments='camera'"):
         fuse(flight, vo, None, {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, "increments": "camera"})
+
+
+def test_look_point_jacobian_matches_finite_differences():
+    x = np.array([10.0, -20.0, 140.0, 35.0, 25.0, 3.0])
+    g, jac = look_point_model(x)
+    np.testing.assert_allclose(g, ground_point(x[:3], x[3], x[4]), atol=1e-9)
+    eps = 1e-5
+    numeric = np.column_stack([(look_point_model(x + eps * e)[0] - look_point_model(x - eps * e)[0]) / (2 * eps) for e in np.eye(6)])
+    np.testing.assert_allclose(jac, numeric, rtol=1e-6, atol=1e-8)
+
+
+def test_look_point_update_moves_the_position_the_orientation_is_sure_of():
+    """A sure orientation and altitude: the look point's innovation goes into x, y alone, by the amount that puts g(x) on the measurement."""
+    truth = np.array([100.0, 50.0, 150.0, 60.0, 30.0, 0.0])
+    prior = truth + np.array([6.0, -4.0, 0.0, 0.0, 0.0, 0.0])
+    kf = PoseKalman(prior, [100.0, 100.0, 1e-6, 1e-6, 1e-6, 1e-6], process_noise=0.0)
+    camera = np.array([prior[0] + 40.0, prior[1], np.nan])  # a camera position 40 m off, which the look point update must not read
+    cov = np.diag([1e-4, 1e-4, np.nan, np.nan, np.nan])
+    est = GeolocEstimate(camera, float("nan"), float("nan"), cov, np.array([True, True, False, False, False]), look_point=ground_point(truth[:3], truth[3], truth[4]), look_point_covariance=np.eye(2) * 1e-4)
+    assert kf.update(est, position="look_point")
+    np.testing.assert_allclose(kf.state[:2], truth[:2], atol=1e-3)
+    np.testing.assert_allclose(kf.state[2:], prior[2:], atol=1e-3)
+    # position="camera" (the paper) reads the camera position instead.
+    paper = PoseKalman(prior, [100.0, 100.0, 1e-6, 1e-6, 1e-6, 1e-6], process_noise=0.0)
+    paper.update(est, position="camera")
+    np.testing.assert_allclose(paper.state[:2], camera[:2], atol=1e-3)
+    with pytest.raises(ConfigError, match="fusion.position"):
+        kf.update(est, position="sky")
+
+
+def test_look_point_update_shares_the_innovation_with_an_unsure_heading():
+    """With the heading as unsure as the position, a look point off to the side is explained partly by the heading (the EKF's Jacobian)."""
+    truth = np.array([0.0, 0.0, 150.0, 0.0, 30.0, 0.0])
+    kf = PoseKalman(truth, [25.0, 25.0, 1e-6, 25.0, 1e-6, 1e-6], process_noise=0.0)
+    g = ground_point(truth[:3], truth[3], truth[4]) + np.array([5.0, 0.0])  # 5 m east of where the prior looks, heading north
+    est = GeolocEstimate(np.zeros(3), float("nan"), float("nan"), np.eye(5), np.array([True, True, False, False, False]), look_point=g, look_point_covariance=np.eye(2))
+    kf.update(est, position="look_point")
+    x = kf.state
+    assert 0.5 < x[0] < 5.0 and x[3] > 0.5  # both moved east / clockwise
+    np.testing.assert_allclose(look_point_model(x)[0], g, atol=1.0)  # and together they nearly explain it (R = 1 m²)
+
+
+def test_fusion_components_keep_the_vo_orientation_and_the_log_holds_every_correction():
+    """fusion.components=[x, y, z]: corrections move the position but never the heading or tilt (P stays block-diagonal),
+    so the filter's orientation is the VO's; the log keeps what the corrector measured, taken or not."""
+    from xview.flight_sim import CORRECTION_COLUMNS, OracleCorrector, fuse
+
+    flight, vo = _yawed_vo_flight(10.0)
+    fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 4.0}
+    oracle = {"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 3.0, "tilt_deg": 2.0}
+    alone, _, _ = fuse(flight, vo, None, fusion)
+    full, _, _ = fuse(flight, vo, OracleCorrector(oracle), fusion)
+    position_only, stats, log = fuse(flight, vo, OracleCorrector(oracle), {**fusion, "components": ["x", "y", "z"]})
+    np.testing.assert_allclose(position_only[:, 3:], alone[:, 3:], atol=1e-9)
+    assert np.abs(full[:, 3] - alone[:, 3]).max() > 0.5  # with heading taken, the oracle's headings pull it
+    assert np.abs(position_only[:, :3] - alone[:, :3]).max() > 0.5
+    assert log.shape == (stats["corrections"], len(CORRECTION_COLUMNS)) and stats["corrections"] == len(range(5, 60, 5))
+    col = {c: log[:, j] for j, c in enumerate(CORRECTION_COLUMNS)}
+    assert np.isfinite(col["heading_est"]).all()  # measured, though not taken
+    np.testing.assert_allclose(col["x_true"], flight.positions[col["frame"].astype(int), 0])
+    with pytest.raises(ConfigError, match="fusion.components"):
+        fuse(flight, vo, None, {**fusion, "components": ["x", "roll"]})

@@ -20,7 +20,7 @@ from xview.errors import ConfigError
 from xview.evaluation import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
 from xview.geoloc import SatelliteDatabase
-from xview.io import read_image, write_image
+from xview.io import read_csv, read_image, write_image
 from xview.sim import generate as gen
 from xview.sim.flight import generate_flight
 from xview.train_loop import train
@@ -173,6 +173,15 @@ def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path
     assert abs(st["correction_heading_deg"] - 1.0) < 0.5
     assert "σ claimed by M" in (tmp_path / "table_ii.md").read_text()
     assert "correction_horizontal_m" not in summary["stats"]["vo"]
+    # The correction log: one row per correction, the truth of its frame beside the estimate, and its plot.
+    rows = read_csv(tmp_path / "corrections.csv")
+    assert {r["variant"] for r in rows} == {"vo_oracle"} and len(rows) == n
+    flight = load_flight(world["flight"])
+    for r in rows[:5]:
+        i = int(float(r["frame"]))
+        np.testing.assert_allclose([float(r[f"{c}_true"]) for c in ("x", "y", "z")], flight.positions[i], atol=1e-3)
+        assert float(r["applied"]) == 1.0 and abs(float(r["x_est"]) - float(r["x_true"])) < 6 * 2.0
+    assert (tmp_path / "corrections.png").exists()
 
 
 def test_camera_variants_search_around_the_look_point(world):
@@ -232,8 +241,19 @@ def test_map_crops_centre_on_the_search_centre_and_equal_the_full_networks(world
     assert "crops cut from the map on the predicted look point and a 10 m ring" in (tmp_path / "table_ii.md").read_text()
     with pytest.raises(ConfigError, match="geoloc.crops"):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "tiles"})
+    with pytest.raises(ConfigError, match="geoloc.weights"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "weights": "harmonic"})
+    with pytest.raises(ConfigError, match="geoloc.look_point_from"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "look_point_from": "sky"})
+    with pytest.raises(ConfigError, match="look_point_min_variance"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "look_point_min_variance": [36.0]})
     with pytest.raises(ConfigError, match="ring_m"):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 0.0})
+    with pytest.raises(ConfigError, match="ring_m"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": [10.0, -5.0]})
+    # Several rings: k - 1 crops on each, about the look point.
+    rings = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 5, "crops": "map", "ring_m": [6.0, 12.0]}).map_centres(prior)
+    np.testing.assert_allclose(np.sort(np.linalg.norm(rings - prior, axis=1)), [0.0] + [6.0] * 4 + [12.0] * 4, atol=1e-9)
     with pytest.raises(ConfigError, match="max_offset_m"):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "max_offset_m": 40.0})
 
@@ -242,14 +262,17 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
     c = world["ckpts"]
     cmd = [
-        sys.executable, "simulate_flight.py", "-m", "geoloc.k=1,2", f"flight_dir={world['flight']}",
+        sys.executable, "simulate_flight.py", "-m", "geoloc.k=1,2", "correction=paper,search", f"flight_dir={world['flight']}",
         f"scene_ckpt={c['scene']['path']}", f"hybrid_ckpt={c['camera_hybrid']['path']}", "variants=[vo,vo_hybrid]", "vo.kind=noise_model",
     ]  # fmt: skip
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     sweep = next((tmp_path / "outputs" / "simulate_flight" / "multiruns").iterdir())
-    ks = sorted(json.loads((d / "table_ii.json").read_text())["k"] for d in sweep.iterdir() if (d / "table_ii.json").exists())
-    assert ks == [1, 2]
+    runs = [json.loads((d / "table_ii.json").read_text()) for d in sweep.iterdir() if (d / "table_ii.json").exists()]
+    assert sorted((r["k"], r["position"]) for r in runs) == [(1, "camera"), (1, "look_point"), (2, "camera"), (2, "look_point")]
+    search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
+    assert search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
+    assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]
 
 
 def test_vo_failure_over_the_whole_flight_is_a_clear_error(world, tmp_path):
@@ -268,3 +291,20 @@ def test_bad_vo_kind_and_missing_checkpoint(world, tmp_path):
         simulate(_flight_cfg(world, variants=["vo"], vo={"kind": "magic", "align_distance_m": 100.0}), tmp_path)
     with pytest.raises(ValueError, match="needs hybrid_ckpt"):
         simulate(_flight_cfg(world, hybrid_ckpt=None), tmp_path)
+
+
+def test_look_point_slope_measures_how_much_offset_is_recovered():
+    from xview.evaluation import look_point_slope
+
+    rng = np.random.default_rng(0)
+    n = 200
+    z, psi, th = rng.uniform(100, 200, n), rng.uniform(-180, 180, n), rng.uniform(5, 40, n)
+    jitter = rng.uniform(-25, 25, (n, 2))
+    rel = G.relative_position(z, psi, th) + np.column_stack([jitter, np.zeros(n)])
+    t = lambda a: torch.as_tensor(a, dtype=torch.float64)  # noqa: E731
+    exact = torch.cat([t(rel), t(psi)[:, None], t(th)[:, None]], 1)
+    assert abs(look_point_slope(exact, t(rel), t(psi), t(th)) - 1.0) < 1e-9
+    half = G.relative_position(z, psi, th) + np.column_stack([0.5 * jitter, np.zeros(n)])  # recovers half of every offset
+    assert abs(look_point_slope(torch.cat([t(half), t(psi)[:, None], t(th)[:, None]], 1), t(rel), t(psi), t(th)) - 0.5) < 1e-9
+    centred = G.relative_position(z, psi, th)
+    assert look_point_slope(exact, t(centred), t(psi), t(th)) is None  # crops on their look points: nothing to fit

@@ -18,13 +18,14 @@ import numpy as np
 import torch
 from torchmetrics.classification import BinaryAUROC
 
+from xview import geometry as G
 from xview.errors import ConfigError
 from xview.data.datamodule import PairDataModule
 from xview.data.format import open_dataset
 from xview.io import atomic_write_bytes, write_csv
 from xview.models.base import load_checkpoint
 from xview.models.camera import CameraModel
-from xview.models.metrics import ERROR_NAMES
+from xview.models.metrics import ERROR_NAMES, METRIC_NAMES
 from xview.models.scene import SceneModel
 from xview.models.slots import SLOT_CLASSES
 
@@ -60,9 +61,26 @@ def evaluate_camera(model: CameraModel, dm: PairDataModule, split: str, out: Pat
     errors.reset()
     s = dm.index.splits[split]
     p = torch.cat(preds).numpy()
-    rows = [{"pair_id": s.pair_ids[i], "city": s.cities[i], "rel_x_hat": p[i, 0], "rel_y_hat": p[i, 1], "rel_z_hat": p[i, 2], "heading_hat": p[i, 3], "tilt_hat": p[i, 4], **{n: per_pair[n][i] for n in ERROR_NAMES}} for i in range(len(s))]
+    rows = [{"pair_id": s.pair_ids[i], "city": s.cities[i], "rel_x_hat": p[i, 0], "rel_y_hat": p[i, 1], "rel_z_hat": p[i, 2], "heading_hat": p[i, 3], "tilt_hat": p[i, 4], **{n: per_pair[n][i] for n in METRIC_NAMES}} for i in range(len(s))]
     write_csv(out / f"pairs_{name}_{label or split}.csv", list(rows[0]), rows)
+    slope = look_point_slope(torch.cat(preds), torch.as_tensor(s.rel), torch.as_tensor(s.heading_deg), torch.as_tensor(s.tilt_deg))
+    if slope is not None:
+        metrics["look_point_slope"] = slope
     return metrics
+
+
+def look_point_slope(preds: torch.Tensor, rel: torch.Tensor, heading: torch.Tensor, tilt: torch.Tensor) -> float | None:
+    """How much of a crop's true look point offset the network recovers: the least-squares slope of its estimated offset on the true one, averaged over east and north.
+
+    1 recovers it all, 0 always answers the crop centre. ``preds`` (N, 5): r̂ (3), ψ̂, θ̂. None where the
+    crops are centred on their look points (offsets under a metre: no slope to fit).
+    """
+    truth = G.look_point_offset(rel.double(), heading.double(), tilt.double())
+    if float(truth.std(0).max()) < 1.0:
+        return None
+    est = G.look_point_offset(preds[:, :3].double(), preds[:, 3].double(), preds[:, 4].double())
+    t, e = truth - truth.mean(0), est - est.mean(0)
+    return float(((t * e).sum(0) / (t * t).sum(0)).mean())
 
 
 @torch.no_grad()

@@ -5,6 +5,7 @@ Kept importable (tests, benchmarks); ``simulate_flight.py`` is its thin Hydra en
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -21,9 +22,9 @@ from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap
-from xview.geoloc_math import GeolocEstimate
+from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
-from xview.kalman import INCREMENT_FRAMES, PoseKalman
+from xview.kalman import INCREMENT_FRAMES, POSITIONS, PoseKalman
 from xview.models.base import load_checkpoint
 from xview.models.slots import SLOT_CLASSES
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
@@ -107,10 +108,18 @@ def loader_from_checkpoint(path: str | Path) -> ImageLoader:
     return ImageLoader(int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)))
 
 
-def ring_m(geoloc_cfg: Mapping[str, Any]) -> float:
-    """``geoloc.ring_m``, its default where absent or null."""
+def ring_m(geoloc_cfg: Mapping[str, Any]) -> float | list[float]:
+    """``geoloc.ring_m`` (one radius or a list), its default where absent or null."""
     value = geoloc_cfg.get("ring_m")
-    return RING_M if value is None else float(value)
+    if value is None:
+        return RING_M
+    return float(value) if np.ndim(value) == 0 else [float(v) for v in value]
+
+
+def ring_label(radii: float | list[float]) -> str:
+    """``a 15 m ring`` or ``rings of 10 and 20 m``."""
+    r = [f"{float(v):g}" for v in np.atleast_1d(radii)]
+    return f"a {r[0]} m ring" if len(r) == 1 else "rings of " + ", ".join(r[:-1]) + f" and {r[-1]} m"
 
 
 def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, str | None], geoloc_cfg: Mapping[str, Any]) -> Geolocalizer:
@@ -132,6 +141,8 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
     return Geolocalizer(
         db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"),
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
+        look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=str(geoloc_cfg.get("weights") or "inverse"),
+        softmin_tau=float(geoloc_cfg.get("softmin_tau") or 0.3), look_point_from=str(geoloc_cfg.get("look_point_from") or "network"),
     )
 
 
@@ -198,7 +209,16 @@ def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: s
     return [f"oracle.{k}={v:.3f}" for k, v in _mean_errors(evaluate_metrics, row, split).items()]
 
 
-def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
+#: Columns of a fusion's correction log (:func:`fuse`): one row per correction, metres and degrees; NaN where not measured.
+CORRECTION_COLUMNS = (
+    "frame", "t", "applied", "mahalanobis2",
+    *(f"{c}_est" for c in COMPONENTS), *(f"{c}_sigma" for c in COMPONENTS),
+    *(f"{c}_true" for c in COMPONENTS), *(f"{c}_prior" for c in COMPONENTS),
+    "look_x_est", "look_y_est", "look_sigma", "look_x_true", "look_y_true",
+)  # fmt: skip
+
+
+def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
     """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
 
@@ -211,14 +231,20 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     ``R̂ ← R̂·R_VOᵀ·R'_VO``: :meth:`PoseKalman.predict` with ``frame="body"``), so a corrected heading also corrects the
     direction of travel).
 
-    Returns (N, 6) estimated states (x, y, z, ψ, θ, φ) and run statistics,
-    among them what the corrections themselves are worth: their mean
-    horizontal and heading errors against the truth, beside the σ their
-    covariance ``M`` claims (a filter trusts a correction by its claim).
+    Returns (N, 6) estimated states (x, y, z, ψ, θ, φ); run statistics, among
+    them what the corrections themselves are worth: their mean horizontal and
+    heading errors against the truth, beside the σ their covariance ``M``
+    claims (a filter trusts a correction by its claim); and the correction
+    log, one row per correction (:data:`CORRECTION_COLUMNS`: the estimate, the
+    σ that M claims, the truth and the filter's prediction it corrected).
     """
     frame = fusion.get("increments", "world")
     if frame not in INCREMENT_FRAMES:
         raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
+    take = taken_components(fusion)
+    position = str(fusion.get("position") or "camera")
+    if position not in POSITIONS:
+        raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
     delta_p, delta_r = vo.increments(frame)
     x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
     kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
@@ -227,24 +253,56 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     states = np.empty((len(flight.t), 6))
     states[0] = kf.state
     corrections, latency = 0, 0.0
-    quality: dict[str, list[float]] = {"horizontal_m": [], "sigma_m": [], "heading_deg": []}
+    log_rows: list[np.ndarray] = []
     for i in range(1, len(flight.t)):
         kf.predict(delta_p[i - 1], delta_r[i - 1], frame)
         if corrector is not None and i % every == 0:
+            prior = kf.state[:5]
             t0 = time.perf_counter()
             estimate = corrector(flight, i, kf.state)
             latency += time.perf_counter() - t0
-            corrections += kf.update(estimate)
-            if estimate.measured[:2].all():
-                quality["horizontal_m"].append(float(np.hypot(*(estimate.position[:2] - flight.positions[i, :2]))))
-                quality["sigma_m"].append(float(np.sqrt(0.5 * (estimate.covariance[0, 0] + estimate.covariance[1, 1]))))
-            if estimate.measured[3]:
-                quality["heading_deg"].append(abs(float(G.angle_diff_deg(estimate.heading_deg, flight.heading[i]))))
+            taken = estimate if (estimate.measured <= take).all() else dataclasses.replace(estimate, measured=estimate.measured & take)
+            applied, m2 = (kf.update(taken, position), kf.last_mahalanobis2) if taken.measured.any() else (False, np.nan)
+            corrections += applied
+            sigma = np.where(estimate.measured, np.sqrt(np.abs(np.diag(estimate.covariance))), np.nan)  # the log keeps what the corrector measured, taken or not
+            truth = np.array([*flight.positions[i], flight.heading[i], flight.tilt[i]])
+            look = (*estimate.look_point, np.sqrt(0.5 * np.trace(estimate.look_point_covariance))) if estimate.look_point is not None else (np.nan,) * 3
+            log_rows.append(np.concatenate([[i, flight.t[i], float(applied), m2], np.where(estimate.measured, estimate.vector, np.nan), sigma, truth, prior, look, G.ground_point(flight.positions[i], flight.heading[i], flight.tilt[i])]))
         states[i] = kf.state
+    log = np.array(log_rows) if log_rows else np.empty((0, len(CORRECTION_COLUMNS)))
     n = len(range(every, len(flight.t), every)) if corrector is not None else 0
     stats = {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
-    stats |= {f"correction_{key}": float(np.mean(v)) for key, v in quality.items() if v}
-    return states, stats
+    stats |= correction_quality(log)
+    return states, stats, log
+
+
+def taken_components(fusion: Mapping[str, Any]) -> np.ndarray:
+    """(5,) bool: which of a correction's components the filter takes, from ``fusion.components`` (absent or null: all five, the paper)."""
+    names = fusion.get("components")
+    if names is None:
+        return np.ones(len(COMPONENTS), bool)
+    names = [str(n) for n in names]
+    unknown = [n for n in names if n not in COMPONENTS]
+    if unknown or not names:
+        raise ConfigError(f"fusion.components={names}: name one or more of {list(COMPONENTS)} (null: all, the paper)")
+    return np.array([c in names for c in COMPONENTS])
+
+
+def correction_quality(log: np.ndarray) -> dict[str, float]:
+    """What a correction log's corrections are worth: mean horizontal error and heading error against the truth, and the mean σ that M claims (m: √ of the mean of its x and y variances)."""
+    col = {c: log[:, j] for j, c in enumerate(CORRECTION_COLUMNS)}
+    out: dict[str, float] = {}
+    horizontal = np.isfinite(col["x_est"])
+    if horizontal.any():
+        out["correction_horizontal_m"] = float(np.mean(np.hypot(col["x_est"] - col["x_true"], col["y_est"] - col["y_true"])[horizontal]))
+        out["correction_sigma_m"] = float(np.mean(np.sqrt(0.5 * (col["x_sigma"] ** 2 + col["y_sigma"] ** 2))[horizontal]))
+    look = np.isfinite(col["look_x_est"])
+    if look.any():
+        out["correction_look_point_m"] = float(np.mean(np.hypot(col["look_x_est"] - col["look_x_true"], col["look_y_est"] - col["look_y_true"])[look]))
+    heading = np.isfinite(col["heading_est"])
+    if heading.any():
+        out["correction_heading_deg"] = float(np.mean(np.abs(G.angle_diff_deg(col["heading_est"][heading], col["heading_true"][heading]))))
+    return out
 
 
 def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
@@ -266,7 +324,15 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     if summary.get("max_offset_m"):
         res += f"; camera variants: the candidates within {summary['max_offset_m']:g} m"
     if summary.get("crops") == "map":
-        res += f"; camera variants: crops cut from the map on the predicted look point and a {summary['ring_m']:g} m ring"
+        res += f"; camera variants: crops cut from the map on the predicted look point and {ring_label(summary['ring_m'])}"
+    if summary.get("weights") == "softmin":
+        res += ", weighted by the softmin of the scene distances"
+    if summary.get("look_point_from") == "centres":
+        res += ", the look point among the crop centres"
+    if summary.get("position") == "look_point":
+        res += "; the filter takes the look point"
+    if summary.get("components") and list(summary["components"]) != list(COMPONENTS):
+        res += " and " + ", ".join(summary["components"])
     lines = [
         f"# Table II — simulated flight ({summary.get('city', '?')}, {summary['frames']} frames, {summary['length_m']:.0f} m{res}; k = {summary['k']})",
         "",
@@ -282,10 +348,15 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
     quality = [(v, st) for v, st in (summary.get("stats") or {}).items() if "correction_horizontal_m" in st]
     if quality:
-        lines += ["", "The corrections themselves (the filter weighs each by the σ its covariance M claims):", "", "| method | mean horizontal error | σ claimed by M | mean heading error |", "|---|---|---|---|"]
+        look = any("correction_look_point_m" in st for _, st in quality)
+        lines += ["", "The corrections themselves (the filter weighs each by the σ its covariance M claims):", ""]
+        lines += ["| method | mean horizontal error | σ claimed by M | mean heading error |" + (" mean look point error |" if look else ""), "|---|---|---|---|" + ("---|" if look else "")]
         for v, st in quality:
             heading = f"{st['correction_heading_deg']:.1f}°" if "correction_heading_deg" in st else "—"
-            lines.append(f"| {LABELS[v]} | {st['correction_horizontal_m']:.1f} m | {st['correction_sigma_m']:.1f} m | {heading} |")
+            row = f"| {LABELS[v]} | {st['correction_horizontal_m']:.1f} m | {st['correction_sigma_m']:.1f} m | {heading} |"
+            if look:
+                row += f" {st['correction_look_point_m']:.1f} m |" if "correction_look_point_m" in st else " — |"
+            lines.append(row)
     return "\n".join(lines) + "\n"
 
 
@@ -329,6 +400,37 @@ def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
     return fig
 
 
+def correction_figure(logs: Mapping[str, np.ndarray]):
+    """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud), and horizontal error over time beside the σ that M claims."""
+    from xview.viz import pyplot
+
+    plt = pyplot()
+    fig, axes = plt.subplots(2, len(logs), figsize=(3.6 * len(logs), 6.6), squeeze=False)
+    for j, (v, log) in enumerate(logs.items()):
+        col = {c: log[:, n] for n, c in enumerate(CORRECTION_COLUMNS)}
+        ex, ey = col["x_est"] - col["x_true"], col["y_est"] - col["y_true"]
+        top, bottom = axes[0, j], axes[1, j]
+        rejected = col["applied"] < 0.5
+        top.scatter(ex[~rejected], ey[~rejected], s=6, alpha=0.6, label="applied")
+        if rejected.any():
+            top.scatter(ex[rejected], ey[rejected], s=6, alpha=0.6, c="tab:red", label="rejected by the gate")
+        top.plot(np.nanmean(ex), np.nanmean(ey), "k+", ms=14, mew=2, label=f"mean ({np.nanmean(ex):.1f}, {np.nanmean(ey):.1f}) m")
+        top.axhline(0, c="0.7", lw=0.8)
+        top.axvline(0, c="0.7", lw=0.8)
+        top.set_aspect("equal", adjustable="datalim")
+        top.set_title(LABELS[v], fontsize=9)
+        top.set_xlabel("east error (m)")
+        top.set_ylabel("north error (m)")
+        top.legend(fontsize=7)
+        bottom.plot(col["t"], np.hypot(ex, ey), lw=0.9, label="horizontal error")
+        bottom.plot(col["t"], np.sqrt(0.5 * (col["x_sigma"] ** 2 + col["y_sigma"] ** 2)), lw=0.9, label="σ claimed by M")
+        bottom.set_xlabel("time (s)")
+        bottom.set_ylabel("m")
+        bottom.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_flight.py") -> dict[str, Any]:
     """Run every requested variant over the flight; write Table II, plots and TensorBoard into ``out``."""
     from xview.sim.world import World
@@ -351,23 +453,28 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     vo = visual_odometry(flight, cfg["vo"])
     if vo.lost.all():
         raise RuntimeError(f"visual odometry lost track over the whole flight {flight.folder}")
-    estimates, results, stats = {}, {}, {}
+    estimates, results, stats, logs = {}, {}, {}, {}
     for v in variants:
         t0 = time.perf_counter()
-        estimates[v], stats[v] = fuse(flight, vo, correctors.get(v), cfg["fusion"])
+        estimates[v], stats[v], logs[v] = fuse(flight, vo, correctors.get(v), cfg["fusion"])
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": cfg["geoloc"].get("weights") or "inverse", "look_point_from": cfg["geoloc"].get("look_point_from") or "network", "position": cfg["fusion"].get("position") or "camera", "components": list(cfg["fusion"].get("components") or COMPONENTS), "process_noise": cfg["fusion"]["process_noise"], "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))
     rows = [f"{i},{flight.t[i]:.3f}," + ",".join(f"{estimates[v][i, j]:.3f}" for v in variants for j in range(5)) for i in range(len(flight.t))]
     atomic_write_bytes(out / "trajectories.csv", ("\n".join([header, *rows]) + "\n").encode())
+    logged = {v: log for v, log in logs.items() if len(log)}
+    lines = ["variant," + ",".join(CORRECTION_COLUMNS)] + [f"{v}," + ",".join(f"{x:.4f}" for x in row) for v, log in logged.items() for row in log]
+    atomic_write_bytes(out / "corrections.csv", ("\n".join(lines) + "\n").encode())
     world = World.load((flight.folder / flight.meta["world"]).resolve())
     x_min, x_max, y_min, y_max = world.extent
     step = max(1, max(world.shape) // 1500)
     figs = {"trajectories": trajectory_figure(flight, estimates, world.map_rgb[::step, ::step], (x_min, x_max, y_min, y_max)), "errors": error_figure(flight, estimates)}
+    if logged:
+        figs["corrections"] = correction_figure(logged)
     from torch.utils.tensorboard import SummaryWriter
 
     writer = SummaryWriter(str(out / "tensorboard"))

@@ -15,6 +15,7 @@ import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import cv2
 import numpy as np
@@ -23,7 +24,7 @@ import torch
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.geoloc_math import GeolocEstimate, nearest_satellites, scene_only_pose, weighted_pose
+from xview.geoloc_math import LOOK_POINTS, GeolocEstimate, nearest_satellites, scene_only_pose, softmin_weights, weighted_pose
 from xview.io import read_csv, read_image, read_json
 from xview.models.camera import CameraModel
 from xview.models.scene import SceneModel
@@ -136,16 +137,18 @@ class SatelliteMap:
         return cv2.warpAffine(self.image, affine, (size_px, size_px), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
 
 
-def ring_centres(centre_xy: np.ndarray, k: int, radius_m: float) -> np.ndarray:
-    """(k, 2) crop centres: ``centre_xy`` first, then k − 1 evenly on a circle of ``radius_m`` about it (starting north)."""
+def ring_centres(centre_xy: np.ndarray, k: int, radius_m: float | Sequence[float]) -> np.ndarray:
+    """(1 + (k − 1)·R, 2) crop centres: ``centre_xy`` first, then k − 1 evenly on each of the R circles of ``radius_m`` about it (starting north)."""
     centre_xy = np.asarray(centre_xy, dtype=np.float64)[:2]
     ang = 2.0 * math.pi * np.arange(k - 1) / max(k - 1, 1)
-    ring = centre_xy + radius_m * np.column_stack([np.sin(ang), np.cos(ang)])
-    return np.vstack([centre_xy[None], ring])
+    unit = np.column_stack([np.sin(ang), np.cos(ang)])
+    return np.vstack([centre_xy[None], *(centre_xy + float(r) * unit for r in np.atleast_1d(radius_m))])
 
 
 CROPS = ("grid", "map")
 RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitter (data.sat_jitter_m = 30 m)
+#: How a correction weighs its candidates: paper eq. 3's 1/d, or a softmin of the standardised distances (beyond the paper).
+WEIGHTS = ("inverse", "softmin")
 
 
 class Geolocalizer:
@@ -164,13 +167,24 @@ class Geolocalizer:
             a 50 m grid reaches 100 m); the scene-only variant keeps all k.
         crops: camera variants only. ``grid``: the database's crops (the
             paper). ``map`` (beyond the paper): k crops cut from ``sat_map``,
-            one centred on the search centre and k − 1 on a circle of
-            ``ring_m`` about it, each of the database crops' side and size
+            one centred on the search centre and k − 1 on each circle of
+            ``ring_m`` about it (one radius or several), each of the database crops' side and size
             (``satellite``: {side_m, size_px}). The scene-only variant always
             uses the grid: its estimate is the crops' weighted centre.
+        weights: camera variants: ``inverse`` (paper eq. 3: ``1/d_i``) or
+            ``softmin`` (beyond the paper: :func:`~xview.geoloc_math.softmin_weights`
+            with ``softmin_tau``): the scene network's distance tells a crop
+            centred on the look point from one a few metres off far better than
+            ``1/d`` weighs it. The scene-only variant keeps the paper's.
+        look_point_from: camera variants: where each candidate's look point
+            comes from (:func:`~xview.geoloc_math.weighted_pose`): ``network``
+            or ``centres``.
+        look_point_min_variance: camera variants: (2,) floors of the look
+            point's covariance (m², x and y; None: those of x and y in
+            ``min_variance``), for ``fusion.position=look_point``.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float = RING_M, satellite: dict | None = None):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network"):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -178,17 +192,28 @@ class Geolocalizer:
         if crops == "map" and camera is not None:
             if sat_map is None or satellite is None:
                 raise ConfigError("geoloc.crops=map needs the flight's satellite map (satmap.json) and its crops' side and size (flight.json 'satellite')")
-            if k > 1 and not ring_m > 0:
-                raise ConfigError(f"geoloc.ring_m={ring_m}: must be > 0 metres when geoloc.k > 1")
+            rings = np.atleast_1d(np.asarray(ring_m, dtype=np.float64))
+            if k > 1 and not (rings.size and np.all(rings > 0)):
+                raise ConfigError(f"geoloc.ring_m={ring_m}: must be > 0 metres (one radius or a list) when geoloc.k > 1")
             if max_offset_m is not None:
                 raise ConfigError(f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other")
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
-        self.crops, self.sat_map, self.ring_m, self.satellite = crops, sat_map, float(ring_m), satellite
+        if weights not in WEIGHTS:
+            raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
+        if weights == "softmin" and not softmin_tau > 0:
+            raise ConfigError(f"geoloc.softmin_tau={softmin_tau}: must be > 0")
+        if look_point_from not in LOOK_POINTS:
+            raise ConfigError(f"geoloc.look_point_from={look_point_from!r}: use one of {LOOK_POINTS}")
+        self.weights, self.softmin_tau, self.look_point_from = weights, float(softmin_tau), look_point_from
+        self.crops, self.sat_map, self.ring_m, self.satellite = crops, sat_map, ring_m, satellite
         self.frame_camera, self.network_camera = frame_camera, network_camera
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k
         self.scene_loader, self.camera_loader = scene_loader, camera_loader or scene_loader
         self.min_variance = min_variance
+        if look_point_min_variance is not None and (len(look_point_min_variance) != 2 or not all(float(v) > 0 for v in look_point_min_variance)):
+            raise ConfigError(f"geoloc.look_point_min_variance={list(look_point_min_variance)}: give two variances > 0 (m², x and y), or null (the floors of x and y)")
+        self.look_point_min_variance = look_point_min_variance
         if max_offset_m is not None and not max_offset_m > 0:
             raise ConfigError(f"geoloc.max_offset_m={max_offset_m}: must be > 0 metres, or null (all k candidates, the paper)")
         self.max_offset_m = max_offset_m
@@ -304,7 +329,9 @@ class Geolocalizer:
 
     def _estimate(self, centres: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
         rel, heading, tilt = (t.double().numpy() for t in self.camera.pose(out))
-        return weighted_pose(centres, rel, heading, tilt, d, **self._floor())
+        look = {} if self.look_point_min_variance is None else {"look_point_min_variance": tuple(float(v) for v in self.look_point_min_variance)}
+        w = softmin_weights(d, self.softmin_tau) if self.weights == "softmin" else None
+        return weighted_pose(centres, rel, heading, tilt, d, **self._floor(), **look, weights=w, look_point_from=self.look_point_from)
 
     def _floor(self) -> dict:
         return {} if self.min_variance is None else {"min_variance": tuple(self.min_variance)}

@@ -21,13 +21,16 @@ from typing import Sequence
 import numpy as np
 
 from xview.errors import ConfigError
-from xview.geometry import angle_diff_deg, circular_mean_deg
+from xview.geometry import angle_diff_deg, circular_mean_deg, look_point_offset
 
 #: Names of the five measurement components, in order.
 COMPONENTS = ("x", "y", "z", "heading", "tilt")
 
 #: Default variance floors of ``M``: (x, y, z) m², heading deg², tilt deg².
 DEFAULT_MIN_VARIANCE = (1.0, 1.0, 1.0, 1.0, 1.0)
+
+#: Where an estimate's look point comes from (:func:`weighted_pose`).
+LOOK_POINTS = ("network", "centres")
 
 #: Feature distances below this count as this (weights ``1/d`` stay finite).
 DISTANCE_EPS = 1e-9
@@ -44,6 +47,11 @@ class GeolocEstimate:
         covariance: (5, 5) over ``(x, y, z, heading, tilt)``, m² and deg²;
             positive definite on the measured components, NaN elsewhere.
         measured: (5,) bool, which components the filter should correct.
+        look_point: (2,) metres, world frame: where the estimate puts the
+            optical axis's ground point (camera networks only; None otherwise).
+            A filter may take it instead of the horizontal position
+            (``fusion.position=look_point``, :meth:`xview.kalman.PoseKalman.update`).
+        look_point_covariance: (2, 2) m², its covariance.
     """
 
     position: np.ndarray
@@ -51,6 +59,8 @@ class GeolocEstimate:
     tilt_deg: float
     covariance: np.ndarray
     measured: np.ndarray
+    look_point: np.ndarray | None = None
+    look_point_covariance: np.ndarray | None = None
 
     @property
     def vector(self) -> np.ndarray:
@@ -87,6 +97,9 @@ def weighted_pose(
     tilt_deg: np.ndarray,
     distances: np.ndarray,
     min_variance: Sequence[float] = DEFAULT_MIN_VARIANCE,
+    look_point_min_variance: Sequence[float] | None = None,
+    weights: np.ndarray | None = None,
+    look_point_from: str = "network",
 ) -> GeolocEstimate:
     """Weighted global pose of ``k`` camera-network estimates (paper eq. 3 and 4).
 
@@ -98,6 +111,13 @@ def weighted_pose(
         distances: (k,) scene-network feature distances ``d_i ≥ 0``.
         min_variance: (5,) floors of the variances of ``(x, y, z, heading, tilt)``,
             m² and deg², so that ``M`` is never singular.
+        look_point_min_variance: (2,) floors of the look point's (x, y) variances, m²; None: ``min_variance[:2]``.
+        weights: (k,) weights of the estimates instead of paper eq. 3's ``1/d_i``
+            (e.g. :func:`softmin_weights`; beyond the paper).
+        look_point_from: ``network``: each estimate's look point is its
+            centre plus the network's offset (:func:`~xview.geometry.look_point_offset`);
+            ``centres``: the crop centres alone, so the look point is where
+            the weights put it among the candidates (a search; beyond the paper).
     Returns:
         Position and tilt weighted by ``1/d_i``, heading by the ``1/d_i``
         weighted circular mean; covariance ``M`` is block diagonal
@@ -106,9 +126,15 @@ def weighted_pose(
         ``cov(p̂^i)`` with no weights; heading deviations are wrapped and taken
         from the unweighted circular mean. All five components are measured.
         With k ≤ 3 the position block is always rank deficient; the floor
-        makes it invertible.
+        makes it invertible. The look point is the weighted mean of the
+        estimates' look points, its covariance their weighted covariance,
+        floored like M.
     """
-    w = _weights(distances)
+    if look_point_from not in LOOK_POINTS:
+        raise ConfigError(f"geoloc.look_point_from={look_point_from!r}: use one of {LOOK_POINTS}")
+    w = _weights(distances) if weights is None else _check_shape("weights", weights, np.shape(distances))
+    if not (np.all(np.isfinite(w)) and np.all(w >= 0) and w.sum() > 0):
+        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {w}")
     k = w.shape[0]
     centres = _check_shape("centres", centres, (k, 2))
     rel = _check_shape("rel", rel, (k, 3))
@@ -117,6 +143,10 @@ def weighted_pose(
     floors = _check_shape("min_variance", min_variance, (5,))
 
     positions = np.column_stack([centres + rel[:, :2], rel[:, 2]])
+    look_points = centres + look_point_offset(rel, heading, tilt) if look_point_from == "network" else centres
+    look_floors = floors[:2] if look_point_min_variance is None else _check_shape("look_point_min_variance", look_point_min_variance, (2,))
+    look_point = w @ look_points / w.sum()
+    look_dev = look_points - look_point
     heading_dev = angle_diff_deg(heading, circular_mean_deg(heading))
     cov = np.zeros((5, 5))
     cov[:3, :3] = _floored_covariance(positions, floors[:3])
@@ -128,7 +158,29 @@ def weighted_pose(
         tilt_deg=float(w @ tilt / w.sum()),
         covariance=cov,
         measured=np.ones(5, dtype=bool),
+        look_point=look_point,
+        look_point_covariance=_floor_eigenvalues((w[:, None] * look_dev).T @ look_dev / w.sum(), look_floors),
     )
+
+
+def softmin_weights(distances: np.ndarray, tau: float) -> np.ndarray:
+    """(k,) weights ``exp(−(z_i − min z)/τ)`` of the standardised distances ``z = (d − mean d)/std d`` (beyond the paper).
+
+    Paper eq. 3's ``1/d_i`` barely tells apart candidates whose distances
+    differ by a few percent, as a crop centred a few metres off the look point does from
+    one centred on it; standardising within the correction makes ``τ`` a
+    sharpness free of the feature scale (τ → 0: the nearest candidate alone;
+    τ → ∞: all equal). Equal distances give equal weights.
+    """
+    d = np.asarray(distances, dtype=np.float64)
+    _weights(d)  # the same checks
+    if not tau > 0:
+        raise ConfigError(f"geoloc.softmin_tau={tau}: must be > 0")
+    spread = d.std()
+    if not spread > DISTANCE_EPS:
+        return np.ones_like(d)
+    z = (d - d.mean()) / spread
+    return np.exp(-(z - z.min()) / tau)
 
 
 def scene_only_pose(
@@ -182,7 +234,13 @@ def _floored_covariance(samples: np.ndarray, floors: np.ndarray) -> np.ndarray:
     if np.any(floors <= 0):
         raise ValueError(f"min_variance must be > 0 (m², deg²), got {floors}")
     k, n = samples.shape
-    cov = np.cov(samples, rowvar=False).reshape(n, n) if k > 1 else np.zeros((n, n))
+    return _floor_eigenvalues(np.cov(samples, rowvar=False).reshape(n, n) if k > 1 else np.zeros((n, n)), floors)
+
+
+def _floor_eigenvalues(cov: np.ndarray, floors: np.ndarray) -> np.ndarray:
+    """``cov`` (n, n) made ``⪰ diag(floors)`` by flooring its eigenvalues in coordinates scaled by ``1/sqrt(floors)``."""
+    if np.any(floors <= 0):
+        raise ValueError(f"min_variance must be > 0 (m², deg²), got {floors}")
     scale = np.sqrt(floors)
     eigval, eigvec = np.linalg.eigh(cov / np.outer(scale, scale))
     whitened = (eigvec * np.maximum(eigval, 1.0)) @ eigvec.T

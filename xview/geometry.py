@@ -236,6 +236,17 @@ def relative_position(z_m, heading_deg, tilt_deg):
     return xp.stack([-reach * xp.sin(psi), -reach * xp.cos(psi), z_m + 0.0 * reach], -1)
 
 
+def look_point_offset(rel, heading_deg, tilt_deg):
+    """Where the optical axis meets the ground, relative to the satellite centre: (…, 2) metres.
+
+    A pair's label ``rel`` (…, 3) is the UAV relative to the satellite centre;
+    the look point lies ``z·tanθ`` ahead of the UAV along ψ, so this is
+    ``rel_xy − relative_position(z, ψ, θ)_xy`` (0 for a crop centred on it, the
+    jitter offset otherwise). Works on numpy arrays and torch tensors.
+    """
+    return rel[..., :2] - relative_position(rel[..., 2], heading_deg, tilt_deg)[..., :2]
+
+
 def label_reach_m(z_max_m: float, tilt_max_deg: float) -> float:
     """Largest horizontal UAV ↔ ground-point offset ``z_max·tan θ_max`` (metres)."""
     return float(z_max_m * math.tan(math.radians(tilt_max_deg)))

@@ -31,6 +31,9 @@ DEFAULT_PROCESS_NOISE = 0.01
 #: Frames a VO increment can be given in (:meth:`PoseKalman.predict`).
 INCREMENT_FRAMES = ("world", "body")
 
+#: What a correction's horizontal position can be (:meth:`PoseKalman.update`).
+POSITIONS = ("camera", "look_point")
+
 #: Tolerance of the rotation check on ΔR (VO output may be float32).
 _ROTATION_TOL = 1e-5
 
@@ -115,19 +118,44 @@ class PoseKalman:
         self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
         self._kf.predict()  # F = I: x unchanged, P = P + Q
 
-    def update(self, estimate: GeolocEstimate) -> bool:
+    def update(self, estimate: GeolocEstimate, position: str = "camera") -> bool:
         """Correct with one geolocalization estimate; returns whether it was applied.
 
         ``z`` and ``R = M`` are restricted to ``estimate.measured``; the heading
         innovation is wrapped to ``[−180, 180)`` before filterpy sees it (its
         ``y = z − Hx`` does not wrap), and the heading is re-wrapped afterwards.
+
+        ``position`` says what the horizontal measurement is. ``camera`` (the
+        paper): the estimate's camera position, ``H`` = rows of ``I₆``.
+        ``look_point`` (beyond the paper): the estimate's look point ĝ, where
+        the filter's pose puts ``g(x) = (x + z·tanθ·sinψ, y + z·tanθ·cosψ)``;
+        an extended Kalman update with ``H`` = the Jacobian of ``g`` at the
+        prediction (:func:`look_point_model`). A network's tilt or heading
+        error then moves its estimate of the camera far more than its estimate of the look point
+        (1° of tilt ≈ 3 m at the flight's altitudes), and the filter relates
+        the look point to its own pose. An estimate without a look point, or
+        whose horizontal position is not measured, is taken as ``camera``.
         """
+        if position not in POSITIONS:
+            raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
         mask = _check_estimate(estimate)
-        idx = np.flatnonzero(mask)
-        h = np.eye(6)[idx]
-        r = estimate.covariance[np.ix_(idx, idx)]
         x = self._kf.x[:, 0]
-        y = estimate.vector[idx] - h @ x
+        if position == "look_point" and estimate.look_point is not None and mask[:2].all():
+            if not np.all(np.isfinite(estimate.look_point)) or np.shape(estimate.look_point) != (2,):
+                raise ValueError(f"estimate.look_point must be a finite (2,) vector, got {estimate.look_point}")
+            rest = np.flatnonzero(mask[2:]) + 2  # z, heading, tilt as measured
+            g, jac = look_point_model(x)
+            h = np.vstack([jac, np.eye(6)[rest]])
+            r = np.zeros((2 + len(rest),) * 2)
+            r[:2, :2] = _covariance("estimate.look_point_covariance", estimate.look_point_covariance, 2)
+            r[2:, 2:] = estimate.covariance[np.ix_(rest, rest)]
+            y = np.concatenate([np.asarray(estimate.look_point, np.float64) - g, estimate.vector[rest] - x[rest]])
+            idx = np.concatenate([[-1, -1], rest])  # the state component of each row (-1: the look point)
+        else:
+            idx = np.flatnonzero(mask)
+            h = np.eye(6)[idx]
+            r = estimate.covariance[np.ix_(idx, idx)]
+            y = estimate.vector[idx] - h @ x
         y[idx == HEADING] = wrap_deg(y[idx == HEADING])
         s = h @ self._kf.P @ h.T + r
         self.last_mahalanobis2 = float(y @ np.linalg.solve(s, y))
@@ -151,6 +179,25 @@ class PoseKalman:
         x[HEADING, 0] = wrap_deg(x[HEADING, 0])
         x[ROLL, 0] = wrap_deg(x[ROLL, 0])
         x[TILT, 0] = max(x[TILT, 0], 0.0)
+
+
+def look_point_model(state: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The look point ``g(x)`` (2,) of a state (x, y, z, ψ, θ, φ) and its Jacobian (2, 6) over the state (angles in degrees).
+
+    ``g = (x + z·tanθ·sinψ, y + z·tanθ·cosψ)``: where the optical axis meets
+    ``z = 0`` (:func:`xview.geometry.ground_point`); roll does not move it.
+    """
+    x, y, z, psi_deg, theta_deg = np.asarray(state, dtype=np.float64)[:5]
+    psi, theta = np.radians(psi_deg), np.radians(theta_deg)
+    tan, sec2 = np.tan(theta), 1.0 / np.cos(theta) ** 2
+    s, c = np.sin(psi), np.cos(psi)
+    deg = np.pi / 180.0
+    g = np.array([x + z * tan * s, y + z * tan * c])
+    jac = np.array([
+        [1.0, 0.0, tan * s, z * tan * c * deg, z * sec2 * s * deg, 0.0],
+        [0.0, 1.0, tan * c, -z * tan * s * deg, z * sec2 * c * deg, 0.0],
+    ])  # fmt: skip
+    return g, jac
 
 
 def _check_estimate(estimate: GeolocEstimate) -> np.ndarray:

@@ -16,7 +16,8 @@ train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
-simulate_map (``geoloc.crops=map``, the same floors).
+simulate_map (``geoloc.crops=map``, the same floors); flight_val (the same flight plan over
+a seen city), simulate_search_val on it and simulate_search (``correction=search``, the same floors).
 """
 
 from __future__ import annotations
@@ -40,6 +41,9 @@ ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the
 #: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
 #: at most 30 m off (``data.sat_jitter_m``).
 NEAREST_M = 40.0
+#: The validation flight: the paper flight's plan over a seen (train/val) city, on which the
+#: beyond-the-paper correction settings (conf/correction/search.yaml) were chosen; the test city's flight only reports them.
+VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
 
 
 def machine() -> str:
@@ -97,6 +101,8 @@ def run(dataset: str, only: set[str] | None) -> None:
         r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], ROOT / "data" / jitter / "manifest.json")
     if want("flight"):
         r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], data / "flights" / "paper" / "satmap.json")
+    if want("flight_val"):  # the same flight plan over a seen city: where the beyond-the-paper correction settings were chosen
+        r.step("flight_val", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL_CITY}", f"flight.name={VAL_FLIGHT}"], data / "flights" / VAL_FLIGHT / "satmap.json")
     for role in ROLES:
         for kind, experiment in (("", f"{dataset}_{role}"), ("paper_", f"{dataset}_paper_{role}")):
             name = f"train_{kind}{role}"
@@ -122,6 +128,8 @@ def run(dataset: str, only: set[str] | None) -> None:
         "simulate_paper_vo_body": ("flight_paper_vo_body", ["+vo.params.window=0", "fusion.increments=body"]),
         "simulate_nearest": ("flight_nearest", [f"geoloc.max_offset_m={NEAREST_M:g}"]),
         "simulate_map": ("flight_map", ["geoloc.crops=map"]),
+        "simulate_search_val": ("flight_search_val", ["correction=search", f"flight_name={VAL_FLIGHT}"]),
+        "simulate_search": ("flight_search", ["correction=search"]),
     }
     wanted = [name for name in flights if want(name)]
     if wanted:
@@ -129,7 +137,7 @@ def run(dataset: str, only: set[str] | None) -> None:
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for both beyond-the-paper crop choices
-        for name in ("simulate_nearest", "simulate_map"):
+        for name in ("simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search"):
             flights[name][1].extend(floors)
         for name in wanted:
             folder, extra = flights[name]
@@ -140,6 +148,14 @@ def run(dataset: str, only: set[str] | None) -> None:
 # ----------------------------------------------------------------------------
 # write
 # ----------------------------------------------------------------------------
+def _slope_clause(ev: dict | None) -> str:
+    """`` (the hybrid recovers s of a crop's true look point offset …)`` from evaluate.py's ``look_point_slope``, or nothing where it was not measured."""
+    slope = ((ev or {}).get("camera", {}).get("hybrid", {}).get("val_jitter") or {}).get("look_point_slope")
+    if slope is None:
+        return ""
+    return f" (on the 25 m-jitter val set the hybrid's estimated offset has a slope of {slope:.2f} against the true one: `look_point_slope`, evaluate.py)"
+
+
 def _variant_section(title: str, text: str, summary: dict[str, Any]) -> list[str]:
     """A Table II variant: its heading, what differs from the paper's flight, and its table (without the table's own title)."""
     from xview.flight_sim import table_ii_markdown
@@ -154,7 +170,7 @@ def _load(path: Path) -> dict[str, Any] | None:
 def write(out: Path = OUT, doc: Path = DOC) -> str:
     """docs/RESULTS.md from the outputs under ``out``; missing steps are said to be missing."""
     from xview.evaluation import scene_markdown, table_i_markdown
-    from xview.flight_sim import table_ii_markdown
+    from xview.flight_sim import ring_label, table_ii_markdown
 
     runs = _load(out / "runs.json") or {}
     ev, ev_paper, flight = _load(out / "evaluate" / "metrics.json"), _load(out / "evaluate_paper" / "metrics.json"), _load(out / "flight" / "table_ii.json")
@@ -226,12 +242,30 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         lines += _variant_section(
             "Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
             f"Beyond the paper: instead of the 50 m grid's crops, the camera variants cut their k = {map_flight['k']} crops from the flight region's "
-            f"georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, the others on a {map_flight['ring_m']:g} m ring "
+            f"georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, the others on {ring_label(map_flight['ring_m'])} "
             "about it. Their crops are then off the true look point by the filter's own error (and the ring), not by up to 35 m of grid. M has the floors "
             "of the nearest-crops table above (`geoloc.min_variance`, from evaluate.py), so that the two differ only in their crops. The scene-only row is the paper's.",
             map_flight,
         )
-    lines += [targets_markdown(ev, flight, runs, map_flight), ""]
+    search_val = _load(out / "flight_search_val" / "table_ii.json")
+    search = _load(out / "flight_search" / "table_ii.json")
+    search_text = (
+        "Beyond the paper (`correction=search`, conf/correction/search.yaml): the camera variants cut their crops from the map about the predicted look "
+        f"point on {ring_label((search or search_val or {}).get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
+        "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
+        f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
+        "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update, with the altitude, "
+        "and keeps the VO's orientation, which drifts less than the networks err; Q is set per component. The scene-only row is the paper's."
+    )
+    if search_val:
+        lines += _variant_section(
+            f"Table II on the validation flight ({search_val.get('city')}, a seen city), the look-point search (`correction=search`): where its settings were chosen",
+            search_text + " These settings were chosen on this flight; the Detroit table below only reports them.",
+            search_val,
+        )
+    if search:
+        lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flight", search_text, search)
+    lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
         lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']} |")
@@ -288,7 +322,7 @@ def table_ii_targets(flight: dict | None, label: str) -> list[tuple[str, str, bo
     return rows
 
 
-def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None) -> str:
+def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None, search: dict | None = None) -> str:
     """Every target of the issue, with the measured number and whether it is met."""
     rows: list[tuple[str, str, bool | None]] = []
     cam = (ev or {}).get("camera", {})
@@ -319,6 +353,7 @@ def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_fligh
         rows.append((f"scene, test: Recall@1 ≥ 10 × chance ({100 * c['recall@1']:.2f} %)", f"{100 * s['recall@1']:.1f} %", s["recall@1"] >= 10 * c["recall@1"]))
     rows += table_ii_targets(flight, "Table II")
     rows += table_ii_targets(map_flight, "Table II, crops cut from the map (`geoloc.crops=map`)")
+    rows += table_ii_targets(search, "Table II, the look-point search (`correction=search`)")
     for name, run in runs.items():
         if name.startswith("train_") and not name.startswith("train_paper_"):
             rows.append((f"{name}: python train.py ≤ 30 min", f"{run['wall_s'] / 60:.1f} min", run["wall_s"] <= 30 * 60))

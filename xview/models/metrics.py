@@ -12,11 +12,14 @@ from torchmetrics import Metric
 from xview import geometry as G
 
 ERROR_NAMES = ("horizontal_m", "vertical_m", "error3d_m", "heading_deg", "tilt_deg")
+#: Every error the metric keeps: Table I's, and the look point's (beyond the paper: what a look-point correction measures, xview.kalman).
+METRIC_NAMES = (*ERROR_NAMES, "look_point_m")
 RECALL_THRESHOLDS_M = (25.0, 50.0)
 
 
 def pair_errors(rel_hat: torch.Tensor, rel: torch.Tensor, heading_hat: torch.Tensor, heading: torch.Tensor, tilt_hat: torch.Tensor, tilt: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Per-sample errors: horizontal ``‖r̂_xy − r_xy‖``, vertical ``|ẑ − z|``, 3D ``‖r̂ − r‖`` (m), heading ``|wrap(ψ̂ − ψ)|``, tilt ``|θ̂ − θ|`` (°)."""
+    """Per-sample errors: horizontal ``‖r̂_xy − r_xy‖``, vertical ``|ẑ − z|``, 3D ``‖r̂ − r‖`` (m), heading ``|wrap(ψ̂ − ψ)|``, tilt ``|θ̂ − θ|`` (°),
+    and the look point's ``‖ĝ − g‖`` (m; :func:`xview.geometry.look_point_offset` of the estimate and of the label)."""
     d = rel_hat - rel
     return {
         "horizontal_m": torch.linalg.vector_norm(d[:, :2], dim=1),
@@ -24,6 +27,7 @@ def pair_errors(rel_hat: torch.Tensor, rel: torch.Tensor, heading_hat: torch.Ten
         "error3d_m": torch.linalg.vector_norm(d, dim=1),
         "heading_deg": G.angle_diff_deg(heading_hat, heading).abs(),
         "tilt_deg": (tilt_hat - tilt).abs(),
+        "look_point_m": torch.linalg.vector_norm(G.look_point_offset(rel_hat, heading_hat, tilt_hat) - G.look_point_offset(rel, heading, tilt), dim=1),
     }
 
 
@@ -34,7 +38,7 @@ class PairErrors(Metric):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        for name in ERROR_NAMES:
+        for name in METRIC_NAMES:
             self.add_state(name, default=[], dist_reduce_fx="cat")
 
     def update(self, rel_hat, rel, heading_hat, heading, tilt_hat, tilt) -> None:
@@ -44,7 +48,7 @@ class PairErrors(Metric):
     def samples(self) -> dict[str, torch.Tensor]:
         """Every sample's errors, concatenated (after a distributed gather)."""
         out = {}
-        for name in ERROR_NAMES:
+        for name in METRIC_NAMES:
             value = getattr(self, name)
             out[name] = torch.cat(value) if isinstance(value, list) and value else (value if isinstance(value, torch.Tensor) else torch.zeros(0))
         return out

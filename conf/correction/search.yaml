@@ -1,0 +1,16 @@
+# @package _global_
+# Beyond the paper: the camera variants search for the look point, and the filter takes it through g(p, psi, theta).
+#   python simulate_flight.py correction=search ...
+# Each key is an option of conf/flight.yaml; the values were chosen on a validation flight over a seen city
+# (flight.city=boston flight.name=paper_val), never on the test city's flight (docs/RESULTS.md, docs/TRAINING.md).
+geoloc:
+  crops: map                    # crops cut from the flight's satmap.png around the predicted look point ...
+  ring_m: [10.0, 20.0]          # ... the centre and k-1 crops on each ring (17 for k = 9)
+  weights: softmin              # the scene distances, standardised within a correction, sharpen the weights:
+  softmin_tau: 0.3              #   a crop centred on the look point looks nearest
+  look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
+  look_point_min_variance: [36.0, 36.0]   # m^2: sigma >= 6 m per axis; the val flight's look points erred by 4.5 m on average
+fusion:
+  position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
+  components: [x, y, z]         # the VO keeps the orientation: its heading and tilt drift less than the networks err
+  process_noise: [0.025, 0.025, 0.025, 0.001, 0.001, 0.001]   # per frame, m^2 and deg^2: the val flight's VO drifts ~0.5 m^2/s in position and far less in orientation
