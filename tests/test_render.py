@@ -259,3 +259,21 @@ def test_satellite_grid_is_the_per_pixel_filter():
 def test_unknown_engine_is_refused():
     with pytest.raises(ValueError, match="render.engine"):
         Renderer(textured_world(size_px=64), CAM, engine="cuda")
+
+
+@pytest.mark.parametrize("shift", [0, 1, 3, 5])
+def test_block_maxima_are_the_maxima_of_each_block(shift):
+    """The pooled block maxima equal a direct maximum over each 2**shift square, the border replicated to whole squares."""
+    from xview.sim.render_kernels import block_bounds, block_maxima
+
+    rng = np.random.default_rng(shift)
+    dsm = rng.uniform(0, 50, (101, 77)).astype(np.float32)
+    b = 1 << shift
+    bh, bw = -(-101 // b), -(-77 // b)
+    padded = np.pad(dsm, ((0, bh * b - 101), (0, bw * b - 77)), mode="edge")
+    direct = padded.reshape(bh, b, bw, b).max(axis=(1, 3))
+    np.testing.assert_array_equal(block_maxima(dsm, shift), direct)
+    # ... and each bound is the maximum of its block and the 8 around it.
+    bounds = block_bounds(dsm, shift)
+    i, j = bh // 2, bw // 2
+    assert bounds[i, j] == direct[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2].max()

@@ -66,15 +66,22 @@ def block_bounds(dsm: np.ndarray, shift: int) -> np.ndarray:
     """
     import cv2
 
-    block_px = 1 << shift
-    h, w = dsm.shape
-    bh, bw = -(-h // block_px), -(-w // block_px)
-    padded = np.empty((bh * block_px, bw * block_px), np.float32)
-    padded[:h, :w] = dsm
-    padded[h:, :w] = dsm[h - 1 : h, :]  # replicate the border, as the lookups clamp
-    padded[:, w:] = padded[:, w - 1 : w]
-    blocks = padded.reshape(bh, block_px, bw, block_px).max(axis=(1, 3))
-    return cv2.dilate(blocks, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+    return cv2.dilate(block_maxima(dsm, shift), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+
+
+def block_maxima(dsm: np.ndarray, shift: int) -> np.ndarray:
+    """Maxima of the DSM over squares of ``2**shift`` pixels (the border replicated to whole squares), by ``shift`` rounds of 2×2 max pooling.
+
+    Each round reads the image once, in contiguous slices; a single reduction
+    over a (rows, 2**shift, cols, 2**shift) view took seconds on a city's DSM.
+    """
+    out = np.asarray(dsm, np.float32)
+    for _ in range(shift):
+        h, w = out.shape
+        if h % 2 or w % 2:  # replicate the last row / column: the lookups clamp there too
+            out = np.pad(out, ((0, h % 2), (0, w % 2)), mode="edge")
+        out = np.maximum(np.maximum(out[0::2, 0::2], out[0::2, 1::2]), np.maximum(out[1::2, 0::2], out[1::2, 1::2]))
+    return np.ascontiguousarray(out)
 
 
 @njit(cache=True, fastmath=_FAST)
