@@ -26,7 +26,7 @@ geoloc:                    # SPEC §5
   k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
-  crops: grid              # camera variants: grid = the database's crops (the paper); map = k crops cut from the flight's satmap.png, one on the look point, k-1 on a ring (beyond the paper)
+  crops: grid              # camera variants: grid = the database's crops (the paper); map = crops cut from the flight's satmap.png, one on the look point, k-1 on each ring of ring_m (beyond the paper)
   ring_m: 15.0             # crops=map: radius of the ring of the k-1 other crops, metres; a list: k-1 crops on each ring, e.g. [10, 20]
   weights: inverse         # camera variants: inverse = paper eq. 3 (1/d); softmin = exp(-(z - min z)/tau) of the standardised scene distances (beyond the paper)
   softmin_tau: 0.3         # weights=softmin: sharpness (small: the nearest-looking crop alone)

@@ -189,15 +189,36 @@ def test_look_point_update_moves_the_position_the_orientation_is_sure_of():
 
 
 def test_look_point_update_shares_the_innovation_with_an_unsure_heading():
-    """With the heading as unsure as the position, a look point off to the side is explained partly by the heading (the EKF's Jacobian)."""
+    """With the heading measured (however loosely) and as unsure as the position, a look point off to the side is explained
+    partly by the heading (the EKF's Jacobian); with the heading not measured, it stays and the position takes it all."""
     truth = np.array([0.0, 0.0, 150.0, 0.0, 30.0, 0.0])
-    kf = PoseKalman(truth, [25.0, 25.0, 1e-6, 25.0, 1e-6, 1e-6], process_noise=0.0)
     g = ground_point(truth[:3], truth[3], truth[4]) + np.array([5.0, 0.0])  # 5 m east of where the prior looks, heading north
-    est = GeolocEstimate(np.zeros(3), float("nan"), float("nan"), np.eye(5), np.array([True, True, False, False, False]), look_point=g, look_point_covariance=np.eye(2))
-    kf.update(est, position="look_point")
+    cov = np.diag([1.0, 1.0, 1.0, 1e8, 1.0])  # the heading measured at the prior's value, with no weight to speak of
+    both = GeolocEstimate(np.zeros(3), 0.0, float("nan"), cov, np.array([True, True, False, True, False]), look_point=g, look_point_covariance=np.eye(2))
+    kf = PoseKalman(truth, [25.0, 25.0, 1e-6, 25.0, 1e-6, 1e-6], process_noise=0.0)
+    kf.update(both, position="look_point")
     x = kf.state
     assert 0.5 < x[0] < 5.0 and x[3] > 0.5  # both moved east / clockwise
     np.testing.assert_allclose(look_point_model(x)[0], g, atol=1.0)  # and together they nearly explain it (R = 1 m²)
+    position_only = GeolocEstimate(np.zeros(3), float("nan"), float("nan"), cov, np.array([True, True, False, False, False]), look_point=g, look_point_covariance=np.eye(2))
+    kf = PoseKalman(truth, [25.0, 25.0, 1e-6, 25.0, 1e-6, 1e-6], process_noise=0.0)
+    kf.update(position_only, position="look_point")
+    assert kf.state[3] == truth[3] and kf.state[4] == truth[4] and kf.state[0] > 4.0
+
+
+def test_look_point_update_wraps_a_heading_across_the_seam():
+    """A taken heading of −179° against a prediction of 179° is a 2° innovation, not 358°, in the look point update too."""
+    x0 = np.array([0.0, 0.0, 150.0, 179.0, 20.0, 0.0])
+    kf = PoseKalman(x0, [1.0, 1.0, 1.0, 4.0, 1.0, 1.0], process_noise=0.0)
+    est = GeolocEstimate(np.zeros(3), -179.0, 20.0, np.diag([1.0, 1.0, 1.0, 4.0, 1.0]), np.ones(5, bool), look_point=ground_point(x0[:3], x0[3], x0[4]), look_point_covariance=np.eye(2))
+    kf.update(est, position="look_point")
+    assert abs(kf.state[3]) > 179.0  # moved across the seam by about 1°, not back through 0°
+
+
+def test_a_look_point_without_its_covariance_is_refused():
+    est = GeolocEstimate(np.zeros(3), 0.0, 10.0, np.eye(5), np.ones(5, bool), look_point=np.zeros(2))
+    with pytest.raises(ValueError, match="look_point_covariance"):
+        PoseKalman(np.array([0.0, 0.0, 100.0, 0.0, 10.0, 0.0]), 1.0).update(est, position="look_point")
 
 
 def test_fusion_components_keep_the_vo_orientation_and_the_log_holds_every_correction():

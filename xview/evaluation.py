@@ -73,10 +73,10 @@ def look_point_slope(preds: torch.Tensor, rel: torch.Tensor, heading: torch.Tens
     """How much of a crop's true look point offset the network recovers: the least-squares slope of its estimated offset on the true one, averaged over east and north.
 
     1 recovers it all, 0 always answers the crop centre. ``preds`` (N, 5): r̂ (3), ψ̂, θ̂. None where the
-    crops are centred on their look points (offsets under a metre: no slope to fit).
+    crops are centred on their look points (offsets spread under a metre along an axis: no slope to fit).
     """
     truth = G.look_point_offset(rel.double(), heading.double(), tilt.double())
-    if float(truth.std(0).max()) < 1.0:
+    if float(truth.std(0).min()) < 1.0:
         return None
     est = G.look_point_offset(preds[:, :3].double(), preds[:, 3].double(), preds[:, 4].double())
     t, e = truth - truth.mean(0), est - est.mean(0)

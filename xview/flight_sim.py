@@ -141,9 +141,15 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
     return Geolocalizer(
         db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"),
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
-        look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=str(geoloc_cfg.get("weights") or "inverse"),
-        softmin_tau=float(geoloc_cfg.get("softmin_tau") or 0.3), look_point_from=str(geoloc_cfg.get("look_point_from") or "network"),
+        look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
+        softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
     )
+
+
+def _key(cfg: Mapping[str, Any], name: str, default):
+    """``cfg[name]``, or ``default`` where absent or null (a config written before the key existed)."""
+    value = cfg.get(name)
+    return default if value is None else value
 
 
 class NetworkCorrector:
@@ -242,7 +248,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     if frame not in INCREMENT_FRAMES:
         raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
     take = taken_components(fusion)
-    position = str(fusion.get("position") or "camera")
+    position = str(_key(fusion, "position", "camera"))
     if position not in POSITIONS:
         raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
     delta_p, delta_r = vo.increments(frame)
@@ -262,7 +268,10 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
             estimate = corrector(flight, i, kf.state)
             latency += time.perf_counter() - t0
             taken = estimate if (estimate.measured <= take).all() else dataclasses.replace(estimate, measured=estimate.measured & take)
-            applied, m2 = (kf.update(taken, position), kf.last_mahalanobis2) if taken.measured.any() else (False, np.nan)
+            if estimate.measured.any() and not taken.measured.any():  # fusion.components takes none of what it measured (e.g. the scene-only variant's x, y)
+                applied, m2 = False, np.nan
+            else:
+                applied, m2 = kf.update(taken, position), kf.last_mahalanobis2
             corrections += applied
             sigma = np.where(estimate.measured, np.sqrt(np.abs(np.diag(estimate.covariance))), np.nan)  # the log keeps what the corrector measured, taken or not
             truth = np.array([*flight.positions[i], flight.heading[i], flight.tilt[i]])
@@ -281,6 +290,8 @@ def taken_components(fusion: Mapping[str, Any]) -> np.ndarray:
     names = fusion.get("components")
     if names is None:
         return np.ones(len(COMPONENTS), bool)
+    if isinstance(names, str):
+        raise ConfigError(f"fusion.components={names!r}: give a list, e.g. [x, y, z] (null: all, the paper)")
     names = [str(n) for n in names]
     unknown = [n for n in names if n not in COMPONENTS]
     if unknown or not names:
@@ -288,17 +299,27 @@ def taken_components(fusion: Mapping[str, Any]) -> np.ndarray:
     return np.array([c in names for c in COMPONENTS])
 
 
-def correction_quality(log: np.ndarray) -> dict[str, float]:
-    """What a correction log's corrections are worth: mean horizontal error and heading error against the truth, and the mean σ that M claims (m: √ of the mean of its x and y variances)."""
+def log_columns(log: np.ndarray) -> dict[str, np.ndarray]:
+    """A correction log's columns by name (:data:`CORRECTION_COLUMNS`), with the derived ones: ``horizontal_m`` (the estimate's
+    error), ``sigma_m`` (√ of the mean of M's x and y variances) and ``look_point_m`` (the look point's error)."""
     col = {c: log[:, j] for j, c in enumerate(CORRECTION_COLUMNS)}
+    col["horizontal_m"] = np.hypot(col["x_est"] - col["x_true"], col["y_est"] - col["y_true"])
+    col["sigma_m"] = np.sqrt(0.5 * (col["x_sigma"] ** 2 + col["y_sigma"] ** 2))
+    col["look_point_m"] = np.hypot(col["look_x_est"] - col["look_x_true"], col["look_y_est"] - col["look_y_true"])
+    return col
+
+
+def correction_quality(log: np.ndarray) -> dict[str, float]:
+    """What a correction log's corrections are worth: mean horizontal, look point and heading errors against the truth, and the mean σ that M claims (:func:`log_columns`)."""
+    col = log_columns(log)
     out: dict[str, float] = {}
     horizontal = np.isfinite(col["x_est"])
     if horizontal.any():
-        out["correction_horizontal_m"] = float(np.mean(np.hypot(col["x_est"] - col["x_true"], col["y_est"] - col["y_true"])[horizontal]))
-        out["correction_sigma_m"] = float(np.mean(np.sqrt(0.5 * (col["x_sigma"] ** 2 + col["y_sigma"] ** 2))[horizontal]))
+        out["correction_horizontal_m"] = float(np.mean(col["horizontal_m"][horizontal]))
+        out["correction_sigma_m"] = float(np.mean(col["sigma_m"][horizontal]))
     look = np.isfinite(col["look_x_est"])
     if look.any():
-        out["correction_look_point_m"] = float(np.mean(np.hypot(col["look_x_est"] - col["look_x_true"], col["look_y_est"] - col["look_y_true"])[look]))
+        out["correction_look_point_m"] = float(np.mean(col["look_point_m"][look]))
     heading = np.isfinite(col["heading_est"])
     if heading.any():
         out["correction_heading_deg"] = float(np.mean(np.abs(G.angle_diff_deg(col["heading_est"][heading], col["heading_true"][heading]))))
@@ -330,7 +351,7 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     if summary.get("look_point_from") == "centres":
         res += ", the look point among the crop centres"
     if summary.get("position") == "look_point":
-        res += "; the filter takes the look point"
+        res += "; the filter takes the camera variants' look point"
     if summary.get("components") and list(summary["components"]) != list(COMPONENTS):
         res += " and " + ", ".join(summary["components"])
     lines = [
@@ -401,19 +422,22 @@ def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
 
 
 def correction_figure(logs: Mapping[str, np.ndarray]):
-    """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud), and horizontal error over time beside the σ that M claims."""
+    """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud), and horizontal error over time beside the σ that M claims (and the look point's, for the camera networks)."""
     from xview.viz import pyplot
 
     plt = pyplot()
     fig, axes = plt.subplots(2, len(logs), figsize=(3.6 * len(logs), 6.6), squeeze=False)
     for j, (v, log) in enumerate(logs.items()):
-        col = {c: log[:, n] for n, c in enumerate(CORRECTION_COLUMNS)}
+        col = log_columns(log)
         ex, ey = col["x_est"] - col["x_true"], col["y_est"] - col["y_true"]
         top, bottom = axes[0, j], axes[1, j]
-        rejected = col["applied"] < 0.5
-        top.scatter(ex[~rejected], ey[~rejected], s=6, alpha=0.6, label="applied")
+        applied = col["applied"] > 0.5
+        rejected = ~applied & np.isfinite(col["mahalanobis2"])  # gated out; the rest were not taken (fusion.components)
+        top.scatter(ex[applied], ey[applied], s=6, alpha=0.6, label="applied")
         if rejected.any():
             top.scatter(ex[rejected], ey[rejected], s=6, alpha=0.6, c="tab:red", label="rejected by the gate")
+        if (~applied & ~rejected).any():
+            top.scatter(ex[~applied & ~rejected], ey[~applied & ~rejected], s=6, alpha=0.6, c="0.5", label="not taken (fusion.components)")
         top.plot(np.nanmean(ex), np.nanmean(ey), "k+", ms=14, mew=2, label=f"mean ({np.nanmean(ex):.1f}, {np.nanmean(ey):.1f}) m")
         top.axhline(0, c="0.7", lw=0.8)
         top.axvline(0, c="0.7", lw=0.8)
@@ -422,8 +446,11 @@ def correction_figure(logs: Mapping[str, np.ndarray]):
         top.set_xlabel("east error (m)")
         top.set_ylabel("north error (m)")
         top.legend(fontsize=7)
-        bottom.plot(col["t"], np.hypot(ex, ey), lw=0.9, label="horizontal error")
-        bottom.plot(col["t"], np.sqrt(0.5 * (col["x_sigma"] ** 2 + col["y_sigma"] ** 2)), lw=0.9, label="σ claimed by M")
+        bottom.plot(col["t"], col["horizontal_m"], lw=0.9, label="horizontal error")
+        bottom.plot(col["t"], col["sigma_m"], lw=0.9, label="σ claimed by M")
+        if np.isfinite(col["look_x_est"]).any():  # camera networks: where they put the look point, what fusion.position=look_point takes
+            bottom.plot(col["t"], col["look_point_m"], lw=0.9, label="look point error")
+            bottom.plot(col["t"], col["look_sigma"], lw=0.9, ls="--", label="look point σ")
         bottom.set_xlabel("time (s)")
         bottom.set_ylabel("m")
         bottom.legend(fontsize=7)

@@ -211,8 +211,8 @@ class Geolocalizer:
         self.db, self.scene, self.camera, self.k = db, scene.eval(), camera.eval() if camera is not None else None, k
         self.scene_loader, self.camera_loader = scene_loader, camera_loader or scene_loader
         self.min_variance = min_variance
-        if look_point_min_variance is not None and (len(look_point_min_variance) != 2 or not all(float(v) > 0 for v in look_point_min_variance)):
-            raise ConfigError(f"geoloc.look_point_min_variance={list(look_point_min_variance)}: give two variances > 0 (m², x and y), or null (the floors of x and y)")
+        if look_point_min_variance is not None and (np.ndim(look_point_min_variance) != 1 or len(look_point_min_variance) != 2 or not all(float(v) > 0 for v in look_point_min_variance)):
+            raise ConfigError(f"geoloc.look_point_min_variance={look_point_min_variance}: give two variances > 0 (m², x and y), e.g. [36, 36], or null (the floors of x and y)")
         self.look_point_min_variance = look_point_min_variance
         if max_offset_m is not None and not max_offset_m > 0:
             raise ConfigError(f"geoloc.max_offset_m={max_offset_m}: must be > 0 metres, or null (all k candidates, the paper)")
@@ -280,7 +280,7 @@ class Geolocalizer:
         return self.crops == "map" and self.camera is not None
 
     def map_centres(self, prior_xy: np.ndarray) -> np.ndarray:
-        """(k, 2) centres of the crops cut from the map: ``prior_xy`` and a ring about it, each kept inside the map."""
+        """Centres (1 + (k − 1)·rings, 2) of the crops cut from the map: ``prior_xy`` and k − 1 on each ring about it (:func:`ring_centres`), each kept inside the map."""
         side = float(self.satellite["side_m"])
         return np.array([self.sat_map.clamp(c, side) for c in ring_centres(prior_xy, self.k, self.ring_m)])
 

@@ -119,16 +119,16 @@ def weighted_pose(
             ``centres``: the crop centres alone, so the look point is where
             the weights put it among the candidates (a search; beyond the paper).
     Returns:
-        Position and tilt weighted by ``1/d_i``, heading by the ``1/d_i``
+        Position and tilt weighted by ``1/d_i`` (or ``weights``), heading by the
         weighted circular mean; covariance ``M`` is block diagonal
         (position 3×3, heading, tilt): the plain, unweighted sample covariance
         (normalised by ``k − 1``) of the ``k`` estimates, as paper eq. 4 writes
         ``cov(p̂^i)`` with no weights; heading deviations are wrapped and taken
         from the unweighted circular mean. All five components are measured.
         With k ≤ 3 the position block is always rank deficient; the floor
-        makes it invertible. The look point is the weighted mean of the
-        estimates' look points, its covariance their weighted covariance,
-        floored like M.
+        makes it invertible; M stays this unweighted spread with ``weights``
+        too. The look point is the weighted mean of the estimates' look
+        points, its covariance their weighted covariance, floored like M.
     """
     if look_point_from not in LOOK_POINTS:
         raise ConfigError(f"geoloc.look_point_from={look_point_from!r}: use one of {LOOK_POINTS}")
@@ -231,8 +231,6 @@ def _floored_covariance(samples: np.ndarray, floors: np.ndarray) -> np.ndarray:
     a line) singular, so the eigenvalues are floored in coordinates scaled by
     ``1/sqrt(floors)``. For k = 1 the sample covariance is taken as 0.
     """
-    if np.any(floors <= 0):
-        raise ValueError(f"min_variance must be > 0 (m², deg²), got {floors}")
     k, n = samples.shape
     return _floor_eigenvalues(np.cov(samples, rowvar=False).reshape(n, n) if k > 1 else np.zeros((n, n)), floors)
 

@@ -5,7 +5,9 @@ State ``X = (x, y, z, ψ, θ, φ)``: position in metres (world frame: ``x`` east
 ``θ`` in degrees from nadir, roll ``φ`` in degrees (SPEC §1). The prediction
 applies the VO increments (``F = I`` on the covariance, ``P += Q``); the
 correction takes a :class:`~xview.geoloc_math.GeolocEstimate` with
-``H`` = the rows of ``I₆`` of its measured components and ``R = M``.
+``H`` = the rows of ``I₆`` of its measured components and ``R = M`` (the
+paper), or its look point through ``g(x)`` (an extended Kalman update,
+:meth:`PoseKalman.update` with ``position="look_point"``).
 """
 
 from __future__ import annotations
@@ -130,7 +132,9 @@ class PoseKalman:
         ``look_point`` (beyond the paper): the estimate's look point ĝ, where
         the filter's pose puts ``g(x) = (x + z·tanθ·sinψ, y + z·tanθ·cosψ)``;
         an extended Kalman update with ``H`` = the Jacobian of ``g`` at the
-        prediction (:func:`look_point_model`). A network's tilt or heading
+        prediction (:func:`look_point_model`), its columns of z, ψ and θ kept
+        only where the estimate measures them: an unmeasured one enters ``g``
+        as known and stays as it is. A network's tilt or heading
         error then moves its estimate of the camera far more than its estimate of the look point
         (1° of tilt ≈ 3 m at the flight's altitudes), and the filter relates
         the look point to its own pose. An estimate without a look point, or
@@ -141,15 +145,15 @@ class PoseKalman:
         mask = _check_estimate(estimate)
         x = self._kf.x[:, 0]
         if position == "look_point" and estimate.look_point is not None and mask[:2].all():
-            if not np.all(np.isfinite(estimate.look_point)) or np.shape(estimate.look_point) != (2,):
-                raise ValueError(f"estimate.look_point must be a finite (2,) vector, got {estimate.look_point}")
+            look, look_cov = _check_look_point(estimate)
             rest = np.flatnonzero(mask[2:]) + 2  # z, heading, tilt as measured
             g, jac = look_point_model(x)
+            jac[:, 2:5] *= mask[2:5]  # a component the estimate does not measure enters g as known: only what is measured is corrected
             h = np.vstack([jac, np.eye(6)[rest]])
             r = np.zeros((2 + len(rest),) * 2)
-            r[:2, :2] = _covariance("estimate.look_point_covariance", estimate.look_point_covariance, 2)
+            r[:2, :2] = look_cov
             r[2:, 2:] = estimate.covariance[np.ix_(rest, rest)]
-            y = np.concatenate([np.asarray(estimate.look_point, np.float64) - g, estimate.vector[rest] - x[rest]])
+            y = np.concatenate([look - g, estimate.vector[rest] - x[rest]])
             idx = np.concatenate([[-1, -1], rest])  # the state component of each row (-1: the look point)
         else:
             idx = np.flatnonzero(mask)
@@ -219,6 +223,21 @@ def _check_estimate(estimate: GeolocEstimate) -> np.ndarray:
     if not np.all(np.isfinite(cov[np.ix_(mask, mask)])):
         raise ValueError(f"estimate.covariance is not finite on the measured components {names}")
     return mask
+
+
+def _check_look_point(estimate: GeolocEstimate) -> tuple[np.ndarray, np.ndarray]:
+    """``estimate.look_point`` (2,) and its covariance (2, 2), checked: finite, the covariance symmetric positive definite."""
+    look = np.asarray(estimate.look_point, dtype=np.float64)
+    if look.shape != (2,) or not np.all(np.isfinite(look)):
+        raise ValueError(f"estimate.look_point must be a finite (2,) vector, got {estimate.look_point}")
+    if estimate.look_point_covariance is None:
+        raise ValueError("estimate.look_point has no look_point_covariance: give its (2, 2) covariance, m²")
+    cov = _covariance("estimate.look_point_covariance", estimate.look_point_covariance, 2)
+    try:
+        np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        raise ValueError(f"estimate.look_point_covariance must be positive definite, got {cov.tolist()}") from None
+    return look, cov
 
 
 def _vector(name: str, value: ArrayLike, n: int) -> np.ndarray:

@@ -136,7 +136,7 @@ def run(dataset: str, only: set[str] | None) -> None:
         from xview.flight_sim import floor_overrides, oracle_overrides
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
-        floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for both beyond-the-paper crop choices
+        floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for every beyond-the-paper crop choice
         for name in ("simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search"):
             flights[name][1].extend(floors)
         for name in wanted:
@@ -148,6 +148,14 @@ def run(dataset: str, only: set[str] | None) -> None:
 # ----------------------------------------------------------------------------
 # write
 # ----------------------------------------------------------------------------
+def _plot(png: Path, copy: Path, alt: str) -> list[str]:
+    """A run's plot copied beside docs/RESULTS.md, as a Markdown image line (none if the run made no such plot)."""
+    if not png.exists():
+        return []
+    shutil.copy(png, copy)
+    return [f"![{alt}](results/{copy.name})"]
+
+
 def _slope_clause(ev: dict | None) -> str:
     """`` (the hybrid recovers s of a crop's true look point offset …)`` from evaluate.py's ``look_point_slope``, or nothing where it was not measured."""
     slope = ((ev or {}).get("camera", {}).get("hybrid", {}).get("val_jitter") or {}).get("look_point_slope")
@@ -188,10 +196,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         if ev.get("scene"):
             lines += [_demote(scene_markdown(ev, ev["command"])), ""]
             for split in ("val", "test"):
-                png = out / "evaluate" / f"scene_distances_{split}.png"
-                if png.exists():
-                    shutil.copy(png, assets / png.name)
-                    lines.append(f"![scene distances, {split}](results/{png.name})")
+                lines += _plot(out / "evaluate" / f"scene_distances_{split}.png", assets / f"scene_distances_{split}.png", f"scene distances, {split}")
             lines.append("")
     else:
         lines += ["## Table I", "", "Not run yet: `python -m xview.results run --only evaluate`.", ""]
@@ -199,10 +204,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     if flight:
         lines += [_demote(table_ii_markdown(flight)), ""]
         for name in ("trajectories", "errors"):
-            png = out / "flight" / f"{name}.png"
-            if png.exists():
-                shutil.copy(png, assets / f"flight_{name}.png")
-                lines.append(f"![flight {name}](results/flight_{name}.png)")
+            lines += _plot(out / "flight" / f"{name}.png", assets / f"flight_{name}.png", f"flight {name}")
         lines.append("")
     else:
         lines += ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
@@ -215,10 +217,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction: even the oracle only halves the drift.",
             paper_vo,
         )
-        png = out / "flight_paper_vo" / "trajectories.png"
-        if png.exists():
-            shutil.copy(png, assets / "flight_paper_vo_trajectories.png")
-            lines += ["![flight trajectories, paper-like VO](results/flight_paper_vo_trajectories.png)", ""]
+        lines += _plot(out / "flight_paper_vo" / "trajectories.png", assets / "flight_paper_vo_trajectories.png", "flight trajectories, paper-like VO") + [""]
     for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
         body = _load(out / name / "table_ii.json")
         if body:
@@ -255,7 +254,8 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
         f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update, with the altitude, "
-        "and keeps the VO's orientation, which drifts less than the networks err; Q is set per component. The scene-only row is the paper's."
+        "and keeps the VO's orientation, which drifts less than the networks err (`fusion.components=[x,y,z]`; Q stays the paper's). The scene-only "
+        "row is the paper's; the oracle, which has no look point, corrects the camera position, its heading and tilt left out like the networks'."
     )
     if search_val:
         lines += _variant_section(
@@ -265,6 +265,9 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         )
     if search:
         lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flight", search_text, search)
+        for name in ("errors", "corrections"):
+            lines += _plot(out / "flight_search" / f"{name}.png", assets / f"flight_search_{name}.png", f"flight {name}, look-point search")
+        lines.append("")
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
     lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():

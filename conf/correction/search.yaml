@@ -12,5 +12,4 @@ geoloc:
   look_point_min_variance: [36.0, 36.0]   # m^2: sigma >= 6 m per axis; the val flight's look points erred by 4.5 m on average
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
-  components: [x, y, z]         # the VO keeps the orientation: its heading and tilt drift less than the networks err
-  process_noise: [0.025, 0.025, 0.025, 0.001, 0.001, 0.001]   # per frame, m^2 and deg^2: the val flight's VO drifts ~0.5 m^2/s in position and far less in orientation
+  components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); Q stays the paper's
