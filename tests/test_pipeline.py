@@ -147,6 +147,7 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
     assert set(summary["results"]) == {"vo", "vo_scene", "vo_regression", "vo_hybrid"}
     for r in summary["results"].values():
         assert all(np.isfinite(v) for v in r.values())
+        assert abs(r["horizontal_rmse_m"] ** 2 + r["vertical_rmse_m"] ** 2 - r["position_rmse_m"] ** 2) < 1e-6 * max(1.0, r["position_rmse_m"] ** 2)  # its two parts
     assert summary["stats"]["vo_hybrid"]["corrections"] > 0 and summary["stats"]["vo"]["corrections"] == 0
     # VO alone stays close over this short flight (it was aligned on the first 100 m).
     assert summary["results"]["vo"]["position_rmse_m"] < 20.0

@@ -79,3 +79,22 @@ def test_the_map_crops_flight_is_written_with_its_own_targets(tmp_path: Path):
     assert "| Table II: VO+hybrid ≤ 0.5 × VO | 11.0 vs 5.0 | **missed** |" in text
     assert "| Table II, crops cut from the map (`geoloc.crops=map`): VO+hybrid ≤ 0.5 × VO | 4.5 vs 5.0 | met |" in text
     assert "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.0 ≥ 9.0 ≥ 6.0 ≥ 4.5 | met |" in text
+
+
+def test_the_search_sweep_on_the_validation_flight_is_tabulated(tmp_path: Path):
+    """RESULTS.md's table of the choices behind correction=search comes from the sweep's runs, one row per run that exists."""
+    from xview.results import SEARCH_SWEEP
+
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    for i, hybrid in ((0, 6.76), (3, 7.39)):
+        folder = out / "sweep_search_val" / f"{i:02d}"
+        folder.mkdir(parents=True)
+        res = lambda m, h, v: {"position_rmse_m": m, "position_rmse_pct": m / 25.0, "horizontal_rmse_m": h, "vertical_rmse_m": v, "heading_rmse_deg": 2.47, "tilt_rmse_deg": 1.03}  # noqa: E731
+        summary = {"city": "boston", "results": {"vo": res(8.99, 6.89, 5.77), "vo_hybrid": res(hybrid, 5.33, 4.16)}, "stats": {"vo": {}, "vo_hybrid": {"correction_look_point_m": 4.5}}}
+        (folder / "table_ii.json").write_text(json.dumps(summary))
+    text = write(out, doc)
+    assert "The choices behind `correction=search`, on the validation flight (boston)" in text
+    assert "VO alone: 8.99 m (6.89 horizontal / 5.77 vertical)" in text
+    assert f"| {SEARCH_SWEEP[0][0]} | — | 6.76 m (5.33 / 4.16) | 2.47° / 1.03° | 4.5 m |" in text
+    assert f"| {SEARCH_SWEEP[3][0]} | `fusion.components=[x,y]` | 7.39 m" in text
+    assert SEARCH_SWEEP[1][0] not in text  # a row that did not run is not shown

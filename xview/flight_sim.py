@@ -327,11 +327,13 @@ def correction_quality(log: np.ndarray) -> dict[str, float]:
 
 
 def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
-    """Table II figures: RMSE of position (m, % of length), heading (wrapped) and tilt (°)."""
-    pos = np.sqrt(np.mean(np.sum((states[:, :3] - flight.positions) ** 2, axis=1)))
+    """Table II figures: RMSE of position (m, % of length; and its horizontal and vertical parts), heading (wrapped) and tilt (°)."""
+    d = states[:, :3] - flight.positions
+    pos = np.sqrt(np.mean(np.sum(d**2, axis=1)))
     heading = np.sqrt(np.mean(G.angle_diff_deg(states[:, 3], flight.heading) ** 2))
     tilt = np.sqrt(np.mean((states[:, 4] - flight.tilt) ** 2))
-    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt)}
+    horizontal, vertical = np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.sqrt(np.mean(d[:, 2] ** 2))
+    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "horizontal_rmse_m": float(horizontal), "vertical_rmse_m": float(vertical), "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt)}
 
 
 #: The paper's Table II (SPEC §7): position RMSE m (% of length), heading and tilt RMSE °.
@@ -345,7 +347,8 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     if summary.get("max_offset_m"):
         res += f"; camera variants: the candidates within {summary['max_offset_m']:g} m"
     if summary.get("crops") == "map":
-        res += f"; camera variants: crops cut from the map on the predicted look point and {ring_label(summary['ring_m'])}"
+        crops = 1 + (int(summary["k"]) - 1) * int(np.size(summary["ring_m"]))
+        res += f"; camera variants: crops cut from the map on the predicted look point and {ring_label(summary['ring_m'])} ({crops} crops)"
     if summary.get("weights") == "softmin":
         res += ", weighted by the softmin of the scene distances"
     if summary.get("look_point_from") == "centres":
@@ -487,14 +490,14 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": cfg["geoloc"].get("weights") or "inverse", "look_point_from": cfg["geoloc"].get("look_point_from") or "network", "position": cfg["fusion"].get("position") or "camera", "components": list(cfg["fusion"].get("components") or COMPONENTS), "process_noise": cfg["fusion"]["process_noise"], "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": cfg["fusion"]["process_noise"], "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))
     rows = [f"{i},{flight.t[i]:.3f}," + ",".join(f"{estimates[v][i, j]:.3f}" for v in variants for j in range(5)) for i in range(len(flight.t))]
     atomic_write_bytes(out / "trajectories.csv", ("\n".join([header, *rows]) + "\n").encode())
-    logged = {v: log for v, log in logs.items() if len(log)}
-    lines = ["variant," + ",".join(CORRECTION_COLUMNS)] + [f"{v}," + ",".join(f"{x:.4f}" for x in row) for v, log in logged.items() for row in log]
+    logged = {v: rows for v, rows in logs.items() if len(rows)}  # (not `log`: the module's logger)
+    lines = ["variant," + ",".join(CORRECTION_COLUMNS)] + [f"{v}," + ",".join(f"{x:.4f}" for x in row) for v, rows in logged.items() for row in rows]
     atomic_write_bytes(out / "corrections.csv", ("\n".join(lines) + "\n").encode())
     world = World.load((flight.folder / flight.meta["world"]).resolve())
     x_min, x_max, y_min, y_max = world.extent

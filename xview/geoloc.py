@@ -214,6 +214,7 @@ class Geolocalizer:
         if look_point_min_variance is not None and (np.ndim(look_point_min_variance) != 1 or len(look_point_min_variance) != 2 or not all(float(v) > 0 for v in look_point_min_variance)):
             raise ConfigError(f"geoloc.look_point_min_variance={look_point_min_variance}: give two variances > 0 (m², x and y), e.g. [36, 36], or null (the floors of x and y)")
         self.look_point_min_variance = look_point_min_variance
+        self._look_floor = {} if look_point_min_variance is None else {"look_point_min_variance": tuple(float(v) for v in look_point_min_variance)}
         if max_offset_m is not None and not max_offset_m > 0:
             raise ConfigError(f"geoloc.max_offset_m={max_offset_m}: must be > 0 metres, or null (all k candidates, the paper)")
         self.max_offset_m = max_offset_m
@@ -329,9 +330,8 @@ class Geolocalizer:
 
     def _estimate(self, centres: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
         rel, heading, tilt = (t.double().numpy() for t in self.camera.pose(out))
-        look = {} if self.look_point_min_variance is None else {"look_point_min_variance": tuple(float(v) for v in self.look_point_min_variance)}
         w = softmin_weights(d, self.softmin_tau) if self.weights == "softmin" else None
-        return weighted_pose(centres, rel, heading, tilt, d, **self._floor(), **look, weights=w, look_point_from=self.look_point_from)
+        return weighted_pose(centres, rel, heading, tilt, d, **self._floor(), **self._look_floor, weights=w, look_point_from=self.look_point_from)
 
     def _floor(self) -> dict:
         return {} if self.min_variance is None else {"min_variance": tuple(self.min_variance)}

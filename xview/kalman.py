@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 
 from xview.errors import ConfigError
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
-from xview.geometry import heading_tilt_roll, rotation_wc, wrap_deg
+from xview.geometry import ground_point, heading_tilt_roll, rotation_wc, wrap_deg
 
 #: State index of the heading (also its index among the measured components).
 HEADING = 3
@@ -191,12 +191,13 @@ def look_point_model(state: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     ``g = (x + z·tanθ·sinψ, y + z·tanθ·cosψ)``: where the optical axis meets
     ``z = 0`` (:func:`xview.geometry.ground_point`); roll does not move it.
     """
-    x, y, z, psi_deg, theta_deg = np.asarray(state, dtype=np.float64)[:5]
+    state = np.asarray(state, dtype=np.float64)
+    z, psi_deg, theta_deg = state[2:5]
     psi, theta = np.radians(psi_deg), np.radians(theta_deg)
     tan, sec2 = np.tan(theta), 1.0 / np.cos(theta) ** 2
     s, c = np.sin(psi), np.cos(psi)
     deg = np.pi / 180.0
-    g = np.array([x + z * tan * s, y + z * tan * c])
+    g = ground_point(state[:3], psi_deg, theta_deg)
     jac = np.array([
         [1.0, 0.0, tan * s, z * tan * c * deg, z * sec2 * s * deg, 0.0],
         [0.0, 1.0, tan * c, -z * tan * s * deg, z * sec2 * c * deg, 0.0],

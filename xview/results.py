@@ -17,7 +17,8 @@ evaluate_paper, simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
 simulate_map (``geoloc.crops=map``, the same floors); flight_val (the same flight plan over
-a seen city), simulate_search_val on it and simulate_search (``correction=search``, the same floors).
+a seen city), simulate_search_val on it and simulate_search (``correction=search``, the same floors);
+sweep_search_val (the choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on the validation flight).
 """
 
 from __future__ import annotations
@@ -44,6 +45,18 @@ NEAREST_M = 40.0
 #: The validation flight: the paper flight's plan over a seen (train/val) city, on which the
 #: beyond-the-paper correction settings (conf/correction/search.yaml) were chosen; the test city's flight only reports them.
 VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
+#: The choices behind conf/correction/search.yaml, each run on the validation flight (VO and VO + hybrid): a label and
+#: the overrides beyond ``correction=search``. Step ``sweep_search_val``; RESULTS.md tabulates them.
+SEARCH_SWEEP = (
+    ("the kept settings (conf/correction/search.yaml)", []),
+    ("Q = 0.005", ["fusion.process_noise=0.005"]),
+    ("Q = 0.025 for the position, 0.001 for the angles", ["fusion.process_noise=[0.025,0.025,0.025,0.001,0.001,0.001]"]),
+    ("x, y only (no altitude)", ["fusion.components=[x,y]"]),
+    ("all five components", ["fusion.components=null"]),
+    ("τ = 0.1", ["geoloc.softmin_tau=0.1"]),
+    ("no search: one 15 m ring, 1/d, the network's look point", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network"]),
+    ("the paper's filter on the same crops (camera position, all components)", ["fusion.position=camera", "fusion.components=null"]),
+)
 
 
 def machine() -> str:
@@ -143,6 +156,14 @@ def run(dataset: str, only: set[str] | None) -> None:
             folder, extra = flights[name]
             run_dir = r.out / folder
             r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *extra, f"hydra.run.dir={run_dir}"], run_dir / "table_ii.json")
+    if want("sweep_search_val"):
+        from xview.flight_sim import floor_overrides
+
+        floors = floor_overrides(r.out / "evaluate" / "metrics.json")
+        for i, (_, extra) in enumerate(SEARCH_SWEEP):
+            run_dir = r.out / "sweep_search_val" / f"{i:02d}"
+            args = ["simulate_flight.py", f"dataset={dataset}", f"flight_name={VAL_FLIGHT}", "variants=[vo,vo_hybrid]", *slots(""), "correction=search", *floors, *extra, f"hydra.run.dir={run_dir}"]
+            r.step(f"sweep_search_val_{i:02d}", args, run_dir / "table_ii.json")
 
 
 # ----------------------------------------------------------------------------
@@ -263,6 +284,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             search_text + " These settings were chosen on this flight; the Detroit table below only reports them.",
             search_val,
         )
+    lines += sweep_markdown(out / "sweep_search_val")
     if search:
         lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flight", search_text, search)
         for name in ("errors", "corrections"):
@@ -277,6 +299,30 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     tmp.write_text(text)
     tmp.replace(doc)
     return text
+
+
+def sweep_markdown(folder: Path) -> list[str]:
+    """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`), from the runs under ``folder``; nothing where none ran."""
+    runs = [(label, extra, _load(folder / f"{i:02d}" / "table_ii.json")) for i, (label, extra) in enumerate(SEARCH_SWEEP)]
+    runs = [(label, extra, summary) for label, extra, summary in runs if summary]
+    if not runs:
+        return []
+    vo = runs[0][2]["results"]["vo"]
+    lines = [
+        f"### The choices behind `correction=search`, on the validation flight ({runs[0][2].get('city')})",
+        "",
+        "Each row is `python simulate_flight.py … correction=search <its keys>` (`python -m xview.results run --only sweep_search_val`; the commands are under Runs). "
+        f"VO alone: {vo['position_rmse_m']:.2f} m ({vo['horizontal_rmse_m']:.2f} horizontal / {vo['vertical_rmse_m']:.2f} vertical), heading {vo['heading_rmse_deg']:.2f}°, tilt {vo['tilt_rmse_deg']:.2f}°.",
+        "",
+        "| row | keys beyond `correction=search` | VO + hybrid position RMSE (horizontal / vertical) | heading / tilt RMSE | the hybrid's look point error |",
+        "|---|---|---|---|---|",
+    ]
+    for label, extra, summary in runs:
+        h = summary["results"]["vo_hybrid"]
+        look = summary["stats"]["vo_hybrid"].get("correction_look_point_m")
+        keys = " ".join(f"`{e}`" for e in extra) or "—"
+        lines.append(f"| {label} | {keys} | {h['position_rmse_m']:.2f} m ({h['horizontal_rmse_m']:.2f} / {h['vertical_rmse_m']:.2f}) | {h['heading_rmse_deg']:.2f}° / {h['tilt_rmse_deg']:.2f}° | {'—' if look is None else f'{look:.1f} m'} |")
+    return lines + [""]
 
 
 def ablation_markdown(ev: dict | None, ev_paper: dict | None) -> str:
