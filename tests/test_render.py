@@ -236,7 +236,7 @@ def test_rays_start_at_the_views_top_without_changing_a_hit():
     bounds, shifts = r._block_bounds
     w = world
     args = (CAM.height_px, CAM.width_px, r.dsm, bounds, shifts, w.x0_m, w.y0_m, w.gsd_m)
-    rest = (R._COARSE_STEP_M, R._FINE_STEPS, R._BISECTIONS, R._WALL_DEPTH_M)
+    rest = (R._COARSE_STEP_M, R._FINE_STEPS, R._WALL_DEPTH_M)
     u_top, v_top, wall_top = march(position, r_wc, CAM.k, *args, top, *rest)
     u_max, v_max, wall_max = march(position, r_wc, CAM.k, *args, r.h_max, *rest)
     miss = np.hypot(u_top - u_max, v_top - v_max)
@@ -277,3 +277,32 @@ def test_block_maxima_are_the_maxima_of_each_block(shift):
     bounds = block_bounds(dsm, shift)
     i, j = bh // 2, bw // 2
     assert bounds[i, j] == direct[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2].max()
+
+
+def test_march_finds_the_first_crossing_of_the_dsm():
+    """Each ray's hit is where it first goes under the nearest-sampled DSM: a dense walk along the ray finds the same point."""
+    rng = np.random.default_rng(5)
+    boxes = [(x, x + rng.uniform(4, 25), y, y + rng.uniform(4, 25), rng.uniform(3, 40)) for x, y in rng.uniform(-120, 100, (40, 2))]
+    world = textured_world(buildings=boxes)
+    cam = Camera(60.0, 32, 24)
+    r = Renderer(world, cam)
+    position, heading, tilt = np.array([-10.0, -60.0, 130.0]), 25.0, 38.0
+    u, v, wall = r.uav_coords(position, heading, tilt)
+    rays = G.pixel_rays(cam.pixel_grid, G.rotation_wc(heading, tilt), cam.k).reshape(-1, 3)
+    miss, same_wall = [], []
+    for d, u_hit, v_hit, w_hit in zip(np.array_split(rays, 12), *(np.array_split(a.ravel(), 12) for a in (u, v, wall))):
+        # Dense samples from the tallest roof to the ground, at most 1/200 of a raster pixel apart horizontally.
+        t = np.linspace((r.h_max - position[2]) / d[:, 2], -position[2] / d[:, 2], 40000, axis=1)
+        z = position[2] + t * d[:, 2:3]
+        uv = [(position[i] + t * d[:, i : i + 1] - origin) * sign / world.gsd_m for i, origin, sign in ((0, world.x0_m, 1.0), (1, world.y0_m, -1.0))]
+        assert (np.diff(uv[0], axis=1) ** 2 + np.diff(uv[1], axis=1) ** 2).max() < (1 / 200) ** 2
+        rows, cols = (np.clip(np.floor(a).astype(int), 0, n - 1) for a, n in ((uv[1], world.dsm_m.shape[0]), (uv[0], world.dsm_m.shape[1])))
+        top = world.dsm_m[rows, cols]
+        under = z <= top
+        at = (np.arange(len(d)), np.where(under.any(1), under.argmax(1), t.shape[1] - 1))
+        miss.append(np.hypot(uv[0][at] - 0.5 - u_hit, uv[1][at] - 0.5 - v_hit))  # pixel centres at integers there
+        same_wall.append((w_hit > 0) == (top[at] - z[at] > 0.5))
+    miss = np.concatenate(miss)
+    assert np.percentile(miss, 99) < 0.006, np.percentile(miss, 99)  # bisecting to 1/64 of a step (the reference) misses by up to 0.016
+    assert np.concatenate(same_wall).mean() > 0.99
+    assert (wall > 0).any() and (wall == 0).any()

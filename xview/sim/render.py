@@ -44,7 +44,6 @@ _FACADE_KEEP, _FACADE_GREY = 0.55, 150.0
 _WINDOW_BAND = (0.45, 0.8)
 _WINDOW_SHADE, _WALL_SHADE = 0.58, 0.72
 assert _FINE_STEPS >= 4 and _FINE_STEPS & (_FINE_STEPS - 1) == 0, "the kernels' alignment tests need a power of two"
-assert _BISECTIONS % 2 == 0, "the march bisects two rounds at a time"
 ENGINES = ("numba", "numpy")
 
 
@@ -243,7 +242,7 @@ class Renderer:
             w = self.world
             bounds, sizes = self._block_bounds
             top = self._view_top(position, corner_rays) if self.h_max > 0 else 0.0
-            return march(position, r_wc, self.camera.k, shape[0], shape[1], self.dsm, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _BISECTIONS, _WALL_DEPTH_M)
+            return march(position, r_wc, self.camera.k, shape[0], shape[1], self.dsm, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _WALL_DEPTH_M)
         d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
         if self.h_max <= 0:
             t = -position[2] / d[:, 2]

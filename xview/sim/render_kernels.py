@@ -7,19 +7,25 @@ each ray stops at its own hit and cuts its own length into coarse segments
 (the reference cuts every ray into as many as the longest needs), and each
 pixel samples only the pyramid levels and taps it needs. What each step
 computes (coarse segments of at most 8 m against the dilated DSM, fine
-samples, bisection, nearest DSM samples, footprint from one-sided
-differences, mip level and anisotropic taps) is the reference's, so the two
-engines agree to a fraction of a grey level (tests/test_render.py); the
-reference stays for that check and for the benchmark.
+samples, nearest DSM samples, footprint from one-sided differences, mip
+level and anisotropic taps) is the reference's, so the two engines agree to
+a fraction of a grey level (tests/test_render.py); the reference stays for
+that check and for the benchmark. One step is the limit of the reference's:
+where it bisects the first fine step under the DSM, six rounds to 1/64 of a
+step, the kernel walks the two or three DSM pixels of that step and finds
+the crossing exactly (:func:`_crossing`).
 
 Where the time went, and what took it out (``make bench-generate``): the
 march starts at the DSM maximum under the view, not the world's tallest roof
 (:meth:`Renderer._view_top`); alignment tests are bit masks, not integer
-divisions; two bisection rounds share three independent samples; the texels
+divisions; a ray whose last span has nothing above the ground around it ends
+there without descending the hierarchy; the exact crossing reads two or
+three DSM pixels where six bisection rounds read nine; the texels
 are read as one uint32 each, and the alpha of an opaque texture is not read
 at all; :func:`finish` shades, adds noise and rounds in one pass; and a north-up satellite crop, one footprint everywhere, is two
-``cv2.remap`` calls (:meth:`Texture.sample_grid`). Each change leaves the
-hits and colours as they were, up to rounding.
+``cv2.remap`` calls (:meth:`Texture.sample_grid`). Each change but the
+exact crossing leaves the hits and colours as they were, up to rounding; the
+crossing moves hits by at most 1/64 of a fine step (under 0.02 raster px).
 
 The kernels are serial: generation and flights run one frame per worker
 process, so a worker is one core either way (and forked workers never
@@ -51,10 +57,60 @@ def _at(field: np.ndarray, u: float, v: float, shift: int) -> float:
 
 
 @njit(inline="always", fastmath=_FAST)
-def _above(bound: np.ndarray, shift: int, i: int, span: int, t_top: float, step: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> bool:
-    """Whether the ray's fine steps ``i … i + span`` end above ``bound`` at their midpoint (so meet nothing)."""
+def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: float, step: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> int:
+    """What the ray's fine steps ``i … i + span`` can meet, from ``bound`` at their midpoint.
+
+    1: nothing (they end above it; not the ray's last span, which ends on the
+    ground); 2: the ground at the ray's end and nothing before (the last span,
+    with nothing above the ground around it: the hit the fine samples and
+    bisection would find, at ``n_fine``); 0: look closer.
+    """
     t_mid = t_top + (i + 0.5 * span) * step
-    return cz + (t_top + (i + span) * step) * dz > _at(bound, u0 + t_mid * du, v0 + t_mid * dv, shift)
+    top = _at(bound, u0 + t_mid * du, v0 + t_mid * dv, shift)
+    if i + span < n_fine:
+        return 1 if cz + (t_top + (i + span) * step) * dz > top else 0
+    return 2 if top <= 0.0 else 0
+
+
+@njit(inline="always", fastmath=_FAST)
+def _crossing(dsm: np.ndarray, lo: float, hi: float, h_hi: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> tuple:
+    """Where the ray first meets the DSM between ``lo`` (above it) and ``hi`` (below it, on ``h_hi``): the ray parameter and the DSM height there.
+
+    The DSM is sampled nearest, so it is one height per raster pixel: the ray
+    walks the pixels it crosses in ``[lo, hi]`` (a fine step: two or three)
+    and meets the first whose height it is under, on the pixel's side (a wall)
+    or through its top (a roof). That is the limit the reference's bisection
+    approaches (to ``step / 2**bisections``), found exactly, and with one DSM
+    read per pixel instead of one per bisection round.
+    """
+    h, w = dsm.shape
+    u, v = u0 + lo * du, v0 + lo * dv
+    iu, iv = int(math.floor(u)), int(math.floor(v))
+    su = 1 if du > 0.0 else -1
+    sv = 1 if dv > 0.0 else -1
+    inf = math.inf
+    tu = lo + ((iu + (su > 0)) - u) / du if du != 0.0 else inf  # where the ray leaves this pixel column ...
+    tv = lo + ((iv + (sv > 0)) - v) / dv if dv != 0.0 else inf  # ... and row
+    ku = abs(1.0 / du) if du != 0.0 else inf
+    kv = abs(1.0 / dv) if dv != 0.0 else inf
+    ta = lo
+    for _ in range(8):  # a fine step is at most one raster pixel along each axis: three pixels at most, and margin
+        tb = min(tu, tv, hi)
+        top = dsm[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)]
+        if cz + ta * dz <= top:
+            return ta, top  # under this pixel's top where the ray enters it: its side
+        if cz + tb * dz <= top:
+            return (top - cz) / dz, top  # through its top
+        if tb >= hi:
+            break
+        if tu <= tv:
+            iu += su
+            tu += ku
+        else:
+            iv += sv
+            tv += kv
+        ta = tb
+    return hi, h_hi  # only the fine sample's tolerance or the ray's end put it under: keep that sample
 
 
 def block_bounds(dsm: np.ndarray, shift: int) -> np.ndarray:
@@ -88,7 +144,7 @@ def block_maxima(dsm: np.ndarray, shift: int) -> np.ndarray:
 def march(
     centre: np.ndarray, r_wc: np.ndarray, k: np.ndarray, height: int, width: int,
     dsm: np.ndarray, bounds: tuple, shifts: tuple,
-    x0: float, y0: float, gsd: float, h_max: float, segment_m: float, fine_steps: int, bisections: int, wall_depth: float,
+    x0: float, y0: float, gsd: float, h_max: float, segment_m: float, fine_steps: int, wall_depth: float,
 ):  # fmt: skip
     """Where each pixel's ray first meets the DSM height field.
 
@@ -100,8 +156,11 @@ def march(
     segments, segments, and quarters of a segment are each skipped when they
     end above ``bounds[0]``, ``[1]``, ``[2]`` (block maxima whose half side is
     at least half their length; ``shifts``: their blocks are ``2**shift`` pixels).
-    Only the first quarter left is fine-sampled and its crossing bisected.
-    ``fine_steps`` is a power of two, at least 4 (the alignment tests are bit masks); ``bisections`` is even.
+    Only the first quarter left is fine-sampled, and the crossing within its
+    first fine step under the DSM found exactly (:func:`_crossing`, where the
+    reference bisects). In a ray's last span with nothing above the ground
+    around it, the hit is the ground at the ray's end, without descending.
+    ``fine_steps`` is a power of two, at least 4 (the alignment tests are bit masks).
     """
     us = np.empty((height, width))
     vs = np.empty((height, width))
@@ -133,38 +192,30 @@ def march(
                 h_hit = 0.0
                 group = 4 * fine_steps
                 while i < n_fine and not found:
-                    # Skip a group of four segments, a segment, or a quarter, the largest that cannot be hit.
-                    if i & (group - 1) == 0 and i + group < n_fine and _above(coarse, coarse_px, i, group, t_top, step, cz, dz, u0, v0, du, dv):
-                        i += group
+                    # Skip a group of four segments, a segment, or a quarter, the largest that cannot be hit;
+                    # or, in the ray's last of any of them, end on bare ground.
+                    verdict = 0
+                    if i & (group - 1) == 0:
+                        verdict = _skip(coarse, coarse_px, i, group, n_fine, t_top, step, cz, dz, u0, v0, du, dv)
+                        span = group
+                    if verdict == 0 and i & (fine_steps - 1) == 0:
+                        verdict = _skip(fine, fine_px, i, fine_steps, n_fine, t_top, step, cz, dz, u0, v0, du, dv)
+                        span = fine_steps
+                    if verdict == 0:
+                        verdict = _skip(micro, micro_px, i, quarter, n_fine, t_top, step, cz, dz, u0, v0, du, dv)
+                        span = quarter
+                    if verdict == 1:
+                        i += span
                         continue
-                    if i & (fine_steps - 1) == 0 and i + fine_steps < n_fine and _above(fine, fine_px, i, fine_steps, t_top, step, cz, dz, u0, v0, du, dv):
-                        i += fine_steps
-                        continue
-                    if i + quarter < n_fine and _above(micro, micro_px, i, quarter, t_top, step, cz, dz, u0, v0, du, dv):
-                        i += quarter
-                        continue
+                    if verdict == 2:
+                        t_hit, h_hit = t_top + n_fine * step, 0.0  # what the last fine sample would have read: no wall
+                        break
                     for _ in range(quarter):  # fine samples up to the end of this quarter
                         i += 1
                         ts = t_top + i * step
                         h_hit = _at(dsm, u0 + ts * du, v0 + ts * dv, 0)
                         if cz + ts * dz <= h_hit + 1e-6 or i == n_fine:
-                            lo, hi = ts - step, ts
-                            for _ in range(bisections // 2):  # two rounds at once (bisections is even): three independent samples, then the round-two pick
-                                m = 0.5 * (lo + hi)
-                                m_lo, m_hi = 0.5 * (lo + m), 0.5 * (m + hi)
-                                h_m = _at(dsm, u0 + m * du, v0 + m * dv, 0)
-                                h_lo = _at(dsm, u0 + m_lo * du, v0 + m_lo * dv, 0)
-                                h_hi = _at(dsm, u0 + m_hi * du, v0 + m_hi * dv, 0)
-                                if cz + m * dz <= h_m:
-                                    if cz + m_lo * dz <= h_lo:
-                                        hi, h_hit = m_lo, h_lo
-                                    else:
-                                        lo, hi, h_hit = m_lo, m, h_m
-                                elif cz + m_hi * dz <= h_hi:
-                                    lo, hi, h_hit = m, m_hi, h_hi
-                                else:
-                                    lo = m_hi
-                            t_hit = hi
+                            t_hit, h_hit = _crossing(dsm, ts - step, ts, h_hit, cz, dz, u0, v0, du, dv)
                             found = True
                             break
                 depth = h_hit - (cz + t_hit * dz)  # the DSM at the hit, as sampled there
