@@ -43,6 +43,9 @@ def test_rotations_are_orthonormal_and_invertible():
     np.testing.assert_allclose(G.angle_diff_deg(psi2, psi), 0, atol=1e-8)
     np.testing.assert_allclose(th2, th, atol=1e-8)
     np.testing.assert_allclose(G.angle_diff_deg(phi2, phi), 0, atol=1e-8)
+    # One pose at a time (the renderer's path) gives the same matrices, to the bit.
+    for i in range(0, 200, 17):
+        np.testing.assert_array_equal(G.rotation_wc(float(psi[i]), float(th[i]), float(phi[i])), r[i])
     psi0, th0, phi0 = G.heading_tilt_roll(G.rotation_wc(123.0, 0.0))
     assert abs(psi0 - 123.0) < 1e-8 and abs(th0) < 1e-6 and phi0 == 0
 

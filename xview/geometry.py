@@ -88,12 +88,24 @@ def rotation_wc(heading_deg, tilt_deg, roll_deg=0.0) -> np.ndarray:
     Columns are the camera axes x_c, y_c, z_c in the world frame. Inputs are
     degrees, broadcast together; the result has shape ``(…, 3, 3)``.
     """
+    if all(isinstance(a, (float, int)) for a in (heading_deg, tilt_deg, roll_deg)):
+        return _rotation_wc_one(float(heading_deg), float(tilt_deg), float(roll_deg))
     psi, th, phi = np.broadcast_arrays(*(np.radians(np.asarray(a, dtype=np.float64)) for a in (heading_deg, tilt_deg, roll_deg)))
     c, s = np.cos(th), np.sin(th)
     z, o = np.zeros_like(c), np.ones_like(c)
     # Columns x_c = (1,0,0), y_c = (0,−cosθ,−sinθ), z_c = (0,sinθ,−cosθ).
     tilt = np.stack([np.stack([o, z, z], -1), np.stack([z, -c, s], -1), np.stack([z, -s, -c], -1)], -2)
     return _rot_z(-psi) @ tilt @ _rot_z(phi)
+
+
+def _rotation_wc_one(heading_deg: float, tilt_deg: float, roll_deg: float) -> np.ndarray:
+    """:func:`rotation_wc` of one pose: the same products, without the broadcasting (a renderer builds one per frame)."""
+    psi, th, phi = np.radians(heading_deg), np.radians(tilt_deg), np.radians(roll_deg)
+    c, s = np.cos(th), np.sin(th)
+    cp, sp = np.cos(-psi), np.sin(-psi)
+    cr, sr = np.cos(phi), np.sin(phi)
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, -c, s], [0.0, -s, -c]])
+    return np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]]) @ tilt @ np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
 
 
 def heading_tilt_roll(r_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -76,9 +76,8 @@ def satellite_raster(world_json: Path, step_m: float) -> SatelliteRaster:
     ys = y0 - (np.arange(rows) + 0.5) * step_m
     u_cols = world.to_pixel(np.stack([xs, np.zeros_like(xs)], -1))[:, 0]
     v_rows = world.to_pixel(np.stack([np.zeros_like(ys), ys], -1))[:, 1]
-    rgba = renderer.map.sample_grid(u_cols, v_rows)  # the filter of Renderer.satellite at this scale
-    rgb = np.clip(rgba[..., :3] + 0.5, 0, 255).astype(np.uint8)
-    valid = rgba[..., 3] >= 254.5
+    rgba = renderer.map.sample_grid(u_cols, v_rows, rounded=True)  # the filter of Renderer.satellite at this scale
+    rgb, valid = np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] == 255
     write_image(png, np.dstack([rgb, valid.astype(np.uint8) * 255]))
     write_json(meta_path, {"x0_m": x0, "y0_m": y0, "step_m": step_m, "world": world_json.name})
     log.info("rendered %s's satellite raster at %.3f m/px (%d x %d) for data.sat_jitter_m", world.name, step_m, cols, rows)

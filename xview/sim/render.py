@@ -135,8 +135,8 @@ class Texture:
                 out += (weight / _ANISO_TAPS)[..., None] * self._remap(int(level), ut, vt)
         return out
 
-    def sample_grid(self, u_cols: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
-        """Anti-aliased samples on an axis-aligned grid of one spacing (a north-up crop): (rows, cols, 4) float32.
+    def sample_grid(self, u_cols: np.ndarray, v_rows: np.ndarray, *, rounded: bool = False) -> np.ndarray:
+        """Anti-aliased samples on an axis-aligned grid of one spacing (a north-up crop): (rows, cols, 4) float32, or uint8 if ``rounded``.
 
         ``u_cols`` and ``v_rows`` are the raster coordinates of the grid's
         columns and rows. What :meth:`sample` gives on their mesh; the numba
@@ -144,18 +144,22 @@ class Texture:
         same round footprint, so the filter is one trilinear sample between
         two pyramid levels, i.e. two ``cv2.remap`` calls and a blend. (The
         numpy reference keeps its per-pixel path, which this is tested against.)
+        ``rounded``: the image a crop needs, the blend rounded to uint8 by cv2 in
+        the same pass (half the time of a float blend rounded afterwards); alpha
+        255 means every sample saw data.
         """
         u, v = np.meshgrid(np.asarray(u_cols, np.float32), np.asarray(v_rows, np.float32))
         steps = np.abs(np.concatenate([np.diff(u_cols), np.diff(v_rows)]))
         if self.engine == "numpy" or steps.size < 2 or steps.max() - steps.min() > 1e-6 * steps.max():
-            return self.sample(u, v)
+            out = self.sample(u, v)
+            return _to_uint8(out) if rounded else out
         lod = min(math.log2(max(float(steps.mean()), 1.0)), len(self.levels) - 1.0)
         base = int(math.floor(lod))
         frac = np.float32(lod - base)
         out = self._remap_u8(base, u, v)
         if base + 1 < len(self.levels) and frac > 0:
-            return cv2.addWeighted(out, float(1 - frac), self._remap_u8(base + 1, u, v), float(frac), 0.0, dtype=cv2.CV_32F)
-        return out.astype(np.float32)
+            return cv2.addWeighted(out, float(1 - frac), self._remap_u8(base + 1, u, v), float(frac), 0.0, dtype=cv2.CV_8U if rounded else cv2.CV_32F)
+        return out if rounded else out.astype(np.float32)
 
     def _remap(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return self._remap_u8(level, u, v).astype(np.float32)
@@ -398,8 +402,11 @@ class Renderer:
         return self._map_image(*self.satellite_axes(np.asarray(center_xy, dtype=np.float64), side_m, size_px))
 
     def _map_image(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, bool]:
-        rgba = self.map.sample_grid(u, v) if self.antialias else self.map.sample(*np.meshgrid(u, v), antialias=False)
-        return _to_uint8(rgba[..., :3]), bool(rgba[..., 3].min() >= 254.5)
+        if self.antialias:
+            rgba = self.map.sample_grid(u, v, rounded=True)
+        else:
+            rgba = _to_uint8(self.map.sample(*np.meshgrid(u, v), antialias=False))
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), bool(rgba[..., 3].min() == 255)
 
 
 def _facade(rgb: np.ndarray, depth_below_top: np.ndarray) -> np.ndarray:

@@ -21,9 +21,13 @@ march starts at the DSM maximum under the view, not the world's tallest roof
 divisions; a ray whose last span has nothing above the ground around it ends
 there without descending the hierarchy; the exact crossing reads two or
 three DSM pixels where six bisection rounds read nine; the texels
-are read as one uint32 each, and the alpha of an opaque texture is not read
-at all; :func:`finish` shades, adds noise and rounds in one pass; and a north-up satellite crop, one footprint everywhere, is two
-``cv2.remap`` calls (:meth:`Texture.sample_grid`). Each change but the
+are read as one uint32 each, weighted by integers (the 1/32 quantisation
+makes each weight a whole 1/1024), and the alpha of an opaque texture is not
+read at all; a ray a pixel inside the raster reads without clamps; the
+footprint's one-sided differences are taken a row at a time; :func:`finish`
+shades, adds noise and rounds in one pass (folding it into :func:`sample`
+was slower); and a north-up satellite crop, one footprint everywhere, is two
+``cv2.remap`` calls and a blend rounded by cv2 (:meth:`Texture.sample_grid`). Each change but the
 exact crossing leaves the hits and colours as they were, up to rounding; the
 crossing moves hits by at most 1/64 of a fine step (under 0.02 raster px).
 
@@ -48,8 +52,13 @@ _FAST = {"contract", "reassoc", "nsz", "arcp"}
 
 
 @njit(inline="always", fastmath=_FAST)
-def _at(field: np.ndarray, u: float, v: float, shift: int) -> float:
-    """``field`` at raster pixel coordinates (u, v) (pixel corners at integers here), one cell per ``2**shift`` pixels, clamped."""
+def _at(field: np.ndarray, u: float, v: float, shift: int, clamp: bool = True) -> float:
+    """``field`` at raster pixel coordinates (u, v) (pixel corners at integers here), one cell per ``2**shift`` pixels, clamped.
+
+    ``clamp=False`` for a ray that stays a pixel inside the raster: no clamps on its path.
+    """
+    if not clamp:
+        return field[int(v) >> shift, int(u) >> shift]
     h, w = field.shape
     iu = min(max(int(u) >> shift, 0), w - 1)  # int() truncates: floor for u >= 0, and 0 or less (clamped to 0) below
     iv = min(max(int(v) >> shift, 0), h - 1)
@@ -57,7 +66,7 @@ def _at(field: np.ndarray, u: float, v: float, shift: int) -> float:
 
 
 @njit(inline="always", fastmath=_FAST)
-def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: float, step: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> int:
+def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: float, step: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float, clamp: bool) -> int:
     """What the ray's fine steps ``i … i + span`` can meet, from ``bound`` at their midpoint.
 
     1: nothing (they end above it; not the ray's last span, which ends on the
@@ -66,7 +75,7 @@ def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: 
     bisection would find, at ``n_fine``); 0: look closer.
     """
     t_mid = t_top + (i + 0.5 * span) * step
-    top = _at(bound, u0 + t_mid * du, v0 + t_mid * dv, shift)
+    top = _at(bound, u0 + t_mid * du, v0 + t_mid * dv, shift, clamp)
     if i + span < n_fine:
         return 1 if cz + (t_top + (i + span) * step) * dz > top else 0
     return 2 if top <= 0.0 else 0
@@ -172,6 +181,7 @@ def march(
     fx, fy, px, py = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
     inv = 1.0 / gsd
     u0, v0 = (cx - x0) * inv, (y0 - cy) * inv  # the camera's raster position, pixel corners at integers
+    h_dsm, w_dsm = dsm.shape
     for row in range(height):
         for col in range(width):
             xc = (col - px) / fx
@@ -188,6 +198,9 @@ def march(
                 n_fine = n_seg * fine_steps
                 step = (t_gnd - t_top) / n_fine
                 i = 0  # fine steps done; the ray is at t_top + i·step
+                # Both ends (so all of it) a pixel or more inside the raster: its lookups need no clamps.
+                ua, va, ub, vb = u0 + t_top * du, v0 + t_top * dv, u0 + t_gnd * du, v0 + t_gnd * dv
+                clamp = not (1.0 <= min(ua, ub) and max(ua, ub) <= w_dsm - 1.0 and 1.0 <= min(va, vb) and max(va, vb) <= h_dsm - 1.0)
                 found = False
                 h_hit = 0.0
                 group = 4 * fine_steps
@@ -196,13 +209,13 @@ def march(
                     # or, in the ray's last of any of them, end on bare ground.
                     verdict = 0
                     if i & (group - 1) == 0:
-                        verdict = _skip(coarse, coarse_px, i, group, n_fine, t_top, step, cz, dz, u0, v0, du, dv)
+                        verdict = _skip(coarse, coarse_px, i, group, n_fine, t_top, step, cz, dz, u0, v0, du, dv, clamp)
                         span = group
                     if verdict == 0 and i & (fine_steps - 1) == 0:
-                        verdict = _skip(fine, fine_px, i, fine_steps, n_fine, t_top, step, cz, dz, u0, v0, du, dv)
+                        verdict = _skip(fine, fine_px, i, fine_steps, n_fine, t_top, step, cz, dz, u0, v0, du, dv, clamp)
                         span = fine_steps
                     if verdict == 0:
-                        verdict = _skip(micro, micro_px, i, quarter, n_fine, t_top, step, cz, dz, u0, v0, du, dv)
+                        verdict = _skip(micro, micro_px, i, quarter, n_fine, t_top, step, cz, dz, u0, v0, du, dv, clamp)
                         span = quarter
                     if verdict == 1:
                         i += span
@@ -213,7 +226,7 @@ def march(
                     for _ in range(quarter):  # fine samples up to the end of this quarter
                         i += 1
                         ts = t_top + i * step
-                        h_hit = _at(dsm, u0 + ts * du, v0 + ts * dv, 0)
+                        h_hit = _at(dsm, u0 + ts * du, v0 + ts * dv, 0, clamp)
                         if cz + ts * dz <= h_hit + 1e-6 or i == n_fine:
                             t_hit, h_hit = _crossing(dsm, ts - step, ts, h_hit, cz, dz, u0, v0, du, dv)
                             found = True
@@ -226,21 +239,34 @@ def march(
     return us, vs, walls
 
 
-@njit(inline="always", fastmath=_FAST)
-def _deriv(a: np.ndarray, row: int, col: int, axis: int) -> float:
-    """One-sided difference of ``a`` along ``axis``, the smaller of forward and backward (edges replicate)."""
+@njit(cache=True, fastmath=_FAST)
+def _derivs(a: np.ndarray) -> tuple:
+    """One-sided differences of ``a`` (H, W) along columns and rows, each the smaller of forward and backward (edges replicate).
+
+    Whole rows at a time, so that the compiler vectorises the interior;
+    the same differences, in ``a``'s dtype, as one pixel at a time.
+    """
     h, w = a.shape
-    n = w if axis == 1 else h
-    i = col if axis == 1 else row
-    if n < 2:
-        return 0.0
-    if axis == 1:
-        fwd = a[row, i + 1] - a[row, i] if i < n - 1 else a[row, n - 1] - a[row, n - 2]
-        bwd = a[row, i] - a[row, i - 1] if i > 0 else a[row, 1] - a[row, 0]
-    else:
-        fwd = a[i + 1, col] - a[i, col] if i < n - 1 else a[n - 1, col] - a[n - 2, col]
-        bwd = a[i, col] - a[i - 1, col] if i > 0 else a[1, col] - a[0, col]
-    return fwd if abs(fwd) < abs(bwd) else bwd
+    along_cols = np.zeros((h, w), a.dtype)
+    along_rows = np.zeros((h, w), a.dtype)
+    if w >= 2:
+        for row in range(h):
+            along_cols[row, 0] = a[row, 1] - a[row, 0]
+            for col in range(1, w - 1):
+                fwd = a[row, col + 1] - a[row, col]
+                bwd = a[row, col] - a[row, col - 1]
+                along_cols[row, col] = fwd if abs(fwd) < abs(bwd) else bwd
+            along_cols[row, w - 1] = a[row, w - 1] - a[row, w - 2]
+    if h >= 2:
+        for col in range(w):
+            along_rows[0, col] = a[1, col] - a[0, col]
+            along_rows[h - 1, col] = a[h - 1, col] - a[h - 2, col]
+        for row in range(1, h - 1):
+            for col in range(w):
+                fwd = a[row + 1, col] - a[row, col]
+                bwd = a[row, col] - a[row - 1, col]
+                along_rows[row, col] = fwd if abs(fwd) < abs(bwd) else bwd
+    return along_cols, along_rows
 
 
 @njit(inline="always", fastmath=_FAST)
@@ -255,10 +281,11 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
     xq = int(np.rint(x * 32.0))  # in 1/32 texel; >> 5 floors, negatives included
     yq = int(np.rint(y * 32.0))
     ix, iy = xq >> 5, yq >> 5
-    ax, ay = (xq & 31) * 0.03125, (yq & 31) * 0.03125
+    fx, fy = xq & 31, yq & 31
     if ix >= 0 and iy >= 0 and ix + 1 < lw and iy + 1 < lh:  # all four texels inside (nearly every sample)
-        w00, w01 = weight * (1.0 - ay) * (1.0 - ax), weight * (1.0 - ay) * ax
-        w10, w11 = weight * ay * (1.0 - ax), weight * ay * ax
+        # Integer weights in 1/1024 (they sum to 1024): each channel is summed exactly in integers, then scaled once.
+        i00, i01, i10, i11 = (32 - fx) * (32 - fy), fx * (32 - fy), (32 - fx) * fy, fx * fy
+        scale = weight * (1.0 / 1024.0)
         b0 = offset + iy * lw + ix
         b1 = b0 + lw
         t00, t01, t10, t11 = data[b0], data[b0 + 1], data[b1], data[b1 + 1]
@@ -266,8 +293,9 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
             acc[3] += weight * 255.0
         for c in range(3 if opaque else 4):
             sh = 8 * c
-            acc[c] += w00 * ((t00 >> sh) & 255) + w01 * ((t01 >> sh) & 255) + w10 * ((t10 >> sh) & 255) + w11 * ((t11 >> sh) & 255)
+            acc[c] += scale * (i00 * ((t00 >> sh) & 255) + i01 * ((t01 >> sh) & 255) + i10 * ((t10 >> sh) & 255) + i11 * ((t11 >> sh) & 255))
         return
+    ax, ay = fx * 0.03125, fy * 0.03125
     for dy in range(2):
         yy = iy + dy
         if yy < 0 or yy >= lh:
@@ -303,10 +331,12 @@ def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: n
         scales[level] = 0.5**level
     out = np.empty((h, w, 4), np.float32)
     acc = np.zeros(4)
+    u_x, u_y = _derivs(u)
+    v_x, v_y = _derivs(v)
     for row in range(h):
         for col in range(w):
-            ux, vx = _deriv(u, row, col, 1), _deriv(v, row, col, 1)
-            uy, vy = _deriv(u, row, col, 0), _deriv(v, row, col, 0)
+            ux, vx = u_x[row, col], v_x[row, col]
+            uy, vy = u_y[row, col], v_y[row, col]
             a = ux * ux + uy * uy
             b = ux * vx + uy * vy
             c = vx * vx + vy * vy
