@@ -235,7 +235,7 @@ def test_rays_start_at_the_views_top_without_changing_a_hit():
     assert 12.0 <= top < 60.0  # the houses bound the view, the tower does not
     bounds, shifts = r._block_bounds
     w = world
-    args = (CAM.height_px, CAM.width_px, r.dsm, bounds, shifts, w.x0_m, w.y0_m, w.gsd_m)
+    args = (CAM.height_px, CAM.width_px, *r._dsm_packed, bounds, shifts, w.x0_m, w.y0_m, w.gsd_m)
     rest = (R._COARSE_STEP_M, R._FINE_STEPS, R._WALL_DEPTH_M)
     u_top, v_top, wall_top = march(position, r_wc, CAM.k, *args, top, *rest)
     u_max, v_max, wall_max = march(position, r_wc, CAM.k, *args, r.h_max, *rest)
@@ -306,3 +306,27 @@ def test_march_finds_the_first_crossing_of_the_dsm():
     assert np.percentile(miss, 99) < 0.006, np.percentile(miss, 99)  # bisecting to 1/64 of a step (the reference) misses by up to 0.016
     assert np.concatenate(same_wall).mean() > 0.99
     assert (wall > 0).any() and (wall == 0).any()
+
+
+def test_a_dsm_in_whole_centimetres_marches_as_uint16_with_the_same_hits():
+    """A DSM read from its PNG (whole cm) is marched as uint16 (half the memory): the hits are the float32 DSM's, to the bit."""
+    from xview.sim import render as R
+    from xview.sim.render_kernels import march
+
+    boxes = [(-40.0, -20.0, 10.0, 35.0, 12.34), (5.0, 30.0, -30.0, -5.0, 27.5), (-10.0, 0.0, -60.0, -40.0, 41.07)]
+    r = Renderer(textured_world(buildings=boxes), CAM)
+    packed, scale = r._dsm_packed
+    assert packed.dtype == np.uint16 and scale == np.float32(0.01)
+    fractional = Renderer(textured_world(buildings=[(-40.0, -20.0, 10.0, 35.0, 12.345678)]), CAM)
+    assert fractional._dsm_packed[0].dtype == np.float32  # not whole cm: kept as it is
+    position, heading, tilt = np.array([0.0, -70.0, 120.0]), 15.0, 35.0
+    r_wc = G.rotation_wc(heading, tilt)
+    top = r._view_top(position, G.pixel_rays(r._corners, r_wc, CAM.k))
+    bounds, shifts = r._block_bounds
+    w = r.world
+    rest = (bounds, shifts, w.x0_m, w.y0_m, w.gsd_m, top, R._COARSE_STEP_M, R._FINE_STEPS, R._WALL_DEPTH_M)
+    as_uint16 = march(position, r_wc, CAM.k, CAM.height_px, CAM.width_px, packed, scale, *rest)
+    as_float = march(position, r_wc, CAM.k, CAM.height_px, CAM.width_px, r.dsm, 1.0, *rest)
+    for a, b in zip(as_uint16, as_float):
+        np.testing.assert_array_equal(a, b)
+    assert (as_uint16[2] > 0).any()

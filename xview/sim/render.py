@@ -246,7 +246,7 @@ class Renderer:
             w = self.world
             bounds, sizes = self._block_bounds
             top = self._view_top(position, corner_rays) if self.h_max > 0 else 0.0
-            return march(position, r_wc, self.camera.k, shape[0], shape[1], self.dsm, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _WALL_DEPTH_M)
+            return march(position, r_wc, self.camera.k, shape[0], shape[1], *self._dsm_packed, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _WALL_DEPTH_M)
         d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
         if self.h_max <= 0:
             t = -position[2] / d[:, 2]
@@ -256,6 +256,16 @@ class Renderer:
         hit = position[:2] + t[:, None] * d[:, :2]
         uv = self.world.to_pixel(hit)
         return uv[:, 0].reshape(shape), uv[:, 1].reshape(shape), depth_below_top.reshape(shape)
+
+    @cached_property
+    def _dsm_packed(self) -> tuple[np.ndarray, float]:
+        """The DSM for the numba march: uint16 centimetres where that is exactly the float32 DSM (a world read from its PNG), else float32 metres; and the unit."""
+        cm = np.float32(0.01)
+        if self.dsm.size and 0.0 <= self.dsm.min() and self.dsm.max() <= 65535 * cm:
+            packed = np.rint(self.dsm / cm).astype(np.uint16)
+            if np.array_equal(packed.astype(np.float32) * cm, self.dsm):
+                return packed, float(cm)
+        return self.dsm, 1.0
 
     @cached_property
     def _block_bounds(self) -> tuple[tuple[np.ndarray, ...], tuple[int, ...]]:

@@ -82,7 +82,7 @@ def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: 
 
 
 @njit(inline="always", fastmath=_FAST)
-def _crossing(dsm: np.ndarray, lo: float, hi: float, h_hi: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> tuple:
+def _crossing(dsm: np.ndarray, scale: np.float32, lo: float, hi: float, h_hi: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float) -> tuple:
     """Where the ray first meets the DSM between ``lo`` (above it) and ``hi`` (below it, on ``h_hi``): the ray parameter and the DSM height there.
 
     The DSM is sampled nearest, so it is one height per raster pixel: the ray
@@ -105,7 +105,7 @@ def _crossing(dsm: np.ndarray, lo: float, hi: float, h_hi: float, cz: float, dz:
     ta = lo
     for _ in range(8):  # a fine step is at most one raster pixel along each axis: three pixels at most, and margin
         tb = min(tu, tv, hi)
-        top = dsm[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)]
+        top = np.float32(dsm[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)]) * scale
         if cz + ta * dz <= top:
             return ta, top  # under this pixel's top where the ray enters it: its side
         if cz + tb * dz <= top:
@@ -152,7 +152,7 @@ def block_maxima(dsm: np.ndarray, shift: int) -> np.ndarray:
 @njit(cache=True, fastmath=_FAST)
 def march(
     centre: np.ndarray, r_wc: np.ndarray, k: np.ndarray, height: int, width: int,
-    dsm: np.ndarray, bounds: tuple, shifts: tuple,
+    dsm: np.ndarray, dsm_scale: float, bounds: tuple, shifts: tuple,
     x0: float, y0: float, gsd: float, h_max: float, segment_m: float, fine_steps: int, wall_depth: float,
 ):  # fmt: skip
     """Where each pixel's ray first meets the DSM height field.
@@ -182,6 +182,7 @@ def march(
     inv = 1.0 / gsd
     u0, v0 = (cx - x0) * inv, (y0 - cy) * inv  # the camera's raster position, pixel corners at integers
     h_dsm, w_dsm = dsm.shape
+    scale = np.float32(dsm_scale)
     for row in range(height):
         for col in range(width):
             xc = (col - px) / fx
@@ -226,9 +227,9 @@ def march(
                     for _ in range(quarter):  # fine samples up to the end of this quarter
                         i += 1
                         ts = t_top + i * step
-                        h_hit = _at(dsm, u0 + ts * du, v0 + ts * dv, 0, clamp)
+                        h_hit = np.float32(_at(dsm, u0 + ts * du, v0 + ts * dv, 0, clamp)) * scale
                         if cz + ts * dz <= h_hit + 1e-6 or i == n_fine:
-                            t_hit, h_hit = _crossing(dsm, ts - step, ts, h_hit, cz, dz, u0, v0, du, dv)
+                            t_hit, h_hit = _crossing(dsm, scale, ts - step, ts, h_hit, cz, dz, u0, v0, du, dv)
                             found = True
                             break
                 depth = h_hit - (cz + t_hit * dz)  # the DSM at the hit, as sampled there
