@@ -58,11 +58,11 @@ def _at(field: np.ndarray, u: float, v: float, shift: int, clamp: bool = True) -
     ``clamp=False`` for a ray that stays a pixel inside the raster: no clamps on its path.
     """
     if not clamp:
-        return field[int(v) >> shift, int(u) >> shift]
+        return field[np.uint64(int(v) >> shift), np.uint64(int(u) >> shift)]  # unsigned: no wraparound test per read
     h, w = field.shape
     iu = min(max(int(u) >> shift, 0), w - 1)  # int() truncates: floor for u >= 0, and 0 or less (clamped to 0) below
     iv = min(max(int(v) >> shift, 0), h - 1)
-    return field[iv, iu]
+    return field[np.uint64(iv), np.uint64(iu)]
 
 
 @njit(inline="always", fastmath=_FAST)
@@ -289,7 +289,8 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
         scale = weight * (1.0 / 1024.0)
         b0 = offset + iy * lw + ix
         b1 = b0 + lw
-        t00, t01, t10, t11 = data[b0], data[b0 + 1], data[b1], data[b1 + 1]
+        ub0, ub1 = np.uint64(b0), np.uint64(b1)  # unsigned: no wraparound test per read (the indices are inside)
+        t00, t01, t10, t11 = data[ub0], data[ub0 + np.uint64(1)], data[ub1], data[ub1 + np.uint64(1)]
         if opaque:
             acc[3] += weight * 255.0
         for c in range(3 if opaque else 4):
