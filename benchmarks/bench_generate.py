@@ -115,7 +115,7 @@ def main() -> None:
     print(f"ratio numba / numpy, dataset pairs:          {t_pairs['numpy'] / t_pairs['numba']:8.2f} x")
     for engine in ENGINES:
         print(f"dataset views rendered in memory ({engine:5s}): {views[engine]:8.1f} pairs/s  (UAV + satellite, no world loading or PNG encoding)")
-    print(f"ratio numba / numpy, dataset views:          {views['numba'] / views['numpy']:8.2f} x")
+    print(f"ratio numba / numpy, dataset views:          {views['numba'] / views['numpy']:8.2f} x  (target >= 10x)")
     px = args.flight_px
     for engine in ENGINES:
         print(f"flight frames {px}x{px} ({engine:5s}):            {flight[engine]:8.2f} frames/s = {flight[engine] * px * px / 1e6:.2f} Mpx/s per worker")
