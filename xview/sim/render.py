@@ -142,24 +142,32 @@ class Texture:
         columns and rows. What :meth:`sample` gives on their mesh; the numba
         engine takes the short way there: every pixel of such a grid has the
         same round footprint, so the filter is one trilinear sample between
-        two pyramid levels, i.e. two ``cv2.remap`` calls and a blend. (The
+        two pyramid levels, i.e. two ``cv2.warpAffine`` calls and a blend. (The
         numpy reference keeps its per-pixel path, which this is tested against.)
         ``rounded``: the image a crop needs, the blend rounded to uint8 by cv2 in
         the same pass (half the time of a float blend rounded afterwards); alpha
         255 means every sample saw data.
         """
-        u, v = np.meshgrid(np.asarray(u_cols, np.float32), np.asarray(v_rows, np.float32))
+        u_cols, v_rows = np.asarray(u_cols, np.float64), np.asarray(v_rows, np.float64)
         steps = np.abs(np.concatenate([np.diff(u_cols), np.diff(v_rows)]))
         if self.engine == "numpy" or steps.size < 2 or steps.max() - steps.min() > 1e-6 * steps.max():
-            out = self.sample(u, v)
+            out = self.sample(*np.meshgrid(u_cols.astype(np.float32), v_rows.astype(np.float32)))
             return _to_uint8(out) if rounded else out
         lod = min(math.log2(max(float(steps.mean()), 1.0)), len(self.levels) - 1.0)
         base = int(math.floor(lod))
         frac = np.float32(lod - base)
-        out = self._remap_u8(base, u, v)
+        out = self._grid_u8(base, u_cols, v_rows)
         if base + 1 < len(self.levels) and frac > 0:
-            return cv2.addWeighted(out, float(1 - frac), self._remap_u8(base + 1, u, v), float(frac), 0.0, dtype=cv2.CV_8U if rounded else cv2.CV_32F)
+            return cv2.addWeighted(out, float(1 - frac), self._grid_u8(base + 1, u_cols, v_rows), float(frac), 0.0, dtype=cv2.CV_8U if rounded else cv2.CV_32F)
         return out if rounded else out.astype(np.float32)
+
+    def _grid_u8(self, level: int, u_cols: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
+        """:meth:`_remap_u8` on the mesh of an evenly spaced grid: one ``cv2.warpAffine`` (no coordinate maps to build or read)."""
+        s = 0.5**level
+        du = (u_cols[-1] - u_cols[0]) / max(len(u_cols) - 1, 1)
+        dv = (v_rows[-1] - v_rows[0]) / max(len(v_rows) - 1, 1)
+        m = np.array([[du * s, 0.0, u_cols[0] * s], [0.0, dv * s, v_rows[0] * s]])
+        return cv2.warpAffine(self.levels[level], m, (len(u_cols), len(v_rows)), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
     def _remap(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return self._remap_u8(level, u, v).astype(np.float32)
@@ -396,11 +404,10 @@ class Renderer:
 
     def orthophoto_axes(self, x_left: float, y_top: float, m_per_px: float, width_px: int, height_px: int) -> tuple[np.ndarray, np.ndarray]:
         """Raster coordinates of the columns (u, W) and rows (v, H) of a north-up image whose top-left corner is (x_left, y_top)."""
+        w = self.world
         cols = x_left + (np.arange(width_px) + 0.5) * m_per_px
         rows = y_top - (np.arange(height_px) + 0.5) * m_per_px
-        u = self.world.to_pixel(np.stack([cols, np.zeros(width_px)], -1))[:, 0]
-        v = self.world.to_pixel(np.stack([np.zeros(height_px), rows], -1))[:, 1]
-        return u, v
+        return (cols - w.x0_m) / w.gsd_m - 0.5, (w.y0_m - rows) / w.gsd_m - 0.5  # World.to_pixel, one axis each
 
     def orthophoto(self, x_left: float, y_top: float, m_per_px: float, width_px: int, height_px: int) -> tuple[np.ndarray, bool]:
         """A north-up map image (H, W, 3) uint8 of any extent at ``m_per_px``, and whether it is all valid data."""
