@@ -157,7 +157,7 @@ def march(
 ):  # fmt: skip
     """Where each pixel's ray first meets the DSM height field.
 
-    Returns raster coordinates u, v (H, W) float64 of the hits and the hit's
+    Returns raster coordinates u, v (H, W) float32 of the hits and the hit's
     depth below the DSM top (H, W; > 0 on walls only). Each ray, from the
     height ``h_max`` to the ground, is cut into segments of at most
     ``segment_m`` horizontally and ``fine_steps`` fine samples each, as in
@@ -171,8 +171,8 @@ def march(
     around it, the hit is the ground at the ray's end, without descending.
     ``fine_steps`` is a power of two, at least 4 (the alignment tests are bit masks).
     """
-    us = np.empty((height, width))
-    vs = np.empty((height, width))
+    us = np.empty((height, width), np.float32)
+    vs = np.empty((height, width), np.float32)
     walls = np.zeros((height, width))
     coarse, fine, micro = bounds
     coarse_px, fine_px, micro_px = shifts
