@@ -228,6 +228,11 @@ def test_radial_correlation_peaks_at_the_scale_shift_and_feeds_the_pose_head():
         assert c.shape == (2, 8, 7)
         assert (c.argmax(-1) == 3 + m).all()
         assert float(c.max()) <= 1 + 1e-5
+        # A window centred 2 bins lower (model.scale_offset=-2) finds the same peak 2 columns higher.
+        low = radial_correlation(u, v, 3, offset=-2)
+        if m - (-2) <= 3:
+            assert (low.argmax(-1) == 3 + m + 2).all()
+            torch.testing.assert_close(low[..., 3 + m + 2], c[..., 3 + m])
     with torch.autocast("cpu", dtype=torch.bfloat16):  # a bf16-mixed run computes it in fp32 all the same
         bf = radial_correlation(u, torch.roll(u, 1, dims=-1), 3)
     assert bf.dtype == torch.float32

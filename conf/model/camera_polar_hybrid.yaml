@@ -22,6 +22,7 @@ pose_widths: [128, 128]
 pose_hidden: 256
 pose_angle_pool: 4
 scale_shifts: 0            # >0: the radial (log-scale) correlation of the two maps over ±shifts bins joins the pose head (altitude, tilt)
+scale_offset: 0            # the bin that window is centred on (0: equal scales; < 0: the UAV image shows the ground larger than the crop)
 heading_weight: 1.0        # cross-entropy over the heading bins
 z_weight: 0.1              # per metre
 tilt_weight: 0.5           # per degree

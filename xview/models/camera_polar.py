@@ -60,6 +60,8 @@ class CameraPolarHybrid(CameraModel):
         pose_widths, pose_hidden, pose_angle_pool: the aligned pose head.
         scale_shifts: radial shifts each side of the two maps' scale correlation
             fed to the pose head (0 = off, the first recipes; beyond the paper).
+        scale_offset: the bin that window is centred on (0: equal scales; negative:
+            the UAV image shows the ground larger than the satellite crop).
         heading_weight, z_weight, tilt_weight, xy_weight: loss weights of the
             heading term (the cross-entropy, or per degree of wrapped L1 error
             when regressed) and of the L1 errors in metres and degrees.
@@ -85,6 +87,7 @@ class CameraPolarHybrid(CameraModel):
         pose_hidden: int = 256,
         pose_angle_pool: int = 4,
         scale_shifts: int = 0,
+        scale_offset: int = 0,
         heading_weight: float = 1.0,
         z_weight: float = 0.1,
         tilt_weight: float = 0.5,
@@ -107,7 +110,7 @@ class CameraPolarHybrid(CameraModel):
             raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         self.heading_head = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
-        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts)
+        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset)
         self._init_metrics()
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------

@@ -143,22 +143,25 @@ def pairwise_circular_correlation(u: torch.Tensor, v: torch.Tensor) -> torch.Ten
     return torch.fft.irfft(spec, n=a, dim=-1)
 
 
-def radial_correlation(u: torch.Tensor, v: torch.Tensor, shifts: int) -> torch.Tensor:
+def radial_correlation(u: torch.Tensor, v: torch.Tensor, shifts: int, offset: int = 0) -> torch.Tensor:
     """Normalised cross-correlation along the radius, per angle: (B, D, A, R) × (B, D, A, R) → (B, A, 2·shifts + 1).
 
-    ``c[a, j] = Σ_{d,r} ū[d, a, r]·v̄[d, a, r + j − shifts]`` with ``ū``, ``v̄``
+    ``c[a, j] = Σ_{d,r} ū[d, a, r]·v̄[d, a, r + j − shifts + offset]`` with ``ū``, ``v̄``
     zero-mean along the radius and of unit norm per angle; beyond the last
     radius ``v̄`` is zero. In log-polar views a change of scale about the
     centre is a shift along the radius, so the peak's column tells, for each
     direction around the look point, the scale of the UAV image against the
     satellite's: altitude overall, tilt by how it differs ahead and behind.
+    ``offset`` centres the window of shifts elsewhere than on equal scales
+    (negative: the satellite's features at smaller radii, a UAV image that
+    shows the ground larger than the crop does).
     """
     with torch.autocast(u.device.type, enabled=False):  # fp32 even in a bf16 run: the correlations differ in their third digit
         un, vn = (x.float() - x.float().mean(-1, keepdim=True) for x in (u, v))
         gram = torch.einsum("bdar,bdas->bars", un, vn)  # (B, A, R, R): Σ_d ū[r]·v̄[s]
         norm = (un.square().sum((1, 3)) * vn.square().sum((1, 3))).clamp_min(1e-24).sqrt()  # (B, A)
         g = gram / norm[..., None, None]
-        return torch.stack([torch.diagonal(g, j - shifts, -2, -1).sum(-1) for j in range(2 * shifts + 1)], -1)
+        return torch.stack([torch.diagonal(g, j - shifts + offset, -2, -1).sum(-1) for j in range(2 * shifts + 1)], -1)
 
 
 def bin_width_deg(angles: int) -> float:
@@ -251,11 +254,12 @@ class AlignedPoseHead(nn.Module):
     depend on. With ``scale_shifts > 0`` the :func:`radial_correlation` of the
     two maps, each averaged over each angle pool, over ±``scale_shifts`` radial bins joins
     the MLP's input (the scale of the UAV image against the satellite's in
-    each direction; beyond the paper, ``model.scale_shifts``). Output: (B, 4)
+    each direction; beyond the paper, ``model.scale_shifts``), its window
+    centred ``scale_offset`` bins off equal scales. Output: (B, 4)
     unit-scale (z, θ, r_forward, r_right).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0):
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
@@ -266,7 +270,7 @@ class AlignedPoseHead(nn.Module):
             layers.append(CircularConv(c, int(w), 3, 2))
             c = int(w)
         self.convs = nn.Sequential(*layers)
-        self.angle_pool, self.scale_shifts = angle_pool, scale_shifts
+        self.angle_pool, self.scale_shifts, self.scale_offset = angle_pool, scale_shifts, scale_offset
         n_scale = (angles // angle_pool) * (2 * scale_shifts + 1) if scale_shifts else 0
         self.scale_norm = nn.BatchNorm1d(n_scale) if n_scale else None
         self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4))
@@ -277,6 +281,6 @@ class AlignedPoseHead(nn.Module):
         feats = F.avg_pool1d(x, self.angle_pool).flatten(1)
         if self.scale_norm is not None:  # per angle pool: the two maps averaged over its angles, then correlated along the radius
             pool = (self.angle_pool, 1)
-            corr = radial_correlation(F.avg_pool2d(uav_map, pool), F.avg_pool2d(sat_aligned, pool), self.scale_shifts)  # (B, A/pool, 2S+1)
+            corr = radial_correlation(F.avg_pool2d(uav_map, pool), F.avg_pool2d(sat_aligned, pool), self.scale_shifts, self.scale_offset)  # (B, A/pool, 2S+1)
             feats = torch.cat([feats, self.scale_norm(corr.flatten(1)).to(feats.dtype)], 1)
         return self.mlp(feats).float()
