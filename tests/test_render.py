@@ -279,24 +279,28 @@ def test_block_maxima_are_the_maxima_of_each_block(shift):
     assert bounds[i, j] == direct[max(i - 1, 0) : i + 2, max(j - 1, 0) : j + 2].max()
 
 
-def test_march_finds_the_first_crossing_of_the_dsm():
+@pytest.mark.parametrize("gsd_m", [0.5, 0.1])  # a fine step (0.5 m) is one raster pixel, then five
+def test_march_finds_the_first_crossing_of_the_dsm(gsd_m):
     """Each ray's hit is where it first goes under the nearest-sampled DSM: a dense walk along the ray finds the same point."""
     rng = np.random.default_rng(5)
     boxes = [(x, x + rng.uniform(4, 25), y, y + rng.uniform(4, 25), rng.uniform(3, 40)) for x, y in rng.uniform(-120, 100, (40, 2))]
-    world = textured_world(buildings=boxes)
-    cam = Camera(60.0, 32, 24)
+    world = textured_world(size_px=1600 if gsd_m >= 0.5 else 3000, gsd_m=gsd_m, buildings=boxes)  # 800 m, or the buildings and 300 m
+    cam = Camera(60.0, 32, 24) if gsd_m >= 0.5 else Camera(60.0, 12, 10)
     r = Renderer(world, cam)
     position, heading, tilt = np.array([-10.0, -60.0, 130.0]), 25.0, 38.0
     u, v, wall = r.uav_coords(position, heading, tilt)
     rays = G.pixel_rays(cam.pixel_grid, G.rotation_wc(heading, tilt), cam.k).reshape(-1, 3)
+    t_top, t_gnd = (r.h_max - position[2]) / rays[:, 2], -position[2] / rays[:, 2]
+    # Dense samples from the tallest roof to the ground, at most 1/200 of a raster pixel apart horizontally.
+    n = int(np.ceil(((t_gnd - t_top) * np.abs(rays[:, :2]).sum(1)).max() / gsd_m * 200)) + 1
     miss, same_wall = [], []
-    for d, u_hit, v_hit, w_hit in zip(np.array_split(rays, 12), *(np.array_split(a.ravel(), 12) for a in (u, v, wall))):
-        # Dense samples from the tallest roof to the ground, at most 1/200 of a raster pixel apart horizontally.
-        t = np.linspace((r.h_max - position[2]) / d[:, 2], -position[2] / d[:, 2], 40000, axis=1)
+    chunks = max(1, len(rays) // 16)
+    for d, u_hit, v_hit, w_hit in zip(np.array_split(rays, chunks), *(np.array_split(a.ravel(), chunks) for a in (u, v, wall))):
+        t = np.linspace((r.h_max - position[2]) / d[:, 2], -position[2] / d[:, 2], n, axis=1)
         z = position[2] + t * d[:, 2:3]
         uv = [(position[i] + t * d[:, i : i + 1] - origin) * sign / world.gsd_m for i, origin, sign in ((0, world.x0_m, 1.0), (1, world.y0_m, -1.0))]
         assert (np.diff(uv[0], axis=1) ** 2 + np.diff(uv[1], axis=1) ** 2).max() < (1 / 200) ** 2
-        rows, cols = (np.clip(np.floor(a).astype(int), 0, n - 1) for a, n in ((uv[1], world.dsm_m.shape[0]), (uv[0], world.dsm_m.shape[1])))
+        rows, cols = (np.clip(np.floor(a).astype(int), 0, n_px - 1) for a, n_px in ((uv[1], world.dsm_m.shape[0]), (uv[0], world.dsm_m.shape[1])))
         top = world.dsm_m[rows, cols]
         under = z <= top
         at = (np.arange(len(d)), np.where(under.any(1), under.argmax(1), t.shape[1] - 1))
@@ -330,3 +334,16 @@ def test_a_dsm_in_whole_centimetres_marches_as_uint16_with_the_same_hits():
     for a, b in zip(as_uint16, as_float):
         np.testing.assert_array_equal(a, b)
     assert (as_uint16[2] > 0).any()
+
+
+def test_the_crossing_walks_every_pixel_of_a_long_step():
+    """A fine step over many raster pixels (a world finer than 0.5 m a pixel) is walked to its end: a wall 10 pixels on is met on its side."""
+    from xview.sim.render_kernels import _crossing
+
+    dsm = np.zeros((50, 50), np.float32)
+    dsm[5, 14] = 10.0
+    # The ray enters at raster (4.5, 5.5), one pixel a unit of t along u, and sinks one metre a unit from 10.5 m.
+    t, top = _crossing(dsm, np.float32(1.0), 0.0, 10.0, 10.0, 10.5, -1.0, 4.5, 5.5, 1.0, 1e-4)
+    assert t == pytest.approx(9.5) and top == 10.0  # the side of pixel 14, where the ray enters it at 1 m
+    t, top = _crossing(dsm, np.float32(1.0), 0.0, 10.0, 10.0, 19.8, -1.0, 4.5, 5.5, 1.0, 1e-4)
+    assert t == pytest.approx(9.8) and top == 10.0  # higher up, through its top (z = 10 at t = 9.8)

@@ -72,11 +72,7 @@ def satellite_raster(world_json: Path, step_m: float) -> SatelliteRaster:
     cols, rows = int((x_max - x_min) // step_m), int((y_max - y_min) // step_m)
     x0, y0 = x_min + 0.5 * ((x_max - x_min) - cols * step_m), y_max - 0.5 * ((y_max - y_min) - rows * step_m)
     renderer = Renderer(world, Camera())
-    xs = x0 + (np.arange(cols) + 0.5) * step_m
-    ys = y0 - (np.arange(rows) + 0.5) * step_m
-    u_cols = world.to_pixel(np.stack([xs, np.zeros_like(xs)], -1))[:, 0]
-    v_rows = world.to_pixel(np.stack([np.zeros_like(ys), ys], -1))[:, 1]
-    rgba = renderer.map.sample_grid(u_cols, v_rows, rounded=True)  # the filter of Renderer.satellite at this scale
+    rgba = renderer.map.sample_grid(*renderer.orthophoto_axes(x0, y0, step_m, cols, rows), rounded=True)  # the filter of Renderer.satellite at this scale
     rgb, valid = np.ascontiguousarray(rgba[..., :3]), rgba[..., 3] == 255
     write_image(png, np.dstack([rgb, valid.astype(np.uint8) * 255]))
     write_json(meta_path, {"x0_m": x0, "y0_m": y0, "step_m": step_m, "world": world_json.name})

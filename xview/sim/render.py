@@ -404,10 +404,11 @@ class Renderer:
 
     def orthophoto_axes(self, x_left: float, y_top: float, m_per_px: float, width_px: int, height_px: int) -> tuple[np.ndarray, np.ndarray]:
         """Raster coordinates of the columns (u, W) and rows (v, H) of a north-up image whose top-left corner is (x_left, y_top)."""
-        w = self.world
         cols = x_left + (np.arange(width_px) + 0.5) * m_per_px
         rows = y_top - (np.arange(height_px) + 0.5) * m_per_px
-        return (cols - w.x0_m) / w.gsd_m - 0.5, (w.y0_m - rows) / w.gsd_m - 0.5  # World.to_pixel, one axis each
+        u = self.world.to_pixel(np.stack([cols, np.zeros(width_px)], -1))[:, 0]
+        v = self.world.to_pixel(np.stack([np.zeros(height_px), rows], -1))[:, 1]
+        return u, v
 
     def orthophoto(self, x_left: float, y_top: float, m_per_px: float, width_px: int, height_px: int) -> tuple[np.ndarray, bool]:
         """A north-up map image (H, W, 3) uint8 of any extent at ``m_per_px``, and whether it is all valid data."""

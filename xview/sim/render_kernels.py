@@ -27,9 +27,13 @@ read at all; a ray a pixel inside the raster reads without clamps; the
 footprint's one-sided differences are taken a row at a time; :func:`finish`
 shades, adds noise and rounds in one pass (folding it into :func:`sample`
 was slower); and a north-up satellite crop, one footprint everywhere, is two
-``cv2.remap`` calls and a blend rounded by cv2 (:meth:`Texture.sample_grid`). Each change but the
-exact crossing leaves the hits and colours as they were, up to rounding; the
-crossing moves hits by at most 1/64 of a fine step (under 0.02 raster px).
+``cv2.warpAffine`` calls and a blend rounded by cv2
+(:meth:`Texture.sample_grid`). Each change leaves the hits and colours as
+they were, up to rounding, but the exact crossing: on chicago's 128 px views
+it moves hits by 0.004 px at the median and 0.015 px at the 99.9th
+percentile (the bisection's 1/64 of a step), by up to 0.9 px on the rare ray
+whose step holds two crossings (the bisection may settle on the later one),
+and turns 0.02 % of the pixels between wall and roof.
 
 The kernels are serial: generation and flights run one frame per worker
 process, so a worker is one core either way (and forked workers never
@@ -71,8 +75,8 @@ def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: 
 
     1: nothing (they end above it; not the ray's last span, which ends on the
     ground); 2: the ground at the ray's end and nothing before (the last span,
-    with nothing above the ground around it: the hit the fine samples and
-    bisection would find, at ``n_fine``); 0: look closer.
+    with nothing above the ground around it: the hit the fine samples would
+    find, at ``n_fine``); 0: look closer.
     """
     t_mid = t_top + (i + 0.5 * span) * step
     top = _at(bound, u0 + t_mid * du, v0 + t_mid * dv, shift, clamp)
@@ -86,11 +90,12 @@ def _crossing(dsm: np.ndarray, scale: np.float32, lo: float, hi: float, h_hi: fl
     """Where the ray first meets the DSM between ``lo`` (above it) and ``hi`` (below it, on ``h_hi``): the ray parameter and the DSM height there.
 
     The DSM is sampled nearest, so it is one height per raster pixel: the ray
-    walks the pixels it crosses in ``[lo, hi]`` (a fine step: two or three)
-    and meets the first whose height it is under, on the pixel's side (a wall)
-    or through its top (a roof). That is the limit the reference's bisection
-    approaches (to ``step / 2**bisections``), found exactly, and with one DSM
-    read per pixel instead of one per bisection round.
+    walks the pixels it crosses in ``[lo, hi]`` (a fine step of 0.5 m: two or
+    three at 0.5 m a pixel, more in a finer world) and meets the first whose
+    height it is under, on the pixel's side (a wall) or through its top (a
+    roof). That is the first crossing, which the reference's bisection
+    approaches (to ``step / 2**bisections``, when the step holds one crossing),
+    found exactly, with one DSM read per pixel instead of one per round.
     """
     h, w = dsm.shape
     u, v = u0 + lo * du, v0 + lo * dv
@@ -103,7 +108,7 @@ def _crossing(dsm: np.ndarray, scale: np.float32, lo: float, hi: float, h_hi: fl
     ku = abs(1.0 / du) if du != 0.0 else inf
     kv = abs(1.0 / dv) if dv != 0.0 else inf
     ta = lo
-    for _ in range(8):  # a fine step is at most one raster pixel along each axis: three pixels at most, and margin
+    for _ in range(int(abs((hi - lo) * du)) + int(abs((hi - lo) * dv)) + 3):  # every pixel boundary the step crosses, and margin
         tb = min(tu, tv, hi)
         top = np.float32(dsm[min(max(iv, 0), h - 1), min(max(iu, 0), w - 1)]) * scale
         if cz + ta * dz <= top:
@@ -244,8 +249,10 @@ def march(
 def _derivs(a: np.ndarray) -> tuple:
     """One-sided differences of ``a`` (H, W) along columns and rows, each the smaller of forward and backward (edges replicate).
 
-    Whole rows at a time, so that the compiler vectorises the interior;
-    the same differences, in ``a``'s dtype, as one pixel at a time.
+    Whole rows at a time, before the pixel loop (4 % faster than one pixel at
+    a time there, measured on 128 px views). The values are the same up to
+    float32 rounding; a pixel on the boundary of a mip level or of the
+    anisotropic test may change side (samples within 0.07 grey levels).
     """
     h, w = a.shape
     along_cols = np.zeros((h, w), a.dtype)
