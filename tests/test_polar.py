@@ -243,3 +243,39 @@ def test_radial_correlation_peaks_at_the_scale_shift_and_feeds_the_pose_head():
     assert head.mlp[0].in_features == 8 * 4 + 4 * 5
     with pytest.raises(ConfigError, match="scale_shifts"):
         AlignedPoseHead(12, 8, widths=(8,), angle_pool=2, scale_shifts=-1)
+
+
+def test_tilt_bins_targets_expectation_and_the_classified_tilt():
+    """``model.tilt_bins``: two-bin soft targets whose mean of centres is the value, the softmax mean as θ̂, a CE term."""
+    from xview.errors import ConfigError
+    from xview.models.polar import interval_bin_centres, interval_expectation, interval_targets
+
+    lo, hi, n = 0.0, 45.0, 9  # centres 2.5, 7.5, ..., 42.5
+    centres = interval_bin_centres(lo, hi, n)
+    torch.testing.assert_close(centres, torch.arange(2.5, 45.0, 5.0))
+    values = torch.tensor([2.5, 7.5, 10.0, 23.7, 42.5, 0.3, 44.9])
+    t = interval_targets(values, lo, hi, n)
+    torch.testing.assert_close(t.sum(1), torch.ones(len(values)))
+    assert ((t > 0).sum(1) <= 2).all()
+    torch.testing.assert_close((t * centres).sum(1), values.clamp(2.5, 42.5))  # the value itself between the end centres
+    assert t[1, 1] == 1.0 and t[0, 0] == 1.0 and t[4, 8] == 1.0  # a centre is one bin
+    sharp = torch.log(t.clamp_min(1e-12))  # logits whose softmax is the target
+    torch.testing.assert_close(interval_expectation(sharp, lo, hi), values.clamp(2.5, 42.5), atol=1e-4, rtol=0)
+
+    torch.manual_seed(0)
+    kw = dict(angles=8, radii=8, widths=(4, 4), radial_strides=(1,), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2)
+    model = CameraPolarHybrid(tilt_bins=n, tilt_ce_weight=0.5, **kw)
+    uav, sat = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
+    batch = {"uav": uav, "sat": sat, "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    out = model(uav, sat)
+    assert out["tilt_logits"].shape == (2, n)
+    torch.testing.assert_close(out["tilt"], interval_expectation(out["tilt_logits"], lo, hi))
+    loss = model.loss(out, batch)
+    ce = -(interval_targets(batch["tilt"], lo, hi, n) * torch.log_softmax(out["tilt_logits"], -1)).sum(-1).mean()
+    torch.testing.assert_close(loss["tilt_ce"], ce)
+    regressed = CameraPolarHybrid(**kw).loss(CameraPolarHybrid(**kw)(uav, sat), batch)
+    assert "tilt_ce" not in regressed
+    loss["loss"].backward()
+    assert model.pose_head.mlp[-1].weight.grad[4:].abs().sum() > 0  # the bins' logits train
+    with pytest.raises(ConfigError, match="tilt_bins"):
+        CameraPolarHybrid(tilt_bins=1, **kw)

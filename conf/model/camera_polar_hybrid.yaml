@@ -30,3 +30,5 @@ xy_weight: 0.05            # per metre (L1 over forward and right)
 align_noise_bins: 1
 xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only)
 heading_objective: classify   # classify (cross-entropy over the bins) | regress (model=camera_polar_regression)
+tilt_bins: 0               # 0: regress the tilt (L1); N >= 2: classify it over N bins of [0, 45] deg (cross-entropy), its estimate the softmax's mean
+tilt_ce_weight: 1.0        # with tilt_bins: the weight of that cross-entropy (the L1 of the estimate keeps tilt_weight)

@@ -38,7 +38,7 @@ import torch
 from xview import geometry as G
 from xview.errors import ConfigError
 from xview.models.camera import CameraModel
-from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, to_uav_frame
+from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, interval_expectation, interval_targets, to_uav_frame
 
 XY_ESTIMATES = ("regressed", "geometric")
 HEADING_OBJECTIVES = ("classify", "regress")
@@ -67,6 +67,10 @@ class CameraPolarHybrid(CameraModel):
             when regressed) and of the L1 errors in metres and degrees.
         heading_objective: ``classify`` (cross-entropy over the bins, ψ̂ their
             refined arg-max) or ``regress`` (ψ̂ the softmax's circular mean, L1).
+        tilt_bins: 0 regresses θ (the recipes); ``N >= 2`` classifies it over
+            ``N`` equal bins of [tilt_mean − tilt_scale, tilt_mean + tilt_scale]
+            (cross-entropy on the two nearest bins, ``tilt_ce_weight``), θ̂ the
+            softmax's mean of the centres, which keeps its L1 term.
         align_noise_bins: training alignment = true heading bin ± a uniform draw of this many bins.
         xy_estimate: ``regressed`` (UAV-frame offset, rotated by ψ̂) or ``geometric`` (``−ẑ·tanθ̂`` along ψ̂).
     """
@@ -95,6 +99,8 @@ class CameraPolarHybrid(CameraModel):
         align_noise_bins: int = 1,
         xy_estimate: str = "regressed",
         heading_objective: str = "classify",
+        tilt_bins: int = 0,
+        tilt_ce_weight: float = 1.0,
         z_mean_m: float = 150.0,
         z_scale_m: float = 50.0,
         tilt_mean_deg: float = 22.5,
@@ -106,11 +112,13 @@ class CameraPolarHybrid(CameraModel):
             raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use one of {XY_ESTIMATES}")
         if heading_objective not in HEADING_OBJECTIVES:
             raise ConfigError(f"model.heading_objective={heading_objective!r}: use one of {HEADING_OBJECTIVES}")
+        if tilt_bins < 0 or tilt_bins == 1:
+            raise ConfigError(f"model.tilt_bins={tilt_bins}: 0 (regress the tilt) or >= 2 bins")
         if align_noise_bins < 0:
             raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         self.heading_head = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
-        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset)
+        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins)
         self._init_metrics()
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------
@@ -128,13 +136,19 @@ class CameraPolarHybrid(CameraModel):
         shift = heading_bin(heading if align_heading is None else align_heading, self.hparams.angles)
         raw = self.pose_head(u, align(v, shift))
         h = self.hparams
-        return {
-            "heading_logits": logits,
-            "heading": heading,
-            "z": h.z_mean_m + h.z_scale_m * raw[:, 0],
-            "tilt": h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 1],
-            "rel_fr": h.xy_scale_m * raw[:, 2:4],
-        }
+        out = {"heading_logits": logits, "heading": heading, "z": h.z_mean_m + h.z_scale_m * raw[:, 0], "rel_fr": h.xy_scale_m * raw[:, 2:4]}
+        if h.tilt_bins:  # classified: raw[:, 1] is unused
+            out["tilt_logits"] = raw[:, 4:]
+            out["tilt"] = interval_expectation(raw[:, 4:], *self.tilt_interval)
+        else:
+            out["tilt"] = h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 1]
+        return out
+
+    @property
+    def tilt_interval(self) -> tuple[float, float]:
+        """The tilt range [lo, hi] degrees that ``tilt_bins`` divide."""
+        h = self.hparams
+        return h.tilt_mean_deg - h.tilt_scale_deg, h.tilt_mean_deg + h.tilt_scale_deg
 
     def forward(self, uav: torch.Tensor, sat: torch.Tensor, align_heading: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         return self.decode(self.encode_uav(uav), self.encode_sat(sat), align_heading)
@@ -173,7 +187,12 @@ class CameraPolarHybrid(CameraModel):
         l_xy = (out["rel_fr"] - to_uav_frame(batch["rel"][:, :2], batch["heading"])).abs().sum(1).mean()
         total = h.heading_weight * l_psi + h.z_weight * l_z + h.tilt_weight * l_th + h.xy_weight * l_xy
         acc = (out["heading_logits"].argmax(1) == heading_bin(batch["heading"], h.angles)).float().mean()
-        return {"loss": total, psi_name: l_psi, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
+        terms = {psi_name: l_psi, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
+        if "tilt_logits" in out:
+            target = interval_targets(batch["tilt"], *self.tilt_interval, out["tilt_logits"].shape[-1])
+            terms["tilt_ce"] = l_ce = -(target * torch.log_softmax(out["tilt_logits"].float(), -1)).sum(-1).mean()
+            total = total + h.tilt_ce_weight * l_ce
+        return {"loss": total, **terms}
 
 
 class CameraPolarRegression(CameraPolarHybrid):

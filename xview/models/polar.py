@@ -196,6 +196,33 @@ def heading_bin(heading_deg: torch.Tensor, angles: int) -> torch.Tensor:
     return torch.round(torch.remainder(heading_deg.float(), 360.0) / bin_width_deg(angles)).long() % angles
 
 
+def interval_bin_centres(lo: float, hi: float, bins: int, device=None) -> torch.Tensor:
+    """The centres (bins,) of ``bins`` equal bins over [lo, hi]."""
+    return lo + (torch.arange(bins, device=device, dtype=torch.float32) + 0.5) * ((hi - lo) / bins)
+
+
+def interval_targets(value: torch.Tensor, lo: float, hi: float, bins: int) -> torch.Tensor:
+    """Soft targets (B, bins) of values (B,) over equal bins of [lo, hi]: the two nearest centres, weighted linearly.
+
+    Values beyond the first or last centre go wholly to that bin; the targets'
+    mean over the centres is the value itself within them (the identity that
+    the expectation of :func:`interval_expectation` is trained toward).
+    """
+    pos = ((value.float() - lo) / ((hi - lo) / bins) - 0.5).clamp(0.0, bins - 1.0)
+    low = torch.floor(pos).clamp(max=bins - 2) if bins > 1 else torch.zeros_like(pos)
+    frac = pos - low
+    target = torch.zeros(len(value), bins, device=value.device)
+    target.scatter_(1, low.long()[:, None], (1 - frac)[:, None])
+    if bins > 1:
+        target.scatter_add_(1, (low.long() + 1)[:, None], frac[:, None])
+    return target
+
+
+def interval_expectation(logits: torch.Tensor, lo: float, hi: float) -> torch.Tensor:
+    """The softmax-weighted mean (B,) of the bin centres of (B, bins) logits over [lo, hi] (differentiable)."""
+    return (torch.softmax(logits.float(), -1) * interval_bin_centres(lo, hi, logits.shape[-1], logits.device)).sum(-1)
+
+
 def align(feature_map: torch.Tensor, shift: torch.Tensor) -> torch.Tensor:
     """Rows of (B, D, A, R) satellite maps rotated into the UAV frame: ``out[..., φ, :] = map[..., φ + shift, :]``."""
     b, d, a, r = feature_map.shape
@@ -255,11 +282,12 @@ class AlignedPoseHead(nn.Module):
     two maps, each averaged over each angle pool, over ±``scale_shifts`` radial bins joins
     the MLP's input (the scale of the UAV image against the satellite's in
     each direction; beyond the paper, ``model.scale_shifts``), its window
-    centred ``scale_offset`` bins off equal scales. Output: (B, 4)
-    unit-scale (z, θ, r_forward, r_right).
+    centred ``scale_offset`` bins off equal scales. Output: (B, 4 + extra)
+    unit-scale (z, θ, r_forward, r_right), then ``extra`` logits (the tilt's
+    bins, ``model.tilt_bins``).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0):
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
@@ -273,7 +301,7 @@ class AlignedPoseHead(nn.Module):
         self.angle_pool, self.scale_shifts, self.scale_offset = angle_pool, scale_shifts, scale_offset
         n_scale = (angles // angle_pool) * (2 * scale_shifts + 1) if scale_shifts else 0
         self.scale_norm = nn.BatchNorm1d(n_scale) if n_scale else None
-        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4))
+        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
 
     def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
         uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)
