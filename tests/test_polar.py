@@ -279,3 +279,32 @@ def test_tilt_bins_targets_expectation_and_the_classified_tilt():
     assert model.pose_head.mlp[-1].weight.grad[4:].abs().sum() > 0  # the bins' logits train
     with pytest.raises(ConfigError, match="tilt_bins"):
         CameraPolarHybrid(tilt_bins=1, **kw)
+
+
+def test_pose_head_keeping_the_radius_sees_where_along_it_a_feature_lies():
+    """``model.pose_keep_radius``: the MLP takes each radial position; the mean over the radius cannot tell them apart."""
+    from xview.models.polar import AlignedPoseHead
+
+    torch.manual_seed(0)
+    kept, pooled = AlignedPoseHead(4, 8, (3,), 2, 8, radii=6), AlignedPoseHead(4, 8, (3,), 2, 8)
+    assert kept.mlp[0].in_features == 3 * 3 * 4 and pooled.mlp[0].in_features == 3 * 4  # 6 radii -> 3 after one conv
+    kept.eval()
+    pooled.convs.load_state_dict(kept.convs.state_dict())
+    pooled.eval()
+    with torch.no_grad():
+        x = torch.zeros(1, 4, 8, 6)
+        for conv in (kept.convs, pooled.convs):  # a 1x1-like conv: only the centre tap, so features stay where they are
+            w = torch.zeros_like(conv[0].conv.weight)
+            w[:, :, 1, 1] = torch.randn(3, 4).abs()
+            conv[0].conv.weight.copy_(w)
+        near, far = x.clone(), x.clone()
+        near[..., 0, 0], far[..., 0, 4] = 1.0, 1.0  # the same feature at radius 0 and at radius 4 (both kept by stride 2)
+        a, b = kept.convs(near), kept.convs(far)
+        torch.testing.assert_close(a.mean(-1), b.mean(-1))  # the mean over the radius is the same for both
+        fa = a.permute(0, 1, 3, 2).flatten(1, 2)
+        fb = b.permute(0, 1, 3, 2).flatten(1, 2)
+        assert not torch.allclose(fa, fb)  # what the kept head's MLP sees differs
+        assert kept(near[:, :2], near[:, 2:]).shape == (1, 4)
+    model = CameraPolarHybrid(angles=8, radii=8, widths=(4, 4), radial_strides=(1,), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2, pose_keep_radius=True)
+    out = model(torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32))
+    assert out["z"].shape == (2,) and model.pose_head.keep_radius

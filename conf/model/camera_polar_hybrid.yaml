@@ -21,6 +21,7 @@ radial_strides: [1, 2]     # trunk layers that halve the radius
 pose_widths: [128, 128]
 pose_hidden: 256
 pose_angle_pool: 4
+pose_keep_radius: false    # true: the pose MLP takes each radial position of its convolved maps, not their mean (near vs far from the look point)
 scale_shifts: 0            # >0: the radial (log-scale) correlation of the two maps over ±shifts bins joins the pose head (altitude, tilt)
 scale_offset: 0            # the bin that window is centred on (0: equal scales; < 0: the UAV image shows the ground larger than the crop)
 heading_weight: 1.0        # cross-entropy over the heading bins

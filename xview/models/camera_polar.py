@@ -58,6 +58,8 @@ class CameraPolarHybrid(CameraModel):
         angles, radii, log_radius, min_radius, max_radius, supersample, widths,
             radial_strides: the polar views and trunks (:mod:`xview.models.polar`).
         pose_widths, pose_hidden, pose_angle_pool: the aligned pose head.
+        pose_keep_radius: the pose head's MLP takes each radial position of its
+            convolved maps, not their mean over the radius (beyond the recipes).
         scale_shifts: radial shifts each side of the two maps' scale correlation
             fed to the pose head (0 = off, the first recipes; beyond the paper).
         scale_offset: the bin that window is centred on (0: equal scales; negative:
@@ -90,6 +92,7 @@ class CameraPolarHybrid(CameraModel):
         pose_widths: Sequence[int] = (128, 128),
         pose_hidden: int = 256,
         pose_angle_pool: int = 4,
+        pose_keep_radius: bool = False,
         scale_shifts: int = 0,
         scale_offset: int = 0,
         heading_weight: float = 1.0,
@@ -118,7 +121,7 @@ class CameraPolarHybrid(CameraModel):
             raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         self.heading_head = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
-        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins)
+        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, self.heading_head.uav_trunk.radial_size() if pose_keep_radius else None)
         self._init_metrics()
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------

@@ -282,12 +282,15 @@ class AlignedPoseHead(nn.Module):
     two maps, each averaged over each angle pool, over ±``scale_shifts`` radial bins joins
     the MLP's input (the scale of the UAV image against the satellite's in
     each direction; beyond the paper, ``model.scale_shifts``), its window
-    centred ``scale_offset`` bins off equal scales. Output: (B, 4 + extra)
+    centred ``scale_offset`` bins off equal scales. With ``radii`` (the input
+    maps' radial size) the MLP keeps each radial position of the convolved
+    maps instead of their mean (``model.pose_keep_radius``: near the look point
+    and far from it, where a tilted view's scale differs). Output: (B, 4 + extra)
     unit-scale (z, θ, r_forward, r_right), then ``extra`` logits (the tilt's
     bins, ``model.tilt_bins``).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0):
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0, radii: int | None = None):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
@@ -298,6 +301,11 @@ class AlignedPoseHead(nn.Module):
             layers.append(CircularConv(c, int(w), 3, 2))
             c = int(w)
         self.convs = nn.Sequential(*layers)
+        self.keep_radius = radii is not None
+        if self.keep_radius:
+            for _ in widths:
+                radii = (radii - 1) // 2 + 1  # each conv halves the radius
+            c *= radii
         self.angle_pool, self.scale_shifts, self.scale_offset = angle_pool, scale_shifts, scale_offset
         n_scale = (angles // angle_pool) * (2 * scale_shifts + 1) if scale_shifts else 0
         self.scale_norm = nn.BatchNorm1d(n_scale) if n_scale else None
@@ -305,7 +313,8 @@ class AlignedPoseHead(nn.Module):
 
     def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
         uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)
-        x = self.convs(torch.cat([uav_map, sat_aligned], 1)).mean(-1)
+        x = self.convs(torch.cat([uav_map, sat_aligned], 1))
+        x = x.permute(0, 1, 3, 2).flatten(1, 2) if self.keep_radius else x.mean(-1)  # (B, C·R'', A) or (B, C, A)
         feats = F.avg_pool1d(x, self.angle_pool).flatten(1)
         if self.scale_norm is not None:  # per angle pool: the two maps averaged over its angles, then correlated along the radius
             pool = (self.angle_pool, 1)
