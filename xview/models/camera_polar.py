@@ -38,7 +38,7 @@ import torch
 from xview import geometry as G
 from xview.errors import ConfigError
 from xview.models.camera import CameraModel
-from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, interval_expectation, interval_targets, to_uav_frame
+from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, interval_expectation, interval_targets, soft_cross_entropy, to_uav_frame
 
 XY_ESTIMATES = ("regressed", "geometric")
 HEADING_OBJECTIVES = ("classify", "regress")
@@ -193,7 +193,7 @@ class CameraPolarHybrid(CameraModel):
         terms = {psi_name: l_psi, "l1_z": l_z, "l1_tilt": l_th, "l1_xy": l_xy, "heading_bin_acc": acc}
         if "tilt_logits" in out:
             target = interval_targets(batch["tilt"], *self.tilt_interval, out["tilt_logits"].shape[-1])
-            terms["tilt_ce"] = l_ce = -(target * torch.log_softmax(out["tilt_logits"].float(), -1)).sum(-1).mean()
+            terms["tilt_ce"] = l_ce = soft_cross_entropy(out["tilt_logits"], target)
             total = total + h.tilt_ce_weight * l_ce
         return {"loss": total, **terms}
 

@@ -117,8 +117,13 @@ class PolarTrunk(nn.Module):
     def radial_size(self) -> int:
         r = self.sampler.radii
         for layer in self.layers:
-            r = (r - 1) // layer.conv.stride[1] + 1
+            r = strided_radii(r, layer.conv.stride[1])
         return r
+
+
+def strided_radii(radii: int, stride: int) -> int:
+    """The radial size after a 3-wide convolution of ``stride`` along the radius, zero-padded by one."""
+    return (radii - 1) // stride + 1
 
 
 def angular_descriptor(feature_map: torch.Tensor) -> torch.Tensor:
@@ -170,14 +175,28 @@ def bin_width_deg(angles: int) -> float:
 
 def heading_targets(heading_deg: torch.Tensor, angles: int) -> torch.Tensor:
     """Soft targets (B, A) over the shifts: the two bins around ψ, weighted linearly (sums to 1)."""
-    pos = torch.remainder(heading_deg.float(), 360.0) / bin_width_deg(angles)
-    lo = torch.floor(pos)
-    frac = pos - lo
-    lo = lo.long() % angles
-    target = torch.zeros(len(heading_deg), angles, device=heading_deg.device)
-    target.scatter_(1, lo[:, None], (1 - frac)[:, None])
-    target.scatter_add_(1, ((lo + 1) % angles)[:, None], frac[:, None])
+    return two_bin_targets(torch.remainder(heading_deg.float(), 360.0) / bin_width_deg(angles), angles, circular=True)
+
+
+def two_bin_targets(pos: torch.Tensor, bins: int, circular: bool) -> torch.Tensor:
+    """Soft targets (B, bins) at fractional bin positions (B,): the two bins around each, weighted linearly (sums to 1).
+
+    ``circular``: the last bin's neighbour is the first (angles); otherwise
+    ``pos`` lies in [0, bins − 1] and the last bin takes a position on it whole.
+    """
+    low = torch.floor(pos)
+    frac = pos - low
+    low = low.long()
+    high = (low + 1) % bins if circular else (low + 1).clamp(max=bins - 1)
+    target = torch.zeros(len(pos), bins, device=pos.device)
+    target.scatter_(1, (low % bins)[:, None], (1 - frac)[:, None])
+    target.scatter_add_(1, high[:, None], frac[:, None])
     return target
+
+
+def soft_cross_entropy(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """The mean cross-entropy of (B, K) logits against (B, K) soft targets."""
+    return -(target * F.log_softmax(logits.float(), -1)).sum(-1).mean()
 
 
 def heading_from_logits(logits: torch.Tensor, window: int = 2) -> torch.Tensor:
@@ -208,14 +227,7 @@ def interval_targets(value: torch.Tensor, lo: float, hi: float, bins: int) -> to
     mean over the centres is the value itself within them (the identity that
     the expectation of :func:`interval_expectation` is trained toward).
     """
-    pos = ((value.float() - lo) / ((hi - lo) / bins) - 0.5).clamp(0.0, bins - 1.0)
-    low = torch.floor(pos).clamp(max=bins - 2) if bins > 1 else torch.zeros_like(pos)
-    frac = pos - low
-    target = torch.zeros(len(value), bins, device=value.device)
-    target.scatter_(1, low.long()[:, None], (1 - frac)[:, None])
-    if bins > 1:
-        target.scatter_add_(1, (low.long() + 1)[:, None], frac[:, None])
-    return target
+    return two_bin_targets(((value.float() - lo) / ((hi - lo) / bins) - 0.5).clamp(0.0, bins - 1.0), bins, circular=False)
 
 
 def interval_expectation(logits: torch.Tensor, lo: float, hi: float) -> torch.Tensor:
@@ -268,7 +280,7 @@ class PolarHeadingHead(nn.Module):
 
     def loss(self, logits: torch.Tensor, heading_deg: torch.Tensor) -> torch.Tensor:
         """Cross-entropy of the logits against the two-bin soft target of the true heading."""
-        return -(heading_targets(heading_deg, self.angles) * F.log_softmax(logits.float(), -1)).sum(-1).mean()
+        return soft_cross_entropy(logits, heading_targets(heading_deg, self.angles))
 
 
 class AlignedPoseHead(nn.Module):
@@ -304,7 +316,7 @@ class AlignedPoseHead(nn.Module):
         self.keep_radius = radii is not None
         if self.keep_radius:
             for _ in widths:
-                radii = (radii - 1) // 2 + 1  # each conv halves the radius
+                radii = strided_radii(radii, 2)  # each conv halves the radius
             c *= radii
         self.angle_pool, self.scale_shifts, self.scale_offset = angle_pool, scale_shifts, scale_offset
         n_scale = (angles // angle_pool) * (2 * scale_shifts + 1) if scale_shifts else 0
