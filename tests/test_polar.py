@@ -308,3 +308,35 @@ def test_pose_head_keeping_the_radius_sees_where_along_it_a_feature_lies():
     model = CameraPolarHybrid(angles=8, radii=8, widths=(4, 4), radial_strides=(1,), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2, pose_keep_radius=True)
     out = model(torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32))
     assert out["z"].shape == (2,) and model.pose_head.keep_radius
+
+
+def test_fine_scale_correlation_reads_an_earlier_layer_at_its_finer_radius():
+    """``model.fine_scale_layer``: the trunk's maps after that layer (finer along the radius) feed a second radial correlation."""
+    from xview.errors import ConfigError
+
+    torch.manual_seed(0)
+    kw = dict(angles=8, radii=16, widths=(4, 6, 6), radial_strides=(1, 2), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2, log_radius=True, min_radius=0.0625, scale_shifts=1)
+    model = CameraPolarHybrid(fine_scale_layer=0, fine_scale_shifts=3, fine_scale_offset=-2, **kw).eval()
+    uav, sat = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
+    trunk = model.heading_head.uav_trunk
+    out, fine = trunk.forward_with(uav, 0)
+    torch.testing.assert_close(out, trunk(uav))  # the same output map, the earlier one beside it
+    assert fine.shape == (2, 4, 8, 16) and out.shape == (2, 6, 8, 4)
+    assert trunk.radial_size(0) == 16 and trunk.radial_size(1) == 8 and trunk.radial_size() == 4
+    code = model.encode_sat(sat)
+    assert set(code) == {"map", "fine"}
+    # the MLP takes the pooled conv features, the coarse correlation (±1) and the fine one (±3), per angle pool of 2
+    assert model.pose_head.mlp[0].in_features == 4 * 4 + 4 * 3 + 4 * 7
+    batch = {"uav": uav, "sat": sat, "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    model.train()
+    model.loss(model.training_forward(batch), batch)["loss"].backward()
+    assert model.pose_head.fine_norm.weight.grad.abs().sum() > 0
+    assert model.heading_head.sat_trunk.layers[0].conv.weight.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="fine radial correlation"):
+        model.pose_head(out, out)
+    with pytest.raises(ConfigError, match="fine_scale_layer=3"):
+        CameraPolarHybrid(fine_scale_layer=3, fine_scale_shifts=2, **kw)
+    with pytest.raises(ConfigError, match="set both"):
+        CameraPolarHybrid(fine_scale_layer=1, **kw)
+    off = CameraPolarHybrid(**kw)
+    assert off.fine_layer is None and set(off.encode_uav(uav)) == {"map"}

@@ -78,6 +78,12 @@ def test_fast_dev_run_each_model(model, data_dir, tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["metric"] == result["metric"]
 
 
+def test_fine_scale_correlation_through_hydra(data_dir, tmp_path):
+    """``model.fine_scale_layer`` and its shifts are config keys of the polar camera networks: one fast_dev_run."""
+    result = train(train_cfg(data_dir, tmp_path, "model=camera_polar_hybrid", "model.log_radius=true", "model.fine_scale_layer=1", "model.fine_scale_shifts=4", "model.fine_scale_offset=-4", "debug=fdr"))
+    assert np.isfinite(result["metrics"]["train/loss"])
+
+
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_experiment_composes_and_runs_one_step(experiment, data_dir, tmp_path):
     cfg = train_cfg(data_dir, tmp_path, f"experiment={experiment}", "debug=fdr", "trainer.precision=bf16-mixed", "trainer.max_time=null")

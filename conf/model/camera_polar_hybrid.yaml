@@ -24,6 +24,9 @@ pose_angle_pool: 4
 pose_keep_radius: false    # true: the pose MLP takes each radial position of its convolved maps, not their mean (near vs far from the look point)
 scale_shifts: 0            # >0: the radial (log-scale) correlation of the two maps over ±shifts bins joins the pose head (altitude, tilt)
 scale_offset: 0            # the bin that window is centred on (0: equal scales; < 0: the UAV image shows the ground larger than the crop)
+fine_scale_layer: null     # a trunk layer (0-based): the same radial correlation on its maps, finer along the radius than the output's (null = off)
+fine_scale_shifts: 0       # ... over ±shifts of that layer's bins (> 0 with fine_scale_layer)
+fine_scale_offset: 0       # ... centred this many of its bins off equal scales
 heading_weight: 1.0        # cross-entropy over the heading bins
 z_weight: 0.1              # per metre
 tilt_weight: 0.5           # per degree

@@ -64,6 +64,11 @@ class CameraPolarHybrid(CameraModel):
             fed to the pose head (0 = off, the first recipes; beyond the paper).
         scale_offset: the bin that window is centred on (0: equal scales; negative:
             the UAV image shows the ground larger than the satellite crop).
+        fine_scale_layer, fine_scale_shifts, fine_scale_offset: the same radial
+            correlation on the maps after trunk layer ``fine_scale_layer``
+            (0-based), finer along the radius than the output's, over
+            ±``fine_scale_shifts`` of that layer's bins centred ``fine_scale_offset``
+            off equal scales (None or 0 shifts = off, the recipes; beyond the paper).
         heading_weight, z_weight, tilt_weight, xy_weight: loss weights of the
             heading term (the cross-entropy, or per degree of wrapped L1 error
             when regressed) and of the L1 errors in metres and degrees.
@@ -95,6 +100,9 @@ class CameraPolarHybrid(CameraModel):
         pose_keep_radius: bool = False,
         scale_shifts: int = 0,
         scale_offset: int = 0,
+        fine_scale_layer: int | None = None,
+        fine_scale_shifts: int = 0,
+        fine_scale_offset: int = 0,
         heading_weight: float = 1.0,
         z_weight: float = 0.1,
         tilt_weight: float = 0.5,
@@ -121,15 +129,26 @@ class CameraPolarHybrid(CameraModel):
             raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
         self.heading_head = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
-        self.pose_head = AlignedPoseHead(2 * self.heading_head.uav_trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, self.heading_head.uav_trunk.radial_size() if pose_keep_radius else None)
+        trunk = self.heading_head.uav_trunk
+        if (fine_scale_layer is None) != (fine_scale_shifts == 0):
+            raise ConfigError(f"model.fine_scale_layer={fine_scale_layer} with model.fine_scale_shifts={fine_scale_shifts}: set both (a trunk layer and shifts > 0) or neither")
+        self.fine_layer = None if fine_scale_layer is None else trunk.check_layer(fine_scale_layer)
+        self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset)
         self._init_metrics()
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------
     def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
-        return {"map": self.heading_head.uav_trunk(uav)}
+        return self._encode(self.heading_head.uav_trunk, uav)
 
     def encode_sat(self, sat: torch.Tensor) -> dict[str, torch.Tensor]:
-        return {"map": self.heading_head.sat_trunk(sat)}
+        return self._encode(self.heading_head.sat_trunk, sat)
+
+    def _encode(self, trunk, images: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The trunk's output map, and with ``fine_scale_layer`` the earlier layer's map (``fine``)."""
+        if self.fine_layer is None:
+            return {"map": trunk(images)}
+        out, fine = trunk.forward_with(images, self.fine_layer)
+        return {"map": out, "fine": fine}
 
     def decode(self, uav_code: dict[str, torch.Tensor], sat_code: dict[str, torch.Tensor], align_heading: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Heading logits and estimate, then the pose head on the maps aligned by ``align_heading`` (default: the estimate)."""
@@ -137,7 +156,8 @@ class CameraPolarHybrid(CameraModel):
         logits = self.heading_head.logits(u, v).float()
         heading = soft_heading(logits) if self.regresses_heading else heading_from_logits(logits)
         shift = heading_bin(heading if align_heading is None else align_heading, self.hparams.angles)
-        raw = self.pose_head(u, align(v, shift))
+        fine = (uav_code["fine"], align(sat_code["fine"], shift)) if self.fine_layer is not None else ()
+        raw = self.pose_head(u, align(v, shift), *fine)
         h = self.hparams
         out = {"heading_logits": logits, "heading": heading, "z": h.z_mean_m + h.z_scale_m * raw[:, 0], "rel_fr": h.xy_scale_m * raw[:, 2:4]}
         if h.tilt_bins:  # classified: raw[:, 1] is unused

@@ -114,10 +114,24 @@ class PolarTrunk(nn.Module):
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.layers(self.sampler(images))
 
-    def radial_size(self) -> int:
+    def forward_with(self, images: torch.Tensor, layer: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The output map and the map after layer ``layer`` (0-based; negative counts from the last)."""
+        stop = self.check_layer(layer) + 1
+        x = self.layers[:stop](self.sampler(images))
+        return self.layers[stop:](x), x
+
+    def check_layer(self, layer: int) -> int:
+        """``layer`` as a 0-based index into the trunk's layers; a ConfigError if it names none."""
+        n = len(self.layers)
+        if not -n <= layer < n:
+            raise ConfigError(f"model.fine_scale_layer={layer}: the trunk has {n} layers (model.widths); use 0..{n - 1} or a negative index")
+        return layer % n
+
+    def radial_size(self, layer: int = -1) -> int:
+        """The radial size of the map after layer ``layer`` (default: the output)."""
         r = self.sampler.radii
-        for layer in self.layers:
-            r = strided_radii(r, layer.conv.stride[1])
+        for layer_ in self.layers[: self.check_layer(layer) + 1]:
+            r = strided_radii(r, layer_.conv.stride[1])
         return r
 
 
@@ -297,17 +311,23 @@ class AlignedPoseHead(nn.Module):
     centred ``scale_offset`` bins off equal scales. With ``radii`` (the input
     maps' radial size) the MLP keeps each radial position of the convolved
     maps instead of their mean (``model.pose_keep_radius``: near the look point
-    and far from it, where a tilted view's scale differs). Output: (B, 4 + extra)
+    and far from it, where a tilted view's scale differs). With ``fine_shifts > 0``
+    the same correlation of an earlier trunk layer's maps, finer along the radius,
+    over ±``fine_shifts`` of its bins centred ``fine_offset`` off equal scales, joins
+    too (``model.fine_scale_layer``: a scale change of a fraction of the last
+    layer's 1.41× bins). Output: (B, 4 + extra)
     unit-scale (z, θ, r_forward, r_right), then ``extra`` logits (the tilt's
     bins, ``model.tilt_bins``).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0, radii: int | None = None):
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0, radii: int | None = None, fine_shifts: int = 0, fine_offset: int = 0):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
         if scale_shifts < 0:
             raise ConfigError(f"model.scale_shifts={scale_shifts}: must be >= 0 (0 = no radial correlation)")
+        if fine_shifts < 0:
+            raise ConfigError(f"model.fine_scale_shifts={fine_shifts}: must be >= 0 (0 = no fine radial correlation)")
         layers, c = [], in_channels
         for w in widths:
             layers.append(CircularConv(c, int(w), 3, 2))
@@ -321,15 +341,26 @@ class AlignedPoseHead(nn.Module):
         self.angle_pool, self.scale_shifts, self.scale_offset = angle_pool, scale_shifts, scale_offset
         n_scale = (angles // angle_pool) * (2 * scale_shifts + 1) if scale_shifts else 0
         self.scale_norm = nn.BatchNorm1d(n_scale) if n_scale else None
-        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
+        self.fine_shifts, self.fine_offset = fine_shifts, fine_offset
+        n_fine = (angles // angle_pool) * (2 * fine_shifts + 1) if fine_shifts else 0
+        self.fine_norm = nn.BatchNorm1d(n_fine) if n_fine else None
+        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale + n_fine, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
 
-    def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
+    def _pooled_correlation(self, u: torch.Tensor, v: torch.Tensor, shifts: int, offset: int, norm: nn.Module) -> torch.Tensor:
+        """Per angle pool: the two maps averaged over its angles, correlated along the radius, normalised: (B, A/pool·(2S+1))."""
+        pool = (self.angle_pool, 1)
+        return norm(radial_correlation(F.avg_pool2d(u, pool), F.avg_pool2d(v, pool), shifts, offset).flatten(1))
+
+    def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor, uav_fine: torch.Tensor | None = None, sat_fine: torch.Tensor | None = None) -> torch.Tensor:
+        """``uav_fine``, ``sat_fine`` (aligned): an earlier layer's maps, for the fine radial correlation (``fine_shifts > 0``)."""
         uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)
         x = self.convs(torch.cat([uav_map, sat_aligned], 1))
         x = x.permute(0, 1, 3, 2).flatten(1, 2) if self.keep_radius else x.mean(-1)  # (B, C·R'', A) or (B, C, A)
-        feats = F.avg_pool1d(x, self.angle_pool).flatten(1)
-        if self.scale_norm is not None:  # per angle pool: the two maps averaged over its angles, then correlated along the radius
-            pool = (self.angle_pool, 1)
-            corr = radial_correlation(F.avg_pool2d(uav_map, pool), F.avg_pool2d(sat_aligned, pool), self.scale_shifts, self.scale_offset)  # (B, A/pool, 2S+1)
-            feats = torch.cat([feats, self.scale_norm(corr.flatten(1)).to(feats.dtype)], 1)
-        return self.mlp(feats).float()
+        feats = [F.avg_pool1d(x, self.angle_pool).flatten(1)]
+        if self.scale_norm is not None:
+            feats.append(self._pooled_correlation(uav_map, sat_aligned, self.scale_shifts, self.scale_offset, self.scale_norm))
+        if self.fine_norm is not None:
+            if uav_fine is None or sat_fine is None:
+                raise ValueError("this pose head has a fine radial correlation (model.fine_scale_shifts > 0): pass the earlier layer's maps")
+            feats.append(self._pooled_correlation(uav_fine.expand(len(sat_fine), -1, -1, -1), sat_fine, self.fine_shifts, self.fine_offset, self.fine_norm))
+        return self.mlp(torch.cat([f.to(feats[0].dtype) for f in feats], 1)).float()
