@@ -38,7 +38,8 @@ bench-geoloc: $(STAMP)
 bench-vo: $(STAMP)
 	$(PY) benchmarks/bench_vo.py
 
-# docs/RESULTS.md from the runs under outputs/results/ (results-run makes them: ~4 h on 2 cores, resumable)
+# docs/RESULTS.md from the runs under outputs/results/, or their figures kept in docs/results/record/
+# (results-run makes them: about 3 h on 2 cores, resumable; `python -m xview.results run --only <step> ...` reruns some)
 results: $(STAMP)
 	$(PY) -m xview.results
 

@@ -98,3 +98,58 @@ def test_the_search_sweep_on_the_validation_flight_is_tabulated(tmp_path: Path):
     assert f"| {SEARCH_SWEEP[0][0]} | — | 6.76 m (5.33 / 4.16) | 2.47° / 1.03° | 4.5 m |" in text
     assert f"| {SEARCH_SWEEP[3][0]} | `fusion.components=[x,y]` | 7.39 m" in text
     assert SEARCH_SWEEP[1][0] not in text  # a row that did not run is not shown
+
+
+def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
+    """A finished step's summary goes to the committed record; RESULTS.md reads it where this machine has no outputs."""
+    import pytest
+
+    from xview.results import Runner, best_ckpt
+
+    out, record, doc = tmp_path / "outputs", tmp_path / "docs" / "results" / "record", tmp_path / "docs" / "RESULTS.md"
+    done = out / "evaluate_paper" / "metrics.json"
+    paper = {"camera": {"hybrid": {"model": "CameraHybrid", "val": _camera(73.1, 21.3, 93.0, 10.2), "test": _camera(73.7, 21.6, 91.6, 10.1)}}}
+    write_it = f"import json, pathlib; p = pathlib.Path({str(done)!r}); p.parent.mkdir(parents=True); p.write_text(json.dumps({paper!r}))"
+    Runner(out, record).step("evaluate_paper", ["-c", write_it], done)
+    assert json.loads((record / "evaluate_paper" / "metrics.json").read_text()) == paper
+    assert "evaluate_paper" in json.loads((record / "runs.json").read_text())
+
+    # A fresh clone: no outputs, only the record; the paper's row of the ablation comes from it.
+    fresh = tmp_path / "fresh_outputs"
+    text = write(fresh, doc)
+    assert "| camera hybrid | paper (`cpu_paper_camera_hybrid`) | CameraHybrid | 73.1 / 21.3 / 93.0 / 10.2 |" in text
+    assert "| evaluate_paper | `python -c" in text
+    # Outputs made here take precedence over the record.
+    (fresh / "evaluate_paper").mkdir(parents=True)
+    paper["camera"]["hybrid"]["val"] = _camera(70.0, 20.0, 90.0, 10.0)
+    (fresh / "evaluate_paper" / "metrics.json").write_text(json.dumps(paper))
+    assert "CameraHybrid | 70.0 / 20.0 / 90.0 / 10.0 |" in write(fresh, doc)
+
+    # A step that finished before a step whose outputs it reads is flagged.
+    runs = json.loads((record / "runs.json").read_text())
+    runs["train_paper_camera_hybrid"] = {**runs["evaluate_paper"], "finished": "2999-01-01 00:00:00"}
+    (record / "runs.json").write_text(json.dumps(runs))
+    assert "**(before train_paper_camera_hybrid, whose outputs it reads: rerun it)**" in write(fresh, doc)
+
+    # The record keeps figures, not weights: a step that needs a checkpoint says which step makes it.
+    (fresh / "train_camera_hybrid").mkdir()
+    (fresh / "train_camera_hybrid" / "metrics.json").write_text(json.dumps({"best_ckpt": str(fresh / "gone.ckpt")}))
+    with pytest.raises(SystemExit, match="--only train_camera_hybrid"):
+        best_ckpt(fresh / "train_camera_hybrid")
+    with pytest.raises(SystemExit, match="train_scene"):
+        best_ckpt(fresh / "train_scene")
+
+
+def test_results_md_is_not_rewritten_from_an_incomplete_record(tmp_path: Path):
+    """Every step of the pipeline must have a run, here or in the record, before RESULTS.md is rewritten (else --partial)."""
+    from xview.results import SEARCH_SWEEP, STEPS, missing_runs
+
+    out, record = tmp_path / "outputs", tmp_path / "record"
+    everything = [n for n in STEPS if n != "sweep_search_val"] + [f"sweep_search_val_{i:02d}" for i in range(len(SEARCH_SWEEP))]
+    assert missing_runs(out, record) == everything
+    record.mkdir()
+    (record / "runs.json").write_text(json.dumps({n: {} for n in everything if n != "evaluate"}))
+    assert missing_runs(out, record) == ["evaluate"]
+    out.mkdir()
+    (out / "runs.json").write_text(json.dumps({"evaluate": {}}))
+    assert missing_runs(out, record) == []

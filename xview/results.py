@@ -3,8 +3,15 @@
 ``python -m xview.results run`` runs every step the results come from, each
 the README's own command, and records its command, wall time and machine in
 ``outputs/results/runs.json``; a step whose output exists is skipped, so an
-interrupted run resumes. ``python -m xview.results`` (``write``) then builds
-docs/RESULTS.md from those outputs alone: Table I and the scene table
+interrupted run resumes. Each finished step's summary (runs.json, and the
+step's own metrics.json or table_ii.json: a few KB, no checkpoint, no image
+but the plots beside RESULTS.md) is also kept in the committed record,
+docs/results/record/, the same paths as under outputs/results/. A fresh clone
+has no outputs/, and the whole pipeline takes longer than one sitting on this
+machine; with the record, ``run --only <steps>`` reruns just the steps a
+change touches, and the others keep their recorded figures.
+``python -m xview.results`` (``write``) then builds
+docs/RESULTS.md from those outputs (the record where a step has none here): Table I and the scene table
 (``evaluate.py``: chance and classical rows, the paper's numbers), the
 ablation (the paper's recipe against the cpu_ recipe on the same data and
 budget), Table II (``simulate_flight.py``, with the oracle row), the plots,
@@ -37,6 +44,9 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "outputs" / "results"
 DOC = ROOT / "docs" / "RESULTS.md"
+RECORD = DOC.parent / "results" / "record"  # the committed summaries of the runs behind RESULTS.md (same paths as under OUT)
+#: The steps whose outputs each step reads: a step that finished before one of these is flagged in RESULTS.md's Runs table.
+CAMERA_STEPS = ("train_scene", "train_camera_hybrid", "train_camera_regression")
 ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
 #: ``geoloc.max_offset_m`` of the nearest-crops flight: the 50 m grid's half-diagonal (35.4 m), rounded up, so
 #: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
@@ -75,17 +85,18 @@ def machine() -> str:
 # run
 # ----------------------------------------------------------------------------
 class Runner:
-    """Runs the steps as subprocesses from the repository root; records each in runs.json."""
+    """Runs the steps as subprocesses from the repository root; records each in runs.json, here and in the record."""
 
-    def __init__(self, out: Path = OUT):
-        self.out = out
+    def __init__(self, out: Path = OUT, record: Path = RECORD):
+        self.out, self.record = out, record
         self.out.mkdir(parents=True, exist_ok=True)
         self.path = out / "runs.json"
-        self.runs: dict[str, Any] = json.loads(self.path.read_text()) if self.path.exists() else {}
+        self.runs: dict[str, Any] = {**_load(record / "runs.json", {}), **_load(self.path, {})}
 
     def step(self, name: str, args: list[str], done: Path) -> None:
         if done.exists() and name in self.runs:
             print(f"[results] {name}: done ({done.relative_to(ROOT)})", flush=True)
+            self.keep(done)
             return
         command = " ".join(["python", *args])
         print(f"\n[results] {name}\n$ {command}", flush=True)
@@ -94,13 +105,36 @@ class Runner:
         if status != 0:
             raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)")
         self.runs[name] = {"command": command, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.runs, indent=2) + "\n")
-        tmp.replace(self.path)
+        _write_json(self.path, self.runs)
+        self.keep(done)
+
+    def keep(self, done: Path) -> None:
+        """A finished step's summary (``done``, if it lies under the outputs) and runs.json, copied into the record."""
+        if done.is_relative_to(self.out) and done.exists():
+            target = self.record / done.relative_to(self.out)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            _write_json(target, json.loads(done.read_text()))
+        _write_json(self.record / "runs.json", {**_load(self.record / "runs.json", {}), **self.runs})
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    tmp.replace(path)
 
 
 def best_ckpt(run_dir: Path) -> str:
-    return json.loads((run_dir / "metrics.json").read_text())["best_ckpt"]
+    """The best checkpoint of a training step, which must be on this machine (the record keeps figures, not weights)."""
+    step = run_dir.name
+    metrics = _load(run_dir / "metrics.json")
+    ckpt = (metrics or {}).get("best_ckpt")
+    if not ckpt or not Path(ckpt).exists():
+        raise SystemExit(
+            f"[results] this step needs {step}'s checkpoint on this machine ({ckpt or run_dir / 'metrics.json'} is missing; "
+            f"docs/results/record keeps its figures, not its weights): run `python -m xview.results run --only {step} …` first"
+        )
+    return ckpt
 
 
 def run(dataset: str, only: set[str] | None) -> None:
@@ -144,6 +178,7 @@ def run(dataset: str, only: set[str] | None) -> None:
         "simulate_search_val": ("flight_search_val", ["correction=search", f"flight_name={VAL_FLIGHT}"]),
         "simulate_search": ("flight_search", ["correction=search"]),
     }
+    assert tuple(flights) == FLIGHT_STEPS
     wanted = [name for name in flights if want(name)]
     if wanted:
         from xview.flight_sim import floor_overrides, oracle_overrides
@@ -170,10 +205,15 @@ def run(dataset: str, only: set[str] | None) -> None:
 # write
 # ----------------------------------------------------------------------------
 def _plot(png: Path, copy: Path, alt: str) -> list[str]:
-    """A run's plot copied beside docs/RESULTS.md, as a Markdown image line (none if the run made no such plot)."""
-    if not png.exists():
+    """A run's plot copied beside docs/RESULTS.md, as a Markdown image line.
+
+    Where the run is not on this machine (its figures come from the record), the
+    copy committed with them stays; none if neither exists.
+    """
+    if png.exists():
+        shutil.copy(png, copy)
+    elif not copy.exists():
         return []
-    shutil.copy(png, copy)
     return [f"![{alt}](results/{copy.name})"]
 
 
@@ -192,17 +232,30 @@ def _variant_section(title: str, text: str, summary: dict[str, Any]) -> list[str
     return [f"### {title}", "", text, "", _demote(table_ii_markdown(summary)).split("\n", 1)[1], ""]
 
 
-def _load(path: Path) -> dict[str, Any] | None:
-    return json.loads(path.read_text()) if path.exists() else None
+def _load(path: Path, default: Any = None) -> Any:
+    return json.loads(path.read_text()) if path.exists() else default
 
 
-def write(out: Path = OUT, doc: Path = DOC) -> str:
-    """docs/RESULTS.md from the outputs under ``out``; missing steps are said to be missing."""
+class Source:
+    """The runs' summaries: under the outputs where a step ran here, else in the committed record."""
+
+    def __init__(self, out: Path, record: Path):
+        self.out, self.record = out, record
+
+    def __call__(self, rel: str) -> dict[str, Any] | None:
+        here = _load(self.out / rel)
+        return here if here is not None else _load(self.record / rel)
+
+
+def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
+    """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
     from xview.evaluation import scene_markdown, table_i_markdown
     from xview.flight_sim import ring_label, table_ii_markdown
 
-    runs = _load(out / "runs.json") or {}
-    ev, ev_paper, flight = _load(out / "evaluate" / "metrics.json"), _load(out / "evaluate_paper" / "metrics.json"), _load(out / "flight" / "table_ii.json")
+    record = doc.parent / "results" / "record" if record is None else record
+    src = Source(out, record)
+    runs = {**_load(record / "runs.json", {}), **_load(out / "runs.json", {})}
+    ev, ev_paper, flight = src("evaluate/metrics.json"), src("evaluate_paper/metrics.json"), src("flight/table_ii.json")
     lines = [
         "# Results",
         "",
@@ -229,7 +282,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         lines.append("")
     else:
         lines += ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
-    paper_vo = _load(out / "flight_paper_vo" / "table_ii.json")
+    paper_vo = src("flight_paper_vo/table_ii.json")
     if paper_vo:
         lines += _variant_section(
             "Table II with a VO that drifts",
@@ -240,7 +293,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
         )
         lines += _plot(out / "flight_paper_vo" / "trajectories.png", assets / "flight_paper_vo_trajectories.png", "flight trajectories, paper-like VO") + [""]
     for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
-        body = _load(out / name / "table_ii.json")
+        body = src(f"{name}/table_ii.json")
         if body:
             lines += _variant_section(
                 f"Table II, VO increments in the body frame (`fusion.increments=body`), {what}",
@@ -248,7 +301,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
                 "so that a corrected heading also corrects the direction of travel (the paper's filter moves along the VO's drifted frame).",
                 body,
             )
-    nearest = _load(out / "flight_nearest" / "table_ii.json")
+    nearest = src("flight_nearest/table_ii.json")
     if nearest:
         lines += _variant_section(
             f"Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
@@ -257,7 +310,7 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             "the hybrid's errors on the 25 m-jitter val set (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
             nearest,
         )
-    map_flight = _load(out / "flight_map" / "table_ii.json")
+    map_flight = src("flight_map/table_ii.json")
     if map_flight:
         lines += _variant_section(
             "Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
@@ -267,8 +320,8 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             "of the nearest-crops table above (`geoloc.min_variance`, from evaluate.py), so that the two differ only in their crops. The scene-only row is the paper's.",
             map_flight,
         )
-    search_val = _load(out / "flight_search_val" / "table_ii.json")
-    search = _load(out / "flight_search" / "table_ii.json")
+    search_val = src("flight_search_val/table_ii.json")
+    search = src("flight_search/table_ii.json")
     search_text = (
         "Beyond the paper (`correction=search`, conf/correction/search.yaml): the camera variants cut their crops from the map about the predicted look "
         f"point on {ring_label((search or search_val or {}).get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
@@ -284,16 +337,19 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
             search_text + " These settings were chosen on this flight; the Detroit table below only reports them.",
             search_val,
         )
-    lines += sweep_markdown(out / "sweep_search_val")
+    lines += sweep_markdown(src)
     if search:
         lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flight", search_text, search)
         for name in ("errors", "corrections"):
             lines += _plot(out / "flight_search" / f"{name}.png", assets / f"flight_search_{name}.png", f"flight {name}, look-point search")
         lines.append("")
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
-    lines += ["## Runs", "", "| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
+    lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one).", ""]
+    lines += ["| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
     for name, r in runs.items():
-        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']} |")
+        stale = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]
+        flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
+        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']}{flag} |")
     text = ("\n".join(lines) + "\n").replace(str(ROOT) + os.sep, "")  # paths relative to the repository
     tmp = doc.with_suffix(".tmp")
     tmp.write_text(text)
@@ -301,9 +357,26 @@ def write(out: Path = OUT, doc: Path = DOC) -> str:
     return text
 
 
-def sweep_markdown(folder: Path) -> list[str]:
-    """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`), from the runs under ``folder``; nothing where none ran."""
-    runs = [(label, extra, _load(folder / f"{i:02d}" / "table_ii.json")) for i, (label, extra) in enumerate(SEARCH_SWEEP)]
+def inputs_of(step: str) -> tuple[str, ...]:
+    """The training and evaluation steps whose outputs ``step`` reads (its checkpoints, evaluate.py's errors).
+
+    Datasets and flights are left out: a fresh machine regenerates them (the
+    generators are seeded) before any step can run.
+    """
+    if step == "train_scene":
+        return ("train_camera_hybrid",)  # it starts from the hybrid's trunks
+    if step == "evaluate":
+        return CAMERA_STEPS
+    if step == "evaluate_paper":
+        return tuple(s.replace("train_", "train_paper_") for s in CAMERA_STEPS)
+    if step.startswith(("simulate", "sweep_search_val")):
+        return ("evaluate", *CAMERA_STEPS)
+    return ()
+
+
+def sweep_markdown(src: "Source") -> list[str]:
+    """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`), from their summaries in ``src``; nothing where none ran."""
+    runs = [(label, extra, src(f"sweep_search_val/{i:02d}/table_ii.json")) for i, (label, extra) in enumerate(SEARCH_SWEEP)]
     runs = [(label, extra, summary) for label, extra, summary in runs if summary]
     if not runs:
         return []
@@ -436,16 +509,38 @@ def _demote(markdown: str) -> str:
     return markdown.replace("\n# ", "\n## ") if not markdown.startswith("# ") else "#" + markdown
 
 
+FLIGHT_STEPS = ("simulate", "simulate_paper_vo", "simulate_body", "simulate_paper_vo_body", "simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search")
+#: Every step of ``run``, in its order (``--only`` takes these names).
+STEPS = ("data", "data_jitter", "flight", "flight_val", *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHT_STEPS, "sweep_search_val")
+
+
+def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
+    """The steps that neither this machine's outputs nor the record have a run of (the sweep: each of its runs)."""
+    runs = {**_load(record / "runs.json", {}), **_load(out / "runs.json", {})}
+    names = [n for n in STEPS if n != "sweep_search_val"] + [f"sweep_search_val_{i:02d}" for i in range(len(SEARCH_SWEEP))]
+    return [n for n in names if n not in runs]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("action", nargs="?", default="write", choices=("write", "run"))
     ap.add_argument("--dataset", default="cpu")
-    ap.add_argument("--only", nargs="*", help="steps to run (default: all)")
+    ap.add_argument("--only", nargs="*", help=f"steps to run (default: all): {', '.join(STEPS)}")
+    ap.add_argument("--partial", action="store_true", help="write RESULTS.md even where some steps have no run, here or in the record (they are said to be missing)")
     args = ap.parse_args()
+    unknown = sorted(set(args.only or ()) - set(STEPS))
+    if unknown:
+        raise SystemExit(f"error: --only {' '.join(unknown)}: no such step; the steps are {', '.join(STEPS)}")
     if args.action == "run":
         run(args.dataset, set(args.only) if args.only else None)
+    missing = missing_runs()
+    if missing and not args.partial:
+        # A RESULTS.md written from an incomplete record would drop the tables it shows now.
+        print(f"[results] {DOC.relative_to(ROOT)} left as it was: no run of {', '.join(missing)} here or in docs/results/record; "
+              f"run them (`python -m xview.results run --only <step> …`) or pass --partial", file=sys.stderr)
+        raise SystemExit(0 if args.action == "run" else 2)
     write()
-    print(f"wrote {DOC.relative_to(ROOT)} from {OUT.relative_to(ROOT)}")
+    print(f"wrote {DOC.relative_to(ROOT)} from {OUT.relative_to(ROOT)} and docs/results/record")
 
 
 if __name__ == "__main__":
