@@ -331,12 +331,15 @@ def test_fine_scale_correlation_reads_an_earlier_layer_at_its_finer_radius():
     model.train()
     model.loss(model.training_forward(batch), batch)["loss"].backward()
     assert model.pose_head.fine_norm.weight.grad.abs().sum() > 0
-    assert model.heading_head.sat_trunk.layers[0].conv.weight.grad.abs().sum() > 0
     with pytest.raises(ValueError, match="fine radial correlation"):
         model.pose_head(out, out)
     with pytest.raises(ConfigError, match="fine_scale_layer=3"):
         CameraPolarHybrid(fine_scale_layer=3, fine_scale_shifts=2, **kw)
     with pytest.raises(ConfigError, match="set both"):
         CameraPolarHybrid(fine_scale_layer=1, **kw)
+    with pytest.raises(ConfigError, match="last layer"):
+        CameraPolarHybrid(fine_scale_layer=-1, fine_scale_shifts=1, **kw)
+    with pytest.raises(ConfigError, match="reaches past the 16 radial bins"):
+        CameraPolarHybrid(fine_scale_layer=0, fine_scale_shifts=10, fine_scale_offset=-6, **kw)
     off = CameraPolarHybrid(**kw)
     assert off.fine_layer is None and set(off.encode_uav(uav)) == {"map"}

@@ -142,14 +142,39 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
 
 def test_results_md_is_not_rewritten_from_an_incomplete_record(tmp_path: Path):
     """Every step of the pipeline must have a run, here or in the record, before RESULTS.md is rewritten (else --partial)."""
-    from xview.results import SEARCH_SWEEP, STEPS, missing_runs
+    from xview.results import SEARCH_SWEEP, STEPS, SUMMARIES, missing_runs
 
     out, record = tmp_path / "outputs", tmp_path / "record"
     everything = [n for n in STEPS if n != "sweep_search_val"] + [f"sweep_search_val_{i:02d}" for i in range(len(SEARCH_SWEEP))]
     assert missing_runs(out, record) == everything
     record.mkdir()
     (record / "runs.json").write_text(json.dumps({n: {} for n in everything if n != "evaluate"}))
+    for name, rel in SUMMARIES.items():
+        if name != "evaluate":
+            (record / rel).parent.mkdir(parents=True, exist_ok=True)
+            (record / rel).write_text("{}")
     assert missing_runs(out, record) == ["evaluate"]
-    out.mkdir()
+    (record / SUMMARIES["simulate"]).unlink()  # an entry without its summary is no run
+    assert missing_runs(out, record) == ["evaluate", "simulate"]
+    (record / SUMMARIES["simulate"]).write_text("{}")
+    (out / "evaluate").mkdir(parents=True)
     (out / "runs.json").write_text(json.dumps({"evaluate": {}}))
+    (out / "evaluate" / "metrics.json").write_text("{}")
     assert missing_runs(out, record) == []
+
+
+def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
+    """``run --only`` on a fresh machine: a step whose inputs no wanted step makes fails before anything runs, naming them."""
+    import pytest
+
+    from xview.results import preflight
+
+    out, data = tmp_path / "outputs", tmp_path / "data"
+    only = {"train_scene", "evaluate"}
+    with pytest.raises(SystemExit, match=r"add data data_jitter train_camera_hybrid train_camera_regression to --only \(nothing was run\)"):
+        preflight(lambda n: n in only, out, data, "cpu")
+    (data / "cpu").mkdir(parents=True)
+    (data / "cpu" / "manifest.json").write_text("{}")
+    with pytest.raises(SystemExit, match="evaluate needs data_jitter's outputs"):
+        preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"}, out, data, "cpu")
+    preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")

@@ -8,8 +8,10 @@ step's own metrics.json or table_ii.json: a few KB, no checkpoint, no image
 but the plots beside RESULTS.md) is also kept in the committed record,
 docs/results/record/, the same paths as under outputs/results/. A fresh clone
 has no outputs/, and the whole pipeline takes longer than one sitting on this
-machine; with the record, ``run --only <steps>`` reruns just the steps a
-change touches, and the others keep their recorded figures.
+machine; once the record holds every step, ``run --only <steps>`` reruns just
+the steps a change touches (after checking that their inputs are here or
+among those steps), and the others keep their recorded figures. RESULTS.md is
+not rewritten from an incomplete record (``--partial`` forces it).
 ``python -m xview.results`` (``write``) then builds
 docs/RESULTS.md from those outputs (the record where a step has none here): Table I and the scene table
 (``evaluate.py``: chance and classical rows, the paper's numbers), the
@@ -68,6 +70,24 @@ SEARCH_SWEEP = (
     ("the paper's filter on the same crops (camera position, all components)", ["fusion.position=camera", "fusion.components=null"]),
 )
 
+#: Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors, under
+#: the VO with and without its local bundle adjustment (a VO that drifts), the VO increments in the paper's
+#: world frame and in the body frame, the camera networks on their nearest crops only and on crops cut from
+#: the map, and the look-point search on the validation flight and on Detroit's (beyond the paper): step ->
+#: (folder under the outputs, overrides of simulate_flight.py).
+FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "simulate": ("flight", ()),
+    "simulate_paper_vo": ("flight_paper_vo", ("+vo.params.window=0",)),
+    "simulate_body": ("flight_body", ("fusion.increments=body",)),
+    "simulate_paper_vo_body": ("flight_paper_vo_body", ("+vo.params.window=0", "fusion.increments=body")),
+    "simulate_nearest": ("flight_nearest", (f"geoloc.max_offset_m={NEAREST_M:g}",)),
+    "simulate_map": ("flight_map", ("geoloc.crops=map",)),
+    "simulate_search_val": ("flight_search_val", ("correction=search", f"flight_name={VAL_FLIGHT}")),
+    "simulate_search": ("flight_search", ("correction=search",)),
+}
+#: Every step of ``run``, in its order (``--only`` takes these names).
+STEPS = ("data", "data_jitter", "flight", "flight_val", *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, "sweep_search_val")
+
 
 def machine() -> str:
     """The CPU model, core count and torch version, for every figure's context."""
@@ -85,18 +105,23 @@ def machine() -> str:
 # run
 # ----------------------------------------------------------------------------
 class Runner:
-    """Runs the steps as subprocesses from the repository root; records each in runs.json, here and in the record."""
+    """Runs the steps as subprocesses from the repository root; records each in runs.json, here and in the record.
+
+    ``runs`` holds the steps run on this machine only (outputs/results/runs.json);
+    the record (docs/results/record/runs.json) gets each one's entry once its
+    summary is there, unless it holds a later run of that step.
+    """
 
     def __init__(self, out: Path = OUT, record: Path = RECORD):
         self.out, self.record = out, record
         self.out.mkdir(parents=True, exist_ok=True)
         self.path = out / "runs.json"
-        self.runs: dict[str, Any] = {**_load(record / "runs.json", {}), **_load(self.path, {})}
+        self.runs: dict[str, Any] = _load(self.path, {})
 
     def step(self, name: str, args: list[str], done: Path) -> None:
         if done.exists() and name in self.runs:
-            print(f"[results] {name}: done ({done.relative_to(ROOT)})", flush=True)
-            self.keep(done)
+            print(f"[results] {name}: done ({done.relative_to(ROOT) if done.is_relative_to(ROOT) else done})", flush=True)
+            self.keep(name, done)
             return
         command = " ".join(["python", *args])
         print(f"\n[results] {name}\n$ {command}", flush=True)
@@ -104,17 +129,31 @@ class Runner:
         status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
         if status != 0:
             raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)")
-        self.runs[name] = {"command": command, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S")}
+        self.runs[name] = {"command": command, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
         _write_json(self.path, self.runs)
-        self.keep(done)
+        self.keep(name, done)
 
-    def keep(self, done: Path) -> None:
-        """A finished step's summary (``done``, if it lies under the outputs) and runs.json, copied into the record."""
-        if done.is_relative_to(self.out) and done.exists():
-            target = self.record / done.relative_to(self.out)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            _write_json(target, json.loads(done.read_text()))
-        _write_json(self.record / "runs.json", {**_load(self.record / "runs.json", {}), **self.runs})
+    def keep(self, name: str, done: Path) -> None:
+        """This machine's run of ``name``: its summary (``done``, where it lies under the outputs), then its entry, into the record."""
+        recorded = _load(self.record / "runs.json", {})
+        if name in recorded and recorded[name]["finished"] > self.runs[name]["finished"]:
+            print(f"[results] {name}: the record holds a later run ({recorded[name]['finished']}); it is left as it is", flush=True)
+            return
+        if done.is_relative_to(self.out):
+            _write_json(self.record / done.relative_to(self.out), _relative(json.loads(done.read_text())))
+        recorded[name] = _relative(self.runs[name])
+        _write_json(self.record / "runs.json", recorded)
+
+
+def _relative(data: Any) -> Any:
+    """``data`` with this clone's absolute paths made relative to the repository (the record is read by other clones)."""
+    if isinstance(data, str):
+        return data.replace(str(ROOT) + os.sep, "")
+    if isinstance(data, dict):
+        return {k: _relative(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_relative(v) for v in data]
+    return data
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -126,15 +165,55 @@ def _write_json(path: Path, data: Any) -> None:
 
 def best_ckpt(run_dir: Path) -> str:
     """The best checkpoint of a training step, which must be on this machine (the record keeps figures, not weights)."""
-    step = run_dir.name
-    metrics = _load(run_dir / "metrics.json")
-    ckpt = (metrics or {}).get("best_ckpt")
+    ckpt = (_load(run_dir / "metrics.json") or {}).get("best_ckpt")
     if not ckpt or not Path(ckpt).exists():
         raise SystemExit(
-            f"[results] this step needs {step}'s checkpoint on this machine ({ckpt or run_dir / 'metrics.json'} is missing; "
-            f"docs/results/record keeps its figures, not its weights): run `python -m xview.results run --only {step} …` first"
+            f"[results] {ckpt or run_dir / 'metrics.json'} is not on this machine (docs/results/record keeps {run_dir.name}'s figures, not its weights): "
+            f"run `python -m xview.results run --only {run_dir.name} …` first, or with the steps that need it"
         )
     return ckpt
+
+
+#: Each step's summary under the outputs (and in the record), where it has one: what RESULTS.md is written from.
+SUMMARIES: dict[str, str] = {
+    **{f"train_{k}{r}": f"train_{k}{r}/metrics.json" for r in ROLES for k in ("", "paper_")},
+    "evaluate": "evaluate/metrics.json",
+    "evaluate_paper": "evaluate_paper/metrics.json",
+    **{name: f"{folder}/table_ii.json" for name, (folder, _) in FLIGHTS.items()},
+    **{f"sweep_search_val_{i:02d}": f"sweep_search_val/{i:02d}/table_ii.json" for i in range(len(SEARCH_SWEEP))},
+}
+
+
+def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
+    """Before any step runs: every wanted step's inputs are on this machine, or made by a wanted step first."""
+    data = {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
+            "flight": data_root / dataset / "flights" / "paper" / "satmap.json", "flight_val": data_root / dataset / "flights" / VAL_FLIGHT / "satmap.json"}  # fmt: skip
+    problems = []
+    for step in STEPS:
+        if not want(step):
+            continue
+        needs = list(inputs_of(step))
+        if step.startswith("train_"):
+            needs.append("data")
+        elif step.startswith("evaluate"):
+            needs += ["data", "data_jitter"]
+        elif step.startswith(("simulate", "sweep_search_val")):
+            needs.append("flight_val" if step in ("simulate_search_val", "sweep_search_val") else "flight")
+        for need in needs:
+            if want(need):
+                continue
+            if need in data:
+                here = data[need].exists()
+            elif need.startswith("train_"):
+                ckpt = (_load(out / need / "metrics.json") or {}).get("best_ckpt")
+                here = bool(ckpt) and Path(ckpt).exists()
+            else:
+                here = (out / SUMMARIES[need]).exists()
+            if not here:
+                problems.append(f"{step} needs {need}'s outputs on this machine")
+    if problems:
+        missing = sorted({p.rsplit(" needs ", 1)[1].split("'", 1)[0] for p in problems}, key=STEPS.index)
+        raise SystemExit(f"error: {'; '.join(problems)}: add {' '.join(missing)} to --only (nothing was run)")
 
 
 def run(dataset: str, only: set[str] | None) -> None:
@@ -142,6 +221,7 @@ def run(dataset: str, only: set[str] | None) -> None:
     want = (lambda name: only is None or name in only)  # noqa: E731
     data = ROOT / "data" / dataset
     jitter = f"{dataset}_jitter25"
+    preflight(want, r.out, ROOT / "data", dataset)
     if want("data"):
         r.step("data", ["-m", "xview.sim.generate", f"dataset={dataset}"], data / "manifest.json")
     if want("data_jitter"):
@@ -165,20 +245,7 @@ def run(dataset: str, only: set[str] | None) -> None:
         r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / "evaluate" / "metrics.json")
     if want("evaluate_paper"):
         r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / "evaluate_paper" / "metrics.json")
-    # Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors, under
-    # the VO with and without its local bundle adjustment (a VO that drifts), the VO increments in the paper's
-    # world frame and in the body frame, and the camera networks on their nearest crops only (beyond the paper).
-    flights = {
-        "simulate": ("flight", []),
-        "simulate_paper_vo": ("flight_paper_vo", ["+vo.params.window=0"]),
-        "simulate_body": ("flight_body", ["fusion.increments=body"]),
-        "simulate_paper_vo_body": ("flight_paper_vo_body", ["+vo.params.window=0", "fusion.increments=body"]),
-        "simulate_nearest": ("flight_nearest", [f"geoloc.max_offset_m={NEAREST_M:g}"]),
-        "simulate_map": ("flight_map", ["geoloc.crops=map"]),
-        "simulate_search_val": ("flight_search_val", ["correction=search", f"flight_name={VAL_FLIGHT}"]),
-        "simulate_search": ("flight_search", ["correction=search"]),
-    }
-    assert tuple(flights) == FLIGHT_STEPS
+    flights = {name: (folder, list(extra)) for name, (folder, extra) in FLIGHTS.items()}
     wanted = [name for name in flights if want(name)]
     if wanted:
         from xview.flight_sim import floor_overrides, oracle_overrides
@@ -212,7 +279,7 @@ def _plot(png: Path, copy: Path, alt: str) -> list[str]:
     """
     if png.exists():
         shutil.copy(png, copy)
-    elif not copy.exists():
+    elif png.parent.exists() or not copy.exists():  # the run here made no such plot, or there is none to keep
         return []
     return [f"![{alt}](results/{copy.name})"]
 
@@ -345,7 +412,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         lines.append("")
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
     lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one).", ""]
-    lines += ["| step | command | wall time | machine | finished |", "|---|---|---|---|---|"]
+    lines += ["| step | command | wall time | machine | finished (UTC) |", "|---|---|---|---|---|"]
     for name, r in runs.items():
         stale = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]
         flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
@@ -509,16 +576,16 @@ def _demote(markdown: str) -> str:
     return markdown.replace("\n# ", "\n## ") if not markdown.startswith("# ") else "#" + markdown
 
 
-FLIGHT_STEPS = ("simulate", "simulate_paper_vo", "simulate_body", "simulate_paper_vo_body", "simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search")
-#: Every step of ``run``, in its order (``--only`` takes these names).
-STEPS = ("data", "data_jitter", "flight", "flight_val", *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHT_STEPS, "sweep_search_val")
 
 
 def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
-    """The steps that neither this machine's outputs nor the record have a run of (the sweep: each of its runs)."""
-    runs = {**_load(record / "runs.json", {}), **_load(out / "runs.json", {})}
+    """The steps of which neither this machine's outputs nor the record have a run with its summary (the sweep: each of its runs)."""
     names = [n for n in STEPS if n != "sweep_search_val"] + [f"sweep_search_val_{i:02d}" for i in range(len(SEARCH_SWEEP))]
-    return [n for n in names if n not in runs]
+
+    def has(where: Path, name: str) -> bool:
+        return name in _load(where / "runs.json", {}) and (name not in SUMMARIES or (where / SUMMARIES[name]).exists())
+
+    return [n for n in names if not (has(out, n) or has(record, n))]
 
 
 def main() -> None:
@@ -543,5 +610,16 @@ def main() -> None:
     print(f"wrote {DOC.relative_to(ROOT)} from {OUT.relative_to(ROOT)} and docs/results/record")
 
 
+def cli() -> None:
+    """``main`` with the entry points' convention: a message on stderr, exit status 2."""
+    try:
+        main()
+    except SystemExit as e:
+        if isinstance(e.code, str):
+            print(e.code, file=sys.stderr)
+            raise SystemExit(2) from None
+        raise
+
+
 if __name__ == "__main__":
-    main()
+    cli()

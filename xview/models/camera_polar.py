@@ -133,6 +133,12 @@ class CameraPolarHybrid(CameraModel):
         if (fine_scale_layer is None) != (fine_scale_shifts == 0):
             raise ConfigError(f"model.fine_scale_layer={fine_scale_layer} with model.fine_scale_shifts={fine_scale_shifts}: set both (a trunk layer and shifts > 0) or neither")
         self.fine_layer = None if fine_scale_layer is None else trunk.check_layer(fine_scale_layer)
+        if self.fine_layer is not None:
+            if self.fine_layer == len(trunk.layers) - 1:
+                raise ConfigError(f"model.fine_scale_layer={fine_scale_layer} is the trunk's last layer, whose maps model.scale_shifts correlates already; use an earlier one (0..{len(trunk.layers) - 2})")
+            r = trunk.radial_size(self.fine_layer)
+            if fine_scale_shifts + abs(fine_scale_offset) >= r:
+                raise ConfigError(f"model.fine_scale_shifts={fine_scale_shifts} with model.fine_scale_offset={fine_scale_offset}: the window reaches past the {r} radial bins of layer {self.fine_layer}'s maps; keep shifts + |offset| < {r}")
         self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset)
         self._init_metrics()
 

@@ -127,10 +127,10 @@ class PolarTrunk(nn.Module):
             raise ConfigError(f"model.fine_scale_layer={layer}: the trunk has {n} layers (model.widths); use 0..{n - 1} or a negative index")
         return layer % n
 
-    def radial_size(self, layer: int = -1) -> int:
-        """The radial size of the map after layer ``layer`` (default: the output)."""
+    def radial_size(self, layer: int | None = None) -> int:
+        """The radial size of the map after layer ``layer`` (0-based; default: the output)."""
         r = self.sampler.radii
-        for layer_ in self.layers[: self.check_layer(layer) + 1]:
+        for layer_ in self.layers if layer is None else self.layers[: self.check_layer(layer) + 1]:
             r = strided_radii(r, layer_.conv.stride[1])
         return r
 
