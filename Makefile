@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-all bench bench-generate bench-train bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
+.PHONY: install test test-all bench bench-generate bench-train bench-precision bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -24,13 +24,16 @@ test-all: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m xview.demo
 
-bench: bench-generate bench-train bench-geoloc bench-vo
+bench: bench-generate bench-train bench-precision bench-geoloc bench-vo
 
 bench-generate: $(STAMP)
 	$(PY) benchmarks/bench_generate.py
 
 bench-train: $(STAMP)
 	$(PY) benchmarks/bench_train.py
+
+bench-precision: $(STAMP)
+	$(PY) benchmarks/bench_precision.py
 
 bench-geoloc: $(STAMP)
 	$(PY) benchmarks/bench_geoloc.py

@@ -21,6 +21,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from xview.models.scene import SceneModel
+from xview.precision import cpu_has_bf16, effective_precision, on_cpu
 from xview.train_loop import build, model_class, resolve_monitor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +65,9 @@ def main() -> None:
         cfg = compose("train", overrides=[f"experiment={args.experiment}", f"dataset={args.dataset}", f"paths.root_dir={ROOT}", f"paths.output_dir={ROOT / 'outputs' / 'bench_train'}", "data.num_workers=2"])
     resolve_monitor(cfg)
     total = args.steps + args.warmup
+    asked = str(cfg.trainer.precision)
     with open_dict(cfg):
+        cfg.trainer.precision = effective_precision(asked, on_cpu(cfg.trainer.get("accelerator")), bool(cfg.get("bf16_fallback", True)))  # what train.py runs here
         cfg.trainer.max_steps = total
         cfg.trainer.max_epochs = -1
         cfg.trainer.max_time = None
@@ -120,6 +123,7 @@ def main() -> None:
     print(f"ratio Lightning / bare:    {lightning_rate / bare_rate:7.3f}  (target >= 0.9)")
     print(f"training FLOPs: {gflop_per_pair:.2f} GFLOP per pair -> {gflop_per_pair * bare_rate:.1f} GFLOP/s achieved")
     print(f"matmul peak: {peak32:.1f} GFLOP/s float32, {peak16:.1f} GFLOP/s bf16 -> {100 * gflop_per_pair * bare_rate / peak:.0f} % of the {'bf16' if bf16 else 'float32'} peak")
+    print(f"bf16 instructions (AMX, AVX512-BF16): {'yes' if cpu_has_bf16() else 'no'}; the recipe asks {asked}, train.py runs {cfg.trainer.precision} (bf16_fallback)")
 
 
 if __name__ == "__main__":

@@ -18,4 +18,5 @@ classical: true            # the classical rows: SIFT + RANSAC homography (about
 progress: true
 batch_size: 32
 precision: null            # null: the checkpoint's training precision (bf16-mixed -> bf16 autocast); or 32-true
+bf16_fallback: true        # bf16 on a CPU without bf16 instructions runs as 32-true (as train.py does; xview/precision.py)
 num_workers: 2

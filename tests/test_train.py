@@ -78,6 +78,24 @@ def test_fast_dev_run_each_model(model, data_dir, tmp_path):
     assert json.loads((tmp_path / "metrics.json").read_text())["metric"] == result["metric"]
 
 
+def test_bf16_on_a_cpu_without_bf16_instructions_runs_as_float32(data_dir, tmp_path, monkeypatch):
+    """``bf16_fallback``: emulated bf16 is ~9x slower than float32, so such a CPU runs 32-true, and says so in run_config.yaml."""
+    import xview.precision as P
+
+    assert P.effective_precision("bf16-mixed", cpu=True, has_bf16=False) == "32-true"
+    assert P.effective_precision("bf16-mixed", cpu=True, has_bf16=True) == "bf16-mixed"
+    assert P.effective_precision("bf16-mixed", cpu=True, fallback=False, has_bf16=False) == "bf16-mixed"
+    assert P.effective_precision("bf16-mixed", cpu=False, has_bf16=False) == "bf16-mixed"  # a GPU's bf16 is its own matter
+    assert P.effective_precision("32-true", cpu=True, has_bf16=False) == "32-true"
+    monkeypatch.setattr(P, "cpu_has_bf16", lambda: False)
+    result = train(train_cfg(data_dir, tmp_path, "model=camera_polar_hybrid", "trainer.precision=bf16-mixed", "debug=fdr"))
+    assert np.isfinite(result["metrics"]["train/loss"])
+    assert "precision: 32-true" in (tmp_path / "run_config.yaml").read_text()
+    kept = tmp_path / "kept"
+    train(train_cfg(data_dir, kept, "model=camera_polar_hybrid", "trainer.precision=bf16-mixed", "bf16_fallback=false", "debug=fdr"))
+    assert "precision: bf16-mixed" in (kept / "run_config.yaml").read_text()
+
+
 def test_fine_scale_correlation_through_hydra(data_dir, tmp_path):
     """``model.fine_scale_layer`` and its shifts are config keys of the polar camera networks: one fast_dev_run."""
     result = train(train_cfg(data_dir, tmp_path, "model=camera_polar_hybrid", "model.log_radius=true", "model.fine_scale_layer=1", "model.fine_scale_shifts=4", "model.fine_scale_offset=-4", "debug=fdr"))

@@ -28,6 +28,7 @@ from xview.models.camera import CameraModel
 from xview.models.metrics import ERROR_NAMES, METRIC_NAMES
 from xview.models.scene import SceneModel
 from xview.models.slots import SLOT_CLASSES
+from xview.precision import effective_precision
 
 log = logging.getLogger(__name__)
 
@@ -214,6 +215,8 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     for slot, path in given.items():
         model = models[slot]
         precision = str(cfg.get("precision") or torch.load(path, map_location="cpu", weights_only=False).get("xview_precision", "32-true"))
+        precision = effective_precision(precision, cpu=True, fallback=bool(cfg.get("bf16_fallback", True)))
+        results.setdefault("precision", {})[slot.removesuffix("_ckpt")] = precision
         autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision.startswith("bf16"))
         for key, (data_dir, split) in sets.items():
             if slot == "scene_ckpt" and key == "val_jitter":

@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from xview.errors import ConfigError, DataNotFoundError, UserError, run_task
 from xview.io import atomic_write_bytes
+from xview.precision import effective_precision, on_cpu
 from xview.sim.generate import config_diff
 
 log = logging.getLogger(__name__)
@@ -114,6 +115,10 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     ckpt_path = resolve_ckpt(cfg)
     if cfg.get("seed") is not None:
         L.seed_everything(cfg.seed, workers=True)
+    precision = effective_precision(cfg.trainer.get("precision", "32-true"), on_cpu(cfg.trainer.get("accelerator")), bool(cfg.get("bf16_fallback", True)))
+    if precision != str(cfg.trainer.get("precision", "32-true")):
+        with open_dict(cfg):
+            cfg.trainer.precision = precision  # run_config.yaml and the checkpoints say what really ran
     out = Path(cfg.paths.output_dir)
     out.mkdir(parents=True, exist_ok=True)
     if not (out / RUN_CONFIG).exists():
