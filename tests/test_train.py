@@ -325,7 +325,7 @@ def test_overfitting_a_handful_of_pairs(data_dir):
     dm = PairDataModule(str(data_dir / "tiny"), image_size=64, batch_size=8, num_workers=0, rotations="none")
     dm.setup()
     batch = next(iter(dm.train_dataloader()))
-    model = CameraHybrid(partial(torch.optim.AdamW, lr=3e-4), image_size=64, freeze_trunk_epochs=0, dropout=0.0, num_cells=16)
+    model = CameraHybrid(partial(torch.optim.AdamW, lr=3e-4), image_size=64, freeze_trunk_epochs=0, dropout=0.0, num_cells=16, hidden=(256,))  # narrower heads: the same check, a quarter of the weights to update
     opt = model.configure_optimizers()
     with torch.no_grad():
         start = pair_errors(*_pose_and_truth(model, batch))
