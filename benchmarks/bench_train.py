@@ -21,7 +21,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from xview.models.scene import SceneModel
-from xview.precision import cpu_has_bf16, effective_precision, on_cpu
+from xview.precision import cpu_has_bf16, trainer_precision
 from xview.train_loop import build, model_class, resolve_monitor
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,7 +67,7 @@ def main() -> None:
     total = args.steps + args.warmup
     asked = str(cfg.trainer.precision)
     with open_dict(cfg):
-        cfg.trainer.precision = effective_precision(asked, on_cpu(cfg.trainer.get("accelerator")), bool(cfg.get("bf16_fallback", True)))  # what train.py runs here
+        cfg.trainer.precision = trainer_precision(cfg)  # what train.py runs here
         cfg.trainer.max_steps = total
         cfg.trainer.max_epochs = -1
         cfg.trainer.max_time = None

@@ -49,3 +49,8 @@ def effective_precision(precision: str, cpu: bool, fallback: bool = True, has_bf
         precision,
     )
     return "32-true"
+
+
+def trainer_precision(cfg) -> str:
+    """The precision a train.py config really runs here: ``trainer.precision`` after ``bf16_fallback``."""
+    return effective_precision(cfg.trainer.get("precision", "32-true"), on_cpu(cfg.trainer.get("accelerator")), bool(cfg.get("bf16_fallback", True)))

@@ -47,7 +47,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "outputs" / "results"
 DOC = ROOT / "docs" / "RESULTS.md"
 RECORD = DOC.parent / "results" / "record"  # the committed summaries of the runs behind RESULTS.md (same paths as under OUT)
-#: The steps whose outputs each step reads: a step that finished before one of these is flagged in RESULTS.md's Runs table.
+#: The cpu_ training steps, whose checkpoints evaluate and the flights read (:func:`inputs_of`).
 CAMERA_STEPS = ("train_scene", "train_camera_hybrid", "train_camera_regression")
 ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
 #: ``geoloc.max_offset_m`` of the nearest-crops flight: the 50 m grid's half-diagonal (35.4 m), rounded up, so
@@ -165,10 +165,10 @@ def _write_json(path: Path, data: Any) -> None:
 
 def best_ckpt(run_dir: Path) -> str:
     """The best checkpoint of a training step, which must be on this machine (the record keeps figures, not weights)."""
-    ckpt = (_load(run_dir / "metrics.json") or {}).get("best_ckpt")
-    if not ckpt or not Path(ckpt).exists():
+    ckpt = _ckpt_here(run_dir)
+    if ckpt is None:
         raise SystemExit(
-            f"[results] {ckpt or run_dir / 'metrics.json'} is not on this machine (docs/results/record keeps {run_dir.name}'s figures, not its weights): "
+            f"[results] {(_load(run_dir / 'metrics.json') or {}).get('best_ckpt') or run_dir / 'metrics.json'} is not on this machine (docs/results/record keeps {run_dir.name}'s figures, not its weights): "
             f"run `python -m xview.results run --only {run_dir.name} …` first, or with the steps that need it"
         )
     return ckpt
@@ -184,11 +184,22 @@ SUMMARIES: dict[str, str] = {
 }
 
 
+def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
+    """The file that marks each data step done (a dataset's manifest, a flight's map)."""
+    return {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
+            "flight": data_root / dataset / "flights" / "paper" / "satmap.json", "flight_val": data_root / dataset / "flights" / VAL_FLIGHT / "satmap.json"}  # fmt: skip
+
+
+def _ckpt_here(run_dir: Path) -> str | None:
+    """A training step's best checkpoint, if it is on this machine."""
+    ckpt = (_load(run_dir / "metrics.json") or {}).get("best_ckpt")
+    return ckpt if ckpt and Path(ckpt).exists() else None
+
+
 def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
     """Before any step runs: every wanted step's inputs are on this machine, or made by a wanted step first."""
-    data = {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
-            "flight": data_root / dataset / "flights" / "paper" / "satmap.json", "flight_val": data_root / dataset / "flights" / VAL_FLIGHT / "satmap.json"}  # fmt: skip
-    problems = []
+    data = data_done(data_root, dataset)
+    problems: list[tuple[str, str]] = []
     for step in STEPS:
         if not want(step):
             continue
@@ -205,31 +216,31 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
             if need in data:
                 here = data[need].exists()
             elif need.startswith("train_"):
-                ckpt = (_load(out / need / "metrics.json") or {}).get("best_ckpt")
-                here = bool(ckpt) and Path(ckpt).exists()
+                here = _ckpt_here(out / need) is not None
             else:
                 here = (out / SUMMARIES[need]).exists()
             if not here:
-                problems.append(f"{step} needs {need}'s outputs on this machine")
+                problems.append((step, need))
     if problems:
-        missing = sorted({p.rsplit(" needs ", 1)[1].split("'", 1)[0] for p in problems}, key=STEPS.index)
-        raise SystemExit(f"error: {'; '.join(problems)}: add {' '.join(missing)} to --only (nothing was run)")
+        missing = sorted({need for _, need in problems}, key=STEPS.index)
+        said = "; ".join(f"{step} needs {need}'s outputs on this machine" for step, need in problems)
+        raise SystemExit(f"error: {said}: add {' '.join(missing)} to --only (nothing was run)")
 
 
 def run(dataset: str, only: set[str] | None) -> None:
     r = Runner()
     want = (lambda name: only is None or name in only)  # noqa: E731
-    data = ROOT / "data" / dataset
     jitter = f"{dataset}_jitter25"
     preflight(want, r.out, ROOT / "data", dataset)
+    done = data_done(ROOT / "data", dataset)
     if want("data"):
-        r.step("data", ["-m", "xview.sim.generate", f"dataset={dataset}"], data / "manifest.json")
+        r.step("data", ["-m", "xview.sim.generate", f"dataset={dataset}"], done["data"])
     if want("data_jitter"):
-        r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], ROOT / "data" / jitter / "manifest.json")
+        r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], done["data_jitter"])
     if want("flight"):
-        r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], data / "flights" / "paper" / "satmap.json")
+        r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], done["flight"])
     if want("flight_val"):  # the same flight plan over a seen city: where the beyond-the-paper correction settings were chosen
-        r.step("flight_val", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL_CITY}", f"flight.name={VAL_FLIGHT}"], data / "flights" / VAL_FLIGHT / "satmap.json")
+        r.step("flight_val", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL_CITY}", f"flight.name={VAL_FLIGHT}"], done["flight_val"])
     for role in ROLES:
         for kind, experiment in (("", f"{dataset}_{role}"), ("paper_", f"{dataset}_paper_{role}")):
             name = f"train_{kind}{role}"
@@ -239,12 +250,12 @@ def run(dataset: str, only: set[str] | None) -> None:
             extra = []
             if role == "scene" and not kind:  # the scene network starts from the hybrid's polar trunks
                 extra = [f"model.pretrained={best_ckpt(r.out / 'train_camera_hybrid')}"]
-            r.step(name, ["train.py", f"experiment={experiment}", *extra, f"hydra.run.dir={run_dir}"], run_dir / "metrics.json")
+            r.step(name, ["train.py", f"experiment={experiment}", *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
     slots = lambda kind: [f"scene_ckpt={best_ckpt(r.out / f'train_{kind}scene')}", f"hybrid_ckpt={best_ckpt(r.out / f'train_{kind}camera_hybrid')}", f"regression_ckpt={best_ckpt(r.out / f'train_{kind}camera_regression')}"]  # noqa: E731
     if want("evaluate"):
-        r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / "evaluate" / "metrics.json")
+        r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / SUMMARIES["evaluate"])
     if want("evaluate_paper"):
-        r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / "evaluate_paper" / "metrics.json")
+        r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / SUMMARIES["evaluate_paper"])
     flights = {name: (folder, list(extra)) for name, (folder, extra) in FLIGHTS.items()}
     wanted = [name for name in flights if want(name)]
     if wanted:
@@ -257,7 +268,7 @@ def run(dataset: str, only: set[str] | None) -> None:
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
-            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *extra, f"hydra.run.dir={run_dir}"], run_dir / "table_ii.json")
+            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
     if want("sweep_search_val"):
         from xview.flight_sim import floor_overrides
 
@@ -265,7 +276,7 @@ def run(dataset: str, only: set[str] | None) -> None:
         for i, (_, extra) in enumerate(SEARCH_SWEEP):
             run_dir = r.out / "sweep_search_val" / f"{i:02d}"
             args = ["simulate_flight.py", f"dataset={dataset}", f"flight_name={VAL_FLIGHT}", "variants=[vo,vo_hybrid]", *slots(""), "correction=search", *floors, *extra, f"hydra.run.dir={run_dir}"]
-            r.step(f"sweep_search_val_{i:02d}", args, run_dir / "table_ii.json")
+            r.step(f"sweep_search_val_{i:02d}", args, r.out / SUMMARIES[f"sweep_search_val_{i:02d}"])
 
 
 # ----------------------------------------------------------------------------

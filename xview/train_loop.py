@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from xview.errors import ConfigError, DataNotFoundError, UserError, run_task
 from xview.io import atomic_write_bytes
-from xview.precision import effective_precision, on_cpu
+from xview.precision import trainer_precision
 from xview.sim.generate import config_diff
 
 log = logging.getLogger(__name__)
@@ -115,7 +115,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     ckpt_path = resolve_ckpt(cfg)
     if cfg.get("seed") is not None:
         L.seed_everything(cfg.seed, workers=True)
-    precision = effective_precision(cfg.trainer.get("precision", "32-true"), on_cpu(cfg.trainer.get("accelerator")), bool(cfg.get("bf16_fallback", True)))
+    precision = trainer_precision(cfg)
     if precision != str(cfg.trainer.get("precision", "32-true")):
         with open_dict(cfg):
             cfg.trainer.precision = precision  # run_config.yaml and the checkpoints say what really ran
