@@ -142,7 +142,8 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
     # One more epoch: exactly one more step, and the epoch count continues.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=2", "ckpt_path=last"))
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
-    assert ckpt["global_step"] == 2 and ckpt["loops"]["fit_loop"]["epoch_progress"]["total"]["completed"] == 2
+    # last.ckpt is written at the end of the epoch (callbacks.last_checkpoint), when Lightning counts it processed
+    assert ckpt["global_step"] == 2 and ckpt["loops"]["fit_loop"]["epoch_progress"]["total"]["processed"] == 2
     with pytest.raises(ValueError, match=r"model\.alpha: 30\.0 -> 10"):
         train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=3", "ckpt_path=last", "model.alpha=10"))
 

@@ -29,7 +29,7 @@ RUNTIME_KEYS = (
     "data.num_workers", "data.pin_memory", "data.generate",
     "trainer.max_epochs", "trainer.min_epochs", "trainer.accelerator", "trainer.devices", "trainer.num_nodes",
     "trainer.strategy", "trainer.log_every_n_steps", "trainer.default_root_dir", "trainer.enable_progress_bar",
-    "callbacks.progress_bar", "callbacks.early_stopping", "logger",
+    "callbacks.progress_bar", "callbacks.early_stopping", "callbacks.last_checkpoint", "logger",
 )  # fmt: skip
 RUN_CONFIG = "run_config.yaml"
 
@@ -134,7 +134,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     if cfg.get("train", True):
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
-    best = next((c.best_model_path for c in callbacks if isinstance(c, L.pytorch.callbacks.ModelCheckpoint)), "") or None
+    best = next((c.best_model_path for c in callbacks if isinstance(c, L.pytorch.callbacks.ModelCheckpoint) and c.monitor is not None), "") or None
     if cfg.get("test", True):
         use = best if best and not trainer.fast_dev_run else None
         if use is None and not trainer.fast_dev_run:

@@ -4,9 +4,16 @@ model_checkpoint:
   filename: epoch_{epoch:03d}
   monitor: ${optimized_metric}
   mode: ${optimized_mode}
-  save_last: true
+  save_last: false          # Lightning's save_last copies only the epochs that improve: last.ckpt is last_checkpoint's
   save_top_k: 1
   auto_insert_metric_name: false
+last_checkpoint:           # checkpoints/last.ckpt after every epoch: what ckpt_path=last resumes
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: last
+  monitor: null
+  save_top_k: 1
+  enable_version_counter: false
 early_stopping:
   _target_: lightning.pytorch.callbacks.EarlyStopping
   monitor: ${optimized_metric}
@@ -18,3 +25,6 @@ lr_monitor:
 progress_bar:
   _target_: lightning.pytorch.callbacks.TQDMProgressBar
   refresh_rate: 10
+epoch_budget:              # with trainer.max_time: end the fit, and its cosine decay (xview.budget.CosineLR), after the last epoch that fits
+  _target_: xview.budget.EpochBudget
+  margin: 1.05             # an epoch is planned as margin x the mean wall time of the epochs so far (validation included)

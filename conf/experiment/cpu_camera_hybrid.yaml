@@ -36,4 +36,4 @@ model:
 trainer:
   precision: bf16-mixed
   max_epochs: 24             # the cosine schedule's length (~66 s an epoch here), so that it ends within max_time
-  max_time: "00:00:29:00"    # a safety stop on a slower machine
+  max_time: "00:00:29:00"    # on a slower machine callbacks.epoch_budget ends the fit, and the decay, after the epochs that fit in it
