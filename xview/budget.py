@@ -112,7 +112,7 @@ class EpochBudget(L.Callback):
     is an epoch that ``max_time`` (or early stopping) already stopped.
     """
 
-    def __init__(self, margin: float = 1.0):
+    def __init__(self, margin: float = 1.05):
         if not margin > 0:
             raise ConfigError(f"callbacks.epoch_budget.margin={margin}: must be > 0 (an epoch is planned as margin × the mean wall time of the epochs so far)")
         self.margin = float(margin)
@@ -122,7 +122,7 @@ class EpochBudget(L.Callback):
 
     @staticmethod
     def _timer(trainer: L.Trainer) -> Timer | None:
-        return next((c for c in trainer.callbacks if isinstance(c, Timer) and c._duration is not None), None)
+        return next((c for c in trainer.callbacks if isinstance(c, Timer) and c.time_remaining() is not None), None)
 
     @staticmethod
     def _horizons(trainer: L.Trainer) -> list:
