@@ -132,6 +132,12 @@ PAPER_TABLE_I = {
     ("regression", "test"): (68.06, 17.32, 70.70, 70.64, 7.94),
     ("hybrid", "test"): (33.86, 16.05, 37.55, 31.68, 6.28),
 }
+#: Issue 7's bars for the cpu_ hybrid (mean errors, m and °), per evaluation set.
+TABLE_I_TARGETS = {
+    "val": {"heading_deg": 10, "horizontal_m": 20, "tilt_deg": 4, "vertical_m": 12},
+    "test": {"heading_deg": 12, "horizontal_m": 25, "tilt_deg": 4, "vertical_m": 12},
+    "val_jitter": {"heading_deg": 15, "horizontal_m": 30},
+}
 
 
 def _row(name: str, m: Mapping[str, float], note: str = "") -> str:

@@ -524,12 +524,13 @@ def table_ii_targets(flight: dict | None, label: str) -> list[tuple[str, str, bo
 
 def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None, search: dict | None = None) -> str:
     """Every target of the issue, with the measured number and whether it is met."""
+    from xview.evaluation import TABLE_I_TARGETS
+
     rows: list[tuple[str, str, bool | None]] = []
     cam = (ev or {}).get("camera", {})
     hyb, reg = cam.get("hybrid", {}), cam.get("regression", {})
     chance = (ev or {}).get("reference", {}).get("chance", {})
-    limits = {"val": {"heading_deg": 10, "horizontal_m": 20, "tilt_deg": 4, "vertical_m": 12}, "test": {"heading_deg": 12, "horizontal_m": 25, "tilt_deg": 4, "vertical_m": 12}, "val_jitter": {"heading_deg": 15, "horizontal_m": 30}}
-    for split, lim in limits.items():
+    for split, lim in TABLE_I_TARGETS.items():
         for key, limit in lim.items():
             m = hyb.get(split)
             v = None if m is None else m[f"{key}_mean"]

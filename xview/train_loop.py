@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import logging
+import shlex
+import time
 from pathlib import Path
 from typing import Any
 
@@ -109,6 +111,15 @@ def _node_key(node: DictConfig) -> str:
     return key or "config"
 
 
+def train_command() -> str | None:
+    """``python train.py <this job's overrides>`` under Hydra (a sweep's job: its own values), else None."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return None
+    return " ".join(["python train.py", *(shlex.quote(o) for o in HydraConfig.get().overrides.task)])
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Fit and test one run; returns the metrics and the best checkpoint path."""
     resolve_monitor(cfg)
@@ -131,8 +142,11 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     loggers = [build(c) for c in (cfg.get("logger") or {}).values() if c is not None and "_target_" in c]
     trainer: L.Trainer = build(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
+    fit_wall_s = None
     if cfg.get("train", True):
+        t0 = time.perf_counter()
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+        fit_wall_s = time.perf_counter() - t0
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     best = next((c.best_model_path for c in callbacks if isinstance(c, L.pytorch.callbacks.ModelCheckpoint) and c.monitor is not None), "") or None
     if cfg.get("test", True):
@@ -142,7 +156,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         trainer.test(model, datamodule=datamodule, ckpt_path=use)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")})
     value = metrics.get(cfg.optimized_metric, float("nan"))
-    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics}
+    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, "command": train_command(), "fit_wall_s": fit_wall_s}
     atomic_write_bytes(out / "metrics.json", (json.dumps(result, indent=2) + "\n").encode())
     log.info("%s = %s; best checkpoint %s", cfg.optimized_metric, value, best)
     return result
