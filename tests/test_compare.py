@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
+import shutil
+from pathlib import Path
 
 import pytest
 
@@ -16,52 +19,89 @@ from xview.train_loop import train
 def run_dir(data_dir, tmp_path_factory):  # noqa: F811
     """A real 3-epoch fit of the cpu_ hybrid recipe on the tiny dataset, logged to TensorBoard."""
     out = tmp_path_factory.mktemp("run")
-    train(train_cfg(data_dir, out, "experiment=cpu_camera_hybrid", "trainer.precision=32-true", "trainer.max_epochs=3", "test=false"))
+    train(train_cfg(data_dir, out, "experiment=cpu_camera_hybrid", "trainer.precision=32-true", "trainer.max_epochs=3", "test=false"), "python train.py experiment=cpu_camera_hybrid trainer.max_epochs=3")
     return out
 
 
-def test_a_run_reads_back_as_its_command_epochs_wall_time_and_curves(run_dir):
+def test_a_run_reads_back_as_its_command_epochs_wall_time_and_curves(run_dir, tmp_path):
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert metrics["command"].startswith("python train.py ") and "experiment=cpu_camera_hybrid" in metrics["command"] and "trainer.max_epochs=3" in metrics["command"]
-    assert metrics["fit_wall_s"] > 0
+    assert metrics["command"] == "python train.py experiment=cpu_camera_hybrid trainer.max_epochs=3" and metrics["fit_wall_s"] > 0
     run = compare.read_run(run_dir)
     assert run.epochs == 3 and run.wall_exact and run.wall_s == metrics["fit_wall_s"] and run.role == "hybrid"
-    # The curves are the validation means in epoch order: the last is the fit's final value, the best checkpoint's is the best.
+    # The curves are the validation means in epoch order: the last is the fit's final value.
     for stem, _ in compare.METRICS:
         assert run.curves[stem][-1] == pytest.approx(metrics["metrics"][f"val/{stem}_mean"])
-    best = run.curves["horizontal_m"]
-    assert run.best_epoch == best.index(min(best)) + 1
-    assert metrics["best_ckpt"].endswith(f"epoch_{run.best_epoch - 1:03d}.ckpt")
+    # Without a best checkpoint's name, the best epoch is the monitored metric's best point.
+    bare = tmp_path / "bare"
+    shutil.copytree(run_dir / "tensorboard", bare / "tensorboard")
+    (bare / "metrics.json").write_text(json.dumps({"metric": "val/heading_deg_mean", "mode": "min"}))
+    heading = run.curves["heading_deg"]
+    again = compare.read_run(bare)
+    assert again.best_epoch == heading.index(min(heading)) + 1 and not again.wall_exact and again.command.startswith("(unknown")
+
+
+def test_epochs_line_up_across_sittings_gaps_and_a_diverged_epoch(tmp_path):
+    """Two event files (a fit resumed): the sanity check's NaN left out, a repeated epoch replaced, an unlogged one and a NaN kept as NaN."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    run = tmp_path / "run"
+
+    def sitting(points, t0):
+        w = SummaryWriter(str(run / "tensorboard"))
+        for step, epoch, value in points:
+            w.add_scalar("epoch", epoch, step, walltime=t0 + step)
+            for stem, _ in compare.METRICS:
+                w.add_scalar(f"val/{stem}_mean", value, step, walltime=t0 + step)
+        w.close()
+
+    sitting([(0, 0, math.nan), (10, 0, 50.0), (20, 1, 40.0)], 1000.0)  # epochs 0, 1; then a crash
+    sitting([(20, 1, 41.0), (40, 3, math.nan), (50, 4, 30.0)], 5000.0)  # epoch 1 again, epoch 2 never flushed, 3 diverged
+    r = compare.read_run(run)
+    c = r.curves["horizontal_m"]
+    assert c[:2] == [50.0, 41.0] and math.isnan(c[2]) and math.isnan(c[3]) and c[4] == 30.0 and r.epochs == 5
+    assert r.best_epoch == 5 and not r.wall_exact and r.wall_s == pytest.approx(20.0 + 30.0)  # each sitting's span, not the gap between
+    assert "| nan | nan | 30.00 |" in compare.curves_markdown([r])
 
 
 def test_the_table_puts_each_run_beside_its_evaluation_chance_the_paper_and_the_bars(run_dir, tmp_path):
     ev = tmp_path / "eval"
-    ev.mkdir()
+    (ev / ".hydra").mkdir(parents=True)
     val = {f"{s}_mean": v for s, v in zip(("horizontal_m", "vertical_m", "heading_deg", "tilt_deg"), (11.0, 12.0, 13.0, 14.0))}
     chance = {f"{s}_mean": 99.0 for s in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")}
-    ckpt = json.loads((run_dir / "metrics.json").read_text())["best_ckpt"]
-    (ev / "metrics.json").write_text(json.dumps({"command": f"python evaluate.py dataset=cpu hybrid_ckpt={ckpt}", "camera": {"hybrid": {"model": "CameraPolarHybrid", "val": val}}, "reference": {"chance": {"val": chance}}}))
-    text = compare.main([str(run_dir), "--eval", str(ev), "--labels", "tiny"])
+    ckpt = Path(json.loads((run_dir / "metrics.json").read_text())["best_ckpt"])
+    # An evaluation from before metrics.json recorded its checkpoints: the command's path, relative to where evaluate.py ran.
+    (ev / ".hydra" / "hydra.yaml").write_text(f"hydra:\n  runtime:\n    cwd: {run_dir.parent}\n")
+    (ev / "metrics.json").write_text(json.dumps({"command": f"python evaluate.py dataset=cpu hybrid_ckpt={ckpt.relative_to(run_dir.parent)}", "camera": {"hybrid": {"model": "CameraPolarHybrid", "val": val}}, "reference": {"chance": {"val": chance}}}))
+    text = compare.main([str(run_dir), "--eval", str(ev), "--labels", "tiny | run"])
     summary, _, per_epoch = text.partition("Commands:")
     rows = {line.split(" | ")[0].lstrip("| "): line for line in summary.splitlines() if line.startswith("| ")}
-    assert "| 3 |" in rows["tiny"] and "11.00 / 12.00 / 13.00 / 14.00" in rows["tiny"]
+    assert "| 3 |" in rows["tiny \\| run"] and "11.00 / 12.00 / 13.00 / 14.00" in rows["tiny \\| run"]  # the label's | escaped
     assert "99.00 / 99.00 / 99.00 / 99.00" in rows["chance (centre, mean z and θ, uniform ψ)"]
     assert "33.23 / 15.72 / 32.07 / 6.08" in rows["the paper's hybrid (its data)"]
-    assert "≤ 20 / ≤ 12 / ≤ 10 / ≤ 4" in rows["issue 7's bars (hybrid)"]
-    assert text.startswith("Generated by `python -m xview.compare ") and "python train.py " in text
-    assert per_epoch.count("after each epoch") == 4 and per_epoch.count("| tiny | ") == 4
+    assert "≤ 20 / ≤ 12 / ≤ 10 / ≤ 4" in rows["issue 7's bars (cpu_ hybrid)"]
+    assert text.startswith("Generated by `python -m xview.compare ") and "`python train.py experiment=cpu_camera_hybrid trainer.max_epochs=3`" in per_epoch
+    assert per_epoch.count("after each epoch") == 4 and per_epoch.count("| tiny \\| run | ") == 4
+    # evaluate.py's own record of its checkpoints (absolute) wins over the command.
+    (ev / "metrics.json").write_text(json.dumps({"command": "python evaluate.py hybrid_ckpt=moved.ckpt", "checkpoints": {"hybrid_ckpt": str(ckpt)}, "camera": {"hybrid": {"val": val}}}))
+    assert "11.00 / 12.00" in compare.main([str(run_dir), "--no-curves", "--eval", str(ev)])
     # Written atomically where --out says.
     compare.main([str(run_dir), "--out", str(tmp_path / "c.md"), "--no-curves"])
     assert "after each epoch" not in (tmp_path / "c.md").read_text()
 
 
 def test_bad_folders_fail_with_a_message_naming_them(run_dir, tmp_path):
-    with pytest.raises(DataNotFoundError, match="no tensorboard/ folder"):
+    with pytest.raises(DataNotFoundError, match=f"{tmp_path}: no tensorboard/ folder"):
         compare.read_run(tmp_path)
+    with pytest.raises(DataNotFoundError, match="no such folder"):
+        compare.read_run(tmp_path / "nowhere")
     ev = tmp_path / "eval"
     ev.mkdir()
     (ev / "metrics.json").write_text(json.dumps({"command": "python evaluate.py hybrid_ckpt=/elsewhere/epoch_000.ckpt", "camera": {"hybrid": {"val": {}}}}))
-    with pytest.raises(UserError, match="evaluates no checkpoint of the runs given"):
+    with pytest.raises(UserError, match=f"{ev}: it evaluates no checkpoint inside the run folders given"):
         compare.main([str(run_dir), "--eval", str(ev)])
+    with pytest.raises(UserError, match="an evaluate.py folder"):  # the two kinds of folder swapped
+        compare.main([str(ev)])
+    with pytest.raises(DataNotFoundError, match="not a train.py run"):
+        compare.main([str(run_dir), "--eval", str(run_dir)])
     with pytest.raises(UserError, match="--labels: 2 names for 1 runs"):
         compare.main([str(run_dir), "--labels", "a", "b"])

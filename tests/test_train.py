@@ -134,11 +134,16 @@ def test_missing_dataset_is_generated_when_configured(tmp_path):
 
 def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir, tmp_path):
     common = ("debug=limit", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1", "test=false", "logger=csv")
-    train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1"))
+    train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1"), "python train.py first")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1
+    first = json.loads((tmp_path / "metrics.json").read_text())
     # Resumed with the same budget: the epoch is already done, nothing more is trained.
-    train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", "ckpt_path=last"))
+    train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", "ckpt_path=last"), "python train.py again")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1
+    # metrics.json keeps the command that made the run, each resume's, and the sittings' summed fit time.
+    record = json.loads((tmp_path / "metrics.json").read_text())
+    assert record["command"] == "python train.py first" and record["resume_commands"] == ["python train.py again"]
+    assert record["fit_wall_s"] > first["fit_wall_s"] > 0 and record["fit_wall_complete"]
     # One more epoch: exactly one more step, and the epoch count continues.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=2", "ckpt_path=last"))
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
@@ -167,6 +172,10 @@ def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
     sweep = run_train_cli(data_dir, tmp_path, "-m", "model.alpha=10,30", "debug=fdr")
     jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit())
     assert len(jobs) == 2 and all((j / "metrics.json").exists() for j in jobs)
+    # Each job's metrics.json names the command that makes that job alone (python -m xview.compare reads it).
+    commands = sorted(json.loads((j / "metrics.json").read_text())["command"] for j in jobs)
+    assert all(c.startswith("python train.py ") and "model.alpha=10,30" not in c for c in commands)
+    assert ["model.alpha=10" in commands[0].split(), "model.alpha=30" in commands[1].split()] == [True, True]
     best = OmegaConf.load(sweep / "best.yaml")
     assert best.metric == "val/horizontal_m_mean" and len(best.jobs) == 2 and best.best.overrides
 

@@ -42,12 +42,13 @@ class Run:
 
     path: Path
     command: str
-    curves: dict[str, list[float]]  # metric stem → val mean after each epoch (1-based order)
+    curves: dict[str, list[float]]  # metric stem → val mean after each epoch (index = epoch − 1; NaN where none was logged or it diverged)
     best_epoch: int | None  # 1-based
     wall_s: float | None
-    wall_exact: bool  # from metrics.json (the fit's own clock), else TensorBoard's first to last event
-    role: str  # "hybrid" | "regression" | "" (what an evaluate.py row of its checkpoint is called)
+    wall_exact: bool  # the fit's own clock over every sitting (metrics.json), else an estimate from TensorBoard's events
+    role: str  # "hybrid" | "regression" (what an evaluate.py row of its checkpoint is called)
     evaluated: dict[str, dict[str, float]] = field(default_factory=dict)  # evaluation set → evaluate.py's metrics
+    chance: dict[str, dict[str, float]] = field(default_factory=dict)  # evaluation set → the chance row of that evaluation
 
     @property
     def epochs(self) -> int:
@@ -56,19 +57,26 @@ class Run:
 
 def read_run(path: Path) -> Run:
     """A run folder's command, per-epoch validation curves, best epoch and wall time; a clear error if it is not one."""
-    path = Path(path)
+    path = Path(path).resolve()
+    if not path.is_dir():
+        raise DataNotFoundError(f"{path}: no such folder; pass a folder train.py wrote (hydra.run.dir, e.g. outputs/train/runs/<date>_<time>)")
+    metrics = _json(path / "metrics.json") or {}
+    if "camera" in metrics:
+        raise UserError(f"{path}: an evaluate.py folder (its metrics.json has camera rows); pass it with --eval, and the train.py run folder as a run")
     tb = path / "tensorboard"
     if not tb.is_dir():
-        raise DataNotFoundError(f"{path}: no tensorboard/ folder; pass the folder train.py wrote (hydra.run.dir), e.g. outputs/<date>/<time>")
-    metrics = _json(path / "metrics.json") or {}
+        raise DataNotFoundError(f"{path}: no tensorboard/ folder; pass a folder train.py wrote (hydra.run.dir, e.g. outputs/train/runs/<date>_<time>) with logger=tensorboard")
     command = metrics.get("command") or _command_from_overrides(path)
-    curves, first, last = _val_curves(tb)
-    if not any(curves.values()):
+    curves, spans = _val_curves(tb)
+    if not any(math.isfinite(v) for c in curves.values() for v in c):
         raise UserError(f"{tb}: no validation point in its event files (val/*_mean); did the run finish an epoch?")
     best = _best_epoch(metrics, curves)
     wall = metrics.get("fit_wall_s")
+    exact = wall is not None and bool(metrics.get("fit_wall_complete", True))
+    if wall is None and spans:
+        wall = sum(spans)  # each event file is one sitting: the time between sittings is left out
     role = "regression" if "regression" in _model_target(path).lower() else "hybrid"
-    return Run(path, command, curves, best, float(wall) if wall is not None else (last - first if last > first else None), wall is not None, role)
+    return Run(path, command, curves, best, None if wall is None else float(wall), exact, role)
 
 
 def _json(path: Path) -> Any:
@@ -94,69 +102,101 @@ def _model_target(path: Path) -> str:
     return str(OmegaConf.select(OmegaConf.load(f), "model._target_") or "")
 
 
-def _val_curves(tb: Path) -> tuple[dict[str, list[float]], float, float]:
-    """Each metric's validation means in epoch order (the sanity check's NaN and repeated steps of a resume dropped), and the events' first and last wall time."""
+def _val_curves(tb: Path) -> tuple[dict[str, list[float]], list[float]]:
+    """Each metric's validation means by epoch, and each event file's span (first to last event, seconds).
+
+    The epoch of a point is Lightning's ``epoch`` scalar at the same step; the
+    sanity check's point (step 0, before any training) is left out, a resumed
+    sitting's repeat of a step replaces the earlier value, and an epoch with
+    no point (a sitting whose last events were never flushed) or a diverged
+    one (NaN) stays NaN, so that epochs line up across runs.
+    """
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    events = EventAccumulator(str(tb), size_guidance={"scalars": 0, "images": 1, "histograms": 1, "tensors": 1}).Reload()
+    def load(where: Path):
+        return EventAccumulator(str(where), size_guidance={"scalars": 0, "images": 1, "histograms": 1, "tensors": 1}).Reload()
+
+    files = sorted(tb.glob("events.out.tfevents.*"))
+    spans = []
+    for f in files:
+        acc = load(f)
+        times = [e.wall_time for tag in acc.Tags().get("scalars", []) for e in acc.Scalars(tag)]
+        if times:
+            spans.append(max(times) - min(times))
+    events = load(tb)  # every file of the folder, in order
     tags = set(events.Tags().get("scalars", []))
+    epoch_at = {e.step: int(e.value) for e in events.Scalars("epoch")} if "epoch" in tags else {}
     curves: dict[str, list[float]] = {}
-    first, last = math.inf, -math.inf
     for stem, _ in METRICS:
         tag = f"val/{stem}_mean"
-        if tag not in tags:
-            curves[stem] = []
-            continue
-        by_step: dict[int, float] = {}
-        for e in events.Scalars(tag):
-            if math.isfinite(e.value):
-                by_step[e.step] = e.value  # a resumed run logs an epoch again: keep the later value
-            first, last = min(first, e.wall_time), max(last, e.wall_time)
-        curves[stem] = [by_step[s] for s in sorted(by_step)]
-    for tag in tags:  # the fit's first event (step 0) may be in another tag
-        for e in events.Scalars(tag)[:1]:
-            first = min(first, e.wall_time)
-    return curves, first, last
+        points = [e for e in events.Scalars(tag) if e.step > 0] if tag in tags else []
+        by_epoch: dict[int, float] = {}
+        for i, e in enumerate(points):
+            by_epoch[epoch_at.get(e.step, i)] = e.value  # no epoch scalar at that step: the point's place in order
+        n = max(by_epoch, default=-1) + 1
+        curves[stem] = [by_epoch.get(k, math.nan) for k in range(n)]
+    return curves, spans
 
 
 def _best_epoch(metrics: dict, curves: dict[str, list[float]]) -> int | None:
     """1-based: from the best checkpoint's name (``epoch_NNN.ckpt``, 0-based), else the monitored metric's best point."""
-    m = re.search(r"epoch_(\d+)", str(metrics.get("best_ckpt") or ""))
+    m = re.fullmatch(r"epoch_(\d+)\.ckpt", Path(str(metrics.get("best_ckpt") or "")).name)
     if m:
         return int(m.group(1)) + 1
     stem = str(metrics.get("metric", "val/horizontal_m_mean")).removeprefix("val/").removesuffix("_mean")
-    curve = curves.get(stem) or []
-    if not curve:
+    finite = [(v, i) for i, v in enumerate(curves.get(stem) or []) if math.isfinite(v)]
+    if not finite:
         return None
-    pick = max if metrics.get("mode") == "max" else min
-    return curve.index(pick(curve)) + 1
+    return (max(finite) if metrics.get("mode") == "max" else min(finite))[1] + 1
 
 
 def attach_evaluations(runs: Sequence[Run], eval_dirs: Sequence[Path]) -> None:
     """Give each run the ``evaluate.py`` figures of a checkpoint inside its folder (the last ``--eval`` naming one wins)."""
     for d in eval_dirs:
-        d = Path(d)
+        d = Path(d).resolve()
         res = _json(d / "metrics.json")
-        if res is None or "command" not in res:
-            raise DataNotFoundError(f"{d}: no evaluate.py metrics.json with its command; pass the folder evaluate.py wrote (hydra.run.dir)")
+        if not isinstance(res, dict) or "camera" not in res:
+            raise DataNotFoundError(f"{d}: no evaluate.py metrics.json (with camera rows) there; pass the folder evaluate.py wrote (hydra.run.dir), not a train.py run")
         matched = False
-        for word in shlex.split(res["command"]):
-            slot, _, value = word.partition("=")
-            if slot not in CKPT_SLOTS or not value:
-                continue
-            ckpt = _absolute(Path(value))
+        for slot, ckpt in _evaluated_checkpoints(d, res).items():
             for run in runs:
-                if _absolute(run.path) in ckpt.parents and CKPT_SLOTS[slot] in res.get("camera", {}):
-                    row = res["camera"][CKPT_SLOTS[slot]]
+                row = res["camera"].get(CKPT_SLOTS[slot])
+                if run.path in ckpt.parents and row:
                     run.evaluated = {k: v for k, v in row.items() if isinstance(v, dict)}
-                    run.evaluated["_chance"] = res.get("reference", {}).get("chance", {})  # type: ignore[assignment]
+                    run.chance = res.get("reference", {}).get("chance", {})
                     matched = True
         if not matched:
-            raise UserError(f"{d}: its command ({res['command']}) evaluates no checkpoint of the runs given; pass the run folder its hybrid_ckpt / regression_ckpt lies in")
+            raise UserError(f"{d}: it evaluates no checkpoint inside the run folders given ({', '.join(str(r.path) for r in runs)}); pass the run folder its hybrid_ckpt / regression_ckpt lies in")
 
 
-def _absolute(p: Path) -> Path:
-    return (p if p.is_absolute() else ROOT / p).resolve()
+def _evaluated_checkpoints(d: Path, res: dict) -> dict[str, Path]:
+    """slot → absolute checkpoint path: metrics.json's own record, else the command's ``hybrid_ckpt=…`` (relative to the folder evaluate.py ran from)."""
+    if res.get("checkpoints"):
+        return {k: Path(v) for k, v in res["checkpoints"].items() if k in CKPT_SLOTS}
+    command = res.get("command")
+    if not isinstance(command, str):
+        return {}
+    try:
+        words = shlex.split(command)
+    except ValueError:  # evaluate.py joined its arguments unquoted
+        words = command.split()
+    cwd = _hydra_cwd(d) or ROOT
+    found = {}
+    for word in words:
+        slot, _, value = word.lstrip("+").partition("=")
+        if slot in CKPT_SLOTS and value:
+            found[slot] = (Path(value) if Path(value).is_absolute() else cwd / value).resolve()
+    return found
+
+
+def _hydra_cwd(d: Path) -> Path | None:
+    f = d / ".hydra" / "hydra.yaml"
+    if not f.is_file():
+        return None
+    from omegaconf import OmegaConf
+
+    cwd = OmegaConf.select(OmegaConf.load(f), "hydra.runtime.cwd")
+    return Path(str(cwd)) if cwd else None
 
 
 def _fmt(m: dict[str, float] | None, suffix: str = "_mean") -> str:
@@ -171,49 +211,53 @@ def _minutes(run: Run) -> str:
     return f"{run.wall_s / 60:.1f} min" if run.wall_exact else f"≈ {run.wall_s / 60:.1f} min"
 
 
-def _label(run: Run, labels: dict[Path, str]) -> str:
-    return labels.get(run.path, f"`{run.path}`")
+def _label(run: Run, labels: Sequence[str] | None, i: int) -> str:
+    if labels:
+        return labels[i].replace("|", "\\|")
+    try:
+        return f"`{run.path.relative_to(Path.cwd())}`"
+    except ValueError:
+        return f"`{run.path}`"
 
 
-def summary_markdown(runs: Sequence[Run], labels: dict[Path, str] | None = None) -> str:
-    """Each run beside the chance row, the paper's hybrid and issue 7's bars (horizontal / vertical / heading / tilt means)."""
+def summary_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -> str:
+    """Each run beside the chance row, the paper's Table I and issue 7's bars (horizontal / vertical / heading / tilt means)."""
     from xview.evaluation import PAPER_TABLE_I, TABLE_I_TARGETS
 
-    labels = labels or {}
     heads = " / ".join(label for _, label in METRICS)
     lines = [f"| run | epochs | fit | best epoch | val at the best epoch (TensorBoard): {heads} | evaluate.py, val | evaluate.py, 25 m-jitter val |", "|---|---|---|---|---|---|---|"]
-    chance: dict[str, Any] = {}
-    for r in runs:
+    for i, r in enumerate(runs):
         at_best = {f"{s}_mean": r.curves[s][r.best_epoch - 1] for s, _ in METRICS if r.best_epoch and len(r.curves.get(s, [])) >= r.best_epoch}
-        lines.append(f"| {_label(r, labels)} | {r.epochs} | {_minutes(r)} | {r.best_epoch or '—'} | {_fmt(at_best)} | {_fmt(r.evaluated.get('val'))} | {_fmt(r.evaluated.get('val_jitter'))} |")
-        chance = chance or r.evaluated.get("_chance", {})
-    if chance:
-        lines.append(f"| chance (centre, mean z and θ, uniform ψ) | | | | | {_fmt(chance.get('val'))} | {_fmt(chance.get('val_jitter'))} |")
+        lines.append(f"| {_label(r, labels, i)} | {r.epochs} | {_minutes(r)} | {r.best_epoch or '—'} | {_fmt(at_best)} | {_fmt(r.evaluated.get('val'))} | {_fmt(r.evaluated.get('val_jitter'))} |")
+    chances = {json.dumps(r.chance, sort_keys=True): r.chance for r in runs if r.chance}  # one row per distinct evaluation data
+    for k, chance in enumerate(chances.values()):
+        which = "" if len(chances) == 1 else f", the evaluation of {', '.join(_label(r, labels, i) for i, r in enumerate(runs) if r.chance == chance)}"
+        lines.append(f"| chance (centre, mean z and θ, uniform ψ{which}) | | | | | {_fmt(chance.get('val'))} | {_fmt(chance.get('val_jitter'))} |")
     for role in sorted({r.role for r in runs}):
         p = PAPER_TABLE_I.get((role, "val"))
         if p:
             lines.append(f"| the paper's {role} (its data) | | | | | {p[0]:.2f} / {p[1]:.2f} / {p[3]:.2f} / {p[4]:.2f} | |")
-    bar = lambda split: " / ".join(f"≤ {TABLE_I_TARGETS[split][s]}" if s in TABLE_I_TARGETS[split] else "–" for s, _ in METRICS)  # noqa: E731
-    lines.append(f"| issue 7's bars (hybrid) | | ≤ 30 min | | | {bar('val')} | {bar('val_jitter')} |")
-    lines += ["", "Commands:", ""] + [f"- {_label(r, labels)}: `{r.command}`" for r in runs]
+    if any(r.role == "hybrid" for r in runs):
+        bar = lambda split: " / ".join(f"≤ {TABLE_I_TARGETS[split][s]}" if s in TABLE_I_TARGETS[split] else "—" for s, _ in METRICS)  # noqa: E731
+        lines.append(f"| issue 7's bars (cpu_ hybrid) | | ≤ 30 min | | | {bar('val')} | {bar('val_jitter')} |")
+    lines += ["", "Commands:", ""] + [f"- {_label(r, labels, i)}: `{r.command}`" for i, r in enumerate(runs)]
     return "\n".join(lines)
 
 
-def curves_markdown(runs: Sequence[Run], labels: dict[Path, str] | None = None) -> str:
-    """The validation means after each epoch: one table a metric, a row a run."""
-    labels = labels or {}
+def curves_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -> str:
+    """The validation means after each epoch: one table a metric, a row a run (``nan``: no point, or a diverged epoch)."""
     n = max((r.epochs for r in runs), default=0)
     out: list[str] = []
     for stem, label in METRICS:
         out += [f"Validation {label} (mean) after each epoch:", "", "| run | " + " | ".join(str(i + 1) for i in range(n)) + " |", "|---|" + "---|" * n]
-        for r in runs:
+        for k, r in enumerate(runs):
             c = r.curves.get(stem, [])
-            out.append(f"| {_label(r, labels)} | " + " | ".join(f"{c[i]:.2f}" if i < len(c) else "" for i in range(n)) + " |")
+            out.append(f"| {_label(r, labels, k)} | " + " | ".join(f"{c[i]:.2f}" if i < len(c) else "" for i in range(n)) + " |")
         out.append("")
     return "\n".join(out).rstrip()
 
 
-def compare_markdown(runs: Sequence[Run], command: str, labels: dict[Path, str] | None = None, curves: bool = True) -> str:
+def compare_markdown(runs: Sequence[Run], command: str, labels: Sequence[str] | None = None, curves: bool = True) -> str:
     parts = [f"Generated by `{command}`.", "", summary_markdown(runs, labels)]
     if curves:
         parts += ["", curves_markdown(runs, labels)]
@@ -223,8 +267,8 @@ def compare_markdown(runs: Sequence[Run], command: str, labels: dict[Path, str] 
 def main(argv: Sequence[str] | None = None) -> str:
     p = argparse.ArgumentParser(prog="python -m xview.compare", description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="train.py run folders (hydra.run.dir)")
-    p.add_argument("--eval", nargs="*", default=[], type=Path, help="evaluate.py run folders of their checkpoints")
-    p.add_argument("--labels", nargs="*", default=None, help="a name for each run, in order (default: its folder)")
+    p.add_argument("--eval", nargs="+", default=[], type=Path, help="evaluate.py run folders of their checkpoints (after the runs)")
+    p.add_argument("--labels", nargs="+", default=None, help="a name for each run, in order (default: its folder)")
     p.add_argument("--no-curves", action="store_true", help="the summary only, not the per-epoch tables")
     p.add_argument("--out", type=Path, default=None, help="write the markdown here (default: print it)")
     args = p.parse_args(argv)
@@ -232,7 +276,7 @@ def main(argv: Sequence[str] | None = None) -> str:
         raise UserError(f"--labels: {len(args.labels)} names for {len(args.runs)} runs; give one a run, in the same order")
     runs = [read_run(r) for r in args.runs]
     attach_evaluations(runs, args.eval)
-    labels = dict(zip((r.path for r in runs), args.labels)) if args.labels else None
+    labels = args.labels or None
     command = " ".join(["python -m xview.compare", *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
     text = compare_markdown(runs, command, labels, curves=not args.no_curves)
     if args.out is None:

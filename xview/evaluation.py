@@ -216,6 +216,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     indexes = {d: open_dataset(d) for d, _ in sets.values()}
     writer = SummaryWriter(str(out / "tensorboard"))
     results: dict[str, Any] = {"camera": {}, "scene": {}, "reference": {}, "scene_reference": {}, "jitter_m": {k: float(indexes[d].satellite.get("jitter_m", 0.0)) for k, (d, _) in sets.items()}}
+    results["checkpoints"] = {slot: str(Path(path).resolve()) for slot, path in given.items()}  # which run each row is (python -m xview.compare)
     if cfg.get("baselines", True):
         _references(results, sets, indexes, cfg, bool(cfg.get("classical", True)), "scene_ckpt" in given)
     for slot, path in given.items():

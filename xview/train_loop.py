@@ -111,17 +111,36 @@ def _node_key(node: DictConfig) -> str:
     return key or "config"
 
 
-def train_command() -> str | None:
-    """``python train.py <this job's overrides>`` under Hydra (a sweep's job: its own values), else None."""
+def job_command() -> str:
+    """``python train.py <this job's overrides>``, read from Hydra inside train.py's app (a sweep's job: its own values)."""
     from hydra.core.hydra_config import HydraConfig
 
-    if not HydraConfig.initialized():
-        return None
-    return " ".join(["python train.py", *(shlex.quote(o) for o in HydraConfig.get().overrides.task)])
+    overrides = HydraConfig.get().overrides
+    run_dir = [o for o in overrides.hydra if str(o).startswith("hydra.run.dir=")]  # where a resume must point
+    return " ".join(["python train.py", *(shlex.quote(str(o)) for o in [*overrides.task, *run_dir])])
 
 
-def train(cfg: DictConfig) -> dict[str, Any]:
-    """Fit and test one run; returns the metrics and the best checkpoint path."""
+def _run_record(out: Path, command: str | None, resumed: bool, fit_wall_s: float | None) -> dict[str, Any]:
+    """The command and fit time metrics.json keeps: across a resume, the first command, each resume's, and the sittings' summed time."""
+    earlier = {}
+    if resumed and (out / "metrics.json").is_file():
+        try:
+            earlier = json.loads((out / "metrics.json").read_text())
+        except (OSError, ValueError):
+            earlier = {}
+    if not resumed:
+        return {"command": command, "fit_wall_s": fit_wall_s, "fit_wall_complete": fit_wall_s is not None}
+    known = earlier.get("fit_wall_s")
+    return {
+        "command": earlier.get("command") or command,
+        "resume_commands": [*earlier.get("resume_commands", []), command],
+        "fit_wall_s": None if fit_wall_s is None else fit_wall_s + (known or 0.0),
+        "fit_wall_complete": bool(earlier.get("fit_wall_complete")) and known is not None and fit_wall_s is not None,  # a sitting that crashed wrote no time
+    }
+
+
+def train(cfg: DictConfig, command: str | None = None) -> dict[str, Any]:
+    """Fit and test one run; returns the metrics and the best checkpoint path (``command``: what made it, for metrics.json)."""
     resolve_monitor(cfg)
     ckpt_path = resolve_ckpt(cfg)
     if cfg.get("seed") is not None:
@@ -156,7 +175,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
         trainer.test(model, datamodule=datamodule, ckpt_path=use)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")})
     value = metrics.get(cfg.optimized_metric, float("nan"))
-    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, "command": train_command(), "fit_wall_s": fit_wall_s}
+    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, **_run_record(out, command, ckpt_path is not None, fit_wall_s)}
     atomic_write_bytes(out / "metrics.json", (json.dumps(result, indent=2) + "\n").encode())
     log.info("%s = %s; best checkpoint %s", cfg.optimized_metric, value, best)
     return result
@@ -164,5 +183,5 @@ def train(cfg: DictConfig) -> dict[str, Any]:
 
 def train_in_sweep(cfg: DictConfig) -> float:
     """``train`` for a Hydra app: a user error is one line (exit 2); in a multirun a failed job scores NaN and the sweep goes on."""
-    result = run_task(train, cfg, cfg.paths.output_dir)
+    result = run_task(lambda c: train(c, job_command()), cfg, cfg.paths.output_dir)
     return result if isinstance(result, float) else float(result["value"])
