@@ -80,7 +80,10 @@ def read_run(path: Path) -> Run:
 
 
 def _json(path: Path) -> Any:
-    return json.loads(path.read_text()) if path.is_file() else None
+    """The file's JSON, or None where there is none (a clear error where it is corrupt)."""
+    from xview.io import read_json
+
+    return read_json(path) if path.is_file() else None
 
 
 def _command_from_overrides(path: Path) -> str:

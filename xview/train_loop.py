@@ -5,7 +5,6 @@ Kept importable (tests, benchmarks) and separate from the thin Hydra entry point
 
 from __future__ import annotations
 
-import json
 import logging
 import shlex
 import time
@@ -19,7 +18,7 @@ from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from xview.errors import ConfigError, DataNotFoundError, UserError, run_task
-from xview.io import atomic_write_bytes
+from xview.io import atomic_write_bytes, read_json, write_json
 from xview.precision import trainer_precision
 from xview.sim.generate import config_diff
 
@@ -125,8 +124,8 @@ def _run_record(out: Path, command: str | None, resumed: bool, fit_wall_s: float
     earlier = {}
     if resumed and (out / "metrics.json").is_file():
         try:
-            earlier = json.loads((out / "metrics.json").read_text())
-        except (OSError, ValueError):
+            earlier = read_json(out / "metrics.json")
+        except UserError:  # a corrupt record: start a new one rather than lose the fit
             earlier = {}
     if not resumed:
         return {"command": command, "fit_wall_s": fit_wall_s, "fit_wall_complete": fit_wall_s is not None}
@@ -176,7 +175,7 @@ def train(cfg: DictConfig, command: str | None = None) -> dict[str, Any]:
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")})
     value = metrics.get(cfg.optimized_metric, float("nan"))
     result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, **_run_record(out, command, ckpt_path is not None, fit_wall_s)}
-    atomic_write_bytes(out / "metrics.json", (json.dumps(result, indent=2) + "\n").encode())
+    write_json(out / "metrics.json", result)
     log.info("%s = %s; best checkpoint %s", cfg.optimized_metric, value, best)
     return result
 
