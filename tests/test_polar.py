@@ -343,3 +343,87 @@ def test_fine_scale_correlation_reads_an_earlier_layer_at_its_finer_radius():
         CameraPolarHybrid(fine_scale_layer=0, fine_scale_shifts=10, fine_scale_offset=-6, **kw)
     off = CameraPolarHybrid(**kw)
     assert off.fine_layer is None and set(off.encode_uav(uav)) == {"map"}
+
+
+def test_the_uav_only_tilt_head_and_the_residual_offset():
+    """``model.tilt_head=uav``: θ̂ from the UAV image alone, cached with the UAV code, given to the pose head;
+    ``model.xy_estimate=residual``: −ẑ·tanθ̂ forward plus the regressed offset (with no offset: the geometric estimate)."""
+    from xview.errors import ConfigError
+    from xview.models.tilt import UavTiltNet
+
+    torch.manual_seed(0)
+    kw = dict(angles=8, radii=8, widths=(4, 4), radial_strides=(1,), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2, tilt_widths=(4, 6), tilt_hidden=8)
+    model = CameraPolarHybrid(tilt_head="uav", xy_estimate="residual", **kw).eval()
+    uav, sat = torch.rand(1, 3, 32, 32), torch.rand(3, 3, 32, 32)
+    code = model.encode_uav(uav)
+    assert set(code) == {"map", "tilt"} and code["tilt"].shape == (1,)
+    assert model.pose_head.mlp[0].in_features == 4 * 4 + 1  # the pooled conv features and θ̂
+    with torch.no_grad():
+        cached = model.decode(code, model.encode_sat(sat))  # one UAV code against three crops, as geolocalization does
+        pairs = model(uav.expand(3, -1, -1, -1), sat)
+        for key in ("tilt", "z", "rel_fr", "heading"):
+            torch.testing.assert_close(cached[key], pairs[key])
+        torch.testing.assert_close(pairs["tilt"], 22.5 + 22.5 * model.tilt_net(uav).expand(3))  # the view's own θ̂, whatever the crop
+        model.pose_head.mlp[-1].weight.zero_()
+        model.pose_head.mlp[-1].bias.zero_()  # no regressed offset: z = its mean, the offset −z·tanθ̂ forward, nothing right
+        out = model(uav.expand(3, -1, -1, -1), sat)
+        geometric = CameraPolarHybrid(tilt_head="uav", xy_estimate="geometric", **kw).eval()
+        geometric.load_state_dict(model.state_dict())
+        rel_residual, _, _ = model.pose(out)
+        rel_geometric, _, _ = geometric.pose(geometric(uav.expand(3, -1, -1, -1), sat))
+    torch.testing.assert_close(rel_residual, rel_geometric)
+    reach = 150.0 * torch.tan(torch.deg2rad(out["tilt"]))
+    torch.testing.assert_close(out["rel_fr"], torch.stack([-reach, torch.zeros(3)], -1))
+
+    model.train()
+    batch = {"uav": torch.rand(2, 3, 32, 32), "sat": torch.rand(2, 3, 32, 32), "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    model = CameraPolarHybrid(tilt_head="uav", **kw)
+    model.loss(model.training_forward(batch), batch)["loss"].backward()
+    assert model.tilt_net.head[-1].weight.grad.abs().sum() > 0  # the tilt's L1 trains the UAV-only network
+    assert model.pose_head.mlp[-1].weight.grad[1].abs().sum() == 0  # the pose head's own tilt output is unused
+    with pytest.raises(ConfigError, match="tilt_head='nadir'"):
+        CameraPolarHybrid(tilt_head="nadir", **kw)
+    with pytest.raises(ConfigError, match="tilt_bins=9"):
+        CameraPolarHybrid(tilt_head="uav", tilt_bins=9, **kw)
+    with pytest.raises(ConfigError, match="tilt_widths"):
+        UavTiltNet(widths=())
+    assert CameraPolarHybrid(**kw).tilt_net is None
+
+
+def test_the_uav_only_tilt_net_reads_the_tilt_of_rendered_views(tmp_path):
+    """Half a minute of training on a small fixed dataset: θ̂ of held-out views well below chance (the mean absolute deviation)."""
+    from tests.test_generate import ROOT, dataset_cfg
+    from xview.data.datamodule import PairDataModule
+    from xview.models.tilt import UavTiltNet
+    from xview.sim import generate as gen
+
+    cfg = dataset_cfg(
+        "dataset.counts.train=2400", "dataset.counts.val=64", "dataset.counts.test=1", "dataset.world.train=[boston,chicago]",
+        "dataset.world.cuboid_m=400", "dataset.camera.width_px=64", "dataset.camera.height_px=64", "dataset.satellite.size_px=64",
+        "dataset.satellite.side_m=160", "dataset.sampling.z_m=[80,120]", "dataset.sampling.tilt_deg=[0,40]",
+    )  # fmt: skip
+    data = gen.generate(cfg, tmp_path / "learn", root=ROOT, progress=False, num_workers=2)
+    dm = PairDataModule(str(data), image_size=64, batch_size=32, num_workers=0, rotations="none", cache=True)
+    dm.setup()
+    torch.manual_seed(0)
+    net = UavTiltNet(widths=(16, 32, 64), hidden=64)
+    total, steps = 500, 0
+    opt = torch.optim.AdamW(net.parameters(), lr=2e-3, weight_decay=1e-4)
+    decay = torch.optim.lr_scheduler.LambdaLR(opt, lambda i: max(0.0, 1.0 - i / total))  # without a decay the estimate swings
+    while steps < total:
+        for batch in dm.train_dataloader():
+            loss = (20.0 + 20.0 * net(batch["uav"]) - batch["tilt"]).abs().mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            decay.step()
+            steps += 1
+            if steps == total:
+                break
+    net.eval()
+    with torch.no_grad():
+        batches = list(dm.val_dataloader())
+        tilt = torch.cat([b["tilt"] for b in batches])
+        err = torch.cat([(20.0 + 20.0 * net(b["uav"]) - b["tilt"]).abs() for b in batches])
+    chance = float((tilt - tilt.mean()).abs().mean())  # about 10° for a uniform [0, 40]
+    assert float(err.mean()) < 0.6 * chance, (float(err.mean()), chance)  # measured: 4.5° against 10.0°

@@ -102,6 +102,13 @@ def test_fine_scale_correlation_through_hydra(data_dir, tmp_path):
     assert np.isfinite(result["metrics"]["train/loss"])
 
 
+def test_uav_tilt_head_through_hydra(data_dir, tmp_path):
+    """``model.tilt_head=uav`` and ``model.xy_estimate=residual`` are config keys of the polar camera networks: one fast_dev_run each role."""
+    for model in ("camera_polar_hybrid", "camera_polar_regression"):
+        result = train(train_cfg(data_dir, tmp_path / model, f"model={model}", "model.tilt_head=uav", "model.tilt_widths=[8,16]", "model.xy_estimate=residual", "debug=fdr"))
+        assert np.isfinite(result["metrics"]["train/loss"])
+
+
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_experiment_composes_and_runs_one_step(experiment, data_dir, tmp_path):
     cfg = train_cfg(data_dir, tmp_path, f"experiment={experiment}", "debug=fdr", "trainer.precision=bf16-mixed", "trainer.max_time=null")

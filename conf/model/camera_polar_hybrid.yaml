@@ -32,7 +32,10 @@ z_weight: 0.1              # per metre
 tilt_weight: 0.5           # per degree
 xy_weight: 0.05            # per metre (L1 over forward and right)
 align_noise_bins: 1
-xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only)
+xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only) | residual (-z·tanθ forward plus the regressed offset: the crop's jitter)
 heading_objective: classify   # classify (cross-entropy over the bins) | regress (model=camera_polar_regression)
+tilt_head: pose            # pose (the pose head regresses θ) | uav (a Cartesian CNN on the UAV image alone, xview/models/tilt.py; its θ̂ joins the pose head)
+tilt_widths: [24, 48, 64, 96, 128]   # tilt_head=uav: the channels of its stride-2 stages
+tilt_hidden: 128           # tilt_head=uav: its MLP's units
 tilt_bins: 0               # 0: regress the tilt (L1); N >= 2: classify it over N bins of [0, 45] deg (cross-entropy), its estimate the softmax's mean
 tilt_ce_weight: 1.0        # with tilt_bins: the weight of that cross-entropy (the L1 of the estimate keeps tilt_weight)

@@ -14,7 +14,12 @@ classification and regressions, but makes each follow the geometry:
    heading (:class:`~xview.models.polar.AlignedPoseHead`). The offset is
    regressed in the UAV frame (forward, right) and turned into east/north by
    ψ̂ (``xy_estimate=regressed``); it includes any centre jitter of the crop.
-   ``xy_estimate=geometric`` instead uses ``−ẑ·tanθ̂`` along ψ̂ (centred crops only).
+   ``xy_estimate=geometric`` instead uses ``−ẑ·tanθ̂`` along ψ̂ (centred crops only);
+   ``xy_estimate=residual`` adds the regressed offset to it (the crop's jitter).
+3. **Tilt**, with ``tilt_head=uav``, from the UAV image alone by a small
+   Cartesian CNN (:class:`~xview.models.tilt.UavTiltNet`): the tilt is a
+   property of the view, whose cues the polar resampling bends. The pose
+   head is then given that tilt (detached) as an input beside the maps.
 
 Training aligns by the true heading's bin plus a random ±``align_noise_bins``,
 so that the pose head learns to tolerate the small errors of the predicted
@@ -38,9 +43,11 @@ import torch
 from xview import geometry as G
 from xview.errors import ConfigError
 from xview.models.camera import CameraModel
+from xview.models.tilt import UavTiltNet
 from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, interval_expectation, interval_targets, soft_cross_entropy, to_uav_frame
 
-XY_ESTIMATES = ("regressed", "geometric")
+XY_ESTIMATES = ("regressed", "geometric", "residual")
+TILT_HEADS = ("pose", "uav")
 HEADING_OBJECTIVES = ("classify", "regress")
 
 
@@ -74,12 +81,18 @@ class CameraPolarHybrid(CameraModel):
             when regressed) and of the L1 errors in metres and degrees.
         heading_objective: ``classify`` (cross-entropy over the bins, ψ̂ their
             refined arg-max) or ``regress`` (ψ̂ the softmax's circular mean, L1).
+        tilt_head: ``pose`` (θ regressed by the pose head, the recipes up to v5)
+            or ``uav`` (θ from the UAV image alone, :class:`~xview.models.tilt.UavTiltNet`
+            with ``tilt_widths`` stages and ``tilt_hidden`` units, trained on the
+            same L1 term, and given to the pose head; beyond the paper).
         tilt_bins: 0 regresses θ (the recipes); ``N >= 2`` classifies it over
             ``N`` equal bins of [tilt_mean − tilt_scale, tilt_mean + tilt_scale]
             (cross-entropy on the two nearest bins, ``tilt_ce_weight``), θ̂ the
             softmax's mean of the centres, which keeps its L1 term.
         align_noise_bins: training alignment = true heading bin ± a uniform draw of this many bins.
-        xy_estimate: ``regressed`` (UAV-frame offset, rotated by ψ̂) or ``geometric`` (``−ẑ·tanθ̂`` along ψ̂).
+        xy_estimate: ``regressed`` (UAV-frame offset, rotated by ψ̂), ``geometric``
+            (``−ẑ·tanθ̂`` along ψ̂; centred crops only) or ``residual`` (``−ẑ·tanθ̂``
+            forward plus the regressed offset, which then only has the crop's jitter to learn).
     """
 
     def __init__(
@@ -110,6 +123,9 @@ class CameraPolarHybrid(CameraModel):
         align_noise_bins: int = 1,
         xy_estimate: str = "regressed",
         heading_objective: str = "classify",
+        tilt_head: str = "pose",
+        tilt_widths: Sequence[int] = (24, 48, 64, 96, 128),
+        tilt_hidden: int = 128,
         tilt_bins: int = 0,
         tilt_ce_weight: float = 1.0,
         z_mean_m: float = 150.0,
@@ -123,6 +139,10 @@ class CameraPolarHybrid(CameraModel):
             raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use one of {XY_ESTIMATES}")
         if heading_objective not in HEADING_OBJECTIVES:
             raise ConfigError(f"model.heading_objective={heading_objective!r}: use one of {HEADING_OBJECTIVES}")
+        if tilt_head not in TILT_HEADS:
+            raise ConfigError(f"model.tilt_head={tilt_head!r}: use one of {TILT_HEADS}")
+        if tilt_head == "uav" and tilt_bins:
+            raise ConfigError(f"model.tilt_head=uav with model.tilt_bins={tilt_bins}: the UAV-only tilt is regressed; set model.tilt_bins=0 or model.tilt_head=pose")
         if tilt_bins < 0 or tilt_bins == 1:
             raise ConfigError(f"model.tilt_bins={tilt_bins}: 0 (regress the tilt) or >= 2 bins")
         if align_noise_bins < 0:
@@ -139,12 +159,16 @@ class CameraPolarHybrid(CameraModel):
             r = trunk.radial_size(self.fine_layer)
             if fine_scale_shifts + abs(fine_scale_offset) >= r:
                 raise ConfigError(f"model.fine_scale_shifts={fine_scale_shifts} with model.fine_scale_offset={fine_scale_offset}: the window reaches past the {r} radial bins of layer {self.fine_layer}'s maps; keep shifts + |offset| < {r}")
-        self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset)
+        self.tilt_net = UavTiltNet(tilt_widths, tilt_hidden) if tilt_head == "uav" else None
+        self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset, cond=1 if self.tilt_net is not None else 0)
         self._init_metrics()
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------
     def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
-        return self._encode(self.heading_head.uav_trunk, uav)
+        code = self._encode(self.heading_head.uav_trunk, uav)
+        if self.tilt_net is not None:  # unit-scale θ̂ (B,): the view's own
+            code["tilt"] = self.tilt_net(uav)
+        return code
 
     def encode_sat(self, sat: torch.Tensor) -> dict[str, torch.Tensor]:
         return self._encode(self.heading_head.sat_trunk, sat)
@@ -162,15 +186,21 @@ class CameraPolarHybrid(CameraModel):
         logits = self.heading_head.logits(u, v).float()
         heading = soft_heading(logits) if self.regresses_heading else heading_from_logits(logits)
         shift = heading_bin(heading if align_heading is None else align_heading, self.hparams.angles)
-        fine = (uav_code["fine"], align(sat_code["fine"], shift)) if self.fine_layer is not None else ()
-        raw = self.pose_head(u, align(v, shift), *fine)
+        fine = (uav_code["fine"], align(sat_code["fine"], shift)) if self.fine_layer is not None else (None, None)
+        tilt_unit = uav_code["tilt"].expand(len(v)) if self.tilt_net is not None else None
+        raw = self.pose_head(u, align(v, shift), *fine, cond=None if tilt_unit is None else tilt_unit.detach()[:, None])
         h = self.hparams
         out = {"heading_logits": logits, "heading": heading, "z": h.z_mean_m + h.z_scale_m * raw[:, 0], "rel_fr": h.xy_scale_m * raw[:, 2:4]}
-        if h.tilt_bins:  # classified: raw[:, 1] is unused
+        if tilt_unit is not None:  # the UAV-only tilt: raw[:, 1] is unused
+            out["tilt"] = h.tilt_mean_deg + h.tilt_scale_deg * tilt_unit
+        elif h.tilt_bins:  # classified: raw[:, 1] is unused
             out["tilt_logits"] = raw[:, 4:]
             out["tilt"] = interval_expectation(raw[:, 4:], *self.tilt_interval)
         else:
             out["tilt"] = h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 1]
+        if h.xy_estimate == "residual":  # the camera lies z·tanθ behind the crop's centre, plus the crop's offset
+            reach = out["z"] * torch.tan(out["tilt"].clamp(0.0, 89.0) * (math.pi / 180.0))
+            out["rel_fr"] = out["rel_fr"] + torch.stack([-reach, torch.zeros_like(reach)], -1)
         return out
 
     @property
@@ -197,7 +227,7 @@ class CameraPolarHybrid(CameraModel):
         return self.hparams.heading_objective == "regress"
 
     def pose(self, out):
-        if self.hparams.xy_estimate == "regressed":
+        if self.hparams.xy_estimate in ("regressed", "residual"):  # residual: rel_fr holds the sum already (decode)
             rel_fr = out["rel_fr"]
         else:  # the camera lies z·tanθ behind its look point, the crop's centre
             reach = out["z"] * torch.tan(out["tilt"].clamp(0.0, 89.0) * (math.pi / 180.0))

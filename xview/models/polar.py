@@ -315,12 +315,13 @@ class AlignedPoseHead(nn.Module):
     the same correlation of an earlier trunk layer's maps, finer along the radius,
     over ±``fine_shifts`` of its bins centred ``fine_offset`` off equal scales, joins
     too (``model.fine_scale_layer``: a scale change of a fraction of the last
-    layer's 1.41× bins). Output: (B, 4 + extra)
+    layer's 1.41× bins). With ``cond > 0`` the MLP also takes ``cond`` numbers per
+    pair (the UAV-only tilt, ``model.tilt_head=uav``). Output: (B, 4 + extra)
     unit-scale (z, θ, r_forward, r_right), then ``extra`` logits (the tilt's
     bins, ``model.tilt_bins``).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0, radii: int | None = None, fine_shifts: int = 0, fine_offset: int = 0):
+    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0, radii: int | None = None, fine_shifts: int = 0, fine_offset: int = 0, cond: int = 0):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
@@ -344,15 +345,19 @@ class AlignedPoseHead(nn.Module):
         self.fine_shifts, self.fine_offset = fine_shifts, fine_offset
         n_fine = (angles // angle_pool) * (2 * fine_shifts + 1) if fine_shifts else 0
         self.fine_norm = nn.BatchNorm1d(n_fine) if n_fine else None
-        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale + n_fine, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
+        if cond < 0:
+            raise ValueError(f"cond={cond}: the count of extra MLP inputs, >= 0")
+        self.cond = cond
+        self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale + n_fine + cond, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
 
     def _pooled_correlation(self, u: torch.Tensor, v: torch.Tensor, shifts: int, offset: int, norm: nn.Module) -> torch.Tensor:
         """Per angle pool: the two maps averaged over its angles, correlated along the radius, normalised: (B, A/pool·(2S+1))."""
         pool = (self.angle_pool, 1)
         return norm(radial_correlation(F.avg_pool2d(u, pool), F.avg_pool2d(v, pool), shifts, offset).flatten(1))
 
-    def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor, uav_fine: torch.Tensor | None = None, sat_fine: torch.Tensor | None = None) -> torch.Tensor:
-        """``uav_fine``, ``sat_fine`` (aligned): an earlier layer's maps, for the fine radial correlation (``fine_shifts > 0``)."""
+    def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor, uav_fine: torch.Tensor | None = None, sat_fine: torch.Tensor | None = None, cond: torch.Tensor | None = None) -> torch.Tensor:
+        """``uav_fine``, ``sat_fine`` (aligned): an earlier layer's maps, for the fine radial correlation (``fine_shifts > 0``);
+        ``cond`` (B, cond): the MLP's extra inputs (``cond > 0``)."""
         uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)
         x = self.convs(torch.cat([uav_map, sat_aligned], 1))
         x = x.permute(0, 1, 3, 2).flatten(1, 2) if self.keep_radius else x.mean(-1)  # (B, C·R'', A) or (B, C, A)
@@ -363,4 +368,8 @@ class AlignedPoseHead(nn.Module):
             if uav_fine is None or sat_fine is None:
                 raise ValueError("this pose head has a fine radial correlation (model.fine_scale_shifts > 0): pass the earlier layer's maps")
             feats.append(self._pooled_correlation(uav_fine.expand(len(sat_fine), -1, -1, -1), sat_fine, self.fine_shifts, self.fine_offset, self.fine_norm))
+        if self.cond:
+            if cond is None or cond.shape[-1] != self.cond:
+                raise ValueError(f"this pose head takes {self.cond} extra inputs per pair (cond); got {None if cond is None else tuple(cond.shape)}")
+            feats.append(cond.expand(len(sat_aligned), -1))
         return self.mlp(torch.cat([f.to(feats[0].dtype) for f in feats], 1)).float()
