@@ -372,8 +372,16 @@ def test_the_uav_only_tilt_head_and_the_residual_offset():
         rel_residual, _, _ = model.pose(out)
         rel_geometric, _, _ = geometric.pose(geometric(uav.expand(3, -1, -1, -1), sat))
     torch.testing.assert_close(rel_residual, rel_geometric)
-    reach = 150.0 * torch.tan(torch.deg2rad(out["tilt"]))
+    reach = 150.0 * torch.tan(torch.deg2rad(out["tilt"].clamp(0.0, 89.0)))
     torch.testing.assert_close(out["rel_fr"], torch.stack([-reach, torch.zeros(3)], -1))
+    with torch.no_grad():  # with an offset: residual = regressed + (−ẑ·tanθ̂, 0), the regressed offset kept
+        model.pose_head.mlp[-1].bias.copy_(torch.tensor([0.1, 0.2, 0.3, -0.4]))
+        regressed = CameraPolarHybrid(tilt_head="uav", xy_estimate="regressed", **kw).eval()
+        regressed.load_state_dict(model.state_dict())
+        a, b = model(uav.expand(3, -1, -1, -1), sat), regressed(uav.expand(3, -1, -1, -1), sat)
+    torch.testing.assert_close(b["rel_fr"], torch.tensor([30.0, -40.0]).expand(3, 2))
+    reach = a["z"] * torch.tan(torch.deg2rad(a["tilt"].clamp(0.0, 89.0)))
+    torch.testing.assert_close(a["rel_fr"] - b["rel_fr"], torch.stack([-reach, torch.zeros(3)], -1))
 
     model.train()
     batch = {"uav": torch.rand(2, 3, 32, 32), "sat": torch.rand(2, 3, 32, 32), "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
@@ -381,12 +389,20 @@ def test_the_uav_only_tilt_head_and_the_residual_offset():
     model.loss(model.training_forward(batch), batch)["loss"].backward()
     assert model.tilt_net.head[-1].weight.grad.abs().sum() > 0  # the tilt's L1 trains the UAV-only network
     assert model.pose_head.mlp[-1].weight.grad[1].abs().sum() == 0  # the pose head's own tilt output is unused
+    quiet = CameraPolarHybrid(tilt_head="uav", tilt_weight=0.0, **kw)  # the pose head's θ̂ input is detached: only the tilt term trains the net
+    quiet.loss(quiet.training_forward(batch), batch)["loss"].backward()
+    assert all(p.grad is None or p.grad.abs().sum() == 0 for p in quiet.tilt_net.parameters())
+    assert quiet.pose_head.mlp[0].weight.grad.abs().sum() > 0
     with pytest.raises(ConfigError, match="tilt_head='nadir'"):
         CameraPolarHybrid(tilt_head="nadir", **kw)
     with pytest.raises(ConfigError, match="tilt_bins=9"):
         CameraPolarHybrid(tilt_head="uav", tilt_bins=9, **kw)
     with pytest.raises(ConfigError, match="tilt_widths"):
         UavTiltNet(widths=())
+    with pytest.raises(ConfigError, match="tilt_widths"):
+        UavTiltNet(widths=8)
+    with pytest.raises(ConfigError, match="tilt_hidden=0"):
+        UavTiltNet(hidden=0)
     assert CameraPolarHybrid(**kw).tilt_net is None
 
 

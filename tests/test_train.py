@@ -9,6 +9,7 @@ import sys
 from functools import partial
 from pathlib import Path
 
+import hydra
 import numpy as np
 import pytest
 import torch
@@ -104,9 +105,15 @@ def test_fine_scale_correlation_through_hydra(data_dir, tmp_path):
 
 def test_uav_tilt_head_through_hydra(data_dir, tmp_path):
     """``model.tilt_head=uav`` and ``model.xy_estimate=residual`` are config keys of the polar camera networks: one fast_dev_run each role."""
-    for model in ("camera_polar_hybrid", "camera_polar_regression"):
-        result = train(train_cfg(data_dir, tmp_path / model, f"model={model}", "model.tilt_head=uav", "model.tilt_widths=[8,16]", "model.xy_estimate=residual", "debug=fdr"))
+    for model, precision in (("camera_polar_hybrid", "bf16-mixed"), ("camera_polar_regression", "32-true")):
+        keys = (f"model={model}", "model.tilt_head=uav", "model.tilt_widths=[8,16]", "model.xy_estimate=residual", f"trainer.precision={precision}", "bf16_fallback=false", "debug=fdr")
+        cfg = train_cfg(data_dir, tmp_path / model, *keys)
+        result = train(cfg)
         assert np.isfinite(result["metrics"]["train/loss"])
+        run_config = (tmp_path / model / "run_config.yaml").read_text()
+        assert "tilt_head: uav" in run_config and "xy_estimate: residual" in run_config
+        net = hydra.utils.instantiate(cfg.model)
+        assert net.hparams.tilt_head == "uav" and len(net.tilt_net.features) == 2 * 2 * 3 + 2  # two stages of two conv-BN-ReLU, pool, flatten
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)

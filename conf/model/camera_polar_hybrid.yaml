@@ -32,7 +32,7 @@ z_weight: 0.1              # per metre
 tilt_weight: 0.5           # per degree
 xy_weight: 0.05            # per metre (L1 over forward and right)
 align_noise_bins: 1
-xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only) | residual (-z·tanθ forward plus the regressed offset: the crop's jitter)
+xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only) | residual (-z·tanθ forward plus the regressed offset: the crop's jitter; the offset's L1 then trains z and θ too)
 heading_objective: classify   # classify (cross-entropy over the bins) | regress (model=camera_polar_regression)
 tilt_head: pose            # pose (the pose head regresses θ) | uav (a Cartesian CNN on the UAV image alone, xview/models/tilt.py; its θ̂ joins the pose head)
 tilt_widths: [24, 48, 64, 96, 128]   # tilt_head=uav: the channels of its stride-2 stages

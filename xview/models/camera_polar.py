@@ -92,7 +92,8 @@ class CameraPolarHybrid(CameraModel):
         align_noise_bins: training alignment = true heading bin ± a uniform draw of this many bins.
         xy_estimate: ``regressed`` (UAV-frame offset, rotated by ψ̂), ``geometric``
             (``−ẑ·tanθ̂`` along ψ̂; centred crops only) or ``residual`` (``−ẑ·tanθ̂``
-            forward plus the regressed offset, which then only has the crop's jitter to learn).
+            forward plus the regressed offset, which then only has the crop's jitter to learn;
+            the offset's L1 term reaches ẑ and θ̂ through that product too).
     """
 
     def __init__(

@@ -12,7 +12,7 @@ network, with the image's rows and columns kept, can learn them.
 The polar trunks resample the image about its centre, which bends those
 straight lines and spreads the vertical axis over the angle bins; from them
 the pose head's tilt stays at 4–5° on the cpu val set. With this network
-beside them the same fit's tilt is 2.6° (docs/TRAINING.md, sixth round).
+beside them the batch-8 fit's tilt is 2.7° against 4.8° (docs/TRAINING.md, sixth round).
 """
 
 from __future__ import annotations
@@ -40,11 +40,16 @@ class UavTiltNet(nn.Module):
 
     def __init__(self, widths: Sequence[int] = (24, 48, 64, 96, 128), hidden: int = 128, pool: int = 2):
         super().__init__()
-        widths = [int(w) for w in widths]
+        try:
+            widths = [int(w) for w in widths]
+        except (TypeError, ValueError):
+            widths = []
         if not widths or min(widths) < 1:
-            raise ConfigError(f"model.tilt_widths={widths}: one positive channel count per stage, e.g. [24, 48, 64, 96, 128]")
+            raise ConfigError(f"model.tilt_widths={widths or 'that value'}: a list of positive channel counts, one per stage, e.g. [24, 48, 64, 96, 128]")
+        if hidden < 1:
+            raise ConfigError(f"model.tilt_hidden={hidden}: the MLP's units, must be >= 1")
         if pool < 1:
-            raise ConfigError(f"model.tilt_pool={pool}: must be >= 1")
+            raise ValueError(f"pool={pool}: the side of the pooled grid, must be >= 1")
         layers: list[nn.Module] = []
         c = 3
         for w in widths:
