@@ -117,21 +117,27 @@ def test_scene_polar_distance_is_rotation_invariant_and_starts_from_camera_trunk
         ScenePolar(pretrained=str(tmp_path / "other.ckpt"))
 
 
-@pytest.mark.slow  # a few minutes on 2 cores; the fast path (model, loss, steps) is covered by test_train's fast_dev_run of camera_polar_hybrid
-def test_the_heading_head_learns_heading_well_below_chance(tmp_path):
-    """The cpu_ hybrid's heading head on a small fixed dataset: a minute of training, then held-out pairs of unseen views."""
+def _small_rendered_pairs(tmp_path, train: int, tilt: str, rotations: str):
+    """A small fixed dataset of 64 px pairs over two cities (64 val pairs), set up in RAM with batches of 32."""
     from tests.test_generate import ROOT, dataset_cfg
     from xview.data.datamodule import PairDataModule
     from xview.sim import generate as gen
 
     cfg = dataset_cfg(
-        "dataset.counts.train=320", "dataset.counts.val=64", "dataset.counts.test=1", "dataset.world.train=[boston,chicago]",
+        f"dataset.counts.train={train}", "dataset.counts.val=64", "dataset.counts.test=1", "dataset.world.train=[boston,chicago]",
         "dataset.world.cuboid_m=400", "dataset.camera.width_px=64", "dataset.camera.height_px=64", "dataset.satellite.size_px=64",
-        "dataset.satellite.side_m=160", "dataset.sampling.z_m=[80,120]", "dataset.sampling.tilt_deg=[0,30]",
+        "dataset.satellite.side_m=160", "dataset.sampling.z_m=[80,120]", f"dataset.sampling.tilt_deg={tilt}",
     )  # fmt: skip
     data = gen.generate(cfg, tmp_path / "learn", root=ROOT, progress=False, num_workers=2)
-    dm = PairDataModule(str(data), image_size=64, batch_size=32, num_workers=0, rotations="random", cache=True)
+    dm = PairDataModule(str(data), image_size=64, batch_size=32, num_workers=0, rotations=rotations, cache=True)
     dm.setup()
+    return dm
+
+
+@pytest.mark.slow  # a few minutes on 2 cores; the fast path (model, loss, steps) is covered by test_train's fast_dev_run of camera_polar_hybrid
+def test_the_heading_head_learns_heading_well_below_chance(tmp_path):
+    """The cpu_ hybrid's heading head on a small fixed dataset: a minute of training, then held-out pairs of unseen views."""
+    dm = _small_rendered_pairs(tmp_path, train=320, tilt="[0,30]", rotations="random")
     torch.manual_seed(0)
     model = CameraPolarHybrid(log_radius=True, min_radius=0.0625)
     opt = torch.optim.AdamW(model.parameters(), lr=2e-3, weight_decay=1e-4)
@@ -408,19 +414,9 @@ def test_the_uav_only_tilt_head_and_the_residual_offset():
 
 def test_the_uav_only_tilt_net_reads_the_tilt_of_rendered_views(tmp_path):
     """Half a minute of training on a small fixed dataset: θ̂ of held-out views well below chance (the mean absolute deviation)."""
-    from tests.test_generate import ROOT, dataset_cfg
-    from xview.data.datamodule import PairDataModule
     from xview.models.tilt import UavTiltNet
-    from xview.sim import generate as gen
 
-    cfg = dataset_cfg(
-        "dataset.counts.train=2400", "dataset.counts.val=64", "dataset.counts.test=1", "dataset.world.train=[boston,chicago]",
-        "dataset.world.cuboid_m=400", "dataset.camera.width_px=64", "dataset.camera.height_px=64", "dataset.satellite.size_px=64",
-        "dataset.satellite.side_m=160", "dataset.sampling.z_m=[80,120]", "dataset.sampling.tilt_deg=[0,40]",
-    )  # fmt: skip
-    data = gen.generate(cfg, tmp_path / "learn", root=ROOT, progress=False, num_workers=2)
-    dm = PairDataModule(str(data), image_size=64, batch_size=32, num_workers=0, rotations="none", cache=True)
-    dm.setup()
+    dm = _small_rendered_pairs(tmp_path, train=2400, tilt="[0,40]", rotations="none")
     torch.manual_seed(0)
     net = UavTiltNet(widths=(16, 32, 64), hidden=64)
     total, steps = 500, 0
