@@ -58,6 +58,12 @@ def soft_heading(logits: torch.Tensor) -> torch.Tensor:
     return torch.rad2deg(torch.atan2((p * torch.sin(angle)).sum(-1), (p * torch.cos(angle)).sum(-1)))
 
 
+def behind_look_point(z: torch.Tensor, tilt_deg: torch.Tensor) -> torch.Tensor:
+    """(forward, right) metres (B, 2) of the camera from its look point: ``(−z·tanθ, 0)`` (SPEC §2), θ clamped to [0, 89]°."""
+    reach = z * torch.tan(tilt_deg.clamp(0.0, 89.0) * (math.pi / 180.0))
+    return torch.stack([-reach, torch.zeros_like(reach)], -1)
+
+
 class CameraPolarHybrid(CameraModel):
     """Polar heading classification + pose regression in the heading-aligned frame.
 
@@ -199,9 +205,8 @@ class CameraPolarHybrid(CameraModel):
             out["tilt"] = interval_expectation(raw[:, 4:], *self.tilt_interval)
         else:
             out["tilt"] = h.tilt_mean_deg + h.tilt_scale_deg * raw[:, 1]
-        if h.xy_estimate == "residual":  # the camera lies z·tanθ behind the crop's centre, plus the crop's offset
-            reach = out["z"] * torch.tan(out["tilt"].clamp(0.0, 89.0) * (math.pi / 180.0))
-            out["rel_fr"] = out["rel_fr"] + torch.stack([-reach, torch.zeros_like(reach)], -1)
+        if h.xy_estimate == "residual":  # the camera behind the crop's centre, plus the crop's offset
+            out["rel_fr"] = out["rel_fr"] + behind_look_point(out["z"], out["tilt"])
         return out
 
     @property
@@ -230,9 +235,8 @@ class CameraPolarHybrid(CameraModel):
     def pose(self, out):
         if self.hparams.xy_estimate in ("regressed", "residual"):  # residual: rel_fr holds the sum already (decode)
             rel_fr = out["rel_fr"]
-        else:  # the camera lies z·tanθ behind its look point, the crop's centre
-            reach = out["z"] * torch.tan(out["tilt"].clamp(0.0, 89.0) * (math.pi / 180.0))
-            rel_fr = torch.stack([-reach, torch.zeros_like(reach)], -1)
+        else:  # the camera lies behind its look point, the crop's centre
+            rel_fr = behind_look_point(out["z"], out["tilt"])
         rel = torch.cat([from_uav_frame(rel_fr, out["heading"]), out["z"][:, None]], 1)
         return rel, out["heading"], out["tilt"]
 
