@@ -6,7 +6,8 @@
 # three quarters of the training crops re-cut up to 30 m off their look point (the flight's
 # 50 m database grid puts the nearest crop up to 35 m off); the radial (scale) correlation of
 # the two maps in the pose head (model.scale_shifts), its window centred 2 bins below equal scales
-# (model.scale_offset) and mirrored pairs (data.mirror), 24 epochs: recipe v5.
+# (model.scale_offset) and mirrored pairs (data.mirror), 24 epochs: recipe v5; the tilt from the
+# UAV image alone by a small Cartesian CNN (model.tilt_head=uav, xview/models/tilt.py): recipe v6.
 # docs/TRAINING.md has each recipe's val and 25 m-jitter val figures.
 # The paper's network at the same budget: experiment=cpu_paper_camera_hybrid.
 defaults:
@@ -33,6 +34,7 @@ model:
   tilt_weight: 1.0
   scale_shifts: 3            # the two maps' radial correlation over ±3 bins (log-polar: scale, i.e. altitude and tilt)
   scale_offset: -2           # ... centred 2 bins below equal scales: the UAV image shows the ground 1.5-3x larger than the crop
+  tilt_head: uav             # the tilt from the UAV image alone (docs/TRAINING.md, sixth round: 2.6-2.7 deg val against 4.8-5.1)
 trainer:
   precision: bf16-mixed
   max_epochs: 24             # the cosine schedule's length (~66 s an epoch here), so that it ends within max_time
