@@ -178,3 +178,19 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
     with pytest.raises(SystemExit, match="evaluate needs data_jitter's outputs"):
         preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"}, out, data, "cpu")
     preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")
+
+
+def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them():
+    """A partial record (``--partial``) keeps every ablation row: a recipe with no evaluation says the steps that make it."""
+    from xview.results import ablation_markdown
+
+    ev = {"camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(13, 9, 4.5, 2.7), "test": _camera(14, 10, 4, 3)}}, "scene": {"val": {"auroc": 0.99, "recall@1": 0.9}}, "scene_model": "ScenePolar"}
+    text = ablation_markdown(ev, None)
+    paper = "`python -m xview.results run --only train_paper_camera_hybrid train_paper_scene train_paper_camera_regression evaluate_paper`"
+    for row in ("| camera hybrid | paper (`cpu_paper_camera_hybrid`) | — | not in this record: ", "| camera regression | paper (`cpu_paper_camera_regression`) | — | not in this record: ", "| scene | paper (`cpu_paper_scene`) | — | not in this record: "):
+        assert row + paper in text, row
+    assert "| camera hybrid | cpu_ (`cpu_camera_hybrid`) | CameraPolarHybrid | 13.0 / 9.0 / 4.5 / 2.7 | 14.0 / 10.0 / 4.0 / 3.0 | — |" in text
+    assert "cpu_ (`cpu_camera_regression`)" not in text  # evaluated, but without that role: nothing to say of it
+    assert "| scene | cpu_ (`cpu_scene`) | ScenePolar | 0.990, R@1 90.0 % | — | |" in text
+    text = ablation_markdown(None, {"camera": {"hybrid": {"model": "CameraHybrid", "val": _camera(73, 21, 93, 10)}}})
+    assert "| camera hybrid | cpu_ (`cpu_camera_hybrid`) | — | not in this record: `python -m xview.results run --only train_camera_hybrid train_scene train_camera_regression evaluate`" in text

@@ -489,16 +489,26 @@ def ablation_markdown(ev: dict | None, ev_paper: dict | None) -> str:
     if not ev and not ev_paper:
         return "\n".join(lines[:1] + ["", "Not run yet: `python -m xview.results run`."])
     fmt = lambda m: "—" if m is None else f"{m['horizontal_m_mean']:.1f} / {m['vertical_m_mean']:.1f} / {m['heading_deg_mean']:.1f} / {m['tilt_deg_mean']:.1f}"  # noqa: E731
+    cell = lambda m: "—" if m is None else f"{m['auroc']:.3f}, R@1 {100 * m['recall@1']:.1f} %"  # noqa: E731
+
+    def missing(label: str, recipe: str, kind: str) -> str:
+        """A recipe with no evaluation here or in the record: said, with the steps that make it (its evaluation reads all three roles' checkpoints)."""
+        steps = " ".join([*(f"train_{kind}{r}" for r in ROLES), "evaluate" + ("_paper" if kind else "")])
+        return f"| {label} | {recipe} | — | not in this record: `python -m xview.results run --only {steps}` | | |"
+
     for role in ("hybrid", "regression"):
-        for recipe, e in (("paper (`cpu_paper_camera_" + role + "`)", ev_paper), ("cpu_ (`cpu_camera_" + role + "`)", ev)):
+        for kind, recipe, e in (("paper_", "paper (`cpu_paper_camera_" + role + "`)", ev_paper), ("", "cpu_ (`cpu_camera_" + role + "`)", ev)):
             row = (e or {}).get("camera", {}).get(role)
             if row:
                 lines.append(f"| camera {role} | {recipe} | {row['model']} | {fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |")
-    for recipe, e in (("paper (`cpu_paper_scene`)", ev_paper), ("cpu_ (`cpu_scene`)", ev)):
+            elif e is None:
+                lines.append(missing(f"camera {role}", recipe, kind))
+    for kind, recipe, e in (("paper_", "paper (`cpu_paper_scene`)", ev_paper), ("", "cpu_ (`cpu_scene`)", ev)):
         s = (e or {}).get("scene")
         if s:
-            cell = lambda m: "—" if m is None else f"{m['auroc']:.3f}, R@1 {100 * m['recall@1']:.1f} %"  # noqa: E731
             lines.append(f"| scene | {recipe} | {e.get('scene_model')} | {cell(s.get('val'))} | {cell(s.get('test'))} | |")
+        elif e is None:
+            lines.append(missing("scene", recipe, kind))
     return "\n".join(lines)
 
 
