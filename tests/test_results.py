@@ -180,7 +180,7 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
     preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")
 
 
-def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them():
+def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_path: Path):
     """A partial record (``--partial``) keeps every ablation row: a recipe with no evaluation says the steps that make it."""
     from xview.results import ablation_markdown
 
@@ -194,3 +194,13 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them():
     assert "| scene | cpu_ (`cpu_scene`) | ScenePolar | 0.990, R@1 90.0 % | — | |" in text
     text = ablation_markdown(None, {"camera": {"hybrid": {"model": "CameraHybrid", "val": _camera(73, 21, 93, 10)}}})
     assert "| camera hybrid | cpu_ (`cpu_camera_hybrid`) | — | not in this record: `python -m xview.results run --only train_camera_hybrid train_scene train_camera_regression evaluate`" in text
+
+    # The whole document says that it is incomplete, and which steps would complete it.
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    (out / "evaluate").mkdir(parents=True)
+    (out / "evaluate" / "metrics.json").write_text(json.dumps({**ev, "command": "python evaluate.py"}))
+    (out / "runs.json").write_text(json.dumps({"evaluate": {"command": "python evaluate.py", "wall_s": 60.0, "machine": "test cpu", "finished": "2026-12-18 08:50:00"}}))
+    head = write(out, doc).split("\n## ")[0]
+    assert "**Incomplete:** no run of data, data_jitter, flight, " in head and "`python -m xview.results run --only data data_jitter flight " in head
+    named = head.split("**Incomplete:** no run of ")[1].split(" here or")[0].split(", ")
+    assert "evaluate_paper" in named and "evaluate" not in named  # evaluate ran here

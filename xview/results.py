@@ -341,6 +341,9 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
         "",
     ]
+    absent = missing_runs(out, record)
+    if absent:  # written with --partial
+        lines += [f"**Incomplete:** no run of {', '.join(absent)} here or in docs/results/record; the sections that need them say so (`python -m xview.results run --only {' '.join(absent)}`).", ""]
     assets = doc.parent / "results"
     assets.mkdir(parents=True, exist_ok=True)
     if ev:
