@@ -63,9 +63,9 @@ SEARCH_SWEEP = (
     ("the kept settings (conf/correction/search.yaml)", []),
     ("Q = 0.005", ["fusion.process_noise=0.005"]),
     ("Q = 0.025 for the position, 0.001 for the angles", ["fusion.process_noise=[0.025,0.025,0.025,0.001,0.001,0.001]"]),
-    ("x, y only (no altitude)", ["fusion.components=[x,y]"]),
+    ("x, y and the altitude (v5's components)", ["fusion.components=[x,y,z]"]),
     ("all five components", ["fusion.components=null"]),
-    ("τ = 0.1", ["geoloc.softmin_tau=0.1"]),
+    ("τ = 0.3 (v5's τ)", ["geoloc.softmin_tau=0.3"]),
     ("no search: one 15 m ring, 1/d, the network's look point", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network"]),
     ("the paper's filter on the same crops (camera position, all components)", ["fusion.position=camera", "fusion.components=null"]),
 )
@@ -408,8 +408,8 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         f"point on {ring_label((search or search_val or {}).get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
         "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
         f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
-        "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update, with the altitude, "
-        "and keeps the VO's orientation, which drifts less than the networks err (`fusion.components=[x,y,z]`; Q stays the paper's). The scene-only "
+        "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update, and keeps the VO's orientation, "
+        "which drifts less than the networks err, and its altitude (`fusion.components=[x,y]`; Q stays the paper's). The scene-only "
         "row is the paper's; the oracle, which has no look point, corrects the camera position, its heading and tilt left out like the networks'."
     )
     if search_val:

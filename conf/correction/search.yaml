@@ -7,9 +7,10 @@ geoloc:
   crops: map                    # crops cut from the flight's satmap.png around the predicted look point ...
   ring_m: [10.0, 20.0]          # ... the centre and k-1 crops on each ring (17 for k = 9)
   weights: softmin              # the scene distances, standardised within a correction, sharpen the weights:
-  softmin_tau: 0.3              #   a crop centred on the look point looks nearest
+  softmin_tau: 0.1              #   a crop centred on the look point looks nearest (0.3 up to v5's networks)
   look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
   look_point_min_variance: [36.0, 36.0]   # m^2: sigma >= 6 m per axis; the val flight's look points erred by 4.5 m on average
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
-  components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); Q stays the paper's
+  components: [x, y]            # the VO keeps the orientation (its heading and tilt drift less than the networks err), and with v6's
+                                #   networks the altitude too ([x, y, z] up to v5: docs/TRAINING.md); Q stays the paper's
