@@ -403,14 +403,17 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         )
     search_val = src("flight_search_val/table_ii.json")
     search = src("flight_search/table_ii.json")
+    comps = (search or search_val or {}).get("components") or ["x", "y", "z"]  # the runs' own fusion.components (conf/correction/search.yaml)
     search_text = (
         "Beyond the paper (`correction=search`, conf/correction/search.yaml): the camera variants cut their crops from the map about the predicted look "
         f"point on {ring_label((search or search_val or {}).get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
         "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
         f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
-        "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update, and keeps the VO's orientation, "
-        "which drifts less than the networks err, and its altitude (`fusion.components=[x,y]`; Q stays the paper's). The scene-only "
-        "row is the paper's; the oracle, which has no look point, corrects the camera position, its heading and tilt left out like the networks'."
+        "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
+        f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
+        f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; Q stays the paper's). The scene-only "
+        "row is the paper's; the oracle, which has no look point, corrects the camera position, "
+        f"its heading{' and tilt' if 'z' in comps else ', tilt and altitude'} left out like the networks'."
     )
     if search_val:
         lines += _variant_section(

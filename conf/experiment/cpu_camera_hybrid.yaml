@@ -37,5 +37,5 @@ model:
   tilt_head: uav             # the tilt from the UAV image alone (docs/TRAINING.md, sixth round: 2.6-2.7 deg val against 4.8-5.1)
 trainer:
   precision: bf16-mixed
-  max_epochs: 24             # the cosine schedule's length (~66 s an epoch here), so that it ends within max_time
+  max_epochs: 24             # the cosine schedule's length (~66 s an epoch here for v5; v6's tilt network makes it ~80 s, and callbacks.epoch_budget plans 22)
   max_time: "00:00:29:00"    # on a slower machine callbacks.epoch_budget ends the fit, and the decay, after the epochs that fit in it
