@@ -180,3 +180,22 @@ def test_networks_see_their_training_field_of_view_of_a_wider_frame():
     assert np.abs(crop.astype(float) - narrow).mean() < 4.0
     with pytest.raises(ValueError, match="widen flight.camera"):
         field_of_view_crop(wide, 90.0, 60.0, 0.5)
+
+
+def test_network_view_brings_a_finer_frame_to_the_networks_resolution():
+    """``area`` is the mean of each 4x4 block of a frame filmed at 4x the networks' resolution; ``linear`` is the
+    bilinear sample at each network pixel's centre, which for 4x lies between the block's middle four pixels."""
+    from xview.errors import ConfigError
+    from xview.geoloc import network_view
+
+    frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    cams = {"hfov_deg": 60.0, "width_px": 64, "height_px": 64}, {"hfov_deg": 60.0, "width_px": 16, "height_px": 16}
+    blocks = frame.astype(float).reshape(16, 4, 16, 4, 3)
+    area = network_view(frame, *cams, "area")
+    linear = network_view(frame, *cams, "linear")
+    assert area.shape == linear.shape == (16, 16, 3)
+    assert np.abs(area - blocks.mean(axis=(1, 3))).max() <= 0.5 + 1e-9
+    assert np.abs(linear - blocks[:, 1:3, :, 1:3].mean(axis=(1, 3))).max() <= 0.5 + 1e-9
+    assert np.array_equal(network_view(frame, cams[0], cams[0], "linear"), frame)  # already at the networks' resolution
+    with pytest.raises(ConfigError, match="geoloc.view_interpolation='cubic'"):
+        network_view(frame, *cams, "cubic")

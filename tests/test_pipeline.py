@@ -16,7 +16,7 @@ from tests.test_flight import FLIGHT, cfgs
 from tests.test_train import train_cfg
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
-from xview.errors import ConfigError
+from xview.errors import ConfigError, UserError
 from xview.evaluation import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
 from xview.geoloc import SatelliteDatabase
@@ -309,3 +309,22 @@ def test_look_point_slope_measures_how_much_offset_is_recovered():
     assert abs(look_point_slope(torch.cat([t(half), t(psi)[:, None], t(th)[:, None]], 1), t(rel), t(psi), t(th)) - 0.5) < 1e-9
     centred = G.relative_position(z, psi, th)
     assert look_point_slope(exact, t(centred), t(psi), t(th)) is None  # crops on their look points: nothing to fit
+
+
+def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_path):
+    """``python -m xview.view_check``: the networks' view rendered at the flight's poses beside the flight's frames
+    brought down by each interpolation (48 px frames to the dataset's 32 px: area and linear differ)."""
+    from xview.geoloc import VIEW_INTERPOLATIONS
+    from xview.view_check import RENDERED, main, view_errors
+
+    ckpt = world["ckpts"]["camera_hybrid"]["path"]
+    errors = view_errors(world["flight"], ckpt, every=20, first=5)
+    assert list(errors) == [RENDERED, *(f"flight frame, {k}" for k in VIEW_INTERPOLATIONS)]
+    assert all(e["frames"] == len(range(5, 80, 20)) for e in errors.values())
+    assert all(np.isfinite(list(e.values())).all() and e["altitude_std_m"] >= 0 and e["look_point_m"] >= 0 for e in errors.values())
+    assert errors["flight frame, area"] != errors["flight frame, linear"]
+    out = tmp_path / "view.md"
+    text = main(["--flight", str(world["flight"]), "--ckpt", str(ckpt), "--every", "20", "--first", "5", "--out", str(out)])
+    assert out.read_text() == text and "python -m xview.view_check --flight" in text and text.count("\n| ") == 4
+    with pytest.raises(UserError, match="none from --first"):
+        view_errors(world["flight"], ckpt, first=10_000)

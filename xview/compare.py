@@ -22,7 +22,6 @@ import json
 import math
 import re
 import shlex
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -280,15 +279,9 @@ def main(argv: Sequence[str] | None = None) -> str:
     runs = [read_run(r) for r in args.runs]
     attach_evaluations(runs, args.eval)
     labels = args.labels or None
-    command = " ".join(["python -m xview.compare", *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
-    text = compare_markdown(runs, command, labels, curves=not args.no_curves)
-    if args.out is None:
-        print(text, end="")
-    else:
-        from xview.io import atomic_write_bytes
+    from xview.io import command_line, print_or_write
 
-        atomic_write_bytes(args.out, text.encode())
-    return text
+    return print_or_write(compare_markdown(runs, command_line("python -m xview.compare", argv), labels, curves=not args.no_curves), args.out)
 
 
 if __name__ == "__main__":

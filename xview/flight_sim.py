@@ -24,7 +24,7 @@ from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
-from xview.kalman import INCREMENT_FRAMES, POSITIONS, PoseKalman
+from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman
 from xview.models.base import load_checkpoint
 from xview.models.slots import SLOT_CLASSES
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
@@ -143,6 +143,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
+        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")),
     )
 
 
@@ -340,6 +341,15 @@ def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
 PAPER_TABLE_II = {"vo": (141.8, 5.5, 3.2, 10.9), "vo_scene": (97.6, 3.8, 3.2, 10.9), "vo_regression": (73.3, 2.8, 4.6, 7.5), "vo_hybrid": (36.0, 1.4, 4.0, 8.1)}
 
 
+def process_noise_label(q) -> str | None:
+    """``diag(0.1, 0.1, 0.01, …)`` for a ``fusion.process_noise`` (scalar, 6 variances or a 6 x 6 matrix); None where it is the paper's."""
+    if q is None:
+        return None
+    q = np.asarray(q, float)
+    q = np.diag(q) if q.ndim == 2 else np.broadcast_to(q, (6,))
+    return None if np.allclose(q, DEFAULT_PROCESS_NOISE) else f"diag({', '.join(f'{v:g}' for v in q)})"
+
+
 def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     """Table II from a simulation summary (``table_ii.json``), with the paper's rows beside ours."""
     cam = summary.get("camera") or {}
@@ -357,6 +367,10 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += "; the filter takes the camera variants' look point"
     if summary.get("components") and list(summary["components"]) != list(COMPONENTS):
         res += " and " + ", ".join(summary["components"])
+    if process_noise_label(summary.get("process_noise")):
+        res += f"; Q = {process_noise_label(summary['process_noise'])} a frame"
+    if summary.get("view_interpolation"):
+        res += f"; the networks see each frame brought down by `{summary['view_interpolation']}` interpolation"
     lines = [
         f"# Table II — simulated flight ({summary.get('city', '?')}, {summary['frames']} frames, {summary['length_m']:.0f} m{res}; k = {summary['k']})",
         "",
@@ -490,7 +504,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": cfg["fusion"]["process_noise"], "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "view_interpolation": _key(cfg["geoloc"], "view_interpolation", "area"), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": cfg["fusion"]["process_noise"], "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -33,6 +33,12 @@ log = logging.getLogger(__name__)
 
 VARIANTS = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
 
+#: How a flight frame is brought to the networks' camera resolution (``geoloc.view_interpolation``): ``area``
+#: averages the frame's pixels over each network pixel (cv2.INTER_AREA); ``linear`` takes one bilinear sample
+#: at each network pixel's centre (cv2.INTER_LINEAR), which the networks read like the renders they learned on
+#: (``python -m xview.view_check``: the area view reads higher and less tilted).
+VIEW_INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
+
 
 def _flight_file(flight_dir: Path, name: str, what: str, hint: str) -> Path:
     """``flight_dir / name``, or an error naming the folder, the file and what to do."""
@@ -84,6 +90,26 @@ def field_of_view_crop(frame: np.ndarray, frame_hfov_deg: float, hfov_deg: float
     cw, ch = int(round(crop_w)), int(round(crop_h))
     x0, y0 = (w - cw) // 2, (h - ch) // 2
     return frame if (cw, ch) == (w, h) else np.ascontiguousarray(frame[y0 : y0 + ch, x0 : x0 + cw])
+
+
+def network_view(frame: np.ndarray, frame_camera: dict, network_camera: dict, interpolation: str = "area") -> np.ndarray:
+    """What the networks see of a flight frame (H, W, 3): their training camera's field of view and aspect
+    (:func:`field_of_view_crop`), at that camera's resolution.
+
+    The networks learned on views rendered at their own resolution; a flight
+    camera films finer, and how its frame comes down to that resolution changes
+    what the networks read from it (docs/TRAINING.md, "The flight's network
+    view"): ``area`` averages the frame's pixels over each network pixel,
+    ``linear`` takes a bilinear sample at each network pixel's centre.
+    """
+    if interpolation not in VIEW_INTERPOLATIONS:
+        raise ConfigError(f"geoloc.view_interpolation={interpolation!r}: use one of {list(VIEW_INTERPOLATIONS)}")
+    n = network_camera
+    view = field_of_view_crop(frame, float(frame_camera["hfov_deg"]), float(n["hfov_deg"]), n["width_px"] / n["height_px"])
+    size = (int(n["width_px"]), int(n["height_px"]))
+    if view.shape[1::-1] == size:
+        return view
+    return cv2.resize(view, size, interpolation=VIEW_INTERPOLATIONS[interpolation])
 
 
 @dataclass(frozen=True)
@@ -182,9 +208,12 @@ class Geolocalizer:
         look_point_min_variance: camera variants: (2,) floors of the look
             point's covariance (m², x and y; None: those of x and y in
             ``min_variance``), for ``fusion.position=look_point``.
+        view_interpolation: how each frame comes down to the networks'
+            resolution (:func:`network_view`): ``linear`` or ``area``; both
+            networks see the same view.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network"):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area"):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -205,6 +234,9 @@ class Geolocalizer:
             raise ConfigError(f"geoloc.softmin_tau={softmin_tau}: must be > 0")
         if look_point_from not in LOOK_POINTS:
             raise ConfigError(f"geoloc.look_point_from={look_point_from!r}: use one of {LOOK_POINTS}")
+        if view_interpolation not in VIEW_INTERPOLATIONS:
+            raise ConfigError(f"geoloc.view_interpolation={view_interpolation!r}: use one of {list(VIEW_INTERPOLATIONS)}")
+        self.view_interpolation = view_interpolation
         self.weights, self.softmin_tau, self.look_point_from = weights, float(softmin_tau), look_point_from
         self.crops, self.sat_map, self.ring_m, self.satellite = crops, sat_map, ring_m, satellite
         self.frame_camera, self.network_camera = frame_camera, network_camera
@@ -253,11 +285,10 @@ class Geolocalizer:
         return G.ground_point(state[:3], state[3], state[4])
 
     def network_view(self, frame: np.ndarray) -> np.ndarray:
-        """The part of a flight frame the networks see: their training camera's field of view and aspect (:func:`field_of_view_crop`)."""
+        """What the networks see of a flight frame (:func:`network_view`, ``geoloc.view_interpolation``)."""
         if self.frame_camera is None or self.network_camera is None:
             return frame
-        n = self.network_camera
-        return field_of_view_crop(frame, float(self.frame_camera["hfov_deg"]), float(n["hfov_deg"]), n["width_px"] / n["height_px"])
+        return network_view(frame, self.frame_camera, self.network_camera, self.view_interpolation)
 
     @property
     def encoded_crops(self) -> int:

@@ -36,6 +36,23 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
         raise
 
 
+def command_line(prog: str, argv: Sequence[str] | None = None) -> str:
+    """The shell command that made a table: ``prog`` and its arguments (``sys.argv[1:]`` where ``argv`` is None), quoted."""
+    import shlex
+    import sys
+
+    return " ".join([prog, *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
+
+
+def print_or_write(text: str, out: str | os.PathLike | None) -> str:
+    """Print ``text`` (``out`` None) or write it to ``out`` atomically; returns it."""
+    if out is None:
+        print(text, end="")
+    else:
+        atomic_write_bytes(out, text.encode())
+    return text
+
+
 def write_image(path: str | os.PathLike, image: np.ndarray, png_compression: int = 1) -> None:
     """Write an RGB (H, W, 3), RGBA (H, W, 4), grey (H, W) or 16-bit image; PNG unless the suffix says otherwise."""
     path = Path(path)
