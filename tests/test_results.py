@@ -96,7 +96,7 @@ def test_the_search_sweep_on_the_validation_flight_is_tabulated(tmp_path: Path):
     assert "The choices behind `correction=search`, on the validation flight (boston)" in text
     assert "VO alone: 8.99 m (6.89 horizontal / 5.77 vertical)" in text
     assert f"| {SEARCH_SWEEP[0][0]} | — | 6.76 m (5.33 / 4.16) | 2.47° / 1.03° | 4.5 m |" in text
-    assert f"| {SEARCH_SWEEP[3][0]} | `fusion.components=[x,y,z]` | 7.39 m" in text
+    assert f"| {SEARCH_SWEEP[3][0]} | `fusion.components=[x,y]` | 7.39 m" in text
     assert SEARCH_SWEEP[1][0] not in text  # a row that did not run is not shown
 
 

@@ -61,13 +61,17 @@ VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
 #: the overrides beyond ``correction=search``. Step ``sweep_search_val``; RESULTS.md tabulates them.
 SEARCH_SWEEP = (
     ("the kept settings (conf/correction/search.yaml)", []),
-    ("Q = 0.005", ["fusion.process_noise=0.005"]),
-    ("Q = 0.025 for the position, 0.001 for the angles", ["fusion.process_noise=[0.025,0.025,0.025,0.001,0.001,0.001]"]),
-    ("x, y and the altitude (v5's components)", ["fusion.components=[x,y,z]"]),
+    ("the area view (v6's, `geoloc.view_interpolation=area`)", ["geoloc.view_interpolation=area"]),
+    ("the area view and x, y only (v6's kept settings)", ["geoloc.view_interpolation=area", "fusion.components=[x,y]", "fusion.process_noise=0.01"]),
+    ("x, y only: the VO keeps the altitude", ["fusion.components=[x,y]"]),
+    ("the paper's Q = 0.01", ["fusion.process_noise=0.01"]),
+    ("Q = 0.03 for x and y", ["fusion.process_noise=[0.03,0.03,0.01,0.01,0.01,0.01]"]),
+    ("Q = 0.003 for the altitude", ["fusion.process_noise=[0.1,0.1,0.003,0.01,0.01,0.01]"]),
+    ("σ ≥ 6 m for the look point (v6's floor)", ["geoloc.look_point_min_variance=[36,36]"]),
     ("all five components", ["fusion.components=null"]),
     ("τ = 0.3 (v5's τ)", ["geoloc.softmin_tau=0.3"]),
     ("no search: one 15 m ring, 1/d, the network's look point", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network"]),
-    ("the paper's filter on the same crops (camera position, all components)", ["fusion.position=camera", "fusion.components=null"]),
+    ("the paper's filter on the same crops (camera position, all components, Q = 0.01)", ["fusion.position=camera", "fusion.components=null", "fusion.process_noise=0.01"]),
 )
 
 #: Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors, under
@@ -328,7 +332,7 @@ class Source:
 def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
     """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
     from xview.evaluation import scene_markdown, table_i_markdown
-    from xview.flight_sim import ring_label, table_ii_markdown
+    from xview.flight_sim import process_noise_label, ring_label, table_ii_markdown
 
     record = doc.parent / "results" / "record" if record is None else record
     src = Source(out, record)
@@ -403,18 +407,26 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         )
     search_val = src("flight_search_val/table_ii.json")
     search = src("flight_search/table_ii.json")
-    comps = (search or search_val or {}).get("components") or ["x", "y", "z"]  # the runs' own fusion.components (conf/correction/search.yaml)
+    summary = search or search_val or {}
+    comps = summary.get("components") or ["x", "y", "z"]  # the runs' own fusion.components and Q (conf/correction/search.yaml)
+    q = process_noise_label(summary.get("process_noise"))
+    q_text = f"Q = {q} a frame, against the paper's 0.01" if q else "Q stays the paper's"
     search_text = (
         "Beyond the paper (`correction=search`, conf/correction/search.yaml): the camera variants cut their crops from the map about the predicted look "
-        f"point on {ring_label((search or search_val or {}).get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
+        f"point on {ring_label(summary.get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
         "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
         f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
-        f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; Q stays the paper's). The scene-only "
+        f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). The scene-only "
         "row is the paper's; the oracle, which has no look point, corrects the camera position, "
         f"its heading{' and tilt' if 'z' in comps else ', tilt and altitude'} left out like the networks'."
     )
+    if summary.get("view_interpolation") == "linear":
+        search_text += (
+            " The networks see each frame through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`), which they read "
+            "without the altitude and tilt bias of the default area-averaged view (`python -m xview.view_check`; docs/TRAINING.md, eighth round)."
+        )
     if search_val:
         lines += _variant_section(
             f"Table II on the validation flight ({search_val.get('city')}, a seen city), the look-point search (`correction=search`): where its settings were chosen",

@@ -9,8 +9,10 @@ geoloc:
   weights: softmin              # the scene distances, standardised within a correction, sharpen the weights:
   softmin_tau: 0.1              #   a crop centred on the look point looks nearest (0.3 up to v5's networks)
   look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
-  look_point_min_variance: [36.0, 36.0]   # m^2: sigma >= 6 m per axis; the val flight's look points erred by 4.5 m on average
+  view_interpolation: linear    # the networks' altitude and tilt unbiased (python -m xview.view_check: the area view reads ~7 m higher, ~7 deg less tilted)
+  look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (6 m up to v6's area view)
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
-  components: [x, y]            # the VO keeps the orientation (its heading and tilt drift less than the networks err), and with v6's
-                                #   networks the altitude too ([x, y, z] up to v5: docs/TRAINING.md); Q stays the paper's
+  components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude
+                                #   is the networks' since geoloc.view_interpolation=linear took its bias away ([x, y] with v6's area view)
+  process_noise: [0.1, 0.1, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 10x the paper's for x and y, whose VO errors grow by metres in tens of seconds
