@@ -114,6 +114,24 @@ def test_cached_geolocalization_equals_running_the_full_networks(world, variant,
     assert 3 <= seen == geo.encoded_crops
 
 
+def test_the_flight_config_chooses_the_networks_view(world):
+    """geoloc.view_interpolation reaches the geolocalizer: its view of a frame is network_view's with that interpolation."""
+    from xview.geoloc import network_view
+
+    ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
+    db = SatelliteDatabase.load(world["flight"])
+    flight = load_flight(world["flight"])
+    frame = read_image(flight.frames[5])
+    views = {}
+    for interp in ("area", "linear"):
+        geo = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 2, "view_interpolation": interp})
+        views[interp] = geo.network_view(frame)
+        assert np.array_equal(views[interp], network_view(frame, flight.meta["camera"], flight.meta["network_camera"], interp))
+    assert views["area"].shape == views["linear"].shape and not np.array_equal(views["area"], views["linear"])
+    with pytest.raises(ConfigError, match="geoloc.view_interpolation='cubic'"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 2, "view_interpolation": "cubic"})
+
+
 def test_k_larger_than_the_database_is_refused(world):
     db = SatelliteDatabase.load(world["flight"])
     with pytest.raises(ValueError, match=r"geoloc\.k=.*size of the satellite database"):

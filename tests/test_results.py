@@ -204,3 +204,25 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
     assert "**Incomplete:** no run of data, data_jitter, flight, " in head and "`python -m xview.results run --only data data_jitter flight " in head
     named = head.split("**Incomplete:** no run of ")[1].split(" here or")[0].split(", ")
     assert "evaluate_paper" in named and "evaluate" not in named  # evaluate ran here
+
+
+def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Path):
+    """The search's text and Table II's header take Q and the network view from the run's summary, not from the preset."""
+    from xview.flight_sim import process_noise_label, table_ii_markdown
+
+    assert process_noise_label(0.01) is None and process_noise_label([0.01] * 6) is None and process_noise_label(None) is None
+    assert process_noise_label([0.1, 0.1, 0.01, 0.01, 0.01, 0.01]) == "diag(0.1, 0.1, 0.01, 0.01, 0.01, 0.01)"
+    assert process_noise_label([[0.1, 0.05, 0, 0, 0, 0], [0.05, 0.1, 0, 0, 0, 0], *[[0] * 6] * 4]) == "a full 6 x 6 matrix"
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))}
+    base = {"city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, "crops": "map", "ring_m": [10.0, 20.0], "components": ["x", "y", "z"]}
+    runs = {"flight_search": {"process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01], "view_interpolation": "linear"}, "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"}}
+    for folder, extra in runs.items():
+        (out / folder).mkdir(parents=True)
+        (out / folder / "table_ii.json").write_text(json.dumps({"command": f"python simulate_flight.py ({folder})", **base, **extra}))
+    text = write(out, doc)
+    assert "`fusion.components=[x,y,z]`; Q = diag(0.1, 0.1, 0.01, 0.01, 0.01, 0.01) a frame, against the paper's 0.01" in text
+    assert "through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`)" in text
+    header = lambda folder: table_ii_markdown(json.loads((out / folder / "table_ii.json").read_text())).splitlines()[0]  # noqa: E731
+    assert "Q = diag(0.1, 0.1, 0.01" in header("flight_search") and "brought down by `linear` interpolation" in header("flight_search")
+    assert "Q =" not in header("flight_search_val") and "interpolation" not in header("flight_search_val")  # the paper's Q and the default view go unsaid

@@ -346,6 +346,8 @@ def process_noise_label(q) -> str | None:
     if q is None:
         return None
     q = np.asarray(q, float)
+    if q.ndim == 2 and not np.allclose(q, np.diag(np.diag(q))):
+        return "a full 6 x 6 matrix"
     q = np.diag(q) if q.ndim == 2 else np.broadcast_to(q, (6,))
     return None if np.allclose(q, DEFAULT_PROCESS_NOISE) else f"diag({', '.join(f'{v:g}' for v in q)})"
 
@@ -369,7 +371,7 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += " and " + ", ".join(summary["components"])
     if process_noise_label(summary.get("process_noise")):
         res += f"; Q = {process_noise_label(summary['process_noise'])} a frame"
-    if summary.get("view_interpolation"):
+    if summary.get("view_interpolation", "area") != "area":
         res += f"; the networks see each frame brought down by `{summary['view_interpolation']}` interpolation"
     lines = [
         f"# Table II — simulated flight ({summary.get('city', '?')}, {summary['frames']} frames, {summary['length_m']:.0f} m{res}; k = {summary['k']})",
@@ -504,7 +506,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "view_interpolation": _key(cfg["geoloc"], "view_interpolation", "area"), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": cfg["fusion"]["process_noise"], "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "view_interpolation": str(_key(cfg["geoloc"], "view_interpolation", "area")), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": np.asarray(cfg["fusion"]["process_noise"], float).tolist(), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -41,7 +41,7 @@ def command_line(prog: str, argv: Sequence[str] | None = None) -> str:
     import shlex
     import sys
 
-    return " ".join([prog, *(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))])
+    return " ".join([prog, *(shlex.quote(str(a)) for a in (sys.argv[1:] if argv is None else argv))])
 
 
 def print_or_write(text: str, out: str | os.PathLike | None) -> str:

@@ -62,7 +62,7 @@ VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
 SEARCH_SWEEP = (
     ("the kept settings (conf/correction/search.yaml)", []),
     ("the area view (v6's, `geoloc.view_interpolation=area`)", ["geoloc.view_interpolation=area"]),
-    ("the area view and x, y only (v6's kept settings)", ["geoloc.view_interpolation=area", "fusion.components=[x,y]", "fusion.process_noise=0.01"]),
+    ("v6's settings: the area view, x, y only, the paper's Q, σ ≥ 6 m for the look point", ["geoloc.view_interpolation=area", "fusion.components=[x,y]", "fusion.process_noise=0.01", "geoloc.look_point_min_variance=[36,36]"]),
     ("x, y only: the VO keeps the altitude", ["fusion.components=[x,y]"]),
     ("the paper's Q = 0.01", ["fusion.process_noise=0.01"]),
     ("Q = 0.03 for x and y", ["fusion.process_noise=[0.03,0.03,0.01,0.01,0.01,0.01]"]),

@@ -57,15 +57,15 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     if every < 1 or first < 0:
         raise UserError(f"--every={every}, --first={first}: need every >= 1 and first >= 0")
     flight = load_flight(flight_dir)
+    frames = range(first, len(flight.t), every)
+    if not len(frames):
+        raise UserError(f"{flight.folder} has {len(flight.t)} frames: none from --first={first}")
     model = load_checkpoint(ckpt, SLOT_CLASSES["hybrid_ckpt"] + SLOT_CLASSES["regression_ckpt"], "--ckpt").eval()
     loader = loader_from_checkpoint(ckpt)
     render = render_settings(flight.folder)
     cam, sat = flight.meta["network_camera"], flight.meta["satellite"]
     renderer = Renderer(World.load((flight.folder / flight.meta["world"]).resolve()), Camera(float(cam["hfov_deg"]), int(cam["width_px"]), int(cam["height_px"])), flat=bool(render["flat"]), antialias=bool(render["antialias"]))
     rng = np.random.default_rng(seed)
-    frames = range(first, len(flight.t), every)
-    if not len(frames):
-        raise UserError(f"{flight.folder} has {len(flight.t)} frames: none from --first={first}")
     errs: dict[str, list[np.ndarray]] = {}
     for i in frames:
         p, heading, tilt = flight.positions[i], float(flight.heading[i]), float(flight.tilt[i])
@@ -98,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> str:
     p = argparse.ArgumentParser(prog="python -m xview.view_check", description=__doc__.split("\n\n")[0])
     p.add_argument("--flight", type=Path, required=True, help="a flight folder (python -m xview.sim.flight), e.g. data/cpu/flights/paper_val")
     p.add_argument("--ckpt", type=Path, required=True, help="a camera network checkpoint (model=camera_hybrid or camera_regression)")
-    p.add_argument("--every", type=int, default=80, help="every how many frames (default 80: 50 of the paper flight's 4000)")
+    p.add_argument("--every", type=int, default=80, help="every how many frames (default 80: from frame 100, 49 of the paper flight's 4000)")
     p.add_argument("--first", type=int, default=100, help="the first frame checked")
     p.add_argument("--out", type=Path, default=None, help="write the markdown here (default: print it)")
     args = p.parse_args(argv)
