@@ -24,7 +24,7 @@ from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
-from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman
+from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, covariance_matrix
 from xview.models.base import load_checkpoint
 from xview.models.slots import SLOT_CLASSES
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
@@ -345,11 +345,10 @@ def process_noise_label(q) -> str | None:
     """``diag(0.1, 0.1, 0.01, …)`` for a ``fusion.process_noise`` (scalar, 6 variances or a 6 x 6 matrix); None where it is the paper's."""
     if q is None:
         return None
-    q = np.asarray(q, float)
-    if q.ndim == 2 and not np.allclose(q, np.diag(np.diag(q))):
+    q = covariance_matrix("fusion.process_noise", q, 6)  # what PoseKalman makes of it
+    if not np.allclose(q, np.diag(np.diag(q))):
         return "a full 6 x 6 matrix"
-    q = np.diag(q) if q.ndim == 2 else np.broadcast_to(q, (6,))
-    return None if np.allclose(q, DEFAULT_PROCESS_NOISE) else f"diag({', '.join(f'{v:g}' for v in q)})"
+    return None if np.allclose(np.diag(q), DEFAULT_PROCESS_NOISE) else f"diag({', '.join(f'{v:g}' for v in np.diag(q))})"
 
 
 def table_ii_markdown(summary: Mapping[str, Any]) -> str:

@@ -102,14 +102,18 @@ def network_view(frame: np.ndarray, frame_camera: dict, network_camera: dict, in
     view"): ``area`` averages the frame's pixels over each network pixel,
     ``linear`` takes a bilinear sample at each network pixel's centre.
     """
-    if interpolation not in VIEW_INTERPOLATIONS:
-        raise ConfigError(f"geoloc.view_interpolation={interpolation!r}: use one of {list(VIEW_INTERPOLATIONS)}")
     n = network_camera
+    flag = view_interpolation_flag(interpolation)
     view = field_of_view_crop(frame, float(frame_camera["hfov_deg"]), float(n["hfov_deg"]), n["width_px"] / n["height_px"])
     size = (int(n["width_px"]), int(n["height_px"]))
-    if view.shape[1::-1] == size:
-        return view
-    return cv2.resize(view, size, interpolation=VIEW_INTERPOLATIONS[interpolation])
+    return view if view.shape[1::-1] == size else cv2.resize(view, size, interpolation=flag)
+
+
+def view_interpolation_flag(interpolation: str) -> int:
+    """The cv2 flag of a ``geoloc.view_interpolation``, or a ConfigError naming the key."""
+    if interpolation not in VIEW_INTERPOLATIONS:
+        raise ConfigError(f"geoloc.view_interpolation={interpolation!r}: use one of {list(VIEW_INTERPOLATIONS)}")
+    return VIEW_INTERPOLATIONS[interpolation]
 
 
 @dataclass(frozen=True)
@@ -234,8 +238,7 @@ class Geolocalizer:
             raise ConfigError(f"geoloc.softmin_tau={softmin_tau}: must be > 0")
         if look_point_from not in LOOK_POINTS:
             raise ConfigError(f"geoloc.look_point_from={look_point_from!r}: use one of {LOOK_POINTS}")
-        if view_interpolation not in VIEW_INTERPOLATIONS:
-            raise ConfigError(f"geoloc.view_interpolation={view_interpolation!r}: use one of {list(VIEW_INTERPOLATIONS)}")
+        view_interpolation_flag(view_interpolation)  # fails before the flight, not at its first correction
         self.view_interpolation = view_interpolation
         self.weights, self.softmin_tau, self.look_point_from = weights, float(softmin_tau), look_point_from
         self.crops, self.sat_map, self.ring_m, self.satellite = crops, sat_map, ring_m, satellite

@@ -58,7 +58,7 @@ class PoseKalman:
 
     def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None) -> None:
         x0 = _vector("x0", x0, 6)
-        p0 = _covariance("p0", p0, 6)
+        p0 = covariance_matrix("p0", p0, 6)
         try:
             np.linalg.cholesky(p0)
         except np.linalg.LinAlgError:
@@ -68,7 +68,7 @@ class PoseKalman:
         self._kf = KalmanFilter(dim_x=6, dim_z=5)
         self._kf.x = x0[:, None]
         self._kf.P = p0
-        self._kf.Q = _covariance("process_noise", process_noise, 6)
+        self._kf.Q = covariance_matrix("process_noise", process_noise, 6)
         self._wrap_angles()
         self.gate_chi2 = gate_chi2
         self.num_applied = 0
@@ -233,7 +233,7 @@ def _check_look_point(estimate: GeolocEstimate) -> tuple[np.ndarray, np.ndarray]
         raise ValueError(f"estimate.look_point must be a finite (2,) vector, got {estimate.look_point}")
     if estimate.look_point_covariance is None:
         raise ValueError("estimate.look_point has no look_point_covariance: give its (2, 2) covariance, m²")
-    cov = _covariance("estimate.look_point_covariance", estimate.look_point_covariance, 2)
+    cov = covariance_matrix("estimate.look_point_covariance", estimate.look_point_covariance, 2)
     try:
         np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
@@ -251,7 +251,7 @@ def _vector(name: str, value: ArrayLike, n: int) -> np.ndarray:
     return arr
 
 
-def _covariance(name: str, value: ArrayLike, n: int) -> np.ndarray:
+def covariance_matrix(name: str, value: ArrayLike, n: int) -> np.ndarray:
     """(n, n) symmetric matrix from a scalar, (n,) variances or an (n, n) matrix."""
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:

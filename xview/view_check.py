@@ -50,6 +50,7 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     """
     from xview.flight_sim import load_flight, loader_from_checkpoint
     from xview.models.base import load_checkpoint
+    from xview.models.metrics import pair_errors
     from xview.models.slots import SLOT_CLASSES
     from xview.sim.render import Camera, Renderer
     from xview.sim.world import World
@@ -66,24 +67,28 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     cam, sat = flight.meta["network_camera"], flight.meta["satellite"]
     renderer = Renderer(World.load((flight.folder / flight.meta["world"]).resolve()), Camera(float(cam["hfov_deg"]), int(cam["width_px"]), int(cam["height_px"])), flat=bool(render["flat"]), antialias=bool(render["antialias"]))
     rng = np.random.default_rng(seed)
-    errs: dict[str, list[np.ndarray]] = {}
+    est: dict[str, list[torch.Tensor]] = {}
     for i in frames:
         p, heading, tilt = flight.positions[i], float(flight.heading[i]), float(flight.tilt[i])
         crop, _ = renderer.satellite(G.ground_point(p, heading, tilt), float(sat["side_m"]), int(sat["size_px"]))
         frame = read_image(flight.frames[i])
         views = {RENDERED: renderer.uav(p, heading, tilt, noise_std=float(render["noise_std"]), rng=rng)[0]}
         views |= {f"flight frame, {k}": network_view(frame, flight.meta["camera"], cam, k) for k in VIEW_INTERPOLATIONS}
-        names = list(views)
         with torch.no_grad():
-            uav = torch.stack([loader.tensor(views[n]) for n in names])
-            rel, h, t = (x.double().numpy() for x in model.pose(model(uav, loader.tensor(crop)[None].expand(len(names), -1, -1, -1))))
-        for j, n in enumerate(names):
-            look = G.ground_point(rel[j], h[j], t[j])  # the look point the network puts relative to the crop's centre, which is the true one
-            errs.setdefault(n, []).append(np.array([rel[j, 2] - p[2], t[j] - tilt, abs(G.wrap_deg(h[j] - heading)), np.hypot(*look)]))
+            uav = torch.stack([loader.tensor(v) for v in views.values()])
+            rel, h, t = model.pose(model(uav, loader.tensor(crop)[None].expand(len(views), -1, -1, -1)))
+        for j, n in enumerate(views):
+            est.setdefault(n, []).append(torch.cat([rel[j].double(), h[j : j + 1].double(), t[j : j + 1].double()]))
+    # The labels of crops centred on the true look point (SPEC §2), and the project's pair errors (Table I's, and the look point's).
+    idx = np.asarray(frames)
+    heading, tilt = torch.as_tensor(flight.heading[idx], dtype=torch.float64), torch.as_tensor(flight.tilt[idx], dtype=torch.float64)
+    rel = G.relative_position(torch.as_tensor(flight.positions[idx, 2], dtype=torch.float64), heading, tilt)
     out = {}
-    for n, rows in errs.items():
-        e = np.array(rows)
-        out[n] = {"frames": len(e), "altitude_bias_m": float(e[:, 0].mean()), "altitude_std_m": float(e[:, 0].std()), "tilt_bias_deg": float(e[:, 1].mean()), "tilt_std_deg": float(e[:, 1].std()), "heading_deg": float(e[:, 2].mean()), "look_point_m": float(e[:, 3].mean())}
+    for n, rows in est.items():
+        e = torch.stack(rows)
+        errs = pair_errors(e[:, :3], rel, e[:, 3], heading, e[:, 4], tilt)
+        dz, dt = e[:, 2] - rel[:, 2], e[:, 4] - tilt
+        out[n] = {"frames": len(e), "altitude_bias_m": float(dz.mean()), "altitude_std_m": float(dz.std(unbiased=False)), "tilt_bias_deg": float(dt.mean()), "tilt_std_deg": float(dt.std(unbiased=False)), "heading_deg": float(errs["heading_deg"].mean()), "look_point_m": float(errs["look_point_m"].mean())}
     return out
 
 
