@@ -43,6 +43,7 @@ fusion:                    # SPEC §6
   gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
   position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper); look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
   components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]: position only, the VO keeps the orientation (beyond the paper)
+  keep_look_offset: false  # position=look_point only: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not the camera (beyond the paper)
 vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
   align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth

@@ -160,6 +160,16 @@ def test_unknown_increment_frame_is_a_config_error():
         fuse(flight, vo, None, {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, "increments": "camera"})
 
 
+@pytest.mark.parametrize(("fusion", "match"), [({"keep_look_offset": True}, "needs fusion.position=look_point"), ({"keep_look_offset": "yes", "position": "look_point"}, "use true or false")])
+def test_keep_look_offset_outside_a_look_point_update_is_a_config_error(fusion, match):
+    from xview.errors import ConfigError
+    from xview.flight_sim import fuse
+
+    flight, vo = _yawed_vo_flight(0.0)
+    with pytest.raises(ConfigError, match=match):
+        fuse(flight, vo, None, {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, **fusion})
+
+
 def test_look_point_jacobian_matches_finite_differences():
     x = np.array([10.0, -20.0, 140.0, 35.0, 25.0, 3.0])
     g, jac = look_point_model(x)
@@ -213,6 +223,38 @@ def test_look_point_update_wraps_a_heading_across_the_seam():
     est = GeolocEstimate(np.zeros(3), -179.0, 20.0, np.diag([1.0, 1.0, 1.0, 4.0, 1.0]), np.ones(5, bool), look_point=ground_point(x0[:3], x0[3], x0[4]), look_point_covariance=np.eye(2))
     kf.update(est, position="look_point")
     assert abs(kf.state[3]) > 179.0  # moved across the seam by about 1°, not back through 0°
+
+
+def test_keep_look_offset_moves_the_tilt_with_a_measured_altitude_not_the_camera():
+    """An altitude measured 10 m above the prediction, the look point where the prediction looks: with keep_look_offset
+    the camera stays, z·tanθ stays, and the tilt solves θ = atan(z·tanθ / z'); without it the camera moves by Δz·tanθ."""
+    prior = np.array([100.0, 50.0, 150.0, 60.0, 30.0, 0.0])
+    g = ground_point(prior[:3], prior[3], prior[4])
+    cov = np.diag([1e-4, 1e-4, 1e-4, np.nan, np.nan])
+    est = GeolocEstimate(np.array([0.0, 0.0, 160.0]), float("nan"), float("nan"), cov, np.array([True, True, True, False, False]), look_point=g, look_point_covariance=np.eye(2) * 1e-4)
+    kept = PoseKalman(prior, [100.0, 100.0, 100.0, 1e-6, 1e-6, 1e-6], process_noise=0.0)
+    assert kept.update(est, position="look_point", keep_look_offset=True)
+    x = kept.state
+    np.testing.assert_allclose(x[2], 160.0, atol=1e-2)
+    np.testing.assert_allclose(x[:2], prior[:2], atol=1e-2)
+    np.testing.assert_allclose(x[2] * np.tan(np.radians(x[4])), prior[2] * np.tan(np.radians(prior[4])), rtol=1e-9)
+    np.testing.assert_allclose(look_point_model(x)[0], g, atol=1e-2)
+    assert x[4] < prior[4] - 1.0 and x[3] == prior[3]
+    moved = PoseKalman(prior, [100.0, 100.0, 100.0, 1e-6, 1e-6, 1e-6], process_noise=0.0)
+    moved.update(est, position="look_point")
+    back = np.array([np.sin(np.radians(prior[3])), np.cos(np.radians(prior[3]))])
+    np.testing.assert_allclose(moved.state[:2], prior[:2] - 10.0 * np.tan(np.radians(prior[4])) * back, atol=1e-2)
+    assert moved.state[4] == prior[4]
+    # A measured tilt, or a camera-position update, is left to the plain update.
+    with_tilt = GeolocEstimate(np.array([0.0, 0.0, 160.0]), float("nan"), 25.0, np.diag([1e-4, 1e-4, 1e-4, np.nan, 1e-4]), np.array([True, True, True, False, True]), look_point=g, look_point_covariance=np.eye(2) * 1e-4)
+    a, b = (PoseKalman(prior, [100.0, 100.0, 100.0, 1e-6, 1.0, 1e-6], process_noise=0.0) for _ in range(2))
+    a.update(with_tilt, position="look_point", keep_look_offset=True)
+    b.update(with_tilt, position="look_point")
+    np.testing.assert_array_equal(a.state, b.state)
+    c, d = (PoseKalman(prior, [100.0, 100.0, 100.0, 1e-6, 1e-6, 1e-6], process_noise=0.0) for _ in range(2))
+    c.update(est, position="camera", keep_look_offset=True)
+    d.update(est, position="camera")
+    np.testing.assert_array_equal(c.state, d.state)
 
 
 def test_a_look_point_without_its_covariance_is_refused():

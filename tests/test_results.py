@@ -216,7 +216,7 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))}
     base = {"city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, "crops": "map", "ring_m": [10.0, 20.0], "components": ["x", "y", "z"]}
-    runs = {"flight_search": {"process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01], "view_interpolation": "linear"}, "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"}}
+    runs = {"flight_search": {"process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01], "view_interpolation": "linear", "keep_look_offset": True}, "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"}}
     for folder, extra in runs.items():
         (out / folder).mkdir(parents=True)
         (out / folder / "table_ii.json").write_text(json.dumps({"command": f"python simulate_flight.py ({folder})", **base, **extra}))
@@ -226,3 +226,5 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     header = lambda folder: table_ii_markdown(json.loads((out / folder / "table_ii.json").read_text())).splitlines()[0]  # noqa: E731
     assert "Q = diag(0.1, 0.1, 0.01" in header("flight_search") and "brought down by `linear` interpolation" in header("flight_search")
     assert "Q =" not in header("flight_search_val") and "interpolation" not in header("flight_search_val")  # the paper's Q and the default view go unsaid
+    assert "(`fusion.keep_look_offset=true`)" in text and "its altitude moving the tilt" in header("flight_search")
+    assert "moving the tilt" not in header("flight_search_val")

@@ -252,6 +252,11 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     position = str(_key(fusion, "position", "camera"))
     if position not in POSITIONS:
         raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
+    keep_offset = _key(fusion, "keep_look_offset", False)
+    if not isinstance(keep_offset, bool):
+        raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
+    if keep_offset and position != "look_point":
+        raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
     delta_p, delta_r = vo.increments(frame)
     x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
     kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
@@ -272,7 +277,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
             if estimate.measured.any() and not taken.measured.any():  # fusion.components takes none of what it measured (e.g. the scene-only variant's x, y)
                 applied, m2 = False, np.nan
             else:
-                applied, m2 = kf.update(taken, position), kf.last_mahalanobis2
+                applied, m2 = kf.update(taken, position, keep_offset), kf.last_mahalanobis2
             corrections += applied
             sigma = np.where(estimate.measured, np.sqrt(np.abs(np.diag(estimate.covariance))), np.nan)  # the log keeps what the corrector measured, taken or not
             truth = np.array([*flight.positions[i], flight.heading[i], flight.tilt[i]])
@@ -368,6 +373,8 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += "; the filter takes the camera variants' look point"
     if summary.get("components") and list(summary["components"]) != list(COMPONENTS):
         res += " and " + ", ".join(summary["components"])
+    if summary.get("keep_look_offset"):
+        res += ", its altitude moving the tilt (the look offset z·tanθ kept)"
     if process_noise_label(summary.get("process_noise")):
         res += f"; Q = {process_noise_label(summary['process_noise'])} a frame"
     if summary.get("view_interpolation", "area") != "area":
@@ -505,7 +512,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "view_interpolation": str(_key(cfg["geoloc"], "view_interpolation", "area")), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": np.asarray(cfg["fusion"]["process_noise"], float).tolist(), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "view_interpolation": str(_key(cfg["geoloc"], "view_interpolation", "area")), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": np.asarray(cfg["fusion"]["process_noise"], float).tolist(), "keep_look_offset": bool(_key(cfg["fusion"], "keep_look_offset", False)), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -36,6 +36,9 @@ INCREMENT_FRAMES = ("world", "body")
 #: What a correction's horizontal position can be (:meth:`PoseKalman.update`).
 POSITIONS = ("camera", "look_point")
 
+#: Lowest altitude (m) the tilt is solved at when an update keeps the look offset (:meth:`PoseKalman.update`).
+_MIN_ALTITUDE_M = 1.0
+
 #: Tolerance of the rotation check on ΔR (VO output may be float32).
 _ROTATION_TOL = 1e-5
 
@@ -120,7 +123,7 @@ class PoseKalman:
         self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
         self._kf.predict()  # F = I: x unchanged, P = P + Q
 
-    def update(self, estimate: GeolocEstimate, position: str = "camera") -> bool:
+    def update(self, estimate: GeolocEstimate, position: str = "camera", keep_look_offset: bool = False) -> bool:
         """Correct with one geolocalization estimate; returns whether it was applied.
 
         ``z`` and ``R = M`` are restricted to ``estimate.measured``; the heading
@@ -139,16 +142,31 @@ class PoseKalman:
         (1° of tilt ≈ 3 m at the flight's altitudes), and the filter relates
         the look point to its own pose. An estimate without a look point, or
         whose horizontal position is not measured, is taken as ``camera``.
+
+        ``keep_look_offset`` (beyond the paper; look-point updates that measure
+        the altitude but not the tilt): the look offset ``z·tanθ`` (how far
+        ahead of the camera the optical axis meets the ground) stays as the
+        prediction had it, and the tilt follows the corrected altitude,
+        ``θ = atan(z·tanθ / z')``. ``g`` then has no altitude column: a
+        corrected altitude no longer moves the camera along its heading by
+        ``Δz·tanθ``. A monocular VO's altitude and tilt errors partly cancel in
+        its look offset, which the filter would otherwise spoil with the
+        network's altitude error (docs/TRAINING.md, ninth round). ``P`` is
+        left as the update made it (the tilt's variance is not updated).
         """
         if position not in POSITIONS:
             raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
         mask = _check_estimate(estimate)
         x = self._kf.x[:, 0]
+        offset = None
         if position == "look_point" and estimate.look_point is not None and mask[:2].all():
             look, look_cov = _check_look_point(estimate)
             rest = np.flatnonzero(mask[2:]) + 2  # z, heading, tilt as measured
             g, jac = look_point_model(x)
             jac[:, 2:5] *= mask[2:5]  # a component the estimate does not measure enters g as known: only what is measured is corrected
+            offset = x[2] * np.tan(np.radians(x[TILT])) if keep_look_offset and mask[2] and not mask[TILT] else None
+            if offset is not None:
+                jac[:, 2] = 0.0  # g = p + offset·(sinψ, cosψ): the altitude moves the tilt, not the look point
             h = np.vstack([jac, np.eye(6)[rest]])
             r = np.zeros((2 + len(rest),) * 2)
             r[:2, :2] = look_cov
@@ -168,6 +186,8 @@ class PoseKalman:
             return False
         # filterpy forms y = z − Hx itself: hand it the z that gives the wrapped y.
         self._kf.update((h @ x + y)[:, None], R=r, H=h)
+        if offset is not None:
+            self._kf.x[TILT, 0] = np.degrees(np.arctan2(offset, max(self._kf.x[2, 0], _MIN_ALTITUDE_M)))
         self._wrap_angles()
         self.num_applied += 1
         return True

@@ -64,6 +64,7 @@ SEARCH_SWEEP = (
     ("the area view (v6's, `geoloc.view_interpolation=area`)", ["geoloc.view_interpolation=area"]),
     ("v6's settings: the area view, x, y only, the paper's Q, σ ≥ 6 m for the look point", ["geoloc.view_interpolation=area", "fusion.components=[x,y]", "fusion.process_noise=0.01", "geoloc.look_point_min_variance=[36,36]"]),
     ("x, y only: the VO keeps the altitude", ["fusion.components=[x,y]"]),
+    ("the altitude moves the camera (the eighth round's, `fusion.keep_look_offset=false`)", ["fusion.keep_look_offset=false"]),
     ("the paper's Q = 0.01", ["fusion.process_noise=0.01"]),
     ("Q = 0.03 for x and y", ["fusion.process_noise=[0.03,0.03,0.01,0.01,0.01,0.01]"]),
     ("Q = 0.003 for the altitude", ["fusion.process_noise=[0.1,0.1,0.003,0.01,0.01,0.01]"]),
@@ -71,7 +72,14 @@ SEARCH_SWEEP = (
     ("all five components", ["fusion.components=null"]),
     ("τ = 0.3 (v5's τ)", ["geoloc.softmin_tau=0.3"]),
     ("no search: one 15 m ring, 1/d, the network's look point", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network"]),
-    ("the paper's filter on the same crops (camera position, all components, Q = 0.01)", ["fusion.position=camera", "fusion.components=null", "fusion.process_noise=0.01"]),
+    ("the paper's filter on the same crops (camera position, all components, Q = 0.01)", ["fusion.position=camera", "fusion.components=null", "fusion.process_noise=0.01", "fusion.keep_look_offset=false"]),
+)
+
+#: The search text's clause for ``fusion.keep_look_offset=true``.
+_KEEP_OFFSET_TEXT = (
+    "A corrected altitude moves the tilt, not the camera (`fusion.keep_look_offset=true`): the look offset z·tanθ stays as the VO had it, "
+    "since the monocular VO's altitude and tilt errors partly cancel in it, and the network's altitude error no longer shifts the camera "
+    "by Δz·tanθ along its heading (docs/TRAINING.md, ninth round). "
 )
 
 #: Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors, under
@@ -418,7 +426,8 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
-        f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). The scene-only "
+        f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
+        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}The scene-only "
         "row is the paper's; the oracle, which has no look point, corrects the camera position, "
         f"its heading{' and tilt' if 'z' in comps else ', tilt and altitude'} left out like the networks'."
     )

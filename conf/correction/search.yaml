@@ -15,4 +15,6 @@ fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
   components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude
                                 #   is the networks' since geoloc.view_interpolation=linear took its bias away ([x, y] with v6's area view)
+  keep_look_offset: true        # a corrected altitude moves the tilt, z*tan(tilt) kept, not the camera by dz*tan(tilt): the VO's altitude and
+                                #   tilt errors partly cancel in its look offset (val flight: 6.90 m, against 8.06 m without)
   process_noise: [0.1, 0.1, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 10x the paper's for x and y, whose VO errors grow by metres in tens of seconds
