@@ -34,7 +34,9 @@ DATA = [
     "dataset.counts.val=4",
     "dataset.counts.test=4",
 ]
-SHORT = ("debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1.0", "test=false", "logger=csv")
+# The world's checkpoints are read, never resumed: weights only, and no last.ckpt (the paper's scene model's full
+# checkpoint, with Adam's state, is ~1.4 GB; tests/test_train.py covers resuming).
+SHORT = ("debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1.0", "test=false", "logger=csv", "+callbacks.model_checkpoint.save_weights_only=true", "~callbacks.last_checkpoint")
 
 
 @pytest.fixture(scope="module")

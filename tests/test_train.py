@@ -206,7 +206,8 @@ def test_tensorboard_shows_pairs_histograms_and_hparams(data_dir, tmp_path):
 
     for model, tag in (("camera_hybrid", "val/pairs"), ("scene", "val/distance_match")):
         out = tmp_path / model
-        train(train_cfg(data_dir, out, f"model={model}", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false"))
+        # Weights-only checkpoints, no last.ckpt: the scene model's full checkpoint is ~1.4 GB, and this test reads none.
+        train(train_cfg(data_dir, out, f"model={model}", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "+callbacks.model_checkpoint.save_weights_only=true", "~callbacks.last_checkpoint"))
         events = EventAccumulator(str(out / "tensorboard"), size_guidance={"images": 0, "histograms": 0}).Reload()
         tags = events.Tags()
         assert tag in tags["images"] + tags["histograms"], tags
