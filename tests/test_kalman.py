@@ -160,6 +160,26 @@ def test_unknown_increment_frame_is_a_config_error():
         fuse(flight, vo, None, {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, "increments": "camera"})
 
 
+def test_fuse_hands_keep_look_offset_to_the_filter():
+    """fusion.keep_look_offset through fuse: an exact VO and corrections that put the look point where the filter looks
+    but the altitude 10 m higher; with the key the camera stays on the track and the tilt drops, without it the camera moves."""
+    from xview.flight_sim import fuse
+
+    flight, vo = _yawed_vo_flight(0.0)
+
+    def corrector(fl, i, state):
+        truth = flight.positions[i]
+        return GeolocEstimate(truth + [0.0, 0.0, 10.0], float("nan"), float("nan"), np.diag([1e-4, 1e-4, 1e-4, np.nan, np.nan]), np.array([True, True, True, False, False]), look_point=ground_point(truth, flight.heading[i], flight.tilt[i]), look_point_covariance=np.eye(2) * 1e-4)
+
+    fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, "position": "look_point"}
+    kept, _, _ = fuse(flight, vo, corrector, {**fusion, "keep_look_offset": True})
+    moved, _, _ = fuse(flight, vo, corrector, fusion)
+    i = 20  # the first correction
+    np.testing.assert_allclose(kept[i, :2], flight.positions[i, :2], atol=1e-2)
+    assert kept[i, 4] < flight.tilt[i] - 1.0
+    assert np.linalg.norm(moved[i, :2] - flight.positions[i, :2]) > 3.0 and abs(moved[i, 4] - flight.tilt[i]) < 1e-3
+
+
 @pytest.mark.parametrize(("fusion", "match"), [({"keep_look_offset": True}, "needs fusion.position=look_point"), ({"keep_look_offset": "yes", "position": "look_point"}, "use true or false")])
 def test_keep_look_offset_outside_a_look_point_update_is_a_config_error(fusion, match):
     from xview.errors import ConfigError

@@ -113,6 +113,11 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     Runner(out, record).step("evaluate_paper", ["-c", write_it], done)
     assert json.loads((record / "evaluate_paper" / "metrics.json").read_text()) == paper
     assert "evaluate_paper" in json.loads((record / "runs.json").read_text())
+    # Done is skipped; done by another command (a renumbered sweep row, changed keys) is refused, not taken as this one's.
+    Runner(out, record).step("evaluate_paper", ["-c", write_it], done)
+    with pytest.raises(SystemExit, match=r"(?s)evaluate_paper: its outputs .* another command.*was: python -c .*now: python -c pass.*aside"):
+        Runner(out, record).step("evaluate_paper", ["-c", "pass"], done)
+    assert json.loads(done.read_text()) == paper
 
     # A fresh clone: no outputs, only the record; the paper's row of the ablation comes from it.
     fresh = tmp_path / "fresh_outputs"

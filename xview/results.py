@@ -131,11 +131,17 @@ class Runner:
         self.runs: dict[str, Any] = _load(self.path, {})
 
     def step(self, name: str, args: list[str], done: Path) -> None:
+        command = " ".join(["python", *args])
         if done.exists() and name in self.runs:
+            if self.runs[name].get("command", command) != command:
+                raise SystemExit(
+                    f"[results] step {name}: its outputs ({done.relative_to(ROOT) if done.is_relative_to(ROOT) else done}) were made by another command than this version's:\n"
+                    f"  was: {self.runs[name]['command']}\n  now: {command}\n"
+                    f"move {done.parent} aside (or delete it) and run again; this step was not run"
+                )
             print(f"[results] {name}: done ({done.relative_to(ROOT) if done.is_relative_to(ROOT) else done})", flush=True)
             self.keep(name, done)
             return
-        command = " ".join(["python", *args])
         print(f"\n[results] {name}\n$ {command}", flush=True)
         t0 = time.perf_counter()
         status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
