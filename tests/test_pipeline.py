@@ -293,7 +293,7 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     assert sorted((r["k"], r["position"]) for r in runs) == [(1, "camera"), (1, "look_point"), (2, "camera"), (2, "look_point")]
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
     assert search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
-    assert search["process_noise"] == [0.1, 0.1, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "linear" and search["keep_look_offset"] is True
+    assert search["process_noise"] == [0.1, 0.1, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is True
     assert not next(r for r in runs if r["position"] == "camera")["keep_look_offset"]
     assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]
 

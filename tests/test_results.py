@@ -81,23 +81,25 @@ def test_the_map_crops_flight_is_written_with_its_own_targets(tmp_path: Path):
     assert "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.0 ≥ 9.0 ≥ 6.0 ≥ 4.5 | met |" in text
 
 
-def test_the_search_sweep_on_the_validation_flight_is_tabulated(tmp_path: Path):
-    """RESULTS.md's table of the choices behind correction=search comes from the sweep's runs, one row per run that exists."""
+def test_the_search_sweep_on_the_validation_flights_is_tabulated(tmp_path: Path):
+    """RESULTS.md's table of the choices behind correction=search comes from the sweeps' runs on both validation flights,
+    one row per row that ran on either, with the mean of the two flights' figures where both ran it."""
     from xview.results import SEARCH_SWEEP
 
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
-    for i, hybrid in ((0, 6.76), (3, 7.39)):
-        folder = out / "sweep_search_val" / f"{i:02d}"
-        folder.mkdir(parents=True)
-        res = lambda m, h, v: {"position_rmse_m": m, "position_rmse_pct": m / 25.0, "horizontal_rmse_m": h, "vertical_rmse_m": v, "heading_rmse_deg": 2.47, "tilt_rmse_deg": 1.03}  # noqa: E731
-        summary = {"city": "boston", "results": {"vo": res(8.99, 6.89, 5.77), "vo_hybrid": res(hybrid, 5.33, 4.16)}, "stats": {"vo": {}, "vo_hybrid": {"correction_look_point_m": 4.5}}}
-        (folder / "table_ii.json").write_text(json.dumps(summary))
+    res = lambda m, h, v: {"position_rmse_m": m, "position_rmse_pct": m / 25.0, "horizontal_rmse_m": h, "vertical_rmse_m": v, "heading_rmse_deg": 2.47, "tilt_rmse_deg": 1.03}  # noqa: E731
+    for sweep, city, vo, rows in (("sweep_search_val", "boston", 8.99, ((0, 6.76), (3, 7.39))), ("sweep_search_val2", "springfield", 24.05, ((0, 9.24),))):
+        for i, hybrid in rows:
+            folder = out / sweep / f"{i:02d}"
+            folder.mkdir(parents=True)
+            summary = {"city": city, "results": {"vo": res(vo, 6.89, 5.77), "vo_hybrid": res(hybrid, 5.33, 4.16)}, "stats": {"vo": {}, "vo_hybrid": {"correction_look_point_m": 4.5}}}
+            (folder / "table_ii.json").write_text(json.dumps(summary))
     text = write(out, doc)
-    assert "The choices behind `correction=search`, on the validation flight (boston)" in text
-    assert "VO alone: 8.99 m (6.89 horizontal / 5.77 vertical)" in text
-    assert f"| {SEARCH_SWEEP[0][0]} | — | 6.76 m (5.33 / 4.16) | 2.47° / 1.03° | 4.5 m |" in text
-    assert f"| {SEARCH_SWEEP[3][0]} | `fusion.components=[x,y]` | 7.39 m" in text
-    assert SEARCH_SWEEP[1][0] not in text  # a row that did not run is not shown
+    assert "The choices behind `correction=search`, on the validation flights (boston, springfield)" in text
+    assert "VO alone (position RMSE, horizontal / vertical): boston 8.99 m (6.89 / 5.77); springfield 24.05 m (6.89 / 5.77)." in text
+    assert f"| {SEARCH_SWEEP[0][0]} | — | 6.76 m (5.33 / 4.16) | 9.24 m (5.33 / 4.16) | 8.00 m | 4.5 m / 4.5 m |" in text
+    assert f"| {SEARCH_SWEEP[3][0]} | `fusion.components=[x,y]` | 7.39 m (5.33 / 4.16) | — | — | 4.5 m / — |" in text
+    assert SEARCH_SWEEP[1][0] not in text  # a row that ran on neither flight is not shown
 
 
 def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
@@ -150,7 +152,8 @@ def test_results_md_is_not_rewritten_from_an_incomplete_record(tmp_path: Path):
     from xview.results import SEARCH_SWEEP, STEPS, SUMMARIES, missing_runs
 
     out, record = tmp_path / "outputs", tmp_path / "record"
-    everything = [n for n in STEPS if n != "sweep_search_val"] + [f"sweep_search_val_{i:02d}" for i in range(len(SEARCH_SWEEP))]
+    sweeps = ("sweep_search_val", "sweep_search_val2")
+    everything = [n for n in STEPS if n not in sweeps] + [f"{sweep}_{i:02d}" for sweep in sweeps for i in range(len(SEARCH_SWEEP))]
     assert missing_runs(out, record) == everything
     record.mkdir()
     (record / "runs.json").write_text(json.dumps({n: {} for n in everything if n != "evaluate"}))

@@ -25,9 +25,10 @@ train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
-simulate_map (``geoloc.crops=map``, the same floors); flight_val (the same flight plan over
-a seen city), simulate_search_val on it and simulate_search (``correction=search``, the same floors);
-sweep_search_val (the choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on the validation flight).
+simulate_map (``geoloc.crops=map``, the same floors); flight_val and flight_val2 (the same flight plan over
+two seen cities, the second with another seed), simulate_search_val and simulate_search_val2 on them and
+simulate_search (``correction=search``, the same floors); sweep_search_val and sweep_search_val2 (the
+choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on each validation flight).
 """
 
 from __future__ import annotations
@@ -54,17 +55,23 @@ ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the
 #: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
 #: at most 30 m off (``data.sat_jitter_m``).
 NEAREST_M = 40.0
-#: The validation flight: the paper flight's plan over a seen (train/val) city, on which the
+#: The validation flight: the paper flight's plan over a seen (train/val) city, one of the two on which the
 #: beyond-the-paper correction settings (conf/correction/search.yaml) were chosen; the test city's flight only reports them.
 VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
-#: The choices behind conf/correction/search.yaml, each run on the validation flight (VO and VO + hybrid): a label and
-#: the overrides beyond ``correction=search``. Step ``sweep_search_val``; RESULTS.md tabulates them.
+#: The second validation flight: the same plan with another seed over another seen city (a smaller one: over Chicago's
+#: high-rises the VO fails, docs/TRAINING.md, ninth round). The search's settings are chosen on the mean of the two.
+VAL2_CITY, VAL2_FLIGHT, VAL2_SEED = "springfield", "paper_val2", 1
+#: Each validation flight's steps: (flight step, its simulate_search step, its sweep step, city, flight name).
+VAL_STEPS = (("flight_val", "simulate_search_val", "sweep_search_val", VAL_CITY, VAL_FLIGHT), ("flight_val2", "simulate_search_val2", "sweep_search_val2", VAL2_CITY, VAL2_FLIGHT))
+#: The choices behind conf/correction/search.yaml, each run on each validation flight (VO and VO + hybrid): a label and
+#: the overrides beyond ``correction=search``. Steps ``sweep_search_val`` and ``sweep_search_val2``; RESULTS.md tabulates them.
+#: Rows are appended, never inserted: a row's outputs are kept under its index.
 SEARCH_SWEEP = (
     ("the kept settings (conf/correction/search.yaml)", []),
-    ("the area view (v6's, `geoloc.view_interpolation=area`)", ["geoloc.view_interpolation=area"]),
+    ("the bilinear view (the eighth round's, `geoloc.view_interpolation=linear`)", ["geoloc.view_interpolation=linear"]),
     ("v6's settings: the area view, x, y only, the paper's Q, σ ≥ 6 m for the look point", ["geoloc.view_interpolation=area", "fusion.components=[x,y]", "fusion.process_noise=0.01", "geoloc.look_point_min_variance=[36,36]"]),
     ("x, y only: the VO keeps the altitude", ["fusion.components=[x,y]"]),
-    ("the altitude moves the camera (the eighth round's, `fusion.keep_look_offset=false`)", ["fusion.keep_look_offset=false"]),
+    ("the altitude moves the camera, not the tilt (`fusion.keep_look_offset=false`)", ["fusion.keep_look_offset=false"]),
     ("the paper's Q = 0.01", ["fusion.process_noise=0.01"]),
     ("Q = 0.03 for x and y", ["fusion.process_noise=[0.03,0.03,0.01,0.01,0.01,0.01]"]),
     ("Q = 0.003 for the altitude", ["fusion.process_noise=[0.1,0.1,0.003,0.01,0.01,0.01]"]),
@@ -95,10 +102,11 @@ FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "simulate_nearest": ("flight_nearest", (f"geoloc.max_offset_m={NEAREST_M:g}",)),
     "simulate_map": ("flight_map", ("geoloc.crops=map",)),
     "simulate_search_val": ("flight_search_val", ("correction=search", f"flight_name={VAL_FLIGHT}")),
+    "simulate_search_val2": ("flight_search_val2", ("correction=search", f"flight_name={VAL2_FLIGHT}")),
     "simulate_search": ("flight_search", ("correction=search",)),
 }
 #: Every step of ``run``, in its order (``--only`` takes these names).
-STEPS = ("data", "data_jitter", "flight", "flight_val", *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, "sweep_search_val")
+STEPS = ("data", "data_jitter", "flight", "flight_val", "flight_val2", *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, "sweep_search_val", "sweep_search_val2")
 
 
 def machine() -> str:
@@ -198,14 +206,15 @@ SUMMARIES: dict[str, str] = {
     "evaluate": "evaluate/metrics.json",
     "evaluate_paper": "evaluate_paper/metrics.json",
     **{name: f"{folder}/table_ii.json" for name, (folder, _) in FLIGHTS.items()},
-    **{f"sweep_search_val_{i:02d}": f"sweep_search_val/{i:02d}/table_ii.json" for i in range(len(SEARCH_SWEEP))},
+    **{f"{sweep}_{i:02d}": f"{sweep}/{i:02d}/table_ii.json" for _, _, sweep, _, _ in VAL_STEPS for i in range(len(SEARCH_SWEEP))},
 }
 
 
 def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
     """The file that marks each data step done (a dataset's manifest, a flight's map)."""
     return {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
-            "flight": data_root / dataset / "flights" / "paper" / "satmap.json", "flight_val": data_root / dataset / "flights" / VAL_FLIGHT / "satmap.json"}  # fmt: skip
+            "flight": data_root / dataset / "flights" / "paper" / "satmap.json",
+            **{step: data_root / dataset / "flights" / name / "satmap.json" for step, _, _, _, name in VAL_STEPS}}  # fmt: skip
 
 
 def _ckpt_here(run_dir: Path) -> str | None:
@@ -227,7 +236,7 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
         elif step.startswith("evaluate"):
             needs += ["data", "data_jitter"]
         elif step.startswith(("simulate", "sweep_search_val")):
-            needs.append("flight_val" if step in ("simulate_search_val", "sweep_search_val") else "flight")
+            needs.append(next((fl for fl, sim, sweep, _, _ in VAL_STEPS if step in (sim, sweep)), "flight"))
         for need in needs:
             if want(need):
                 continue
@@ -259,6 +268,8 @@ def run(dataset: str, only: set[str] | None) -> None:
         r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], done["flight"])
     if want("flight_val"):  # the same flight plan over a seen city: where the beyond-the-paper correction settings were chosen
         r.step("flight_val", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL_CITY}", f"flight.name={VAL_FLIGHT}"], done["flight_val"])
+    if want("flight_val2"):  # ... and over another, with another seed
+        r.step("flight_val2", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL2_CITY}", f"flight.seed={VAL2_SEED}", f"flight.name={VAL2_FLIGHT}"], done["flight_val2"])
     for role in ROLES:
         for kind, experiment in (("", f"{dataset}_{role}"), ("paper_", f"{dataset}_paper_{role}")):
             name = f"train_{kind}{role}"
@@ -281,20 +292,22 @@ def run(dataset: str, only: set[str] | None) -> None:
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for every beyond-the-paper crop choice
-        for name in ("simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search"):
+        for name in ("simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search_val2", "simulate_search"):
             flights[name][1].extend(floors)
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
             r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
-    if want("sweep_search_val"):
+    for _, _, sweep, _, flight_name in VAL_STEPS:
+        if not want(sweep):
+            continue
         from xview.flight_sim import floor_overrides
 
         floors = floor_overrides(r.out / "evaluate" / "metrics.json")
         for i, (_, extra) in enumerate(SEARCH_SWEEP):
-            run_dir = r.out / "sweep_search_val" / f"{i:02d}"
-            args = ["simulate_flight.py", f"dataset={dataset}", f"flight_name={VAL_FLIGHT}", "variants=[vo,vo_hybrid]", *slots(""), "correction=search", *floors, *extra, f"hydra.run.dir={run_dir}"]
-            r.step(f"sweep_search_val_{i:02d}", args, r.out / SUMMARIES[f"sweep_search_val_{i:02d}"])
+            run_dir = r.out / sweep / f"{i:02d}"
+            args = ["simulate_flight.py", f"dataset={dataset}", f"flight_name={flight_name}", "variants=[vo,vo_hybrid]", *slots(""), "correction=search", *floors, *extra, f"hydra.run.dir={run_dir}"]
+            r.step(f"{sweep}_{i:02d}", args, r.out / SUMMARIES[f"{sweep}_{i:02d}"])
 
 
 # ----------------------------------------------------------------------------
@@ -442,15 +455,17 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
             " The networks see each frame through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`), which they read "
             "without the altitude and tilt bias of the default area-averaged view (`python -m xview.view_check`; docs/TRAINING.md, eighth round)."
         )
-    if search_val:
-        lines += _variant_section(
-            f"Table II on the validation flight ({search_val.get('city')}, a seen city), the look-point search (`correction=search`): where its settings were chosen",
-            search_text + " These settings were chosen on this flight; the Detroit table below only reports them.",
-            search_val,
-        )
+    for _, sim, _, _, _ in VAL_STEPS:
+        val = src(f"{FLIGHTS[sim][0]}/table_ii.json")
+        if val:
+            lines += _variant_section(
+                f"Table II on a validation flight ({val.get('city')}, a seen city), the look-point search (`correction=search`): where its settings were chosen",
+                search_text + " These settings were chosen on the mean of the validation flights' figures; the Detroit table below only reports them.",
+                val,
+            )
     lines += sweep_markdown(src)
     if search:
-        lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flight", search_text, search)
+        lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flights", search_text, search)
         for name in ("errors", "corrections"):
             lines += _plot(out / "flight_search" / f"{name}.png", assets / f"flight_search_{name}.png", f"flight {name}, look-point search")
         lines.append("")
@@ -486,26 +501,37 @@ def inputs_of(step: str) -> tuple[str, ...]:
 
 
 def sweep_markdown(src: "Source") -> list[str]:
-    """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`), from their summaries in ``src``; nothing where none ran."""
-    runs = [(label, extra, src(f"sweep_search_val/{i:02d}/table_ii.json")) for i, (label, extra) in enumerate(SEARCH_SWEEP)]
-    runs = [(label, extra, summary) for label, extra, summary in runs if summary]
-    if not runs:
+    """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`) on each validation flight, from their
+    summaries in ``src``, with the mean of the flights' figures where every flight ran the row; nothing where none ran."""
+    flights = []  # (city, the runs of SEARCH_SWEEP's rows: None where one did not run)
+    for _, _, sweep, city, _ in VAL_STEPS:
+        runs = [src(f"{sweep}/{i:02d}/table_ii.json") for i in range(len(SEARCH_SWEEP))]
+        if any(runs):
+            flights.append((next(r for r in runs if r).get("city", city), runs))
+    if not flights:
         return []
-    vo = runs[0][2]["results"]["vo"]
+    vo_text = "; ".join(
+        f"{city} {vo['position_rmse_m']:.2f} m ({vo['horizontal_rmse_m']:.2f} / {vo['vertical_rmse_m']:.2f})" for city, runs in flights for vo in [next(r for r in runs if r)["results"]["vo"]]
+    )
     lines = [
-        f"### The choices behind `correction=search`, on the validation flight ({runs[0][2].get('city')})",
+        f"### The choices behind `correction=search`, on the validation flights ({', '.join(city for city, _ in flights)})",
         "",
-        "Each row is `python simulate_flight.py … correction=search <its keys>` (`python -m xview.results run --only sweep_search_val`; the commands are under Runs). "
-        f"VO alone: {vo['position_rmse_m']:.2f} m ({vo['horizontal_rmse_m']:.2f} horizontal / {vo['vertical_rmse_m']:.2f} vertical), heading {vo['heading_rmse_deg']:.2f}°, tilt {vo['tilt_rmse_deg']:.2f}°.",
+        f"Each row is `python simulate_flight.py … correction=search <its keys>` on each flight (`python -m xview.results run --only {' '.join(s for _, _, s, _, _ in VAL_STEPS)}`; "
+        f"the commands are under Runs). VO alone (position RMSE, horizontal / vertical): {vo_text}.",
         "",
-        "| row | keys beyond `correction=search` | VO + hybrid position RMSE (horizontal / vertical) | heading / tilt RMSE | the hybrid's look point error |",
-        "|---|---|---|---|---|",
+        "| row | keys beyond `correction=search` | " + " | ".join(f"{city}: VO + hybrid (horizontal / vertical)" for city, _ in flights) + " | mean | the hybrid's look point error |",
+        "|---|---|" + "---|" * len(flights) + "---|---|",
     ]
-    for label, extra, summary in runs:
-        h = summary["results"]["vo_hybrid"]
-        look = summary["stats"]["vo_hybrid"].get("correction_look_point_m")
+    for i, (label, extra) in enumerate(SEARCH_SWEEP):
+        ran = [runs[i] for _, runs in flights]
+        if not any(ran):
+            continue
+        cells = [f"{r['results']['vo_hybrid']['position_rmse_m']:.2f} m ({r['results']['vo_hybrid']['horizontal_rmse_m']:.2f} / {r['results']['vo_hybrid']['vertical_rmse_m']:.2f})" if r else "—" for r in ran]
+        mean = f"{sum(r['results']['vo_hybrid']['position_rmse_m'] for r in ran) / len(ran):.2f} m" if all(ran) else "—"
+        looks = [r["stats"]["vo_hybrid"].get("correction_look_point_m") if r else None for r in ran]
+        look = " / ".join("—" if v is None else f"{v:.1f} m" for v in looks)
         keys = " ".join(f"`{e}`" for e in extra) or "—"
-        lines.append(f"| {label} | {keys} | {h['position_rmse_m']:.2f} m ({h['horizontal_rmse_m']:.2f} / {h['vertical_rmse_m']:.2f}) | {h['heading_rmse_deg']:.2f}° / {h['tilt_rmse_deg']:.2f}° | {'—' if look is None else f'{look:.1f} m'} |")
+        lines.append(f"| {label} | {keys} | {' | '.join(cells)} | {mean} | {look} |")
     return lines + [""]
 
 
@@ -635,7 +661,8 @@ def _demote(markdown: str) -> str:
 
 def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
     """The steps of which neither this machine's outputs nor the record have a run with its summary (the sweep: each of its runs)."""
-    names = [n for n in STEPS if n != "sweep_search_val"] + [f"sweep_search_val_{i:02d}" for i in range(len(SEARCH_SWEEP))]
+    sweeps = [sweep for _, _, sweep, _, _ in VAL_STEPS]
+    names = [n for n in STEPS if n not in sweeps] + [f"{sweep}_{i:02d}" for sweep in sweeps for i in range(len(SEARCH_SWEEP))]
 
     def has(where: Path, name: str) -> bool:
         return name in _load(where / "runs.json", {}) and (name not in SUMMARIES or (where / SUMMARIES[name]).exists())

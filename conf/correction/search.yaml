@@ -9,12 +9,13 @@ geoloc:
   weights: softmin              # the scene distances, standardised within a correction, sharpen the weights:
   softmin_tau: 0.1              #   a crop centred on the look point looks nearest (0.3 up to v5's networks)
   look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
-  view_interpolation: linear    # the networks' altitude and tilt unbiased (python -m xview.view_check: the area view reads ~7 m higher, ~7 deg less tilted)
+  view_interpolation: area      # the default view; linear (bilinear samples) reads boston's altitude without the area view's +7 m bias
+                                #   (python -m xview.view_check) but springfield's worse: 8.06 against 10.38 m there, 9.43 against 4.69 m here
   look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (sigma >= 6 m up to v6)
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
   components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude
-                                #   is the networks' since geoloc.view_interpolation=linear took its bias away ([x, y] with v6's area view)
-  keep_look_offset: true        # a corrected altitude moves the tilt, z*tan(tilt) kept, not the camera by dz*tan(tilt): the VO's altitude and
-                                #   tilt errors partly cancel in its look offset (val flight: 6.90 m, against 8.06 m without)
+                                #   is the networks' (x, y only: 10.83 m on the two flights' mean, against 8.74 m with the altitude, v8's view)
+  keep_look_offset: true        # a corrected altitude moves the tilt (z*tan(tilt) kept), not the camera by dz*tan(tilt); with the area view
+                                #   8.30 against 10.38 m over boston, 6.50 against 4.69 m over springfield: the best mean of the two flights
   process_noise: [0.1, 0.1, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 10x the paper's for x and y, whose VO errors grow by metres in tens of seconds
