@@ -164,8 +164,8 @@ class PoseKalman:
             rest = np.flatnonzero(mask[2:]) + 2  # z, heading, tilt as measured
             g, jac = look_point_model(x)
             jac[:, 2:5] *= mask[2:5]  # a component the estimate does not measure enters g as known: only what is measured is corrected
-            offset = x[2] * np.tan(np.radians(x[TILT])) if keep_look_offset and mask[2] and not mask[TILT] else None
-            if offset is not None:
+            if keep_look_offset and mask[2] and not mask[TILT]:
+                offset = x[2] * np.tan(np.radians(x[TILT]))
                 jac[:, 2] = 0.0  # g = p + offset·(sinψ, cosψ): the altitude moves the tilt, not the look point
             h = np.vstack([jac, np.eye(6)[rest]])
             r = np.zeros((2 + len(rest),) * 2)
