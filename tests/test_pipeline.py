@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -177,6 +178,32 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
     assert list((tmp_path / "tensorboard").glob("events.*"))
 
 
+@pytest.mark.parametrize(
+    ("fusion", "match"),
+    [
+        ({"keep_look_offset": "yes", "position": "look_point"}, "fusion.keep_look_offset='yes'"),
+        ({"keep_look_offset": True}, "needs fusion.position=look_point"),
+        ({"position": "ground"}, "fusion.position='ground'"),
+        ({"increments": "map"}, "fusion.increments='map'"),
+        ({"components": ["x", "w"]}, "fusion.components"),
+        ({"correction_hz": 0.0}, "fusion.correction_hz=0.0"),
+        ({"process_noise": [0.1, 0.1]}, "fusion.process_noise"),
+    ],
+)
+def test_a_bad_fusion_key_fails_before_the_visual_odometry_runs(world, tmp_path, monkeypatch, fusion, match):
+    """simulate checks every fusion key first: a bad one is a ConfigError naming it, not a failure a minute later, after the VO."""
+    import xview.flight_sim as fs
+
+    def no_vo(*args, **kwargs):
+        raise AssertionError("the VO ran before the fusion config was checked")
+
+    monkeypatch.setattr(fs, "visual_odometry", no_vo)
+    base = _flight_cfg(world, variants=["vo", "vo_oracle"], oracle={"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5})
+    with pytest.raises(ConfigError, match=re.escape(match)):
+        simulate({**base, "fusion": {**base["fusion"], **fusion}}, tmp_path)
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
 def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path):
     """Truth + Table I noise at 1 Hz: the filter must pull a drifting VO back (a test of the fusion alone)."""
     drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}
@@ -279,6 +306,29 @@ def test_map_crops_centre_on_the_search_centre_and_equal_the_full_networks(world
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "max_offset_m": 40.0})
 
 
+def test_a_second_search_pass_is_the_first_pass_about_its_own_look_point(world):
+    """geoloc.search_passes=2: the estimate of one pass cut about the look point that the first pass found; the full networks agree."""
+    c = world["ckpts"]
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": c["scene_polar"]["path"], "hybrid_ckpt": c["camera_polar_hybrid"]["path"]}
+    cfg = {"k": 5, "crops": "map", "ring_m": [8.0, 16.0], "weights": "softmin", "softmin_tau": 0.3, "look_point_from": "centres"}
+    one, two = (make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "search_passes": n}) for n in (1, 2))
+    flight = load_flight(world["flight"])
+    img = read_image(flight.frames[40])
+    prior = flight.positions[40, :2] + np.array([14.0, -9.0])
+    first = one.correct(img, prior)
+    assert np.linalg.norm(first.look_point - prior) > 1.0  # the first pass moved: the second is cut elsewhere
+    again, second = one.correct(img, first.look_point), two.correct(img, prior)
+    np.testing.assert_allclose(second.look_point, again.look_point, atol=1e-9)
+    np.testing.assert_allclose(second.vector[second.measured], again.vector[again.measured], atol=1e-9)
+    np.testing.assert_allclose(two.correct_naive(img, prior).look_point, second.look_point, rtol=1e-4, atol=1e-3)
+    for bad in (0, 1.5, True):
+        with pytest.raises(ConfigError, match="geoloc.search_passes"):
+            make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "search_passes": bad})
+    with pytest.raises(ConfigError, match="needs geoloc.crops=map"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "search_passes": 2})
+
+
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
     c = world["ckpts"]
@@ -292,8 +342,8 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     runs = [json.loads((d / "table_ii.json").read_text()) for d in sweep.iterdir() if (d / "table_ii.json").exists()]
     assert sorted((r["k"], r["position"]) for r in runs) == [(1, "camera"), (1, "look_point"), (2, "camera"), (2, "look_point")]
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
-    assert search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
-    assert search["process_noise"] == [0.1, 0.1, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is True
+    assert search["search_passes"] == 1 and search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
+    assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is True
     assert not next(r for r in runs if r["position"] == "camera")["keep_look_offset"]
     assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]
 

@@ -143,7 +143,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
-        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")),
+        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=_key(geoloc_cfg, "search_passes", 1),
     )
 
 
@@ -225,6 +225,50 @@ CORRECTION_COLUMNS = (
 )  # fmt: skip
 
 
+@dataclass(frozen=True)
+class FusionSettings:
+    """The ``fusion`` config, checked (:func:`fusion_settings`): what :func:`fuse` runs with, and what a summary records."""
+
+    increments: str  # the frame of the VO's increments (INCREMENT_FRAMES)
+    take: np.ndarray  # (5,) bool: the correction components the filter takes (fusion.components)
+    position: str  # camera or look_point (POSITIONS)
+    keep_look_offset: bool
+    correction_hz: float
+    process_noise: float | list  # Q per frame as configured: a scalar, 6 variances or a 6 x 6 matrix
+
+
+def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
+    """Check every key of the ``fusion`` config and return it as :class:`FusionSettings`.
+
+    :func:`simulate` calls it before the (minute-long) VO run, so that an impossible value fails
+    at once with a :class:`ConfigError` naming its key; :func:`fuse` calls it again for callers
+    that fuse directly.
+    """
+    frame = str(fusion.get("increments", "world"))
+    if frame not in INCREMENT_FRAMES:
+        raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
+    take = taken_components(fusion)
+    position = str(_key(fusion, "position", "camera"))
+    if position not in POSITIONS:
+        raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
+    keep_offset = _key(fusion, "keep_look_offset", False)
+    if not isinstance(keep_offset, bool):
+        raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
+    if keep_offset and position != "look_point":
+        raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
+    try:
+        hz = float(fusion["correction_hz"])
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError(f"fusion.correction_hz={fusion.get('correction_hz')!r}: give the correction rate in Hz, > 0") from None
+    if not hz > 0:
+        raise ConfigError(f"fusion.correction_hz={hz}: give the correction rate in Hz, > 0")
+    try:  # the filter checks init_variance, process_noise and gate_chi2
+        PoseKalman(np.zeros(6), np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
+    except (KeyError, TypeError, ValueError) as e:
+        raise ConfigError(f"fusion.init_variance / fusion.process_noise: {e} (give a scalar, 6 variances or a 6 x 6 matrix)") from None
+    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist())
+
+
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
     """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
@@ -245,23 +289,13 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     log, one row per correction (:data:`CORRECTION_COLUMNS`: the estimate, the
     σ that M claims, the truth and the filter's prediction it corrected).
     """
-    frame = fusion.get("increments", "world")
-    if frame not in INCREMENT_FRAMES:
-        raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
-    take = taken_components(fusion)
-    position = str(_key(fusion, "position", "camera"))
-    if position not in POSITIONS:
-        raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
-    keep_offset = _key(fusion, "keep_look_offset", False)
-    if not isinstance(keep_offset, bool):
-        raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
-    if keep_offset and position != "look_point":
-        raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
+    settings = fusion_settings(fusion)
+    frame, take, position, keep_offset = settings.increments, settings.take, settings.position, settings.keep_look_offset
     delta_p, delta_r = vo.increments(frame)
     x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
     kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
     rate = float(flight.meta["rate_hz"])
-    every = max(1, int(round(rate / float(fusion["correction_hz"]))))
+    every = max(1, int(round(rate / settings.correction_hz)))
     states = np.empty((len(flight.t), 6))
     states[0] = kf.state
     corrections, latency = 0, 0.0
@@ -365,6 +399,8 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     if summary.get("crops") == "map":
         crops = 1 + (int(summary["k"]) - 1) * int(np.size(summary["ring_m"]))
         res += f"; camera variants: crops cut from the map on the predicted look point and {ring_label(summary['ring_m'])} ({crops} crops)"
+        if int(summary.get("search_passes") or 1) > 1:
+            res += f", {summary['search_passes']} passes, each about the look point of the one before"
     if summary.get("weights") == "softmin":
         res += ", weighted by the softmin of the scene distances"
     if summary.get("look_point_from") == "centres":
@@ -483,6 +519,31 @@ def correction_figure(logs: Mapping[str, np.ndarray]):
     return fig
 
 
+def flight_summary(flight: Flight) -> dict[str, Any]:
+    """What a Table II summary records of the flight itself."""
+    duration = float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"])
+    return {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": duration}
+
+
+def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> dict[str, Any]:
+    """What a Table II summary records of the corrections' settings (``geoloc`` and the checked ``fusion``), each key with its default filled in."""
+    return {
+        "k": int(geoloc["k"]),
+        "max_offset_m": geoloc.get("max_offset_m"),
+        "crops": geoloc.get("crops", "grid"),
+        "ring_m": ring_m(geoloc),
+        "min_variance": list(geoloc.get("min_variance") or []),
+        "weights": _key(geoloc, "weights", "inverse"),
+        "look_point_from": _key(geoloc, "look_point_from", "network"),
+        "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
+        "search_passes": int(_key(geoloc, "search_passes", 1)),
+        "position": settings.position,
+        "components": [c for c, t in zip(COMPONENTS, settings.take) if t],
+        "process_noise": settings.process_noise,
+        "keep_look_offset": settings.keep_look_offset,
+    }
+
+
 def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_flight.py") -> dict[str, Any]:
     """Run every requested variant over the flight; write Table II, plots and TensorBoard into ``out``."""
     from xview.sim.world import World
@@ -496,6 +557,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         raise ConfigError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
+    settings = fusion_settings(cfg["fusion"])  # before the networks load and the VO runs: a bad fusion key fails now, not a minute later
     correctors: dict[str, Callable] = {}
     for v in variants:  # every checkpoint slot is checked before the (long) VO run
         if v == "vo_oracle":
@@ -512,7 +574,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": float(flight.t[-1] - flight.t[0] + 1 / flight.meta["rate_hz"]), "k": int(cfg["geoloc"]["k"]), "max_offset_m": cfg["geoloc"].get("max_offset_m"), "crops": cfg["geoloc"].get("crops", "grid"), "ring_m": ring_m(cfg["geoloc"]), "min_variance": list(cfg["geoloc"].get("min_variance") or []), "weights": _key(cfg["geoloc"], "weights", "inverse"), "look_point_from": _key(cfg["geoloc"], "look_point_from", "network"), "view_interpolation": str(_key(cfg["geoloc"], "view_interpolation", "area")), "position": _key(cfg["fusion"], "position", "camera"), "components": list(_key(cfg["fusion"], "components", COMPONENTS)), "process_noise": np.asarray(cfg["fusion"]["process_noise"], float).tolist(), "keep_look_offset": bool(_key(cfg["fusion"], "keep_look_offset", False)), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {**flight_summary(flight), **correction_settings(cfg["geoloc"], settings), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -215,9 +215,13 @@ class Geolocalizer:
         view_interpolation: how each frame comes down to the networks'
             resolution (:func:`network_view`): ``linear`` or ``area``; both
             networks see the same view.
+        search_passes: ``crops=map`` only (beyond the paper; 1: one pass):
+            each pass after the first cuts its crops about the look point of
+            the pass before, so a look point beyond the outer ring is followed
+            instead of lost; the last pass gives the estimate.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area"):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int = 1):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -232,6 +236,11 @@ class Geolocalizer:
                 raise ConfigError(f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other")
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
+        if isinstance(search_passes, bool) or not isinstance(search_passes, (int, np.integer)) or search_passes < 1:
+            raise ConfigError(f"geoloc.search_passes={search_passes!r}: give a whole number >= 1 (1: one pass)")
+        if search_passes > 1 and crops != "map":
+            raise ConfigError(f"geoloc.search_passes={search_passes} re-centres crops cut from the map: it needs geoloc.crops=map")
+        self.search_passes = int(search_passes)
         if weights not in WEIGHTS:
             raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
         if weights == "softmin" and not softmin_tau > 0:
@@ -326,33 +335,44 @@ class Geolocalizer:
     def correct(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
         """The weighted pose of the k candidate crops about ``prior_xy`` (database crops: satellite codes computed once per crop)."""
         uav_rgb = self.network_view(uav_rgb)
-        if self.uses_map:
+        f_uav = self.scene.uav_features(self.scene_loader.tensor(uav_rgb)[None])
+        if not self.uses_map:
+            idx = self.candidates(prior_xy)
+            centres = self.db.centres[idx]
+            sat_scene, sat_camera = self._codes(idx)
+            d = self.scene.distance(f_uav, sat_scene).numpy()
+            if self.camera is None:
+                return scene_only_pose(centres, d, **self._floor())
+            out = self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera)
+            return self._estimate(centres, d, out)
+        code_uav = self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None])
+        for _ in range(self.search_passes):  # each pass about the look point of the one before
             centres = self.map_centres(prior_xy)
             crops = self._map_crops(centres)
             sat_scene = self.scene.sat_features(torch.stack([self.scene_loader.tensor(c) for c in crops]))
             sat_camera = self.camera.encode_sat(torch.stack([self.camera_loader.tensor(c) for c in crops]))
-        else:
-            idx = self.candidates(prior_xy)
-            centres = self.db.centres[idx]
-            sat_scene, sat_camera = self._codes(idx)
-        f_uav = self.scene.uav_features(self.scene_loader.tensor(uav_rgb)[None])
-        d = self.scene.distance(f_uav, sat_scene).numpy()
-        if self.camera is None:
-            return scene_only_pose(centres, d, **self._floor())
-        out = self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera)
-        return self._estimate(centres, d, out)
+            estimate = self._estimate(centres, self.scene.distance(f_uav, sat_scene).numpy(), self.camera.decode(code_uav, sat_camera))
+            prior_xy = estimate.look_point
+        return estimate
 
     @torch.no_grad()
     def correct_naive(self, uav_rgb: np.ndarray, prior_xy: np.ndarray) -> GeolocEstimate:
         """The same correction with every pair through both full networks (the paper's way)."""
         uav_rgb = self.network_view(uav_rgb)
         if self.uses_map:
+            for _ in range(self.search_passes - 1):  # the passes before the last, as correct() runs them
+                centres = self.map_centres(prior_xy)
+                prior_xy = self._naive_estimate(uav_rgb, centres, self._map_crops(centres)).look_point
             centres = self.map_centres(prior_xy)
             crops = self._map_crops(centres)
         else:
             idx = self.candidates(prior_xy)
             centres = self.db.centres[idx]
             crops = [read_image(self.db.paths[i]) for i in idx]
+        return self._naive_estimate(uav_rgb, centres, crops)
+
+    def _naive_estimate(self, uav_rgb: np.ndarray, centres: np.ndarray, crops: list[np.ndarray]) -> GeolocEstimate:
+        """:meth:`correct_naive` on given crops: every pair through both full networks."""
         sats = torch.stack([self.scene_loader.tensor(c) for c in crops])
         uav = self.scene_loader.tensor(uav_rgb)[None].expand(len(crops), -1, -1, -1)
         d = self.scene(uav, sats).numpy()

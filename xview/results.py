@@ -74,12 +74,15 @@ SEARCH_SWEEP = (
     ("the altitude moves the camera, not the tilt (`fusion.keep_look_offset=false`)", ["fusion.keep_look_offset=false"]),
     ("the paper's Q = 0.01", ["fusion.process_noise=0.01"]),
     ("Q = 0.03 for x and y", ["fusion.process_noise=[0.03,0.03,0.01,0.01,0.01,0.01]"]),
-    ("Q = 0.003 for the altitude", ["fusion.process_noise=[0.1,0.1,0.003,0.01,0.01,0.01]"]),
+    ("Q = 0.003 for the altitude", ["fusion.process_noise=[0.02,0.02,0.003,0.01,0.01,0.01]"]),
     ("σ ≥ 6 m for the look point (v6's floor)", ["geoloc.look_point_min_variance=[36,36]"]),
     ("all five components", ["fusion.components=null"]),
     ("τ = 0.3 (v5's τ)", ["geoloc.softmin_tau=0.3"]),
     ("no search: one 15 m ring, 1/d, the network's look point", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network"]),
     ("the paper's filter on the same crops (camera position, all components, Q = 0.01)", ["fusion.position=camera", "fusion.components=null", "fusion.process_noise=0.01", "fusion.keep_look_offset=false"]),
+    ("Q = 0.1 for x and y (the ninth round's)", ["fusion.process_noise=[0.1,0.1,0.01,0.01,0.01,0.01]"]),
+    ("Q = 0.05 for x and y", ["fusion.process_noise=[0.05,0.05,0.01,0.01,0.01,0.01]"]),
+    ("two search passes, the second about the first's look point (`geoloc.search_passes=2`)", ["geoloc.search_passes=2"]),
 )
 
 #: The search text's clause for ``fusion.keep_look_offset=true``.

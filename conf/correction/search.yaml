@@ -1,8 +1,9 @@
 # @package _global_
 # Beyond the paper: the camera variants search for the look point, and the filter takes it through g(p, psi, theta).
 #   python simulate_flight.py correction=search ...
-# Each key is an option of conf/flight.yaml; the values were chosen on a validation flight over a seen city
-# (flight.city=boston flight.name=paper_val), never on the test city's flight (docs/RESULTS.md, docs/TRAINING.md).
+# Each key is an option of conf/flight.yaml; the values were chosen on the mean of two validation flights over seen cities
+# (flight_name=paper_val over boston, flight_name=paper_val2 over springfield), never on the test city's flight
+# (docs/RESULTS.md, "The choices behind correction=search"; docs/TRAINING.md).
 geoloc:
   crops: map                    # crops cut from the flight's satmap.png around the predicted look point ...
   ring_m: [10.0, 20.0]          # ... the centre and k-1 crops on each ring (17 for k = 9)
@@ -12,10 +13,12 @@ geoloc:
   view_interpolation: area      # the default view; linear (bilinear samples) reads boston's altitude without the area view's +7 m bias
                                 #   (python -m xview.view_check) but springfield's worse: 8.06 against 10.38 m there, 9.43 against 4.69 m here
   look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (sigma >= 6 m up to v6)
+  search_passes: 1              # one pass: a second about the first's look point gave 6.56 against 6.54 m on the two flights' mean, a tie at twice the cost
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
   components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude
                                 #   is the networks' (x, y only: 10.83 m on the two flights' mean, against 8.74 m with the altitude, v8's view)
   keep_look_offset: true        # a corrected altitude moves the tilt (z*tan(tilt) kept), not the camera by dz*tan(tilt); with the area view
                                 #   8.30 against 10.38 m over boston, 6.50 against 4.69 m over springfield: the best mean of the two flights
-  process_noise: [0.1, 0.1, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 10x the paper's for x and y, whose VO errors grow by metres in tens of seconds
+  process_noise: [0.02, 0.02, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 2x the paper's for x and y, whose VO errors grow by metres in tens of
+                                #   seconds; the two flights' mean over Q_xy = 0.01, 0.02, 0.03, 0.05, 0.1: 6.77, 6.54, 6.62, 6.84, 7.40 m
