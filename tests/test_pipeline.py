@@ -179,7 +179,7 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("fusion", "match"),
+    ("fusion", "match"),  # a geoloc key is given as {"geoloc": {...}}
     [
         ({"keep_look_offset": "yes", "position": "look_point"}, "fusion.keep_look_offset='yes'"),
         ({"keep_look_offset": True}, "needs fusion.position=look_point"),
@@ -188,10 +188,16 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
         ({"components": ["x", "w"]}, "fusion.components"),
         ({"correction_hz": 0.0}, "fusion.correction_hz=0.0"),
         ({"process_noise": [0.1, 0.1]}, "fusion.process_noise"),
+        ({"init_variance": [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]}, "fusion.init_variance"),
+        ({"gate_chi2": -1.0}, "fusion.gate_chi2=-1.0"),
+        ({"gate_chi2": "wide"}, "fusion.gate_chi2='wide'"),
+        ({"geoloc": {"search_passes": 0}}, "geoloc.search_passes=0"),
+        ({"geoloc": {"search_passes": 2}}, "needs geoloc.crops=map"),
     ],
 )
 def test_a_bad_fusion_key_fails_before_the_visual_odometry_runs(world, tmp_path, monkeypatch, fusion, match):
-    """simulate checks every fusion key first: a bad one is a ConfigError naming it, not a failure a minute later, after the VO."""
+    """simulate checks every fusion key (and geoloc's search_passes, which only a summary reads without a network) first: a bad
+    one is a ConfigError naming it, not a failure a minute later, after the VO."""
     import xview.flight_sim as fs
 
     def no_vo(*args, **kwargs):
@@ -199,8 +205,9 @@ def test_a_bad_fusion_key_fails_before_the_visual_odometry_runs(world, tmp_path,
 
     monkeypatch.setattr(fs, "visual_odometry", no_vo)
     base = _flight_cfg(world, variants=["vo", "vo_oracle"], oracle={"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5})
+    geoloc, fusion = fusion.get("geoloc", {}), {k: v for k, v in fusion.items() if k != "geoloc"}
     with pytest.raises(ConfigError, match=re.escape(match)):
-        simulate({**base, "fusion": {**base["fusion"], **fusion}}, tmp_path)
+        simulate({**base, "fusion": {**base["fusion"], **fusion}, "geoloc": {**base["geoloc"], **geoloc}}, tmp_path)
     assert not list(tmp_path.iterdir())  # nothing written
 
 
@@ -319,6 +326,7 @@ def test_a_second_search_pass_is_the_first_pass_about_its_own_look_point(world):
     first = one.correct(img, prior)
     assert np.linalg.norm(first.look_point - prior) > 1.0  # the first pass moved: the second is cut elsewhere
     again, second = one.correct(img, first.look_point), two.correct(img, prior)
+    assert np.linalg.norm(again.look_point - first.look_point) > 1e-2  # the second pass moves again: a second pass ignored would fail below
     np.testing.assert_allclose(second.look_point, again.look_point, atol=1e-9)
     np.testing.assert_allclose(second.vector[second.measured], again.vector[again.measured], atol=1e-9)
     np.testing.assert_allclose(two.correct_naive(img, prior).look_point, second.look_point, rtol=1e-4, atol=1e-3)

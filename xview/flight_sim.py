@@ -21,7 +21,7 @@ import torch
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap
+from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap, checked_search_passes
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, covariance_matrix
@@ -143,7 +143,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
-        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=_key(geoloc_cfg, "search_passes", 1),
+        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=checked_search_passes(geoloc_cfg),
     )
 
 
@@ -235,6 +235,7 @@ class FusionSettings:
     keep_look_offset: bool
     correction_hz: float
     process_noise: float | list  # Q per frame as configured: a scalar, 6 variances or a 6 x 6 matrix
+    components: list  # fusion.components as configured (all five where null)
 
 
 def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
@@ -262,11 +263,16 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
         raise ConfigError(f"fusion.correction_hz={fusion.get('correction_hz')!r}: give the correction rate in Hz, > 0") from None
     if not hz > 0:
         raise ConfigError(f"fusion.correction_hz={hz}: give the correction rate in Hz, > 0")
-    try:  # the filter checks init_variance, process_noise and gate_chi2
-        PoseKalman(np.zeros(6), np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
-    except (KeyError, TypeError, ValueError) as e:
-        raise ConfigError(f"fusion.init_variance / fusion.process_noise: {e} (give a scalar, 6 variances or a 6 x 6 matrix)") from None
-    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist())
+    for key in ("init_variance", "process_noise"):
+        try:
+            covariance_matrix(f"fusion.{key}", fusion[key], 6)
+        except (KeyError, TypeError, ValueError) as e:
+            raise ConfigError(f"fusion.{key}={fusion.get(key)!r}: {e} (give a scalar, 6 variances or a 6 x 6 matrix)") from None
+    gate = fusion.get("gate_chi2")
+    if gate is not None and (isinstance(gate, bool) or not isinstance(gate, (int, float)) or not gate > 0):
+        raise ConfigError(f"fusion.gate_chi2={gate!r}: must be > 0 or null (no gating)")
+    PoseKalman(np.zeros(6), np.asarray(fusion["init_variance"], float), fusion["process_noise"], gate)  # its own checks (P0 positive definite): a ConfigError naming the key
+    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(), [str(n) for n in _key(fusion, "components", COMPONENTS)])
 
 
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
@@ -536,9 +542,9 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "weights": _key(geoloc, "weights", "inverse"),
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
-        "search_passes": int(_key(geoloc, "search_passes", 1)),
+        "search_passes": checked_search_passes(geoloc),
         "position": settings.position,
-        "components": [c for c, t in zip(COMPONENTS, settings.take) if t],
+        "components": settings.components,
         "process_noise": settings.process_noise,
         "keep_look_offset": settings.keep_look_offset,
     }
@@ -558,6 +564,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     if unknown:
         raise ConfigError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
     settings = fusion_settings(cfg["fusion"])  # before the networks load and the VO runs: a bad fusion key fails now, not a minute later
+    recorded = correction_settings(cfg["geoloc"], settings)
     correctors: dict[str, Callable] = {}
     for v in variants:  # every checkpoint slot is checked before the (long) VO run
         if v == "vo_oracle":
@@ -574,7 +581,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
-    summary = {**flight_summary(flight), **correction_settings(cfg["geoloc"], settings), "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

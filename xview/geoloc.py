@@ -15,7 +15,7 @@ import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import cv2
 import numpy as np
@@ -114,6 +114,17 @@ def view_interpolation_flag(interpolation: str) -> int:
     if interpolation not in VIEW_INTERPOLATIONS:
         raise ConfigError(f"geoloc.view_interpolation={interpolation!r}: use one of {list(VIEW_INTERPOLATIONS)}")
     return VIEW_INTERPOLATIONS[interpolation]
+
+
+def checked_search_passes(geoloc: Mapping[str, Any]) -> int:
+    """``geoloc.search_passes`` (absent or null: 1), or a ConfigError naming the key: a whole number ≥ 1, above 1 only with ``crops=map``."""
+    passes = geoloc.get("search_passes")
+    passes = 1 if passes is None else passes
+    if isinstance(passes, bool) or not isinstance(passes, (int, np.integer)) or passes < 1:
+        raise ConfigError(f"geoloc.search_passes={passes!r}: give a whole number >= 1 (1: one pass)")
+    if passes > 1 and geoloc.get("crops", "grid") != "map":
+        raise ConfigError(f"geoloc.search_passes={passes} re-centres crops cut from the map: it needs geoloc.crops=map")
+    return int(passes)
 
 
 @dataclass(frozen=True)
@@ -236,11 +247,7 @@ class Geolocalizer:
                 raise ConfigError(f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other")
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
-        if isinstance(search_passes, bool) or not isinstance(search_passes, (int, np.integer)) or search_passes < 1:
-            raise ConfigError(f"geoloc.search_passes={search_passes!r}: give a whole number >= 1 (1: one pass)")
-        if search_passes > 1 and crops != "map":
-            raise ConfigError(f"geoloc.search_passes={search_passes} re-centres crops cut from the map: it needs geoloc.crops=map")
-        self.search_passes = int(search_passes)
+        self.search_passes = checked_search_passes({"search_passes": search_passes, "crops": crops})
         if weights not in WEIGHTS:
             raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
         if weights == "softmin" and not softmin_tau > 0:
