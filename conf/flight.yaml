@@ -20,6 +20,8 @@ oracle:                    # vo_oracle: corrections = truth + Gaussian noise wit
   vertical_m: 10.0
   heading_deg: 6.0
   tilt_deg: 5.0
+  look_point_m: null       # beyond the paper: each correction also carries the look point, truth + noise of this mean error (Table I's
+                           #   look_point_m), for fusion.position=look_point (correction=search); null: the camera position only (the paper)
   seed: 0
 
 geoloc:                    # SPEC §5

@@ -239,6 +239,27 @@ def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path
     assert (tmp_path / "corrections.png").exists()
 
 
+def test_the_look_point_oracle_feeds_a_look_point_filter(world, tmp_path):
+    """oracle.look_point_m: each oracle correction carries the true look point plus noise of that mean error, and a
+    fusion.position=look_point filter takes it: with a precise look point and camera positions 40 m off on average, the
+    fused camera stays far closer than the same filter fed the camera positions alone."""
+    oracle = {"horizontal_m": 40.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5, "seed": 0}
+    fusion = {"correction_hz": 1.0, "process_noise": 1.0, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point", "components": None}  # the heading too: this VO drifts by 25°
+    drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}
+    runs = {}
+    for name, look in (("camera", None), ("look", 1.0)):
+        cfg = _flight_cfg(world, variants=["vo", "vo_oracle"], vo=drift, oracle={**oracle, "look_point_m": look}, fusion=fusion)
+        runs[name] = simulate(cfg, tmp_path / name)
+    look, camera = runs["look"], runs["camera"]
+    assert look["oracle_look_point_m"] == 1.0 and camera["oracle_look_point_m"] is None
+    assert look["results"]["vo_oracle"]["horizontal_rmse_m"] < 0.5 * camera["results"]["vo_oracle"]["horizontal_rmse_m"]
+    st = look["stats"]["vo_oracle"]
+    assert abs(st["correction_look_point_m"] - 1.0) < 0.5  # the look points' own mean error (Rayleigh, a few dozen draws)
+    assert "correction_look_point_m" not in camera["stats"]["vo_oracle"] or not np.isfinite(camera["stats"]["vo_oracle"]["correction_look_point_m"])
+    with pytest.raises(ConfigError, match="oracle.look_point_m=-2.0"):
+        simulate(_flight_cfg(world, variants=["vo", "vo_oracle"], vo=drift, oracle={**oracle, "look_point_m": -2.0}, fusion=fusion), tmp_path / "bad")
+
+
 def test_camera_variants_search_around_the_look_point(world):
     """SPEC §5: the k crops nearest to g(p, ψ, θ) for the camera variants, nearest to p for the scene-only one."""
     from xview.geoloc_math import nearest_satellites

@@ -180,6 +180,12 @@ class OracleCorrector:
     m, vertical m, heading °, tilt °); each becomes the σ of a Gaussian with
     that mean error (:func:`sigma_from_mean_errors`). The covariance ``M`` is diag(σ²).
     It needs no network, so it also tests the filter on its own.
+
+    ``oracle.look_point_m`` (beyond the paper; absent or null: none): each
+    estimate also carries a look point, the true one plus Gaussian noise of
+    that mean error (Table I's ``look_point_m``), with its covariance, so that
+    a ``fusion.position=look_point`` filter takes what the look-point search
+    measures, and the oracle tests that update instead of the camera position's.
     """
 
     def __init__(self, errors: Mapping[str, float], seed: int = 0):
@@ -187,13 +193,29 @@ class OracleCorrector:
             if not float(errors.get(key, -1)) > 0:
                 raise ConfigError(f"oracle.{key}={errors.get(key)}: give the mean error of Table I, > 0")
         self.sigma = sigma_from_mean_errors(errors)
+        self.look_point_m = oracle_look_point_m(errors)
+        self.look_sigma = None if self.look_point_m is None else self.look_point_m / np.sqrt(np.pi / 2)  # Rayleigh, as the horizontal error
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, flight: Flight, i: int, state: np.ndarray) -> GeolocEstimate:
         noise = self.rng.normal(0.0, self.sigma)
         truth = np.array([*flight.positions[i], flight.heading[i], flight.tilt[i]])
         z = truth + noise
-        return GeolocEstimate(position=z[:3], heading_deg=float(G.wrap_deg(z[3])), tilt_deg=float(z[4]), covariance=np.diag(self.sigma**2), measured=np.ones(5, bool))
+        look, look_cov = None, None
+        if self.look_sigma is not None:  # drawn after the pose's noise: the pose's draws stay those of an oracle without it
+            look = G.ground_point(flight.positions[i], flight.heading[i], flight.tilt[i]) + self.rng.normal(0.0, self.look_sigma, 2)
+            look_cov = np.eye(2) * self.look_sigma**2
+        return GeolocEstimate(position=z[:3], heading_deg=float(G.wrap_deg(z[3])), tilt_deg=float(z[4]), covariance=np.diag(self.sigma**2), measured=np.ones(5, bool), look_point=look, look_point_covariance=look_cov)
+
+
+def oracle_look_point_m(oracle: Mapping[str, Any]) -> float | None:
+    """``oracle.look_point_m``: None where absent or null, else a mean error > 0 (m), or a ConfigError naming the key."""
+    value = oracle.get("look_point_m")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ConfigError(f"oracle.look_point_m={value!r}: give the mean look-point error of Table I (m, > 0), or null (no look point)")
+    return float(value)
 
 
 def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter") -> list[str]:
@@ -211,9 +233,13 @@ def _mean_errors(evaluate_metrics: str | Path, row: str, split: str) -> dict[str
     return {k: float(m[f"{k}_mean"]) for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")}
 
 
-def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val") -> list[str]:
-    """``oracle.*=`` overrides of simulate_flight.py from an evaluate.py ``metrics.json``: the errors of its ``row`` on ``split``."""
-    return [f"oracle.{k}={v:.3f}" for k, v in _mean_errors(evaluate_metrics, row, split).items()]
+def oracle_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val", look_point: bool = False) -> list[str]:
+    """``oracle.*=`` overrides of simulate_flight.py from an evaluate.py ``metrics.json``: the errors of its ``row`` on ``split``;
+    with ``look_point``, ``oracle.look_point_m`` too (its ``look_point_m`` mean), for a look-point filter."""
+    over = [f"oracle.{k}={v:.3f}" for k, v in _mean_errors(evaluate_metrics, row, split).items()]
+    if look_point:
+        over.append(f"oracle.look_point_m={float(read_json(evaluate_metrics)['camera'][row][split]['look_point_m_mean']):.3f}")
+    return over
 
 
 #: Columns of a fusion's correction log (:func:`fuse`): one row per correction, metres and degrees; NaN where not measured.
@@ -581,6 +607,8 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
+    if "vo_oracle" in variants:
+        recorded["oracle_look_point_m"] = correctors["vo_oracle"].look_point_m
     summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())

@@ -85,6 +85,9 @@ SEARCH_SWEEP = (
     ("two search passes, the second about the first's look point (`geoloc.search_passes=2`)", ["geoloc.search_passes=2"]),
 )
 
+#: The look-point search's Table II steps (``correction=search``): their oracle carries a look point too (``oracle.look_point_m``).
+SEARCH_FLIGHTS = ("simulate_search_val", "simulate_search_val2", "simulate_search")
+
 #: The search text's clause for ``fusion.keep_look_offset=true``.
 _KEEP_OFFSET_TEXT = (
     "A corrected altitude moves the tilt, not the camera (`fusion.keep_look_offset=true`): the look offset z·tanθ stays as the VO had it, "
@@ -294,13 +297,14 @@ def run(dataset: str, only: set[str] | None) -> None:
         from xview.flight_sim import floor_overrides, oracle_overrides
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
+        look_oracle = oracle_overrides(r.out / "evaluate" / "metrics.json", look_point=True)  # the search's filter takes look points: so does its oracle
         floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for every beyond-the-paper crop choice
-        for name in ("simulate_nearest", "simulate_map", "simulate_search_val", "simulate_search_val2", "simulate_search"):
+        for name in ("simulate_nearest", "simulate_map", *SEARCH_FLIGHTS):
             flights[name][1].extend(floors)
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
-            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *oracle, *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
+            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *(look_oracle if name in SEARCH_FLIGHTS else oracle), *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
     for _, _, sweep, _, flight_name in VAL_STEPS:
         if not want(sweep):
             continue
@@ -449,9 +453,14 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
-        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}The scene-only "
-        "row is the paper's; the oracle, which has no look point, corrects the camera position, "
-        f"its heading{' and tilt' if 'z' in comps else ', tilt and altitude'} left out like the networks'."
+        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}The scene-only row is the paper's; "
+        + (
+            f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "
+            f"({summary['oracle_look_point_m']:.1f} m on val, `oracle.look_point_m`){', and the altitude with its Table I error' if 'z' in comps else ''}; "
+            if summary.get("oracle_look_point_m")
+            else "the oracle, which has no look point, corrects the camera position, "
+        )
+        + f"its heading{' and tilt' if 'z' in comps else ', tilt and altitude'} left out like the networks'."
     )
     if summary.get("view_interpolation") == "linear":
         search_text += (
