@@ -106,7 +106,7 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     """A finished step's summary goes to the committed record; RESULTS.md reads it where this machine has no outputs."""
     import pytest
 
-    from xview.results import Runner, best_ckpt
+    from xview.results import Runner, best_ckpt, preset_digests
 
     out, record, doc = tmp_path / "outputs", tmp_path / "docs" / "results" / "record", tmp_path / "docs" / "RESULTS.md"
     done = out / "evaluate_paper" / "metrics.json"
@@ -120,6 +120,20 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     with pytest.raises(SystemExit, match=r"(?s)evaluate_paper: its outputs .* another command.*was: python -c .*now: python -c pass.*aside"):
         Runner(out, record).step("evaluate_paper", ["-c", "pass"], done)
     assert json.loads(done.read_text()) == paper
+    # ... and so is one made with other values in a preset its command selects (a comment alone does not count).
+    conf = tmp_path / "conf"
+    (conf / "correction").mkdir(parents=True)
+    preset = conf / "correction" / "search.yaml"
+    preset.write_text("fusion:\n  process_noise: [0.1, 0.1]   # Q\n")
+    preset_step = out / "preset_step" / "metrics.json"
+    make = f"import pathlib; p = pathlib.Path({str(preset_step)!r}); p.parent.mkdir(parents=True); p.write_text('{{}}')"
+    Runner(out, record, conf).step("preset_step", ["-c", make, "correction=search"], preset_step)
+    assert json.loads((out / "runs.json").read_text())["preset_step"]["presets"] == {"conf/correction/search.yaml": preset_digests(["correction=search"], conf)["conf/correction/search.yaml"]}
+    preset.write_text("# the same values, another comment\nfusion:\n  process_noise: [0.1, 0.1]\n")
+    Runner(out, record, conf).step("preset_step", ["-c", make, "correction=search"], preset_step)  # done: skipped, not refused
+    preset.write_text("fusion:\n  process_noise: [0.02, 0.02]\n")
+    with pytest.raises(SystemExit, match=r"preset_step: its outputs .* other values in conf/correction/search.yaml .*aside"):
+        Runner(out, record, conf).step("preset_step", ["-c", make, "correction=search"], preset_step)
 
     # A fresh clone: no outputs, only the record; the paper's row of the ablation comes from it.
     fresh = tmp_path / "fresh_outputs"

@@ -3,7 +3,9 @@
 ``python -m xview.results run`` runs every step the results come from, each
 the README's own command, and records its command, wall time and machine in
 ``outputs/results/runs.json``; a step whose output exists is skipped, so an
-interrupted run resumes. Each finished step's summary (runs.json, and the
+interrupted run resumes, unless that output was made by another command or
+with other values in a preset the command names (:func:`preset_digests`):
+such a step is refused, with the folder to move aside. Each finished step's summary (runs.json, and the
 step's own metrics.json or table_ii.json: a few KB, no checkpoint, no image
 but the plots beside RESULTS.md) is also kept in the committed record,
 docs/results/record/, the same paths as under outputs/results/. A fresh clone
@@ -34,6 +36,7 @@ choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on each validation f
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -138,20 +141,29 @@ class Runner:
     summary is there, unless it holds a later run of that step.
     """
 
-    def __init__(self, out: Path = OUT, record: Path = RECORD):
-        self.out, self.record = out, record
+    def __init__(self, out: Path = OUT, record: Path = RECORD, conf: Path = ROOT / "conf"):
+        self.out, self.record, self.conf = out, record, conf
         self.out.mkdir(parents=True, exist_ok=True)
         self.path = out / "runs.json"
         self.runs: dict[str, Any] = _load(self.path, {})
 
     def step(self, name: str, args: list[str], done: Path) -> None:
         command = " ".join(["python", *args])
+        presets = preset_digests(args, self.conf)
         if done.exists() and name in self.runs:
+            where = done.relative_to(ROOT) if done.is_relative_to(ROOT) else done
             if self.runs[name].get("command", command) != command:
                 raise SystemExit(
-                    f"[results] step {name}: its outputs ({done.relative_to(ROOT) if done.is_relative_to(ROOT) else done}) were made by another command than this version's:\n"
+                    f"[results] step {name}: its outputs ({where}) were made by another command than this version's:\n"
                     f"  was: {self.runs[name]['command']}\n  now: {command}\n"
                     f"move {done.parent} aside (or delete it) and run again; this step was not run"
+                )
+            was = self.runs[name].get("presets") or {}  # runs recorded before the digests have none: nothing to compare
+            changed = sorted(f for f in was.keys() & presets.keys() if was[f] != presets[f])
+            if changed:
+                raise SystemExit(
+                    f"[results] step {name}: its outputs ({where}) were made with other values in {', '.join(changed)} than this version's "
+                    f"(its keys changed, not only its comments): move {done.parent} aside (or delete it) and run again; this step was not run"
                 )
             print(f"[results] {name}: done ({done.relative_to(ROOT) if done.is_relative_to(ROOT) else done})", flush=True)
             self.keep(name, done)
@@ -161,7 +173,7 @@ class Runner:
         status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
         if status != 0:
             raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)")
-        self.runs[name] = {"command": command, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
+        self.runs[name] = {"command": command, "presets": presets, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
         _write_json(self.path, self.runs)
         self.keep(name, done)
 
@@ -175,6 +187,27 @@ class Runner:
             _write_json(self.record / done.relative_to(self.out), _relative(json.loads(done.read_text())))
         recorded[name] = _relative(self.runs[name])
         _write_json(self.record / "runs.json", recorded)
+
+
+def preset_digests(args: list[str], conf: Path) -> dict[str, str]:
+    """A digest of each preset a step's command selects (``group=name`` with ``conf/<group>/<name>.yaml``, e.g.
+    ``correction=search``), keyed by the file's path under the repository: of its parsed keys and values, so
+    that a comment does not count and a changed value does. :class:`Runner` refuses a step whose outputs were
+    made with another digest. Only the files the command names count, not the base configs (conf/flight.yaml
+    gains keys whose defaults keep the old behaviour) nor what a preset's own defaults list pulls in."""
+    from omegaconf import OmegaConf
+
+    digests = {}
+    for arg in args:
+        group, eq, name = arg.partition("=")
+        if not eq or group.startswith(("+", "~", "hydra")) or "/" in name:
+            continue
+        path = conf / group.replace(".", "/") / f"{name}.yaml"
+        if path.is_file():
+            values = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+            key = str(path.relative_to(conf.parent)) if path.is_relative_to(conf.parent) else str(path)
+            digests[key] = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:16]
+    return digests
 
 
 def _relative(data: Any) -> Any:
