@@ -11,14 +11,15 @@ geoloc:
   softmin_tau: 0.1              #   a crop centred on the look point looks nearest (0.3 up to v5's networks)
   look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
   view_interpolation: area      # the default view; linear (bilinear samples) reads boston's altitude without the area view's +7 m bias
-                                #   (python -m xview.view_check) but springfield's worse: 8.06 against 10.38 m there, 9.43 against 4.69 m here
+                                #   (python -m xview.view_check) but springfield's worse: 6.85 against 8.55 m there, 10.32 against 4.54 m
+                                #   here (the figures in these comments: the two flights' VO + hybrid, docs/RESULTS.md's sweep)
   look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (sigma >= 6 m up to v6)
   search_passes: 1              # one pass: a second about the first's look point gave 6.56 against 6.54 m on the two flights' mean, a tie at twice the cost
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
   components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude
-                                #   is the networks' (x, y only: 10.83 m on the two flights' mean, against 8.74 m with the altitude, v8's view)
-  keep_look_offset: true        # a corrected altitude moves the tilt (z*tan(tilt) kept), not the camera by dz*tan(tilt); with the area view
-                                #   8.30 against 10.38 m over boston, 6.50 against 4.69 m over springfield: the best mean of the two flights
+                                #   is the networks' (x, y only: 10.74 m on the two flights' mean, against 6.54 m with the altitude)
+  keep_look_offset: true        # a corrected altitude moves the tilt (z*tan(tilt) kept), not the camera by dz*tan(tilt):
+                                #   8.55 against 10.56 m over boston, 4.54 against 7.11 m over springfield
   process_noise: [0.02, 0.02, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 2x the paper's for x and y, whose VO errors grow by metres in tens of
                                 #   seconds; the two flights' mean over Q_xy = 0.01, 0.02, 0.03, 0.05, 0.1: 6.77, 6.54, 6.62, 6.84, 7.40 m
