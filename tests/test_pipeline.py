@@ -363,7 +363,8 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     c = world["ckpts"]
     cmd = [
         sys.executable, "simulate_flight.py", "-m", "geoloc.k=1,2", "correction=paper,search", f"flight_dir={world['flight']}",
-        f"scene_ckpt={c['scene']['path']}", f"hybrid_ckpt={c['camera_hybrid']['path']}", "variants=[vo,vo_hybrid]", "vo.kind=noise_model",
+        f"scene_ckpt={c['scene']['path']}", f"hybrid_ckpt={c['camera_hybrid']['path']}", "variants=[vo,vo_hybrid,vo_oracle]", "vo.kind=noise_model",
+        "oracle.look_point_m=5.0",
     ]  # fmt: skip
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -375,6 +376,7 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is True
     assert not next(r for r in runs if r["position"] == "camera")["keep_look_offset"]
     assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]
+    assert search["oracle_look_point_m"] == 5.0 and "correction_look_point_m" in search["stats"]["vo_oracle"]  # oracle.look_point_m through Hydra
 
 
 def test_vo_failure_over_the_whole_flight_is_a_clear_error(world, tmp_path):
