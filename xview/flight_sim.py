@@ -143,7 +143,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
-        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=checked_search_passes(geoloc_cfg),
+        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=geoloc_cfg.get("search_passes"),
     )
 
 
@@ -289,15 +289,10 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
         raise ConfigError(f"fusion.correction_hz={fusion.get('correction_hz')!r}: give the correction rate in Hz, > 0") from None
     if not hz > 0:
         raise ConfigError(f"fusion.correction_hz={hz}: give the correction rate in Hz, > 0")
-    for key in ("init_variance", "process_noise"):
-        try:
-            covariance_matrix(f"fusion.{key}", fusion[key], 6)
-        except (KeyError, TypeError, ValueError) as e:
-            raise ConfigError(f"fusion.{key}={fusion.get(key)!r}: {e} (give a scalar, 6 variances or a 6 x 6 matrix)") from None
-    gate = fusion.get("gate_chi2")
-    if gate is not None and (isinstance(gate, bool) or not isinstance(gate, (int, float)) or not gate > 0):
-        raise ConfigError(f"fusion.gate_chi2={gate!r}: must be > 0 or null (no gating)")
-    PoseKalman(np.zeros(6), np.asarray(fusion["init_variance"], float), fusion["process_noise"], gate)  # its own checks (P0 positive definite): a ConfigError naming the key
+    missing = [key for key in ("init_variance", "process_noise") if fusion.get(key) is None]
+    if missing:
+        raise ConfigError(f"fusion.{missing[0]} is missing: give a scalar, 6 variances or a 6 x 6 matrix")
+    PoseKalman(np.zeros(6), fusion["init_variance"], fusion["process_noise"], fusion.get("gate_chi2"))  # the filter checks these three, each a ConfigError naming its key
     return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(), [str(n) for n in _key(fusion, "components", COMPONENTS)])
 
 
@@ -568,7 +563,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "weights": _key(geoloc, "weights", "inverse"),
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
-        "search_passes": checked_search_passes(geoloc),
+        "search_passes": checked_search_passes(geoloc.get("search_passes"), str(geoloc.get("crops", "grid"))),
         "position": settings.position,
         "components": settings.components,
         "process_noise": settings.process_noise,

@@ -15,7 +15,7 @@ import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import cv2
 import numpy as np
@@ -116,13 +116,12 @@ def view_interpolation_flag(interpolation: str) -> int:
     return VIEW_INTERPOLATIONS[interpolation]
 
 
-def checked_search_passes(geoloc: Mapping[str, Any]) -> int:
-    """``geoloc.search_passes`` (absent or null: 1), or a ConfigError naming the key: a whole number ≥ 1, above 1 only with ``crops=map``."""
-    passes = geoloc.get("search_passes")
+def checked_search_passes(passes: Any, crops: str) -> int:
+    """``geoloc.search_passes`` (None: 1), or a ConfigError naming the key: a whole number ≥ 1, above 1 only with ``crops=map``."""
     passes = 1 if passes is None else passes
     if isinstance(passes, bool) or not isinstance(passes, (int, np.integer)) or passes < 1:
         raise ConfigError(f"geoloc.search_passes={passes!r}: give a whole number >= 1 (1: one pass)")
-    if passes > 1 and geoloc.get("crops", "grid") != "map":
+    if passes > 1 and crops != "map":
         raise ConfigError(f"geoloc.search_passes={passes} re-centres crops cut from the map: it needs geoloc.crops=map")
     return int(passes)
 
@@ -232,7 +231,7 @@ class Geolocalizer:
             instead of lost; the last pass gives the estimate.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int = 1):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int | None = 1):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -247,7 +246,7 @@ class Geolocalizer:
                 raise ConfigError(f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other")
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
-        self.search_passes = checked_search_passes({"search_passes": search_passes, "crops": crops})
+        self.search_passes = checked_search_passes(search_passes, crops)
         if weights not in WEIGHTS:
             raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
         if weights == "softmin" and not softmin_tau > 0:

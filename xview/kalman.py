@@ -61,17 +61,17 @@ class PoseKalman:
 
     def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None) -> None:
         x0 = _vector("x0", x0, 6)
-        p0 = covariance_matrix("p0", p0, 6)
+        p0, q = (_config_matrix(key, value) for key, value in (("init_variance", p0), ("process_noise", process_noise)))
         try:
             np.linalg.cholesky(p0)
         except np.linalg.LinAlgError:
             raise ConfigError("fusion.init_variance (p0): must be symmetric positive definite") from None
-        if gate_chi2 is not None and not gate_chi2 > 0:
-            raise ConfigError(f"fusion.gate_chi2={gate_chi2}: must be > 0 or null (no gating)")
+        if gate_chi2 is not None and (isinstance(gate_chi2, bool) or not isinstance(gate_chi2, (int, float)) or not gate_chi2 > 0):
+            raise ConfigError(f"fusion.gate_chi2={gate_chi2!r}: must be > 0 or null (no gating)")
         self._kf = KalmanFilter(dim_x=6, dim_z=5)
         self._kf.x = x0[:, None]
         self._kf.P = p0
-        self._kf.Q = covariance_matrix("process_noise", process_noise, 6)
+        self._kf.Q = q
         self._wrap_angles()
         self.gate_chi2 = gate_chi2
         self.num_applied = 0
@@ -259,6 +259,14 @@ def _check_look_point(estimate: GeolocEstimate) -> tuple[np.ndarray, np.ndarray]
     except np.linalg.LinAlgError:
         raise ValueError(f"estimate.look_point_covariance must be positive definite, got {cov.tolist()}") from None
     return look, cov
+
+
+def _config_matrix(key: str, value: ArrayLike) -> np.ndarray:
+    """``fusion.<key>`` as a (6, 6) matrix (:func:`covariance_matrix`), or a ConfigError naming the key."""
+    try:
+        return covariance_matrix(f"fusion.{key}", value, 6)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"fusion.{key}={value!r}: {e} (give a scalar, 6 variances or a 6 x 6 matrix)") from None
 
 
 def _vector(name: str, value: ArrayLike, n: int) -> np.ndarray:

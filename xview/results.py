@@ -165,7 +165,7 @@ class Runner:
                     f"[results] step {name}: its outputs ({where}) were made with other values in {', '.join(changed)} than this version's "
                     f"(its keys changed, not only its comments): move {done.parent} aside (or delete it) and run again; this step was not run"
                 )
-            print(f"[results] {name}: done ({done.relative_to(ROOT) if done.is_relative_to(ROOT) else done})", flush=True)
+            print(f"[results] {name}: done ({where})", flush=True)
             self.keep(name, done)
             return
         print(f"\n[results] {name}\n$ {command}", flush=True)
