@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from xview import geometry as G
-from xview.io import read_csv, read_image, read_json
+from xview.io import read_csv, read_image, read_json, write_json
 from xview.sim import generate as gen
 from xview.sim.dataset_spec import spec_from_config
 from xview.sim.render import Renderer
@@ -173,6 +174,18 @@ def test_refuses_a_folder_made_by_another_config(tiny):
     assert (tiny / "train" / "labels.csv").read_bytes() == before
 
 
+def test_a_dataset_made_before_render_supersample_reads_as_supersample_one(tiny, tmp_path):
+    """A key added since a dataset was made (generate.ADDED_KEYS) takes the value it was made with: the folder still matches its config."""
+    old = tmp_path / "old"
+    shutil.copytree(tiny, old)
+    manifest = read_json(old / "manifest.json")
+    del manifest["config"]["render"]["supersample"]
+    write_json(old / "manifest.json", manifest)
+    assert gen.generate(dataset_cfg(), old, root=ROOT, progress=False) == old
+    with pytest.raises(ValueError, match=r"dataset\.render\.supersample: 1 -> 2"):
+        gen.generate(dataset_cfg("dataset.render.supersample=2"), old, root=ROOT, progress=False)
+
+
 def test_refuses_a_folder_that_is_not_a_dataset(tmp_path):
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "notes.txt").write_text("mine")
@@ -194,6 +207,8 @@ def test_refuses_a_folder_that_is_not_a_dataset(tmp_path):
         ("dataset.sampling.z_m=[150,800]", r"cell square"),
         ("dataset.world.train=[atlantis]", r"world\.train.*atlantis"),
         ("dataset.counts.val=0", r"counts\.val"),
+        ("dataset.render.supersample=0", r"render\.supersample"),
+        ("dataset.render.supersample=2.5", r"render\.supersample"),
     ],
 )
 def test_bad_config_values_stop_early(override, match, tmp_path):

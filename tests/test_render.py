@@ -6,7 +6,8 @@ import pytest
 
 from tests.conftest import textured_world
 from xview import geometry as G
-from xview.sim.render import ENGINES, Camera, Renderer, Texture
+from xview.errors import ConfigError
+from xview.sim.render import ENGINES, Camera, Renderer, Texture, _corners
 
 CAM = Camera(60.0, 160, 120)
 
@@ -43,6 +44,35 @@ def test_antialiased_flat_render_matches_homography_on_smooth_world(engine):
     assert ok
     ref = cv2.warpPerspective(world.earth_rgb, _raster_to_image_homography(world, (0, 0, 150), 60.0, 30.0, CAM), (CAM.width_px, CAM.height_px))
     assert np.abs(img.astype(float) - ref).mean() < 2.0
+
+
+@pytest.mark.parametrize("s", [2, 4])
+def test_a_supersampled_view_is_the_mean_of_the_finer_view_and_keeps_the_geometry(s, engine):
+    """render.supersample: each pixel is the mean of its s x s pixels of the camera at s times the resolution
+    (as a flight frame comes down to the networks), and the view is still the homography of SPEC §1."""
+    world = textured_world(smooth=True)
+    pose = ((0.0, 0.0, 150.0), 60.0, 30.0)
+    img, ok = Renderer(world, CAM, flat=True, engine=engine, supersample=s).uav(*pose)
+    fine, _ = Renderer(world, Camera(CAM.hfov_deg, CAM.width_px * s, CAM.height_px * s), flat=True, engine=engine).uav(*pose)
+    mean = fine.reshape(CAM.height_px, s, CAM.width_px, s, 3).mean((1, 3))
+    assert ok and img.shape == (CAM.height_px, CAM.width_px, 3)
+    assert np.abs(img - mean).max() <= 0.5 + 1e-4
+    ref = cv2.warpPerspective(world.earth_rgb, _raster_to_image_homography(world, pose[0], pose[1], pose[2], CAM), (CAM.width_px, CAM.height_px))
+    assert np.abs(img.astype(float) - ref).mean() < 2.0
+
+
+def test_a_supersampled_view_has_the_sensor_noise_per_pixel(world):
+    pose = ((10.0, -20.0, 150.0), 30.0, 40.0)
+    r = Renderer(world, CAM, supersample=4)
+    clean, _ = r.uav(*pose)
+    noisy, _ = r.uav(*pose, noise_std=6.0, rng=np.random.default_rng(0))
+    assert np.std(noisy.astype(float) - clean) == pytest.approx(6.0, rel=0.05)  # not the 6/4 that noise on the finer samples would leave
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, "4x", True])
+def test_a_supersample_that_is_not_a_whole_number_from_one_is_refused(world, bad):
+    with pytest.raises(ConfigError, match=r"render\.supersample"):
+        Renderer(world, CAM, supersample=bad)
 
 
 def test_antialiasing_suppresses_aliasing_at_high_tilt(engine):
@@ -231,7 +261,7 @@ def test_rays_start_at_the_views_top_without_changing_a_hit():
     r = Renderer(world, CAM)
     position, heading, tilt = np.array([0.0, -30.0, 120.0]), 10.0, 30.0
     r_wc = G.rotation_wc(heading, tilt)
-    top = r._view_top(position, G.pixel_rays(r._corners, r_wc, CAM.k))
+    top = r._view_top(position, G.pixel_rays(_corners(CAM), r_wc, CAM.k))
     assert 12.0 <= top < 60.0  # the houses bound the view, the tower does not
     bounds, shifts = r._block_bounds
     w = world
@@ -325,7 +355,7 @@ def test_a_dsm_in_whole_centimetres_marches_as_uint16_with_the_same_hits():
     assert fractional._dsm_packed[0].dtype == np.float32  # not whole cm: kept as it is
     position, heading, tilt = np.array([0.0, -70.0, 120.0]), 15.0, 35.0
     r_wc = G.rotation_wc(heading, tilt)
-    top = r._view_top(position, G.pixel_rays(r._corners, r_wc, CAM.k))
+    top = r._view_top(position, G.pixel_rays(_corners(CAM), r_wc, CAM.k))
     bounds, shifts = r._block_bounds
     w = r.world
     rest = (bounds, shifts, w.x0_m, w.y0_m, w.gsd_m, top, R._COARSE_STEP_M, R._FINE_STEPS, R._WALL_DEPTH_M)

@@ -65,7 +65,7 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     loader = loader_from_checkpoint(ckpt)
     render = render_settings(flight.folder)
     cam, sat = flight.meta["network_camera"], flight.meta["satellite"]
-    renderer = Renderer(World.load((flight.folder / flight.meta["world"]).resolve()), Camera(float(cam["hfov_deg"]), int(cam["width_px"]), int(cam["height_px"])), flat=bool(render["flat"]), antialias=bool(render["antialias"]))
+    renderer = Renderer(World.load((flight.folder / flight.meta["world"]).resolve()), Camera(float(cam["hfov_deg"]), int(cam["width_px"]), int(cam["height_px"])), flat=bool(render["flat"]), antialias=bool(render["antialias"]), supersample=int(render.get("supersample", 1)))
     rng = np.random.default_rng(seed)
     est: dict[str, list[torch.Tensor]] = {}
     for i in frames:

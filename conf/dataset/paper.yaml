@@ -28,3 +28,5 @@ render:
   flat: false                # true: ignore building heights (pure homography views)
   antialias: true            # mip-pyramid sampling; false: plain bilinear (aliases)
   noise_std: 2.0             # UAV sensor noise, grey levels
+  supersample: 1             # UAV views: 1 samples each pixel once through the mip pyramid; s films s x s samples a
+                             #   pixel and averages them, as a sensor integrates (and as a flight frame comes down to the networks)

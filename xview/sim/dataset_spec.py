@@ -14,7 +14,7 @@ from typing import Any, Mapping
 
 from xview.errors import ConfigError
 from xview import geometry as G
-from xview.sim.render import Camera
+from xview.sim.render import Camera, checked_supersample
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +41,7 @@ class DatasetSpec:
     flat: bool
     antialias: bool
     noise_std: float
+    supersample: int = 1
 
     @property
     def reach_m(self) -> float:
@@ -146,6 +147,7 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
         flat=bool(render["flat"]),
         antialias=bool(render["antialias"]),
         noise_std=noise,
+        supersample=checked_supersample(render.get("supersample", 1)),
     )
 
 

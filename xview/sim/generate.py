@@ -231,7 +231,7 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
         mine = [c for c in chunks if c.world == name]
         if not mine:
             continue
-        _STATE.update(spec=spec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine))
+        _STATE.update(spec=spec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine, supersample=spec.supersample))
         try:
             run_parallel(_render_chunk, mine, num_workers, bar)
         finally:
@@ -291,7 +291,7 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
 
 
 #: Dataset keys added after format version 1 and the value every older dataset was made with.
-ADDED_KEYS = {("satellite", "jitter_m"): 0.0}
+ADDED_KEYS = {("satellite", "jitter_m"): 0.0, ("render", "supersample"): 1}
 
 
 def with_added_defaults(cfg: Mapping[str, Any]) -> dict[str, Any]:

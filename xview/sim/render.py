@@ -178,6 +178,23 @@ class Texture:
         return cv2.remap(self.levels[level], u * s, v * s, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
 
 
+def _corners(camera: Camera) -> np.ndarray:
+    """The centres of a camera's corner pixels (4, 2)."""
+    w, h = camera.width_px - 1.0, camera.height_px - 1.0
+    return np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
+
+
+def checked_supersample(supersample) -> int:
+    """``render.supersample``: a whole number >= 1, or a ConfigError naming the key."""
+    try:
+        ok = not isinstance(supersample, bool) and float(supersample).is_integer() and int(supersample) >= 1
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError(f"render.supersample={supersample!r}: use a whole number >= 1 (1: sample each pixel once through the mip pyramid; 4: film 4x4 samples a pixel and average them)")
+    return int(supersample)
+
+
 def _footprint(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
     """Footprint ellipse of each output pixel in raster pixels: major, minor axis lengths and the major direction.
 
@@ -204,10 +221,14 @@ def _footprint(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
 class Renderer:
     """Renders one world: build once (pyramids, DSM bounds), then render many views."""
 
-    def __init__(self, world: World, camera: Camera, *, flat: bool = False, antialias: bool = True, engine: str = "numba"):
+    def __init__(self, world: World, camera: Camera, *, flat: bool = False, antialias: bool = True, engine: str = "numba", supersample: int = 1):
         _check_engine(engine)
         self.world = world if not flat else world.flat()
         self.camera = camera
+        self.supersample = checked_supersample(supersample)
+        # The UAV image is filmed at ``supersample`` times the camera's resolution, then each pixel averages its
+        # supersample x supersample samples: a sensor pixel integrates the light over its area (render.supersample).
+        self.film_camera = camera if self.supersample == 1 else Camera(camera.hfov_deg, camera.width_px * self.supersample, camera.height_px * self.supersample)
         self.antialias = antialias
         self.engine = engine
         self.dsm = np.ascontiguousarray(self.world.dsm_m, dtype=np.float32)
@@ -232,18 +253,19 @@ class Renderer:
         return cv2.dilate(self.dsm, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
 
     # -- UAV ------------------------------------------------------------------
-    def uav_coords(self, position: np.ndarray, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0):
-        """Where each UAV pixel's ray meets the world.
+    def uav_coords(self, position: np.ndarray, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0, camera: Camera | None = None):
+        """Where each UAV pixel's ray meets the world, for the renderer's camera (or ``camera``).
 
         Returns:
             ``(u, v)`` raster coordinates (H, W) of the hit points, and the
             height above the hit's DSM top (H, W, metres; > 0 on walls only, 0
             on roofs and ground).
         """
+        camera = camera or self.camera
         position = np.asarray(position, dtype=np.float64)
         r_wc = G.rotation_wc(heading_deg, tilt_deg, roll_deg)
-        shape = (self.camera.height_px, self.camera.width_px)
-        corner_rays = G.pixel_rays(self._corners, r_wc, self.camera.k)
+        shape = (camera.height_px, camera.width_px)
+        corner_rays = G.pixel_rays(_corners(camera), r_wc, camera.k)
         if (corner_rays[:, 2] >= 0).any():  # a ray's z is affine in the pixel: extreme at a corner
             raise ValueError(f"tilt {tilt_deg}°: part of the view looks above the horizon")
         if self.h_max > 0 and position[2] <= self.h_max:
@@ -254,8 +276,8 @@ class Renderer:
             w = self.world
             bounds, sizes = self._block_bounds
             top = self._view_top(position, corner_rays) if self.h_max > 0 else 0.0
-            return march(position, r_wc, self.camera.k, shape[0], shape[1], *self._dsm_packed, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _WALL_DEPTH_M)
-        d = G.pixel_rays(self.camera.pixel_grid, r_wc, self.camera.k).reshape(-1, 3)
+            return march(position, r_wc, camera.k, shape[0], shape[1], *self._dsm_packed, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _WALL_DEPTH_M)
+        d = G.pixel_rays(camera.pixel_grid, r_wc, camera.k).reshape(-1, 3)
         if self.h_max <= 0:
             t = -position[2] / d[:, 2]
             depth_below_top = np.zeros(len(d))
@@ -283,12 +305,6 @@ class Renderer:
         # Blocks of 2**shift pixels, at least half the length each level skips (larger blocks only skip less).
         shifts = tuple(max(0, math.ceil(math.log2(max(1.0, 0.5 * length / self.world.gsd_m)))) for length in (4 * _COARSE_STEP_M, _COARSE_STEP_M, _COARSE_STEP_M / 4))
         return tuple(block_bounds(self.dsm, s) for s in shifts), shifts
-
-    @cached_property
-    def _corners(self) -> np.ndarray:
-        """The centres of the view's corner pixels (4, 2)."""
-        w, h = self.camera.width_px - 1.0, self.camera.height_px - 1.0
-        return np.array([[0.0, 0.0], [w, 0.0], [0.0, h], [w, h]])
 
     def _view_top(self, position: np.ndarray, corner_rays: np.ndarray) -> float:
         """The highest DSM top this view's rays can meet: the DSM maximum under the view's frustum between the ground and ``h_max``.
@@ -379,10 +395,21 @@ class Renderer:
         Returns:
             (H, W, 3) uint8 RGB image, and whether every pixel saw valid data.
         """
-        u, v, wall = self.uav_coords(position, heading_deg, tilt_deg, roll_deg)
-        rgba = self.earth.sample(u, v, self.antialias)
         if noise_std > 0 and rng is None:
             raise ValueError("sensor noise needs a random generator (rng)")
+        u, v, wall = self.uav_coords(position, heading_deg, tilt_deg, roll_deg, self.film_camera)
+        rgba = self.earth.sample(u, v, self.antialias)
+        if self.supersample == 1:
+            return self._finish(rgba, wall, noise_std, rng)
+        # Each pixel averages its s x s samples (cv2.INTER_AREA over whole blocks is their mean); the noise is the sensor's, per pixel.
+        fine, ok = self._finish(rgba, wall, 0.0, None)
+        img = cv2.resize(fine.astype(np.float32), (self.camera.width_px, self.camera.height_px), interpolation=cv2.INTER_AREA)
+        if noise_std > 0:
+            img += rng.normal(0.0, noise_std, img.shape).astype(np.float32)
+        return _to_uint8(img), ok
+
+    def _finish(self, rgba: np.ndarray, wall: np.ndarray, noise_std: float, rng: np.random.Generator | None) -> tuple[np.ndarray, bool]:
+        """The UAV image from its samples: wall shade, sensor noise, uint8; and whether every pixel saw valid data."""
         if self.engine == "numba":
             from xview.sim.render_kernels import finish
 
