@@ -37,6 +37,18 @@ class ConfigError(UserError, ValueError):
     """An impossible or unknown config value (the message names the key)."""
 
 
+def whole_number(key: str, value: Any, hint: str, minimum: int = 1) -> int:
+    """A config value that must be a whole number >= ``minimum`` (an int or an integral float; not a bool), or a
+    :class:`ConfigError` naming ``key`` with ``hint`` (what the values mean)."""
+    try:
+        ok = not isinstance(value, bool) and float(value).is_integer() and int(value) >= minimum
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ConfigError(f"{key}={value!r}: give a whole number >= {minimum} ({hint})")
+    return int(value)
+
+
 class DataError(UserError, ValueError):
     """A file or folder that exists but is wrong: corrupt, inconsistent, of another config or model."""
 

@@ -23,7 +23,7 @@ import torch
 
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
-from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview.errors import ConfigError, DataError, DataNotFoundError, whole_number
 from xview.geoloc_math import LOOK_POINTS, GeolocEstimate, nearest_satellites, scene_only_pose, softmin_weights, weighted_pose
 from xview.io import read_csv, read_image, read_json
 from xview.models.camera import CameraModel
@@ -118,12 +118,10 @@ def view_interpolation_flag(interpolation: str) -> int:
 
 def checked_search_passes(passes: Any, crops: str) -> int:
     """``geoloc.search_passes`` (None: 1), or a ConfigError naming the key: a whole number ≥ 1, above 1 only with ``crops=map``."""
-    passes = 1 if passes is None else passes
-    if isinstance(passes, bool) or not isinstance(passes, (int, np.integer)) or passes < 1:
-        raise ConfigError(f"geoloc.search_passes={passes!r}: give a whole number >= 1 (1: one pass)")
+    passes = whole_number("geoloc.search_passes", 1 if passes is None else passes, "1: one pass")
     if passes > 1 and crops != "map":
         raise ConfigError(f"geoloc.search_passes={passes} re-centres crops cut from the map: it needs geoloc.crops=map")
-    return int(passes)
+    return passes
 
 
 @dataclass(frozen=True)

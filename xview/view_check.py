@@ -29,17 +29,18 @@ from xview import geometry as G
 from xview.errors import DataNotFoundError, UserError
 from xview.geoloc import VIEW_INTERPOLATIONS, network_view
 from xview.io import command_line, print_or_write, read_image, read_json
+from xview.sim.generate import with_added_defaults
 
 #: The view rendered at the networks' own resolution, as the dataset's pairs were: the reference row.
 RENDERED = "rendered at the networks' resolution (as the dataset)"
 
 
 def render_settings(flight_dir: Path) -> dict:
-    """The dataset's ``render`` settings (flat, antialias, noise_std) from the manifest two folders above a flight."""
+    """The dataset's ``render`` settings (flat, antialias, noise_std, supersample) from the manifest two folders above a flight."""
     manifest = flight_dir.parent.parent / "manifest.json"
     if not manifest.exists():
         raise DataNotFoundError(f"{manifest}: no dataset manifest above the flight {flight_dir}; the check renders the networks' views as that dataset did")
-    return dict(read_json(manifest)["config"]["render"])
+    return dict(with_added_defaults(read_json(manifest)["config"])["render"])  # a dataset made before render.supersample reads as 1
 
 
 def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first: int = 100, seed: int = 0) -> dict[str, dict[str, float]]:
@@ -65,7 +66,7 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     loader = loader_from_checkpoint(ckpt)
     render = render_settings(flight.folder)
     cam, sat = flight.meta["network_camera"], flight.meta["satellite"]
-    renderer = Renderer(World.load((flight.folder / flight.meta["world"]).resolve()), Camera(float(cam["hfov_deg"]), int(cam["width_px"]), int(cam["height_px"])), flat=bool(render["flat"]), antialias=bool(render["antialias"]), supersample=int(render.get("supersample", 1)))
+    renderer = Renderer(World.load((flight.folder / flight.meta["world"]).resolve()), Camera(float(cam["hfov_deg"]), int(cam["width_px"]), int(cam["height_px"])), flat=bool(render["flat"]), antialias=bool(render["antialias"]), supersample=render["supersample"])
     rng = np.random.default_rng(seed)
     est: dict[str, list[torch.Tensor]] = {}
     for i in frames:

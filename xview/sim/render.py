@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from xview import geometry as G
-from xview.errors import ConfigError
+from xview.errors import ConfigError, whole_number
 from xview.sim.world import World
 
 #: Horizontal length of one coarse ray-march segment, metres (DSM skipping).
@@ -186,13 +186,7 @@ def _corners(camera: Camera) -> np.ndarray:
 
 def checked_supersample(supersample) -> int:
     """``render.supersample``: a whole number >= 1, or a ConfigError naming the key."""
-    try:
-        ok = not isinstance(supersample, bool) and float(supersample).is_integer() and int(supersample) >= 1
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ConfigError(f"render.supersample={supersample!r}: use a whole number >= 1 (1: sample each pixel once through the mip pyramid; 4: film 4x4 samples a pixel and average them)")
-    return int(supersample)
+    return whole_number("render.supersample", supersample, "1: sample each pixel once through the mip pyramid; 4: film 4x4 samples a pixel and average them")
 
 
 def _footprint(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
