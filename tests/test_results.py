@@ -252,3 +252,40 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     assert "moving the tilt" not in header("flight_search_val")
     assert "the oracle measures what the search measures: the look point" in text and "(6.4 m on val, `oracle.look_point_m`), and the altitude with its Table I error; its heading and tilt left out" in text  # Detroit's run has it
     assert "the oracle, which has no look point" not in text  # the text follows the search summary (Detroit's first), not a fixed sentence
+
+
+def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_two(tmp_path: Path):
+    """``run --dataset cpu_film``: the cpu_ recipes with ``dataset=cpu_film``; a partial rerun on another dataset than the record's is refused."""
+    import pytest
+    from hydra import compose, initialize_config_dir
+
+    from xview.results import ROOT, check_one_dataset, dataset_of, train_args
+
+    assert train_args("camera_hybrid", "", "cpu") == ["train.py", "experiment=cpu_camera_hybrid"]  # the recorded commands, unchanged
+    assert train_args("scene", "paper_", "cpu_film") == ["train.py", "experiment=cpu_paper_scene", "dataset=cpu_film"]
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("train", overrides=train_args("camera_hybrid", "", "cpu_film")[1:])
+    assert cfg.dataset.name == "cpu_film" and cfg.dataset.render.supersample == 4  # the command line's dataset wins over the recipe's
+    assert cfg.model._target_.endswith("CameraPolarHybrid")
+    for command, dataset in (("python train.py experiment=cpu_scene hydra.run.dir=x", "cpu"), ("python -m xview.sim.generate dataset=cpu_film_jitter25", "cpu_film"),
+                             ("python evaluate.py dataset=cpu_film jitter_data_dir=data/cpu_film_jitter25", "cpu_film"), ("python -m xview.sim.generate dataset=cpu", "cpu")):
+        assert dataset_of(command) == dataset, command
+
+    recorded = {"data": {"command": "python -m xview.sim.generate dataset=cpu"}, "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid"},
+                "evaluate": {"command": "python evaluate.py dataset=cpu"}}
+    with pytest.raises(SystemExit, match=r"record's data, train_camera_hybrid ran on dataset cpu.*run --dataset cpu_film`, which resumes\) \(nothing was run\)"):
+        check_one_dataset("cpu_film", {"evaluate"}, recorded)
+    check_one_dataset("cpu_film", None, recorded)  # the whole pipeline replaces every step
+    check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate"}, recorded)  # ... and so does a rerun of all the others
+    check_one_dataset("cpu", {"evaluate"}, recorded)  # the record's own dataset
+
+    # An interrupted whole rerun leaves both in the record: RESULTS.md says so, and flags the steps to rerun.
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    out.mkdir()
+    when = {"wall_s": 60.0, "machine": "test cpu", "finished": "2026-12-18 08:50:00"}
+    (out / "runs.json").write_text(json.dumps({"data": {**when, "command": "python -m xview.sim.generate dataset=cpu_film"},
+                                               "train_camera_hybrid": {**when, "command": "python train.py experiment=cpu_camera_hybrid"}}))
+    text = write(out, doc, record=tmp_path / "no_record")
+    assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
+    assert "same data (cpu_film)" in text
+    assert "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | 2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text

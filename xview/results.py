@@ -21,7 +21,9 @@ ablation (the paper's recipe against the cpu_ recipe on the same data and
 budget), Table II (``simulate_flight.py``, with the oracle row), the plots,
 and every target of the issue marked met or missed with its number.
 
-Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default):
+Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default, e.g. ``cpu_film``: the recipes stay
+the cpu_ ones, trained with ``dataset=<it>``; a partial rerun on another dataset than the record's is refused,
+since RESULTS.md would mix them):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
 train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
@@ -54,6 +56,9 @@ RECORD = DOC.parent / "results" / "record"  # the committed summaries of the run
 #: The cpu_ training steps, whose checkpoints evaluate and the flights read (:func:`inputs_of`).
 CAMERA_STEPS = ("train_scene", "train_camera_hybrid", "train_camera_regression")
 ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
+#: The recipes' family (conf/experiment/<it>_<role>.yaml, <it>_paper_<role>.yaml) and the dataset they name; ``run --dataset``
+#: trains them on another (``dataset=<it>``), e.g. cpu_film, the cpu dataset filmed as a camera films.
+RECIPES = "cpu"
 #: ``geoloc.max_offset_m`` of the nearest-crops flight: the 50 m grid's half-diagonal (35.4 m), rounded up, so
 #: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
 #: at most 30 m off (``data.sat_jitter_m``).
@@ -262,6 +267,30 @@ def _ckpt_here(run_dir: Path) -> str | None:
     return ckpt if ckpt and Path(ckpt).exists() else None
 
 
+def train_args(role: str, kind: str, dataset: str) -> list[str]:
+    """``python train.py``'s arguments for a role's recipe (``kind`` "" or "paper_") on ``dataset``: the recipe's own unless named."""
+    return ["train.py", f"experiment={RECIPES}_{kind}{role}", *([f"dataset={dataset}"] if dataset != RECIPES else [])]
+
+
+def dataset_of(command: str) -> str:
+    """The dataset a recorded step's command ran on: its ``dataset=`` (a jitter set's base: cpu_jitter25 is cpu's), else the recipes' own."""
+    words = [w.split("=", 1)[1] for w in command.split() if w.startswith("dataset=")]
+    return words[-1].removesuffix("_jitter25") if words else RECIPES
+
+
+def check_one_dataset(dataset: str, only: set[str] | None, recorded: dict[str, Any]) -> None:
+    """A partial rerun (``only``) on ``dataset`` when the record's other steps ran on another: refused, before anything runs."""
+    if only is None:
+        return  # the whole pipeline: each step is replaced in its turn
+    others = sorted((n for n, r in recorded.items() if n not in only and dataset_of(r.get("command", "")) != dataset), key=lambda n: (n not in STEPS, n))
+    if others:
+        was = sorted({dataset_of(recorded[n]["command"]) for n in others})
+        raise SystemExit(
+            f"error: --dataset {dataset} --only …: the record's {', '.join(others[:6])}{' …' if len(others) > 6 else ''} ran on dataset {', '.join(was)}, "
+            f"and RESULTS.md would mix the two; run the whole pipeline (`python -m xview.results run --dataset {dataset}`, which resumes) (nothing was run)"
+        )
+
+
 def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
     """Before any step runs: every wanted step's inputs are on this machine, or made by a wanted step first."""
     data = data_done(data_root, dataset)
@@ -297,6 +326,7 @@ def run(dataset: str, only: set[str] | None) -> None:
     r = Runner()
     want = (lambda name: only is None or name in only)  # noqa: E731
     jitter = f"{dataset}_jitter25"
+    check_one_dataset(dataset, only, {**_load(r.record / "runs.json", {}), **r.runs})
     preflight(want, r.out, ROOT / "data", dataset)
     done = data_done(ROOT / "data", dataset)
     if want("data"):
@@ -310,7 +340,7 @@ def run(dataset: str, only: set[str] | None) -> None:
     if want("flight_val2"):  # ... and over another, with another seed
         r.step("flight_val2", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL2_CITY}", f"flight.seed={VAL2_SEED}", f"flight.name={VAL2_FLIGHT}"], done["flight_val2"])
     for role in ROLES:
-        for kind, experiment in (("", f"{dataset}_{role}"), ("paper_", f"{dataset}_paper_{role}")):
+        for kind in ("", "paper_"):
             name = f"train_{kind}{role}"
             if not want(name):
                 continue
@@ -318,7 +348,7 @@ def run(dataset: str, only: set[str] | None) -> None:
             extra = []
             if role == "scene" and not kind:  # the scene network starts from the hybrid's polar trunks
                 extra = [f"model.pretrained={best_ckpt(r.out / 'train_camera_hybrid')}"]
-            r.step(name, ["train.py", f"experiment={experiment}", *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
+            r.step(name, [*train_args(role, kind, dataset), *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
     slots = lambda kind: [f"scene_ckpt={best_ckpt(r.out / f'train_{kind}scene')}", f"hybrid_ckpt={best_ckpt(r.out / f'train_{kind}camera_hybrid')}", f"regression_ckpt={best_ckpt(r.out / f'train_{kind}camera_regression')}"]  # noqa: E731
     if want("evaluate"):
         r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / SUMMARIES["evaluate"])
@@ -412,6 +442,11 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
         "",
     ]
+    dataset = dataset_of(runs["data"]["command"]) if "data" in runs else RECIPES
+    mixed = [n for n, r in runs.items() if dataset_of(r.get("command", "")) != dataset]
+    if mixed:  # a whole rerun on another dataset, interrupted: the record holds both
+        lines += [f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({dataset}); they are flagged under Runs "
+                  f"(`python -m xview.results run --dataset {dataset}` reruns them).", ""]
     absent = missing_runs(out, record)
     if absent:  # written with --partial
         lines += [f"**Incomplete:** no run of {', '.join(absent)} here or in docs/results/record; the sections that need them say so (`python -m xview.results run --only {' '.join(absent)}`).", ""]
@@ -426,7 +461,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
             lines.append("")
     else:
         lines += ["## Table I", "", "Not run yet: `python -m xview.results run --only evaluate`.", ""]
-    lines += [ablation_markdown(ev, ev_paper), ""]
+    lines += [ablation_markdown(ev, ev_paper, dataset), ""]
     if flight:
         lines += [_demote(table_ii_markdown(flight)), ""]
         for name in ("trajectories", "errors"):
@@ -520,6 +555,8 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
     for name, r in runs.items():
         stale = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]
         flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
+        if name in mixed:
+            flag += f" **(on dataset {dataset_of(r['command'])}, not {dataset}: rerun it)**"
         lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']}{flag} |")
     text = ("\n".join(lines) + "\n").replace(str(ROOT) + os.sep, "")  # paths relative to the repository
     tmp = doc.with_suffix(".tmp")
@@ -580,10 +617,10 @@ def sweep_markdown(src: "Source") -> list[str]:
     return lines + [""]
 
 
-def ablation_markdown(ev: dict | None, ev_paper: dict | None) -> str:
-    """Each role's paper recipe against its cpu_ recipe, on the same data and budget."""
+def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = RECIPES) -> str:
+    """Each role's paper recipe against its cpu_ recipe, on the same data (``dataset``) and budget."""
     lines = [
-        "## Ablation — the paper's recipe and the cpu_ recipe, same data (cpu), each fit ≤ 30 min (wall times under Runs)",
+        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({dataset}), each fit ≤ 30 min (wall times under Runs)",
         "",
         "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops.",
         "",
@@ -681,7 +718,7 @@ def flight_targets_markdown(flight: dict | None, runs: dict) -> str:
     """Issue 8's targets: the flight's generation time and the VO on the cpu paper flight (better than ORB-SLAM2)."""
     rows: list[tuple[str, str, bool | None]] = []
     if "flight" in runs:
-        rows.append(("python -m xview.sim.flight dataset=cpu flight=paper ≤ 10 min", f"{runs['flight']['wall_s'] / 60:.1f} min", runs["flight"]["wall_s"] <= 600))
+        rows.append((f"{runs['flight']['command']} ≤ 10 min", f"{runs['flight']['wall_s'] / 60:.1f} min", runs["flight"]["wall_s"] <= 600))
     vo = (flight or {}).get("results", {}).get("vo")
     if vo:
         cam = flight.get("camera") or {}
@@ -718,7 +755,7 @@ def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("action", nargs="?", default="write", choices=("write", "run"))
-    ap.add_argument("--dataset", default="cpu")
+    ap.add_argument("--dataset", default=RECIPES, help=f"the dataset every step runs on (default {RECIPES}, the recipes' own; e.g. cpu_film)")
     ap.add_argument("--only", nargs="*", help=f"steps to run (default: all): {', '.join(STEPS)}")
     ap.add_argument("--partial", action="store_true", help="write RESULTS.md even where some steps have no run, here or in the record (they are said to be missing)")
     args = ap.parse_args()
