@@ -22,6 +22,7 @@ from xview.evaluation import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
 from xview.geoloc import SatelliteDatabase
 from xview.io import read_csv, read_image, write_image
+from xview.provenance import code_version
 from xview.sim import generate as gen
 from xview.sim.flight import generate_flight
 from xview.train_loop import train
@@ -72,7 +73,8 @@ def test_evaluate_agrees_with_the_validation_metrics_of_training(world, tmp_path
     table = (tmp_path / "table_i.md").read_text()
     assert "hybrid, test (unseen cities)" in table and "regression, validation (seen cities)" in table
     assert (tmp_path / "pairs_hybrid_test.csv").exists() and (tmp_path / "scene_distances_val.png").exists()
-    assert json.loads((tmp_path / "metrics.json").read_text())["camera"]["hybrid"]["test"]
+    written = json.loads((tmp_path / "metrics.json").read_text())
+    assert written["camera"]["hybrid"]["test"] and written["code"] == code_version()  # the code that made the figures (xview.provenance)
 
 
 def test_evaluate_puts_chance_and_classical_rows_beside_the_rotation_aware_networks(world, tmp_path):
@@ -170,6 +172,7 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
         assert all(np.isfinite(v) for v in r.values())
         assert abs(r["horizontal_rmse_m"] ** 2 + r["vertical_rmse_m"] ** 2 - r["position_rmse_m"] ** 2) < 1e-6 * max(1.0, r["position_rmse_m"] ** 2)  # its two parts
     assert summary["stats"]["vo_hybrid"]["corrections"] > 0 and summary["stats"]["vo"]["corrections"] == 0
+    assert json.loads((tmp_path / "table_ii.json").read_text())["code"] == code_version()
     # VO alone stays close over this short flight (it was aligned on the first 100 m).
     assert summary["results"]["vo"]["position_rmse_m"] < 20.0
     for f in ("table_ii.json", "table_ii.md", "trajectories.png", "errors.png", "trajectories.csv"):

@@ -288,4 +288,4 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     text = write(out, doc, record=tmp_path / "no_record")
     assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
     assert "same data (cpu_film)" in text
-    assert "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | 2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text
+    assert "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | 2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text

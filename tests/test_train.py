@@ -29,6 +29,7 @@ from xview.models.camera import CameraHybrid
 from xview.models.losses import angle_l1, contrastive_loss
 from xview.models.metrics import PairErrors, pair_errors
 from xview.models.scene import SceneModel
+from xview.provenance import code_version
 from xview.sim import generate as gen
 from xview.train_loop import train
 
@@ -158,6 +159,8 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
     record = json.loads((tmp_path / "metrics.json").read_text())
     assert record["command"] == "python train.py first" and record["resume_commands"] == ["python train.py again"]
     assert record["fit_wall_s"] > first["fit_wall_s"] > 0 and record["fit_wall_complete"]
+    # ... and the code of each sitting (xview.provenance: this checkout's commit)
+    assert record["code"] == first["code"] == code_version() and record["resume_codes"] == [code_version()] and len(record["code"]["commit"]) == 40
     # One more epoch: exactly one more step, and the epoch count continues.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=2", "ckpt_path=last"))
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)

@@ -29,6 +29,7 @@ from xview.models.metrics import ERROR_NAMES, METRIC_NAMES
 from xview.models.scene import SceneModel
 from xview.models.slots import SLOT_CLASSES
 from xview.precision import effective_precision
+from xview.provenance import code_version
 
 log = logging.getLogger(__name__)
 
@@ -242,6 +243,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
             log.info("%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°", ROW_NAMES[slot], key, m["horizontal_m_mean"], m["vertical_m_mean"], m["heading_deg_mean"], m["tilt_deg_mean"])
     writer.close()
     results["command"] = command
+    results["code"] = code_version()
     atomic_write_bytes(out / "metrics.json", (json.dumps(results, indent=2) + "\n").encode())
     if results["camera"]:
         atomic_write_bytes(out / "table_i.md", table_i_markdown(results, command).encode())

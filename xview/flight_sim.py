@@ -27,6 +27,7 @@ from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, covariance_matrix
 from xview.models.base import load_checkpoint
 from xview.models.slots import SLOT_CLASSES
+from xview.provenance import code_version
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
 
 log = logging.getLogger(__name__)
@@ -604,7 +605,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
     if "vo_oracle" in variants:
         recorded["oracle_look_point_m"] = correctors["vo_oracle"].look_point_m
-    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command}
+    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command, "code": code_version()}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

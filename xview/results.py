@@ -49,6 +49,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from xview.provenance import CODE_PATHS, code_version, version_label
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "outputs" / "results"
 DOC = ROOT / "docs" / "RESULTS.md"
@@ -170,15 +172,21 @@ class Runner:
                     f"[results] step {name}: its outputs ({where}) were made with other values in {', '.join(changed)} than this version's "
                     f"(its keys changed, not only its comments): move {done.parent} aside (or delete it) and run again; this step was not run"
                 )
-            print(f"[results] {name}: done ({where})", flush=True)
+            made, now = self.runs[name].get("code") or {}, code_version() or {}
+            if made.get("code") and now.get("code") and made["code"] != now["code"]:  # code changes are many, and most leave a step's figures as they are
+                print(f"[results] {name}: done ({where}) with other code in {', '.join(CODE_PATHS)} (commit {version_label(made)}; this checkout "
+                      f"{version_label(now)}): its figures stand; move {done.parent} aside to make them again with this code", flush=True)
+            else:
+                print(f"[results] {name}: done ({where})", flush=True)
             self.keep(name, done)
             return
         print(f"\n[results] {name}\n$ {command}", flush=True)
+        code = code_version()  # before the step: what it ran with
         t0 = time.perf_counter()
         status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
         if status != 0:
             raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)")
-        self.runs[name] = {"command": command, "presets": presets, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
+        self.runs[name] = {"command": command, "presets": presets, "code": code, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
         _write_json(self.path, self.runs)
         self.keep(name, done)
 
@@ -550,14 +558,15 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
             lines += _plot(out / "flight_search" / f"{name}.png", assets / f"flight_search_{name}.png", f"flight {name}, look-point search")
         lines.append("")
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
-    lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one).", ""]
-    lines += ["| step | command | wall time | machine | finished (UTC) |", "|---|---|---|---|---|"]
+    lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one). "
+              "Code: the commit each step ran at (+: with changes to the code not committed; —: not recorded).", ""]
+    lines += ["| step | command | wall time | machine | code | finished (UTC) |", "|---|---|---|---|---|---|"]
     for name, r in runs.items():
         stale = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]
         flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
         if name in mixed:
             flag += f" **(on dataset {dataset_of(r['command'])}, not {dataset}: rerun it)**"
-        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {r['finished']}{flag} |")
+        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {version_label(r.get('code'))} | {r['finished']}{flag} |")
     text = ("\n".join(lines) + "\n").replace(str(ROOT) + os.sep, "")  # paths relative to the repository
     tmp = doc.with_suffix(".tmp")
     tmp.write_text(text)

@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from xview.errors import ConfigError, DataNotFoundError, UserError, run_task
 from xview.io import atomic_write_bytes, read_json, write_json
 from xview.precision import trainer_precision
+from xview.provenance import code_version
 from xview.sim.generate import config_diff
 
 log = logging.getLogger(__name__)
@@ -127,12 +128,15 @@ def _run_record(out: Path, command: str | None, resumed: bool, fit_wall_s: float
             earlier = read_json(out / "metrics.json")
         except UserError:  # a corrupt record: start a new one rather than lose the fit
             earlier = {}
+    code = code_version()
     if not resumed:
-        return {"command": command, "fit_wall_s": fit_wall_s, "fit_wall_complete": fit_wall_s is not None}
+        return {"command": command, "code": code, "fit_wall_s": fit_wall_s, "fit_wall_complete": fit_wall_s is not None}
     known = earlier.get("fit_wall_s")
     return {
         "command": earlier.get("command") or command,
+        "code": earlier.get("code", code),
         "resume_commands": [*earlier.get("resume_commands", []), command],
+        "resume_codes": [*earlier.get("resume_codes", []), code],
         "fit_wall_s": None if fit_wall_s is None else fit_wall_s + (known or 0.0),
         "fit_wall_complete": bool(earlier.get("fit_wall_complete")) and known is not None and fit_wall_s is not None,  # a sitting that crashed wrote no time
     }
