@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from xview.errors import DataNotFoundError, UserError
+from xview.provenance import version_label
 
 #: The validation errors compared: TensorBoard tag stem (``val/<stem>_mean``), column label.
 METRICS = (("horizontal_m", "horizontal m"), ("vertical_m", "vertical m"), ("heading_deg", "heading °"), ("tilt_deg", "tilt °"))
@@ -48,6 +49,7 @@ class Run:
     role: str  # "hybrid" | "regression" (what an evaluate.py row of its checkpoint is called)
     evaluated: dict[str, dict[str, float]] = field(default_factory=dict)  # evaluation set → evaluate.py's metrics
     chance: dict[str, dict[str, float]] = field(default_factory=dict)  # evaluation set → the chance row of that evaluation
+    code: dict | None = None  # the code that made it (metrics.json, xview.provenance); None for runs made before it was recorded
 
     @property
     def epochs(self) -> int:
@@ -75,7 +77,7 @@ def read_run(path: Path) -> Run:
     if wall is None and spans:
         wall = sum(spans)  # each event file is one sitting: the time between sittings is left out
     role = "regression" if "regression" in _model_target(path).lower() else "hybrid"
-    return Run(path, command, curves, best, None if wall is None else float(wall), exact, role)
+    return Run(path, command, curves, best, None if wall is None else float(wall), exact, role, code=metrics.get("code"))
 
 
 def _json(path: Path) -> Any:
@@ -242,7 +244,7 @@ def summary_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -
     if any(r.role == "hybrid" for r in runs):
         bar = lambda split: " / ".join(f"≤ {TABLE_I_TARGETS[split][s]}" if s in TABLE_I_TARGETS[split] else "—" for s, _ in METRICS)  # noqa: E731
         lines.append(f"| issue 7's bars (cpu_ hybrid) | | ≤ 30 min | | | {bar('val')} | {bar('val_jitter')} |")
-    lines += ["", "Commands:", ""] + [f"- {_label(r, labels, i)}: `{r.command}`" for i, r in enumerate(runs)]
+    lines += ["", "Commands:", ""] + [f"- {_label(r, labels, i)}: `{r.command}`" + (f" (code {version_label(r.code)})" if r.code else "") for i, r in enumerate(runs)]
     return "\n".join(lines)
 
 
