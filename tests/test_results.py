@@ -277,6 +277,10 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
         check_one_dataset("cpu_film", {"evaluate"}, recorded)
     check_one_dataset("cpu_film", None, recorded)  # the whole pipeline replaces every step
     check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate"}, recorded)  # ... and so does a rerun of all the others
+    recorded["sweep_search_val_03"] = {"command": "python simulate_flight.py dataset=cpu flight_name=paper_val"}  # a sweep's row counts as its step
+    with pytest.raises(SystemExit, match="record's sweep_search_val_03 ran on dataset cpu"):
+        check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate"}, recorded)
+    check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate", "sweep_search_val"}, recorded)
     check_one_dataset("cpu", {"evaluate"}, recorded)  # the record's own dataset
 
     # An interrupted whole rerun leaves both in the record: RESULTS.md says so, and flags the steps to rerun.

@@ -286,11 +286,17 @@ def dataset_of(command: str) -> str:
     return words[-1].removesuffix("_jitter25") if words else RECIPES
 
 
+def _step_of(name: str) -> str:
+    """The step a recorded run belongs to: a sweep's row (``sweep_search_val_03``) is its sweep's."""
+    head = name.rpartition("_")[0]
+    return head if head in {sweep for _, _, sweep, _, _ in VAL_STEPS} else name
+
+
 def check_one_dataset(dataset: str, only: set[str] | None, recorded: dict[str, Any]) -> None:
     """A partial rerun (``only``) on ``dataset`` when the record's other steps ran on another: refused, before anything runs."""
     if only is None:
         return  # the whole pipeline: each step is replaced in its turn
-    others = sorted((n for n, r in recorded.items() if n not in only and dataset_of(r.get("command", "")) != dataset), key=lambda n: (n not in STEPS, n))
+    others = sorted((n for n, r in recorded.items() if _step_of(n) not in only and dataset_of(r.get("command", "")) != dataset), key=lambda n: (n not in STEPS, n))
     if others:
         was = sorted({dataset_of(recorded[n]["command"]) for n in others})
         raise SystemExit(
