@@ -23,6 +23,7 @@ from xview import geometry as G
 from xview.data.datamodule import PairDataModule
 from xview.data.datasets import ImageLoader, PairDataset
 from xview.data.format import open_dataset
+from xview.errors import ConfigError
 from xview.models.backbone import AlexNetFeatures, AlexNetTrunk, load_pretrained
 from xview.models.base import load_checkpoint
 from xview.models.camera import CameraHybrid
@@ -152,6 +153,13 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1"), "python train.py first")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1
     first = json.loads((tmp_path / "metrics.json").read_text())
+    # The best epoch's checkpoint keeps the weights only (about half a full one under SGD with momentum, a third under Adam); resuming from it is refused, naming last.ckpt.
+    best, last = Path(first["best_ckpt"]), tmp_path / "checkpoints" / "last.ckpt"
+    blob = torch.load(best, weights_only=False)
+    assert "state_dict" in blob and "optimizer_states" not in blob and "optimizer_states" in torch.load(last, weights_only=False)
+    assert best.stat().st_size < 0.6 * last.stat().st_size  # this model under SGD with momentum: 171 against 322 MB
+    with pytest.raises(ConfigError, match=r"holds the model's weights only .*resume from the run's checkpoints/last\.ckpt"):
+        train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", f"ckpt_path={best}"))
     # Resumed with the same budget: the epoch is already done, nothing more is trained.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", "ckpt_path=last"), "python train.py again")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1

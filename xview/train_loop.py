@@ -17,7 +17,7 @@ import lightning as L
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from xview.errors import ConfigError, DataNotFoundError, UserError, run_task
+from xview.errors import ConfigError, DataError, DataNotFoundError, UserError, run_task
 from xview.io import atomic_write_bytes, read_json, write_json
 from xview.precision import trainer_precision
 from xview.provenance import code_version
@@ -60,12 +60,27 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
     if not path.is_file():
         hint = "pass hydra.run.dir=<the earlier run folder> with ckpt_path=last" if str(ckpt) == "last" else "check the path"
         raise DataNotFoundError(f"ckpt_path={ckpt}: no checkpoint at {path}; {hint}")
+    if "optimizer_states" not in _checkpoint_keys(path):
+        raise ConfigError(
+            f"ckpt_path={ckpt}: {path} holds the model's weights only (the best epoch's checkpoint, callbacks.model_checkpoint.save_weights_only), "
+            "not the optimiser's state a fit resumes from: resume from the run's checkpoints/last.ckpt (ckpt_path=last with hydra.run.dir=<the run>)"
+        )
     saved = path.parent.parent / RUN_CONFIG
     if saved.exists():
         diff = [d for d in config_diff(_plain(OmegaConf.load(saved)), _plain(cfg), "") if not _runtime(d)]
         if diff:
             raise ConfigError(f"ckpt_path={ckpt}: the saved run {saved.parent} was made by a different config ({'; '.join(d.lstrip('.') for d in diff)}). Resume with the same config, or start a new run without ckpt_path")
     return str(path)
+
+
+def _checkpoint_keys(path: Path) -> set[str]:
+    """The top-level keys of a Lightning checkpoint, read without loading its tensors into memory (memory-mapped)."""
+    import torch
+
+    try:
+        return set(torch.load(path, map_location="cpu", weights_only=False, mmap=True))
+    except Exception as e:  # a truncated or foreign file: say which
+        raise DataError(f"ckpt_path={path}: not a readable checkpoint ({type(e).__name__}: {e}); pass a train.py checkpoint, e.g. its checkpoints/last.ckpt") from e
 
 
 def _runtime(diff_line: str) -> bool:

@@ -6,6 +6,8 @@ model_checkpoint:
   mode: ${optimized_mode}
   save_last: false          # Lightning's save_last copies only the epochs that improve: last.ckpt is last_checkpoint's
   save_top_k: 1
+  save_weights_only: true   # the best epoch's weights (evaluate.py, the flights, model.pretrained), without the optimiser's state:
+                            #   about half a full checkpoint under SGD with momentum, a third under Adam; last.ckpt keeps it all to resume from
   auto_insert_metric_name: false
 last_checkpoint:           # checkpoints/last.ckpt after every epoch: what ckpt_path=last resumes
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
