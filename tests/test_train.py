@@ -23,7 +23,7 @@ from xview import geometry as G
 from xview.data.datamodule import PairDataModule
 from xview.data.datasets import ImageLoader, PairDataset
 from xview.data.format import open_dataset
-from xview.errors import ConfigError
+from xview.errors import ConfigError, DataError
 from xview.models.backbone import AlexNetFeatures, AlexNetTrunk, load_pretrained
 from xview.models.base import load_checkpoint
 from xview.models.camera import CameraHybrid
@@ -160,6 +160,9 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
     assert best.stat().st_size < 0.6 * last.stat().st_size  # this model under SGD with momentum: 171 against 322 MB
     with pytest.raises(ConfigError, match=r"holds the model's weights only .*resume from the run's checkpoints/last\.ckpt"):
         train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", f"ckpt_path={best}"))
+    (tmp_path / "broken.ckpt").write_bytes(last.read_bytes()[:1000])  # a truncated copy: named, not a traceback from deep in torch
+    with pytest.raises(DataError, match=r"broken\.ckpt: not a readable checkpoint"):
+        train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", f"ckpt_path={tmp_path / 'broken.ckpt'}"))
     # Resumed with the same budget: the epoch is already done, nothing more is trained.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", "ckpt_path=last"), "python train.py again")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1

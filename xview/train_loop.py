@@ -78,7 +78,10 @@ def _checkpoint_keys(path: Path) -> set[str]:
     import torch
 
     try:
-        return set(torch.load(path, map_location="cpu", weights_only=False, mmap=True))
+        try:
+            return set(torch.load(path, map_location="cpu", weights_only=False, mmap=True))
+        except RuntimeError:  # torch's legacy (non-zip) format cannot be memory-mapped
+            return set(torch.load(path, map_location="cpu", weights_only=False))
     except Exception as e:  # a truncated or foreign file: say which
         raise DataError(f"ckpt_path={path}: not a readable checkpoint ({type(e).__name__}: {e}); pass a train.py checkpoint, e.g. its checkpoints/last.ckpt") from e
 
