@@ -36,9 +36,9 @@ DATA = [
     "dataset.counts.val=4",
     "dataset.counts.test=4",
 ]
-# The world's checkpoints are read, never resumed: weights only, and no last.ckpt (the paper's scene model's full
-# checkpoint, with Adam's state, is ~1.4 GB; tests/test_train.py covers resuming).
-SHORT = ("debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1.0", "test=false", "logger=csv", "+callbacks.model_checkpoint.save_weights_only=true", "~callbacks.last_checkpoint")
+# The world's checkpoints are read, never resumed: the best epoch's weights (as every fit keeps them), and no last.ckpt
+# (a full checkpoint of the paper's scene model holds its optimiser's state beside 456 MB of weights; tests/test_train.py covers resuming).
+SHORT = ("debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1.0", "test=false", "logger=csv", "~callbacks.last_checkpoint")
 
 
 @pytest.fixture(scope="module")

@@ -278,10 +278,20 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     check_one_dataset("cpu_film", None, recorded)  # the whole pipeline replaces every step
     check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate"}, recorded)  # ... and so does a rerun of all the others
     recorded["sweep_search_val_03"] = {"command": "python simulate_flight.py dataset=cpu flight_name=paper_val"}  # a sweep's row counts as its step
-    with pytest.raises(SystemExit, match="record's sweep_search_val_03 ran on dataset cpu"):
+    with pytest.raises(SystemExit, match="record's sweep_search_val ran on dataset cpu, .*pass --dataset cpu to rerun"):
         check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate"}, recorded)
     check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate", "sweep_search_val"}, recorded)
     check_one_dataset("cpu", {"evaluate"}, recorded)  # the record's own dataset
+
+    # Runs on another dataset on this machine: refused once, before anything runs (each step would be refused in its turn).
+    from xview.results import run
+
+    here = tmp_path / "here"
+    here.mkdir()
+    (here / "runs.json").write_text(json.dumps({"data": {"command": "python -m xview.sim.generate dataset=cpu"}}))
+    with pytest.raises(SystemExit, match=r"here holds runs on dataset cpu, not cpu_film: move it aside .*\(nothing was run\)"):
+        run("cpu_film", None, out=here, record=tmp_path / "here_record")
+    assert not (tmp_path / "here_record").exists()
 
     # An interrupted whole rerun leaves both in the record: RESULTS.md says so, and flags the steps to rerun.
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"

@@ -161,8 +161,11 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
     with pytest.raises(ConfigError, match=r"holds the model's weights only .*resume from the run's checkpoints/last\.ckpt"):
         train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", f"ckpt_path={best}"))
     (tmp_path / "broken.ckpt").write_bytes(last.read_bytes()[:1000])  # a truncated copy: named, not a traceback from deep in torch
-    with pytest.raises(DataError, match=r"broken\.ckpt: not a readable checkpoint"):
+    with pytest.raises(DataError, match=r"broken\.ckpt is not a readable checkpoint"):
         train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", f"ckpt_path={tmp_path / 'broken.ckpt'}"))
+    torch.save({"weights": torch.zeros(2)}, tmp_path / "foreign.pth")  # readable, but no train.py checkpoint
+    with pytest.raises(DataError, match=r"foreign\.pth is not a train\.py checkpoint"):
+        train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", f"ckpt_path={tmp_path / 'foreign.pth'}"))
     # Resumed with the same budget: the epoch is already done, nothing more is trained.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1", "ckpt_path=last"), "python train.py again")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1
@@ -221,7 +224,7 @@ def test_tensorboard_shows_pairs_histograms_and_hparams(data_dir, tmp_path):
     for model, tag in (("camera_hybrid", "val/pairs"), ("scene", "val/distance_match")):
         out = tmp_path / model
         # Weights-only checkpoints, no last.ckpt: the scene model's full checkpoint is ~1.4 GB, and this test reads none.
-        train(train_cfg(data_dir, out, f"model={model}", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "+callbacks.model_checkpoint.save_weights_only=true", "~callbacks.last_checkpoint"))
+        train(train_cfg(data_dir, out, f"model={model}", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "~callbacks.last_checkpoint"))
         events = EventAccumulator(str(out / "tensorboard"), size_guidance={"images": 0, "histograms": 0}).Reload()
         tags = events.Tags()
         assert tag in tags["images"] + tags["histograms"], tags
@@ -453,3 +456,21 @@ def test_jittered_training_crop_is_the_render_at_its_new_centre(data_dir):
     assert moved >= len(split) // 2
     with pytest.raises(ValueError, match="sat_jitter_fraction"):
         SatelliteJitter(index, split, radius_m=6.0, fraction=0.0)
+
+
+def test_metrics_json_keeps_the_code_of_each_sitting(tmp_path):
+    """The first sitting's code stays the run's; each resume adds its own, one for each resume command (None where not recorded)."""
+    from xview.train_loop import _run_record
+
+    a, b, c = ({"commit": x * 40, "code": x * 12, "modified": False} for x in "abc")
+    first = _run_record(tmp_path, "python train.py first", False, 10.0, a)
+    assert first["code"] == a and "resume_codes" not in first
+    (tmp_path / "metrics.json").write_text(json.dumps(first))
+    second = _run_record(tmp_path, "python train.py again", True, 5.0, b)
+    assert second["code"] == a and second["resume_codes"] == [b] and second["resume_commands"] == ["python train.py again"]
+    (tmp_path / "metrics.json").write_text(json.dumps(second))
+    assert _run_record(tmp_path, "python train.py third", True, 5.0, c)["resume_codes"] == [b, c]
+    # A run from before the code was recorded: its first sitting's code is unknown, its earlier resume's too.
+    (tmp_path / "metrics.json").write_text(json.dumps({"command": "python train.py old", "resume_commands": ["python train.py old2"], "fit_wall_s": 1.0}))
+    old = _run_record(tmp_path, "python train.py new", True, 1.0, c)
+    assert old["code"] is None and old["resume_codes"] == [None, c] and old["command"] == "python train.py old"

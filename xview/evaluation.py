@@ -206,6 +206,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     ``jitter_data_dir`` (optional) adds the camera networks on that dataset's
     val split, whose crops lie off their look point (SPEC §2 centre jitter).
     """
+    code = code_version()  # as the run starts
     from torch.utils.tensorboard import SummaryWriter
 
     out.mkdir(parents=True, exist_ok=True)
@@ -243,7 +244,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
             log.info("%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°", ROW_NAMES[slot], key, m["horizontal_m_mean"], m["vertical_m_mean"], m["heading_deg_mean"], m["tilt_deg_mean"])
     writer.close()
     results["command"] = command
-    results["code"] = code_version()
+    results["code"] = code
     atomic_write_bytes(out / "metrics.json", (json.dumps(results, indent=2) + "\n").encode())
     if results["camera"]:
         atomic_write_bytes(out / "table_i.md", table_i_markdown(results, command).encode())

@@ -574,6 +574,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
 
 def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_flight.py") -> dict[str, Any]:
     """Run every requested variant over the flight; write Table II, plots and TensorBoard into ``out``."""
+    code = code_version()  # as the run starts
     from xview.sim.world import World
     from xview.viz import save_figure
 
@@ -605,7 +606,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
     if "vo_oracle" in variants:
         recorded["oracle_look_point_m"] = correctors["vo_oracle"].look_point_m
-    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command, "code": code_version()}
+    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command, "code": code}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

@@ -31,7 +31,7 @@ def code_version(root: Path = ROOT) -> dict | None:
     ``commit`` is HEAD; ``code`` a digest of :data:`CODE_PATHS` as committed
     (git's tree hashes), which a commit of docs alone leaves as it is;
     ``modified`` whether any of them differs from HEAD in the work tree
-    or holds files git does not track (then ``code`` is not the whole story).
+    or holds files git does not track (then ``code`` is not the whole story); None where git could not say.
     """
     top = _git(root, "rev-parse", "--show-toplevel")
     if not top or Path(top).resolve() != Path(root).resolve():  # not a checkout of its own (e.g. a package inside some other repository)
@@ -40,12 +40,13 @@ def code_version(root: Path = ROOT) -> dict | None:
     if not commit:
         return None
     trees = [_git(root, "rev-parse", f"HEAD:{p}") or "-" for p in CODE_PATHS]
-    status = _git(root, "status", "--porcelain", "--untracked-files=normal", "--", *CODE_PATHS)
-    return {"commit": commit, "code": hashlib.sha256(" ".join(trees).encode()).hexdigest()[:12], "modified": bool(status)}
+    # --no-optional-locks: a status during a long run must not take .git/index.lock from the user's own commit
+    status = _git(root, "--no-optional-locks", "status", "--porcelain", "--untracked-files=normal", "--", *CODE_PATHS)
+    return {"commit": commit, "code": hashlib.sha256(" ".join(trees).encode()).hexdigest()[:12], "modified": None if status is None else bool(status)}
 
 
 def version_label(version: dict | None) -> str:
-    """A short label of :func:`code_version`: ``f20e53e``, ``f20e53e+`` where the code was modified, ``—`` where unknown."""
+    """A short label of :func:`code_version`: ``f20e53e``, ``f20e53e+`` where the code was modified (``?``: not known), ``—`` where unknown."""
     if not version:
         return "—"
-    return version["commit"][:7] + ("+" if version.get("modified") else "")
+    return version["commit"][:7] + {True: "+", None: "?"}.get(version.get("modified"), "")

@@ -296,12 +296,14 @@ def check_one_dataset(dataset: str, only: set[str] | None, recorded: dict[str, A
     """A partial rerun (``only``) on ``dataset`` when the record's other steps ran on another: refused, before anything runs."""
     if only is None:
         return  # the whole pipeline: each step is replaced in its turn
-    others = sorted((n for n, r in recorded.items() if _step_of(n) not in only and dataset_of(r.get("command", "")) != dataset), key=lambda n: (n not in STEPS, n))
+    others = [n for n, r in recorded.items() if _step_of(n) not in only and dataset_of(r.get("command", "")) != dataset]
     if others:
-        was = sorted({dataset_of(recorded[n]["command"]) for n in others})
+        steps = sorted({_step_of(n) for n in others}, key=lambda n: STEPS.index(n) if n in STEPS else len(STEPS))
+        was = sorted({dataset_of(recorded[n].get("command", "")) for n in others})
         raise SystemExit(
-            f"error: --dataset {dataset} --only …: the record's {', '.join(others[:6])}{' …' if len(others) > 6 else ''} ran on dataset {', '.join(was)}, "
-            f"and RESULTS.md would mix the two; run the whole pipeline (`python -m xview.results run --dataset {dataset}`, which resumes) (nothing was run)"
+            f"error: --dataset {dataset} --only …: the record's {', '.join(steps[:6])}{' …' if len(steps) > 6 else ''} ran on dataset {', '.join(was)}, "
+            f"and RESULTS.md would mix the two; pass --dataset {was[0]} to rerun on the record's dataset, or run the whole pipeline "
+            f"(`python -m xview.results run --dataset {dataset}`, which resumes) (nothing was run)"
         )
 
 
@@ -336,10 +338,14 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
         raise SystemExit(f"error: {said}: add {' '.join(missing)} to --only (nothing was run)")
 
 
-def run(dataset: str, only: set[str] | None) -> None:
-    r = Runner()
+def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = RECORD) -> None:
+    r = Runner(out, record)
     want = (lambda name: only is None or name in only)  # noqa: E731
     jitter = f"{dataset}_jitter25"
+    here = sorted({dataset_of(v.get("command", "")) for v in r.runs.values()} - {dataset})
+    if here:  # every step would be refused in its turn, as made by another command
+        raise SystemExit(f"error: {r.out.relative_to(ROOT) if r.out.is_relative_to(ROOT) else r.out} holds runs on dataset {', '.join(here)}, not {dataset}: "
+                         "move it aside (their figures stay in docs/results/record) and run again (nothing was run)")
     check_one_dataset(dataset, only, {**_load(r.record / "runs.json", {}), **r.runs})
     preflight(want, r.out, ROOT / "data", dataset)
     done = data_done(ROOT / "data", dataset)

@@ -60,7 +60,10 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
     if not path.is_file():
         hint = "pass hydra.run.dir=<the earlier run folder> with ckpt_path=last" if str(ckpt) == "last" else "check the path"
         raise DataNotFoundError(f"ckpt_path={ckpt}: no checkpoint at {path}; {hint}")
-    if "optimizer_states" not in _checkpoint_keys(path):
+    keys = _checkpoint_keys(path, ckpt)
+    if "state_dict" not in keys or "pytorch-lightning_version" not in keys:
+        raise DataError(f"ckpt_path={ckpt}: {path} is not a train.py checkpoint (no Lightning state_dict); pass a run's checkpoints/last.ckpt (ckpt_path=last)")
+    if "optimizer_states" not in keys:
         raise ConfigError(
             f"ckpt_path={ckpt}: {path} holds the model's weights only (the best epoch's checkpoint, callbacks.model_checkpoint.save_weights_only), "
             "not the optimiser's state a fit resumes from: resume from the run's checkpoints/last.ckpt (ckpt_path=last with hydra.run.dir=<the run>)"
@@ -73,8 +76,8 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
     return str(path)
 
 
-def _checkpoint_keys(path: Path) -> set[str]:
-    """The top-level keys of a Lightning checkpoint, read without loading its tensors into memory (memory-mapped)."""
+def _checkpoint_keys(path: Path, given: Any) -> set[str]:
+    """The top-level keys of a checkpoint, read without loading its tensors into memory (memory-mapped); ``given``: the ``ckpt_path`` value, for the message."""
     import torch
 
     try:
@@ -83,7 +86,8 @@ def _checkpoint_keys(path: Path) -> set[str]:
         except RuntimeError:  # torch's legacy (non-zip) format cannot be memory-mapped
             return set(torch.load(path, map_location="cpu", weights_only=False))
     except Exception as e:  # a truncated or foreign file: say which
-        raise DataError(f"ckpt_path={path}: not a readable checkpoint ({type(e).__name__}: {e}); pass a train.py checkpoint, e.g. its checkpoints/last.ckpt") from e
+        hint = "it may have been cut short: start a new run without ckpt_path" if path.name == "last.ckpt" else "pass a run's checkpoints/last.ckpt (ckpt_path=last)"
+        raise DataError(f"ckpt_path={given}: {path} is not a readable checkpoint ({type(e).__name__}: {e}); {hint}") from e
 
 
 def _runtime(diff_line: str) -> bool:
@@ -138,23 +142,25 @@ def job_command() -> str:
     return " ".join(["python train.py", *(shlex.quote(str(o)) for o in [*overrides.task, *run_dir])])
 
 
-def _run_record(out: Path, command: str | None, resumed: bool, fit_wall_s: float | None) -> dict[str, Any]:
-    """The command and fit time metrics.json keeps: across a resume, the first command, each resume's, and the sittings' summed time."""
+def _run_record(out: Path, command: str | None, resumed: bool, fit_wall_s: float | None, code: dict | None) -> dict[str, Any]:
+    """The command, code and fit time metrics.json keeps: across a resume, the first sitting's command and code
+    (:func:`~xview.provenance.code_version`, taken as the sitting started), each resume's, and the sittings' summed time."""
     earlier = {}
     if resumed and (out / "metrics.json").is_file():
         try:
             earlier = read_json(out / "metrics.json")
         except UserError:  # a corrupt record: start a new one rather than lose the fit
             earlier = {}
-    code = code_version()
     if not resumed:
         return {"command": command, "code": code, "fit_wall_s": fit_wall_s, "fit_wall_complete": fit_wall_s is not None}
     known = earlier.get("fit_wall_s")
+    commands = earlier.get("resume_commands", [])
+    codes = earlier.get("resume_codes", [])
     return {
         "command": earlier.get("command") or command,
-        "code": earlier.get("code", code),
-        "resume_commands": [*earlier.get("resume_commands", []), command],
-        "resume_codes": [*earlier.get("resume_codes", []), code],
+        "code": earlier.get("code") if earlier else code,  # None: a first sitting from before the code was recorded
+        "resume_commands": [*commands, command],
+        "resume_codes": [*codes, *[None] * (len(commands) - len(codes)), code],  # one a resume, as resume_commands
         "fit_wall_s": None if fit_wall_s is None else fit_wall_s + (known or 0.0),
         "fit_wall_complete": bool(earlier.get("fit_wall_complete")) and known is not None and fit_wall_s is not None,  # a sitting that crashed wrote no time
     }
@@ -162,6 +168,7 @@ def _run_record(out: Path, command: str | None, resumed: bool, fit_wall_s: float
 
 def train(cfg: DictConfig, command: str | None = None) -> dict[str, Any]:
     """Fit and test one run; returns the metrics and the best checkpoint path (``command``: what made it, for metrics.json)."""
+    code = code_version()  # as the sitting starts: a commit made during the fit is not what it ran
     resolve_monitor(cfg)
     ckpt_path = resolve_ckpt(cfg)
     if cfg.get("seed") is not None:
@@ -196,7 +203,7 @@ def train(cfg: DictConfig, command: str | None = None) -> dict[str, Any]:
         trainer.test(model, datamodule=datamodule, ckpt_path=use)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")})
     value = metrics.get(cfg.optimized_metric, float("nan"))
-    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, **_run_record(out, command, ckpt_path is not None, fit_wall_s)}
+    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, **_run_record(out, command, ckpt_path is not None, fit_wall_s, code)}
     write_json(out / "metrics.json", result)
     log.info("%s = %s; best checkpoint %s", cfg.optimized_metric, value, best)
     return result
