@@ -153,6 +153,7 @@ class Runner:
         self.out.mkdir(parents=True, exist_ok=True)
         self.path = out / "runs.json"
         self.runs: dict[str, Any] = _load(self.path, {})
+        self.code = code_version()  # this checkout's, for the steps found done (a step that runs takes its own as it starts)
 
     def step(self, name: str, args: list[str], done: Path) -> None:
         command = " ".join(["python", *args])
@@ -172,7 +173,7 @@ class Runner:
                     f"[results] step {name}: its outputs ({where}) were made with other values in {', '.join(changed)} than this version's "
                     f"(its keys changed, not only its comments): move {done.parent} aside (or delete it) and run again; this step was not run"
                 )
-            made, now = self.runs[name].get("code") or {}, code_version() or {}
+            made, now = self.runs[name].get("code") or {}, self.code or {}
             if made.get("code") and now.get("code") and made["code"] != now["code"]:  # code changes are many, and most leave a step's figures as they are
                 print(f"[results] {name}: done ({where}) with other code in {', '.join(CODE_PATHS)} (commit {version_label(made)}; this checkout "
                       f"{version_label(now)}): its figures stand; move {done.parent} aside to make them again with this code", flush=True)
@@ -571,7 +572,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         lines.append("")
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
     lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one). "
-              "Code: the commit each step ran at (+: with changes to the code not committed; —: not recorded).", ""]
+              "Code: the commit each step ran at (+: with changes to the code not committed; ?: whether it had any not known; —: not recorded).", ""]
     lines += ["| step | command | wall time | machine | code | finished (UTC) |", "|---|---|---|---|---|---|"]
     for name, r in runs.items():
         stale = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]

@@ -61,8 +61,8 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
         hint = "pass hydra.run.dir=<the earlier run folder> with ckpt_path=last" if str(ckpt) == "last" else "check the path"
         raise DataNotFoundError(f"ckpt_path={ckpt}: no checkpoint at {path}; {hint}")
     keys = _checkpoint_keys(path, ckpt)
-    if "state_dict" not in keys or "pytorch-lightning_version" not in keys:
-        raise DataError(f"ckpt_path={ckpt}: {path} is not a train.py checkpoint (no Lightning state_dict); pass a run's checkpoints/last.ckpt (ckpt_path=last)")
+    if "xview_model" not in keys:  # the mark every xview checkpoint carries (XviewModule.on_save_checkpoint; models.base.load_checkpoint reads it too)
+        raise DataError(f"ckpt_path={ckpt}: {path} is not a train.py checkpoint (no xview_model in it); pass a run's checkpoints/last.ckpt (ckpt_path=last)")
     if "optimizer_states" not in keys:
         raise ConfigError(
             f"ckpt_path={ckpt}: {path} holds the model's weights only (the best epoch's checkpoint, callbacks.model_checkpoint.save_weights_only), "
