@@ -474,3 +474,23 @@ def test_metrics_json_keeps_the_code_of_each_sitting(tmp_path):
     (tmp_path / "metrics.json").write_text(json.dumps({"command": "python train.py old", "resume_commands": ["python train.py old2"], "fit_wall_s": 1.0}))
     old = _run_record(tmp_path, "python train.py new", True, 1.0, c)
     assert old["code"] is None and old["resume_codes"] == [None, c] and old["command"] == "python train.py old"
+
+
+def test_a_checkpoints_header_is_read_memory_mapped_and_in_the_legacy_format(tmp_path):
+    """checkpoint_dict (what evaluate.py, the flights and ckpt_path read a checkpoint's marks with): the same dict in both of
+    torch's formats, tensors memory-mapped where torch can; a file that is no checkpoint raises, for the caller to name."""
+    from xview.models.base import checkpoint_dict
+
+    blob = {"xview_model": "CameraPolarHybrid", "datamodule_hyper_parameters": {"image_size": 128}, "state_dict": {"w": torch.arange(6.0)}}
+    for name, zipped in (("new.ckpt", True), ("legacy.ckpt", False)):
+        torch.save(blob, tmp_path / name, _use_new_zipfile_serialization=zipped)
+        got = checkpoint_dict(tmp_path / name)
+        assert got["xview_model"] == "CameraPolarHybrid" and got["datamodule_hyper_parameters"] == {"image_size": 128}
+        assert torch.equal(got["state_dict"]["w"], torch.arange(6.0))
+    torch.save([1, 2], tmp_path / "list.ckpt")
+    assert checkpoint_dict(tmp_path / "list.ckpt") == {}  # not a dict: no marks (load_checkpoint then names it non-xview)
+    (tmp_path / "junk.ckpt").write_bytes(b"not a checkpoint")
+    import pickle
+
+    with pytest.raises(pickle.UnpicklingError):
+        checkpoint_dict(tmp_path / "junk.ckpt")

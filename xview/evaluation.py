@@ -23,7 +23,7 @@ from xview.errors import ConfigError
 from xview.data.datamodule import PairDataModule
 from xview.data.format import open_dataset
 from xview.io import atomic_write_bytes, write_csv
-from xview.models.base import load_checkpoint
+from xview.models.base import checkpoint_dict, load_checkpoint
 from xview.models.camera import CameraModel
 from xview.models.metrics import ERROR_NAMES, METRIC_NAMES
 from xview.models.scene import SceneModel
@@ -40,7 +40,7 @@ RETRIEVAL_K = (1, 5, 10)
 
 def datamodule_for(ckpt: str | Path, data_dir: str | Path, mode: str, batch_size: int, num_workers: int) -> PairDataModule:
     """A data module over ``data_dir`` with the image size and normalisation the checkpoint trained with."""
-    hp = torch.load(ckpt, map_location="cpu", weights_only=False).get("datamodule_hyper_parameters") or {}
+    hp = checkpoint_dict(ckpt).get("datamodule_hyper_parameters") or {}
     dm = PairDataModule(str(data_dir), mode=mode, image_size=int(hp.get("image_size", 224)), batch_size=batch_size, num_workers=num_workers, rotations="none", mean=hp.get("mean", (0.485, 0.456, 0.406)), std=hp.get("std", (0.229, 0.224, 0.225)), min_negative_distance_m=hp.get("min_negative_distance_m", 100.0), seed=hp.get("seed", 0))
     dm.setup()
     return dm
@@ -223,7 +223,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
         _references(results, sets, indexes, cfg, bool(cfg.get("classical", True)), "scene_ckpt" in given)
     for slot, path in given.items():
         model = models[slot]
-        precision = str(cfg.get("precision") or torch.load(path, map_location="cpu", weights_only=False).get("xview_precision", "32-true"))
+        precision = str(cfg.get("precision") or checkpoint_dict(path).get("xview_precision", "32-true"))
         precision = effective_precision(precision, cpu=True, fallback=bool(cfg.get("bf16_fallback", True)))
         results.setdefault("precision", {})[slot.removesuffix("_ckpt")] = precision
         autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision.startswith("bf16"))
@@ -273,6 +273,6 @@ def _references(results: dict, sets: Mapping[str, tuple[str, str]], indexes: Map
         ref.setdefault("classical", {})[key], _ = classical_camera(s, matcher, progress=bool(cfg.get("progress", True)))
         log.info("classical %s: pose for %.0f %% of pairs, horizontal %.1f m, heading %.1f°", key, 100 * ref["classical"][key]["success_rate"], ref["classical"][key]["horizontal_m_mean"], ref["classical"][key]["heading_deg_mean"])
         if scene and key != "val_jitter":
-            hp = torch.load(cfg["scene_ckpt"], map_location="cpu", weights_only=False).get("datamodule_hyper_parameters") or {}
+            hp = checkpoint_dict(cfg["scene_ckpt"]).get("datamodule_hyper_parameters") or {}
             negatives = SceneDataset(s, None, min_distance_m=hp.get("min_negative_distance_m", 100.0), seed=hp.get("seed", 0))  # the network's own non-matching pairs
             scene_ref.setdefault("classical", {})[split] = classical_scene(s, [negatives.negative(i, i) for i in range(len(s))], matcher, progress=bool(cfg.get("progress", True)))

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
-import torch
 
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
@@ -25,7 +24,7 @@ from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, Sate
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, covariance_matrix
-from xview.models.base import load_checkpoint
+from xview.models.base import checkpoint_dict, load_checkpoint
 from xview.models.slots import SLOT_CLASSES
 from xview.provenance import code_version
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
@@ -105,7 +104,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
 
 def loader_from_checkpoint(path: str | Path) -> ImageLoader:
     """The image size and normalisation a checkpoint was trained with."""
-    hp = torch.load(path, map_location="cpu", weights_only=False).get("datamodule_hyper_parameters") or {}
+    hp = checkpoint_dict(path).get("datamodule_hyper_parameters") or {}
     return ImageLoader(int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)))
 
 

@@ -78,13 +78,10 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
 
 def _checkpoint_keys(path: Path, given: Any) -> set[str]:
     """The top-level keys of a checkpoint, read without loading its tensors into memory (memory-mapped); ``given``: the ``ckpt_path`` value, for the message."""
-    import torch
+    from xview.models.base import checkpoint_dict
 
     try:
-        try:
-            return set(torch.load(path, map_location="cpu", weights_only=False, mmap=True))
-        except RuntimeError:  # torch's legacy (non-zip) format cannot be memory-mapped
-            return set(torch.load(path, map_location="cpu", weights_only=False))
+        return set(checkpoint_dict(path))
     except Exception as e:  # a truncated or foreign file: say which
         hint = "it may have been cut short: start a new run without ckpt_path" if path.name == "last.ckpt" else "pass a run's checkpoints/last.ckpt (ckpt_path=last)"
         raise DataError(f"ckpt_path={given}: {path} is not a readable checkpoint ({type(e).__name__}: {e}); {hint}") from e

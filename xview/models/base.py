@@ -63,14 +63,27 @@ class XviewModule(L.LightningModule):
         return None
 
 
+def checkpoint_dict(path: str | Path) -> dict[str, Any]:
+    """A checkpoint's top-level dict with its tensors memory-mapped, not read: its marks and hyper-parameters
+    (``xview_model``, ``datamodule_hyper_parameters``, ``xview_precision``) cost little even for the paper's 456 MB scene network.
+
+    torch's legacy (non-zip) format cannot be memory-mapped, and is read whole; an unreadable file raises torch's error.
+    """
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=False, mmap=True)
+    except RuntimeError:
+        blob = torch.load(path, map_location="cpu", weights_only=False)
+    return blob if isinstance(blob, dict) else {}
+
+
 def load_checkpoint(path: str | Path, cls: type[XviewModule] | tuple[type[XviewModule], ...], slot: str = "ckpt_path") -> XviewModule:
     """Load a model checkpoint of one of the classes ``cls``, refusing any other (naming both)."""
     classes = cls if isinstance(cls, tuple) else (cls,)
     path = Path(path)
     if not path.is_file():
         raise DataNotFoundError(f"{slot}={path}: checkpoint not found")
-    blob = torch.load(path, map_location="cpu", weights_only=False)
-    found = blob.get("xview_model") if isinstance(blob, dict) else None
+    blob = checkpoint_dict(path)
+    found = blob.get("xview_model")
     match = next((c for c in classes if c.__name__ == found), None)
     if match is None:
         wanted = " or ".join(c.__name__ for c in classes)

@@ -26,6 +26,7 @@ import torch
 import torch.nn.functional as F
 
 from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview.models.base import checkpoint_dict
 from xview.models.losses import contrastive_loss
 from xview.models.polar import PolarHeadingHead, angular_descriptor, circular_correlation, pairwise_circular_correlation
 from xview.models.scene import SceneModel
@@ -101,11 +102,11 @@ def load_polar_trunks(head: PolarHeadingHead, path: str | Path) -> None:
     path = Path(path)
     if not path.is_file():
         raise DataNotFoundError(f"model.pretrained={path}: checkpoint not found; give a camera_polar_hybrid or scene_polar checkpoint, or null")
-    blob = torch.load(path, map_location="cpu", weights_only=False)
-    state = blob.get("state_dict", {}) if isinstance(blob, dict) else {}
+    blob = checkpoint_dict(path)
+    state = blob.get("state_dict", {})
     prefix = next((p for p in ("heading_head.", "trunks.") if any(k.startswith(p) for k in state)), None)
     if prefix is None:
-        raise DataError(f"model.pretrained={path} holds no polar trunks ({blob.get('xview_model', 'not an xview checkpoint') if isinstance(blob, dict) else 'not a checkpoint'}); give a camera_polar_hybrid or scene_polar checkpoint")
+        raise DataError(f"model.pretrained={path} holds no polar trunks ({blob.get('xview_model', 'not an xview checkpoint')}); give a camera_polar_hybrid or scene_polar checkpoint")
     own = head.state_dict()
     theirs = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
     shapes = [k for k in own if k in theirs and theirs[k].shape != own[k].shape]
