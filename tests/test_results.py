@@ -303,3 +303,46 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
     assert "same data (cpu_film)" in text
     assert "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | 2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text
+
+
+def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_keeps_the_jitter_row(tmp_path: Path, monkeypatch):
+    """The search's flights and sweeps take M's floors from the hybrid's centred val errors (its crops lie a few metres from
+    the look point); the nearest-crops and map flights, and the sweep's marked row, from its 25 m-jitter val errors."""
+    import xview.results as R
+    from xview.flight_sim import floor_overrides
+
+    out = tmp_path / "outputs"
+    for role in R.ROLES:
+        (out / f"train_{role}").mkdir(parents=True)
+        (out / f"train_{role}" / "best.ckpt").write_bytes(b"")
+        (out / f"train_{role}" / "metrics.json").write_text(json.dumps({"best_ckpt": str(out / f"train_{role}" / "best.ckpt")}))
+    split = lambda h, z: {**_camera(h, z, 4.0, 3.0), "look_point_m_mean": 6.0}  # noqa: E731
+    (out / "evaluate").mkdir()
+    (out / "evaluate" / "metrics.json").write_text(json.dumps({"camera": {"hybrid": {"val": split(13.0, 9.0), "val_jitter": split(20.0, 13.0)}}}))
+    ran: dict[str, list[str]] = {}
+    monkeypatch.setattr(R, "preflight", lambda *a, **k: None)
+    monkeypatch.setattr(R.Runner, "step", lambda self, name, args, done: ran.__setitem__(name, args))
+    R.run("cpu_film", {"simulate_map", "simulate_search", "sweep_search_val"}, out=out, record=tmp_path / "record")
+    centred, jitter = R.search_floors(out / "evaluate" / "metrics.json"), floor_overrides(out / "evaluate" / "metrics.json")
+    assert centred == floor_overrides(out / "evaluate" / "metrics.json", split="val") and centred != jitter
+    assert centred[0] in ran["simulate_search"] and jitter[0] not in ran["simulate_search"]
+    assert jitter[0] in ran["simulate_map"] and centred[0] not in ran["simulate_map"]
+    marked = next(i for i, (_, extra) in enumerate(R.SEARCH_SWEEP) if R.JITTER_FLOORS in extra)
+    for i in range(len(R.SEARCH_SWEEP)):
+        args = ran[f"sweep_search_val_{i:02d}"]
+        assert R.JITTER_FLOORS not in args
+        assert (jitter if i == marked else centred)[0] in args, i
+
+    # RESULTS.md: the marked row's keys say what it changes; the search's text says which errors floor its altitude.
+    res = {"position_rmse_m": 7.0, "position_rmse_pct": 0.3, "horizontal_rmse_m": 4.0, "vertical_rmse_m": 5.0, "heading_rmse_deg": 2.0, "tilt_rmse_deg": 1.0}
+    shown = tmp_path / "shown"
+    (shown / "sweep_search_val" / f"{marked:02d}").mkdir(parents=True)
+    (shown / "sweep_search_val" / f"{marked:02d}" / "table_ii.json").write_text(json.dumps({"city": "boston", "results": {"vo": res, "vo_hybrid": res}, "stats": {"vo_hybrid": {}}}))
+    text = write(shown, tmp_path / "RESULTS.md", record=tmp_path / "no_record")
+    assert f"| {R.SEARCH_SWEEP[marked][0]} | `geoloc.min_variance` of the 25 m-jitter val errors |" in text
+    ev = json.loads((out / "evaluate" / "metrics.json").read_text())
+    for floors, named in ((centred, "the hybrid's centred val errors"), (jitter, "the hybrid's 25 m-jitter val errors")):
+        variances = json.loads(floors[0].split("=", 1)[1])
+        assert R._altitude_floor_clause({"min_variance": variances}, ev) == f"M never claims the altitude better than σ = {variances[2] ** 0.5:.1f} m (`geoloc.min_variance`, {named}). "
+    assert R._altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "  # neither split's
+    assert R._altitude_floor_clause({}, ev) == ""

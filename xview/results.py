@@ -31,7 +31,7 @@ simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
 simulate_map (``geoloc.crops=map``, the same floors); flight_val and flight_val2 (the same flight plan over
 two seen cities, the second with another seed), simulate_search_val and simulate_search_val2 on them and
-simulate_search (``correction=search``, the same floors); sweep_search_val and sweep_search_val2 (the
+simulate_search (``correction=search``, M floored at the hybrid's centred val errors); sweep_search_val and sweep_search_val2 (the
 choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on each validation flight).
 """
 
@@ -73,6 +73,9 @@ VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
 VAL2_CITY, VAL2_FLIGHT, VAL2_SEED = "springfield", "paper_val2", 1
 #: Each validation flight's steps: (flight step, its simulate_search step, its sweep step, city, flight name).
 VAL_STEPS = (("flight_val", "simulate_search_val", "sweep_search_val", VAL_CITY, VAL_FLIGHT), ("flight_val2", "simulate_search_val2", "sweep_search_val2", VAL2_CITY, VAL2_FLIGHT))
+#: A :data:`SEARCH_SWEEP` row's marker: its run takes the floors of the 25 m-jitter val errors, as the rounds before the thirteenth did.
+JITTER_FLOORS = "<the 25 m-jitter val floors>"
+
 #: The choices behind conf/correction/search.yaml, each run on each validation flight (VO and VO + hybrid): a label and
 #: the overrides beyond ``correction=search``. Steps ``sweep_search_val`` and ``sweep_search_val2``; RESULTS.md tabulates them.
 #: Rows are appended, never inserted: a row's outputs are kept under its index.
@@ -93,7 +96,23 @@ SEARCH_SWEEP = (
     ("Q = 0.1 for x and y (the ninth round's)", ["fusion.process_noise=[0.1,0.1,0.01,0.01,0.01,0.01]"]),
     ("Q = 0.05 for x and y", ["fusion.process_noise=[0.05,0.05,0.01,0.01,0.01,0.01]"]),
     ("two search passes, the second about the first's look point (`geoloc.search_passes=2`)", ["geoloc.search_passes=2"]),
+    ("M's floors from the hybrid's 25 m-jitter val errors, not its centred val errors (the rounds before the thirteenth)", [JITTER_FLOORS]),
 )
+
+def search_floors(evaluate_metrics: Path) -> list[str]:
+    """``geoloc.min_variance=`` of the look-point search: the hybrid's errors on the centred val split.
+
+    The search cuts its crops about the predicted look point and puts the look point among their centres, a few metres
+    from the true one (its mean look-point error on the validation flights: 3–5 m), so its crops are off-centre by far
+    less than the 25 m-jitter val set's. Of the floors only the altitude's acts (the search's filter takes the look
+    point, with floors of its own, and the altitude): σ ≥ 11.5 m instead of 16.2 m on cpu_film, which its flights'
+    altitudes (σ ≈ 10.5 m about their mean) support. On the two validation flights: 7.25 m against 7.58 m
+    (docs/TRAINING.md, thirteenth round).
+    """
+    from xview.flight_sim import floor_overrides
+
+    return floor_overrides(evaluate_metrics, split="val")
+
 
 #: The look-point search's Table II steps (``correction=search``): their oracle carries a look point too (``oracle.look_point_m``).
 SEARCH_FLIGHTS = ("simulate_search_val", "simulate_search_val2", "simulate_search")
@@ -382,9 +401,11 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         look_oracle = oracle_overrides(r.out / "evaluate" / "metrics.json", look_point=True)  # the search's filter takes look points: so does its oracle
-        floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors, for every beyond-the-paper crop choice
-        for name in ("simulate_nearest", "simulate_map", *SEARCH_FLIGHTS):
+        floors = floor_overrides(r.out / "evaluate" / "metrics.json")  # the hybrid's 25 m-jitter val errors: crops up to 35 m (grid) or 20 m + the filter's error (map) off
+        for name in ("simulate_nearest", "simulate_map"):
             flights[name][1].extend(floors)
+        for name in SEARCH_FLIGHTS:  # the search's crops are centred within a few metres of the look point: its centred val errors
+            flights[name][1].extend(search_floors(r.out / "evaluate" / "metrics.json"))
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
@@ -394,9 +415,11 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
             continue
         from xview.flight_sim import floor_overrides
 
-        floors = floor_overrides(r.out / "evaluate" / "metrics.json")
+        metrics = r.out / "evaluate" / "metrics.json"
         for i, (_, extra) in enumerate(SEARCH_SWEEP):
             run_dir = r.out / sweep / f"{i:02d}"
+            floors = floor_overrides(metrics) if JITTER_FLOORS in extra else search_floors(metrics)
+            extra = [e for e in extra if e != JITTER_FLOORS]
             args = ["simulate_flight.py", f"dataset={dataset}", f"flight_name={flight_name}", "variants=[vo,vo_hybrid]", *slots(""), "correction=search", *floors, *extra, f"hydra.run.dir={run_dir}"]
             r.step(f"{sweep}_{i:02d}", args, r.out / SUMMARIES[f"{sweep}_{i:02d}"])
 
@@ -423,6 +446,22 @@ def _slope_clause(ev: dict | None) -> str:
     if slope is None:
         return ""
     return f" (on the 25 m-jitter val set the hybrid's estimated offset has a slope of {slope:.2f} against the true one: `look_point_slope`, evaluate.py)"
+
+
+def _altitude_floor_clause(summary: dict[str, Any], ev: dict | None) -> str:
+    """`` M never claims the altitude better than σ = … m (…). `` from a search run's floors, naming the Table I split they match."""
+    floors = summary.get("min_variance") or []
+    if len(floors) < 3:
+        return ""
+    from xview.flight_sim import sigma_from_mean_errors
+
+    sigma = float(floors[2]) ** 0.5
+    named = ""
+    for split, what in (("val", "centred val errors"), ("val_jitter", "25 m-jitter val errors")):
+        m = ((ev or {}).get("camera", {}).get("hybrid", {}).get(split)) or {}
+        if "vertical_m_mean" in m and abs(float(sigma_from_mean_errors({k: m[f"{k}_mean"] for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")})[2]) - sigma) < 0.05:
+            named = f", the hybrid's {what}"
+    return f"M never claims the altitude better than σ = {sigma:.1f} m (`geoloc.min_variance`{named}). "
 
 
 def _variant_section(title: str, text: str, summary: dict[str, Any]) -> list[str]:
@@ -542,7 +581,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
-        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}The scene-only row is the paper's; "
+        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}{_altitude_floor_clause(summary, ev) if 'z' in comps else ''}The scene-only row is the paper's; "
         + (
             f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "
             f"({summary['oracle_look_point_m']:.1f} m on val, `oracle.look_point_m`){', and the altitude with its Table I error' if 'z' in comps else ''}; "
@@ -634,7 +673,7 @@ def sweep_markdown(src: "Source") -> list[str]:
         mean = f"{sum(r['results']['vo_hybrid']['position_rmse_m'] for r in ran) / len(ran):.2f} m" if all(ran) else "—"
         looks = [r["stats"]["vo_hybrid"].get("correction_look_point_m") if r else None for r in ran]
         look = " / ".join("—" if v is None else f"{v:.1f} m" for v in looks)
-        keys = " ".join(f"`{e}`" for e in extra) or "—"
+        keys = " ".join("`geoloc.min_variance` of the 25 m-jitter val errors" if e == JITTER_FLOORS else f"`{e}`" for e in extra) or "—"
         lines.append(f"| {label} | {keys} | {' | '.join(cells)} | {mean} | {look} |")
     return lines + [""]
 
