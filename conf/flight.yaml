@@ -47,6 +47,8 @@ fusion:                    # SPEC §6
   position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper); look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
   components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]: position only, the VO keeps the orientation (beyond the paper)
   keep_look_offset: false  # position=look_point only: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not the camera (beyond the paper)
+  vo_scale: null           # beyond the paper: the VO's scale factor k as a seventh state (p += k * dp_VO), [variance at the start, variance added
+                           #   a frame], e.g. [1.0e-3, 1.0e-9] (sigma 3 %, ~0.6 % a minute); null: the paper's six states
 vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
   align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth

@@ -303,3 +303,41 @@ def test_fusion_components_keep_the_vo_orientation_and_the_log_holds_every_corre
     np.testing.assert_allclose(col["x_true"], flight.positions[col["frame"].astype(int), 0])
     with pytest.raises(ConfigError, match="fusion.components"):
         fuse(flight, vo, None, {**fusion, "components": ["x", "roll"]})
+
+
+def test_the_vo_scale_state_predicts_through_its_jacobian_and_is_learned_from_position_corrections():
+    """fusion.vo_scale: a seventh state k with p += k·Δp and P = F P Fᵀ + Q (F = I but ∂p/∂k = Δp); a VO that under-measures
+    the travel by 10 % is learned from corrections of the position alone, and its pose then tracks the truth."""
+    x0 = [0.0, 0.0, 100.0, 90.0, 10.0, 0.0]
+    kf = PoseKalman(x0, np.eye(6), process_noise=0.01, vo_scale=(1e-3, 1e-9))
+    assert kf.vo_scale == 1.0 and kf.state.shape == (6,) and kf.covariance.shape == (6, 6)
+    p = kf._kf.P.copy()
+    kf.predict([2.0, 0.0, 0.0], np.eye(3))
+    f = np.eye(7)
+    f[:3, 6] = [2.0, 0.0, 0.0]
+    q = np.diag([0.01] * 6 + [1e-9])
+    np.testing.assert_allclose(kf._kf.P, f @ p @ f.T + q)
+    np.testing.assert_allclose(kf.state[:3], [2.0, 0.0, 100.0])
+
+    truth, plain = np.array([0.0, 0.0]), PoseKalman(x0, np.eye(6), process_noise=0.01)
+    rng = np.random.default_rng(0)
+    for i in range(1, 2001):  # 12.5 m/s east at 20 Hz, the VO says 0.9 of it; a position fix (σ 3 m) every second
+        truth += [0.625, 0.0]
+        for f_ in (kf, plain):
+            f_.predict([0.9 * 0.625, 0.0, 0.0], np.eye(3))
+            if i % 20 == 0:
+                est = GeolocEstimate(np.array([*(truth + rng.normal(0, 3.0, 2)), 100.0]), 90.0, 10.0, np.diag([9.0, 9.0, 25.0, 1.0, 1.0]), np.array([True, True, False, False, False]))
+                f_.update(est)
+    assert abs(kf.vo_scale - 1 / 0.9) < 0.02  # the VO's scale, found
+    lag = lambda f_: abs(f_.state[0] - truth[0])  # noqa: E731
+    assert lag(kf) < 2.0 < lag(plain)  # the plain filter trails a VO that under-measures
+
+
+def test_the_vo_scale_config_is_checked():
+    with pytest.raises(ConfigError, match="fusion.vo_scale"):
+        PoseKalman(np.zeros(6), np.eye(6), vo_scale=(0.0, 1e-9))
+    with pytest.raises(ConfigError, match="fusion.vo_scale"):
+        PoseKalman(np.zeros(6), np.eye(6), vo_scale=[1e-3])
+    with pytest.raises(ConfigError, match="fusion.vo_scale"):
+        PoseKalman(np.zeros(6), np.eye(6), vo_scale=(1e-3, -1.0))
+    assert PoseKalman(np.zeros(6), np.eye(6)).vo_scale is None  # the paper's six states

@@ -194,6 +194,7 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
         ({"init_variance": [1.0, -1.0, 1.0, 1.0, 1.0, 1.0]}, "fusion.init_variance"),
         ({"gate_chi2": -1.0}, "fusion.gate_chi2=-1.0"),
         ({"gate_chi2": "wide"}, "fusion.gate_chi2='wide'"),
+        ({"vo_scale": [0.0, 1e-9]}, "fusion.vo_scale=[0.0, 1e-09]"),
         ({"geoloc": {"search_passes": 0}}, "geoloc.search_passes=0"),
         ({"geoloc": {"search_passes": 2}}, "needs geoloc.crops=map"),
     ],
@@ -240,6 +241,26 @@ def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path
         np.testing.assert_allclose([float(r[f"{c}_true"]) for c in ("x", "y", "z")], flight.positions[i], atol=1e-3)
         assert float(r["applied"]) == 1.0 and abs(float(r["x_est"]) - float(r["x_true"])) < 6 * 2.0
     assert (tmp_path / "corrections.png").exists()
+
+
+def test_the_vo_scale_state_learns_a_vo_that_overmeasures_its_travel(world, tmp_path):
+    """fusion.vo_scale: over a VO whose every step is 20 % too long, the seventh state finds the VO's scale from the
+    oracle's corrections (k toward 1/1.2), the fused camera ends closer to the truth than the six-state filter's, and
+    the summary and Table II say so."""
+    drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 0.01, "sigma_deg": 0.01, "scale_bias": 0.2}}
+    oracle = {"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5, "seed": 0}
+    fusion = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None, "components": ["x", "y", "z"]}
+    runs = {}
+    for name, scale in (("six", None), ("seven", [0.05, 1e-6])):
+        runs[name] = simulate(_flight_cfg(world, variants=["vo", "vo_oracle"], vo=drift, oracle=oracle, fusion={**fusion, "vo_scale": scale}), tmp_path / name)
+    six, seven = runs["six"], runs["seven"]
+    assert seven["vo_scale"] == [0.05, 1e-6] and six["vo_scale"] is None
+    k = seven["stats"]["vo_oracle"]["vo_scale_final"]
+    assert k < 0.95 and "vo_scale_final" not in six["stats"]["vo_oracle"] and "vo_scale_final" not in seven["stats"]["vo"]
+    assert seven["results"]["vo_oracle"]["horizontal_rmse_m"] < six["results"]["vo_oracle"]["horizontal_rmse_m"]
+    text = (tmp_path / "seven" / "table_ii.md").read_text()
+    assert "the VO's scale a seventh state (σ 22.4 % at the start)" in text and f"scaled at the end of the flight by {k:.3f} (VO + oracle" in text
+    assert "seventh state" not in (tmp_path / "six" / "table_ii.md").read_text()
 
 
 def test_the_look_point_oracle_feeds_a_look_point_filter(world, tmp_path):

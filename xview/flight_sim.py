@@ -23,7 +23,7 @@ from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap, checked_search_passes
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
-from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, covariance_matrix
+from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, checked_vo_scale, covariance_matrix
 from xview.models.base import checkpoint_dict, load_checkpoint
 from xview.models.slots import SLOT_CLASSES
 from xview.provenance import code_version
@@ -262,6 +262,7 @@ class FusionSettings:
     correction_hz: float
     process_noise: float | list  # Q per frame as configured: a scalar, 6 variances or a 6 x 6 matrix
     components: list  # fusion.components as configured (all five where null)
+    vo_scale: list | None = None  # the VO scale state's [variance at the start, variance a frame]; None: not estimated (the paper)
 
 
 def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
@@ -292,8 +293,9 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     missing = [key for key in ("init_variance", "process_noise") if fusion.get(key) is None]
     if missing:
         raise ConfigError(f"fusion.{missing[0]} is missing: give a scalar, 6 variances or a 6 x 6 matrix")
+    scale = checked_vo_scale(fusion.get("vo_scale"))
     PoseKalman(np.zeros(6), fusion["init_variance"], fusion["process_noise"], fusion.get("gate_chi2"))  # the filter checks these three, each a ConfigError naming its key
-    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(), [str(n) for n in _key(fusion, "components", COMPONENTS)])
+    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(), [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale))
 
 
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
@@ -320,7 +322,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     frame, take, position, keep_offset = settings.increments, settings.take, settings.position, settings.keep_look_offset
     delta_p, delta_r = vo.increments(frame)
     x0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
-    kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"))
+    kf = PoseKalman(x0, np.asarray(fusion["init_variance"], float), fusion["process_noise"], fusion.get("gate_chi2"), settings.vo_scale)
     rate = float(flight.meta["rate_hz"])
     every = max(1, int(round(rate / settings.correction_hz)))
     states = np.empty((len(flight.t), 6))
@@ -348,6 +350,8 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     log = np.array(log_rows) if log_rows else np.empty((0, len(CORRECTION_COLUMNS)))
     n = len(range(every, len(flight.t), every)) if corrector is not None else 0
     stats = {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
+    if kf.vo_scale is not None and corrector is not None:
+        stats["vo_scale_final"] = kf.vo_scale  # the VO's travel scaled by this at the end of the flight
     stats |= correction_quality(log)
     return states, stats, log
 
@@ -440,6 +444,8 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += ", its altitude moving the tilt (the look offset z·tanθ kept)"
     if process_noise_label(summary.get("process_noise")):
         res += f"; Q = {process_noise_label(summary['process_noise'])} a frame"
+    if summary.get("vo_scale"):
+        res += f"; the VO's scale a seventh state (σ {np.sqrt(summary['vo_scale'][0]) * 100:.1f} % at the start)"
     if summary.get("view_interpolation", "area") != "area":
         res += f"; the networks see each frame brought down by `{summary['view_interpolation']}` interpolation"
     lines = [
@@ -455,6 +461,9 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         paper = f"{p[0]:.1f} m ({p[1]:.1f} %), {p[2]:.1f}°, {p[3]:.1f}°" if p else "—"
         lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |")
     lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
+    scales = [(v, st["vo_scale_final"]) for v, st in (summary.get("stats") or {}).items() if "vo_scale_final" in st]
+    if scales:
+        lines += ["", "The VO's travel scaled at the end of the flight by " + ", ".join(f"{k:.3f} ({LABELS[v]})" for v, k in scales) + "."]
     quality = [(v, st) for v, st in (summary.get("stats") or {}).items() if "correction_horizontal_m" in st]
     if quality:
         look = any("correction_look_point_m" in st for _, st in quality)
@@ -568,6 +577,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "components": settings.components,
         "process_noise": settings.process_noise,
         "keep_look_offset": settings.keep_look_offset,
+        "vo_scale": settings.vo_scale,
     }
 
 

@@ -8,6 +8,12 @@ correction takes a :class:`~xview.geoloc_math.GeolocEstimate` with
 ``H`` = the rows of ``I₆`` of its measured components and ``R = M`` (the
 paper), or its look point through ``g(x)`` (an extended Kalman update,
 :meth:`PoseKalman.update` with ``position="look_point"``).
+
+Beyond the paper, ``vo_scale`` adds a seventh state ``k``, the factor by which
+the VO's travel is to be scaled (``p += k·Δp``): a monocular VO's scale, fixed
+once on the first 100 m, drifts by several percent over a flight, and the
+corrections then measure it through the cross-covariance the prediction builds
+between ``k`` and the position.
 """
 
 from __future__ import annotations
@@ -54,12 +60,15 @@ class PoseKalman:
         gate_chi2: if set, corrections whose squared Mahalanobis innovation
             ``yᵀ S⁻¹ y`` exceeds it are rejected; pick it for the number of
             measured components (e.g. χ²₀.₉₉₉: 20.5 for 5, 13.8 for 2).
+        vo_scale: ``(variance at the start, variance added a frame)`` of the
+            VO's scale factor ``k`` (starting at 1), estimated as a seventh
+            state (beyond the paper); None: the paper's six states.
 
     Counters ``num_applied`` and ``num_rejected`` count corrections;
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
     """
 
-    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None) -> None:
+    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None, vo_scale: ArrayLike | None = None) -> None:
         x0 = _vector("x0", x0, 6)
         p0, q = (_config_matrix(key, value) for key, value in (("init_variance", p0), ("process_noise", process_noise)))
         try:
@@ -68,10 +77,15 @@ class PoseKalman:
             raise ConfigError("fusion.init_variance (p0): must be symmetric positive definite") from None
         if gate_chi2 is not None and (isinstance(gate_chi2, bool) or not isinstance(gate_chi2, (int, float)) or not gate_chi2 > 0):
             raise ConfigError(f"fusion.gate_chi2={gate_chi2!r}: must be > 0 or null (no gating)")
-        self._kf = KalmanFilter(dim_x=6, dim_z=5)
-        self._kf.x = x0[:, None]
-        self._kf.P = p0
-        self._kf.Q = q
+        scale = checked_vo_scale(vo_scale)
+        self._n = 6 if scale is None else 7
+        self._kf = KalmanFilter(dim_x=self._n, dim_z=5)
+        if scale is None:
+            self._kf.x, self._kf.P, self._kf.Q = x0[:, None], p0, q
+        else:  # k starts at 1 (the VO's own scale), uncorrelated with the pose
+            self._kf.x = np.append(x0, 1.0)[:, None]
+            self._kf.P, self._kf.Q = (np.pad(m, (0, 1)) for m in (p0, q))
+            self._kf.P[6, 6], self._kf.Q[6, 6] = scale
         self._wrap_angles()
         self.gate_chi2 = gate_chi2
         self.num_applied = 0
@@ -81,12 +95,17 @@ class PoseKalman:
     @property
     def state(self) -> np.ndarray:
         """(6,) copy of ``(x, y, z, ψ, θ, φ)``, metres and degrees."""
-        return self._kf.x[:, 0].copy()
+        return self._kf.x[:6, 0].copy()
 
     @property
     def covariance(self) -> np.ndarray:
-        """(6, 6) copy of the state covariance ``P``, m² and deg²."""
-        return self._kf.P.copy()
+        """(6, 6) copy of the pose's covariance ``P``, m² and deg²."""
+        return self._kf.P[:6, :6].copy()
+
+    @property
+    def vo_scale(self) -> float | None:
+        """The estimated scale factor ``k`` of the VO's travel, or None where it is not estimated."""
+        return float(self._kf.x[6, 0]) if self._n == 7 else None
 
     def pose(self) -> tuple[np.ndarray, float, float, float]:
         """``(position (3,) m, heading °, tilt °, roll °)`` of the current state."""
@@ -120,8 +139,14 @@ class PoseKalman:
         else:
             r_new = delta_r @ r
         angles = np.array(heading_tilt_roll(r_new), dtype=np.float64)
-        self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
-        self._kf.predict()  # F = I: x unchanged, P = P + Q
+        if self._n == 6:
+            self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
+            self._kf.predict()  # F = I: x unchanged, P = P + Q
+            return
+        self._kf.x = np.concatenate([x[:3] + x[6] * delta_p, angles, x[6:]])[:, None]
+        f = np.eye(7)
+        f[:3, 6] = delta_p  # ∂p/∂k: the travel the scale multiplies
+        self._kf.P = f @ self._kf.P @ f.T + self._kf.Q
 
     def update(self, estimate: GeolocEstimate, position: str = "camera", keep_look_offset: bool = False) -> bool:
         """Correct with one geolocalization estimate; returns whether it was applied.
@@ -157,7 +182,7 @@ class PoseKalman:
         if position not in POSITIONS:
             raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
         mask = _check_estimate(estimate)
-        x = self._kf.x[:, 0]
+        x = self._kf.x[:6, 0]
         offset = None
         if position == "look_point" and estimate.look_point is not None and mask[:2].all():
             look, look_cov = _check_look_point(estimate)
@@ -179,6 +204,8 @@ class PoseKalman:
             r = estimate.covariance[np.ix_(idx, idx)]
             y = estimate.vector[idx] - h @ x
         y[idx == HEADING] = wrap_deg(y[idx == HEADING])
+        h = np.pad(h, ((0, 0), (0, self._n - 6)))  # a correction measures no VO scale: the gain reaches it through P
+        x = self._kf.x[:, 0]
         s = h @ self._kf.P @ h.T + r
         self.last_mahalanobis2 = float(y @ np.linalg.solve(s, y))
         if self.gate_chi2 is not None and self.last_mahalanobis2 > self.gate_chi2:
@@ -203,6 +230,19 @@ class PoseKalman:
         x[HEADING, 0] = wrap_deg(x[HEADING, 0])
         x[ROLL, 0] = wrap_deg(x[ROLL, 0])
         x[TILT, 0] = max(x[TILT, 0], 0.0)
+
+
+def checked_vo_scale(value: ArrayLike | None) -> tuple[float, float] | None:
+    """``fusion.vo_scale``: None, or ``(variance at the start > 0, variance added a frame ≥ 0)`` of the VO's scale factor; else a ConfigError naming the key."""
+    if value is None:
+        return None
+    try:
+        p0, q = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ConfigError(f"fusion.vo_scale={value!r}: give [variance at the start, variance added a frame] of the VO's scale factor, e.g. [1.0e-3, 1.0e-9], or null") from None
+    if not (np.isfinite(p0) and np.isfinite(q) and p0 > 0 and q >= 0):
+        raise ConfigError(f"fusion.vo_scale={value!r}: the variance at the start must be > 0 and the one added a frame >= 0")
+    return p0, q
 
 
 def look_point_model(state: ArrayLike) -> tuple[np.ndarray, np.ndarray]:

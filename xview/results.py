@@ -97,6 +97,7 @@ SEARCH_SWEEP = (
     ("Q = 0.05 for x and y", ["fusion.process_noise=[0.05,0.05,0.01,0.01,0.01,0.01]"]),
     ("two search passes, the second about the first's look point (`geoloc.search_passes=2`)", ["geoloc.search_passes=2"]),
     ("M's floors from the hybrid's 25 m-jitter val errors, not its centred val errors (the rounds before the thirteenth)", [JITTER_FLOORS]),
+    ("the paper's six states: the VO's scale not estimated (the rounds before the thirteenth)", ["fusion.vo_scale=null"]),
 )
 
 def search_floors(evaluate_metrics: Path) -> list[str]:
@@ -116,6 +117,12 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
 
 #: The look-point search's Table II steps (``correction=search``): their oracle carries a look point too (``oracle.look_point_m``).
 SEARCH_FLIGHTS = ("simulate_search_val", "simulate_search_val2", "simulate_search")
+
+#: The search text's clause for ``fusion.vo_scale``.
+_VO_SCALE_TEXT = (
+    "It also estimates the VO's scale factor as a seventh state (`fusion.vo_scale`): the monocular VO's scale, fixed on the first 100 m, "
+    "drifts by several percent over a flight, and the corrections measure it through the travel it multiplies (docs/TRAINING.md, thirteenth round). "
+)
 
 #: The search text's clause for ``fusion.keep_look_offset=true``.
 _KEEP_OFFSET_TEXT = (
@@ -581,6 +588,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
+        f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}"
         f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}{_altitude_floor_clause(summary, ev) if 'z' in comps else ''}The scene-only row is the paper's; "
         + (
             f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "
