@@ -163,10 +163,11 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
 
 def test_results_md_is_not_rewritten_from_an_incomplete_record(tmp_path: Path):
     """Every step of the pipeline must have a run, here or in the record, before RESULTS.md is rewritten (else --partial)."""
-    from xview.results import SEARCH_SWEEP, STEPS, SUMMARIES, missing_runs
+    from xview.results import SEARCH_SWEEP, STEPS, SUMMARIES, VAL_STEPS, missing_runs
 
     out, record = tmp_path / "outputs", tmp_path / "record"
-    sweeps = ("sweep_search_val", "sweep_search_val2")
+    sweeps = tuple(sweep for _, _, sweep, _, _ in VAL_STEPS)
+    assert sweeps == ("sweep_search_val", "sweep_search_val2", "sweep_search_val3")
     everything = [n for n in STEPS if n not in sweeps] + [f"{sweep}_{i:02d}" for sweep in sweeps for i in range(len(SEARCH_SWEEP))]
     assert missing_runs(out, record) == everything
     record.mkdir()

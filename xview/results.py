@@ -29,9 +29,10 @@ train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
 evaluate_paper, simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
-simulate_map (``geoloc.crops=map``, the same floors); flight_val and flight_val2 (the same flight plan over
-two seen cities, the second with another seed), simulate_search_val and simulate_search_val2 on them and
-simulate_search (``correction=search``, M floored at the hybrid's centred val errors); sweep_search_val and sweep_search_val2 (the
+simulate_map (``geoloc.crops=map``, the same floors); flight_val, flight_val2 and flight_val3 (the paper's flight
+plan over three seen cities, with other seeds, the third reaching the test flight's tilts), simulate_search_val,
+simulate_search_val2 and simulate_search_val3 on them and simulate_search (``correction=search``, M floored at
+the hybrid's centred val errors); sweep_search_val, sweep_search_val2 and sweep_search_val3 (the
 choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on each validation flight).
 """
 
@@ -69,15 +70,29 @@ NEAREST_M = 40.0
 #: beyond-the-paper correction settings (conf/correction/search.yaml) were chosen; the test city's flight only reports them.
 VAL_CITY, VAL_FLIGHT = "boston", "paper_val"
 #: The second validation flight: the same plan with another seed over another seen city (a smaller one: over Chicago's
-#: high-rises the VO fails, docs/TRAINING.md, ninth round). The search's settings are chosen on the mean of the two.
+#: high-rises the VO fails, docs/TRAINING.md, ninth round). The search's settings are chosen on the mean of the validation flights.
 VAL2_CITY, VAL2_FLIGHT, VAL2_SEED = "springfield", "paper_val2", 1
+#: The third validation flight: neither plan above reaches the tilts of the test city's, whose plan holds 36–38° for 14 %
+#: of the flight (boston's 0 %, springfield's 3 %), where its corrections err most. Over Miami (seen), seed 0 holds them for
+#: 15 %, the closest share among the seen cities' plans of seeds 0–3 (Chicago's high-rises aside), chosen on the plans alone.
+VAL3_CITY, VAL3_FLIGHT, VAL3_SEED = "miami", "paper_val3", 0
 #: Each validation flight's steps: (flight step, its simulate_search step, its sweep step, city, flight name).
-VAL_STEPS = (("flight_val", "simulate_search_val", "sweep_search_val", VAL_CITY, VAL_FLIGHT), ("flight_val2", "simulate_search_val2", "sweep_search_val2", VAL2_CITY, VAL2_FLIGHT))
+VAL_STEPS = (
+    ("flight_val", "simulate_search_val", "sweep_search_val", VAL_CITY, VAL_FLIGHT),
+    ("flight_val2", "simulate_search_val2", "sweep_search_val2", VAL2_CITY, VAL2_FLIGHT),
+    ("flight_val3", "simulate_search_val3", "sweep_search_val3", VAL3_CITY, VAL3_FLIGHT),
+)
+#: Each validation flight's ``python -m xview.sim.flight`` overrides beyond ``dataset=<it> flight=paper``.
+VAL_FLIGHT_ARGS = {
+    "flight_val": (f"flight.city={VAL_CITY}", f"flight.name={VAL_FLIGHT}"),
+    "flight_val2": (f"flight.city={VAL2_CITY}", f"flight.seed={VAL2_SEED}", f"flight.name={VAL2_FLIGHT}"),
+    "flight_val3": (f"flight.city={VAL3_CITY}", f"flight.seed={VAL3_SEED}", f"flight.name={VAL3_FLIGHT}"),
+}
 #: A :data:`SEARCH_SWEEP` row's marker: its run takes the floors of the 25 m-jitter val errors, as the rounds before the thirteenth did.
 JITTER_FLOORS = "<the 25 m-jitter val floors>"
 
 #: The choices behind conf/correction/search.yaml, each run on each validation flight (VO and VO + hybrid): a label and
-#: the overrides beyond ``correction=search``. Steps ``sweep_search_val`` and ``sweep_search_val2``; RESULTS.md tabulates them.
+#: the overrides beyond ``correction=search``. Steps ``sweep_search_val``, ``sweep_search_val2`` and ``sweep_search_val3``; RESULTS.md tabulates them.
 #: Rows are appended, never inserted: a row's outputs are kept under its index.
 SEARCH_SWEEP = (
     ("the kept settings (conf/correction/search.yaml)", []),
@@ -116,7 +131,7 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
 
 
 #: The look-point search's Table II steps (``correction=search``): their oracle carries a look point too (``oracle.look_point_m``).
-SEARCH_FLIGHTS = ("simulate_search_val", "simulate_search_val2", "simulate_search")
+SEARCH_FLIGHTS = (*(sim for _, sim, _, _, _ in VAL_STEPS), "simulate_search")
 
 #: The search text's clause for ``fusion.vo_scale``.
 _VO_SCALE_TEXT = (
@@ -145,10 +160,11 @@ FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "simulate_map": ("flight_map", ("geoloc.crops=map",)),
     "simulate_search_val": ("flight_search_val", ("correction=search", f"flight_name={VAL_FLIGHT}")),
     "simulate_search_val2": ("flight_search_val2", ("correction=search", f"flight_name={VAL2_FLIGHT}")),
+    "simulate_search_val3": ("flight_search_val3", ("correction=search", f"flight_name={VAL3_FLIGHT}")),
     "simulate_search": ("flight_search", ("correction=search",)),
 }
 #: Every step of ``run``, in its order (``--only`` takes these names).
-STEPS = ("data", "data_jitter", "flight", "flight_val", "flight_val2", *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, "sweep_search_val", "sweep_search_val2")
+STEPS = ("data", "data_jitter", "flight", *(fl for fl, _, _, _, _ in VAL_STEPS), *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS))
 
 
 def machine() -> str:
@@ -382,10 +398,9 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
         r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], done["data_jitter"])
     if want("flight"):
         r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], done["flight"])
-    if want("flight_val"):  # the same flight plan over a seen city: where the beyond-the-paper correction settings were chosen
-        r.step("flight_val", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL_CITY}", f"flight.name={VAL_FLIGHT}"], done["flight_val"])
-    if want("flight_val2"):  # ... and over another, with another seed
-        r.step("flight_val2", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", f"flight.city={VAL2_CITY}", f"flight.seed={VAL2_SEED}", f"flight.name={VAL2_FLIGHT}"], done["flight_val2"])
+    for step, extra in VAL_FLIGHT_ARGS.items():  # the paper's flight plan over seen cities: where the beyond-the-paper correction settings are chosen
+        if want(step):
+            r.step(step, ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", *extra], done[step])
     for role in ROLES:
         for kind in ("", "paper_"):
             name = f"train_{kind}{role}"

@@ -1,8 +1,9 @@
 # @package _global_
 # Beyond the paper: the camera variants search for the look point, and the filter takes it through g(p, psi, theta).
 #   python simulate_flight.py correction=search ...
-# Each key is an option of conf/flight.yaml; the values were chosen on the mean of two validation flights over seen cities
-# (flight_name=paper_val over boston, flight_name=paper_val2 over springfield), never on the test city's flight
+# Each key is an option of conf/flight.yaml; the values were chosen on the mean of validation flights over seen cities
+# (flight_name=paper_val over boston, flight_name=paper_val2 over springfield; from the thirteenth round also
+# flight_name=paper_val3 over miami, which reaches the test flight's tilts), never on the test city's flight
 # (docs/RESULTS.md, "The choices behind correction=search"; docs/TRAINING.md).
 geoloc:
   crops: map                    # crops cut from the flight's satmap.png around the predicted look point ...
