@@ -1,0 +1,163 @@
+"""Flight runs side by side, as a markdown table generated from their own files: ``python -m xview.compare_flights RUN [RUN ...]``.
+
+Each ``simulate_flight.py`` run folder (``hydra.run.dir``, or a job of a
+``-m`` sweep) holds one flight under one configuration. Runs whose overrides
+differ only in the flight (``flight_name``, ``flight_dir``) make one row, named
+by the overrides it does not share with every run; each flight is a column,
+and the mean over the flights closes a row that ran them all. A cell is a
+variant's position RMSE with its horizontal / vertical parts, and the VO's
+scale at the end of the flight where the filter estimated it
+(``fusion.vo_scale``). VO alone is one row where it is the same under every
+configuration (as the VO's cache makes it), else one row a configuration.
+
+    python -m xview.compare_flights outputs/fly/base/* outputs/fly/scale/* --out docs/rounds/fly.md
+
+It reads only what the runs wrote (``table_ii.json``, ``.hydra/overrides.yaml``);
+docs/TRAINING.md's Table II comparisons come from it, each with the command
+that made it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from xview.errors import DataNotFoundError, UserError
+
+#: Overrides that choose the flight, not the configuration: runs that differ only in these share a row.
+FLIGHT_KEYS = ("flight_name", "flight_dir")
+#: Overrides that name where a run writes, not what it computes.
+IGNORED_KEYS = ("hydra.run.dir", "hydra.sweep.dir", "hydra.job.chdir")
+
+
+@dataclass
+class FlightRun:
+    """One simulate_flight.py run: its folder, its summary (table_ii.json) and the overrides it ran with."""
+
+    path: Path
+    summary: dict[str, Any]
+    overrides: list[str]
+
+    @property
+    def flight(self) -> str:
+        """``<city> (<flight folder>)``: the column the run fills."""
+        return f"{self.summary.get('city') or '?'} ({Path(str(self.summary.get('flight', '?'))).name})"
+
+    @property
+    def config(self) -> tuple[str, ...]:
+        """The overrides that make the run's configuration: all but the flight's and the output folder's."""
+        return tuple(o for o in self.overrides if _key(o) not in FLIGHT_KEYS + IGNORED_KEYS)
+
+
+def _key(override: str) -> str:
+    """An override's key, without Hydra's ``+``/``++``/``~`` prefix."""
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def read_flight_run(path: Path) -> FlightRun:
+    """A run folder's summary and overrides; a clear error where the folder holds no simulate_flight.py run."""
+    from xview.io import read_json
+
+    path = Path(path)
+    f = path / "table_ii.json"
+    if not f.is_file():
+        raise DataNotFoundError(f"{f} not found: give simulate_flight.py run folders (its hydra.run.dir, or the jobs of a -m sweep), each with its table_ii.json")
+    summary = read_json(f)
+    if not isinstance(summary, dict) or not isinstance(summary.get("results"), dict):
+        raise UserError(f"{f}: not a simulate_flight.py summary (no 'results'); was it written by another tool?")
+    hydra = path / ".hydra" / "overrides.yaml"
+    if hydra.is_file():  # the job's own overrides (a sweep's command line holds every job's)
+        from omegaconf import OmegaConf
+
+        overrides = [str(o) for o in OmegaConf.load(hydra)]
+    else:
+        words = shlex.split(str(summary.get("command", "")))
+        overrides = [w for w in words[2:] if "=" in w and not w.startswith("-")]
+    return FlightRun(path, summary, overrides)
+
+
+def _cell(result: dict[str, float] | None, stats: dict[str, Any] | None) -> str:
+    if result is None:
+        return "—"
+    text = f"{result['position_rmse_m']:.2f} ({result['horizontal_rmse_m']:.2f} / {result['vertical_rmse_m']:.2f})"
+    if stats and "vo_scale_final" in stats:
+        text += f", k {stats['vo_scale_final']:.3f}"
+    return text
+
+
+def _keys_label(config: Sequence[str], shared: set[str]) -> str:
+    own = [o for o in config if o not in shared]
+    return " ".join(f"`{o}`" for o in own) or "(the shared overrides)"
+
+
+def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence[str] | None = None) -> str:
+    """The table: one row a (variant, configuration), one column a flight, and the mean where a row ran every flight."""
+    from xview.flight_sim import LABELS
+    from xview.geoloc import VARIANTS
+
+    flights = list(dict.fromkeys(r.flight for r in runs))
+    configs = list(dict.fromkeys(r.config for r in runs))
+    grid: dict[tuple[tuple[str, ...], str], FlightRun] = {}
+    for r in runs:
+        other = grid.setdefault((r.config, r.flight), r)
+        if other is not r:
+            raise UserError(f"{other.path} and {r.path} ran {r.flight} with the same overrides: give one of them (or tell them apart by an override)")
+    present = {v for r in runs for v in r.summary["results"]}
+    unknown = sorted(set(variants or ()) - set(VARIANTS))
+    if unknown:
+        raise UserError(f"--variants {' '.join(unknown)}: use some of {' '.join(VARIANTS)}")
+    chosen = [v for v in VARIANTS if v in present and (variants is None or v in variants)]
+    if not chosen:
+        raise UserError(f"none of the runs has the variants {' '.join(variants or ())}: they ran {' '.join(sorted(present))}")
+    shared = set.intersection(*(set(c) for c in configs))
+    common = [o for o in configs[0] if o in shared]
+    lines = [
+        f"Generated by `{command}`.",
+        "",
+        f"Every run: `python simulate_flight.py {' '.join(shlex.quote(o) for o in common)}` with the keys of its row and its flight (`flight_name` or `flight_dir`). "
+        "Position RMSE m (horizontal / vertical); k: the VO's scale at the end of the flight (`fusion.vo_scale`).",
+        "",
+        "| variant | keys | " + " | ".join(flights) + " | mean |",
+        "|---|---|" + "---|" * len(flights) + "---|",
+    ]
+
+    def vo_is_shared() -> bool:
+        for f in flights:
+            figures = {tuple(sorted(grid[c, f].summary["results"]["vo"].items())) for c in configs if (c, f) in grid and "vo" in grid[c, f].summary["results"]}
+            if len(figures) > 1:
+                return False
+        return True
+
+    for v in chosen:
+        one_vo = v == "vo" and len(configs) > 1 and vo_is_shared()
+        for c in [None] if one_vo else configs:
+            picked = [next((grid[k, f] for k in (configs if c is None else [c]) if (k, f) in grid and v in grid[k, f].summary["results"]), None) for f in flights]
+            results = [None if r is None else r.summary["results"][v] for r in picked]
+            cells = [_cell(res, None if r is None else (r.summary.get("stats") or {}).get(v)) for r, res in zip(picked, results)]
+            mean = f"{sum(res['position_rmse_m'] for res in results) / len(results):.2f}" if all(results) else "—"
+            keys = "(every row's)" if c is None else _keys_label(c, shared)
+            lines.append(f"| {LABELS.get(v, v)} | {keys} | {' | '.join(cells)} | {mean} |")
+    lines += ["", "The runs:", ""]
+    lines += [f"- `{r.path}`: `python simulate_flight.py {' '.join(shlex.quote(o) for o in r.overrides)}`" for r in runs]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> str:
+    p = argparse.ArgumentParser(prog="python -m xview.compare_flights", description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", type=Path, help="simulate_flight.py run folders (hydra.run.dir, or the jobs of a -m sweep)")
+    p.add_argument("--variants", nargs="+", default=None, help="the variants to show (default: every one the runs have), e.g. vo vo_hybrid")
+    p.add_argument("--out", type=Path, default=None, help="write the markdown here (default: print it)")
+    args = p.parse_args(argv)
+    runs = [read_flight_run(r) for r in args.runs]
+    from xview.io import command_line, print_or_write
+
+    return print_or_write(flights_markdown(runs, command_line("python -m xview.compare_flights", argv), args.variants), args.out)
+
+
+if __name__ == "__main__":
+    from xview.errors import run_task
+
+    run_task(lambda _: main(), None, None)
