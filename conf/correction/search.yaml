@@ -22,7 +22,8 @@ fusion:
                                 #   is the networks' (x, y only: 10.74 m on the two flights' mean, against 6.54 m with the altitude)
   keep_look_offset: true        # a corrected altitude moves the tilt (z*tan(tilt) kept), not the camera by dz*tan(tilt):
                                 #   8.55 against 10.56 m over boston, 4.54 against 7.11 m over springfield
-  vo_scale: [1.0e-3, 1.0e-9]    # the VO's scale factor a seventh state (sigma 3 % at the start, ~0.6 % a minute): it gains on all three
-                                #   validation flights (7.05 / 7.28 / 12.30 m against 7.13 / 7.41 / 13.74 m, docs/TRAINING.md, thirteenth round)
+  vo_scale: [1.0e-3, 1.0e-9]    # the VO's scale factor a seventh state (sigma 3 % at the start, ~0.6 % a minute): it gained on all three
+                                #   validation flights with the twelfth round's networks (7.05 / 7.28 / 12.30 m against 7.13 / 7.41 / 13.74 m, docs/TRAINING.md, thirteenth round);
+                                #   with refitted networks the three's mean still gains (7.35 against 7.54 m), boston and springfield alone lose
   process_noise: [0.02, 0.02, 0.01, 0.01, 0.01, 0.01]   # Q per frame: 2x the paper's for x and y, whose VO errors grow by metres in tens of
                                 #   seconds; the two flights' mean over Q_xy = 0.01, 0.02, 0.03, 0.05, 0.1: 6.77, 6.54, 6.62, 6.84, 7.40 m
