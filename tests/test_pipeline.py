@@ -297,6 +297,7 @@ def test_compare_flights_puts_each_configuration_beside_each_flight(world, tmp_p
         assert row.endswith(f"| {(res[0]['position_rmse_m'] + res[1]['position_rmse_m']) / 2:.2f} |")
     assert f"k {runs[second.name, True][1]['stats']['vo_oracle']['vo_scale_final']:.3f}" in seven and ", k " not in six
     assert "(the shared overrides)" in six and "variants=[vo,vo_oracle]" not in six  # what every run shares is said once, above the table
+    assert "VO 141.8 m" in text.split("| variant")[0]  # the paper's Table II beside it
     only = compare_flights([str(runs[second.name, True][0]), "--variants", "vo_oracle"])
     assert "| VO |" not in only and only.count("| VO + oracle") == 1
     with pytest.raises(DataNotFoundError, match=re.escape(str(tmp_path / "nothing" / "table_ii.json"))):

@@ -87,14 +87,30 @@ def _json(path: Path) -> Any:
     return read_json(path) if path.is_file() else None
 
 
-def _command_from_overrides(path: Path) -> str:
-    """``python train.py <overrides>`` from Hydra's record of the run (``.hydra/overrides.yaml``)."""
-    f = path / ".hydra" / "overrides.yaml"
+def hydra_overrides(path: Path) -> list[str] | None:
+    """The overrides a Hydra run (or a job of a ``-m`` sweep) ran with, from its ``.hydra/overrides.yaml``; None where it has none."""
+    f = Path(path) / ".hydra" / "overrides.yaml"
     if not f.is_file():
-        return "(unknown: no metrics.json command nor .hydra/overrides.yaml)"
+        return None
     from omegaconf import OmegaConf
 
-    return " ".join(["python train.py", *(shlex.quote(str(o)) for o in OmegaConf.load(f))])
+    return [str(o) for o in OmegaConf.load(f)]
+
+
+def command_words(command: str) -> list[str]:
+    """A recorded command's words: as a shell splits them, or at the spaces where a tool joined them unquoted."""
+    try:
+        return shlex.split(command)
+    except ValueError:
+        return command.split()
+
+
+def _command_from_overrides(path: Path) -> str:
+    """``python train.py <overrides>`` from Hydra's record of the run (``.hydra/overrides.yaml``)."""
+    overrides = hydra_overrides(path)
+    if overrides is None:
+        return "(unknown: no metrics.json command nor .hydra/overrides.yaml)"
+    return " ".join(["python train.py", *(shlex.quote(o) for o in overrides)])
 
 
 def _model_target(path: Path) -> str:
@@ -180,10 +196,7 @@ def _evaluated_checkpoints(d: Path, res: dict) -> dict[str, Path]:
     command = res.get("command")
     if not isinstance(command, str):
         return {}
-    try:
-        words = shlex.split(command)
-    except ValueError:  # evaluate.py joined its arguments unquoted
-        words = command.split()
+    words = command_words(command)  # evaluate.py may have joined its arguments unquoted
     cwd = _hydra_cwd(d) or ROOT
     found = {}
     for word in words:

@@ -68,24 +68,33 @@ def read_flight_run(path: Path) -> FlightRun:
     summary = read_json(f)
     if not isinstance(summary, dict) or not isinstance(summary.get("results"), dict):
         raise UserError(f"{f}: not a simulate_flight.py summary (no 'results'); was it written by another tool?")
-    hydra = path / ".hydra" / "overrides.yaml"
-    if hydra.is_file():  # the job's own overrides (a sweep's command line holds every job's)
-        from omegaconf import OmegaConf
+    from xview.compare import command_words, hydra_overrides
 
-        overrides = [str(o) for o in OmegaConf.load(hydra)]
-    else:
-        words = shlex.split(str(summary.get("command", "")))
-        overrides = [w for w in words[2:] if "=" in w and not w.startswith("-")]
+    overrides = hydra_overrides(path)  # the job's own overrides (a sweep's command line holds every job's)
+    if overrides is None:
+        overrides = [w for w in command_words(str(summary.get("command", "")))[2:] if "=" in w and not w.startswith("-")]
     return FlightRun(path, summary, overrides)
 
 
 def _cell(result: dict[str, float] | None, stats: dict[str, Any] | None) -> str:
     if result is None:
         return "—"
-    text = f"{result['position_rmse_m']:.2f} ({result['horizontal_rmse_m']:.2f} / {result['vertical_rmse_m']:.2f})"
+    from xview.flight_sim import rmse_cell
+
+    text = rmse_cell(result)
     if stats and "vo_scale_final" in stats:
         text += f", k {stats['vo_scale_final']:.3f}"
     return text
+
+
+def _paper_line(variants: Sequence[str]) -> list[str]:
+    """The paper's Table II figures of ``variants`` (its own flight of about 2.6 km), to read the table against."""
+    from xview.flight_sim import LABELS, PAPER_TABLE_II
+
+    known = [v for v in variants if v in PAPER_TABLE_II]
+    if not known:
+        return []
+    return ["The paper's Table II (its flight, position RMSE): " + "; ".join(f"{LABELS.get(v, v)} {PAPER_TABLE_II[v][0]:.1f} m" for v in known) + ("; VO alone is this table's chance row." if "vo" in known else ".")]
 
 
 def _keys_label(config: Sequence[str], shared: set[str]) -> str:
@@ -119,6 +128,7 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
         "",
         f"Every run: `python simulate_flight.py {' '.join(shlex.quote(o) for o in common)}` with the keys of its row and its flight (`flight_name` or `flight_dir`). "
         "Position RMSE m (horizontal / vertical); k: the VO's scale at the end of the flight (`fusion.vo_scale`).",
+        *_paper_line(chosen),
         "",
         "| variant | keys | " + " | ".join(flights) + " | mean |",
         "|---|---|" + "---|" * len(flights) + "---|",

@@ -407,6 +407,11 @@ def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
     return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "horizontal_rmse_m": float(horizontal), "vertical_rmse_m": float(vertical), "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt)}
 
 
+def rmse_cell(result: dict[str, float], unit: str = "") -> str:
+    """A Table II cell from :func:`errors`' figures: ``position<unit> (horizontal / vertical)``, metres."""
+    return f"{result['position_rmse_m']:.2f}{unit} ({result['horizontal_rmse_m']:.2f} / {result['vertical_rmse_m']:.2f})"
+
+
 #: The paper's Table II (SPEC §7): position RMSE m (% of length), heading and tilt RMSE °.
 PAPER_TABLE_II = {"vo": (141.8, 5.5, 3.2, 10.9), "vo_scene": (97.6, 3.8, 3.2, 10.9), "vo_regression": (73.3, 2.8, 4.6, 7.5), "vo_hybrid": (36.0, 1.4, 4.0, 8.1)}
 

@@ -669,6 +669,8 @@ def inputs_of(step: str) -> tuple[str, ...]:
 def sweep_markdown(src: "Source") -> list[str]:
     """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`) on each validation flight, from their
     summaries in ``src``, with the mean of the flights' figures where every flight ran the row; nothing where none ran."""
+    from xview.flight_sim import rmse_cell
+
     flights = []  # (city, the runs of SEARCH_SWEEP's rows: None where one did not run)
     for _, _, sweep, city, _ in VAL_STEPS:
         runs = [src(f"{sweep}/{i:02d}/table_ii.json") for i in range(len(SEARCH_SWEEP))]
@@ -677,7 +679,7 @@ def sweep_markdown(src: "Source") -> list[str]:
     if not flights:
         return []
     vo_text = "; ".join(
-        f"{city} {vo['position_rmse_m']:.2f} m ({vo['horizontal_rmse_m']:.2f} / {vo['vertical_rmse_m']:.2f})" for city, runs in flights for vo in [next(r for r in runs if r)["results"]["vo"]]
+        f"{city} {rmse_cell(next(r for r in runs if r)['results']['vo'], ' m')}" for city, runs in flights
     )
     lines = [
         f"### The choices behind `correction=search`, on the validation flights ({', '.join(city for city, _ in flights)})",
@@ -692,7 +694,7 @@ def sweep_markdown(src: "Source") -> list[str]:
         ran = [runs[i] for _, runs in flights]
         if not any(ran):
             continue
-        cells = [f"{r['results']['vo_hybrid']['position_rmse_m']:.2f} m ({r['results']['vo_hybrid']['horizontal_rmse_m']:.2f} / {r['results']['vo_hybrid']['vertical_rmse_m']:.2f})" if r else "—" for r in ran]
+        cells = [rmse_cell(r["results"]["vo_hybrid"], " m") if r else "—" for r in ran]
         mean = f"{sum(r['results']['vo_hybrid']['position_rmse_m'] for r in ran) / len(ran):.2f} m" if all(ran) else "—"
         looks = [r["stats"]["vo_hybrid"].get("correction_look_point_m") if r else None for r in ran]
         look = " / ".join("—" if v is None else f"{v:.1f} m" for v in looks)
