@@ -38,6 +38,11 @@ geoloc:                    # SPEC §5
                                #   paper's corrections area did better on the validation flight, and with correction=search on the mean of two (docs/TRAINING.md)
   search_passes: 1         # crops=map: each pass after the first cuts its crops about the look point of the one before (beyond the paper; 1: one pass)
   look_point_min_variance: null   # floors (m^2, x and y) of the camera networks' look point covariance, for fusion.position=look_point; null: those of x and y
+  surface_height_m: null   # look_point_from=centres (beyond the paper; null: flat ground): the height of the surfaces a search finds. The scene
+                           #   network matches what the image's centre shows, and at a tilt a roof h above the ground lies h*tan(tilt) short of the
+                           #   flat-ground look point: the search is cut about the surface point and its look point moved ahead by h*tan(tilt). A
+                           #   number (m), or dsm: the mean of the flight world's height map in a square of surface_window_m about the look point
+  surface_window_m: 60.0   # surface_height_m=dsm: the side (m) of that square
 fusion:                    # SPEC §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)

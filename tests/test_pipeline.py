@@ -428,6 +428,55 @@ def test_a_second_search_pass_is_the_first_pass_about_its_own_look_point(world):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "search_passes": 2})
 
 
+def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_the_ground_look_point(world, tmp_path):
+    """geoloc.surface_height_m: the search is cut where the predicted optical axis meets a surface h above the ground
+    (the ground point of the camera h lower: an identity), and the look point it finds is moved ahead by h·tanθ to the
+    flat-ground g the filter models; ``dsm`` reads h from the flight world's height map."""
+    from xview.geoloc import SurfaceHeight
+
+    c = world["ckpts"]
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": c["scene_polar"]["path"], "hybrid_ckpt": c["camera_polar_hybrid"]["path"]}
+    cfg = {"k": 5, "crops": "map", "ring_m": [8.0, 16.0], "weights": "softmin", "softmin_tau": 0.3, "look_point_from": "centres"}
+    flat, raised = (make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": h}) for h in (None, 12.0))
+    flight = load_flight(world["flight"])
+    i = 40
+    state = np.array([*flight.positions[i], flight.heading[i], 25.0])
+    g = G.ground_point(state[:3], state[3], state[4])
+    np.testing.assert_allclose(flat.search_centre(state), g)
+    np.testing.assert_allclose(raised.search_centre(state), G.ground_point(state[:3] - [0.0, 0.0, 12.0], state[3], state[4]), atol=1e-9)
+    assert np.linalg.norm(raised.search_centre(state) - g) == pytest.approx(12.0 * np.tan(np.radians(25.0)))
+    img = read_image(flight.frames[i])
+    found = raised.correct(img, raised.search_centre(state))
+    np.testing.assert_allclose(raised.correct_at(img, state).look_point - found.look_point, g - raised.search_centre(state), atol=1e-9)
+    np.testing.assert_allclose(flat.correct_at(img, state).look_point, flat.correct(img, g).look_point)  # flat ground: the correction as before
+    # dsm: the mean of the world's height map about the point (a plateau 20 m high, half in the window).
+    dsm = np.zeros((100, 100), np.float32)
+    dsm[:, 50:] = 20.0
+    surface = SurfaceHeight(dsm=dsm, gsd_m=1.0, x0_m=0.0, y0_m=100.0, window_m=20.0)
+    assert surface(np.array([50.0, 50.0])) == pytest.approx(10.0) and surface(np.array([20.0, 50.0])) == 0.0 and surface(np.array([80.0, 50.0])) == 20.0
+    from_world = make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": "dsm", "surface_window_m": 40.0})
+    from xview.sim.world import World
+
+    w = World.load((Path(world["flight"]) / json.loads((Path(world["flight"]) / "flight.json").read_text())["world"]).resolve())
+    col, row = np.round(w.to_pixel(g)).astype(int)
+    half = int(round(20.0 / w.gsd_m))
+    h = float(w.dsm_m[max(0, row - half) : row + half + 1, max(0, col - half) : col + half + 1].mean())
+    assert h > 0.5  # a city: the test below compares something
+    assert np.linalg.norm(from_world.search_centre(state) - g) == pytest.approx(h * np.tan(np.radians(25.0)), rel=0.05)
+    # Through the flight, recorded in its summary.
+    summary = simulate(_flight_cfg(world, variants=["vo", "vo_scene", "vo_hybrid"], geoloc={**cfg, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "surface_height_m": "dsm", "surface_window_m": 60.0}, fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point"}, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}, **ckpts), tmp_path)
+    assert summary["surface_height_m"] == "dsm" and summary["surface_window_m"] == 60.0 and summary["stats"]["vo_hybrid"]["corrections"] > 0
+    for bad in (-1.0, "roof", True):
+        with pytest.raises(ConfigError, match="geoloc.surface_height_m"):
+            make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": bad})
+    with pytest.raises(ConfigError, match="geoloc.surface_window_m"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": "dsm", "surface_window_m": 0.0})
+    with pytest.raises(ConfigError, match="look_point_from=centres"):
+        make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "look_point_from": "network", "surface_height_m": 5.0})
+    assert make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "surface_height_m": 5.0}).surface is None  # the scene-only variant estimates a camera position
+
+
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
     c = world["ckpts"]

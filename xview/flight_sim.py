@@ -20,7 +20,7 @@ import numpy as np
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap, checked_search_passes
+from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap, SurfaceHeight, checked_search_passes
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, checked_vo_scale, covariance_matrix
@@ -144,6 +144,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
         view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=geoloc_cfg.get("search_passes"),
+        surface=SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder) if camera is not None else None,
     )
 
 
@@ -160,7 +161,7 @@ class NetworkCorrector:
         self.geolocalizer = geolocalizer
 
     def __call__(self, flight: Flight, i: int, state: np.ndarray) -> GeolocEstimate:
-        return self.geolocalizer.correct(read_image(flight.frames[i]), self.geolocalizer.search_centre(state))
+        return self.geolocalizer.correct_at(read_image(flight.frames[i]), state)
 
 
 def sigma_from_mean_errors(errors: Mapping[str, float]) -> np.ndarray:
@@ -441,6 +442,9 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += ", weighted by the softmin of the scene distances"
     if summary.get("look_point_from") == "centres":
         res += ", the look point among the crop centres"
+    if summary.get("surface_height_m"):
+        h = summary["surface_height_m"]
+        res += f", on the surfaces {'of the height map' if h == 'dsm' else f'{float(h):g} m'} above the ground"
     if summary.get("position") == "look_point":
         res += "; the filter takes the camera variants' look point"
     if summary.get("components") and list(summary["components"]) != list(COMPONENTS):
@@ -578,6 +582,8 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
         "search_passes": checked_search_passes(geoloc.get("search_passes"), str(geoloc.get("crops", "grid"))),
+        "surface_height_m": geoloc.get("surface_height_m") or None,
+        "surface_window_m": geoloc.get("surface_window_m") if geoloc.get("surface_height_m") == "dsm" else None,
         "position": settings.position,
         "components": settings.components,
         "process_noise": settings.process_noise,

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -183,6 +183,62 @@ def ring_centres(centre_xy: np.ndarray, k: int, radius_m: float | Sequence[float
     return np.vstack([centre_xy[None], *(centre_xy + float(r) * unit for r in np.atleast_1d(radius_m))])
 
 
+class SurfaceHeight:
+    """How high above the ground the surfaces lie that a look-point search finds (``geoloc.surface_height_m``; beyond the paper).
+
+    The scene network matches a UAV image to the satellite crop that shows what the image's centre shows. At a tilt θ
+    the optical axis meets a roof or a crown h above the ground h·tanθ short of the flat-ground look point
+    ``g(p, ψ, θ)`` (SPEC §2), and the crops that look nearest lie short of ``g`` along the heading by about the mean
+    height of the surfaces about it times tanθ (docs/TRAINING.md, fourteenth round). A number: that height (m) everywhere;
+    ``dsm``: the mean of the flight world's height map (``dsm_m``) in a square of ``window_m`` about the point; 0 or null: flat ground (the paper).
+    """
+
+    def __init__(self, height_m: float = 0.0, dsm: np.ndarray | None = None, gsd_m: float = 1.0, x0_m: float = 0.0, y0_m: float = 0.0, window_m: float = 60.0):
+        if not (math.isfinite(height_m) and height_m >= 0):
+            raise ConfigError(f"geoloc.surface_height_m={height_m}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
+        if dsm is not None and not (math.isfinite(window_m) and window_m > 0):
+            raise ConfigError(f"geoloc.surface_window_m={window_m}: must be > 0 metres (the side of the square the height map is averaged over)")
+        self.height_m, self.dsm, self.gsd_m, self.x0_m, self.y0_m, self.window_m = float(height_m), dsm, float(gsd_m), float(x0_m), float(y0_m), float(window_m)
+
+    @classmethod
+    def from_config(cls, value: Any, window_m: Any, flight_dir: Path) -> "SurfaceHeight | None":
+        """``geoloc.surface_height_m`` (null, a number or ``dsm``) and ``geoloc.surface_window_m``; None for flat ground."""
+        if value is None or (not isinstance(value, str) and not isinstance(value, bool) and isinstance(value, (int, float)) and value == 0):
+            return None
+        if value == "dsm":
+            from xview.sim.world import World
+
+            meta = read_json(_flight_file(flight_dir, "flight.json", "flight metadata", "generate the flight with `python -m xview.sim.flight`"))
+            if not meta.get("world"):
+                raise DataError(f"{flight_dir / 'flight.json'} names no world, so geoloc.surface_height_m=dsm has no height map; give a height in metres instead")
+            world = World.load((flight_dir / meta["world"]).resolve())
+            return cls(0.0, world.dsm_m, world.gsd_m, world.x0_m, world.y0_m, 60.0 if window_m is None else float(window_m))
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
+        return cls(float(value))
+
+    def __call__(self, xy: np.ndarray) -> float:
+        """The surfaces' height (m) about the ground point ``xy`` (2,)."""
+        if self.dsm is None:
+            return self.height_m
+        h, w = self.dsm.shape
+        half = self.window_m / 2.0 / self.gsd_m
+        col, row = (float(xy[0]) - self.x0_m) / self.gsd_m, (self.y0_m - float(xy[1])) / self.gsd_m
+        c0, c1 = max(0, int(math.floor(col - half))), min(w, int(math.ceil(col + half)))
+        r0, r1 = max(0, int(math.floor(row - half))), min(h, int(math.ceil(row + half)))
+        return float(self.dsm[r0:r1, c0:c1].mean()) if c1 > c0 and r1 > r0 else 0.0  # off the map: flat ground
+
+
+def surface_shift(state: np.ndarray, height_m: float) -> np.ndarray:
+    """(2,) metres: how much nearer the camera the optical axis of ``state`` (x, y, z, ψ, θ, …) meets a surface
+    ``height_m`` above the ground than the ground itself: ``h·tanθ`` along the heading, so that the surface point is
+    ``g(state) − shift`` (h kept below the camera)."""
+    state = np.asarray(state, dtype=np.float64)
+    h = min(float(height_m), 0.95 * float(state[2]))  # below the camera whatever the map says
+    psi, tilt = math.radians(state[3]), math.radians(state[4])
+    return h * math.tan(tilt) * np.array([math.sin(psi), math.cos(psi)])
+
+
 CROPS = ("grid", "map")
 RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitter (data.sat_jitter_m = 30 m)
 #: How a correction weighs its candidates: paper eq. 3's 1/d, or a softmin of the standardised distances (beyond the paper).
@@ -227,9 +283,15 @@ class Geolocalizer:
             each pass after the first cuts its crops about the look point of
             the pass before, so a look point beyond the outer ring is followed
             instead of lost; the last pass gives the estimate.
+        surface: camera variants with ``look_point_from="centres"`` (beyond the
+            paper; None: flat ground): the height of the surfaces the search
+            finds (:class:`SurfaceHeight`). The search is cut about where the
+            predicted optical axis meets them, and the look point it finds is
+            moved ahead by ``h·tanθ`` to the ground, where the filter's
+            ``g(p, ψ, θ)`` lies (:meth:`correct_at`).
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int | None = 1):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int | None = 1, surface: SurfaceHeight | None = None):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -245,6 +307,9 @@ class Geolocalizer:
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
         self.search_passes = checked_search_passes(search_passes, crops)
+        if surface is not None and camera is not None and look_point_from != "centres":
+            raise ConfigError(f"geoloc.surface_height_m moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={look_point_from}), which learned flat-ground labels: set look_point_from=centres or surface_height_m=null")
+        self.surface = surface if camera is not None else None  # the scene-only variant's estimate is a camera position, not a look point
         if weights not in WEIGHTS:
             raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
         if weights == "softmin" and not softmin_tau > 0:
@@ -298,7 +363,20 @@ class Geolocalizer:
         state = np.asarray(state, dtype=np.float64)
         if self.camera is None:
             return state[:2].copy()
-        return G.ground_point(state[:3], state[3], state[4])
+        g = G.ground_point(state[:3], state[3], state[4])
+        return g if self.surface is None else g - surface_shift(state, self.surface(g))
+
+    @torch.no_grad()
+    def correct_at(self, uav_rgb: np.ndarray, state: np.ndarray) -> GeolocEstimate:
+        """One correction from the filter's predicted ``state`` (x, y, z, ψ, θ, …): :meth:`correct` about its
+        :meth:`search_centre`; with a ``surface``, the look point found is moved back to the ground, ``h·tanθ``
+        ahead along the predicted heading, with the height read where the prediction put it."""
+        state = np.asarray(state, dtype=np.float64)
+        estimate = self.correct(uav_rgb, self.search_centre(state))
+        if self.surface is None or estimate.look_point is None:
+            return estimate
+        shift = surface_shift(state, self.surface(G.ground_point(state[:3], state[3], state[4])))
+        return replace(estimate, look_point=estimate.look_point + shift)
 
     def network_view(self, frame: np.ndarray) -> np.ndarray:
         """What the networks see of a flight frame (:func:`network_view`, ``geoloc.view_interpolation``)."""
