@@ -492,8 +492,10 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     assert sorted((r["k"], r["position"]) for r in runs) == [(1, "camera"), (1, "look_point"), (2, "camera"), (2, "look_point")]
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
     assert search["search_passes"] == 1 and search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
-    assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is True
-    assert not next(r for r in runs if r["position"] == "camera")["keep_look_offset"]
+    assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is False
+    assert search["surface_height_m"] == "dsm" and search["surface_window_m"] == 60.0  # the search on the height map's surfaces (the test world has one)
+    paper = next(r for r in runs if r["position"] == "camera")
+    assert not paper["keep_look_offset"] and paper["surface_height_m"] is None
     assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]
     assert search["oracle_look_point_m"] == 5.0 and "correction_look_point_m" in search["stats"]["vo_oracle"]  # oracle.look_point_m through Hydra
     # The sweep's jobs side by side (python -m xview.compare_flights): one row a job, named by its own overrides (.hydra/overrides.yaml).

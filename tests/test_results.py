@@ -239,7 +239,7 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))}
     base = {"city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, "crops": "map", "ring_m": [10.0, 20.0], "components": ["x", "y", "z"]}
-    runs = {"flight_search": {"process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01], "view_interpolation": "linear", "keep_look_offset": True, "oracle_look_point_m": 6.395}, "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"}}
+    runs = {"flight_search": {"process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01], "view_interpolation": "linear", "keep_look_offset": True, "oracle_look_point_m": 6.395, "surface_height_m": "dsm", "surface_window_m": 60.0}, "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"}}
     for folder, extra in runs.items():
         (out / folder).mkdir(parents=True)
         (out / folder / "table_ii.json").write_text(json.dumps({"command": f"python simulate_flight.py ({folder})", **base, **extra}))
@@ -251,6 +251,8 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     assert "Q =" not in header("flight_search_val") and "interpolation" not in header("flight_search_val")  # the paper's Q and the default view go unsaid
     assert "(`fusion.keep_look_offset=true`)" in text and "its altitude moving the tilt" in header("flight_search")
     assert "moving the tilt" not in header("flight_search_val")
+    assert "(`geoloc.surface_height_m=dsm`" in text and "on the surfaces of the height map above the ground" in header("flight_search")
+    assert "surfaces" not in header("flight_search_val")  # flat ground goes unsaid
     assert "the oracle measures what the search measures: the look point" in text and "(6.4 m on val, `oracle.look_point_m`), and the altitude with its Table I error; its heading and tilt left out" in text  # Detroit's run has it
     assert "the oracle, which has no look point" not in text  # the text follows the search summary (Detroit's first), not a fixed sentence
 

@@ -99,7 +99,7 @@ SEARCH_SWEEP = (
     ("the bilinear view (the eighth round's, `geoloc.view_interpolation=linear`)", ["geoloc.view_interpolation=linear"]),
     ("v6's settings: the area view, x, y only, the paper's Q, σ ≥ 6 m for the look point", ["geoloc.view_interpolation=area", "fusion.components=[x,y]", "fusion.process_noise=0.01", "geoloc.look_point_min_variance=[36,36]"]),
     ("x, y only: the VO keeps the altitude", ["fusion.components=[x,y]"]),
-    ("the altitude moves the camera, not the tilt (`fusion.keep_look_offset=false`)", ["fusion.keep_look_offset=false"]),
+    ("the altitude moves the camera, not the tilt (`fusion.keep_look_offset=false`; the kept setting from the fourteenth round, when this row repeats the first)", ["fusion.keep_look_offset=false"]),
     ("the paper's Q = 0.01", ["fusion.process_noise=0.01"]),
     ("Q = 0.03 for x and y", ["fusion.process_noise=[0.03,0.03,0.01,0.01,0.01,0.01]"]),
     ("Q = 0.003 for the altitude", ["fusion.process_noise=[0.02,0.02,0.003,0.01,0.01,0.01]"]),
@@ -113,6 +113,9 @@ SEARCH_SWEEP = (
     ("two search passes, the second about the first's look point (`geoloc.search_passes=2`)", ["geoloc.search_passes=2"]),
     ("M's floors from the hybrid's 25 m-jitter val errors, not its centred val errors (the rounds before the thirteenth)", [JITTER_FLOORS]),
     ("the paper's six states: the VO's scale not estimated (the rounds before the thirteenth)", ["fusion.vo_scale=null"]),
+    ("flat ground: the search's look point where the axis meets z = 0 (the rounds before the fourteenth)", ["geoloc.surface_height_m=null"]),
+    ("the look offset kept, on the surfaces of the height map", ["fusion.keep_look_offset=true"]),
+    ("flat ground and the look offset kept (the thirteenth round's settings)", ["geoloc.surface_height_m=null", "fusion.keep_look_offset=true"]),
 )
 
 def search_floors(evaluate_metrics: Path) -> list[str]:
@@ -137,6 +140,13 @@ SEARCH_FLIGHTS = (*(sim for _, sim, _, _, _ in VAL_STEPS), "simulate_search")
 _VO_SCALE_TEXT = (
     "It also estimates the VO's scale factor as a seventh state (`fusion.vo_scale`): the monocular VO's scale, fixed on the first 100 m, "
     "drifts by several percent over a flight, and the corrections measure it through the travel it multiplies (docs/TRAINING.md, thirteenth round). "
+)
+
+#: The search text's clause for ``geoloc.surface_height_m``.
+_SURFACE_TEXT = (
+    "The crops that look nearest lie short of the flat-ground look point, by the height of the roofs and crowns the image's centre shows times tanθ, "
+    "so the search is cut where the predicted optical axis meets the surfaces of the flight world's height map (`geoloc.surface_height_m=dsm`, "
+    "their mean in a square about the look point) and the look point it finds is moved ahead by h·tanθ to the ground (docs/TRAINING.md, fourteenth round). "
 )
 
 #: The search text's clause for ``fusion.keep_look_offset=true``.
@@ -603,7 +613,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
-        f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}"
+        f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}{_SURFACE_TEXT if summary.get('surface_height_m') else ''}"
         f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}{_altitude_floor_clause(summary, ev) if 'z' in comps else ''}The scene-only row is the paper's; "
         + (
             f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "
