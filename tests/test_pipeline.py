@@ -428,7 +428,7 @@ def test_a_second_search_pass_is_the_first_pass_about_its_own_look_point(world):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "search_passes": 2})
 
 
-def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_the_ground_look_point(world, tmp_path):
+def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_the_ground_look_point(world, tmp_path, caplog):
     """geoloc.surface_height_m: the search is cut where the predicted optical axis meets a surface h above the ground
     (the ground point of the camera h lower: an identity), and the look point it finds is moved ahead by h·tanθ to the
     flat-ground g the filter models; ``dsm`` reads h from the flight world's height map."""
@@ -458,7 +458,8 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     from_world = make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": "dsm", "surface_window_m": 40.0})
     from xview.sim.world import World
 
-    w = World.load((Path(world["flight"]) / json.loads((Path(world["flight"]) / "flight.json").read_text())["world"]).resolve())
+    w_json = (Path(world["flight"]) / json.loads((Path(world["flight"]) / "flight.json").read_text())["world"]).resolve()
+    w = World.load(w_json)
     col, row = np.round(w.to_pixel(g)).astype(int)
     half = int(round(20.0 / w.gsd_m))
     h = float(w.dsm_m[max(0, row - half) : row + half + 1, max(0, col - half) : col + half + 1].mean())
@@ -475,6 +476,20 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     with pytest.raises(ConfigError, match="look_point_from=centres"):
         make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "look_point_from": "network", "surface_height_m": 5.0})
     assert make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "surface_height_m": 5.0}).surface is None  # the scene-only variant estimates a camera position
+    # A world without a height map: flat ground, and a warning that says what to give instead.
+    import logging
+    import shutil
+
+    bare = tmp_path / "bare"
+    shutil.copytree(w_json.parent, bare / "world")
+    meta = json.loads((bare / "world" / "world.json").read_text())
+    meta.pop("dsm_image")
+    (bare / "world" / "world.json").write_text(json.dumps(meta))
+    (bare / "flight").mkdir()
+    (bare / "flight" / "flight.json").write_text(json.dumps({"world": "../world/world.json"}))
+    with caplog.at_level(logging.WARNING, logger="xview.geoloc"):
+        flat_world = SurfaceHeight.from_config("dsm", 60.0, bare / "flight")
+    assert flat_world(g) == 0.0 and "has no height map" in caplog.text and "geoloc.surface_height_m=5" in caplog.text
 
 
 def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):

@@ -211,7 +211,10 @@ class SurfaceHeight:
             meta = read_json(_flight_file(flight_dir, "flight.json", "flight metadata", "generate the flight with `python -m xview.sim.flight`"))
             if not meta.get("world"):
                 raise DataError(f"{flight_dir / 'flight.json'} names no world, so geoloc.surface_height_m=dsm has no height map; give a height in metres instead")
-            world = World.load((flight_dir / meta["world"]).resolve())
+            world_json = (flight_dir / meta["world"]).resolve()
+            world = World.load(world_json)
+            if not read_json(world_json).get("dsm_image"):
+                log.warning("geoloc.surface_height_m=dsm: %s has no height map (dsm_image), so the search takes flat ground; give the surfaces' height in metres instead (e.g. geoloc.surface_height_m=5)", world_json)
             return cls(0.0, world.dsm_m, world.gsd_m, world.x0_m, world.y0_m, 60.0 if window_m is None else float(window_m))
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
