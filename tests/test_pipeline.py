@@ -432,7 +432,7 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     """geoloc.surface_height_m: the search is cut where the predicted optical axis meets a surface h above the ground
     (the ground point of the camera h lower: an identity), and the look point it finds is moved ahead by h·tanθ to the
     flat-ground g the filter models; ``dsm`` reads h from the flight world's height map."""
-    from xview.geoloc import SurfaceHeight
+    from xview.geoloc import SurfaceHeight, surface_shift
 
     c = world["ckpts"]
     db = SatelliteDatabase.load(world["flight"])
@@ -465,14 +465,29 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     h = float(w.dsm_m[max(0, row - half) : row + half + 1, max(0, col - half) : col + half + 1].mean())
     assert h > 0.5  # a city: the test below compares something
     assert np.linalg.norm(from_world.search_centre(state) - g) == pytest.approx(h * np.tan(np.radians(25.0)), rel=0.05)
+    # With a height map that varies, correct_at undoes exactly the shift its search centre made, and the flight's corrector is correct_at.
+    from xview.flight_sim import NetworkCorrector
+
+    found = from_world.correct(img, from_world.search_centre(state))
+    np.testing.assert_allclose(from_world.correct_at(img, state).look_point - found.look_point, g - from_world.search_centre(state), atol=1e-9)
+    np.testing.assert_allclose(NetworkCorrector(from_world)(flight, i, state).look_point, from_world.correct_at(img, state).look_point, atol=1e-9)
+    # The surface stays between the ground and the camera, whatever the map or the prediction says.
+    np.testing.assert_allclose(surface_shift(state, 1e4), surface_shift(state, 0.95 * state[2]))
+    np.testing.assert_allclose(surface_shift(np.array([0.0, 0.0, -3.0, 10.0, 30.0]), 12.0), [0.0, 0.0])
     # Through the flight, recorded in its summary.
     summary = simulate(_flight_cfg(world, variants=["vo", "vo_scene", "vo_hybrid"], geoloc={**cfg, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "surface_height_m": "dsm", "surface_window_m": 60.0}, fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point"}, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}, **ckpts), tmp_path)
     assert summary["surface_height_m"] == "dsm" and summary["surface_window_m"] == 60.0 and summary["stats"]["vo_hybrid"]["corrections"] > 0
     for bad in (-1.0, "roof", True):
         with pytest.raises(ConfigError, match="geoloc.surface_height_m"):
             make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": bad})
-    with pytest.raises(ConfigError, match="geoloc.surface_window_m"):
-        make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": "dsm", "surface_window_m": 0.0})
+    for window in (0.0, "wide"):
+        with pytest.raises(ConfigError, match="geoloc.surface_window_m"):
+            make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": "dsm", "surface_window_m": window})
+    # Only a look-point filter takes the moved look point: the flight fails before anything loads, whatever the camera variants.
+    with pytest.raises(ConfigError, match="only fusion.position=look_point"):
+        simulate(_flight_cfg(world, variants=["vo", "vo_hybrid"], geoloc={**cfg, "surface_height_m": 5.0}, fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None}), tmp_path / "camera")
+    with pytest.raises(ConfigError, match="geoloc.surface_height_m='roof'"):
+        simulate(_flight_cfg(world, variants=["vo", "vo_scene"], geoloc={**cfg, "surface_height_m": "roof"}), tmp_path / "roof")
     with pytest.raises(ConfigError, match="look_point_from=centres"):
         make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "look_point_from": "network", "surface_height_m": 5.0})
     assert make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "surface_height_m": 5.0}).surface is None  # the scene-only variant estimates a camera position

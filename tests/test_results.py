@@ -349,3 +349,20 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
         assert R._altitude_floor_clause({"min_variance": variances}, ev) == f"M never claims the altitude better than σ = {variances[2] ** 0.5:.1f} m (`geoloc.min_variance`, {named}). "
     assert R._altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "  # neither split's
     assert R._altitude_floor_clause({}, ev) == ""
+
+
+def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
+    """Each SEARCH_SWEEP row composed with conf/correction/search.yaml through Hydra: its fusion keys and its look-point
+    surface agree (e.g. a row with the network's own look point, or the camera position, says flat ground), so that
+    no row of ``run --only sweep_search_val*`` fails after its VO has run."""
+    from hydra import compose, initialize_config_dir
+
+    from xview.flight_sim import check_surface, correction_settings, fusion_settings
+    from xview.results import JITTER_FLOORS, ROOT, SEARCH_SWEEP
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        for label, extra in SEARCH_SWEEP:
+            cfg = compose("flight", overrides=["correction=search", *[e for e in extra if e != JITTER_FLOORS]])
+            geoloc, fusion = (dict(cfg[k]) for k in ("geoloc", "fusion"))
+            settings = fusion_settings(fusion)
+            check_surface(correction_settings(geoloc, settings), settings, ["vo", "vo_hybrid"])

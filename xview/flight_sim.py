@@ -13,7 +13,7 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -570,6 +570,17 @@ def flight_summary(flight: Flight) -> dict[str, Any]:
     return {"flight": str(flight.folder), "city": flight.meta.get("city"), "camera": flight.meta.get("camera"), "frames": len(flight.t), "length_m": flight.length_m, "duration_s": duration}
 
 
+def check_surface(recorded: Mapping[str, Any], settings: FusionSettings, variants: Sequence[str]) -> None:
+    """``geoloc.surface_height_m`` moves the camera variants' look point, which only a look-point search gives
+    (``geoloc.look_point_from=centres``) and only a look-point filter takes (``fusion.position=look_point``): else a ConfigError, before anything loads."""
+    if recorded.get("surface_height_m") is None or not any(v in SLOTS and SLOTS[v][1] is not None for v in variants):
+        return
+    if settings.position != "look_point":
+        raise ConfigError(f"geoloc.surface_height_m={recorded['surface_height_m']} moves the search's look point, which only fusion.position=look_point takes (fusion.position={settings.position}): set geoloc.surface_height_m=null")
+    if recorded.get("look_point_from") != "centres":
+        raise ConfigError(f"geoloc.surface_height_m={recorded['surface_height_m']} moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={recorded.get('look_point_from')}): set geoloc.surface_height_m=null")
+
+
 def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> dict[str, Any]:
     """What a Table II summary records of the corrections' settings (``geoloc`` and the checked ``fusion``), each key with its default filled in."""
     return {
@@ -582,8 +593,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
         "search_passes": checked_search_passes(geoloc.get("search_passes"), str(geoloc.get("crops", "grid"))),
-        "surface_height_m": geoloc.get("surface_height_m") or None,
-        "surface_window_m": geoloc.get("surface_window_m") if geoloc.get("surface_height_m") == "dsm" else None,
+        **dict(zip(("surface_height_m", "surface_window_m"), SurfaceHeight.checked(geoloc.get("surface_height_m"), geoloc.get("surface_window_m")))),
         "position": settings.position,
         "components": settings.components,
         "process_noise": settings.process_noise,
@@ -608,6 +618,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         raise ConfigError(f"variants: unknown {unknown}; use any of {list(VARIANTS)}")
     settings = fusion_settings(cfg["fusion"])  # before the networks load and the VO runs: a bad fusion key fails now, not a minute later
     recorded = correction_settings(cfg["geoloc"], settings)
+    check_surface(recorded, settings, variants)
     correctors: dict[str, Callable] = {}
     for v in variants:  # every checkpoint slot is checked before the (long) VO run
         if v == "vo_oracle":

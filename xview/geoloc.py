@@ -200,10 +200,26 @@ class SurfaceHeight:
             raise ConfigError(f"geoloc.surface_window_m={window_m}: must be > 0 metres (the side of the square the height map is averaged over)")
         self.height_m, self.dsm, self.gsd_m, self.x0_m, self.y0_m, self.window_m = float(height_m), dsm, float(gsd_m), float(x0_m), float(y0_m), float(window_m)
 
+    @staticmethod
+    def checked(value: Any, window_m: Any) -> tuple[float | str | None, float | None]:
+        """``geoloc.surface_height_m`` and ``geoloc.surface_window_m`` checked, before anything loads: (None: flat ground, a height >= 0 m
+        or ``"dsm"``; the window in metres where ``dsm``, else None), or a ConfigError naming the key."""
+        if value is None or (isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0):
+            return None, None
+        if value == "dsm":
+            window = 60.0 if window_m is None else window_m
+            if isinstance(window, bool) or not isinstance(window, (int, float)) or not (math.isfinite(window) and window > 0):
+                raise ConfigError(f"geoloc.surface_window_m={window_m!r}: must be > 0 metres (the side of the square the height map is averaged over)")
+            return "dsm", float(window)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+            raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
+        return float(value), None
+
     @classmethod
     def from_config(cls, value: Any, window_m: Any, flight_dir: Path) -> "SurfaceHeight | None":
         """``geoloc.surface_height_m`` (null, a number or ``dsm``) and ``geoloc.surface_window_m``; None for flat ground."""
-        if value is None or (not isinstance(value, str) and not isinstance(value, bool) and isinstance(value, (int, float)) and value == 0):
+        value, window_m = cls.checked(value, window_m)
+        if value is None:
             return None
         if value == "dsm":
             from xview.sim.world import World
@@ -215,10 +231,8 @@ class SurfaceHeight:
             world = World.load(world_json)
             if not read_json(world_json).get("dsm_image"):
                 log.warning("geoloc.surface_height_m=dsm: %s has no height map (dsm_image), so the search takes flat ground; give the surfaces' height in metres instead (e.g. geoloc.surface_height_m=5)", world_json)
-            return cls(0.0, world.dsm_m, world.gsd_m, world.x0_m, world.y0_m, 60.0 if window_m is None else float(window_m))
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
-        return cls(float(value))
+            return cls(0.0, world.dsm_m, world.gsd_m, world.x0_m, world.y0_m, window_m)
+        return cls(value)
 
     def __call__(self, xy: np.ndarray) -> float:
         """The surfaces' height (m) about the ground point ``xy`` (2,)."""
@@ -237,7 +251,7 @@ def surface_shift(state: np.ndarray, height_m: float) -> np.ndarray:
     ``height_m`` above the ground than the ground itself: ``h·tanθ`` along the heading, so that the surface point is
     ``g(state) − shift`` (h kept below the camera)."""
     state = np.asarray(state, dtype=np.float64)
-    h = min(float(height_m), 0.95 * float(state[2]))  # below the camera whatever the map says
+    h = max(0.0, min(float(height_m), 0.95 * float(state[2])))  # between the ground and the camera whatever the map or the prediction says
     psi, tilt = math.radians(state[3]), math.radians(state[4])
     return h * math.tan(tilt) * np.array([math.sin(psi), math.cos(psi)])
 

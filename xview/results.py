@@ -106,8 +106,8 @@ SEARCH_SWEEP = (
     ("σ ≥ 6 m for the look point (v6's floor)", ["geoloc.look_point_min_variance=[36,36]"]),
     ("all five components", ["fusion.components=null"]),
     ("τ = 0.3 (v5's τ)", ["geoloc.softmin_tau=0.3"]),
-    ("no search: one 15 m ring, 1/d, the network's look point", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network"]),
-    ("the paper's filter on the same crops (camera position, all components, Q = 0.01)", ["fusion.position=camera", "fusion.components=null", "fusion.process_noise=0.01", "fusion.keep_look_offset=false"]),
+    ("no search: one 15 m ring, 1/d, the network's look point (on flat ground, which the network's own look point assumes)", ["geoloc.ring_m=15", "geoloc.weights=inverse", "geoloc.look_point_from=network", "geoloc.surface_height_m=null"]),
+    ("the paper's filter on the same crops (camera position, all components, Q = 0.01, flat ground)", ["fusion.position=camera", "fusion.components=null", "fusion.process_noise=0.01", "fusion.keep_look_offset=false", "geoloc.surface_height_m=null"]),
     ("Q = 0.1 for x and y (the ninth round's)", ["fusion.process_noise=[0.1,0.1,0.01,0.01,0.01,0.01]"]),
     ("Q = 0.05 for x and y", ["fusion.process_noise=[0.05,0.05,0.01,0.01,0.01,0.01]"]),
     ("two search passes, the second about the first's look point (`geoloc.search_passes=2`)", ["geoloc.search_passes=2"]),
@@ -142,12 +142,17 @@ _VO_SCALE_TEXT = (
     "drifts by several percent over a flight, and the corrections measure it through the travel it multiplies (docs/TRAINING.md, thirteenth round). "
 )
 
-#: The search text's clause for ``geoloc.surface_height_m``.
-_SURFACE_TEXT = (
-    "The crops that look nearest lie short of the flat-ground look point, by the height of the roofs and crowns the image's centre shows times tanθ, "
-    "so the search is cut where the predicted optical axis meets the surfaces of the flight world's height map (`geoloc.surface_height_m=dsm`, "
-    "their mean in a square about the look point) and the look point it finds is moved ahead by h·tanθ to the ground (docs/TRAINING.md, fourteenth round). "
-)
+def _surface_text(summary: dict[str, Any]) -> str:
+    """The search text's clause for ``geoloc.surface_height_m``: nothing on flat ground."""
+    h = summary.get("surface_height_m")
+    if not h:
+        return ""
+    where = (f"the surfaces of the flight world's height map (`geoloc.surface_height_m=dsm`, their mean in a {float(summary.get('surface_window_m') or 60.0):g} m square about the look point)"
+             if h == "dsm" else f"surfaces {float(h):g} m above the ground (`geoloc.surface_height_m={float(h):g}`)")
+    return ("The crops that look nearest lie short of the flat-ground look point, by the height of the roofs and crowns the image's centre shows times tanθ, "
+            f"so the search is cut where the predicted optical axis meets {where} and the look point it finds is moved ahead by h·tanθ to the ground "
+            "(docs/TRAINING.md, fourteenth round). ")
+
 
 #: The search text's clause for ``fusion.keep_look_offset=true``.
 _KEEP_OFFSET_TEXT = (
@@ -613,7 +618,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
-        f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}{_SURFACE_TEXT if summary.get('surface_height_m') else ''}"
+        f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}{_surface_text(summary)}"
         f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}{_altitude_floor_clause(summary, ev) if 'z' in comps else ''}The scene-only row is the paper's; "
         + (
             f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "

@@ -17,7 +17,7 @@ geoloc:
   look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (sigma >= 6 m up to v6)
   search_passes: 1              # one pass: a second about the first's look point gave 6.56 against 6.54 m on the two flights' mean, a tie at twice the cost
   surface_height_m: dsm         # the crops that look nearest lie short of the flat-ground look point by the height of the roofs and crowns the
-                                #   image's centre shows times tan(tilt) (3-4 m over boston and miami, none over springfield): the search is cut
+                                #   image's centre shows times tan(tilt) (2-6 m over boston and miami, none over springfield): the search is cut
                                 #   where the predicted axis meets the mean of the flight world's height map (60 m square), and its look point moved
                                 #   ahead to the ground; with keep_look_offset=false (below) the three flights' mean gave 6.90 against 7.35 m
                                 #   (docs/TRAINING.md, fourteenth round)
@@ -26,7 +26,7 @@ fusion:
   components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude
                                 #   is the networks' (x, y only: 10.74 m on the two flights' mean, against 6.54 m with the altitude)
   keep_look_offset: false       # a corrected altitude moves the camera by dz*tan(tilt) and keeps the VO's tilt. Kept true from the ninth round
-                                #   (8.55 against 10.56 m over boston): it kept the VO's look offset, 4-6 m short, which cancelled the flat-ground
+                                #   (8.55 against 10.56 m over boston): it kept the VO's look offset, 2-6 m short, which cancelled the flat-ground
                                 #   look point's own shortfall; with the surfaces above, false gives 6.90 against 7.33 m on the three flights' mean
   vo_scale: [1.0e-3, 1.0e-9]    # the VO's scale factor a seventh state (sigma 3 % at the start, ~0.6 % a minute): it gained on all three
                                 #   validation flights with the twelfth round's networks (7.05 / 7.28 / 12.30 m against 7.13 / 7.41 / 13.74 m, docs/TRAINING.md, thirteenth round);
