@@ -298,6 +298,17 @@ def test_compare_flights_puts_each_configuration_beside_each_flight(world, tmp_p
     assert f"k {runs[second.name, True][1]['stats']['vo_oracle']['vo_scale_final']:.3f}" in seven and ", k " not in six
     assert "(the shared overrides)" in six and "variants=[vo,vo_oracle]" not in six  # what every run shares is said once, above the table
     assert "VO 141.8 m" in text.split("| variant")[0]  # the paper's Table II beside it
+    # --report: the second flight after the mean and out of it (the mean is the first flight's alone).
+    reported = compare_flights([str(out) for out, _ in runs.values()] + ["--report", "second"])
+    rows = [line for line in reported.splitlines() if line.startswith("| ")]
+    assert rows[0] == f"| variant | keys | {city} ({world['flight'].name}) | mean | {city} (second) |"
+    res = [runs[name, True][1]["results"]["vo_oracle"] for name in (world["flight"].name, second.name)]
+    seven = next(r for r in rows if r.startswith("| VO + oracle") and "vo_scale" in r)
+    assert f"| {res[0]['position_rmse_m']:.2f} | {res[1]['position_rmse_m']:.2f} (" in seven and "only reports (`--report`)" in reported
+    with pytest.raises(UserError, match="--report nowhere: no run flew it"):
+        compare_flights([str(out) for out, _ in runs.values()] + ["--report", "nowhere"])
+    with pytest.raises(UserError, match="nothing is left to average"):
+        compare_flights([str(out) for out, _ in runs.values()] + ["--report", "second", world["flight"].name])
     only = compare_flights([str(runs[second.name, True][0]), "--variants", "vo_oracle"])
     assert "| VO |" not in only and only.count("| VO + oracle") == 1
     with pytest.raises(DataNotFoundError, match=re.escape(str(tmp_path / "nothing" / "table_ii.json"))):

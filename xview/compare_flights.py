@@ -4,13 +4,14 @@ Each ``simulate_flight.py`` run folder (``hydra.run.dir``, or a job of a
 ``-m`` sweep) holds one flight under one configuration. Runs whose overrides
 differ only in the flight (``flight_name``, ``flight_dir``) make one row, named
 by the overrides it does not share with every run; each flight is a column,
-and the mean over the flights closes a row that ran them all. A cell is a
+and the mean over the flights closes a row that ran them all (``--report``: flights shown after the mean and left out
+of it, e.g. the test city's, which only reports where settings are chosen on the others). A cell is a
 variant's position RMSE with its horizontal / vertical parts, and the VO's
 scale at the end of the flight where the filter estimated it
 (``fusion.vo_scale``). VO alone is one row where it is the same under every
 configuration (as the VO's cache makes it), else one row a configuration.
 
-    python -m xview.compare_flights outputs/fly/base/* outputs/fly/scale/* --out docs/rounds/fly.md
+    python -m xview.compare_flights outputs/fly/base/* outputs/fly/scale/* --report paper --out docs/rounds/fly.md
 
 It reads only what the runs wrote (``table_ii.json``, ``.hydra/overrides.yaml``);
 docs/TRAINING.md's Table II comparisons come from it, each with the command
@@ -42,9 +43,14 @@ class FlightRun:
     overrides: list[str]
 
     @property
+    def folder(self) -> str:
+        """The flight's folder name (``flight_name``), e.g. ``paper``."""
+        return Path(str(self.summary.get("flight", "?"))).name
+
+    @property
     def flight(self) -> str:
         """``<city> (<flight folder>)``: the column the run fills."""
-        return f"{self.summary.get('city') or '?'} ({Path(str(self.summary.get('flight', '?'))).name})"
+        return f"{self.summary.get('city') or '?'} ({self.folder})"
 
     @property
     def config(self) -> tuple[str, ...]:
@@ -102,12 +108,22 @@ def _keys_label(config: Sequence[str], shared: set[str]) -> str:
     return " ".join(f"`{o}`" for o in own) or "(the shared overrides)"
 
 
-def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence[str] | None = None) -> str:
-    """The table: one row a (variant, configuration), one column a flight, and the mean where a row ran every flight."""
+def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence[str] | None = None, report: Sequence[str] = ()) -> str:
+    """The table: one row a (variant, configuration), one column a flight, and the mean where a row ran every flight
+    but those of ``report`` (flight folder names), which come after the mean."""
     from xview.flight_sim import LABELS
     from xview.geoloc import VARIANTS
 
+    folders = {r.folder for r in runs}
+    unknown_flights = sorted(set(report) - folders)
+    if unknown_flights:
+        raise UserError(f"--report {' '.join(unknown_flights)}: no run flew it; the runs flew {' '.join(sorted(folders))}")
     flights = list(dict.fromkeys(r.flight for r in runs))
+    reported = [f for f in flights if f.rsplit("(", 1)[-1].rstrip(")") in set(report)]
+    averaged = [f for f in flights if f not in reported]
+    if not averaged:
+        raise UserError(f"--report {' '.join(report)}: that is every flight, so nothing is left to average")
+    flights = averaged + reported
     configs = list(dict.fromkeys(r.config for r in runs))
     grid: dict[tuple[tuple[str, ...], str], FlightRun] = {}
     for r in runs:
@@ -129,9 +145,10 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
         f"Every run: `python simulate_flight.py {' '.join(shlex.quote(o) for o in common)}` with the keys of its row and its flight (`flight_name` or `flight_dir`). "
         "Position RMSE m (horizontal / vertical); k: the VO's scale at the end of the flight (`fusion.vo_scale`).",
         *_paper_line(chosen),
+        *([f"The mean is over {', '.join(averaged)}; {', '.join(reported)} only report{'s' if len(reported) == 1 else ''} (`--report`)."] if reported else []),
         "",
-        "| variant | keys | " + " | ".join(flights) + " | mean |",
-        "|---|---|" + "---|" * len(flights) + "---|",
+        "| variant | keys | " + " | ".join(averaged) + " | mean |" + "".join(f" {f} |" for f in reported),
+        "|---|---|" + "---|" * (len(flights) + 1),
     ]
 
     def vo_is_shared() -> bool:
@@ -147,9 +164,10 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
             picked = [next((grid[k, f] for k in (configs if c is None else [c]) if (k, f) in grid and v in grid[k, f].summary["results"]), None) for f in flights]
             results = [None if r is None else r.summary["results"][v] for r in picked]
             cells = [_cell(res, None if r is None else (r.summary.get("stats") or {}).get(v)) for r, res in zip(picked, results)]
-            mean = f"{sum(res['position_rmse_m'] for res in results) / len(results):.2f}" if all(results) else "—"
+            means = results[: len(averaged)]
+            mean = f"{sum(res['position_rmse_m'] for res in means) / len(means):.2f}" if all(means) else "—"
             keys = "(every row's)" if c is None else _keys_label(c, shared)
-            lines.append(f"| {LABELS.get(v, v)} | {keys} | {' | '.join(cells)} | {mean} |")
+            lines.append(f"| {LABELS.get(v, v)} | {keys} | {' | '.join(cells[: len(averaged)])} | {mean} |" + "".join(f" {x} |" for x in cells[len(averaged):]))
     lines += ["", "The runs:", ""]
     lines += [f"- `{r.path}`: `python simulate_flight.py {' '.join(shlex.quote(o) for o in r.overrides)}`" for r in runs]
     return "\n".join(lines) + "\n"
@@ -159,12 +177,13 @@ def main(argv: Sequence[str] | None = None) -> str:
     p = argparse.ArgumentParser(prog="python -m xview.compare_flights", description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="simulate_flight.py run folders (hydra.run.dir, or the jobs of a -m sweep)")
     p.add_argument("--variants", nargs="+", default=None, help="the variants to show (default: every one the runs have), e.g. vo vo_hybrid")
+    p.add_argument("--report", nargs="+", default=(), help="flights (their folder, e.g. paper) shown after the mean and left out of it: flights that only report")
     p.add_argument("--out", type=Path, default=None, help="write the markdown here (default: print it)")
     args = p.parse_args(argv)
     runs = [read_flight_run(r) for r in args.runs]
     from xview.io import command_line, print_or_write
 
-    return print_or_write(flights_markdown(runs, command_line("python -m xview.compare_flights", argv), args.variants), args.out)
+    return print_or_write(flights_markdown(runs, command_line("python -m xview.compare_flights", argv), args.variants, args.report), args.out)
 
 
 if __name__ == "__main__":
