@@ -577,12 +577,12 @@ def check_surface(recorded: Mapping[str, Any], settings: FusionSettings, variant
         return
     if settings.position != "look_point":
         raise ConfigError(f"geoloc.surface_height_m={recorded['surface_height_m']} moves the search's look point, which only fusion.position=look_point takes (fusion.position={settings.position}): set geoloc.surface_height_m=null")
-    if recorded.get("look_point_from") != "centres":
-        raise ConfigError(f"geoloc.surface_height_m={recorded['surface_height_m']} moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={recorded.get('look_point_from')}): set geoloc.surface_height_m=null")
+    SurfaceHeight.check_use(recorded["surface_height_m"], str(recorded.get("look_point_from")))  # the Geolocalizer's own rule, before any network loads
 
 
 def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> dict[str, Any]:
     """What a Table II summary records of the corrections' settings (``geoloc`` and the checked ``fusion``), each key with its default filled in."""
+    surface, window = SurfaceHeight.checked(geoloc.get("surface_height_m"), geoloc.get("surface_window_m"))
     return {
         "k": int(geoloc["k"]),
         "max_offset_m": geoloc.get("max_offset_m"),
@@ -593,7 +593,8 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
         "search_passes": checked_search_passes(geoloc.get("search_passes"), str(geoloc.get("crops", "grid"))),
-        **dict(zip(("surface_height_m", "surface_window_m"), SurfaceHeight.checked(geoloc.get("surface_height_m"), geoloc.get("surface_window_m")))),
+        "surface_height_m": surface,
+        "surface_window_m": window,
         "position": settings.position,
         "components": settings.components,
         "process_noise": settings.process_noise,

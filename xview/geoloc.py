@@ -194,10 +194,10 @@ class SurfaceHeight:
     """
 
     def __init__(self, height_m: float = 0.0, dsm: np.ndarray | None = None, gsd_m: float = 1.0, x0_m: float = 0.0, y0_m: float = 0.0, window_m: float = 60.0):
-        if not (math.isfinite(height_m) and height_m >= 0):
-            raise ConfigError(f"geoloc.surface_height_m={height_m}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
-        if dsm is not None and not (math.isfinite(window_m) and window_m > 0):
-            raise ConfigError(f"geoloc.surface_window_m={window_m}: must be > 0 metres (the side of the square the height map is averaged over)")
+        if dsm is None:
+            self.checked(height_m, None)
+        else:
+            self.checked("dsm", window_m)
         self.height_m, self.dsm, self.gsd_m, self.x0_m, self.y0_m, self.window_m = float(height_m), dsm, float(gsd_m), float(x0_m), float(y0_m), float(window_m)
 
     @staticmethod
@@ -215,6 +215,13 @@ class SurfaceHeight:
             raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
         return float(value), None
 
+    @staticmethod
+    def check_use(value: Any, look_point_from: str) -> None:
+        """A surface moves a search's look point (``geoloc.look_point_from=centres``), not the networks' own, which learned
+        flat-ground labels: a ConfigError naming both keys otherwise (``value``: ``geoloc.surface_height_m``, None for flat ground)."""
+        if value is not None and look_point_from != "centres":
+            raise ConfigError(f"geoloc.surface_height_m={value} moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={look_point_from}), which learned flat-ground labels: set look_point_from=centres or surface_height_m=null")
+
     @classmethod
     def from_config(cls, value: Any, window_m: Any, flight_dir: Path) -> "SurfaceHeight | None":
         """``geoloc.surface_height_m`` (null, a number or ``dsm``) and ``geoloc.surface_window_m``; None for flat ground."""
@@ -228,10 +235,11 @@ class SurfaceHeight:
             if not meta.get("world"):
                 raise DataError(f"{flight_dir / 'flight.json'} names no world, so geoloc.surface_height_m=dsm has no height map; give a height in metres instead")
             world_json = (flight_dir / meta["world"]).resolve()
-            world = World.load(world_json)
-            if not read_json(world_json).get("dsm_image"):
+            dsm, world = World.load_dsm(world_json)
+            if dsm is None:
                 log.warning("geoloc.surface_height_m=dsm: %s has no height map (dsm_image), so the search takes flat ground; give the surfaces' height in metres instead (e.g. geoloc.surface_height_m=5)", world_json)
-            return cls(0.0, world.dsm_m, world.gsd_m, world.x0_m, world.y0_m, window_m)
+                return cls(0.0)
+            return cls(0.0, dsm, float(world["gsd_m"]), float(world["x0_m"]), float(world["y0_m"]), window_m)
         return cls(value)
 
     def __call__(self, xy: np.ndarray) -> float:
@@ -252,8 +260,7 @@ def surface_shift(state: np.ndarray, height_m: float) -> np.ndarray:
     ``g(state) − shift`` (h kept below the camera)."""
     state = np.asarray(state, dtype=np.float64)
     h = max(0.0, min(float(height_m), 0.95 * float(state[2])))  # between the ground and the camera whatever the map or the prediction says
-    psi, tilt = math.radians(state[3]), math.radians(state[4])
-    return h * math.tan(tilt) * np.array([math.sin(psi), math.cos(psi)])
+    return -G.relative_position(np.float64(h), state[3], state[4])[:2]  # the camera h lower meets the ground that much nearer
 
 
 CROPS = ("grid", "map")
@@ -324,8 +331,8 @@ class Geolocalizer:
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)")
         self.search_passes = checked_search_passes(search_passes, crops)
-        if surface is not None and camera is not None and look_point_from != "centres":
-            raise ConfigError(f"geoloc.surface_height_m moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={look_point_from}), which learned flat-ground labels: set look_point_from=centres or surface_height_m=null")
+        if camera is not None:
+            SurfaceHeight.check_use(None if surface is None else (surface.height_m if surface.dsm is None else "dsm"), look_point_from)
         self.surface = surface if camera is not None else None  # the scene-only variant's estimate is a camera position, not a look point
         if weights not in WEIGHTS:
             raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
@@ -380,20 +387,28 @@ class Geolocalizer:
         state = np.asarray(state, dtype=np.float64)
         if self.camera is None:
             return state[:2].copy()
+        g, shift = self._ground_and_shift(state)
+        return g if shift is None else g - shift
+
+    def _ground_and_shift(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The predicted look point g of ``state`` and, with a ``surface``, how much nearer the camera its axis meets
+        the surfaces there (:func:`surface_shift`, the height read at g); None on flat ground."""
         g = G.ground_point(state[:3], state[3], state[4])
-        return g if self.surface is None else g - surface_shift(state, self.surface(g))
+        return g, None if self.surface is None else surface_shift(state, self.surface(g))
 
     @torch.no_grad()
     def correct_at(self, uav_rgb: np.ndarray, state: np.ndarray) -> GeolocEstimate:
         """One correction from the filter's predicted ``state`` (x, y, z, ψ, θ, …): :meth:`correct` about its
         :meth:`search_centre`; with a ``surface``, the look point found is moved back to the ground, ``h·tanθ``
-        ahead along the predicted heading, with the height read where the prediction put it."""
+        ahead along the predicted heading, by the shift the search centre took."""
         state = np.asarray(state, dtype=np.float64)
-        estimate = self.correct(uav_rgb, self.search_centre(state))
-        if self.surface is None or estimate.look_point is None:
-            return estimate
-        shift = surface_shift(state, self.surface(G.ground_point(state[:3], state[3], state[4])))
-        return replace(estimate, look_point=estimate.look_point + shift)
+        if self.camera is None:
+            return self.correct(uav_rgb, self.search_centre(state))
+        g, shift = self._ground_and_shift(state)
+        if shift is None:
+            return self.correct(uav_rgb, g)
+        estimate = self.correct(uav_rgb, g - shift)
+        return estimate if estimate.look_point is None else replace(estimate, look_point=estimate.look_point + shift)
 
     def network_view(self, frame: np.ndarray) -> np.ndarray:
         """What the networks see of a flight frame (:func:`network_view`, ``geoloc.view_interpolation``)."""

@@ -101,6 +101,14 @@ class World:
         write_json(folder / "world.json", meta)
         return folder / "world.json"
 
+    @staticmethod
+    def load_dsm(world_json: str | Path) -> tuple[np.ndarray | None, dict]:
+        """A world's height map alone (metres above ground; None where it has no ``dsm_image``) and its ``world.json``,
+        without decoding its two appearances."""
+        world_json = Path(world_json)
+        meta = read_json(world_json)
+        return _read_dsm(world_json.parent, meta), meta
+
     @classmethod
     def load(cls, world_json: str | Path) -> "World":
         """Read a world from its ``world.json``; errors name the file at fault."""
@@ -112,12 +120,8 @@ class World:
         base = world_json.parent
         map_rgb = read_image(base / meta["map_image"])
         earth_rgb = read_image(base / meta["earth_image"])
-        if meta.get("dsm_image"):
-            dsm = read_image(base / meta["dsm_image"], unchanged=True)
-            if dsm.ndim != 2:
-                raise DataError(f"{base / meta['dsm_image']}: a DSM must be a single-channel image")
-            dsm_m = dsm.astype(np.float32) * float(meta.get("dsm_scale_m", DSM_SCALE_M))
-        else:
+        dsm_m = _read_dsm(base, meta)
+        if dsm_m is None:
             dsm_m = np.zeros(map_rgb.shape[:2], np.float32)
         valid = None
         if meta.get("valid_image"):
@@ -136,3 +140,13 @@ class World:
             )
         except ValueError as e:
             raise DataError(f"{world_json}: {e}") from e
+
+
+def _read_dsm(base: Path, meta: dict) -> np.ndarray | None:
+    """The height map ``meta`` names (``dsm_image`` × ``dsm_scale_m``, metres), or None where it names none."""
+    if not meta.get("dsm_image"):
+        return None
+    dsm = read_image(base / meta["dsm_image"], unchanged=True)
+    if dsm.ndim != 2:
+        raise DataError(f"{base / meta['dsm_image']}: a DSM must be a single-channel image")
+    return dsm.astype(np.float32) * float(meta.get("dsm_scale_m", DSM_SCALE_M))
