@@ -366,3 +366,59 @@ def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
             geoloc, fusion = (dict(cfg[k]) for k in ("geoloc", "fusion"))
             settings = fusion_settings(fusion)
             check_surface(correction_settings(geoloc, settings), settings, ["vo", "vo_hybrid"])
+
+
+def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_the_rest(tmp_path: Path):
+    """``run --jobs 2``: flight steps overlap, each with its share of the threads and its output in logs/; every step is
+    checked before any runs; after a failure nothing new starts and the failure names its log; a resumed generation says so."""
+    import os
+
+    import pytest
+
+    from xview.results import THREAD_VARS, Runner, _wall_text, run
+
+    out, record = tmp_path / "out", tmp_path / "record"
+
+    def writes(done: Path, wait_for: Path | None = None) -> list[str]:  # a step: wait for the other's file (if any), then write the threads it was given
+        wait = f"import time; t = time.time()\nwhile not pathlib.Path({str(wait_for)!r}).exists() and time.time() - t < 30: time.sleep(0.05)\n" if wait_for else ""
+        code = f"import os, pathlib\n{wait}done = pathlib.Path({str(done)!r}); done.parent.mkdir(parents=True, exist_ok=True)\ndone.write_text(os.environ.get('OMP_NUM_THREADS', ''))"
+        return ["-c", code]
+
+    a, b = out / "a" / "table_ii.json", out / "b" / "table_ii.json"
+    runner = Runner(out, record)
+    runner.steps([("a", writes(a, wait_for=b), a), ("b", writes(b), b)], jobs=2)  # a waits for b: in order, a would wait out its 30 s
+    threads = max(1, (os.cpu_count() or 1) // 2)
+    assert a.read_text() == b.read_text() == str(threads)
+    runs = json.loads((out / "runs.json").read_text())
+    assert runs["a"]["threads"] == threads and runs["a"]["wall_s"] < 25 and "resumed" not in runs["a"]
+    assert set(json.loads((record / "runs.json").read_text())) == {"a", "b"}
+    assert (out / "logs" / "a.log").exists()
+    assert _wall_text(runs["a"]).endswith(f"beside other flights: `--jobs`)")
+    assert set(THREAD_VARS) >= {"OMP_NUM_THREADS", "OPENCV_FOR_THREADS_NUM"}
+
+    # Done steps are skipped; one made by another command is refused before any step runs.
+    c = out / "c" / "table_ii.json"
+    with pytest.raises(SystemExit, match=r"step a: its outputs .* were made by another command"):
+        Runner(out, record).steps([("c", writes(c), c), ("a", ["-c", "pass"], a)], jobs=2)
+    assert not c.exists()
+
+    # A failure: the step beside it finishes and is recorded, no later step starts, and the failure names its log.
+    d, e, f = (out / n / "table_ii.json" for n in "def")
+    slow = ["-c", f"import time, pathlib; time.sleep(2); p = pathlib.Path({str(d)!r}); p.parent.mkdir(); p.write_text('')"]
+    with pytest.raises(SystemExit, match=r"step boom failed with status 3; .*its output: .*logs/boom\.log"):
+        Runner(out, record).steps([("boom", ["-c", "import sys; print('boom'); sys.exit(3)"], out / "boom" / "table_ii.json"), ("d", slow, d), ("e", writes(e), e), ("f", writes(f), f)], jobs=2)
+    assert (out / "logs" / "boom.log").read_text().strip() == "boom"
+    runs = json.loads((out / "runs.json").read_text())
+    assert "d" in runs and d.exists() and "boom" not in runs
+    assert not e.exists() and not f.exists()
+    with pytest.raises(SystemExit, match="--jobs 0: give 1 or more"):
+        run("cpu", None, out=out, record=record, jobs=0)
+
+    # A data step whose folder held earlier work: its time is this run's part only, and the Runs table says so.
+    data = tmp_path / "data" / "manifest.json"
+    data.parent.mkdir()
+    (data.parent / "part").write_text("")
+    runner = Runner(out, record)
+    runner.step("data", ["-c", f"import pathlib; pathlib.Path({str(data)!r}).write_text('')"], data)
+    assert runner.runs["data"]["resumed"] is True and "threads" not in runner.runs["data"]
+    assert _wall_text(runner.runs["data"]).endswith("(resumed: the earlier part of the generation not timed)")

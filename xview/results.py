@@ -34,6 +34,10 @@ plan over three seen cities, with other seeds, the third reaching the test fligh
 simulate_search_val2 and simulate_search_val3 on them and simulate_search (``correction=search``, M floored at
 the hybrid's centred val errors); sweep_search_val, sweep_search_val2 and sweep_search_val3 (the
 choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on each validation flight).
+
+``--jobs N`` runs the flight steps (simulate_* and the sweeps' rows, which read only the checkpoints, evaluate's
+figures and their flight) N at a time, each with the cores shared out (:data:`THREAD_VARS`) and its output in
+``outputs/results/logs/<step>.log``; the record gives each such step's threads beside its wall time.
 """
 
 from __future__ import annotations
@@ -46,7 +50,9 @@ import platform
 import shutil
 import subprocess
 import sys
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -182,6 +188,12 @@ FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {
 STEPS = ("data", "data_jitter", "flight", *(fl for fl, _, _, _, _ in VAL_STEPS), *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS))
 
 
+#: The data steps (:func:`data_done`): generations that resume from what their folders hold.
+DATA_STEPS = ("data", "data_jitter", "flight", *(fl for fl, _, _, _, _ in VAL_STEPS))
+#: The variables that set a step's threads when it runs beside others (``run --jobs``): torch's and OpenCV's pools.
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+
+
 def machine() -> str:
     """The CPU model, core count and torch version, for every figure's context."""
     model = platform.processor() or platform.machine()
@@ -211,8 +223,70 @@ class Runner:
         self.path = out / "runs.json"
         self.runs: dict[str, Any] = _load(self.path, {})
         self.code = code_version()  # this checkout's, for the steps found done (a step that runs takes its own as it starts)
+        self.lock = threading.Lock()  # runs.json, here and in the record, written by one step at a time (:meth:`steps`)
 
-    def step(self, name: str, args: list[str], done: Path) -> None:
+    def step(self, name: str, args: list[str], done: Path, threads: int | None = None) -> None:
+        """Run step ``name`` (``python <args>``) unless ``done`` and its entry say it ran with this command; record it.
+
+        ``threads``: the step runs beside others (:meth:`steps`), with that many threads and its output in
+        ``logs/<name>.log`` under the outputs, not on this terminal.
+        """
+        if self.done(name, args, done):
+            return
+        command = " ".join(["python", *args])
+        resumed = name in DATA_STEPS and done.parent.is_dir() and any(done.parent.iterdir())  # a generation resumed: its earlier part is not in this wall time
+        code = code_version()  # before the step: what it ran with
+        t0 = time.perf_counter()
+        if threads is None:
+            print(f"\n[results] {name}\n$ {command}", flush=True)
+            status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
+        else:
+            log = self.out / "logs" / f"{name}.log"
+            log.parent.mkdir(parents=True, exist_ok=True)
+            print(f"[results] {name}: started, {threads} thread{'s' * (threads > 1)}, output in {log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}\n$ {command}", flush=True)
+            env = {**os.environ, **{var: str(threads) for var in THREAD_VARS}}
+            with log.open("w") as f:
+                status = subprocess.run([sys.executable, *args], cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT).returncode
+        if status != 0:
+            raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)"
+                             + (f"; its output: {self.out / 'logs' / f'{name}.log'}" if threads is not None else ""))
+        entry = {"command": command, "presets": preset_digests(args, self.conf), "code": code, "wall_s": time.perf_counter() - t0, "machine": machine(),
+                 "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()), **({"resumed": True} if resumed else {}), **({"threads": threads} if threads is not None else {})}
+        with self.lock:
+            self.runs[name] = entry
+            _write_json(self.path, self.runs)
+            self.keep(name, done)
+        if threads is not None:
+            print(f"[results] {name}: finished in {entry['wall_s'] / 60:.1f} min", flush=True)
+
+    def steps(self, todo: list[tuple[str, list[str], Path]], jobs: int = 1) -> None:
+        """Steps that read only finished steps' outputs, ``jobs`` at a time (each with the cores shared out), in order for 1.
+
+        Every step is checked first (:meth:`done` refuses one made by another command before anything runs); after a
+        failure no further step starts, those running finish and are recorded, and the failure is raised.
+        """
+        if jobs <= 1:
+            for name, args, done in todo:
+                self.step(name, args, done)
+            return
+        todo = [(name, args, done) for name, args, done in todo if not self.done(name, args, done)]
+        threads = max(1, (os.cpu_count() or 1) // jobs)
+        failed: list[BaseException] = []
+
+        def one(item: tuple[str, list[str], Path]) -> None:
+            if not failed:
+                try:
+                    self.step(*item, threads=threads)
+                except BaseException as e:  # noqa: BLE001 -- SystemExit from a failed step: raised below, once the others end
+                    failed.append(e)
+
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            list(pool.map(one, todo))
+        if failed:
+            raise failed[0]
+
+    def done(self, name: str, args: list[str], done: Path) -> bool:
+        """Whether step ``name`` is done here with this command (its entry kept in the record); refused if made otherwise."""
         command = " ".join(["python", *args])
         presets = preset_digests(args, self.conf)
         if done.exists() and name in self.runs:
@@ -236,17 +310,10 @@ class Runner:
                       f"{version_label(now)}): its figures stand; move {done.parent} aside to make them again with this code", flush=True)
             else:
                 print(f"[results] {name}: done ({where})", flush=True)
-            self.keep(name, done)
-            return
-        print(f"\n[results] {name}\n$ {command}", flush=True)
-        code = code_version()  # before the step: what it ran with
-        t0 = time.perf_counter()
-        status = subprocess.run([sys.executable, *args], cwd=ROOT).returncode
-        if status != 0:
-            raise SystemExit(f"[results] step {name} failed with status {status}; fix it and run again (finished steps are kept)")
-        self.runs[name] = {"command": command, "presets": presets, "code": code, "wall_s": time.perf_counter() - t0, "machine": machine(), "finished": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
-        _write_json(self.path, self.runs)
-        self.keep(name, done)
+            with self.lock:
+                self.keep(name, done)
+            return True
+        return False
 
     def keep(self, name: str, done: Path) -> None:
         """This machine's run of ``name``: its summary (``done``, where it lies under the outputs), then its entry, into the record."""
@@ -396,7 +463,10 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
         raise SystemExit(f"error: {said}: add {' '.join(missing)} to --only (nothing was run)")
 
 
-def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = RECORD) -> None:
+def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = RECORD, jobs: int = 1) -> None:
+    """Run the steps (``only``, or all) on ``dataset``; the flights and the sweeps' rows ``jobs`` at a time (:meth:`Runner.steps`)."""
+    if jobs < 1:
+        raise SystemExit(f"error: --jobs {jobs}: give 1 or more flights to run at a time (nothing was run)")
     r = Runner(out, record)
     want = (lambda name: only is None or name in only)  # noqa: E731
     jitter = f"{dataset}_jitter25"
@@ -431,6 +501,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
         r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / SUMMARIES["evaluate"])
     if want("evaluate_paper"):
         r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / SUMMARIES["evaluate_paper"])
+    todo: list[tuple[str, list[str], Path]] = []  # the flights and the sweeps' rows: each reads only the checkpoints, evaluate's figures and its flight
     flights = {name: (folder, list(extra)) for name, (folder, extra) in FLIGHTS.items()}
     wanted = [name for name in flights if want(name)]
     if wanted:
@@ -446,7 +517,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
-            r.step(name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *(look_oracle if name in SEARCH_FLIGHTS else oracle), *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
+            todo.append((name, ["simulate_flight.py", f"dataset={dataset}", *slots(""), *(look_oracle if name in SEARCH_FLIGHTS else oracle), *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name]))
     for _, _, sweep, _, flight_name in VAL_STEPS:
         if not want(sweep):
             continue
@@ -458,7 +529,8 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
             floors = floor_overrides(metrics) if JITTER_FLOORS in extra else search_floors(metrics)
             extra = [e for e in extra if e != JITTER_FLOORS]
             args = ["simulate_flight.py", f"dataset={dataset}", f"flight_name={flight_name}", "variants=[vo,vo_hybrid]", *slots(""), "correction=search", *floors, *extra, f"hydra.run.dir={run_dir}"]
-            r.step(f"{sweep}_{i:02d}", args, r.out / SUMMARIES[f"{sweep}_{i:02d}"])
+            todo.append((f"{sweep}_{i:02d}", args, r.out / SUMMARIES[f"{sweep}_{i:02d}"]))
+    r.steps(todo, jobs)
 
 
 # ----------------------------------------------------------------------------
@@ -656,7 +728,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
         if name in mixed:
             flag += f" **(on dataset {dataset_of(r['command'])}, not {dataset}: rerun it)**"
-        lines.append(f"| {name} | `{r['command']}` | {r['wall_s'] / 60:.1f} min | {r['machine']} | {version_label(r.get('code'))} | {r['finished']}{flag} |")
+        lines.append(f"| {name} | `{r['command']}` | {_wall_text(r)} | {r['machine']} | {version_label(r.get('code'))} | {r['finished']}{flag} |")
     text = ("\n".join(lines) + "\n").replace(str(ROOT) + os.sep, "")  # paths relative to the repository
     tmp = doc.with_suffix(".tmp")
     tmp.write_text(text)
@@ -835,6 +907,16 @@ def flight_targets_markdown(flight: dict | None, runs: dict) -> str:
     return "\n".join(lines)
 
 
+def _wall_text(run: dict[str, Any]) -> str:
+    """A step's wall time in the Runs table, with how it ran where that bears on it (``resumed``, ``threads``)."""
+    text = f"{run['wall_s'] / 60:.1f} min"
+    if run.get("resumed"):
+        text += " (resumed: the earlier part of the generation not timed)"
+    if run.get("threads"):
+        text += f" ({run['threads']} thread{'s' * (run['threads'] > 1)}, beside other flights: `--jobs`)"
+    return text
+
+
 def _demote(markdown: str) -> str:
     """A generated table's own '# Title' as a '## Title' section of RESULTS.md."""
     return markdown.replace("\n# ", "\n## ") if not markdown.startswith("# ") else "#" + markdown
@@ -858,13 +940,14 @@ def main() -> None:
     ap.add_argument("action", nargs="?", default="write", choices=("write", "run"))
     ap.add_argument("--dataset", default=RECIPES, help=f"the dataset every step runs on (default {RECIPES}, the recipes' own; e.g. cpu_film)")
     ap.add_argument("--only", nargs="*", help=f"steps to run (default: all): {', '.join(STEPS)}")
+    ap.add_argument("--jobs", type=int, default=1, help="run: the flights and the sweeps' rows this many at a time, the cores shared among them (default 1)")
     ap.add_argument("--partial", action="store_true", help="write RESULTS.md even where some steps have no run, here or in the record (they are said to be missing)")
     args = ap.parse_args()
     unknown = sorted(set(args.only or ()) - set(STEPS))
     if unknown:
         raise SystemExit(f"error: --only {' '.join(unknown)}: no such step; the steps are {', '.join(STEPS)}")
     if args.action == "run":
-        run(args.dataset, set(args.only) if args.only else None)
+        run(args.dataset, set(args.only) if args.only else None, jobs=args.jobs)
     missing = missing_runs()
     if missing and not args.partial:
         # A RESULTS.md written from an incomplete record would drop the tables it shows now.
