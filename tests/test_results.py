@@ -404,7 +404,7 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
 
     # A failure: the step beside it finishes and is recorded, no later step starts, and the failure names its log.
     d, e, f = (out / n / "table_ii.json" for n in "def")
-    slow = ["-c", f"import time, pathlib; time.sleep(2); p = pathlib.Path({str(d)!r}); p.parent.mkdir(); p.write_text('')"]
+    slow = ["-c", f"import time, pathlib; time.sleep(2); p = pathlib.Path({str(d)!r}); p.parent.mkdir(); p.write_text('{{}}')"]
     with pytest.raises(SystemExit, match=r"step boom failed with status 3; .*its output: .*logs/boom\.log"):
         Runner(out, record).steps([("boom", ["-c", "import sys; print('boom'); sys.exit(3)"], out / "boom" / "table_ii.json"), ("d", slow, d), ("e", writes(e), e), ("f", writes(f), f)], jobs=2)
     assert (out / "logs" / "boom.log").read_text().strip() == "boom"
@@ -422,3 +422,11 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     runner.step("data", ["-c", f"import pathlib; pathlib.Path({str(data)!r}).write_text('')"], data)
     assert runner.runs["data"]["resumed"] is True and "threads" not in runner.runs["data"]
     assert _wall_text(runner.runs["data"]).endswith("(resumed: the earlier part of the generation not timed)")
+    fresh = tmp_path / "fresh"
+    runner = Runner(fresh, tmp_path / "fresh_record")  # a generation from nothing: timed in full
+    runner.step("data", ["-c", f"import pathlib; p = pathlib.Path({str(fresh / 'd' / 'manifest.json')!r}); p.parent.mkdir(); p.write_text('{{}}')"], fresh / "d" / "manifest.json")
+    assert "resumed" not in runner.runs["data"] and _wall_text(runner.runs["data"]).endswith(" min")
+    from xview.results import flight_targets_markdown
+
+    resumed = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 5.0, "resumed": True}}
+    assert "flight=paper ≤ 10 min | 0.1 min (resumed: the earlier part of the generation not timed) | — |" in flight_targets_markdown(None, resumed)  # not met by a resume

@@ -263,25 +263,34 @@ class Runner:
         """Steps that read only finished steps' outputs, ``jobs`` at a time (each with the cores shared out), in order for 1.
 
         Every step is checked first (:meth:`done` refuses one made by another command before anything runs); after a
-        failure no further step starts, those running finish and are recorded, and the failure is raised.
+        failure (or an interrupt) no further step starts, those running finish and are recorded, and the failure is raised.
         """
-        if jobs <= 1:
+        todo = [(name, args, done) for name, args, done in todo if not self.done(name, args, done)]
+        if jobs <= 1 or len(todo) <= 1:
             for name, args, done in todo:
                 self.step(name, args, done)
             return
-        todo = [(name, args, done) for name, args, done in todo if not self.done(name, args, done)]
-        threads = max(1, (os.cpu_count() or 1) // jobs)
+        threads = max(1, (os.cpu_count() or 1) // min(jobs, len(todo)))
         failed: list[BaseException] = []
 
         def one(item: tuple[str, list[str], Path]) -> None:
-            if not failed:
-                try:
-                    self.step(*item, threads=threads)
-                except BaseException as e:  # noqa: BLE001 -- SystemExit from a failed step: raised below, once the others end
-                    failed.append(e)
+            if failed:
+                return
+            try:
+                self.step(*item, threads=threads)
+            except BaseException as e:  # noqa: BLE001 -- SystemExit from a failed step: raised below, once the others end
+                failed.append(e)
+                print(e.code if isinstance(e, SystemExit) else f"[results] {item[0]}: {e!r}", file=sys.stderr, flush=True)
 
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
-            list(pool.map(one, todo))
+        pool = ThreadPoolExecutor(max_workers=jobs)
+        try:
+            for future in [pool.submit(one, item) for item in todo]:
+                future.result()
+        except BaseException as e:  # an interrupt here: no further step starts (the running ones end as their processes do)
+            failed.append(e)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
         if failed:
             raise failed[0]
 
@@ -891,7 +900,8 @@ def flight_targets_markdown(flight: dict | None, runs: dict) -> str:
     """Issue 8's targets: the flight's generation time and the VO on the cpu paper flight (better than ORB-SLAM2)."""
     rows: list[tuple[str, str, bool | None]] = []
     if "flight" in runs:
-        rows.append((f"{runs['flight']['command']} ≤ 10 min", f"{runs['flight']['wall_s'] / 60:.1f} min", runs["flight"]["wall_s"] <= 600))
+        f = runs["flight"]
+        rows.append((f"{f['command']} ≤ 10 min", _wall_text(f), None if f.get("resumed") else f["wall_s"] <= 600))  # a resumed generation: not timed in full
     vo = (flight or {}).get("results", {}).get("vo")
     if vo:
         cam = flight.get("camera") or {}
