@@ -40,7 +40,8 @@ def test_results_are_written_from_the_outputs(tmp_path: Path):
     assert "| cpu_ hybrid, val: mean heading deg ≤ 10 | 4.00 | met |" in text
     assert "| cpu_ hybrid, val: mean tilt deg ≤ 4 | 3.00 | met |" in text
     assert "| regression, val: horizontal below chance (64.0 m) | 60.00 | met |" in text
-    assert "Table II: VO+hybrid ≤ 0.5 × VO | 40.0 vs 50.0 | met |" in text
+    assert "Table II: VO+hybrid ≤ 0.5 × VO | 40.00 vs 50.00 | met |" in text
+    assert "Table II: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 100.00 ≥ 90.00 ≥ 80.00 ≥ 40.00 | met |" in text
     assert "| train_camera_hybrid: python train.py ≤ 30 min | 28.3 min | met |" in text
     assert "`python train.py experiment=cpu_camera_hybrid` | 28.3 min | test cpu |" in text
     assert "| VO position RMSE ≤ 5 % of the trajectory (512x512 px frames) (aim ≤ 2 %; ORB-SLAM2 5.5 %) | 4.01 % | met |" in text
@@ -76,9 +77,10 @@ def test_the_map_crops_flight_is_written_with_its_own_targets(tmp_path: Path):
         (out / folder / "table_ii.json").write_text(json.dumps(summary))
     text = write(out, doc)
     assert "crops cut from the map at the predicted look point (`geoloc.crops=map`" in text and "15 m ring" in text
-    assert "| Table II: VO+hybrid ≤ 0.5 × VO | 11.0 vs 5.0 | **missed** |" in text
-    assert "| Table II, crops cut from the map (`geoloc.crops=map`): VO+hybrid ≤ 0.5 × VO | 4.5 vs 5.0 | met |" in text
-    assert "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.0 ≥ 9.0 ≥ 6.0 ≥ 4.5 | met |" in text
+    assert "| Table II: VO+hybrid ≤ 0.5 × VO | 11.00 vs 5.00 | **missed** |" in text
+    assert "| Table II: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.00 ≥ 9.00 < 10.50 < 11.00 | **missed** |" in text
+    assert "| Table II, crops cut from the map (`geoloc.crops=map`): VO+hybrid ≤ 0.5 × VO | 4.50 vs 5.00 | met |" in text
+    assert "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.00 ≥ 9.00 ≥ 6.00 ≥ 4.50 | met |" in text
 
 
 def test_the_search_sweep_on_the_validation_flights_is_tabulated(tmp_path: Path):
@@ -430,3 +432,22 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
 
     resumed = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 5.0, "resumed": True}}
     assert "flight=paper ≤ 10 min | 0.1 min (resumed: the earlier part of the generation not timed) | — |" in flight_targets_markdown(None, resumed)  # not met by a resume
+
+
+def test_table_ii_targets_show_each_comparison_as_it_is_and_a_missing_variant_as_not_run():
+    """The ordering's figures: ≥ where a comparison holds, < where it fails; a flight without a variant: not measured, named."""
+    from xview.results import _oracle_share_clause, table_ii_targets, targets_markdown
+
+    res = lambda **m: {"results": {k: {"position_rmse_m": v} for k, v in m.items()}}  # noqa: E731
+    rows = table_ii_targets(res(vo=11.78, vo_scene=11.46, vo_regression=11.83, vo_hybrid=7.75, vo_oracle=6.96), "T")
+    assert rows[0] == ("T: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", "11.78 ≥ 11.46 < 11.83 ≥ 7.75", False)
+    assert rows[1] == ("T: VO+hybrid ≤ 0.5 × VO", "7.75 vs 5.89", False)
+    assert rows[2][2] is False and rows[2][1] == "6.96 vs 11.78"
+    assert table_ii_targets(res(vo=10.0, vo_hybrid=4.0), "T")[0] == ("T: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", "not run: vo_scene, vo_regression", None)
+    assert table_ii_targets(None, "T") == []
+    assert _oracle_share_clause(res(vo=280.0, vo_oracle=129.0)) == ": even the oracle keeps 46 % of the VO's position RMSE (129.0 against 280.0 m)"
+    assert _oracle_share_clause(res(vo=280.0)) == ""
+    # The paper_ fits are held to the same 30 min as the cpu_ ones (the ablation's same budget).
+    runs = {"train_paper_scene": {"wall_s": 1900.0}, "train_scene": {"wall_s": 900.0}}
+    text = targets_markdown(None, None, runs)
+    assert "| train_paper_scene: python train.py ≤ 30 min | 31.7 min | **missed** |" in text and "| train_scene: python train.py ≤ 30 min | 15.0 min | met |" in text

@@ -653,7 +653,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
             "Table II with a VO that drifts",
             "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`), "
             f"which drifts by {paper_vo['results']['vo']['position_rmse_pct']:.1f} % (the paper's ORB-SLAM2: 5.5 %), so the corrections have something to correct. "
-            "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction: even the oracle only halves the drift.",
+            "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction" + _oracle_share_clause(paper_vo) + ".",
             paper_vo,
         )
         lines += _plot(out / "flight_paper_vo" / "trajectories.png", assets / "flight_paper_vo_trajectories.png", "flight trajectories, paper-like VO") + [""]
@@ -714,12 +714,14 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
             " The networks see each frame through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`), which they read "
             "without the altitude and tilt bias of the default area-averaged view (`python -m xview.view_check`; docs/TRAINING.md, eighth round)."
         )
+    city = (search or flight or {}).get("city")
+    test_city = str(city).title() if city else "test city's"
     for _, sim, _, _, _ in VAL_STEPS:
         val = src(f"{FLIGHTS[sim][0]}/table_ii.json")
         if val:
             lines += _variant_section(
                 f"Table II on a validation flight ({val.get('city')}, a seen city), the look-point search (`correction=search`): where its settings were chosen",
-                search_text + " These settings were chosen on the mean of the validation flights' figures; the Detroit table below only reports them.",
+                search_text + f" These settings were chosen on the mean of the validation flights' figures; the {test_city} table below only reports them.",
                 val,
             )
     lines += sweep_markdown(src)
@@ -835,6 +837,15 @@ def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = REC
     return "\n".join(lines)
 
 
+def _oracle_share_clause(summary: dict[str, Any]) -> str:
+    """What share of the VO's error the oracle keeps on a flight, as a clause (none without both rows)."""
+    r = summary.get("results") or {}
+    if "vo" not in r or "vo_oracle" not in r or not r["vo"]["position_rmse_m"]:
+        return ""
+    share = r["vo_oracle"]["position_rmse_m"] / r["vo"]["position_rmse_m"]
+    return f": even the oracle keeps {100 * share:.0f} % of the VO's position RMSE ({r['vo_oracle']['position_rmse_m']:.1f} against {r['vo']['position_rmse_m']:.1f} m)"
+
+
 def _check(ok: bool | None) -> str:
     return "—" if ok is None else ("met" if ok else "**missed**")
 
@@ -845,13 +856,17 @@ def table_ii_targets(flight: dict | None, label: str) -> list[tuple[str, str, bo
         return []
     rows: list[tuple[str, str, bool | None]] = []
     r = {k: v["position_rmse_m"] for k, v in flight["results"].items()}
-    order = [k for k in ("vo", "vo_scene", "vo_regression", "vo_hybrid") if k in r]
-    if len(order) == 4:
-        rows.append((f"{label}: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", " ≥ ".join(f"{r[k]:.1f}" for k in order), all(r[a] >= r[b] for a, b in zip(order, order[1:]))))
+    order = ("vo", "vo_scene", "vo_regression", "vo_hybrid")
+    missing = [k for k in order if k not in r]
+    if missing:  # a flight run without some variants: the ordering is not measured, and says which
+        rows.append((f"{label}: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", f"not run: {', '.join(missing)}", None))
+    else:  # each comparison shown as it is: ≥ where it holds, < where it fails (to the metre's hundredth)
+        shown = f"{r[order[0]]:.2f}" + "".join(f" {'≥' if r[a] >= r[b] else '<'} {r[b]:.2f}" for a, b in zip(order, order[1:]))
+        rows.append((f"{label}: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", shown, all(r[a] >= r[b] for a, b in zip(order, order[1:]))))
     if "vo" in r and "vo_hybrid" in r:
-        rows.append((f"{label}: VO+hybrid ≤ 0.5 × VO", f"{r['vo_hybrid']:.1f} vs {0.5 * r['vo']:.1f}", r["vo_hybrid"] <= 0.5 * r["vo"]))
+        rows.append((f"{label}: VO+hybrid ≤ 0.5 × VO", f"{r['vo_hybrid']:.2f} vs {0.5 * r['vo']:.2f}", r["vo_hybrid"] <= 0.5 * r["vo"]))
     if "vo" in r and "vo_oracle" in r:
-        rows.append((f"{label}: the oracle beats VO alone by a wide margin (≤ 0.5 ×)", f"{r['vo_oracle']:.1f} vs {r['vo']:.1f}", r["vo_oracle"] <= 0.5 * r["vo"]))
+        rows.append((f"{label}: the oracle beats VO alone by a wide margin (≤ 0.5 ×)", f"{r['vo_oracle']:.2f} vs {r['vo']:.2f}", r["vo_oracle"] <= 0.5 * r["vo"]))
     return rows
 
 
@@ -888,8 +903,8 @@ def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_fligh
     rows += table_ii_targets(flight, "Table II")
     rows += table_ii_targets(map_flight, "Table II, crops cut from the map (`geoloc.crops=map`)")
     rows += table_ii_targets(search, "Table II, the look-point search (`correction=search`)")
-    for name, run in runs.items():
-        if name.startswith("train_") and not name.startswith("train_paper_"):
+    for name, run in runs.items():  # the cpu_ fits' budget, and the paper_ fits' (the ablation's same budget)
+        if name.startswith("train_"):
             rows.append((f"{name}: python train.py ≤ 30 min", f"{run['wall_s'] / 60:.1f} min", run["wall_s"] <= 30 * 60))
     lines = ["## Targets (issue 7)", "", "| target | measured | |", "|---|---|---|"]
     lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows]
