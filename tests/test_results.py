@@ -428,6 +428,9 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     runner = Runner(fresh, tmp_path / "fresh_record")  # a generation from nothing: timed in full
     runner.step("data", ["-c", f"import pathlib; p = pathlib.Path({str(fresh / 'd' / 'manifest.json')!r}); p.parent.mkdir(); p.write_text('{{}}')"], fresh / "d" / "manifest.json")
     assert "resumed" not in runner.runs["data"] and _wall_text(runner.runs["data"]).endswith(" min")
+    from xview.results import DATA_STEPS, data_done
+
+    assert set(DATA_STEPS) == set(data_done(tmp_path, "cpu"))  # the steps flagged as resumed are exactly the generations
     from xview.results import flight_targets_markdown
 
     resumed = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 5.0, "resumed": True}}
