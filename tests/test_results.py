@@ -298,6 +298,21 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
         run("cpu_film", None, out=here, record=tmp_path / "here_record")
     assert not (tmp_path / "here_record").exists()
 
+
+def test_run_defaults_to_the_records_dataset(tmp_path: Path):
+    """``run`` without ``--dataset`` reruns on the committed record's dataset, so ``make results-run`` remakes the record a clone holds."""
+    from xview.results import RECIPES, default_dataset
+
+    record = tmp_path / "record"
+    assert default_dataset(record) == RECIPES  # no record: the recipes' own dataset
+    record.mkdir()
+    (record / "runs.json").write_text(json.dumps({"train_scene": {"command": "python train.py experiment=cpu_scene dataset=cpu_film"}}))
+    assert default_dataset(record) == RECIPES  # no data step: nothing says which dataset the record is
+    (record / "runs.json").write_text(json.dumps({"data": {"command": "python -m xview.sim.generate dataset=cpu_film"}}))
+    assert default_dataset(record) == "cpu_film"
+    (record / "runs.json").write_text(json.dumps({"data": {"command": "python -m xview.sim.generate"}}))
+    assert default_dataset(record) == RECIPES
+
     # An interrupted whole rerun leaves both in the record: RESULTS.md says so, and flags the steps to rerun.
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     out.mkdir()

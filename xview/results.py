@@ -21,7 +21,7 @@ ablation (the paper's recipe against the cpu_ recipe on the same data and
 budget), Table II (``simulate_flight.py``, with the oracle row), the plots,
 and every target of the issue marked met or missed with its number.
 
-Steps (``--only`` picks some; ``--dataset`` the dataset, cpu by default, e.g. ``cpu_film``: the recipes stay
+Steps (``--only`` picks some; ``--dataset`` the dataset, by default the record's (:func:`default_dataset`), e.g. ``cpu_film``: the recipes stay
 the cpu_ ones, trained with ``dataset=<it>``; a partial rerun on another dataset than the record's is refused,
 since RESULTS.md would mix them):
 data, data_jitter, flight, train_<role> (cpu_ recipes) and
@@ -949,6 +949,12 @@ def _demote(markdown: str) -> str:
 
 
 
+def default_dataset(record: Path = RECORD) -> str:
+    """The dataset ``run`` takes without ``--dataset``: the committed record's (its data step's), so that a rerun remakes what RESULTS.md shows; else the recipes' own."""
+    data = _load(record / "runs.json", {}).get("data")
+    return dataset_of(data.get("command", "")) if data else RECIPES
+
+
 def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
     """The steps of which neither this machine's outputs nor the record have a run with its summary (the sweep: each of its runs)."""
     sweeps = [sweep for _, _, sweep, _, _ in VAL_STEPS]
@@ -963,7 +969,7 @@ def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("action", nargs="?", default="write", choices=("write", "run"))
-    ap.add_argument("--dataset", default=RECIPES, help=f"the dataset every step runs on (default {RECIPES}, the recipes' own; e.g. cpu_film)")
+    ap.add_argument("--dataset", help=f"the dataset every step runs on (default: the record's, {default_dataset()}; {RECIPES} is the recipes' own; e.g. cpu_film)")
     ap.add_argument("--only", nargs="*", help=f"steps to run (default: all): {', '.join(STEPS)}")
     ap.add_argument("--jobs", type=int, default=1, help="run: the flights and the sweeps' rows this many at a time, the cores shared among them (default 1)")
     ap.add_argument("--partial", action="store_true", help="write RESULTS.md even where some steps have no run, here or in the record (they are said to be missing)")
@@ -972,6 +978,9 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"error: --only {' '.join(unknown)}: no such step; the steps are {', '.join(STEPS)}")
     if args.action == "run":
+        if args.dataset is None:
+            args.dataset = default_dataset()
+            print(f"[results] dataset {args.dataset}: the record's (docs/results/record/runs.json); --dataset picks another", file=sys.stderr)
         run(args.dataset, set(args.only) if args.only else None, jobs=args.jobs)
     missing = missing_runs()
     if missing and not args.partial:
