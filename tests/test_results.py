@@ -199,7 +199,10 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
     with pytest.raises(SystemExit, match=r"add data data_jitter train_camera_hybrid train_camera_regression to --only \(nothing was run\)"):
         preflight(lambda n: n in only, out, data, "cpu")
     (data / "cpu").mkdir(parents=True)
-    (data / "cpu" / "manifest.json").write_text("{}")
+    (data / "cpu" / "manifest.json").write_text(json.dumps({"complete": False}))  # a generation interrupted: not there yet
+    with pytest.raises(SystemExit, match="train_scene needs data's outputs"):
+        preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")
+    (data / "cpu" / "manifest.json").write_text(json.dumps({"complete": True}))
     with pytest.raises(SystemExit, match="evaluate needs data_jitter's outputs"):
         preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"}, out, data, "cpu")
     preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")
@@ -444,6 +447,21 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     runner.step("data", ["-c", f"import pathlib; p = pathlib.Path({str(fresh / 'd' / 'manifest.json')!r}); p.parent.mkdir(); p.write_text('{{}}')"], fresh / "d" / "manifest.json")
     assert "resumed" not in runner.runs["data"] and _wall_text(runner.runs["data"]).endswith(" min")
     from xview.results import DATA_STEPS, data_done
+
+    # A generation interrupted after it wrote its metadata (complete: false) is not done, though its step has an entry.
+    meta = fresh / "d" / "manifest.json"
+    meta.write_text(json.dumps({"complete": False}))
+    assert not runner.done("data", ["-c", "pass"], meta)
+    meta.write_text(json.dumps({"complete": True}))
+    assert runner.done("data", ["-c", f"import pathlib; p = pathlib.Path({str(meta)!r}); p.parent.mkdir(); p.write_text('{{}}')"], meta)
+    flight = fresh / "flights" / "paper"
+    flight.mkdir(parents=True)
+    (flight / "satmap.json").write_text("{}")
+    (flight / "flight.json").write_text(json.dumps({"complete": False}))  # the map is written before the trajectory and the database
+    runner.runs["flight"] = {"command": "python -c pass"}
+    assert not runner.done("flight", ["-c", "pass"], flight / "satmap.json")
+    (flight / "flight.json").write_text(json.dumps({"complete": True}))
+    assert runner.done("flight", ["-c", "pass"], flight / "satmap.json")
 
     assert set(DATA_STEPS) == set(data_done(tmp_path, "cpu"))  # the steps flagged as resumed are exactly the generations
     from xview.results import flight_targets_markdown

@@ -298,7 +298,7 @@ class Runner:
         """Whether step ``name`` is done here with this command (its entry kept in the record); refused if made otherwise."""
         command = " ".join(["python", *args])
         presets = preset_digests(args, self.conf)
-        if done.exists() and name in self.runs:
+        if _made(done) and name in self.runs:
             where = done.relative_to(ROOT) if done.is_relative_to(ROOT) else done
             if self.runs[name].get("command", command) != command:
                 raise SystemExit(
@@ -403,6 +403,14 @@ def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
             **{step: data_root / dataset / "flights" / name / "satmap.json" for step, _, _, _, name in VAL_STEPS}}  # fmt: skip
 
 
+def _made(done: Path) -> bool:
+    """Whether a step's marker says its outputs are all there: the file exists and, for a generation (a dataset's
+    manifest.json, a flight's satmap.json beside its flight.json), the generation says it is complete. Both
+    generations write their metadata with ``complete: false`` first, so an interrupted one is not taken for done."""
+    meta = {"manifest.json": done, "satmap.json": done.parent / "flight.json"}.get(done.name)
+    return done.exists() and (meta is None or bool((_load(meta) or {}).get("complete")))
+
+
 def _ckpt_here(run_dir: Path) -> str | None:
     """A training step's best checkpoint, if it is on this machine."""
     ckpt = (_load(run_dir / "metrics.json") or {}).get("best_ckpt")
@@ -459,7 +467,7 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
             if want(need):
                 continue
             if need in data:
-                here = data[need].exists()
+                here = _made(data[need])
             elif need.startswith("train_"):
                 here = _ckpt_here(out / need) is not None
             else:
