@@ -456,12 +456,14 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     assert runner.done("data", ["-c", f"import pathlib; p = pathlib.Path({str(meta)!r}); p.parent.mkdir(); p.write_text('{{}}')"], meta)
     flight = fresh / "flights" / "paper"
     flight.mkdir(parents=True)
-    (flight / "satmap.json").write_text("{}")
-    (flight / "flight.json").write_text(json.dumps({"complete": False}))  # the map is written before the trajectory and the database
+    (flight / "satmap.json").write_text("{}")  # the map is written before the trajectory and the database
+    (flight / "flight.json").write_text(json.dumps({"complete": False}))
     runner.runs["flight"] = {"command": "python -c pass"}
-    assert not runner.done("flight", ["-c", "pass"], flight / "satmap.json")
+    marker = data_done(tmp_path, "fresh")["flight"]
+    assert marker == flight / "flight.json"  # the flight's own metadata marks it, not its map
+    assert not runner.done("flight", ["-c", "pass"], marker)
     (flight / "flight.json").write_text(json.dumps({"complete": True}))
-    assert runner.done("flight", ["-c", "pass"], flight / "satmap.json")
+    assert runner.done("flight", ["-c", "pass"], marker)
 
     assert set(DATA_STEPS) == set(data_done(tmp_path, "cpu"))  # the steps flagged as resumed are exactly the generations
     from xview.results import flight_targets_markdown

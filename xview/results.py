@@ -397,18 +397,23 @@ SUMMARIES: dict[str, str] = {
 
 
 def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
-    """The file that marks each data step done (a dataset's manifest, a flight's map)."""
+    """The file that marks each data step done: the generation's own metadata (a dataset's manifest, a flight's flight.json), :func:`_made` once complete."""
     return {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
-            "flight": data_root / dataset / "flights" / "paper" / "satmap.json",
-            **{step: data_root / dataset / "flights" / name / "satmap.json" for step, _, _, _, name in VAL_STEPS}}  # fmt: skip
+            "flight": data_root / dataset / "flights" / "paper" / "flight.json",
+            **{step: data_root / dataset / "flights" / name / "flight.json" for step, _, _, _, name in VAL_STEPS}}  # fmt: skip
 
 
 def _made(done: Path) -> bool:
-    """Whether a step's marker says its outputs are all there: the file exists and, for a generation (a dataset's
-    manifest.json, a flight's satmap.json beside its flight.json), the generation says it is complete. Both
-    generations write their metadata with ``complete: false`` first, so an interrupted one is not taken for done."""
-    meta = {"manifest.json": done, "satmap.json": done.parent / "flight.json"}.get(done.name)
-    return done.exists() and (meta is None or bool((_load(meta) or {}).get("complete")))
+    """Whether a step's marker says its outputs are there: the file exists and, where it says whether it is complete
+    (a generation's metadata, a dataset's manifest.json or a flight's flight.json, both written with
+    ``complete: false`` first), it says so; an interrupted generation is not taken for done."""
+    if not done.exists():
+        return False
+    try:
+        meta = json.loads(done.read_text())
+    except (ValueError, OSError):
+        return True  # not a JSON summary: its existence is the whole story
+    return not isinstance(meta, dict) or meta.get("complete", True) is not False
 
 
 def _ckpt_here(run_dir: Path) -> str | None:
@@ -988,7 +993,8 @@ def main() -> None:
     if args.action == "run":
         if args.dataset is None:
             args.dataset = default_dataset()
-            print(f"[results] dataset {args.dataset}: the record's (docs/results/record/runs.json); --dataset picks another", file=sys.stderr)
+            where = "the record's (docs/results/record/runs.json)" if "data" in _load(RECORD / "runs.json", {}) else "the recipes' own: the record has no data step"
+            print(f"[results] dataset {args.dataset}: {where}; --dataset picks another", file=sys.stderr)
         run(args.dataset, set(args.only) if args.only else None, jobs=args.jobs)
     missing = missing_runs()
     if missing and not args.partial:
