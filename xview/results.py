@@ -633,7 +633,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
         "",
     ]
-    dataset = dataset_of(runs["data"]["command"]) if "data" in runs else RECIPES
+    dataset = runs_dataset(runs)
     mixed = [n for n, r in runs.items() if dataset_of(r.get("command", "")) != dataset]
     if mixed:  # a whole rerun on another dataset, interrupted: the record holds both
         lines += [f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({dataset}); they are flagged under Runs "
@@ -962,10 +962,14 @@ def _demote(markdown: str) -> str:
 
 
 
+def runs_dataset(runs: dict[str, Any]) -> str:
+    """The dataset a set of runs is on: its data step's, else the recipes' own."""
+    return dataset_of(runs["data"].get("command", "")) if "data" in runs else RECIPES
+
+
 def default_dataset(record: Path = RECORD) -> str:
-    """The dataset ``run`` takes without ``--dataset``: the committed record's (its data step's), so that a rerun remakes what RESULTS.md shows; else the recipes' own."""
-    data = _load(record / "runs.json", {}).get("data")
-    return dataset_of(data.get("command", "")) if data else RECIPES
+    """The dataset ``run`` takes without ``--dataset``: the committed record's, so that a rerun remakes what RESULTS.md shows."""
+    return runs_dataset(_load(record / "runs.json", {}))
 
 
 def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
