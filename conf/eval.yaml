@@ -12,6 +12,10 @@ hybrid_ckpt: null          # model=camera_hybrid checkpoint
 regression_ckpt: null      # model=camera_regression checkpoint
 scene_ckpt: null           # model=scene checkpoint
 jitter_data_dir: null      # a dataset whose crops lie off their look point (e.g. ${paths.data_dir}/cpu_jitter25): camera networks also on its val split
+real_data_dir: null        # real tiles (e.g. ${paths.data_dir}/real): every network also on its val and test splits
+real_gap_data_dir: null    # real tiles with the appearance gap (e.g. ${paths.data_dir}/real_gap): the same
+matcher_min_inliers: 15    # the networks' rows with the matcher: its pose where it has this many RANSAC inliers ...
+matcher_max_error_px: 1.5  # ... at most this RMS transfer error (satellite px), the network's elsewhere
 splits: [val, test]        # val: seen cities; test: unseen cities (paper Table I)
 baselines: true            # the chance rows (from each split's labels)
 classical: true            # the classical rows: SIFT + RANSAC homography (about a minute per split)

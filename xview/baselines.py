@@ -103,11 +103,26 @@ def pose_from_homography(h_uav_to_sat: np.ndarray, geo: CameraGeometry) -> tuple
     return None
 
 
-class ClassicalMatcher:
-    """SIFT + ratio test + RANSAC homography between a UAV image and a satellite crop."""
+@dataclass(frozen=True)
+class Match:
+    """One UAV image against one satellite crop: the RANSAC homography, its inlier count and their transfer error."""
 
-    def __init__(self, geo: CameraGeometry, upscale: float = 2.0, ratio: float = 0.85, min_inliers: int = 15, ransac_px: float = 1.5):
+    h: np.ndarray | None  # (3, 3) UAV → satellite pixels; None below 4 matches or where RANSAC found none
+    inliers: int
+    error_px: float  # RMS transfer error of the inliers, satellite pixels (inf without h)
+
+
+class ClassicalMatcher:
+    """SIFT + ratio test + RANSAC homography between a UAV image and a satellite crop.
+
+    A pose is accepted when the homography has at least ``min_inliers``
+    inliers whose RMS transfer error is at most ``max_error_px`` satellite
+    pixels, and the pose it gives is possible (:meth:`accept`).
+    """
+
+    def __init__(self, geo: CameraGeometry, upscale: float = 2.0, ratio: float = 0.85, min_inliers: int = 15, ransac_px: float = 1.5, max_error_px: float = float("inf")):
         self.geo, self.upscale, self.ratio, self.min_inliers, self.ransac_px = geo, upscale, ratio, min_inliers, ransac_px
+        self.max_error_px = max_error_px
         self.sift = cv2.SIFT_create()
         self.matcher = cv2.BFMatcher(cv2.NORM_L2)
 
@@ -119,25 +134,37 @@ class ClassicalMatcher:
         pts = np.array([k.pt for k in kps], np.float32).reshape(-1, 2)
         return (pts + 0.5) / self.upscale - 0.5, desc
 
-    def homography(self, uav: tuple, sat: tuple) -> tuple[np.ndarray | None, int]:
-        """UAV → satellite pixel homography and its RANSAC inlier count (None, count below the minimum)."""
+    def match(self, uav: tuple, sat: tuple) -> Match:
+        """The RANSAC homography of two images' :meth:`features`, whatever its inlier count."""
         (pu, du), (ps, ds) = uav, sat
         if du is None or ds is None or len(du) < 2 or len(ds) < 2:
-            return None, 0
+            return Match(None, 0, float("inf"))
         good = [m for m, n in (p for p in self.matcher.knnMatch(du, ds, k=2) if len(p) == 2) if m.distance < self.ratio * n.distance]
         if len(good) < 4:
-            return None, 0
+            return Match(None, 0, float("inf"))
         src = pu[[m.queryIdx for m in good]]
         dst = ps[[m.trainIdx for m in good]]
         h, mask = cv2.findHomography(src, dst, cv2.RANSAC, self.ransac_px)
-        inliers = int(mask.sum()) if mask is not None else 0
-        return (h if h is not None and inliers >= self.min_inliers else None), inliers
+        if h is None or mask is None or not mask.any():
+            return Match(None, 0, float("inf"))
+        keep = mask.ravel() > 0
+        moved = cv2.perspectiveTransform(src[keep].reshape(-1, 1, 2).astype(np.float64), h).reshape(-1, 2)
+        error = float(np.sqrt(np.mean(np.sum((moved - dst[keep]) ** 2, axis=1))))
+        return Match(h, int(keep.sum()), error)
 
-    def pose(self, uav: tuple, sat: tuple) -> tuple[np.ndarray, float, float] | None:
-        h, _ = self.homography(uav, sat)
-        if h is None:
+    def homography(self, uav: tuple, sat: tuple) -> tuple[np.ndarray | None, int]:
+        """UAV → satellite pixel homography and its RANSAC inlier count (None, count below the minimum)."""
+        m = self.match(uav, sat)
+        return (m.h if m.h is not None and m.inliers >= self.min_inliers else None), m.inliers
+
+    def accept(self, m: Match, min_inliers: int | None = None, max_error_px: float | None = None) -> tuple[np.ndarray, float, float] | None:
+        """The pose of a match (r (3,) m relative to the crop centre, ψ °, θ °) where it passes the thresholds
+        (this matcher's, or those given) and is possible; else None."""
+        min_inliers = self.min_inliers if min_inliers is None else min_inliers
+        max_error_px = self.max_error_px if max_error_px is None else max_error_px
+        if m.h is None or m.inliers < min_inliers or m.error_px > max_error_px:
             return None
-        got = pose_from_homography(h, self.geo)
+        got = pose_from_homography(m.h, self.geo)
         if got is None:
             return None
         rel, heading, tilt = got
@@ -145,21 +172,55 @@ class ClassicalMatcher:
             return None
         return got
 
+    def pose(self, uav: tuple, sat: tuple) -> tuple[np.ndarray, float, float] | None:
+        return self.accept(self.match(uav, sat))
 
-def classical_camera(split: Split, matcher: ClassicalMatcher, progress: bool = False) -> tuple[dict[str, float], np.ndarray]:
-    """Pair errors of the classical pose (chance where it fails) and the per-pair success flags."""
+
+@dataclass
+class ClassicalRun:
+    """The matcher over a split: every pair's match and the pose it gives at the matcher's own thresholds."""
+
+    matcher: ClassicalMatcher
+    matches: list[Match]
+    estimates: np.ndarray  # (N, 5): r̂ (3), ψ̂, θ̂; chance where no pose was accepted
+    ok: np.ndarray  # (N,) bool
+
+    def accepted(self, min_inliers: int, max_error_px: float) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 5) poses and (N,) flags at other thresholds (NaN rows where none is accepted)."""
+        est = np.full((len(self.matches), 5), np.nan)
+        ok = np.zeros(len(self.matches), bool)
+        for i, m in enumerate(self.matches):
+            got = self.matcher.accept(m, min_inliers, max_error_px)
+            if got is not None:
+                est[i, :3], est[i, 3], est[i, 4] = got
+                ok[i] = True
+        return est, ok
+
+
+def run_classical(split: Split, matcher: ClassicalMatcher, progress: bool = False) -> ClassicalRun:
+    """SIFT + RANSAC on every pair of a split; chance estimates where no pose is accepted."""
     from tqdm import tqdm
 
     rel, heading, tilt = chance_estimates(split)
+    est = np.column_stack([rel, heading, tilt])
     ok = np.zeros(len(split), bool)
+    matches = []
     for i in tqdm(range(len(split)), desc=f"classical {split.name}", disable=not progress):
-        got = matcher.pose(matcher.features(read_image(split.uav_paths[i])), matcher.features(read_image(split.sat_paths[i])))
+        m = matcher.match(matcher.features(read_image(split.uav_paths[i])), matcher.features(read_image(split.sat_paths[i])))
+        matches.append(m)
+        got = matcher.accept(m)
         if got is not None:
-            rel[i], heading[i], tilt[i] = got
+            est[i, :3], est[i, 3], est[i, 4] = got
             ok[i] = True
-    metrics = pair_metrics(split, rel, heading, tilt)
-    metrics["success_rate"] = float(ok.mean())
-    return metrics, ok
+    return ClassicalRun(matcher, matches, est, ok)
+
+
+def classical_camera(split: Split, matcher: ClassicalMatcher, progress: bool = False) -> tuple[dict[str, float], np.ndarray]:
+    """Pair errors of the classical pose (chance where it fails) and the per-pair success flags."""
+    run = run_classical(split, matcher, progress)
+    metrics = pair_metrics(split, run.estimates[:, :3], run.estimates[:, 3], run.estimates[:, 4])
+    metrics["success_rate"] = float(run.ok.mean())
+    return metrics, run.ok
 
 
 def classical_scene(split: Split, negatives: Sequence[int], matcher: ClassicalMatcher, progress: bool = False) -> dict[str, float]:

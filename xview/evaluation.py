@@ -47,8 +47,8 @@ def datamodule_for(ckpt: str | Path, data_dir: str | Path, mode: str, batch_size
 
 
 @torch.no_grad()
-def evaluate_camera(model: CameraModel, dm: PairDataModule, split: str, out: Path, name: str, label: str | None = None) -> dict[str, float]:
-    """Pair errors of one split; writes ``pairs_<name>_<label>.csv`` with every pair's errors."""
+def evaluate_camera(model: CameraModel, dm: PairDataModule, split: str, out: Path, name: str, label: str | None = None) -> tuple[dict[str, float], np.ndarray]:
+    """Pair errors of one split, and its estimates (N, 5): r̂ (3), ψ̂, θ̂; writes ``pairs_<name>_<label>.csv`` with every pair's errors."""
     model.eval()
     errors = model.val_errors
     errors.reset()
@@ -68,7 +68,7 @@ def evaluate_camera(model: CameraModel, dm: PairDataModule, split: str, out: Pat
     slope = look_point_slope(torch.cat(preds), torch.as_tensor(s.rel), torch.as_tensor(s.heading_deg), torch.as_tensor(s.tilt_deg))
     if slope is not None:
         metrics["look_point_slope"] = slope
-    return metrics
+    return metrics, p
 
 
 def look_point_slope(preds: torch.Tensor, rel: torch.Tensor, heading: torch.Tensor, tilt: torch.Tensor) -> float | None:
@@ -86,8 +86,8 @@ def look_point_slope(preds: torch.Tensor, rel: torch.Tensor, heading: torch.Tens
 
 
 @torch.no_grad()
-def evaluate_scene(model: SceneModel, dm: PairDataModule, split: str, out: Path, writer=None) -> dict[str, float]:
-    """ROC-AUC, retrieval Recall@K within each city, and the distance histograms (PNG, TensorBoard)."""
+def evaluate_scene(model: SceneModel, dm: PairDataModule, split: str, out: Path, writer=None, label: str | None = None) -> dict[str, float]:
+    """ROC-AUC, retrieval Recall@K within each city, and the distance histograms (PNG, TensorBoard); ``label`` names the set (the split's name by default)."""
     from xview.viz import distance_histogram_figure, save_figure
 
     model.eval()
@@ -114,18 +114,31 @@ def evaluate_scene(model: SceneModel, dm: PairDataModule, split: str, out: Path,
         ranks[idx] = (d < true[:, None]).sum(1).numpy()
     for k in RETRIEVAL_K:
         metrics[f"recall@{k}"] = float((ranks < k).mean())
-    fig = distance_histogram_figure(match_d.numpy(), non_d.numpy(), f"scene network, {split} (AUC {metrics['auroc']:.3f})")
-    save_figure(fig, out / f"scene_distances_{split}.png", close=writer is None)
+    label = label or split
+    fig = distance_histogram_figure(match_d.numpy(), non_d.numpy(), f"scene network, {label} (AUC {metrics['auroc']:.3f})")
+    save_figure(fig, out / f"scene_distances_{label}.png", close=writer is None)
     if writer is not None:
-        writer.add_figure(f"scene/{split}/distance_histograms", fig)
-        writer.add_histogram(f"scene/{split}/distance_match", match_d)
-        writer.add_histogram(f"scene/{split}/distance_non_match", non_d)
+        writer.add_figure(f"scene/{label}/distance_histograms", fig)
+        writer.add_histogram(f"scene/{label}/distance_match", match_d)
+        writer.add_histogram(f"scene/{label}/distance_non_match", non_d)
     return metrics
 
 
-#: Row labels of the evaluation sets: (label, which data_dir, split).
-EVAL_SETS = {"val": ("data_dir", "val"), "test": ("data_dir", "test"), "val_jitter": ("jitter_data_dir", "val")}
-SET_LABELS = {"val": "validation (seen cities)", "test": "test (unseen cities)", "val_jitter": "validation, crops off-centre"}
+#: The evaluation sets a run can have: key -> (the config key of its dataset folder, its split, its label).
+EVAL_SETS = {
+    "val": ("data_dir", "val", "validation (seen cities)"),
+    "test": ("data_dir", "test", "test (unseen cities)"),
+    "val_jitter": ("jitter_data_dir", "val", "validation, crops off-centre"),
+    "real_val": ("real_data_dir", "val", "real tiles, validation"),
+    "real_test": ("real_data_dir", "test", "real tiles, test"),
+    "real_gap_val": ("real_gap_data_dir", "val", "real tiles with the appearance gap, validation"),
+    "real_gap_test": ("real_gap_data_dir", "test", "real tiles with the appearance gap, test"),
+}
+SET_LABELS = {key: label for key, (_, _, label) in EVAL_SETS.items()}
+#: A pair whose UAV image is at least this share over open water has no answer: reported in a row of its own.
+WATER_SHARE = 0.5
+#: The rows of a set with open water in its labels: all pairs, those over land, those over open water.
+SUBSETS = {"land": "over land", "water": "over open water"}
 #: The paper's Table I (SPEC §7): horizontal, vertical, 3D (m), heading, tilt (°) means.
 PAPER_TABLE_I = {
     ("regression", "val"): (45.75, 17.00, 48.86, 37.66, 7.9),
@@ -147,7 +160,11 @@ def _row(name: str, m: Mapping[str, float], note: str = "") -> str:
 
 
 def table_i_markdown(results: Mapping[str, Any], command: str) -> str:
-    """Table I: per evaluation set, the chance and classical rows, every network, and the paper's figure."""
+    """Table I: per evaluation set, the chance and classical rows, every network (and with the matcher), and the paper's figure.
+
+    A set whose labels say where the UAV image is over open water gets its
+    land and open-water pairs as rows of their own beside the whole set.
+    """
     lines = [
         "# Table I — camera localization (pair errors: means, medians in brackets)",
         "",
@@ -157,22 +174,32 @@ def table_i_markdown(results: Mapping[str, Any], command: str) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     ref, camera = results.get("reference", {}), results.get("camera", {})
-    for key, label in SET_LABELS.items():
-        if not any(key in by_set for by_set in (*camera.values(), *ref.values())):
+    for set_key, label in SET_LABELS.items():
+        if not any(set_key in by_set for by_set in (*camera.values(), *ref.values())):
             continue
-        jitter = results.get("jitter_m", {}).get(key)
-        label = f"{label}, up to {jitter:g} m" if key == "val_jitter" and jitter is not None else label
-        if key in ref.get("chance", {}):
-            lines.append(_row(f"chance, {label}", ref["chance"][key], "centre, mean z and θ, uniform ψ"))
-        if key in ref.get("classical", {}):
-            c = ref["classical"][key]
-            lines.append(_row(f"classical (SIFT + RANSAC), {label}", c, f"pose found for {100 * c['success_rate']:.0f} % (chance elsewhere)"))
-        for name, by_set in camera.items():
-            if key in by_set:
-                lines.append(_row(f"{name} ({by_set['model']}), {label}", by_set[key]))
-        for (role, split), p in PAPER_TABLE_I.items():
-            if split == key:
-                lines.append(f"| paper {role}, {label} | " + " | ".join(f"{v:.2f}" for v in p) + " | | | their data |")
+        jitter = results.get("jitter_m", {}).get(set_key)
+        label = f"{label}, up to {jitter:g} m" if set_key == "val_jitter" and jitter is not None else label
+        for sub, sub_label in (("", ""), *SUBSETS.items()):
+            key = f"{set_key}/{sub}" if sub else set_key
+            here = f"{label}, {sub_label}" if sub else label
+            counts = results.get("subset_counts", {}).get(key)
+            if sub and counts is None:
+                continue
+            if sub:
+                here += f" ({counts} pairs)"
+            if key in ref.get("chance", {}):
+                lines.append(_row(f"chance, {here}", ref["chance"][key], "centre, mean z and θ, uniform ψ"))
+            if key in ref.get("classical", {}):
+                c = ref["classical"][key]
+                lines.append(_row(f"classical (SIFT + RANSAC), {here}", c, f"pose found for {100 * c['success_rate']:.0f} % (chance elsewhere)"))
+            for name, by_set in camera.items():
+                if key in by_set:
+                    m = by_set[key]
+                    note = f"matcher's pose for {100 * m['matcher_rate']:.0f} %" if "matcher_rate" in m else ""
+                    lines.append(_row(f"{name} ({by_set['model']}), {here}", m, note))
+            for (role, split), p in PAPER_TABLE_I.items():
+                if split == key:
+                    lines.append(f"| paper {role}, {here} | " + " | ".join(f"{v:.2f}" for v in p) + " | | | their data |")
     return "\n".join(lines) + "\n"
 
 
@@ -187,8 +214,7 @@ def scene_markdown(results: Mapping[str, Any], command: str) -> str:
         "|---|---|" + "---|" * len(RETRIEVAL_K),
     ]
     ref = results.get("scene_reference", {})
-    for split in ("val", "test"):
-        label = SET_LABELS[split]
+    for split, label in SET_LABELS.items():
         rows = [("chance", ref.get("chance", {}).get(split)), ("classical (SIFT + RANSAC inliers)", ref.get("classical", {}).get(split)), (f"scene ({results.get('scene_model', '')})", results.get("scene", {}).get(split))]
         for name, m in rows:
             if m is None:
@@ -200,11 +226,17 @@ def scene_markdown(results: Mapping[str, Any], command: str) -> str:
 
 
 def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.py") -> dict[str, Any]:
-    """Evaluate every checkpoint slot that is set, beside the chance and classical rows.
+    """Evaluate every checkpoint slot that is set, beside the chance and classical rows, on every evaluation set given.
 
     Writes metrics.json, table_i.md, scene.md, per-pair CSVs and histograms.
-    ``jitter_data_dir`` (optional) adds the camera networks on that dataset's
-    val split, whose crops lie off their look point (SPEC §2 centre jitter).
+    The sets (:data:`EVAL_SETS`): ``data_dir``'s val and test splits;
+    ``jitter_data_dir`` (optional), the camera networks on that dataset's val
+    split, whose crops lie off their look point (SPEC §2 centre jitter);
+    ``real_data_dir`` and ``real_gap_data_dir`` (optional), the real tiles'
+    val and test splits without and with the appearance gap. With the
+    classical rows, each camera network also gets a row with the matcher: the
+    matcher's pose where it passes ``matcher_min_inliers`` and
+    ``matcher_max_error_px``, the network's elsewhere.
     """
     code = code_version()  # as the run starts
     from torch.utils.tensorboard import SummaryWriter
@@ -214,13 +246,17 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     if not given:
         raise ConfigError("give at least one of hybrid_ckpt=, regression_ckpt=, scene_ckpt=")
     models = {slot: load_checkpoint(path, SLOTS[slot], slot) for slot, path in given.items()}  # every slot is checked first
-    sets = {key: (cfg[d], split) for key, (d, split) in EVAL_SETS.items() if cfg.get(d) and split in cfg["splits"]}
+    sets = {key: (cfg[d], split) for key, (d, split, _) in EVAL_SETS.items() if cfg.get(d) and split in cfg["splits"]}
     indexes = {d: open_dataset(d) for d, _ in sets.values()}
     writer = SummaryWriter(str(out / "tensorboard"))
     results: dict[str, Any] = {"camera": {}, "scene": {}, "reference": {}, "scene_reference": {}, "jitter_m": {k: float(indexes[d].satellite.get("jitter_m", 0.0)) for k, (d, _) in sets.items()}}
     results["checkpoints"] = {slot: str(Path(path).resolve()) for slot, path in given.items()}  # which run each row is (python -m xview.compare)
+    results["sets"] = {k: {"data_dir": str(d), "split": split} for k, (d, split) in sets.items()}
+    subsets = {k: water_subsets(indexes[d].splits[split]) for k, (d, split) in sets.items()}
+    results["subset_counts"] = {f"{k}/{sub}": int(mask.sum()) for k, by in subsets.items() for sub, mask in by.items()}
+    classical_runs: dict[str, Any] = {}
     if cfg.get("baselines", True):
-        _references(results, sets, indexes, cfg, bool(cfg.get("classical", True)), "scene_ckpt" in given)
+        classical_runs = _references(results, sets, indexes, subsets, cfg, bool(cfg.get("classical", True)), "scene_ckpt" in given)
     for slot, path in given.items():
         model = models[slot]
         precision = str(cfg.get("precision") or checkpoint_dict(path).get("xview_precision", "32-true"))
@@ -233,15 +269,22 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
             dm = datamodule_for(path, data_dir, model.pair_mode, int(cfg["batch_size"]), int(cfg["num_workers"]))
             with autocast:
                 if slot == "scene_ckpt":
-                    results["scene"][split] = evaluate_scene(model, dm, split, out, writer)
+                    results["scene"][key] = evaluate_scene(model, dm, split, out, writer, key)
                     results["scene_model"] = type(model).__name__
-                    log.info("scene %s: %s", split, results["scene"][split])
+                    log.info("scene %s: %s", key, results["scene"][key])
                     continue
-                row = results["camera"].setdefault(ROW_NAMES[slot], {"model": type(model).__name__})
-                row[key] = m = evaluate_camera(model, dm, split, out, ROW_NAMES[slot], key)
+                name = ROW_NAMES[slot]
+                row = results["camera"].setdefault(name, {"model": type(model).__name__})
+                row[key], est = evaluate_camera(model, dm, split, out, name, key)
+            s = indexes[data_dir].splits[split]
+            for sub, mask in subsets[key].items():
+                row[f"{key}/{sub}"] = estimate_metrics(s, est, mask)
+            if key in classical_runs:
+                _with_matcher(results, name, type(model).__name__, key, s, est, classical_runs[key], subsets[key], cfg)
+            m = row[key]
             for k, v in m.items():
-                writer.add_scalar(f"{ROW_NAMES[slot]}/{key}/{k}", v)
-            log.info("%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°", ROW_NAMES[slot], key, m["horizontal_m_mean"], m["vertical_m_mean"], m["heading_deg_mean"], m["tilt_deg_mean"])
+                writer.add_scalar(f"{name}/{key}/{k}", v)
+            log.info("%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°", name, key, m["horizontal_m_mean"], m["vertical_m_mean"], m["heading_deg_mean"], m["tilt_deg_mean"])
     writer.close()
     results["command"] = command
     results["code"] = code
@@ -253,26 +296,80 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     return results
 
 
-def _references(results: dict, sets: Mapping[str, tuple[str, str]], indexes: Mapping[str, Any], cfg: Mapping[str, Any], classical: bool, scene: bool) -> None:
-    """The chance and classical rows of every evaluation set (camera), and of val and test (scene)."""
+def water_subsets(split) -> dict[str, np.ndarray]:
+    """Masks of a split's land and open-water pairs (:data:`WATER_SHARE`); none where its labels do not say, or all are land."""
+    if split.water is None or np.isnan(split.water).all():
+        return {}
+    water = np.nan_to_num(split.water, nan=0.0) >= WATER_SHARE
+    if not water.any():
+        return {}
+    return {"land": ~water, "water": water}
+
+
+def estimate_metrics(split, est: np.ndarray, mask: np.ndarray | None = None) -> dict[str, float]:
+    """The pair errors of estimates (N, 5): r̂ (3), ψ̂, θ̂, over the pairs of ``mask`` (all where None)."""
+    from xview.baselines import pair_metrics
+
+    if mask is not None:
+        split = _subset(split, mask)
+        est = est[mask]
+    return pair_metrics(split, est[:, :3], est[:, 3], est[:, 4])
+
+
+def _subset(split, mask: np.ndarray):
+    import dataclasses
+
+    idx = np.nonzero(mask)[0]
+    take = lambda a: None if a is None else a[idx]  # noqa: E731
+    return dataclasses.replace(
+        split,
+        pair_ids=[split.pair_ids[i] for i in idx], cities=split.cities[idx], uav_paths=[split.uav_paths[i] for i in idx], sat_paths=[split.sat_paths[i] for i in idx],
+        position=split.position[idx], heading_deg=split.heading_deg[idx], tilt_deg=split.tilt_deg[idx], sat_xy=split.sat_xy[idx], rel=split.rel[idx], water=take(split.water),
+    )  # fmt: skip
+
+
+def _with_matcher(results: dict, name: str, model_name: str, key: str, split, est: np.ndarray, run, subsets: Mapping[str, np.ndarray], cfg: Mapping[str, Any]) -> None:
+    """The network with the matcher: the matcher's pose where it passes the thresholds, the network's elsewhere."""
+    matcher_est, ok = run.accepted(int(cfg.get("matcher_min_inliers", 15)), float(cfg.get("matcher_max_error_px", 1.5)))
+    fused = np.where(ok[:, None], matcher_est, est)
+    row = results["camera"].setdefault(f"{name} + matcher", {"model": f"{model_name} + SIFT"})
+    for sub, mask in {"": None, **subsets}.items():
+        m = estimate_metrics(split, fused, mask)
+        m["matcher_rate"] = float(ok[mask].mean() if mask is not None else ok.mean())
+        row[f"{key}/{sub}" if sub else key] = m
+
+
+def _references(results: dict, sets: Mapping[str, tuple[str, str]], indexes: Mapping[str, Any], subsets: Mapping[str, Mapping[str, np.ndarray]], cfg: Mapping[str, Any], classical: bool, scene: bool) -> dict[str, Any]:
+    """The chance and classical rows of every evaluation set (camera, with its land and open-water subsets), and of every set but the jittered one (scene).
+
+    Returns each set's classical run (every pair's match), for the networks' rows with the matcher.
+    """
     from xview import geometry as G
-    from xview.baselines import CameraGeometry, ClassicalMatcher, chance_camera, chance_recall, classical_camera, classical_scene
+    from xview.baselines import CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, run_classical, classical_scene
     from xview.data.datasets import SceneDataset
 
     ref, scene_ref = results["reference"], results["scene_reference"]
+    runs = {}
     for key, (data_dir, split) in sets.items():
         index = indexes[data_dir]
         s = index.splits[split]
-        ref.setdefault("chance", {})[key] = chance_camera(s)
+        chance = np.column_stack(chance_estimates(s))
+        for sub, mask in {"": None, **subsets[key]}.items():
+            ref.setdefault("chance", {})[f"{key}/{sub}" if sub else key] = estimate_metrics(s, chance, mask)
         if scene and key != "val_jitter":
-            scene_ref.setdefault("chance", {})[split] = {"auroc": 0.5, **chance_recall(s.cities, RETRIEVAL_K)}
+            scene_ref.setdefault("chance", {})[key] = {"auroc": 0.5, **chance_recall(s.cities, RETRIEVAL_K)}
         if not classical:
             continue
         cam, sat = index.camera, index.satellite
         matcher = ClassicalMatcher(CameraGeometry(G.intrinsics(cam["hfov_deg"], cam["width_px"], cam["height_px"]), float(sat["side_m"]), int(sat["size_px"])))
-        ref.setdefault("classical", {})[key], _ = classical_camera(s, matcher, progress=bool(cfg.get("progress", True)))
+        runs[key] = run = run_classical(s, matcher, progress=bool(cfg.get("progress", True)))
+        for sub, mask in {"": None, **subsets[key]}.items():
+            m = estimate_metrics(s, run.estimates, mask)
+            m["success_rate"] = float(run.ok[mask].mean() if mask is not None else run.ok.mean())
+            ref.setdefault("classical", {})[f"{key}/{sub}" if sub else key] = m
         log.info("classical %s: pose for %.0f %% of pairs, horizontal %.1f m, heading %.1f°", key, 100 * ref["classical"][key]["success_rate"], ref["classical"][key]["horizontal_m_mean"], ref["classical"][key]["heading_deg_mean"])
         if scene and key != "val_jitter":
             hp = checkpoint_dict(cfg["scene_ckpt"]).get("datamodule_hyper_parameters") or {}
             negatives = SceneDataset(s, None, min_distance_m=hp.get("min_negative_distance_m", 100.0), seed=hp.get("seed", 0))  # the network's own non-matching pairs
-            scene_ref.setdefault("classical", {})[split] = classical_scene(s, [negatives.negative(i, i) for i in range(len(s))], matcher, progress=bool(cfg.get("progress", True)))
+            scene_ref.setdefault("classical", {})[key] = classical_scene(s, [negatives.negative(i, i) for i in range(len(s))], matcher, progress=bool(cfg.get("progress", True)))
+    return runs

@@ -14,6 +14,7 @@ from xview.data.datasets import ImageLoader, PairDataset, SceneDataset
 from xview.data.format import DatasetIndex, open_dataset
 from xview.data.jitter import SatelliteJitter
 from xview.io import read_json
+from xview.sim.appearance import Appearance
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +44,10 @@ class PairDataModule(L.LightningDataModule):
         mirror: camera training pairs only: the probability that a pair is
             mirrored left to right, both images and the labels (``r_x``, ψ);
             0 = the paper. The mirrored pair is that of the mirrored world.
+        photometric: training only: the ranges of an appearance
+            (:class:`~xview.sim.appearance.Appearance`, the keys of
+            ``dataset.appearance``) drawn afresh for each UAV image at every
+            access; None or {} = off (the paper).
     """
 
     def __init__(
@@ -63,6 +68,7 @@ class PairDataModule(L.LightningDataModule):
         sat_jitter_m: float = 0.0,
         sat_jitter_fraction: float = 1.0,
         mirror: float = 0.0,
+        photometric: Mapping[str, Any] | None = None,
     ):
         super().__init__()
         if mode not in ("camera", "scene"):
@@ -75,6 +81,7 @@ class PairDataModule(L.LightningDataModule):
         self.data_dir = Path(data_dir)
         self.generate_cfg = dict(generate) if generate is not None else None
         self.loader = ImageLoader(image_size, mean, std)
+        self.photometric = Appearance.from_config(photometric, "data.photometric")
         self.index: DatasetIndex | None = None
 
     def prepare_data(self) -> None:
@@ -97,10 +104,11 @@ class PairDataModule(L.LightningDataModule):
         def make(split: str, train: bool):
             rot = h.rotations if train else "none"
             s = self.index.splits[split]
+            photometric = self.photometric if train else None
             if h.mode == "scene":
-                return SceneDataset(s, self.loader, rot, h.min_negative_distance_m, train=train, seed=h.seed, cache=h.cache)
+                return SceneDataset(s, self.loader, rot, h.min_negative_distance_m, train=train, seed=h.seed, cache=h.cache, photometric=photometric)
             jitter = SatelliteJitter(self.index, s, h.sat_jitter_m, h.sat_jitter_fraction) if train and h.sat_jitter_m > 0 else None
-            return PairDataset(s, self.loader, rot, h.cache, jitter, h.mirror if train else 0.0)
+            return PairDataset(s, self.loader, rot, h.cache, jitter, h.mirror if train else 0.0, photometric)
 
         self.train_set, self.val_set, self.test_set = make("train", True), make("val", False), make("test", False)
 

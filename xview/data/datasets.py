@@ -97,14 +97,17 @@ class PairDataset(Dataset):
     ``mirror`` (training only): the probability that an access mirrors both
     images left to right, labels with them (:func:`~xview.geometry.mirror_labels`),
     before the rotation; 0 = the paper.
+    ``photometric`` (training only): an :class:`~xview.sim.appearance.Appearance`
+    drawn afresh for the UAV image at every access (labels unchanged); None = off.
     """
 
-    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", cache: bool = False, jitter=None, mirror: float = 0.0):
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", cache: bool = False, jitter=None, mirror: float = 0.0, photometric=None):
         if rotations not in ROTATION_MODES:
             raise ConfigError(f"data.rotations={rotations!r}: use one of {ROTATION_MODES}")
         if not 0.0 <= mirror <= 1.0:
             raise ConfigError(f"data.mirror={mirror}: a probability in [0, 1] (0 = no mirroring, the paper)")
         self.split, self.loader, self.rotations, self.jitter, self.mirror = split, loader, rotations, jitter, float(mirror)
+        self.photometric = photometric if photometric is not None and photometric.active else None
         self.uav = ImageStore(split.uav_paths, loader, cache)
         self.sat = ImageStore(split.sat_paths, loader, cache)
 
@@ -132,7 +135,7 @@ class PairDataset(Dataset):
             rel_xy, heading = G.mirror_labels(np.asarray(rel_xy, np.float64), heading)
         rel_xy, heading = G.rotate_labels(rel_xy, heading, k)
         return {
-            "uav": self.uav.tensor(i, 0, flip),
+            "uav": self.uav_tensor(i, flip),
             "sat": sat,
             "rel": torch.tensor([rel_xy[0], rel_xy[1], rel[2]], dtype=torch.float32),
             "heading": torch.tensor(float(heading), dtype=torch.float32),
@@ -140,6 +143,14 @@ class PairDataset(Dataset):
             "index": torch.tensor(i),
             "rot90": torch.tensor(k),
         }
+
+
+    def uav_tensor(self, i: int, flip: bool = False) -> torch.Tensor:
+        """UAV image ``i`` as a network input, with a fresh photometric draw where that is on (numpy's global generator, seeded per loader worker)."""
+        if self.photometric is None:
+            return self.uav.tensor(i, 0, flip)
+        rgb = self.photometric.apply(self.uav.rgb(i), np.random.default_rng(np.random.randint(2**31)))
+        return self.loader.normalised(rgb, 0, flip)
 
 
 class SceneDataset(Dataset):
@@ -150,8 +161,8 @@ class SceneDataset(Dataset):
     draws a new one at every access; evaluation fixes it per item.
     """
 
-    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", min_distance_m: float = 100.0, train: bool = False, seed: int = 0, cache: bool = False):
-        self.pairs = PairDataset(split, loader, rotations, cache)
+    def __init__(self, split: Split, loader: ImageLoader, rotations: str = "none", min_distance_m: float = 100.0, train: bool = False, seed: int = 0, cache: bool = False, photometric=None):
+        self.pairs = PairDataset(split, loader, rotations, cache, photometric=photometric)
         self.train, self.seed = train, seed
         self.candidates = _negatives(split, min_distance_m)
 

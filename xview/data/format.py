@@ -41,6 +41,7 @@ class Split:
     tilt_deg: np.ndarray  # (N,)
     sat_xy: np.ndarray  # (N, 2) m, world frame
     rel: np.ndarray  # (N, 3) m, satellite frame (east, north, up)
+    water: np.ndarray | None = None  # (N,) share of the UAV image over open water, NaN where unknown; None without the column
 
     def __len__(self) -> int:
         return len(self.pair_ids)
@@ -107,6 +108,7 @@ def read_split(root: Path, name: str, check_files: bool = True, jitter_m: float 
         tilt_deg=col["tilt_deg"],
         sat_xy=np.column_stack([col["sat_x"], col["sat_y"]]),
         rel=np.column_stack([col["rel_x"], col["rel_y"], col["rel_z"]]),
+        water=_optional_share(path, rows, "water"),
     )
     _check_labels(path, split, jitter_m)
     if check_files:
@@ -115,6 +117,22 @@ def read_split(root: Path, name: str, check_files: bool = True, jitter_m: float 
                 if not p.is_file():
                     raise DataNotFoundError(f"{path} row {i + 2} ({split.pair_ids[i]}): {column} {p} does not exist; regenerate the dataset or fix the row")
     return split
+
+
+def _optional_share(path: Path, rows: list[dict], column: str) -> np.ndarray | None:
+    """An optional column of shares in [0, 1] (empty = unknown, NaN); None where the file has no such column."""
+    if column not in rows[0]:
+        return None
+    out = np.full(len(rows), np.nan)
+    for i, r in enumerate(rows):
+        if r[column] != "":
+            try:
+                out[i] = float(r[column])
+            except ValueError:
+                raise DataError(f"{path} row {i + 2} ({r['pair_id']}): {column}={r[column]!r} is not a number (a share in [0, 1], or empty)") from None
+            if not 0 <= out[i] <= 1:
+                raise DataError(f"{path} row {i + 2} ({r['pair_id']}): {column}={out[i]} must be a share in [0, 1]")
+    return out
 
 
 def _check_labels(path: Path, s: Split, jitter_m: float = 0.0) -> None:

@@ -6,6 +6,7 @@ config key and what to do.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from typing import Any, Mapping
 
 from xview.errors import ConfigError
 from xview import geometry as G
+from xview.sim.appearance import Appearance
 from xview.sim.render import Camera, checked_supersample
 
 log = logging.getLogger(__name__)
@@ -42,6 +44,14 @@ class DatasetSpec:
     antialias: bool
     noise_std: float
     supersample: int = 1
+    appearance: Appearance = Appearance()
+
+    def for_world(self, name: str) -> "DatasetSpec":
+        """The spec world ``name`` is sampled with: an orthophoto may set its own ``z_m`` and ``tilt_deg``."""
+        o = self.orthophotos.get(name, {})
+        if o.get("z_m") is None and o.get("tilt_deg") is None:
+            return self
+        return dataclasses.replace(self, z_range=tuple(o.get("z_m") or self.z_range), tilt_range=tuple(o.get("tilt_deg") or self.tilt_range))
 
     @property
     def reach_m(self) -> float:
@@ -86,10 +96,13 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
         need(o.get("path") is not None, f"world.orthophotos.{key}.path", "the raster file of this world is required")
         if o.get("gsd_m") is not None:
             need(float(o["gsd_m"]) > 0, f"world.orthophotos.{key}.gsd_m", f"{o['gsd_m']} must be > 0 (metres per pixel)")
-    worlds_by_split = {"train": tuple(world["train"]), "val": tuple(world["train"]), "test": tuple(world["test"])}
-    for key in ("train", "test"):
-        need(len(world[key]) >= 1, f"world.{key}", "name at least one world")
-        for w in world[key]:
+    # val draws from the train worlds (seen, the paper's) unless world.val names its own
+    val = world.get("val") or world["train"]
+    worlds_by_split = {"train": tuple(world["train"]), "val": tuple(val), "test": tuple(world["test"])}
+    for split, names in worlds_by_split.items():
+        key = "train" if split == "val" and not world.get("val") else split
+        need(len(names) >= 1, f"world.{key}", "name at least one world")
+        for w in names:
             need(w in orthophotos or w in CITY_NAMES, f"world.{key}", f"unknown world {w!r}: use a procedural city ({', '.join(CITY_NAMES)}) or a key of dataset.world.orthophotos")
     overlap = set(world["train"]) & set(world["test"])
     if overlap:
@@ -104,29 +117,38 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
     for k in ("width_px", "height_px"):
         need(int(cam_cfg[k]) >= 8, f"camera.{k}", f"{cam_cfg[k]} must be >= 8 pixels")
     camera = Camera(hfov, int(cam_cfg["width_px"]), int(cam_cfg["height_px"]))
-    z = tuple(float(v) for v in cfg["sampling"]["z_m"])
-    tilt = tuple(float(v) for v in cfg["sampling"]["tilt_deg"])
-    need(len(z) == 2 and 0 < z[0] <= z[1], "sampling.z_m", f"{list(z)}: give [min, max] altitudes above ground with 0 < min <= max (metres)")
-    need(len(tilt) == 2 and 0 <= tilt[0] <= tilt[1] < 90, "sampling.tilt_deg", f"{list(tilt)}: give [min, max] tilts from nadir within [0, 90) degrees")
-    half_vfov = G.vfov_deg(hfov, camera.width_px, camera.height_px) / 2
-    need(tilt[1] + half_vfov < 90, "sampling.tilt_deg", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; lower the tilt or camera.hfov_deg")
     side = float(cfg["satellite"]["side_m"])
     size = int(cfg["satellite"]["size_px"])
     need(side > 0, "satellite.side_m", f"{side} must be > 0 metres")
     need(size >= 8, "satellite.size_px", f"{size} must be >= 8 pixels")
     jitter = float(cfg["satellite"].get("jitter_m", 0.0))
     need(0 <= jitter <= G.CELL_RANGE_M / 2, "satellite.jitter_m", f"{jitter} must lie in [0, {G.CELL_RANGE_M / 2:.0f}] metres")
-    reach = G.label_reach_m(z[1], tilt[1])
-    need(
-        reach <= G.CELL_RANGE_M,
-        "sampling",
-        f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of SPEC §3; lower sampling.z_m or sampling.tilt_deg",
-    )
-    need(
-        side >= reach,
-        "satellite.side_m",
-        f"{side} m cannot hold the label range: UAV positions lie up to {reach:.1f} m from the crop centre; use side_m >= {reach:.1f}",
-    )
+    half_vfov = G.vfov_deg(hfov, camera.width_px, camera.height_px) / 2
+
+    def ranges(node: Mapping[str, Any], key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Checked (z_m, tilt_deg) of a sampling node; ``key`` is its config path."""
+        z = tuple(float(v) for v in node["z_m"])
+        tilt = tuple(float(v) for v in node["tilt_deg"])
+        need(len(z) == 2 and 0 < z[0] <= z[1], f"{key}.z_m", f"{list(z)}: give [min, max] altitudes above ground with 0 < min <= max (metres)")
+        need(len(tilt) == 2 and 0 <= tilt[0] <= tilt[1] < 90, f"{key}.tilt_deg", f"{list(tilt)}: give [min, max] tilts from nadir within [0, 90) degrees")
+        need(tilt[1] + half_vfov < 90, f"{key}.tilt_deg", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; lower the tilt or camera.hfov_deg")
+        reach = G.label_reach_m(z[1], tilt[1])
+        need(
+            reach <= G.CELL_RANGE_M,
+            key,
+            f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of SPEC §3; lower {key}.z_m or {key}.tilt_deg",
+        )
+        need(
+            side >= reach,
+            "satellite.side_m",
+            f"{side} m cannot hold the label range: UAV positions lie up to {reach:.1f} m from the crop centre; use side_m >= {reach:.1f}",
+        )
+        return z, tilt
+
+    z, tilt = ranges(cfg["sampling"], "sampling")
+    for key, o in orthophotos.items():
+        if o.get("z_m") is not None or o.get("tilt_deg") is not None:
+            ranges({"z_m": o.get("z_m") or z, "tilt_deg": o.get("tilt_deg") or tilt}, f"world.orthophotos.{key}")
     render = cfg["render"]
     noise = float(render["noise_std"])
     need(noise >= 0, "render.noise_std", f"{noise} must be >= 0")
@@ -148,6 +170,7 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
         antialias=bool(render["antialias"]),
         noise_std=noise,
         supersample=checked_supersample(render.get("supersample", 1)),
+        appearance=Appearance.from_config(cfg.get("appearance"), "dataset.appearance"),
     )
 
 

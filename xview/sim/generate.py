@@ -15,6 +15,7 @@ files and finally ``manifest.json`` with ``complete: true``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import multiprocessing as mp
@@ -29,7 +30,8 @@ import numpy as np
 from xview.errors import ConfigError, DataError, run_task
 from xview import geometry as G
 from xview.io import read_csv, read_json, write_csv, write_image, write_json
-from xview.sim.dataset_spec import SPLITS, DatasetSpec, resolve_path, spec_from_config
+from xview.sim.appearance import Appearance
+from xview.sim.dataset_spec import FILTER_GUARD_M, SPLITS, DatasetSpec, resolve_path, spec_from_config
 from xview.sim.render import Renderer
 from xview.sim.world import World
 
@@ -39,7 +41,7 @@ FORMAT_VERSION = 1
 LABEL_COLUMNS = (
     "pair_id", "city", "uav_image", "sat_image",
     "x", "y", "z", "heading_deg", "tilt_deg", "roll_deg",
-    "sat_x", "sat_y", "rel_x", "rel_y", "rel_z",
+    "sat_x", "sat_y", "rel_x", "rel_y", "rel_z", "water",
 )  # fmt: skip
 CHUNK = 32
 MAX_ATTEMPTS = 2000
@@ -82,7 +84,13 @@ def build_world(spec: DatasetSpec, name: str, root: Path) -> World:
 
 
 def sampling_region(spec: DatasetSpec, world: World) -> tuple[float, float, float, float]:
-    """Square of UAV positions (x_min, x_max, y_min, y_max): the cuboid, or an orthophoto less its margin."""
+    """Square of UAV positions (x_min, x_max, y_min, y_max): the cuboid, or an orthophoto less its margin.
+
+    ``spec`` is the world's own (:meth:`DatasetSpec.for_world`). A world must hold a whole view and its crop about
+    some position with the full margin; an orthophoto is then sampled closer to its edges too (its data is ragged,
+    with no-data wedges, and a 1.5 km tile is small), wherever a crop can still lie inside the raster, and the
+    validity checks (:func:`_quick_valid`, then the renderer's) reject the views that leave the data.
+    """
     x_min, x_max, y_min, y_max = world.extent
     m = spec.margin_m
     region = (x_min + m, x_max - m, y_min + m, y_max - m)
@@ -98,6 +106,9 @@ def sampling_region(spec: DatasetSpec, world: World) -> tuple[float, float, floa
             f"position needs {m:.0f} m of imagery around it (sampling.z_m, sampling.tilt_deg, satellite.side_m); "
             "lower the altitude or tilt, or give a larger raster"
         )
+    if world.kind == "orthophoto":
+        m = max(0.0, 0.5 * spec.sat_side_m - spec.reach_m) + FILTER_GUARD_M
+        region = (x_min + m, x_max - m, y_min + m, y_max - m)
     return region
 
 
@@ -117,7 +128,11 @@ def _stable_seed(seed: int, *parts: str | int) -> list[int]:
 
 
 def sample_pair(spec: DatasetSpec, renderer: Renderer, region, split: str, index: int):
-    """Pose, UAV image and satellite image of pair ``index`` of ``split``; retries until the views see only valid data."""
+    """Pose, UAV image and satellite image of pair ``index`` of ``split``; retries until the views see only valid data.
+
+    The UAV view's appearance (``spec.appearance``) is drawn from a generator of its own, so that a dataset with
+    and without it has the same poses, labels and satellite images.
+    """
     rng = np.random.default_rng(_stable_seed(spec.seed, split, index))
     for _ in range(MAX_ATTEMPTS):
         pos = np.array([rng.uniform(region[0], region[1]), rng.uniform(region[2], region[3]), rng.uniform(*spec.z_range)])
@@ -125,13 +140,14 @@ def sample_pair(spec: DatasetSpec, renderer: Renderer, region, split: str, index
         tilt = float(rng.uniform(*spec.tilt_range))
         g = G.ground_point(pos, heading, tilt)
         c = g + _jitter(rng, spec.sat_jitter_m, pos[:2] - g) if spec.sat_jitter_m > 0 else g
-        if not _quick_valid(renderer.world, pos, c):
+        if not _quick_valid(renderer.world, pos, c, spec, heading, tilt):
             continue
         sat, sat_ok = renderer.satellite(c, spec.sat_side_m, spec.sat_size_px)
         if not sat_ok:
             continue
         uav, uav_ok = renderer.uav(pos, heading, tilt, noise_std=spec.noise_std, rng=rng)
         if uav_ok:
+            uav = spec.appearance.apply(uav, np.random.default_rng(_stable_seed(spec.seed, "appearance", split, index)))
             return pos, heading, tilt, c, uav, sat
     raise ConfigError(
         f"world {renderer.world.name!r}: no pose with valid imagery in {MAX_ATTEMPTS} tries (pair {split}/{index}); "
@@ -148,18 +164,46 @@ def _jitter(rng: np.random.Generator, radius_m: float, rel_g: np.ndarray) -> np.
             return j
 
 
-def _quick_valid(world: World, pos: np.ndarray, g: np.ndarray) -> bool:
-    """Cheap rejection before rendering: the nadir and ground points must have data."""
+def _quick_valid(world: World, pos: np.ndarray, c: np.ndarray, spec: DatasetSpec, heading: float, tilt: float) -> bool:
+    """Cheap rejection before rendering: the nadir point, the view's ground outline and the crop's outline must have data.
+
+    Only a pre-filter (the outlines are sampled, not filled): the renderer's own validity decides.
+    """
     if world.valid is None:
         return True
-    uv = np.round(world.to_pixel(np.stack([pos[:2], g]))).astype(int)
+    half = 0.5 * spec.sat_side_m
+    crop = c + np.array([[-half, -half], [half, -half], [half, half], [-half, half], [0.0, 0.0]])
+    points = np.concatenate([pos[None, :2], crop, view_outline(spec, pos, heading, tilt)])
+    uv = np.round(world.to_pixel(points)).astype(int)
     h, w = world.shape
     inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
     return bool(inside.all() and world.valid[uv[:, 1], uv[:, 0]].all())
 
 
-def label_row(split: str, world: str, index: int, pos, heading: float, tilt: float, centre) -> dict[str, Any]:
-    """A labels.csv row; ``centre`` is the crop centre, the look point plus any jitter (SPEC §2)."""
+def view_outline(spec: DatasetSpec, pos: np.ndarray, heading: float, tilt: float, per_side: int = 4) -> np.ndarray:
+    """(4·per_side, 2) ground points (m, world frame) of the UAV image's border pixels, on the ground plane."""
+    cam = spec.camera
+    t = np.linspace(0.0, 1.0, per_side, endpoint=False)
+    w, h = cam.width_px - 1.0, cam.height_px - 1.0
+    border = np.concatenate([np.stack([t * w, 0 * t], -1), np.stack([w + 0 * t, t * h], -1), np.stack([w - t * w, h + 0 * t], -1), np.stack([0 * t, h - t * h], -1)])
+    return G.backproject_to_ground(border, pos, G.rotation_wc(heading, tilt), cam.k)[:, :2]
+
+
+def water_share(world: World, spec: DatasetSpec, pos: np.ndarray, heading: float, tilt: float, grid: int = 12) -> float | None:
+    """Share of the UAV image (a ``grid`` x ``grid`` lattice of its pixels, on the ground plane) over the world's open water; None where unknown."""
+    if world.water is None:
+        return None
+    cam = spec.camera
+    u, v = np.meshgrid((np.arange(grid) + 0.5) * cam.width_px / grid - 0.5, (np.arange(grid) + 0.5) * cam.height_px / grid - 0.5)
+    ground = G.backproject_to_ground(np.stack([u.ravel(), v.ravel()], -1), pos, G.rotation_wc(heading, tilt), cam.k)
+    uv = np.round(world.to_pixel(ground[:, :2])).astype(int)
+    h, w = world.shape
+    uv[:, 0], uv[:, 1] = np.clip(uv[:, 0], 0, w - 1), np.clip(uv[:, 1], 0, h - 1)
+    return float(world.water[uv[:, 1], uv[:, 0]].mean())
+
+
+def label_row(split: str, world: str, index: int, pos, heading: float, tilt: float, centre, water: float | None = None) -> dict[str, Any]:
+    """A labels.csv row; ``centre`` is the crop centre, the look point plus any jitter (SPEC §2); ``water`` the view's share over open water."""
     rel = (pos[0] - centre[0], pos[1] - centre[1], pos[2])
     return {
         "pair_id": f"{split}_{index:06d}",
@@ -170,6 +214,7 @@ def label_row(split: str, world: str, index: int, pos, heading: float, tilt: flo
         "heading_deg": heading, "tilt_deg": tilt, "roll_deg": 0.0,
         "sat_x": centre[0], "sat_y": centre[1],
         "rel_x": rel[0], "rel_y": rel[1], "rel_z": rel[2],
+        "water": "" if water is None else round(water, 4),
     }  # fmt: skip
 
 
@@ -183,7 +228,7 @@ def _render_chunk(chunk: Chunk) -> int:
     rows = []
     for i in chunk.indices:
         pos, heading, tilt, centre, uav, sat = sample_pair(spec, _STATE["renderer"], _STATE["region"], chunk.split, i)
-        row = label_row(chunk.split, chunk.world, i, pos, heading, tilt, centre)
+        row = label_row(chunk.split, chunk.world, i, pos, heading, tilt, centre, water_share(_STATE["renderer"].world, spec, pos, heading, tilt))
         write_image(out / row["uav_image"], uav)
         write_image(out / row["sat_image"], sat)
         rows.append(row)
@@ -227,11 +272,12 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
     regions = {}
     for name in names:
         world = World.load(world_dir(out, name) / "world.json")
-        regions[name] = sampling_region(spec, world)
+        wspec = spec.for_world(name)
+        regions[name] = sampling_region(wspec, world)
         mine = [c for c in chunks if c.world == name]
         if not mine:
             continue
-        _STATE.update(spec=spec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine, supersample=spec.supersample))
+        _STATE.update(spec=wspec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine, supersample=spec.supersample))
         try:
             run_parallel(_render_chunk, mine, num_workers, bar)
         finally:
@@ -291,7 +337,9 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
 
 
 #: Dataset keys added after format version 1 and the value every older dataset was made with.
-ADDED_KEYS = {("satellite", "jitter_m"): 0.0, ("render", "supersample"): 1}
+ADDED_KEYS = {("satellite", "jitter_m"): 0.0, ("render", "supersample"): 1, ("world", "val"): None}
+#: Whole groups added since, and the values every older dataset was made with (the appearance: none).
+ADDED_GROUPS = {"appearance": dataclasses.asdict(Appearance())}
 
 
 def with_added_defaults(cfg: Mapping[str, Any]) -> dict[str, Any]:
@@ -300,6 +348,8 @@ def with_added_defaults(cfg: Mapping[str, Any]) -> dict[str, Any]:
     for (group, key), value in ADDED_KEYS.items():
         if isinstance(out.get(group), dict):
             out[group].setdefault(key, value)
+    for group, value in ADDED_GROUPS.items():
+        out.setdefault(group, dict(value))
     return out
 
 

@@ -3,13 +3,16 @@
 Any RGB raster (PNG, JPEG, TIFF) with its ground sample distance, or a
 GeoTIFF whose transform gives it; optionally a second raster of the same area
 for the UAV (earth) appearance, otherwise a photometric domain shift of the
-map raster stands in for it. No-data (alpha = 0, or pure white / pure black
-regions touching the border) is masked, and every view that touches it is
-rejected by the pose sampler.
+map raster stands in for it. No-data (alpha = 0, or white / pure black
+regions touching the border, and the blended fringe along them) is masked, and
+every view that touches it is rejected by the pose sampler. Open water is
+found on the map raster (:func:`water_mask`): a pair over it has no answer,
+and the reports give it its own row.
 """
 
 from __future__ import annotations
 
+import zlib
 from pathlib import Path
 
 import cv2
@@ -20,6 +23,11 @@ from xview.io import read_image
 from xview.sim.world import World
 
 _TIFF = {".tif", ".tiff"}
+#: No-data white: every channel at least this (the MassGIS mosaics pad with 250-255, not only 255).
+NO_DATA_WHITE = 250
+#: Pixels next to the no-data padding are a blend of it and the imagery (measured on the MassGIS tiles: the first
+#: ring averages 140 grey levels where the imagery two pixels further in averages 25-90): masked too.
+NO_DATA_FRINGE_PX = 2
 
 
 def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: str | Path | None = None, name: str | None = None, seed: int = 0) -> World:
@@ -53,7 +61,7 @@ def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: s
         if earth.shape != rgb.shape:
             raise DataError(f"{uav_path}: UAV raster is {earth.shape[1]}x{earth.shape[0]} px, the map raster {path} is {w}x{h}; they must cover the same area at the same size")
     else:
-        earth = photometric_shift(rgb, np.random.default_rng(seed))
+        earth = photometric_shift(rgb, np.random.default_rng([seed, zlib.crc32((name or path.stem).encode())]))
     return World(
         name=name or path.stem,
         gsd_m=float(gsd_m),
@@ -64,26 +72,56 @@ def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: s
         dsm_m=np.zeros((h, w), np.float32),
         valid=None if valid.all() else valid,
         kind="orthophoto",
+        water=water_mask(rgb, valid, float(gsd_m)),
     )
 
 
-def no_data_mask(rgb: np.ndarray, alpha: np.ndarray | None = None) -> np.ndarray:
+def no_data_mask(rgb: np.ndarray, alpha: np.ndarray | None = None, fringe_px: int = NO_DATA_FRINGE_PX) -> np.ndarray:
     """(H, W) bool, True where the raster has data.
 
-    No-data is alpha = 0, and pure white or pure black regions connected to the
-    raster border (the padding of a mosaic); black or white pixels inside the
-    imagery (shadows, roofs) stay valid.
+    No-data is alpha = 0, and white (every channel >= :data:`NO_DATA_WHITE`) or
+    pure black regions connected to the raster border (the padding of a
+    mosaic), widened by ``fringe_px`` pixels of blended edge; black or white
+    pixels inside the imagery (shadows, roofs) stay valid.
     """
     valid = np.ones(rgb.shape[:2], bool) if alpha is None else alpha > 0
-    for value in (0, 255):
-        pure = np.all(rgb == value, axis=-1).astype(np.uint8)
+    padding = np.zeros(rgb.shape[:2], bool)
+    for pure in (np.all(rgb == 0, axis=-1), np.all(rgb >= NO_DATA_WHITE, axis=-1)):
         if not pure.any():
             continue
-        n, labels = cv2.connectedComponents(pure, connectivity=4)
+        n, labels = cv2.connectedComponents(pure.astype(np.uint8), connectivity=4)
         border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
         border = border[border > 0]
-        valid &= ~np.isin(labels, border)
-    return valid
+        padding |= np.isin(labels, border)
+    if fringe_px > 0 and padding.any():
+        padding = cv2.dilate(padding.astype(np.uint8), np.ones((2 * fringe_px + 1,) * 2, np.uint8)) > 0
+    return valid & ~padding
+
+
+#: Open water (:func:`water_mask`): the luminance's standard deviation over a window of this side (m) stays under
+#: WATER_STD grey levels, its mean under WATER_LUMA, over a connected area of at least WATER_AREA_M2. Chosen by eye on the
+#: 14 MassGIS tiles (lakes, ponds, sea; fields, golf greens and roofs, which are smooth but brighter, stay land).
+WATER_WINDOW_M, WATER_STD, WATER_LUMA, WATER_AREA_M2 = 15.0, 6.0, 110.0, 5000.0
+
+
+def water_mask(rgb: np.ndarray, valid: np.ndarray | None, gsd_m: float) -> np.ndarray:
+    """(H, W) bool: open water, smooth and dark over a large connected area, on a north-up raster at ``gsd_m`` m/px.
+
+    A heuristic (no survey says where water is): it finds lakes, ponds and calm
+    sea; bright or wavy water stays land.
+    """
+    lum = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY).astype(np.float32)
+    k = max(3, int(round(WATER_WINDOW_M / gsd_m)) | 1)
+    mean = cv2.blur(lum, (k, k))
+    std = np.sqrt(np.maximum(cv2.blur(lum * lum, (k, k)) - mean * mean, 0.0))
+    smooth = (std < WATER_STD) & (mean < WATER_LUMA)
+    if valid is not None:
+        smooth &= valid
+    opened = cv2.morphologyEx(smooth.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[1:] = stats[1:, cv2.CC_STAT_AREA] * gsd_m * gsd_m >= WATER_AREA_M2
+    return keep[labels]
 
 
 def photometric_shift(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -103,7 +141,7 @@ def photometric_shift(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def _read_raster(path: Path) -> tuple[np.ndarray, np.ndarray | None, tuple[float, float, float] | None]:
     """RGB uint8, alpha (or None) and, for a GeoTIFF, (gsd, x0, y0) of its transform."""
     if not path.is_file():
-        raise DataNotFoundError(f"orthophoto raster not found: {path} (set world.orthophoto.path)")
+        raise DataNotFoundError(f"orthophoto raster not found: {path} (set dataset.world.orthophotos.<name>.path; the real-tile presets read dataset.world.massgis_dir, or the XVIEW_MASSGIS environment variable)")
     transform = None
     if path.suffix.lower() in _TIFF:
         import tifffile

@@ -5,6 +5,7 @@
   (Google Earth-like).
 * ``dsm_m``: heights above ground, metres (0 = ground).
 * ``valid``: False where the raster has no data (masked out of every view).
+* ``water``: True over open water, where a view has nothing to match (None: not known).
 
 On disk a world is a folder with ``world.json`` and the rasters it names
 (``docs/DATASET.md``).
@@ -39,12 +40,13 @@ class World:
     dsm_m: np.ndarray  # (H, W) float32, metres above ground
     valid: np.ndarray | None = None  # (H, W) bool; None = data everywhere
     kind: str = "procedural"
+    water: np.ndarray | None = None  # (H, W) bool, open water; None = not known
 
     def __post_init__(self) -> None:
         if not self.gsd_m > 0:
             raise DataError(f"world {self.name!r}: gsd_m={self.gsd_m} must be > 0 (metres per pixel)")
         h, w = self.map_rgb.shape[:2]
-        for label, arr in (("earth_rgb", self.earth_rgb), ("dsm_m", self.dsm_m), ("valid", self.valid)):
+        for label, arr in (("earth_rgb", self.earth_rgb), ("dsm_m", self.dsm_m), ("valid", self.valid), ("water", self.water)):
             if arr is not None and arr.shape[:2] != (h, w):
                 raise DataError(f"world {self.name!r}: {label} is {arr.shape[:2]}, the map raster is {(h, w)}")
 
@@ -82,6 +84,8 @@ class World:
         write_image(folder / "dsm.png", dsm_cm)
         if self.valid is not None:
             write_image(folder / "valid.png", self.valid.astype(np.uint8) * 255)
+        if self.water is not None:
+            write_image(folder / "water.png", self.water.astype(np.uint8) * 255)
         h, w = self.shape
         meta = {
             "format_version": WORLD_FORMAT_VERSION,
@@ -97,6 +101,7 @@ class World:
             "dsm_image": "dsm.png",
             "dsm_scale_m": DSM_SCALE_M,
             "valid_image": "valid.png" if self.valid is not None else None,
+            "water_image": "water.png" if self.water is not None else None,
         }
         write_json(folder / "world.json", meta)
         return folder / "world.json"
@@ -123,9 +128,7 @@ class World:
         dsm_m = _read_dsm(base, meta)
         if dsm_m is None:
             dsm_m = np.zeros(map_rgb.shape[:2], np.float32)
-        valid = None
-        if meta.get("valid_image"):
-            valid = read_image(base / meta["valid_image"], unchanged=True) > 127
+        valid, water = (read_image(base / meta[k], unchanged=True) > 127 if meta.get(k) else None for k in ("valid_image", "water_image"))
         try:
             return cls(
                 name=meta["name"],
@@ -137,6 +140,7 @@ class World:
                 dsm_m=dsm_m,
                 valid=valid,
                 kind=meta.get("kind", "procedural"),
+                water=water,
             )
         except ValueError as e:
             raise DataError(f"{world_json}: {e}") from e
