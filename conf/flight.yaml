@@ -43,6 +43,12 @@ geoloc:                    # SPEC §5
                            #   flat-ground look point: the search is cut about the surface point and its look point moved ahead by h*tan(tilt). A
                            #   number (m), or dsm: the mean of the flight world's height map in a square of surface_window_m about the look point
   surface_window_m: 60.0   # surface_height_m=dsm: the side (m) of that square
+  matcher: null            # beyond the paper: sift = each camera variant also runs SIFT + RANSAC on its best crops (by scene distance) and takes
+                           #   that pose where it passes the two thresholds below, its network's estimate elsewhere; variant vo_matcher is SIFT alone
+  matcher_crops: 3         # how many of the candidates the matcher tries, best scene distance first
+  matcher_min_inliers: 15  # a matcher's pose needs this many RANSAC inliers ...
+  matcher_max_error_px: 1.5    # ... at most this RMS transfer error, satellite pixels
+  matcher_sigma: [3.0, 3.0, 5.0, 2.0]   # the covariance a matcher's pose claims: sigma horizontal m, vertical m, heading deg, tilt deg
 fusion:                    # SPEC §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)

@@ -181,6 +181,27 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
     assert list((tmp_path / "tensorboard").glob("events.*"))
 
 
+def test_the_matcher_rows_run_the_flight_and_say_how_many_corrections_it_made(world, tmp_path):
+    geoloc = {"k": 2, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "matcher": "sift", "matcher_min_inliers": 8}
+    summary = simulate(_flight_cfg(world, variants=["vo", "vo_matcher", "vo_hybrid"], geoloc=geoloc, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}), tmp_path)
+    st = summary["stats"]
+    assert st["vo_matcher"]["attempted"] == st["vo_hybrid"]["attempted"] > 0
+    assert st["vo_matcher"]["corrections"] == st["vo_matcher"]["matched"] <= st["vo_matcher"]["attempted"]  # no match, no correction
+    assert st["vo_hybrid"]["corrections"] == st["vo_hybrid"]["attempted"]  # the network where the matcher has nothing
+    assert summary["matcher"]["kind"] == "sift" and summary["matcher"]["min_inliers"] == 8
+    table = (tmp_path / "table_ii.md").read_text()
+    assert "VO + matcher" in table and "Corrections from the matcher" in table and "with the matcher (sift" in table
+
+
+@pytest.mark.parametrize(
+    ("geoloc", "match"),
+    [({"matcher": "orb"}, "geoloc.matcher='orb'"), ({"matcher": "sift", "matcher_min_inliers": 3}, "geoloc.matcher_min_inliers=3"), ({"matcher": "sift", "matcher_sigma": [1.0, 1.0]}, "geoloc.matcher_sigma")],
+)
+def test_bad_matcher_keys_name_themselves(world, geoloc, match):
+    with pytest.raises(ConfigError, match=re.escape(match)):
+        make_geolocalizer("vo_hybrid", SatelliteDatabase.load(world["flight"]), {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}, {"k": 2, **geoloc})
+
+
 @pytest.mark.parametrize(
     ("fusion", "match"),  # a geoloc key is given as {"geoloc": {...}}
     [

@@ -218,3 +218,25 @@ def test_the_matcher_recovers_a_known_pose_from_a_rendered_homography():
     assert abs(G.angle_diff_deg(psi, heading)) < 1.0 and abs(theta - tilt) < 1.0
     assert matcher.accept(m, min_inliers=m.inliers + 1) is None
     assert matcher.accept(m, max_error_px=m.error_px / 2) is None
+
+
+def test_a_correction_with_the_matcher_takes_the_pose_of_its_best_matching_crop():
+    from xview.geoloc import CropMatcher, MatcherSettings
+
+    world = textured_world(1200, 0.5, seed=7)
+    cam = Camera(60.0, 160, 160)
+    r = Renderer(world, cam, flat=True)
+    pos, heading, tilt = np.array([12.0, -20.0, 110.0]), 37.0, 18.0
+    uav, _ = r.uav(pos, heading, tilt)
+    g = G.ground_point(pos, heading, tilt)
+    centres = np.array([g + (60.0, -150.0), g + (8.0, -5.0), g + (-140.0, 90.0)])  # far, near the look point, far
+    crops = [r.satellite(c, 180.0, 160)[0] for c in centres]
+    network_camera, satellite = {"hfov_deg": 60.0, "width_px": 160, "height_px": 160}, {"side_m": 180.0, "size_px": 160}
+    matcher = CropMatcher(MatcherSettings("sift", crops=2), network_camera, satellite)
+    est = matcher.estimate(uav, centres, np.array([0.5, 1.0, 2.0]), crops)  # the near crop is second best by scene distance
+    assert est is not None and est.source == "matcher" and est.measured.all()
+    assert np.linalg.norm(est.position - pos) < 2.0 and abs(G.angle_diff_deg(est.heading_deg, heading)) < 1.0
+    np.testing.assert_allclose(est.look_point, G.ground_point(est.position, est.heading_deg, est.tilt_deg))
+    np.testing.assert_allclose(np.sqrt(np.diag(est.covariance)), [3.0, 3.0, 3.0, 5.0, 2.0])
+    only_first = CropMatcher(MatcherSettings("sift", crops=1), network_camera, satellite)
+    assert only_first.estimate(uav, centres, np.array([0.5, 1.0, 2.0]), crops) is None  # the far crop shows other ground

@@ -20,7 +20,7 @@ import numpy as np
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.geoloc import RING_M, VARIANTS, Geolocalizer, SatelliteDatabase, SatelliteMap, SurfaceHeight, checked_search_passes
+from xview.geoloc import RING_M, VARIANTS, CropMatcher, Geolocalizer, MatcherSettings, SatelliteDatabase, SatelliteMap, SurfaceHeight, checked_search_passes
 from xview.geoloc_math import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, checked_vo_scale, covariance_matrix
@@ -31,8 +31,8 @@ from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_mod
 
 log = logging.getLogger(__name__)
 
-SLOTS = {"vo_scene": ("scene_ckpt", None), "vo_regression": ("scene_ckpt", "regression_ckpt"), "vo_hybrid": ("scene_ckpt", "hybrid_ckpt")}
-LABELS = {"vo": "VO", "vo_scene": "VO + scene", "vo_regression": "VO + camera regression", "vo_hybrid": "VO + camera hybrid", "vo_oracle": "VO + oracle (truth + Table I noise)"}
+SLOTS = {"vo_scene": ("scene_ckpt", None), "vo_matcher": ("scene_ckpt", None), "vo_regression": ("scene_ckpt", "regression_ckpt"), "vo_hybrid": ("scene_ckpt", "hybrid_ckpt")}
+LABELS = {"vo": "VO", "vo_scene": "VO + scene", "vo_matcher": "VO + matcher (SIFT on the scene network's best crops)", "vo_regression": "VO + camera regression", "vo_hybrid": "VO + camera hybrid", "vo_oracle": "VO + oracle (truth + Table I noise)"}
 
 
 @dataclass(frozen=True)
@@ -138,6 +138,14 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
     crops = str(geoloc_cfg.get("crops", "grid"))
     sat_map = SatelliteMap.load(db.folder) if crops == "map" and camera is not None else None
+    matching = MatcherSettings.from_config(geoloc_cfg)
+    if variant == "vo_matcher" and matching.kind is None:
+        matching = dataclasses.replace(matching, kind="sift")  # the matcher's own row: SIFT whatever geoloc.matcher says
+    matcher = None
+    if matching.kind is not None and (camera is not None or variant == "vo_matcher"):
+        if not meta.get("network_camera") or not meta.get("satellite"):
+            raise DataError(f"{db.folder / 'flight.json'} says no network_camera or satellite, which geoloc.matcher needs; regenerate the flight (python -m xview.sim.flight)")
+        matcher = CropMatcher(matching, meta["network_camera"], meta["satellite"])
     return Geolocalizer(
         db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"),
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
@@ -145,6 +153,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
         view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=geoloc_cfg.get("search_passes"),
         surface=SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder) if camera is not None else None,
+        matcher=matcher,
     )
 
 
@@ -328,7 +337,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
     every = max(1, int(round(rate / settings.correction_hz)))
     states = np.empty((len(flight.t), 6))
     states[0] = kf.state
-    corrections, latency = 0, 0.0
+    corrections, latency, matched = 0, 0.0, 0
     log_rows: list[np.ndarray] = []
     for i in range(1, len(flight.t)):
         kf.predict(delta_p[i - 1], delta_r[i - 1], frame)
@@ -337,6 +346,10 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
             t0 = time.perf_counter()
             estimate = corrector(flight, i, kf.state)
             latency += time.perf_counter() - t0
+            if estimate is None:  # the matcher alone found no pose: no correction this time
+                states[i] = kf.state
+                continue
+            matched += estimate.source == "matcher"
             taken = estimate if (estimate.measured <= take).all() else dataclasses.replace(estimate, measured=estimate.measured & take)
             if estimate.measured.any() and not taken.measured.any():  # fusion.components takes none of what it measured (e.g. the scene-only variant's x, y)
                 applied, m2 = False, np.nan
@@ -350,7 +363,7 @@ def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.
         states[i] = kf.state
     log = np.array(log_rows) if log_rows else np.empty((0, len(CORRECTION_COLUMNS)))
     n = len(range(every, len(flight.t), every)) if corrector is not None else 0
-    stats = {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0}
+    stats = {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0, "attempted": n, "matched": matched}
     if kf.vo_scale is not None and corrector is not None:
         stats["vo_scale_final"] = kf.vo_scale  # the VO's travel scaled by this at the end of the flight
     stats |= correction_quality(log)
@@ -455,6 +468,10 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += f"; Q = {process_noise_label(summary['process_noise'])} a frame"
     if summary.get("vo_scale"):
         res += f"; the VO's scale a seventh state (σ {np.sqrt(summary['vo_scale'][0]) * 100:.1f} % at the start)"
+    matcher = summary.get("matcher") or {}
+    if matcher.get("kind"):
+        res += (f"; the camera variants with the matcher ({matcher['kind']} on the {matcher['crops']} best crops, taken at ≥ {matcher['min_inliers']} inliers "
+                f"within {matcher['max_error_px']:g} px)")
     if summary.get("view_interpolation", "area") != "area":
         res += f"; the networks see each frame brought down by `{summary['view_interpolation']}` interpolation"
     lines = [
@@ -470,6 +487,9 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         paper = f"{p[0]:.1f} m ({p[1]:.1f} %), {p[2]:.1f}°, {p[3]:.1f}°" if p else "—"
         lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |")
     lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
+    shares = [(v, st["matched"], st["attempted"]) for v, st in (summary.get("stats") or {}).items() if st.get("matched") or v == "vo_matcher"]
+    if shares:
+        lines += ["", "Corrections from the matcher: " + ", ".join(f"{m} of {n} ({LABELS[v]})" for v, m, n in shares) + "."]
     scales = [(v, st["vo_scale_final"]) for v, st in (summary.get("stats") or {}).items() if "vo_scale_final" in st]
     if scales:
         lines += ["", "The VO's travel scaled at the end of the flight by " + ", ".join(f"{k:.3f} ({LABELS[v]})" for v, k in scales) + "."]
@@ -600,6 +620,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "process_noise": settings.process_noise,
         "keep_look_offset": settings.keep_look_offset,
         "vo_scale": settings.vo_scale,
+        "matcher": dataclasses.asdict(MatcherSettings.from_config(dict(geoloc))),
     }
 
 

@@ -31,7 +31,7 @@ from xview.models.scene import SceneModel
 
 log = logging.getLogger(__name__)
 
-VARIANTS = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
+VARIANTS = ("vo", "vo_scene", "vo_matcher", "vo_regression", "vo_hybrid", "vo_oracle")
 
 #: How a flight frame is brought to the networks' camera resolution (``geoloc.view_interpolation``): ``area``
 #: averages the frame's pixels over each network pixel (cv2.INTER_AREA); ``linear`` takes one bilinear sample
@@ -263,6 +263,85 @@ def surface_shift(state: np.ndarray, height_m: float) -> np.ndarray:
     return -G.relative_position(np.float64(h), state[3], state[4])[:2]  # the camera h lower meets the ground that much nearer
 
 
+MATCHERS = (None, "sift")
+
+
+@dataclass(frozen=True)
+class MatcherSettings:
+    """``geoloc.matcher`` and its keys (beyond the paper): the classical pose on a correction's best crops."""
+
+    kind: str | None = None  # null: off (the paper); sift: OpenCV SIFT + ratio test + RANSAC homography
+    crops: int = 3  # how many of the candidates, best scene distance first, the matcher tries
+    min_inliers: int = 15  # a pose is taken from at least this many RANSAC inliers ...
+    max_error_px: float = 1.5  # ... whose RMS transfer error is at most this (satellite px)
+    sigma: tuple[float, float, float, float] = (3.0, 3.0, 5.0, 2.0)  # its σ: horizontal m, vertical m, heading °, tilt °
+
+    @classmethod
+    def from_config(cls, geoloc: dict) -> "MatcherSettings":
+        kind = geoloc.get("matcher")
+        if kind not in MATCHERS:
+            raise ConfigError(f"geoloc.matcher={kind!r}: use null (the networks alone, the paper) or sift")
+        d = cls()
+        crops = whole_number("geoloc.matcher_crops", geoloc.get("matcher_crops", d.crops), "the best crops the matcher tries, e.g. 3")
+        inliers = whole_number("geoloc.matcher_min_inliers", geoloc.get("matcher_min_inliers", d.min_inliers), "a homography needs 4; e.g. 15", minimum=4)
+        error = float(geoloc.get("matcher_max_error_px", d.max_error_px))
+        sigma = tuple(float(v) for v in geoloc.get("matcher_sigma", d.sigma))
+        if not error > 0 or len(sigma) != 4 or not all(v > 0 for v in sigma):
+            raise ConfigError(f"geoloc.matcher_max_error_px={error}, geoloc.matcher_sigma={list(sigma)}: give an error > 0 px and four σ > 0 (horizontal m, vertical m, heading °, tilt °)")
+        return cls(kind, crops, inliers, error, sigma)  # type: ignore[arg-type]
+
+
+class CropMatcher:
+    """The classical pose (SIFT + RANSAC, :class:`~xview.baselines.ClassicalMatcher`) of a frame on a correction's best crops.
+
+    The crops are tried in order of the scene network's distance; the pose of
+    the one with the most inliers that passes the thresholds is the
+    correction, with the covariance ``geoloc.matcher_sigma`` claims. Features
+    of database crops are computed once per crop.
+    """
+
+    def __init__(self, settings: MatcherSettings, network_camera: dict, satellite: dict):
+        from xview.baselines import CameraGeometry, ClassicalMatcher
+
+        k = G.intrinsics(float(network_camera["hfov_deg"]), int(network_camera["width_px"]), int(network_camera["height_px"]))
+        geo = CameraGeometry(k, float(satellite["side_m"]), int(satellite["size_px"]))
+        self.settings = settings
+        self.matcher = ClassicalMatcher(geo, min_inliers=settings.min_inliers, max_error_px=settings.max_error_px)
+        self._features: dict[int, tuple] = {}
+        s = settings.sigma
+        self.covariance = np.diag([s[0] ** 2, s[0] ** 2, s[1] ** 2, s[2] ** 2, s[3] ** 2])
+
+    def crop_features(self, key: int | None, image) -> tuple:
+        """Features of a crop: ``image`` (an array, or a callable giving one), cached under ``key`` (a database index; None: not cached)."""
+        if key is not None and key in self._features:
+            return self._features[key]
+        f = self.matcher.features(image() if callable(image) else image)
+        if key is not None:
+            self._features[key] = f
+        return f
+
+    def estimate(self, uav_rgb: np.ndarray, centres: np.ndarray, d: np.ndarray, crops: Sequence, keys: Sequence[int | None] | None = None) -> GeolocEstimate | None:
+        """The matcher's pose among the ``settings.crops`` best crops (lowest ``d``), or None where none passes.
+
+        ``uav_rgb``: the frame's network view (the dataset camera); ``centres`` (k, 2) m and ``crops`` the candidates.
+        """
+        fu = self.matcher.features(uav_rgb)
+        best, best_inliers = None, -1
+        for j in np.argsort(d)[: self.settings.crops]:
+            m = self.matcher.match(fu, self.crop_features(None if keys is None else keys[j], crops[j]))
+            got = self.matcher.accept(m)
+            if got is not None and m.inliers > best_inliers:
+                best, best_inliers = (centres[j], *got), m.inliers
+        if best is None:
+            return None
+        centre, rel, heading, tilt = best
+        position = np.array([centre[0] + rel[0], centre[1] + rel[1], rel[2]])
+        return GeolocEstimate(
+            position, float(heading), float(tilt), self.covariance.copy(), np.ones(5, bool),
+            look_point=G.ground_point(position, heading, tilt), look_point_covariance=self.covariance[:2, :2].copy(), source="matcher",
+        )  # fmt: skip
+
+
 CROPS = ("grid", "map")
 RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitter (data.sat_jitter_m = 30 m)
 #: How a correction weighs its candidates: paper eq. 3's 1/d, or a softmin of the standardised distances (beyond the paper).
@@ -313,9 +392,15 @@ class Geolocalizer:
             predicted optical axis meets them, and the look point it finds is
             moved ahead by ``h·tanθ`` to the ground, where the filter's
             ``g(p, ψ, θ)`` lies (:meth:`correct_at`).
+        matcher: beyond the paper (None: off): the classical pose on the
+            candidates the scene network ranks best (:class:`CropMatcher`),
+            taken where it passes its thresholds; the networks' estimate
+            elsewhere. Without a camera network (the ``vo_matcher`` variant)
+            the crops lie about the predicted look point, and a correction
+            with no match is none.
     """
 
-    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int | None = 1, surface: SurfaceHeight | None = None):
+    def __init__(self, db: SatelliteDatabase, scene: SceneModel, scene_loader: ImageLoader, camera: CameraModel | None = None, camera_loader: ImageLoader | None = None, *, k: int = 9, min_variance=None, max_offset_m: float | None = None, frame_camera: dict | None = None, network_camera: dict | None = None, crops: str = "grid", sat_map: SatelliteMap | None = None, ring_m: float | Sequence[float] = RING_M, satellite: dict | None = None, look_point_min_variance=None, weights: str = "inverse", softmin_tau: float = 0.3, look_point_from: str = "network", view_interpolation: str = "area", search_passes: int | None = 1, surface: SurfaceHeight | None = None, matcher: CropMatcher | None = None):
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -355,6 +440,7 @@ class Geolocalizer:
         if max_offset_m is not None and not max_offset_m > 0:
             raise ConfigError(f"geoloc.max_offset_m={max_offset_m}: must be > 0 metres, or null (all k candidates, the paper)")
         self.max_offset_m = max_offset_m
+        self.matcher = matcher
         self._scene_codes: dict[int, torch.Tensor] = {}
         self._camera_codes: dict[int, dict[str, torch.Tensor]] = {}
 
@@ -385,7 +471,7 @@ class Geolocalizer:
             state: (≥ 5,) the filter's (x, y, z, ψ, θ, …): metres, world frame; degrees.
         """
         state = np.asarray(state, dtype=np.float64)
-        if self.camera is None:
+        if self.camera is None and self.matcher is None:
             return state[:2].copy()
         g, shift = self._ground_and_shift(state)
         return g if shift is None else g - shift
@@ -397,10 +483,11 @@ class Geolocalizer:
         return g, None if self.surface is None else surface_shift(state, self.surface(g))
 
     @torch.no_grad()
-    def correct_at(self, uav_rgb: np.ndarray, state: np.ndarray) -> GeolocEstimate:
+    def correct_at(self, uav_rgb: np.ndarray, state: np.ndarray) -> GeolocEstimate | None:
         """One correction from the filter's predicted ``state`` (x, y, z, ψ, θ, …): :meth:`correct` about its
-        :meth:`search_centre`; with a ``surface``, the look point found is moved back to the ground, ``h·tanθ``
-        ahead along the predicted heading, by the shift the search centre took."""
+        :meth:`search_centre`; with a ``surface``, the look point found by the networks' search is moved back to the
+        ground, ``h·tanθ`` ahead along the predicted heading, by the shift the search centre took (a matcher's pose
+        is on the ground already)."""
         state = np.asarray(state, dtype=np.float64)
         if self.camera is None:
             return self.correct(uav_rgb, self.search_centre(state))
@@ -408,7 +495,7 @@ class Geolocalizer:
         if shift is None:
             return self.correct(uav_rgb, g)
         estimate = self.correct(uav_rgb, g - shift)
-        return estimate if estimate.look_point is None else replace(estimate, look_point=estimate.look_point + shift)
+        return estimate if estimate.look_point is None or estimate.source == "matcher" else replace(estimate, look_point=estimate.look_point + shift)
 
     def network_view(self, frame: np.ndarray) -> np.ndarray:
         """What the networks see of a flight frame (:func:`network_view`, ``geoloc.view_interpolation``)."""
@@ -455,6 +542,10 @@ class Geolocalizer:
             centres = self.db.centres[idx]
             sat_scene, sat_camera = self._codes(idx)
             d = self.scene.distance(f_uav, sat_scene).numpy()
+            if self.matcher is not None:
+                matched = self.matcher.estimate(uav_rgb, centres, d, [lambda i=int(i): read_image(self.db.paths[i]) for i in idx], [int(i) for i in idx])
+                if matched is not None or self.camera is None:
+                    return matched
             if self.camera is None:
                 return scene_only_pose(centres, d, **self._floor())
             out = self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera)
@@ -465,8 +556,13 @@ class Geolocalizer:
             crops = self._map_crops(centres)
             sat_scene = self.scene.sat_features(torch.stack([self.scene_loader.tensor(c) for c in crops]))
             sat_camera = self.camera.encode_sat(torch.stack([self.camera_loader.tensor(c) for c in crops]))
-            estimate = self._estimate(centres, self.scene.distance(f_uav, sat_scene).numpy(), self.camera.decode(code_uav, sat_camera))
+            d = self.scene.distance(f_uav, sat_scene).numpy()
+            estimate = self._estimate(centres, d, self.camera.decode(code_uav, sat_camera))
             prior_xy = estimate.look_point
+        if self.matcher is not None:
+            matched = self.matcher.estimate(uav_rgb, centres, d, crops)
+            if matched is not None:
+                return matched
         return estimate
 
     @torch.no_grad()

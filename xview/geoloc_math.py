@@ -52,6 +52,8 @@ class GeolocEstimate:
             A filter may take it instead of the horizontal position
             (``fusion.position=look_point``, :meth:`xview.kalman.PoseKalman.update`).
         look_point_covariance: (2, 2) m², its covariance.
+        source: ``networks`` (the scene and camera networks) or ``matcher``
+            (the classical pose on the best crops, ``geoloc.matcher``).
     """
 
     position: np.ndarray
@@ -61,6 +63,7 @@ class GeolocEstimate:
     measured: np.ndarray
     look_point: np.ndarray | None = None
     look_point_covariance: np.ndarray | None = None
+    source: str = "networks"  # what made it: "networks", or "matcher" (geoloc.matcher)
 
     @property
     def vector(self) -> np.ndarray:
