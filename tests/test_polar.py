@@ -439,3 +439,24 @@ def test_the_uav_only_tilt_net_reads_the_tilt_of_rendered_views(tmp_path):
         err = torch.cat([(20.0 + 20.0 * net(b["uav"]) - b["tilt"]).abs() for b in batches])
     chance = float((tilt - tilt.mean()).abs().mean())  # about 10° for a uniform [0, 40]
     assert float(err.mean()) < 0.6 * chance, (float(err.mean()), chance)  # measured: 4.5° against 10.0°
+
+
+def test_a_camera_network_starts_from_another_fit_of_the_same_network(tmp_path):
+    """model.pretrained: every weight of a camera_polar checkpoint (e.g. a fit on the procedural cities before one on the mixed data)."""
+    from xview.models.camera_polar import CameraPolarRegression
+
+    torch.manual_seed(0)
+    small = dict(radii=16, widths=(8, 16), radial_strides=(1,), pose_widths=(16,), pose_hidden=16, tilt_head="uav", tilt_widths=(8, 8), tilt_hidden=8)
+    first = CameraPolarHybrid(**small)
+    path = tmp_path / "first.ckpt"
+    torch.save({"state_dict": first.state_dict(), "xview_model": "CameraPolarHybrid"}, path)
+    for second in (CameraPolarHybrid(**small, pretrained=str(path)), CameraPolarRegression(**small, pretrained=str(path))):
+        for name, p in first.state_dict().items():
+            torch.testing.assert_close(second.state_dict()[name], p)
+    with pytest.raises(ValueError, match="its network differs"):
+        CameraPolarHybrid(**{**small, "widths": (8, 24)}, pretrained=str(path))
+    torch.save({"state_dict": {}, "xview_model": "ScenePolar"}, tmp_path / "scene.ckpt")
+    with pytest.raises(ValueError, match="holds a ScenePolar checkpoint"):
+        CameraPolarHybrid(**small, pretrained=str(tmp_path / "scene.ckpt"))
+    with pytest.raises(FileNotFoundError, match="missing.ckpt"):
+        CameraPolarHybrid(**small, pretrained=str(tmp_path / "missing.ckpt"))

@@ -240,3 +240,16 @@ def test_a_correction_with_the_matcher_takes_the_pose_of_its_best_matching_crop(
     np.testing.assert_allclose(np.sqrt(np.diag(est.covariance)), [3.0, 3.0, 3.0, 5.0, 2.0])
     only_first = CropMatcher(MatcherSettings("sift", crops=1), network_camera, satellite)
     assert only_first.estimate(uav, centres, np.array([0.5, 1.0, 2.0]), crops) is None  # the far crop shows other ground
+
+
+def test_per_image_normalisation_removes_a_capture_gain_and_offset_per_channel():
+    from xview.data.datasets import ImageLoader
+
+    img = textured_world(64, 1.0, seed=8).map_rgb.astype(np.float32)
+    graded = np.clip(img * np.array([0.7, 0.9, 0.8]) + np.array([30.0, 10.0, 20.0]), 0, 255)  # no clipping for these values
+    loader = ImageLoader(64, (0.485, 0.456, 0.406), (0.229, 0.224, 0.225), normalize="image")
+    a, b = (loader.normalised(np.round(x).astype(np.uint8)) for x in (img, graded))
+    assert float((a - b).abs().max()) < 0.05  # rounding to uint8 only
+    assert abs(float(a.mean())) < 1e-4 and abs(float(a.std()) - 1.0) < 0.02
+    with pytest.raises(ConfigError, match="data.normalize='imagenet'"):
+        ImageLoader(64, (0, 0, 0), (1, 1, 1), normalize="imagenet")

@@ -105,7 +105,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
 def loader_from_checkpoint(path: str | Path) -> ImageLoader:
     """The image size and normalisation a checkpoint was trained with."""
     hp = checkpoint_dict(path).get("datamodule_hyper_parameters") or {}
-    return ImageLoader(int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)))
+    return ImageLoader(int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)), hp.get("normalize", "dataset"))
 
 
 def ring_m(geoloc_cfg: Mapping[str, Any]) -> float | list[float]:

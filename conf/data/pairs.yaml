@@ -18,3 +18,5 @@ sat_jitter_fraction: 1.0   # share of training accesses that are jittered
 mirror: 0.0                # camera training pairs: probability of mirroring both images left to right, labels with them (r_x, heading; 0 = the paper)
 photometric: {}            # training UAV images: an appearance drawn afresh at every access, the keys of dataset.appearance
                            #   (xview/sim/appearance.py); {} = off (the paper)
+normalize: dataset         # dataset: every image by mean and std above (the paper); image: each by its own per-channel mean and std
+                           #   (beyond the paper: a capture's white balance, brightness and contrast no longer reach the network)

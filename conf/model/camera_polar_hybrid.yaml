@@ -39,3 +39,5 @@ tilt_widths: [24, 48, 64, 96, 128]   # tilt_head=uav: the channels of its stride
 tilt_hidden: 128           # tilt_head=uav: its MLP's units
 tilt_bins: 0               # 0: regress the tilt (L1); N >= 2: classify it over N bins of [0, 45] deg (cross-entropy), its estimate the softmax's mean
 tilt_ce_weight: 1.0        # with tilt_bins: the weight of that cross-entropy (the L1 of the estimate keeps tilt_weight)
+pretrained: null           # a camera_polar_hybrid / camera_polar_regression checkpoint whose weights start this network (e.g. a fit on
+                           #   the procedural cities before one on the mixed data); null: random init

@@ -48,6 +48,8 @@ class PairDataModule(L.LightningDataModule):
             (:class:`~xview.sim.appearance.Appearance`, the keys of
             ``dataset.appearance``) drawn afresh for each UAV image at every
             access; None or {} = off (the paper).
+        normalize: ``dataset`` (``mean`` and ``std``, the paper) or ``image``
+            (each image by its own per-channel mean and std; beyond the paper).
     """
 
     def __init__(
@@ -69,6 +71,7 @@ class PairDataModule(L.LightningDataModule):
         sat_jitter_fraction: float = 1.0,
         mirror: float = 0.0,
         photometric: Mapping[str, Any] | None = None,
+        normalize: str = "dataset",
     ):
         super().__init__()
         if mode not in ("camera", "scene"):
@@ -80,7 +83,7 @@ class PairDataModule(L.LightningDataModule):
         self.save_hyperparameters(ignore=["generate"])
         self.data_dir = Path(data_dir)
         self.generate_cfg = dict(generate) if generate is not None else None
-        self.loader = ImageLoader(image_size, mean, std)
+        self.loader = ImageLoader(image_size, mean, std, normalize)
         self.photometric = Appearance.from_config(photometric, "data.photometric")
         self.index: DatasetIndex | None = None
 

@@ -29,13 +29,24 @@ log = logging.getLogger(__name__)
 ROTATION_MODES = ("none", "random", "all4")
 
 
-class ImageLoader:
-    """Decode, resize and normalise images into (3, S, S) float tensors."""
+#: How an image becomes a network input (``data.normalize``): ``dataset``, the fixed per-channel mean and std (the
+#: paper's ImageNet statistics); ``image``, each image's own per-channel mean and std (beyond the paper): a photo's
+#: white balance, brightness and contrast, which differ between a UAV and a satellite capture, no longer reach the network.
+NORMALIZATIONS = ("dataset", "image")
+#: ``data.normalize=image``: the smallest std an image is divided by, grey levels (a flat image is not blown up).
+MIN_IMAGE_STD = 4.0
 
-    def __init__(self, image_size: int, mean: Sequence[float], std: Sequence[float]):
+
+class ImageLoader:
+    """Decode, resize and normalise images into (3, S, S) float tensors (``normalize``: :data:`NORMALIZATIONS`)."""
+
+    def __init__(self, image_size: int, mean: Sequence[float], std: Sequence[float], normalize: str = "dataset"):
         if image_size < 16:
             raise ConfigError(f"data.image_size={image_size}: must be >= 16 pixels")
+        if normalize not in NORMALIZATIONS:
+            raise ConfigError(f"data.normalize={normalize!r}: use one of {NORMALIZATIONS}")
         self.size = int(image_size)
+        self.per_image = normalize == "image"
         self.mean = np.asarray(mean, np.float32).reshape(1, 1, 3) * 255.0
         self.std = np.asarray(std, np.float32).reshape(1, 1, 3) * 255.0
 
@@ -55,7 +66,11 @@ class ImageLoader:
             img = img[:, ::-1]
         if rot90 % 4:
             img = np.rot90(img, rot90)
-        x = (img.astype(np.float32) - self.mean) / self.std
+        x = img.astype(np.float32)
+        if self.per_image:
+            x = (x - x.mean((0, 1), keepdims=True)) / np.maximum(x.std((0, 1), keepdims=True), MIN_IMAGE_STD)
+        else:
+            x = (x - self.mean) / self.std
         return torch.from_numpy(np.ascontiguousarray(x.transpose(2, 0, 1)))
 
     def tensor(self, img: np.ndarray, rot90: int = 0) -> torch.Tensor:

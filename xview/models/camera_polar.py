@@ -35,7 +35,9 @@ degrees), where the hybrid classifies it. It is the paper's comparison
 
 from __future__ import annotations
 
+import logging
 import math
+from pathlib import Path
 from typing import Sequence
 
 import torch
@@ -45,6 +47,8 @@ from xview.errors import ConfigError
 from xview.models.camera import CameraModel
 from xview.models.tilt import UavTiltNet
 from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, interval_expectation, interval_targets, soft_cross_entropy, to_uav_frame
+
+log = logging.getLogger(__name__)
 
 XY_ESTIMATES = ("regressed", "geometric", "residual")
 TILT_HEADS = ("pose", "uav")
@@ -100,6 +104,10 @@ class CameraPolarHybrid(CameraModel):
             (``−ẑ·tanθ̂`` along ψ̂; centred crops only) or ``residual`` (``−ẑ·tanθ̂``
             forward plus the regressed offset, which then only has the crop's jitter to learn;
             the offset's L1 term reaches ẑ and θ̂ through that product too).
+        pretrained: a ``camera_polar_hybrid`` or ``camera_polar_regression``
+            checkpoint whose weights start this network (every tensor of the same
+            name and shape; the architecture must match), e.g. a fit on the
+            procedural cities before one on the real tiles; None: random init.
     """
 
     def __init__(
@@ -140,6 +148,7 @@ class CameraPolarHybrid(CameraModel):
         tilt_mean_deg: float = 22.5,
         tilt_scale_deg: float = 22.5,
         xy_scale_m: float = 100.0,
+        pretrained: str | None = None,
     ):
         super().__init__(optimizer, scheduler)
         if xy_estimate not in XY_ESTIMATES:
@@ -169,6 +178,8 @@ class CameraPolarHybrid(CameraModel):
         self.tilt_net = UavTiltNet(tilt_widths, tilt_hidden) if tilt_head == "uav" else None
         self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset, cond=1 if self.tilt_net is not None else 0)
         self._init_metrics()
+        if pretrained:
+            load_camera_weights(self, pretrained)
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------
     def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -270,3 +281,27 @@ class CameraPolarRegression(CameraPolarHybrid):
         if heading_objective != "regress":
             raise ConfigError(f"model.heading_objective={heading_objective!r}: camera_polar_regression regresses the heading; use model=camera_polar_hybrid to classify it")
         super().__init__(*args, heading_objective=heading_objective, **kwargs)
+
+
+def load_camera_weights(model: CameraPolarHybrid, path: str | Path) -> None:
+    """Start ``model`` from the weights of a camera_polar_hybrid or camera_polar_regression checkpoint (``model.pretrained``).
+
+    Every tensor must be there with the same shape: the same architecture, fitted on other data (the two models
+    share theirs, so a regression may start from a hybrid). The optimiser and the schedule start afresh.
+    """
+    from xview.errors import DataError, DataNotFoundError
+    from xview.models.base import checkpoint_dict
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataNotFoundError(f"model.pretrained={path}: checkpoint not found; give a camera_polar_hybrid or camera_polar_regression checkpoint, or null")
+    blob = checkpoint_dict(path)
+    if blob.get("xview_model") not in ("CameraPolarHybrid", "CameraPolarRegression"):
+        raise DataError(f"model.pretrained={path} holds a {blob.get('xview_model') or 'non-xview'} checkpoint; give a camera_polar_hybrid or camera_polar_regression checkpoint")
+    own, theirs = model.state_dict(), blob.get("state_dict", {})
+    missing = [k for k in own if k not in theirs]
+    shapes = [k for k in own if k in theirs and theirs[k].shape != own[k].shape]
+    if missing or shapes:
+        raise DataError(f"model.pretrained={path}: its network differs from this one (missing {missing[:3]}, other shapes {shapes[:3]}); use the same model keys it was trained with")
+    model.load_state_dict({k: theirs[k] for k in own})
+    log.info("%s: weights from %s", type(model).__name__, path)
