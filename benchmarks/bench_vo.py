@@ -3,7 +3,7 @@
     make bench-vo            # or: .venv/bin/python benchmarks/bench_vo.py --flight data/cpu/flights/paper
 
 Runs xview's MonocularVO (no cache) over every frame of the flight, fixes its
-scale and frame on the first 100 m of ground truth (SPEC §6, as the paper did
+scale and frame on the first 100 m of ground truth (DESIGN §6, as the paper did
 with ORB-SLAM2), and prints, beside the paper's ORB-SLAM2 figures:
 
 * position RMSE in metres and in % of the trajectory length (drift);

@@ -24,7 +24,7 @@ oracle:                    # vo_oracle: corrections = truth + Gaussian noise wit
                            #   look_point_m), for fusion.position=look_point (correction=search); null: the camera position only (the paper)
   seed: 0
 
-geoloc:                    # SPEC §5
+geoloc:                    # DESIGN §5
   k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
@@ -49,7 +49,7 @@ geoloc:                    # SPEC §5
   matcher_min_inliers: 15  # a matcher's pose needs this many RANSAC inliers ...
   matcher_max_error_px: 1.5    # ... at most this RMS transfer error, satellite pixels
   matcher_sigma: [3.0, 3.0, 5.0, 2.0]   # the covariance a matcher's pose claims: sigma horizontal m, vertical m, heading deg, tilt deg
-fusion:                    # SPEC §6
+fusion:                    # DESIGN §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose

@@ -85,7 +85,7 @@ def test_labels_are_consistent(tiny):
 
 
 def test_centre_jitter_moves_the_crop_and_its_labels(tmp_path):
-    """SPEC §2: c = g + j with |j| <= jitter_m, labels r = (x − c_x, y − c_y, z), still in the cell square."""
+    """DESIGN §2: c = g + j with |j| <= jitter_m, labels r = (x − c_x, y − c_y, z), still in the cell square."""
     from xview.data.format import open_dataset
 
     out = gen.generate(dataset_cfg("dataset.satellite.jitter_m=8", "dataset.satellite.side_m=80"), tmp_path / "jit", root=ROOT, progress=False)

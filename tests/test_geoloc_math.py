@@ -1,4 +1,4 @@
-"""Weighted pose and covariance of one geolocalization correction (SPEC §5, paper eq. 3–4)."""
+"""Weighted pose and covariance of one geolocalization correction (DESIGN §5, paper eq. 3–4)."""
 
 import numpy as np
 import pytest

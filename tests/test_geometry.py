@@ -1,4 +1,4 @@
-"""Geometry identities (SPEC §1–3)."""
+"""Geometry identities (DESIGN §1–3)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""VO + geolocalization Kalman filter (SPEC §6)."""
+"""VO + geolocalization Kalman filter (DESIGN §6)."""
 
 import numpy as np
 import pytest

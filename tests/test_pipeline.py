@@ -363,7 +363,7 @@ def test_the_look_point_oracle_feeds_a_look_point_filter(world, tmp_path):
 
 
 def test_camera_variants_search_around_the_look_point(world):
-    """SPEC §5: the k crops nearest to g(p, ψ, θ) for the camera variants, nearest to p for the scene-only one."""
+    """DESIGN §5: the k crops nearest to g(p, ψ, θ) for the camera variants, nearest to p for the scene-only one."""
     from xview.geoloc_math import nearest_satellites
 
     c = world["ckpts"]

@@ -41,7 +41,7 @@ def test_polar_sampler_is_cv2_warp_polar():
 @pytest.mark.parametrize("log_radius", [False, True])
 @pytest.mark.parametrize("k", [1, 2, 3])
 def test_rot90_of_the_image_is_a_shift_of_its_polar_rows(k, log_radius):
-    """SPEC §2: a k·90° counter-clockwise rotation is np.roll(polar, −k·A/4) along the angle."""
+    """DESIGN §2: a k·90° counter-clockwise rotation is np.roll(polar, −k·A/4) along the angle."""
     sampler = PolarSampler(72, 24, log_radius=log_radius, min_radius=0.1)
     x = _smooth_image(1)
     np.testing.assert_allclose(sampler(torch.rot90(x, k, dims=(2, 3))), torch.roll(sampler(x), -k * 72 // 4, dims=2), atol=1e-5)
@@ -49,7 +49,7 @@ def test_rot90_of_the_image_is_a_shift_of_its_polar_rows(k, log_radius):
 
 @pytest.mark.parametrize("k", [1, 2, 3])
 def test_rotating_the_satellite_shifts_the_heading_peak_as_the_label_rule_says(k):
-    """Rotating the satellite image by k·90° shifts the correlation by −k·A/4 bins, i.e. ψ' = wrap(ψ − k·90°) (SPEC §2)."""
+    """Rotating the satellite image by k·90° shifts the correlation by −k·A/4 bins, i.e. ψ' = wrap(ψ − k·90°) (DESIGN §2)."""
     torch.manual_seed(0)
     head = PolarHeadingHead(72, 24, widths=(8, 16), radial_strides=(1,)).eval()
     uav, sat = _smooth_image(2), _smooth_image(3)
@@ -85,7 +85,7 @@ def test_heading_targets_bins_and_alignment():
     rel = torch.tensor([[30.0, -40.0], [-5.0, 12.0]])
     psi = torch.tensor([35.0, -160.0])
     torch.testing.assert_close(from_uav_frame(to_uav_frame(rel, psi), psi), rel)
-    # A camera behind its look point: forward offset −z·tanθ, no lateral offset (SPEC §2).
+    # A camera behind its look point: forward offset −z·tanθ, no lateral offset (DESIGN §2).
     r = G.relative_position(np.array([150.0]), np.array([35.0]), np.array([30.0]))[0]
     fr = to_uav_frame(torch.as_tensor(r[None, :2], dtype=torch.float32), torch.tensor([35.0]))[0]
     assert abs(float(fr[0]) + 150 * np.tan(np.radians(30))) < 1e-3 and abs(float(fr[1])) < 1e-3

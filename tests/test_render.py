@@ -20,7 +20,7 @@ def engine(request) -> str:
 
 def _raster_to_image_homography(world, position, heading, tilt, cam):
     h_ground = G.homography_ground_to_image(np.asarray(position, float), G.rotation_wc(heading, tilt), cam.k)
-    # (u, v, 1) raster → (x, y, 1) ground (SPEC §1)
+    # (u, v, 1) raster → (x, y, 1) ground (DESIGN §1)
     a = world.raster_to_world()
     return h_ground @ a
 
@@ -49,7 +49,7 @@ def test_antialiased_flat_render_matches_homography_on_smooth_world(engine):
 @pytest.mark.parametrize("s", [2, 4])
 def test_a_supersampled_view_is_the_mean_of_the_finer_view_and_keeps_the_geometry(s, engine):
     """render.supersample: each pixel is the mean of its s x s pixels of the camera at s times the resolution
-    (as a flight frame comes down to the networks), and the view is still the homography of SPEC §1."""
+    (as a flight frame comes down to the networks), and the view is still the homography of DESIGN §1."""
     world = textured_world(smooth=True)
     pose = ((0.0, 0.0, 150.0), 60.0, 30.0)
     img, ok = Renderer(world, CAM, flat=True, engine=engine, supersample=s).uav(*pose)
@@ -172,7 +172,7 @@ def test_satellite_is_north_up(engine):
 
 @pytest.mark.parametrize("k", [1, 2, 3])
 def test_rotation_augmentation_equals_rendering_a_rotated_world(k, engine):
-    """Rotating the world by k·90° CCW about g: the same UAV image comes from the rotated labels (SPEC §2)."""
+    """Rotating the world by k·90° CCW about g: the same UAV image comes from the rotated labels (DESIGN §2)."""
     world = textured_world(size_px=1600)
     position, heading, tilt = np.array([30.0, -45.0, 140.0]), 37.0, 30.0
     g = G.ground_point(position, heading, tilt)

@@ -196,16 +196,19 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
 
     out, data = tmp_path / "outputs", tmp_path / "data"
     only = {"train_scene", "evaluate"}
-    with pytest.raises(SystemExit, match=r"add data data_jitter train_camera_hybrid train_camera_regression to --only \(nothing was run\)"):
+    with pytest.raises(SystemExit, match=r"add data data_jitter data_real data_real_gap data_mixed train_camera_hybrid train_camera_regression to --only \(nothing was run\)"):
         preflight(lambda n: n in only, out, data, "cpu")
-    (data / "cpu").mkdir(parents=True)
-    (data / "cpu" / "manifest.json").write_text(json.dumps({"complete": False}))  # a generation interrupted: not there yet
-    with pytest.raises(SystemExit, match="train_scene needs data's outputs"):
-        preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")
-    (data / "cpu" / "manifest.json").write_text(json.dumps({"complete": True}))
-    with pytest.raises(SystemExit, match="evaluate needs data_jitter's outputs"):
-        preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"}, out, data, "cpu")
-    preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression", "data_jitter"}, out, data, "cpu")
+    with pytest.raises(SystemExit, match=r"train_camera_hybrid needs train_procedural_camera_hybrid's outputs.*add train_procedural_camera_hybrid to --only"):
+        preflight(lambda n: n in {"train_camera_hybrid", "data_mixed"}, out, data, "cpu")
+    (data / "mixed").mkdir(parents=True)
+    (data / "mixed" / "manifest.json").write_text(json.dumps({"complete": False}))  # a generation interrupted: not there yet
+    datasets = {"data", "data_jitter", "data_real", "data_real_gap", "train_procedural_camera_hybrid"}
+    with pytest.raises(SystemExit, match="train_scene needs data_mixed's outputs"):
+        preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"} | datasets, out, data, "cpu")
+    (data / "mixed" / "manifest.json").write_text(json.dumps({"complete": True}))
+    with pytest.raises(SystemExit, match="evaluate needs data_real_gap's outputs"):
+        preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"} | datasets - {"data_real_gap"}, out, data, "cpu")
+    preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"} | datasets, out, data, "cpu")
 
 
 def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_path: Path):
@@ -229,7 +232,7 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
     (out / "evaluate" / "metrics.json").write_text(json.dumps({**ev, "command": "python evaluate.py"}))
     (out / "runs.json").write_text(json.dumps({"evaluate": {"command": "python evaluate.py", "wall_s": 60.0, "machine": "test cpu", "finished": "2026-12-18 08:50:00"}}))
     head = write(out, doc).split("\n## ")[0]
-    assert "**Incomplete:** no run of data, data_jitter, flight, " in head and "`python -m xview.results run --only data data_jitter flight " in head
+    assert "**Incomplete:** no run of data, data_jitter, data_real, data_real_gap, data_mixed, flight, " in head and "`python -m xview.results run --only data data_jitter data_real " in head
     named = head.split("**Incomplete:** no run of ")[1].split(" here or")[0].split(", ")
     assert "evaluate_paper" in named and "evaluate" not in named  # evaluate ran here
 
@@ -269,14 +272,17 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
 
     from xview.results import ROOT, check_one_dataset, dataset_of, train_args
 
-    assert train_args("camera_hybrid", "", "cpu") == ["train.py", "experiment=cpu_camera_hybrid"]  # the recorded commands, unchanged
-    assert train_args("scene", "paper_", "cpu_film") == ["train.py", "experiment=cpu_paper_scene", "dataset=cpu_film"]
+    assert train_args("camera_hybrid", "", "cpu") == ["train.py", "experiment=cpu_camera_hybrid", "dataset=mixed"]  # the cpu_ and paper_ recipes: the mixed data
+    assert train_args("scene", "paper_", "cpu_film") == ["train.py", "experiment=cpu_paper_scene", "dataset=mixed"]
+    assert train_args("camera_hybrid", "procedural_", "cpu_film") == ["train.py", "experiment=cpu_procedural_camera_hybrid", "dataset=cpu_film"]  # the procedural dataset
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=train_args("camera_hybrid", "", "cpu_film")[1:])
-    assert cfg.dataset.name == "cpu_film" and cfg.dataset.render.supersample == 4  # the command line's dataset wins over the recipe's
-    assert cfg.model._target_.endswith("CameraPolarHybrid")
+        cfg = compose("train", overrides=train_args("camera_hybrid", "procedural_", "cpu")[1:])
+        mixed = compose("train", overrides=train_args("camera_hybrid", "", "cpu_film")[1:])
+    assert cfg.dataset.name == "cpu" and cfg.model._target_.endswith("CameraPolarHybrid")  # the command line's dataset wins over the recipe's
+    assert mixed.dataset.name == "mixed" and mixed.data.batch_size == cfg.data.batch_size  # the procedural recipe on the mixed data
     for command, dataset in (("python train.py experiment=cpu_scene hydra.run.dir=x", "cpu"), ("python -m xview.sim.generate dataset=cpu_film_jitter25", "cpu_film"),
-                             ("python evaluate.py dataset=cpu_film jitter_data_dir=data/cpu_film_jitter25", "cpu_film"), ("python -m xview.sim.generate dataset=cpu", "cpu")):
+                             ("python evaluate.py dataset=cpu_film jitter_data_dir=data/cpu_film_jitter25", "cpu_film"), ("python -m xview.sim.generate dataset=cpu", "cpu"),
+                             ("python train.py experiment=cpu_scene dataset=mixed", None), ("python -m xview.sim.generate dataset=real_gap", None)):  # shared by every run
         assert dataset_of(command) == dataset, command
 
     recorded = {"data": {"command": "python -m xview.sim.generate dataset=cpu"}, "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid"},
@@ -304,17 +310,17 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
 
 def test_run_defaults_to_the_records_dataset(tmp_path: Path):
     """``run`` without ``--dataset`` reruns on the committed record's dataset, so ``make results-run`` remakes the record a clone holds."""
-    from xview.results import RECIPES, default_dataset
+    from xview.results import DEFAULT_DATASET, default_dataset
 
     record = tmp_path / "record"
-    assert default_dataset(record) == RECIPES  # no record: the recipes' own dataset
+    assert default_dataset(record) == DEFAULT_DATASET  # no record: cpu_film
     record.mkdir()
     (record / "runs.json").write_text(json.dumps({"train_scene": {"command": "python train.py experiment=cpu_scene dataset=cpu_film"}}))
-    assert default_dataset(record) == RECIPES  # no data step: nothing says which dataset the record is
-    (record / "runs.json").write_text(json.dumps({"data": {"command": "python -m xview.sim.generate dataset=cpu_film"}}))
-    assert default_dataset(record) == "cpu_film"
+    assert default_dataset(record) == DEFAULT_DATASET  # no data step: nothing says which dataset the record is
+    (record / "runs.json").write_text(json.dumps({"data": {"command": "python -m xview.sim.generate dataset=cpu"}}))
+    assert default_dataset(record) == "cpu"
     (record / "runs.json").write_text(json.dumps({"data": {"command": "python -m xview.sim.generate"}}))
-    assert default_dataset(record) == RECIPES
+    assert default_dataset(record) == "cpu"  # the recipes' own
 
     # An interrupted whole rerun leaves both in the record: RESULTS.md says so, and flags the steps to rerun.
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
@@ -324,7 +330,7 @@ def test_run_defaults_to_the_records_dataset(tmp_path: Path):
                                                "train_camera_hybrid": {**when, "command": "python train.py experiment=cpu_camera_hybrid"}}))
     text = write(out, doc, record=tmp_path / "no_record")
     assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
-    assert "same data (cpu_film)" in text
+    assert "same data (mixed), each fit ≤ 30 min (wall times under Runs), evaluated on cpu_film" in text
     assert "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | 2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text
 
 
@@ -489,3 +495,37 @@ def test_table_ii_targets_show_each_comparison_as_it_is_and_a_missing_variant_as
     runs = {"train_paper_scene": {"wall_s": 1900.0}, "train_scene": {"wall_s": 900.0}}
     text = targets_markdown(None, None, runs)
     assert "| train_paper_scene: python train.py ≤ 30 min | 31.7 min | **missed** |" in text and "| train_scene: python train.py ≤ 30 min | 15.0 min | met |" in text
+
+
+def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_water_and_their_targets(tmp_path: Path):
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+    (out / "evaluate").mkdir(parents=True)
+    (out / "evaluate_procedural").mkdir()
+    sets = {k: {"data_dir": "d", "split": k.rsplit("_", 1)[-1]} for k in ("val", "test", "real_gap_val", "real_gap_test")}
+    hybrid = {"model": "CameraPolarHybrid", "test": _camera(13, 12, 2.5, 3.3), "real_gap_test": _camera(15, 7, 6, 8), "real_gap_test/land": _camera(14, 7, 4, 8), "real_gap_test/water": _camera(40, 11, 70, 12)}
+    matched = {"model": "CameraPolarHybrid + SIFT", "real_gap_test": {**_camera(3, 1, 5, 3), "matcher_rate": 0.9}}
+    ev = {
+        "command": "python evaluate.py", "sets": sets, "subset_counts": {"real_gap_test/land": 285, "real_gap_test/water": 15},
+        "camera": {"hybrid": hybrid, "hybrid + matcher": matched},
+        "reference": {"chance": {"real_gap_test": _camera(34, 12, 90, 7.7), "real_gap_test/land": _camera(34, 12, 90, 7.7), "real_gap_test/water": _camera(33, 11, 88, 8)},
+                      "classical": {"real_gap_test": {**_camera(2, 0.5, 6, 2), "success_rate": 0.97}}},
+        "scene": {"real_gap_test": {"auroc": 0.93, "recall@1": 0.2, "recall@5": 0.5, "recall@10": 0.6}}, "scene_model": "ScenePolar",
+        "scene_reference": {"chance": {"real_gap_test": {"auroc": 0.5, "recall@1": 0.01, "recall@5": 0.05, "recall@10": 0.1}}},
+    }  # fmt: skip
+    (out / "evaluate" / "metrics.json").write_text(json.dumps(ev))
+    (out / "evaluate_procedural" / "metrics.json").write_text(json.dumps({"camera": {"hybrid": {"model": "CameraPolarHybrid", "test": _camera(12, 11, 2.4, 3.1), "real_gap_test": _camera(31, 22, 41, 8)}}}))
+    text = write(out, doc)
+    real = text.split("## Real imagery\n")[1].split("\n## Ablation")[0]
+    assert "| hybrid, procedural only (CameraPolarHybrid), real tiles with the appearance gap, test | 31.00 (31.00)" in real
+    assert "| hybrid + matcher (CameraPolarHybrid + SIFT), real tiles with the appearance gap, test | 3.00 (3.00) | 1.00 (1.00)" in real and "matcher's pose for 90 %" in real
+    assert "real tiles with the appearance gap, test, over open water (15 pairs) | 33.00" in real and "over land (285 pairs)" in real
+    assert "| scene (ScenePolar), real tiles with the appearance gap, test | 0.930 | 20.0 % |" in real
+    assert "| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | CameraPolarHybrid | — | 12.0 / 11.0 / 2.4 / 3.1 | — |" in text
+    targets = text.split("## Targets (issue 31, real imagery)")[1]
+    assert "| real test tiles, with the gap: hybrid heading ≤ 10° | 6.00° | met |" in targets
+    assert "hybrid horizontal ≤ 0.5 × chance (34.00 m) | 15.00 m | met |" in targets and "hybrid vertical ≤ 0.7 × chance (12.00 m) | 7.00 m | met |" in targets
+    assert "hybrid + matcher heading deg ≤ the better of hybrid and matcher (6.00) | 5.00 | met |" in targets
+    assert "hybrid + matcher horizontal m ≤ the better of hybrid and matcher (2.00) | 3.00 | **missed** |" in targets
+    assert "scene ROC-AUC ≥ 0.9 | 0.930 | met |" in targets and "scene Recall@1 ≥ 10 × chance (1.00 %) | 20.0 % | met |" in targets
+    assert "procedural test: hybrid vertical m ≤ 1.2 × 11.43 (before the real tiles) | 12.00 | met |" in targets
+    assert "procedural test: hybrid tilt deg ≤ 1.2 × 3.12 (before the real tiles) | 3.30 | met |" in targets

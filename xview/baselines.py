@@ -10,7 +10,7 @@ A network's figure means something only beside these:
   (both upscaled, as they are small), Lowe's ratio test, a RANSAC
   homography UAV pixels → satellite pixels. The homography, the satellite
   crop's scale and the UAV intrinsics give the full camera pose (the ground
-  plane's homography is ``K·[r₁ r₂ t]``, SPEC §1); pairs where no homography
+  plane's homography is ``K·[r₁ r₂ t]``, DESIGN §1); pairs where no homography
   is found, or it gives an impossible pose, fall back to the chance estimate,
   and the success rate is reported. As a scene score, the RANSAC inlier count.
 """
@@ -45,7 +45,7 @@ def chance_estimates(split: Split) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def pair_metrics(split: Split, rel_hat: np.ndarray, heading_hat: np.ndarray, tilt_hat: np.ndarray) -> dict[str, float]:
-    """The SPEC §7 pair errors of estimates on a split, through the same metric as the networks."""
+    """The DESIGN §7 pair errors of estimates on a split, through the same metric as the networks."""
     m = PairErrors()
     t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     m.update(t(rel_hat), t(split.rel), t(heading_hat), t(split.heading_deg), t(tilt_hat), t(split.tilt_deg))

@@ -1,6 +1,6 @@
 """Pair-level evaluation (Table I) and scene-network evaluation, behind ``evaluate.py``.
 
-Camera checkpoints: the SPEC §7 pair errors (means, medians, recall at 25 and
+Camera checkpoints: the DESIGN §7 pair errors (means, medians, recall at 25 and
 50 m) on the validation (seen cities) and test (unseen cities) splits, with
 the very :class:`~xview.models.metrics.PairErrors` objects the model validates
 with. Scene checkpoints: matching vs non-matching distance histograms, ROC-AUC,
@@ -139,7 +139,7 @@ SET_LABELS = {key: label for key, (_, _, label) in EVAL_SETS.items()}
 WATER_SHARE = 0.5
 #: The rows of a set with open water in its labels: all pairs, those over land, those over open water.
 SUBSETS = {"land": "over land", "water": "over open water"}
-#: The paper's Table I (SPEC §7): horizontal, vertical, 3D (m), heading, tilt (°) means.
+#: The paper's Table I (DESIGN §7): horizontal, vertical, 3D (m), heading, tilt (°) means.
 PAPER_TABLE_I = {
     ("regression", "val"): (45.75, 17.00, 48.86, 37.66, 7.9),
     ("hybrid", "val"): (33.23, 15.72, 36.81, 32.07, 6.08),
@@ -237,7 +237,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     Writes metrics.json, table_i.md, scene.md, per-pair CSVs and histograms.
     The sets (:data:`EVAL_SETS`): ``data_dir``'s val and test splits;
     ``jitter_data_dir`` (optional), the camera networks on that dataset's val
-    split, whose crops lie off their look point (SPEC §2 centre jitter);
+    split, whose crops lie off their look point (DESIGN §2 centre jitter);
     ``real_data_dir`` and ``real_gap_data_dir`` (optional), the real tiles'
     val and test splits without and with the appearance gap. With the
     classical rows, each camera network also gets a row with the matcher: the

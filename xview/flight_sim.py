@@ -69,7 +69,7 @@ def load_flight(folder: str | Path) -> Flight:
 
 
 def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
-    """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (SPEC §6).
+    """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (DESIGN §6).
 
     ``kind: opencv`` is the real monocular VO; ``kind: noise_model`` a noise model
     of the true increments for fast tests only. Cached beside the flight.
@@ -164,7 +164,7 @@ def _key(cfg: Mapping[str, Any], name: str, default):
 
 
 class NetworkCorrector:
-    """One correction from the networks: frame ``i``'s image, the k crops around the filter's search centre (SPEC §5)."""
+    """One correction from the networks: frame ``i``'s image, the k crops around the filter's search centre (DESIGN §5)."""
 
     def __init__(self, geolocalizer: Geolocalizer):
         self.geolocalizer = geolocalizer
@@ -309,11 +309,11 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
 
 
 def fuse(flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
-    """Kalman filter over the flight (SPEC §6): predict with VO increments every frame,
+    """Kalman filter over the flight (DESIGN §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
 
     ``fusion.increments`` says in which frame the VO's increments enter the
-    filter: ``world`` (the paper, SPEC §6: ``p += Δp_VO``, ``R ← ΔR_VO·R``, both
+    filter: ``world`` (the paper, DESIGN §6: ``p += Δp_VO``, ``R ← ΔR_VO·R``, both
     in the VO's world frame, so a VO whose heading has drifted moves the
     filter in its own drifted direction whatever the corrections say), or
     ``body`` (beyond the paper: the VO's motion in its own camera frame,
@@ -426,7 +426,7 @@ def rmse_cell(result: dict[str, float], unit: str = "") -> str:
     return f"{result['position_rmse_m']:.2f}{unit} ({result['horizontal_rmse_m']:.2f} / {result['vertical_rmse_m']:.2f})"
 
 
-#: The paper's Table II (SPEC §7): position RMSE m (% of length), heading and tilt RMSE °.
+#: The paper's Table II (DESIGN §7): position RMSE m (% of length), heading and tilt RMSE °.
 PAPER_TABLE_II = {"vo": (141.8, 5.5, 3.2, 10.9), "vo_scene": (97.6, 3.8, 3.2, 10.9), "vo_regression": (73.3, 2.8, 4.6, 7.5), "vo_hybrid": (36.0, 1.4, 4.0, 8.1)}
 
 

@@ -1,4 +1,4 @@
-"""Cross-view geolocalization (SPEC §5): networks + satellite database → one pose estimate.
+"""Cross-view geolocalization (DESIGN §5): networks + satellite database → one pose estimate.
 
 The satellite branches' outputs do not depend on the UAV image, so each
 database crop goes through them once, the first time a correction needs it
@@ -188,7 +188,7 @@ class SurfaceHeight:
 
     The scene network matches a UAV image to the satellite crop that shows what the image's centre shows. At a tilt θ
     the optical axis meets a roof or a crown h above the ground h·tanθ short of the flat-ground look point
-    ``g(p, ψ, θ)`` (SPEC §2), and the crops that look nearest lie short of ``g`` along the heading by about the mean
+    ``g(p, ψ, θ)`` (DESIGN §2), and the crops that look nearest lie short of ``g`` along the heading by about the mean
     height of the surfaces about it times tanθ (docs/TRAINING.md, fourteenth round). A number: that height (m) everywhere;
     ``dsm``: the mean of the flight world's height map (``dsm_m``) in a square of ``window_m`` about the point; 0 or null: flat ground (the paper).
     """
@@ -349,7 +349,7 @@ WEIGHTS = ("inverse", "softmin")
 
 
 class Geolocalizer:
-    """One correction from a UAV image and a position prior (SPEC §5).
+    """One correction from a UAV image and a position prior (DESIGN §5).
 
     Args:
         scene: scene network (distances and the 1/d weights); required.
@@ -463,7 +463,7 @@ class Geolocalizer:
         return scene, {n: torch.stack([self._camera_codes[int(i)][n] for i in idx]) for n in self._camera_codes[int(idx[0])]}
 
     def search_centre(self, state: np.ndarray) -> np.ndarray:
-        """Where to look for the k crops (SPEC §5): the predicted look point ``g(p, ψ, θ)`` for the camera
+        """Where to look for the k crops (DESIGN §5): the predicted look point ``g(p, ψ, θ)`` for the camera
         variants, whose networks were trained on crops centred there; the predicted position ``p`` for the
         scene-only variant (the paper's "near the predicted pose").
 

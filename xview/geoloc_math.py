@@ -1,10 +1,10 @@
-"""Numeric core of one cross-view geolocalization correction (SPEC §5, paper eq. 3–4).
+"""Numeric core of one cross-view geolocalization correction (DESIGN §5, paper eq. 3–4).
 
 The networks run elsewhere; this module turns their outputs for the ``k``
 nearest satellite images into one global pose estimate and its covariance ``M``
 for the Kalman correction (:mod:`xview.kalman`).
 
-Frames and units (SPEC §1): world ``x`` east, ``y`` north, ``z`` up, metres;
+Frames and units (DESIGN §1): world ``x`` east, ``y`` north, ``z`` up, metres;
 satellite centres are ground points (``z = 0``); relative positions are the
 UAV relative to the satellite centre, so a global position is
 ``(centre + r_xy, r_z)``. Headings are compass degrees in ``[−180, 180)``, tilts

@@ -1,9 +1,9 @@
-"""Frames, camera, pair labels, cells and angles (SPEC §1–3).
+"""Frames, camera, pair labels, cells and angles (DESIGN §1–3).
 
 The one home of xview's geometry: the renderer, the dataset, the models, the
 metrics and the filter all call these functions.
 
-Conventions (SPEC §1):
+Conventions (DESIGN §1):
 
 * World frame of a city: ``x`` east, ``y`` north, ``z`` up, metres; ground ``z = 0``.
 * Raster (orthophoto, north-up): column ``u`` east, row ``v`` south, continuous
@@ -29,7 +29,7 @@ import numpy as np
 
 from xview.errors import ConfigError
 
-#: Half side of the square of relative positions cut into cells (SPEC §3), metres.
+#: Half side of the square of relative positions cut into cells (DESIGN §3), metres.
 CELL_RANGE_M = 200.0
 
 
@@ -54,7 +54,7 @@ def wrap_deg(angle_deg):
 
 
 def angle_diff_deg(a_deg, b_deg):
-    """Wrapped difference ``a − b`` in ``[−180, 180)`` degrees (SPEC §4)."""
+    """Wrapped difference ``a − b`` in ``[−180, 180)`` degrees (DESIGN §4)."""
     return wrap_deg(a_deg - b_deg)
 
 
@@ -83,7 +83,7 @@ def _rot_z(angle_rad: np.ndarray) -> np.ndarray:
 
 
 def rotation_wc(heading_deg, tilt_deg, roll_deg=0.0) -> np.ndarray:
-    """Camera-to-world rotation ``R_wc = Rz(−ψ)·T(θ)·Rz_cam(φ)`` (SPEC §1).
+    """Camera-to-world rotation ``R_wc = Rz(−ψ)·T(θ)·Rz_cam(φ)`` (DESIGN §1).
 
     Columns are the camera axes x_c, y_c, z_c in the world frame. Inputs are
     degrees, broadcast together; the result has shape ``(…, 3, 3)``.
@@ -218,7 +218,7 @@ def view_margin_m(hfov_deg: float, width_px: int, height_px: int, z_max_m: float
 # Raster <-> world
 # ----------------------------------------------------------------------------
 def raster_to_world_matrix(gsd_m: float, x0_m: float, y0_m: float) -> np.ndarray:
-    """(3, 3) affine map of homogeneous raster (u, v, 1) to ground (x, y, 1) (SPEC §1)."""
+    """(3, 3) affine map of homogeneous raster (u, v, 1) to ground (x, y, 1) (DESIGN §1)."""
     return np.array([[gsd_m, 0.0, x0_m + 0.5 * gsd_m], [0.0, -gsd_m, y0_m - 0.5 * gsd_m], [0.0, 0.0, 1.0]])
 
 
@@ -229,13 +229,13 @@ def world_to_pixel(xy: np.ndarray, gsd_m: float, x0_m: float, y0_m: float) -> np
 
 
 def pixel_to_world(uv: np.ndarray, gsd_m: float, x0_m: float, y0_m: float) -> np.ndarray:
-    """(…, 2) raster (u, v) → (…, 2) world metres (SPEC §1)."""
+    """(…, 2) raster (u, v) → (…, 2) world metres (DESIGN §1)."""
     uv = np.asarray(uv, dtype=np.float64)
     return np.stack([x0_m + (uv[..., 0] + 0.5) * gsd_m, y0_m - (uv[..., 1] + 0.5) * gsd_m], -1)
 
 
 # ----------------------------------------------------------------------------
-# Pair labels (SPEC §2)
+# Pair labels (DESIGN §2)
 # ----------------------------------------------------------------------------
 def relative_position(z_m, heading_deg, tilt_deg):
     """UAV position relative to the ground point: (…, 3) ``(−z·tanθ·sinψ, −z·tanθ·cosψ, z)``.
@@ -279,7 +279,7 @@ def rotate_labels(rel_xy, heading_deg, k: int):
     """Labels after rotating the satellite image by ``k·90°`` counter-clockwise.
 
     ``np.rot90(sat, k)`` re-expresses the pair in the rotated frame:
-    ``r_xy' = Rot(k·90°)·r_xy`` and ``ψ' = wrap(ψ − k·90°)`` (SPEC §2); z, θ and
+    ``r_xy' = Rot(k·90°)·r_xy`` and ``ψ' = wrap(ψ − k·90°)`` (DESIGN §2); z, θ and
     the UAV image do not change. ``rel_xy`` is (…, 2) metres; numpy or torch.
     """
     xp = _xp(rel_xy)
@@ -302,7 +302,7 @@ def mirror_labels(rel_xy, heading_deg):
 
 
 # ----------------------------------------------------------------------------
-# Horizontal cells (SPEC §3)
+# Horizontal cells (DESIGN §3)
 # ----------------------------------------------------------------------------
 def cells_per_side(num_cells: int) -> int:
     """n for an n×n grid of ``num_cells`` cells; a clear error unless a square ≥ 4."""

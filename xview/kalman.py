@@ -1,8 +1,8 @@
-"""Kalman filter fusing visual odometry with cross-view geolocalization (SPEC §6).
+"""Kalman filter fusing visual odometry with cross-view geolocalization (DESIGN §6).
 
 State ``X = (x, y, z, ψ, θ, φ)``: position in metres (world frame: ``x`` east,
 ``y`` north, ``z`` up), heading ``ψ`` in compass degrees ``[−180, 180)``, tilt
-``θ`` in degrees from nadir, roll ``φ`` in degrees (SPEC §1). The prediction
+``θ`` in degrees from nadir, roll ``φ`` in degrees (DESIGN §1). The prediction
 applies the VO increments (``F = I`` on the covariance, ``P += Q``); the
 correction takes a :class:`~xview.geoloc_math.GeolocEstimate` with
 ``H`` = the rows of ``I₆`` of its measured components and ``R = M`` (the

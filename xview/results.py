@@ -21,19 +21,22 @@ ablation (the paper's recipe against the cpu_ recipe on the same data and
 budget), Table II (``simulate_flight.py``, with the oracle row), the plots,
 and every target of the issue marked met or missed with its number.
 
-Steps (``--only`` picks some; ``--dataset`` the dataset, by default the record's (:func:`default_dataset`), e.g. ``cpu_film``: the recipes stay
-the cpu_ ones, trained with ``dataset=<it>``; a partial rerun on another dataset than the record's is refused,
-since RESULTS.md would mix them):
-data, data_jitter, flight, train_<role> (cpu_ recipes) and
-train_paper_<role> (the paper's recipes, same data, ≤ 30 min), evaluate,
-evaluate_paper, simulate, simulate_paper_vo, simulate_body and
+Steps (``--only`` picks some; ``--dataset`` the procedural dataset, by default the record's (:func:`default_dataset`), e.g.
+``cpu_film``; a partial rerun on another dataset than the record's is refused, since RESULTS.md would mix them):
+data, data_jitter (the procedural dataset and its 25 m-jitter val set), data_real, data_real_gap and data_mixed (the real
+tiles without and with the appearance gap, and the mixed training data: every run shares them), flight,
+train_procedural_camera_hybrid (the hybrid on the procedural cities alone: the ablation's row, and the start of the cpu_
+camera networks), train_<role> (cpu_ recipes, on the mixed data) and train_paper_<role> (the paper's recipes, same data,
+≤ 30 min), evaluate (the procedural val and test, the jitter val, the real tiles' val and test without and with the gap),
+evaluate_procedural and evaluate_paper (the same sets), simulate, simulate_paper_vo, simulate_body and
 simulate_paper_vo_body (``fusion.increments=body``), simulate_nearest
 (``geoloc.max_offset_m``, M floored at the hybrid's jitter-val errors) and
 simulate_map (``geoloc.crops=map``, the same floors); flight_val, flight_val2 and flight_val3 (the paper's flight
 plan over three seen cities, with other seeds, the third reaching the test flight's tilts), simulate_search_val,
 simulate_search_val2 and simulate_search_val3 on them and simulate_search (``correction=search``, M floored at
-the hybrid's centred val errors); sweep_search_val, sweep_search_val2 and sweep_search_val3 (the
-choices behind ``correction=search``, :data:`SEARCH_SWEEP`, on each validation flight).
+the hybrid's centred val errors), simulate_matcher (the search with ``geoloc.matcher=sift`` and the matcher's own row);
+sweep_search_val, sweep_search_val2 and sweep_search_val3 (the choices behind ``correction=search``, :data:`SEARCH_SWEEP`,
+on each validation flight).
 
 ``--jobs N`` runs the flight steps (simulate_* and the sweeps' rows, which read only the checkpoints, evaluate's
 figures and their flight) N at a time, each with the cores shared out (:data:`THREAD_VARS`) and its output in
@@ -65,9 +68,18 @@ RECORD = DOC.parent / "results" / "record"  # the committed summaries of the run
 #: The cpu_ training steps, whose checkpoints evaluate and the flights read (:func:`inputs_of`).
 CAMERA_STEPS = ("train_scene", "train_camera_hybrid", "train_camera_regression")
 ROLES = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its trunks
-#: The recipes' family (conf/experiment/<it>_<role>.yaml, <it>_paper_<role>.yaml) and the dataset they name; ``run --dataset``
-#: trains them on another (``dataset=<it>``), e.g. cpu_film, the cpu dataset filmed as a camera films.
+#: The recipes' family (conf/experiment/<it>_<role>.yaml, <it>_paper_<role>.yaml, <it>_procedural_camera_hybrid.yaml).
 RECIPES = "cpu"
+#: The procedural dataset ``run`` takes where neither ``--dataset`` nor the record names one: the cpu cities filmed as a camera films.
+DEFAULT_DATASET = "cpu_film"
+#: The datasets every run shares whatever its procedural dataset (``--dataset``): the real tiles without and with the appearance
+#: gap, and the training data of the cpu_ and paper_ recipes, the cpu_film cities beside the real tiles (conf/dataset/mixed.yaml).
+REAL_DATASETS = ("real", "real_gap")
+TRAIN_DATASET = "mixed"
+SHARED_DATASETS = (*REAL_DATASETS, TRAIN_DATASET)
+#: The procedural-only hybrid (``cpu_procedural_camera_hybrid`` on ``--dataset``): the ablation's row on the real tiles, and the
+#: fit the cpu_ camera networks start from (``model.pretrained``).
+PROCEDURAL_STEP = "train_procedural_camera_hybrid"
 #: ``geoloc.max_offset_m`` of the nearest-crops flight: the 50 m grid's half-diagonal (35.4 m), rounded up, so
 #: that every look point keeps its nearest crop and rarely more than two; the camera networks trained on crops
 #: at most 30 m off (``data.sat_jitter_m``).
@@ -140,7 +152,7 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
 
 
 #: The look-point search's Table II steps (``correction=search``): their oracle carries a look point too (``oracle.look_point_m``).
-SEARCH_FLIGHTS = (*(sim for _, sim, _, _, _ in VAL_STEPS), "simulate_search")
+SEARCH_FLIGHTS = (*(sim for _, sim, _, _, _ in VAL_STEPS), "simulate_search", "simulate_matcher")
 
 #: The search text's clause for ``fusion.vo_scale``.
 _VO_SCALE_TEXT = (
@@ -183,13 +195,18 @@ FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "simulate_search_val2": ("flight_search_val2", ("correction=search", f"flight_name={VAL2_FLIGHT}")),
     "simulate_search_val3": ("flight_search_val3", ("correction=search", f"flight_name={VAL3_FLIGHT}")),
     "simulate_search": ("flight_search", ("correction=search",)),
+    "simulate_matcher": ("flight_matcher", ("correction=search", "geoloc.matcher=sift", "variants=[vo,vo_scene,vo_matcher,vo_regression,vo_hybrid,vo_oracle]")),
 }
 #: Every step of ``run``, in its order (``--only`` takes these names).
-STEPS = ("data", "data_jitter", "flight", *(fl for fl, _, _, _, _ in VAL_STEPS), *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_paper", *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS))
+STEPS = (
+    "data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS),
+    PROCEDURAL_STEP, *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_procedural", "evaluate_paper",
+    *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS),
+)  # fmt: skip
 
 
 #: The data steps (:func:`data_done`): generations that resume from what their folders hold.
-DATA_STEPS = ("data", "data_jitter", "flight", *(fl for fl, _, _, _, _ in VAL_STEPS))
+DATA_STEPS = ("data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS))
 #: The variables that set a step's threads when it runs beside others (``run --jobs``): torch's and OpenCV's pools.
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
 
@@ -388,8 +405,10 @@ def best_ckpt(run_dir: Path) -> str:
 
 #: Each step's summary under the outputs (and in the record), where it has one: what RESULTS.md is written from.
 SUMMARIES: dict[str, str] = {
+    PROCEDURAL_STEP: f"{PROCEDURAL_STEP}/metrics.json",
     **{f"train_{k}{r}": f"train_{k}{r}/metrics.json" for r in ROLES for k in ("", "paper_")},
     "evaluate": "evaluate/metrics.json",
+    "evaluate_procedural": "evaluate_procedural/metrics.json",
     "evaluate_paper": "evaluate_paper/metrics.json",
     **{name: f"{folder}/table_ii.json" for name, (folder, _) in FLIGHTS.items()},
     **{f"{sweep}_{i:02d}": f"{sweep}/{i:02d}/table_ii.json" for _, _, sweep, _, _ in VAL_STEPS for i in range(len(SEARCH_SWEEP))},
@@ -399,6 +418,7 @@ SUMMARIES: dict[str, str] = {
 def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
     """The file that marks each data step done: the generation's own metadata (a dataset's manifest, a flight's flight.json), :func:`_made` once complete."""
     return {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
+            **{f"data_{d}": data_root / d / "manifest.json" for d in SHARED_DATASETS},
             "flight": data_root / dataset / "flights" / "paper" / "flight.json",
             **{step: data_root / dataset / "flights" / name / "flight.json" for step, _, _, _, name in VAL_STEPS}}  # fmt: skip
 
@@ -423,14 +443,20 @@ def _ckpt_here(run_dir: Path) -> str | None:
 
 
 def train_args(role: str, kind: str, dataset: str) -> list[str]:
-    """``python train.py``'s arguments for a role's recipe (``kind`` "" or "paper_") on ``dataset``: the recipe's own unless named."""
-    return ["train.py", f"experiment={RECIPES}_{kind}{role}", *([f"dataset={dataset}"] if dataset != RECIPES else [])]
+    """``python train.py``'s arguments for a role's recipe: ``kind`` "" or "paper_" on the mixed data (:data:`TRAIN_DATASET`, the
+    recipes' own), "procedural_" on the procedural ``dataset``; each named on the command line."""
+    data = dataset if kind == "procedural_" else TRAIN_DATASET
+    return ["train.py", f"experiment={RECIPES}_{kind}{role}", f"dataset={data}"]
 
 
-def dataset_of(command: str) -> str:
-    """The dataset a recorded step's command ran on: its ``dataset=`` (a jitter set's base: cpu_jitter25 is cpu's), else the recipes' own."""
+def dataset_of(command: str) -> str | None:
+    """The procedural dataset a recorded step's command ran on: its ``dataset=`` (a jitter set's base: cpu_jitter25 is cpu's), else
+    the recipes' own; None for the datasets every run shares (:data:`SHARED_DATASETS`: the real tiles, the mixed training data)."""
     words = [w.split("=", 1)[1] for w in command.split() if w.startswith("dataset=")]
-    return words[-1].removesuffix("_jitter25") if words else RECIPES
+    if not words:
+        return RECIPES
+    name = words[-1].removesuffix("_jitter25")
+    return None if name in SHARED_DATASETS else name
 
 
 def _step_of(name: str) -> str:
@@ -443,7 +469,7 @@ def check_one_dataset(dataset: str, only: set[str] | None, recorded: dict[str, A
     """A partial rerun (``only``) on ``dataset`` when the record's other steps ran on another: refused, before anything runs."""
     if only is None:
         return  # the whole pipeline: each step is replaced in its turn
-    others = [n for n, r in recorded.items() if _step_of(n) not in only and dataset_of(r.get("command", "")) != dataset]
+    others = [n for n, r in recorded.items() if _step_of(n) not in only and dataset_of(r.get("command", "")) not in (None, dataset)]
     if others:
         steps = sorted({_step_of(n) for n in others}, key=lambda n: STEPS.index(n) if n in STEPS else len(STEPS))
         was = sorted({dataset_of(recorded[n].get("command", "")) for n in others})
@@ -462,10 +488,12 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
         if not want(step):
             continue
         needs = list(inputs_of(step))
-        if step.startswith("train_"):
+        if step == PROCEDURAL_STEP:
             needs.append("data")
+        elif step.startswith("train_"):
+            needs.append(f"data_{TRAIN_DATASET}")
         elif step.startswith("evaluate"):
-            needs += ["data", "data_jitter"]
+            needs += ["data", "data_jitter", *(f"data_{d}" for d in REAL_DATASETS)]
         elif step.startswith(("simulate", "sweep_search_val")):
             needs.append(next((fl for fl, sim, sweep, _, _ in VAL_STEPS if step in (sim, sweep)), "flight"))
         for need in needs:
@@ -492,7 +520,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
     r = Runner(out, record)
     want = (lambda name: only is None or name in only)  # noqa: E731
     jitter = f"{dataset}_jitter25"
-    here = sorted({dataset_of(v.get("command", "")) for v in r.runs.values()} - {dataset})
+    here = sorted({dataset_of(v.get("command", "")) for v in r.runs.values()} - {dataset, None})
     if here:  # every step would be refused in its turn, as made by another command
         raise SystemExit(f"error: {r.out.relative_to(ROOT) if r.out.is_relative_to(ROOT) else r.out} holds runs on dataset {', '.join(here)}, not {dataset}: "
                          "move it aside (their figures stay in docs/results/record) and run again (nothing was run)")
@@ -503,11 +531,16 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
         r.step("data", ["-m", "xview.sim.generate", f"dataset={dataset}"], done["data"])
     if want("data_jitter"):
         r.step("data_jitter", ["-m", "xview.sim.generate", f"dataset={jitter}"], done["data_jitter"])
+    for d in SHARED_DATASETS:  # the real tiles (../shared/data/massgis, or XVIEW_MASSGIS) and the mixed training data
+        if want(f"data_{d}"):
+            r.step(f"data_{d}", ["-m", "xview.sim.generate", f"dataset={d}"], done[f"data_{d}"])
     if want("flight"):
         r.step("flight", ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper"], done["flight"])
     for step, extra in VAL_FLIGHT_ARGS.items():  # the paper's flight plan over seen cities: where the beyond-the-paper correction settings are chosen
         if want(step):
             r.step(step, ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", *extra], done[step])
+    if want(PROCEDURAL_STEP):
+        r.step(PROCEDURAL_STEP, [*train_args("camera_hybrid", "procedural_", dataset), f"hydra.run.dir={r.out / PROCEDURAL_STEP}"], r.out / SUMMARIES[PROCEDURAL_STEP])
     for role in ROLES:
         for kind in ("", "paper_"):
             name = f"train_{kind}{role}"
@@ -517,12 +550,17 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
             extra = []
             if role == "scene" and not kind:  # the scene network starts from the hybrid's polar trunks
                 extra = [f"model.pretrained={best_ckpt(r.out / 'train_camera_hybrid')}"]
+            elif not kind:  # the camera networks start from the procedural fit: two fits of <= 30 min
+                extra = [f"model.pretrained={best_ckpt(r.out / PROCEDURAL_STEP)}"]
             r.step(name, [*train_args(role, kind, dataset), *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
     slots = lambda kind: [f"scene_ckpt={best_ckpt(r.out / f'train_{kind}scene')}", f"hybrid_ckpt={best_ckpt(r.out / f'train_{kind}camera_hybrid')}", f"regression_ckpt={best_ckpt(r.out / f'train_{kind}camera_regression')}"]  # noqa: E731
+    sets = [f"jitter_data_dir={ROOT / 'data' / jitter}", *(f"{d}_data_dir={ROOT / 'data' / d}" for d in REAL_DATASETS)]  # beside the procedural val and test
     if want("evaluate"):
-        r.step("evaluate", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / SUMMARIES["evaluate"])
+        r.step("evaluate", ["evaluate.py", f"dataset={dataset}", *sets, *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / SUMMARIES["evaluate"])
+    if want("evaluate_procedural"):
+        r.step("evaluate_procedural", ["evaluate.py", f"dataset={dataset}", *sets, "baselines=false", f"hybrid_ckpt={best_ckpt(r.out / PROCEDURAL_STEP)}", f"hydra.run.dir={r.out / 'evaluate_procedural'}"], r.out / SUMMARIES["evaluate_procedural"])
     if want("evaluate_paper"):
-        r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", f"jitter_data_dir={ROOT / 'data' / jitter}", "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / SUMMARIES["evaluate_paper"])
+        r.step("evaluate_paper", ["evaluate.py", f"dataset={dataset}", *sets, "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"], r.out / SUMMARIES["evaluate_paper"])
     todo: list[tuple[str, list[str], Path]] = []  # the flights and the sweeps' rows: each reads only the checkpoints, evaluate's figures and its flight
     flights = {name: (folder, list(extra)) for name, (folder, extra) in FLIGHTS.items()}
     wanted = [name for name in flights if want(name)]
@@ -619,13 +657,14 @@ class Source:
 
 def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
     """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
-    from xview.evaluation import scene_markdown, table_i_markdown
+    from xview.evaluation import PROCEDURAL_SETS, scene_markdown, table_i_markdown
     from xview.flight_sim import process_noise_label, ring_label, table_ii_markdown
 
     record = doc.parent / "results" / "record" if record is None else record
     src = Source(out, record)
     runs = {**_load(record / "runs.json", {}), **_load(out / "runs.json", {})}
     ev, ev_paper, flight = src("evaluate/metrics.json"), src("evaluate_paper/metrics.json"), src("flight/table_ii.json")
+    ev_procedural = src("evaluate_procedural/metrics.json")
     lines = [
         "# Results",
         "",
@@ -634,7 +673,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         "",
     ]
     dataset = runs_dataset(runs)
-    mixed = [n for n, r in runs.items() if dataset_of(r.get("command", "")) != dataset]
+    mixed = [n for n, r in runs.items() if dataset_of(r.get("command", "")) not in (None, dataset)]
     if mixed:  # a whole rerun on another dataset, interrupted: the record holds both
         lines += [f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({dataset}); they are flagged under Runs "
                   f"(`python -m xview.results run --dataset {dataset}` reruns them).", ""]
@@ -644,15 +683,16 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
     assets = doc.parent / "results"
     assets.mkdir(parents=True, exist_ok=True)
     if ev:
-        lines += [_demote(table_i_markdown(ev, ev["command"])), ""]
+        lines += [_demote(table_i_markdown(ev, ev["command"], sets=PROCEDURAL_SETS)), ""]
         if ev.get("scene"):
-            lines += [_demote(scene_markdown(ev, ev["command"])), ""]
+            lines += [_demote(scene_markdown(ev, ev["command"], sets=PROCEDURAL_SETS)), ""]
             for split in ("val", "test"):
                 lines += _plot(out / "evaluate" / f"scene_distances_{split}.png", assets / f"scene_distances_{split}.png", f"scene distances, {split}")
             lines.append("")
     else:
         lines += ["## Table I", "", "Not run yet: `python -m xview.results run --only evaluate`.", ""]
-    lines += [ablation_markdown(ev, ev_paper, dataset), ""]
+    lines += real_markdown(ev, ev_procedural, out, assets)
+    lines += [ablation_markdown(ev, ev_paper, dataset, ev_procedural), ""]
     if flight:
         lines += [_demote(table_ii_markdown(flight)), ""]
         for name in ("trajectories", "errors"):
@@ -743,7 +783,19 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
         for name in ("errors", "corrections"):
             lines += _plot(out / "flight_search" / f"{name}.png", assets / f"flight_search_{name}.png", f"flight {name}, look-point search")
         lines.append("")
+    matcher = src("flight_matcher/table_ii.json")
+    if matcher:
+        m = matcher.get("matcher") or {}
+        lines += _variant_section(
+            "Table II with the matcher (`geoloc.matcher=sift`), the look-point search",
+            "Beyond the paper: the search of the section above, and each camera variant also runs SIFT + RANSAC on its "
+            f"{m.get('crops', 3)} crops the scene network ranks best, taking that pose (with σ {', '.join(f'{v:g}' for v in m.get('sigma', []))}: "
+            f"horizontal m, vertical m, heading °, tilt °) where it has ≥ {m.get('min_inliers')} inliers within {m.get('max_error_px')} px, and its "
+            "network's estimate elsewhere. The matcher row is SIFT alone on the scene network's best crops: where it finds no pose there is no correction.",
+            matcher,
+        )
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
+    lines += [real_targets_markdown(ev), ""]
     lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one). "
               "Code: the commit each step ran at (+: with changes to the code not committed; ?: whether it had any not known; —: not recorded).", ""]
     lines += ["| step | command | wall time | machine | code | finished (UTC) |", "|---|---|---|---|---|---|"]
@@ -768,6 +820,8 @@ def inputs_of(step: str) -> tuple[str, ...]:
     """
     if step == "train_scene":
         return ("train_camera_hybrid",)  # it starts from the hybrid's trunks
+    if step in ("train_camera_hybrid", "train_camera_regression", "evaluate_procedural"):
+        return (PROCEDURAL_STEP,)  # they start from its weights, or evaluate them
     if step == "evaluate":
         return CAMERA_STEPS
     if step == "evaluate_paper":
@@ -814,12 +868,14 @@ def sweep_markdown(src: "Source") -> list[str]:
     return lines + [""]
 
 
-def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = RECIPES) -> str:
-    """Each role's paper recipe against its cpu_ recipe, on the same data (``dataset``) and budget."""
+def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = DEFAULT_DATASET, ev_procedural: dict | None = None) -> str:
+    """Each role's paper recipe against its cpu_ recipe, on the same data and budget, and the procedural-only hybrid; evaluated on ``dataset``."""
     lines = [
-        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({dataset}), each fit ≤ 30 min (wall times under Runs)",
+        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({TRAIN_DATASET}), each fit ≤ 30 min (wall times under Runs), evaluated on {dataset}",
         "",
-        "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops.",
+        "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops. "
+        "The procedural-only hybrid is the cpu_ recipe before the real tiles (`cpu_procedural_camera_hybrid`, on the procedural cities alone), "
+        "the fit the cpu_ camera networks start from; the real tiles' figures of every row are in the Real imagery section.",
         "",
         "| role | recipe | model | validation | test | validation, crops off-centre |",
         "|---|---|---|---|---|---|",
@@ -834,6 +890,9 @@ def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = REC
         steps = " ".join([*(f"train_{kind}{r}" for r in ROLES), "evaluate" + ("_paper" if kind else "")])
         return f"| {label} | {recipe} | — | not in this record: `python -m xview.results run --only {steps}` | | |"
 
+    row = (ev_procedural or {}).get("camera", {}).get("hybrid")
+    if row:
+        lines.append(f"| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | {row['model']} | {fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |")
     for role in ("hybrid", "regression"):
         for kind, recipe, e in (("paper_", "paper (`cpu_paper_camera_" + role + "`)", ev_paper), ("", "cpu_ (`cpu_camera_" + role + "`)", ev)):
             row = (e or {}).get("camera", {}).get(role)
@@ -847,6 +906,77 @@ def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = REC
             lines.append(f"| scene | {recipe} | {e.get('scene_model')} | {cell(s.get('val'))} | {cell(s.get('test'))} | |")
         elif e is None:
             lines.append(missing("scene", recipe, kind))
+    return "\n".join(lines)
+
+
+#: Issue 31's bar for the procedural test split: no worse than 1.2 x the record's figures before the real tiles (docs/RESULTS.md
+#: at 7b20284: the cpu_ hybrid on cpu_film's test split, horizontal m, vertical m, heading °, tilt °).
+PROCEDURAL_TEST_BEFORE = {"horizontal_m": 11.71, "vertical_m": 11.43, "heading_deg": 2.39, "tilt_deg": 3.12}
+#: Pair errors the networks with the matcher must match or beat (issue 31: the better of the network and the matcher, per column).
+MATCHER_COLUMNS = ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")
+
+
+def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets: Path) -> list[str]:
+    """The real tiles' section: Table I on their val and test splits without and with the appearance gap (the procedural-only
+    hybrid beside the cpu_ networks), open water as its own rows, and the scene table."""
+    from xview.evaluation import REAL_SETS, scene_markdown, table_i_markdown
+
+    if not ev or not any(k in (ev.get("sets") or {}) for k in REAL_SETS):
+        return ["## Real imagery", "", f"Not run yet: `python -m xview.results run --only {' '.join(f'data_{d}' for d in SHARED_DATASETS)} evaluate`.", ""]
+    merged = json.loads(json.dumps(ev))
+    procedural = (ev_procedural or {}).get("camera", {}).get("hybrid")
+    if procedural:
+        merged["camera"] = {"hybrid, procedural only": procedural, **merged["camera"]}
+    lines = [
+        "## Real imagery",
+        "",
+        "The 14 MassGIS orthophoto tiles (1.5 km at 1 m, leaf-off Massachusetts; `conf/dataset/real.yaml`): 8 train (in `dataset=mixed`, beside the "
+        "cpu cities), 3 val and 3 test, never a tile in two splits; each tile's white no-data wedges masked, so that no view or crop draws on them; "
+        "z 100–150 m and tilt 0–30°, which a 1.5 km tile holds. `real`: the UAV views and the crops from the same raster; `real_gap`: every UAV view with "
+        "an appearance of its own (white balance, grade, gamma, contrast, saturation, haze, blur, shadows, a light field; `conf/dataset/real_gap.yaml`), "
+        "as a photo of another day and sensor differs from the map. A pair whose view is at least half over open water has nothing to match: such "
+        "pairs are rows of their own (over land, over open water), beside the whole split. The cpu_ networks train on `dataset=mixed`, the camera "
+        "networks starting from the procedural-only hybrid (`model.pretrained`), which is the ablation's row here. The rows with the matcher take "
+        "SIFT + RANSAC's pose where it has enough inliers within the error threshold (`matcher_min_inliers`, `matcher_max_error_px` of evaluate.py), "
+        "the network's elsewhere. The paper has no real-imagery figure: its rows are its own Table I, on its data.",
+        "",
+        _demote(table_i_markdown(merged, ev["command"], sets=REAL_SETS, title="Real imagery — camera localization on the MassGIS tiles")),
+        "",
+    ]
+    if ev.get("scene"):
+        lines += [_demote(scene_markdown(ev, ev["command"], sets=REAL_SETS)), ""]
+        for key in ("real_gap_val", "real_gap_test"):
+            lines += _plot(out / "evaluate" / f"scene_distances_{key}.png", assets / f"scene_distances_{key}.png", f"scene distances, {key}")
+        lines.append("")
+    return lines
+
+
+def real_targets_markdown(ev: dict | None) -> str:
+    """Issue 31's targets: the real test tiles with the appearance gap (hybrid, with the matcher, scene) and the procedural test split."""
+    rows: list[tuple[str, str, bool | None]] = []
+    cam, ref = (ev or {}).get("camera", {}), (ev or {}).get("reference", {})
+    key = "real_gap_test"
+    h, c, cl, hm = cam.get("hybrid", {}).get(key), ref.get("chance", {}).get(key), ref.get("classical", {}).get(key), cam.get("hybrid + matcher", {}).get(key)
+    if h:
+        rows.append(("real test tiles, with the gap: hybrid heading ≤ 10°", f"{h['heading_deg_mean']:.2f}°", h["heading_deg_mean"] <= 10))
+    if h and c:
+        for name, share in (("horizontal_m", 0.5), ("vertical_m", 0.7)):
+            rows.append((f"real test tiles, with the gap: hybrid {name.split('_')[0]} ≤ {share} × chance ({c[f'{name}_mean']:.2f} m)", f"{h[f'{name}_mean']:.2f} m", h[f"{name}_mean"] <= share * c[f"{name}_mean"]))
+    if h and cl and hm:
+        for name in MATCHER_COLUMNS:
+            best = min(h[f"{name}_mean"], cl[f"{name}_mean"])
+            rows.append((f"real test tiles, with the gap: hybrid + matcher {name.replace('_', ' ')} ≤ the better of hybrid and matcher ({best:.2f})", f"{hm[f'{name}_mean']:.2f}", hm[f"{name}_mean"] <= best + 1e-9))
+    s, sc = (ev or {}).get("scene", {}).get(key), (ev or {}).get("scene_reference", {}).get("chance", {}).get(key)
+    if s:
+        rows.append(("real test tiles, with the gap: scene ROC-AUC ≥ 0.9", f"{s['auroc']:.3f}", s["auroc"] >= 0.9))
+        if sc:
+            rows.append((f"real test tiles, with the gap: scene Recall@1 ≥ 10 × chance ({100 * sc['recall@1']:.2f} %)", f"{100 * s['recall@1']:.1f} %", s["recall@1"] >= 10 * sc["recall@1"]))
+    t = cam.get("hybrid", {}).get("test")
+    if t:
+        for name, before in PROCEDURAL_TEST_BEFORE.items():
+            rows.append((f"procedural test: hybrid {name.replace('_', ' ')} ≤ 1.2 × {before} (before the real tiles)", f"{t[f'{name}_mean']:.2f}", t[f"{name}_mean"] <= 1.2 * before))
+    lines = ["## Targets (issue 31, real imagery)", "", "Held-out real places are evaluated outside the project.", "", "| target | measured | |", "|---|---|---|"]
+    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows] if rows else ["| not run yet | | |"]
     return "\n".join(lines)
 
 
@@ -963,8 +1093,8 @@ def _demote(markdown: str) -> str:
 
 
 def runs_dataset(runs: dict[str, Any]) -> str:
-    """The dataset a set of runs is on: its data step's, else the recipes' own."""
-    return dataset_of(runs["data"].get("command", "")) if "data" in runs else RECIPES
+    """The procedural dataset a set of runs is on: its data step's, else :data:`DEFAULT_DATASET`."""
+    return (dataset_of(runs["data"].get("command", "")) or DEFAULT_DATASET) if "data" in runs else DEFAULT_DATASET
 
 
 def default_dataset(record: Path = RECORD) -> str:
@@ -986,7 +1116,8 @@ def missing_runs(out: Path = OUT, record: Path = RECORD) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("action", nargs="?", default="write", choices=("write", "run"))
-    ap.add_argument("--dataset", help=f"the dataset every step runs on (default: the record's, {default_dataset()}; {RECIPES} is the recipes' own; e.g. cpu_film)")
+    ap.add_argument("--dataset", help=f"the procedural dataset the data, procedural fit, evaluation and flight steps run on (default: the record's, {default_dataset()}; "
+                    f"the cpu_ and paper_ recipes train on {TRAIN_DATASET}, the real tiles are {' and '.join(REAL_DATASETS)})")
     ap.add_argument("--only", nargs="*", help=f"steps to run (default: all): {', '.join(STEPS)}")
     ap.add_argument("--jobs", type=int, default=1, help="run: the flights and the sweeps' rows this many at a time, the cores shared among them (default 1)")
     ap.add_argument("--partial", action="store_true", help="write RESULTS.md even where some steps have no run, here or in the record (they are said to be missing)")
@@ -997,7 +1128,7 @@ def main() -> None:
     if args.action == "run":
         if args.dataset is None:
             args.dataset = default_dataset()
-            where = "the record's (docs/results/record/runs.json)" if "data" in _load(RECORD / "runs.json", {}) else "the recipes' own: the record has no data step"
+            where = "the record's (docs/results/record/runs.json)" if "data" in _load(RECORD / "runs.json", {}) else f"{DEFAULT_DATASET}: the record has no data step"
             print(f"[results] dataset {args.dataset}: {where}; --dataset picks another", file=sys.stderr)
         run(args.dataset, set(args.only) if args.only else None, jobs=args.jobs)
     missing = missing_runs()

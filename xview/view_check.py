@@ -80,7 +80,7 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
             rel, h, t = model.pose(model(uav, loader.tensor(crop)[None].expand(len(views), -1, -1, -1)))
         for j, n in enumerate(views):
             est.setdefault(n, []).append(torch.cat([rel[j].double(), h[j : j + 1].double(), t[j : j + 1].double()]))
-    # The labels of crops centred on the true look point (SPEC §2), and the project's pair errors (Table I's, and the look point's).
+    # The labels of crops centred on the true look point (DESIGN §2), and the project's pair errors (Table I's, and the look point's).
     idx = np.asarray(frames)
     heading, tilt = torch.as_tensor(flight.heading[idx], dtype=torch.float64), torch.as_tensor(flight.tilt[idx], dtype=torch.float64)
     rel = G.relative_position(torch.as_tensor(flight.positions[idx, 2], dtype=torch.float64), heading, tilt)

@@ -13,7 +13,7 @@ min_negative_distance_m: 100.0   # paper §III-A: non-matching satellite images 
 pin_memory: false
 seed: ${seed}
 cache: false               # true: decode every image once into RAM (6000 pairs at 128 px: ~0.6 GB) instead of at every access
-sat_jitter_m: 0.0          # training crops re-cut off their look point by up to this (SPEC §2; 0 = the paper's centred crops)
+sat_jitter_m: 0.0          # training crops re-cut off their look point by up to this (DESIGN §2; 0 = the paper's centred crops)
 sat_jitter_fraction: 1.0   # share of training accesses that are jittered
 mirror: 0.0                # camera training pairs: probability of mirroring both images left to right, labels with them (r_x, heading; 0 = the paper)
 photometric: {}            # training UAV images: an appearance drawn afresh at every access, the keys of dataset.appearance

@@ -15,14 +15,14 @@ world:
   cuboid_m: 1000.0           # side of the square of sampled UAV positions per city, m
   orthophotos: {}            # name: {path: ..., gsd_m: ..., uav_path: null, z_m: null, tilt_deg: null} (z_m, tilt_deg: this
                              #   world's own sampling ranges, e.g. a 1.5 km tile's; null: the dataset's)
-camera:                      # SPEC §1
+camera:                      # DESIGN §1
   hfov_deg: 60.0
   width_px: 224              # §III: 224-px network inputs
   height_px: 224
-satellite:                   # SPEC §2: north-up nadir crop from 300 m with a 60° FOV
+satellite:                   # DESIGN §2: north-up nadir crop from 300 m with a 60° FOV
   side_m: 346.41             # 2 * 300 m * tan(30°)
   size_px: 224
-  jitter_m: 0.0              # SPEC §2 centre jitter (beyond the paper): crop centre = look point + a uniform draw in this disc
+  jitter_m: 0.0              # DESIGN §2 centre jitter (beyond the paper): crop centre = look point + a uniform draw in this disc
 sampling:                    # §II: cuboid 100-200 m above ground, tilt 0-45°, roll 0, any heading
   z_m: [100.0, 200.0]
   tilt_deg: [0.0, 45.0]

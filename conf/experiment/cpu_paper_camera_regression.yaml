@@ -1,19 +1,19 @@
 # @package _global_
 # The paper's camera_regression recipe (§IV-A) on the cpu_ recipes' data and budget, for the ablation
 # (docs/RESULTS.md): the paper's network, optimiser, learning rate, schedule and rotation
-# augmentation from random init on the cpu dataset (128 px), in 26 minutes.
+# augmentation from random init on the mixed dataset (128 px: the cpu cities and the real tiles), in 26 minutes.
 #   python train.py experiment=cpu_paper_camera_regression
 # Only how fast it runs differs from experiment=paper_camera_regression: bf16 autocast with channels_last,
 # and decoded images in RAM.
 defaults:
-  - override /dataset: cpu
+  - override /dataset: mixed      # the procedural cities and the real tiles with the appearance gap
   - override /optimizer: sgd
   - override /model: camera_regression
   - override /trainer: cpu
 
 tags: [cpu, paper, camera_regression]
 data:
-  image_size: 128            # the cpu dataset's size
+  image_size: 128            # the mixed dataset's size
   batch_size: 64             # §IV-A
   rotations: all4            # §II
   num_workers: 0

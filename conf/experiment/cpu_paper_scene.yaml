@@ -1,19 +1,19 @@
 # @package _global_
 # The paper's scene recipe (§III-A) on the cpu_ recipes' data and budget, for the ablation
 # (docs/RESULTS.md): the paper's network, optimiser, learning rate, schedule and rotation
-# augmentation from random init on the cpu dataset (128 px), in 26 minutes.
+# augmentation from random init on the mixed dataset (128 px: the cpu cities and the real tiles), in 26 minutes.
 #   python train.py experiment=cpu_paper_scene
 # Only how fast it runs differs from experiment=paper_scene: bf16 autocast with channels_last,
 # and decoded images in RAM.
 defaults:
-  - override /dataset: cpu
+  - override /dataset: mixed      # the procedural cities and the real tiles with the appearance gap
   - override /optimizer: sgd
   - override /model: scene
   - override /trainer: cpu
 
 tags: [cpu, paper, scene]
 data:
-  image_size: 128            # the cpu dataset's size
+  image_size: 128            # the mixed dataset's size
   batch_size: 64             # §III-A
   rotations: all4            # §II
   num_workers: 0

@@ -6,7 +6,7 @@
 # model.pretrained starts its trunks from a camera_polar_hybrid checkpoint (pretraining on the
 # generated worlds). The paper's network at the same budget: experiment=cpu_paper_scene.
 defaults:
-  - override /dataset: cpu
+  - override /dataset: mixed      # the procedural cities and the real tiles with the appearance gap
   - override /optimizer: adamw
   - override /model: scene_polar
   - override /trainer: cpu

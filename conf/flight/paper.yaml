@@ -1,4 +1,4 @@
-# The paper's simulated flight (Shetty & Gao 2019, §IV-B; SPEC §6).
+# The paper's simulated flight (Shetty & Gao 2019, §IV-B; DESIGN §6).
 name: paper
 city: detroit              # an unseen test city (paper: Detroit)
 seed: 0

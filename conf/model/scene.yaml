@@ -1,4 +1,4 @@
-# The scene-localization network (§III-A, SPEC §4).
+# The scene-localization network (§III-A, DESIGN §4).
 _target_: xview.models.scene.SceneModel
 _convert_: all             # plain lists and dicts in checkpoints' hparams
 optimizer:                # the rest comes from the optimizer group (conf/optimizer/)

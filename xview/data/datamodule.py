@@ -39,7 +39,7 @@ class PairDataModule(L.LightningDataModule):
             instead of at every access.
         sat_jitter_m, sat_jitter_fraction: camera training pairs only: that
             share of accesses moves the satellite crop's centre by a draw from
-            a disc of this radius, labels with it (SPEC §2; 0 = the paper's
+            a disc of this radius, labels with it (DESIGN §2; 0 = the paper's
             centred crops). Needs the dataset's worlds.
         mirror: camera training pairs only: the probability that a pair is
             mirrored left to right, both images and the labels (``r_x``, ψ);

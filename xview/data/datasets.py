@@ -1,7 +1,7 @@
 """Torch datasets of UAV–satellite pairs.
 
 * :class:`PairDataset` (camera networks): a UAV image, its satellite image,
-  and the labels (SPEC §2), with the rotation augmentation of the satellite
+  and the labels (DESIGN §2), with the rotation augmentation of the satellite
   image for training.
 * :class:`SceneDataset` (scene network): for each UAV image its matching
   satellite image and a non-matching one ≥ 100 m away in the same city.
@@ -104,7 +104,7 @@ class ImageStore:
 
 
 class PairDataset(Dataset):
-    """Matching pairs with labels in the satellite image's frame (SPEC §2).
+    """Matching pairs with labels in the satellite image's frame (DESIGN §2).
 
     ``jitter`` (training only): each access may move the satellite crop's
     centre off the look point (:class:`~xview.data.jitter.SatelliteJitter`),

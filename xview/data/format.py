@@ -82,7 +82,7 @@ def open_dataset(root: str | Path, splits: tuple[str, ...] = SPLITS, check_files
 
 
 def read_split(root: Path, name: str, check_files: bool = True, jitter_m: float = 0.0) -> Split:
-    """One split's labels; ``jitter_m`` is how far crop centres may lie from the look point (SPEC §2, manifest ``satellite.jitter_m``)."""
+    """One split's labels; ``jitter_m`` is how far crop centres may lie from the look point (DESIGN §2, manifest ``satellite.jitter_m``)."""
     path = root / name / "labels.csv"
     rows = read_csv(path)
     if not rows:
@@ -136,7 +136,7 @@ def _optional_share(path: Path, rows: list[dict], column: str) -> np.ndarray | N
 
 
 def _check_labels(path: Path, s: Split, jitter_m: float = 0.0) -> None:
-    """Every row's rel_* must be its pose relative to its satellite centre, and that centre within ``jitter_m`` of the look point (SPEC §2)."""
+    """Every row's rel_* must be its pose relative to its satellite centre, and that centre within ``jitter_m`` of the look point (DESIGN §2)."""
     closed_form = G.relative_position(s.position[:, 2], s.heading_deg, s.tilt_deg)  # relative to the look point g
     expected = np.column_stack([s.position[:, :2] - s.sat_xy, s.position[:, 2]])
     off_centre = np.hypot(*(closed_form[:, :2] - expected[:, :2]).T)  # |c − g|
@@ -152,4 +152,4 @@ def _check_labels(path: Path, s: Split, jitter_m: float = 0.0) -> None:
         )
     if (np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any():
         i = int(np.nonzero((np.abs(s.rel[:, :2]) > G.CELL_RANGE_M).any(1))[0][0])
-        raise DataError(f"{path} row {i + 2} ({s.pair_ids[i]}): |rel_x|, |rel_y| must be <= {G.CELL_RANGE_M} m (SPEC §3)")
+        raise DataError(f"{path} row {i + 2} ({s.pair_ids[i]}): |rel_x|, |rel_y| must be <= {G.CELL_RANGE_M} m (DESIGN §3)")

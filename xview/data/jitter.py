@@ -1,4 +1,4 @@
-"""Centre jitter on the fly (``data.sat_jitter_m``, SPEC §2): training crops off their look point.
+"""Centre jitter on the fly (``data.sat_jitter_m``, DESIGN §2): training crops off their look point.
 
 The flight's satellite database is a 50 m grid, so no crop there is centred
 on the UAV's look point; a camera network trained only on centred crops never
@@ -35,7 +35,7 @@ log = logging.getLogger(__name__)
 class SatelliteRaster:
     """A world's map appearance at the crops' resolution: (H, W, 3) uint8, ``valid`` (H, W) bool.
 
-    Pixel (row, col) is centred at ``(x0 + (col + 0.5)·step, y0 − (row + 0.5)·step)`` (SPEC §1).
+    Pixel (row, col) is centred at ``(x0 + (col + 0.5)·step, y0 − (row + 0.5)·step)`` (DESIGN §1).
     """
 
     rgb: np.ndarray
@@ -85,7 +85,7 @@ class SatelliteJitter:
 
     Args:
         index, split: the dataset (its manifest names the worlds) and the training split.
-        radius_m: the disc of ``j`` (SPEC §2).
+        radius_m: the disc of ``j`` (DESIGN §2).
         fraction: the share of accesses that are jittered; the others keep the stored crop.
     """
 

@@ -1,4 +1,4 @@
-"""The camera localization networks (SPEC §4): the hybrid of the paper and the regression baseline.
+"""The camera localization networks (DESIGN §4): the hybrid of the paper and the regression baseline.
 
 Both take (UAV image, satellite image) and estimate the UAV pose relative to
 the satellite image's centre: ``r̂ = (r̂_x, r̂_y, ẑ)`` metres (east, north, up)
@@ -213,7 +213,7 @@ class CameraHybrid(AlexNetCamera):
         alpha, beta, gamma: loss weights of CE, heading and tilt (paper: 30, 1, 0.5).
         num_cells: n² cells over [−200, 200]² m (paper: 64); a perfect square ≥ 4.
         xy_estimate: ``argmax`` (paper) or ``expectation`` (probability-weighted cell centres).
-        heading_loss: ``wrapped`` (SPEC §4) or ``plain`` (the paper's L1).
+        heading_loss: ``wrapped`` (DESIGN §4) or ``plain`` (the paper's L1).
         freeze_trunk_epochs: epochs training the heads alone before fine-tuning all.
     """
 

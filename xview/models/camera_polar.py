@@ -3,7 +3,7 @@
 The paper's hybrid (:class:`~xview.models.camera.CameraHybrid`) regresses the
 heading from concatenated global AlexNet features; from random initialisation
 on a CPU budget it stays at chance (90°), and the horizontal position, which
-follows the heading (``|Δr| ≈ z·tanθ·|Δψ|``, SPEC §2), stays at the
+follows the heading (``|Δr| ≈ z·tanθ·|Δψ|``, DESIGN §2), stays at the
 predict-the-centre floor. This network keeps the hybrid's split into a
 classification and regressions, but makes each follow the geometry:
 
@@ -63,7 +63,7 @@ def soft_heading(logits: torch.Tensor) -> torch.Tensor:
 
 
 def behind_look_point(z: torch.Tensor, tilt_deg: torch.Tensor) -> torch.Tensor:
-    """(forward, right) metres (B, 2) of the camera from its look point: ``(−z·tanθ, 0)`` (SPEC §2), θ clamped to [0, 89]°."""
+    """(forward, right) metres (B, 2) of the camera from its look point: ``(−z·tanθ, 0)`` (DESIGN §2), θ clamped to [0, 89]°."""
     reach = z * torch.tan(tilt_deg.clamp(0.0, 89.0) * (math.pi / 180.0))
     return torch.stack([-reach, torch.zeros_like(reach)], -1)
 

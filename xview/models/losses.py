@@ -1,4 +1,4 @@
-"""Losses of the three networks (SPEC §4), in metres and degrees."""
+"""Losses of the three networks (DESIGN §4), in metres and degrees."""
 
 from __future__ import annotations
 

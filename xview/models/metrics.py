@@ -1,4 +1,4 @@
-"""Pair errors (SPEC §7) as one torchmetrics Metric, used by validation and by evaluate.py.
+"""Pair errors (DESIGN §7) as one torchmetrics Metric, used by validation and by evaluate.py.
 
 The metric keeps every sample's errors, so means, medians and recall at
 thresholds come from one place, and evaluate.py can dump them per pair.

@@ -1,7 +1,7 @@
 """Rotation-aware building blocks: polar views, circular CNN trunks, heading by circular correlation.
 
 Both images of a pair are resampled in polar coordinates about their centres
-(SPEC §2 "Polar view": rows = angle, columns = radius, as ``cv2.warpPolar``).
+(DESIGN §2 "Polar view": rows = angle, columns = radius, as ``cv2.warpPolar``).
 The satellite crop is centred where the UAV's optical axis meets the ground,
 and so is the UAV image, so a rotation about that point is a circular shift of
 the polar rows. Trunks that convolve circularly along the angle keep that
@@ -9,7 +9,7 @@ exactly: rotating the satellite image by ``m`` angle bins shifts its feature
 map by ``m`` rows. The heading is then the shift that best aligns the two
 feature maps (a circular cross-correlation over the ``A`` shifts); it is
 learned as a classification over the shifts, which converges within minutes
-where concatenated global features (SPEC §4) stay at chance.
+where concatenated global features (DESIGN §4) stay at chance.
 
 Angles: the polar row ``i`` is the screen angle ``φ_i = 360°·i/A`` from image
 +x toward image +y (clockwise on screen). The UAV's forward direction (image

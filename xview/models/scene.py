@@ -1,4 +1,4 @@
-"""Scene localization network (paper §III-A, SPEC §4).
+"""Scene localization network (paper §III-A, DESIGN §4).
 
 Two unshared AlexNet branches (trunk + two 4096 FC layers): f_A for UAV
 images, f_B for satellite images; ``d = ‖f_A(I_U) − f_B(I_S)‖₂``; trained with

@@ -8,7 +8,7 @@ random initialisation on a CPU budget it stays on the contrastive plateau
 feature map (:mod:`xview.models.polar`), and the similarity of a pair is the
 best circular correlation over every rotation, so rotation costs nothing to
 learn. ``d = 1 − similarity`` (in [0, 2]) keeps the paper's distance
-interface (weights ``1/d`` in geolocalization, SPEC §5).
+interface (weights ``1/d`` in geolocalization, DESIGN §5).
 
 Objectives: ``infonce`` (every other satellite crop of the batch, the hard
 same-city non-matching ones included, is a negative) or ``contrastive`` (the

@@ -4,7 +4,7 @@ The tilt is a property of the UAV view, not of the pair: the camera looks
 ``θ`` from nadir, so the ground's scale changes from the image's bottom edge
 to its top, building facades show on the side facing away from nadir and
 the verticals converge on the nadir point, ``f·tanθ`` below the image centre
-(SPEC §2: tilt rotates about the camera's x axis, so all of it lies along the
+(DESIGN §2: tilt rotates about the camera's x axis, so all of it lies along the
 image's vertical). The UAV image is never rotated by the augmentation (only
 the satellite crop is), so these cues stay where a plain convolutional
 network, with the image's rows and columns kept, can learn them.

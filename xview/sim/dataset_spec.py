@@ -136,7 +136,7 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
         need(
             reach <= G.CELL_RANGE_M,
             key,
-            f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of SPEC §3; lower {key}.z_m or {key}.tilt_deg",
+            f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of DESIGN §3; lower {key}.z_m or {key}.tilt_deg",
         )
         need(
             side >= reach,

@@ -1,6 +1,6 @@
 """Flight generation: ``python -m xview.sim.flight dataset=<name> flight=<paper|demo>``.
 
-A smooth UAV flight over an unseen test city of a generated dataset (SPEC §6:
+A smooth UAV flight over an unseen test city of a generated dataset (DESIGN §6:
 4000 frames at 20 Hz, ~2.5 km in ~200 s, starting with pure translation), its
 rendered frames, and a satellite database of map crops every 50 m over the
 flight region. Written to ``<dataset>/flights/<flight.name>/`` (docs/DATASET.md):

@@ -156,7 +156,7 @@ def sample_pair(spec: DatasetSpec, renderer: Renderer, region, split: str, index
 
 
 def _jitter(rng: np.random.Generator, radius_m: float, rel_g: np.ndarray) -> np.ndarray:
-    """A crop-centre offset ``j`` uniform in the disc of ``radius_m`` (SPEC §2), redrawn until the label ``rel_g − j`` stays in the cell square."""
+    """A crop-centre offset ``j`` uniform in the disc of ``radius_m`` (DESIGN §2), redrawn until the label ``rel_g − j`` stays in the cell square."""
     while True:
         r, a = radius_m * math.sqrt(rng.uniform()), rng.uniform(0.0, 2.0 * math.pi)
         j = np.array([r * math.cos(a), r * math.sin(a)])
@@ -203,7 +203,7 @@ def water_share(world: World, spec: DatasetSpec, pos: np.ndarray, heading: float
 
 
 def label_row(split: str, world: str, index: int, pos, heading: float, tilt: float, centre, water: float | None = None) -> dict[str, Any]:
-    """A labels.csv row; ``centre`` is the crop centre, the look point plus any jitter (SPEC §2); ``water`` the view's share over open water."""
+    """A labels.csv row; ``centre`` is the crop centre, the look point plus any jitter (DESIGN §2); ``water`` the view's share over open water."""
     rel = (pos[0] - centre[0], pos[1] - centre[1], pos[2])
     return {
         "pair_id": f"{split}_{index:06d}",

@@ -1,6 +1,6 @@
 """Rendering of UAV views and satellite crops from a :class:`~xview.sim.world.World`.
 
-* **UAV view**: the pinhole camera of SPEC §1 over the earth appearance. Each
+* **UAV view**: the pinhole camera of DESIGN §1 over the earth appearance. Each
   pixel's ray is marched against the DSM, so roofs shift with parallax and hide
   what lies behind them; walls get a facade shade. ``flat=True`` intersects the
   ground plane only (a pure homography of the raster).
@@ -54,7 +54,7 @@ def _check_engine(engine: str) -> None:
 
 @dataclass(frozen=True)
 class Camera:
-    """The UAV camera: pinhole, square pixels, horizontal FOV (SPEC §1)."""
+    """The UAV camera: pinhole, square pixels, horizontal FOV (DESIGN §1)."""
 
     hfov_deg: float = 60.0
     width_px: int = 224
@@ -381,7 +381,7 @@ class Renderer:
 
 
     def uav(self, position, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0, *, noise_std: float = 0.0, rng: np.random.Generator | None = None) -> tuple[np.ndarray, bool]:
-        """Render the UAV image at a pose (SPEC §1).
+        """Render the UAV image at a pose (DESIGN §1).
 
         Args:
             position: (3,) metres, world frame; z above ground.

@@ -240,7 +240,7 @@ def march(
                 depth = h_hit - (cz + t_hit * dz)  # the DSM at the hit, as sampled there
                 if depth > wall_depth:
                     walls[row, col] = depth
-            us[row, col] = u0 + t_hit * du - 0.5  # pixel centres at integers (SPEC §1, cv2)
+            us[row, col] = u0 + t_hit * du - 0.5  # pixel centres at integers (DESIGN §1, cv2)
             vs[row, col] = v0 + t_hit * dv - 0.5
     return us, vs, walls
 

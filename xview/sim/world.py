@@ -29,7 +29,7 @@ DSM_SCALE_M = 0.01  # the DSM is stored as 16-bit PNG in centimetres (0 … 655 
 
 @dataclass
 class World:
-    """One area's rasters and where they lie (SPEC §1 raster convention)."""
+    """One area's rasters and where they lie (DESIGN §1 raster convention)."""
 
     name: str
     gsd_m: float

@@ -1,4 +1,4 @@
-"""Monocular visual odometry over a mostly planar scene (SPEC §6).
+"""Monocular visual odometry over a mostly planar scene (DESIGN §6).
 
 The paper runs ORB-SLAM2 and fixes its scale and frame with the ground truth of
 the first 100 m. :class:`MonocularVO` is a real, small monocular VO for the

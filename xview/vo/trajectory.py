@@ -1,4 +1,4 @@
-"""A VO trajectory, rotation helpers, the similarity alignment on the first 100 m (SPEC §6), and the test-only noise model."""
+"""A VO trajectory, rotation helpers, the similarity alignment on the first 100 m (DESIGN §6), and the test-only noise model."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ class VOTrajectory:
     keyframes: np.ndarray
 
     def increments(self, frame: str = "world") -> tuple[np.ndarray, np.ndarray]:
-        """Frame-to-frame increments (SPEC §6), in the trajectory's frame or in the camera's.
+        """Frame-to-frame increments (DESIGN §6), in the trajectory's frame or in the camera's.
 
         Returns, for ``frame="world"``: ``delta_p`` (N−1, 3) with
         ``p[k+1] = p[k] + delta_p[k]`` and ``delta_r`` (N−1, 3, 3) with

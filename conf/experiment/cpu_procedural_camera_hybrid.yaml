@@ -1,6 +1,7 @@
 # @package _global_
-# The camera-hybrid role on a 2-core CPU in <= 30 minutes (measured: docs/TRAINING.md, docs/RESULTS.md):
-#   python train.py experiment=cpu_camera_hybrid
+# The camera-hybrid role on the procedural cities alone, on a 2-core CPU in <= 30 minutes (measured: docs/TRAINING.md,
+# docs/RESULTS.md): the recipe up to the real tiles, kept for the ablation and as the start of experiment=cpu_camera_hybrid.
+#   python train.py experiment=cpu_procedural_camera_hybrid
 # xview's rotation-aware network (model=camera_polar_hybrid: polar heading classification,
 # pose regression in the heading-aligned frame) from random init; decoded images in RAM;
 # three quarters of the training crops re-cut up to 30 m off their look point (the flight's
@@ -11,15 +12,16 @@
 # docs/TRAINING.md has each recipe's val and 25 m-jitter val figures.
 # The paper's network at the same budget: experiment=cpu_paper_camera_hybrid.
 defaults:
-  - override /dataset: cpu
+  - override /dataset: cpu_film   # the cpu cities filmed as a camera films (the networks' view of a flight frame)
   - override /optimizer: adamw
   - override /model: camera_polar_hybrid
   - override /trainer: cpu
 
-tags: [cpu, camera_hybrid]
+tags: [cpu, procedural, camera_hybrid]
 data:
   image_size: 128
-  batch_size: 64
+  batch_size: 8              # on a CPU without bf16 a step costs the same per pair at any batch: 8 takes 8x the steps in the
+                             #   budget (docs/TRAINING.md, fifth, twelfth and seventeenth rounds; on a Xeon with AMX: 64)
   rotations: random
   num_workers: 0             # images come from RAM (data.cache): workers would only compete for the 2 cores
   cache: true
