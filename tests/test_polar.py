@@ -460,3 +460,21 @@ def test_a_camera_network_starts_from_another_fit_of_the_same_network(tmp_path):
         CameraPolarHybrid(**small, pretrained=str(tmp_path / "scene.ckpt"))
     with pytest.raises(FileNotFoundError, match="missing.ckpt"):
         CameraPolarHybrid(**small, pretrained=str(tmp_path / "missing.ckpt"))
+
+
+def test_the_pair_corrects_the_uav_only_tilt_by_the_pose_heads_residual():
+    torch.manual_seed(0)
+    small = dict(radii=16, widths=(8, 16), radial_strides=(1,), pose_widths=(16,), pose_hidden=16, tilt_widths=(8, 8), tilt_hidden=8)
+    uav_only = CameraPolarHybrid(**small, tilt_head="uav").eval()
+    pair = CameraPolarHybrid(**small, tilt_head="uav_pair").eval()
+    pair.load_state_dict(uav_only.state_dict())  # the same weights
+    u, s = _smooth_image(1), _smooth_image(2)
+    with torch.no_grad():
+        a, b = uav_only(u, s), pair(u, s)
+        from xview.models.polar import align, heading_bin
+
+        code = pair.encode_uav(u)
+        aligned = align(pair.encode_sat(s)["map"], heading_bin(b["heading"], pair.hparams.angles))
+        residual = pair.pose_head(code["map"], aligned, cond=code["tilt"][:, None])[:, 1]
+    torch.testing.assert_close(b["tilt"] - a["tilt"], pair.hparams.tilt_scale_deg * residual, atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(a["z"], b["z"])

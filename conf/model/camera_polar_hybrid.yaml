@@ -35,6 +35,7 @@ align_noise_bins: 1
 xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only) | residual (-z·tanθ forward plus the regressed offset: the crop's jitter; the offset's L1 then trains z and θ too)
 heading_objective: classify   # classify (cross-entropy over the bins) | regress (model=camera_polar_regression)
 tilt_head: pose            # pose (the pose head regresses θ) | uav (a Cartesian CNN on the UAV image alone, xview/models/tilt.py; its θ̂ joins the pose head)
+                           #   | uav_pair (that θ̂ plus the pose head's correction from the pair; the same weights as uav)
 tilt_widths: [24, 48, 64, 96, 128]   # tilt_head=uav: the channels of its stride-2 stages
 tilt_hidden: 128           # tilt_head=uav: its MLP's units
 tilt_bins: 0               # 0: regress the tilt (L1); N >= 2: classify it over N bins of [0, 45] deg (cross-entropy), its estimate the softmax's mean

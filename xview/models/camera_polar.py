@@ -51,7 +51,7 @@ from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_ua
 log = logging.getLogger(__name__)
 
 XY_ESTIMATES = ("regressed", "geometric", "residual")
-TILT_HEADS = ("pose", "uav")
+TILT_HEADS = ("pose", "uav", "uav_pair")
 HEADING_OBJECTIVES = ("classify", "regress")
 
 
@@ -94,7 +94,10 @@ class CameraPolarHybrid(CameraModel):
         tilt_head: ``pose`` (θ regressed by the pose head, the recipes up to v5)
             or ``uav`` (θ from the UAV image alone, :class:`~xview.models.tilt.UavTiltNet`
             with ``tilt_widths`` stages and ``tilt_hidden`` units, trained on the
-            same L1 term, and given to the pose head; beyond the paper).
+            same L1 term, and given to the pose head; beyond the paper), or
+            ``uav_pair`` (that θ plus the pose head's correction from the pair: the
+            scale of the UAV image against the crop ahead and behind; the same
+            weights as ``uav``, so either starts from the other).
         tilt_bins: 0 regresses θ (the recipes); ``N >= 2`` classifies it over
             ``N`` equal bins of [tilt_mean − tilt_scale, tilt_mean + tilt_scale]
             (cross-entropy on the two nearest bins, ``tilt_ce_weight``), θ̂ the
@@ -157,7 +160,7 @@ class CameraPolarHybrid(CameraModel):
             raise ConfigError(f"model.heading_objective={heading_objective!r}: use one of {HEADING_OBJECTIVES}")
         if tilt_head not in TILT_HEADS:
             raise ConfigError(f"model.tilt_head={tilt_head!r}: use one of {TILT_HEADS}")
-        if tilt_head == "uav" and tilt_bins:
+        if tilt_head != "pose" and tilt_bins:
             raise ConfigError(f"model.tilt_head=uav with model.tilt_bins={tilt_bins}: the UAV-only tilt is regressed; set model.tilt_bins=0 or model.tilt_head=pose")
         if tilt_bins < 0 or tilt_bins == 1:
             raise ConfigError(f"model.tilt_bins={tilt_bins}: 0 (regress the tilt) or >= 2 bins")
@@ -175,7 +178,7 @@ class CameraPolarHybrid(CameraModel):
             r = trunk.radial_size(self.fine_layer)
             if fine_scale_shifts + abs(fine_scale_offset) >= r:
                 raise ConfigError(f"model.fine_scale_shifts={fine_scale_shifts} with model.fine_scale_offset={fine_scale_offset}: the window reaches past the {r} radial bins of layer {self.fine_layer}'s maps; keep shifts + |offset| < {r}")
-        self.tilt_net = UavTiltNet(tilt_widths, tilt_hidden) if tilt_head == "uav" else None
+        self.tilt_net = UavTiltNet(tilt_widths, tilt_hidden) if tilt_head != "pose" else None
         self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset, cond=1 if self.tilt_net is not None else 0)
         self._init_metrics()
         if pretrained:
@@ -209,8 +212,8 @@ class CameraPolarHybrid(CameraModel):
         raw = self.pose_head(u, align(v, shift), *fine, cond=None if tilt_unit is None else tilt_unit.detach()[:, None])
         h = self.hparams
         out = {"heading_logits": logits, "heading": heading, "z": h.z_mean_m + h.z_scale_m * raw[:, 0], "rel_fr": h.xy_scale_m * raw[:, 2:4]}
-        if tilt_unit is not None:  # the UAV-only tilt: raw[:, 1] is unused
-            out["tilt"] = h.tilt_mean_deg + h.tilt_scale_deg * tilt_unit
+        if tilt_unit is not None:  # the UAV-only tilt; with uav_pair the pose head's raw[:, 1] corrects it from the pair, else it is unused
+            out["tilt"] = h.tilt_mean_deg + h.tilt_scale_deg * (uav_code["tilt"].expand(len(v)) + (raw[:, 1] if h.tilt_head == "uav_pair" else 0.0))
         elif h.tilt_bins:  # classified: raw[:, 1] is unused
             out["tilt_logits"] = raw[:, 4:]
             out["tilt"] = interval_expectation(raw[:, 4:], *self.tilt_interval)
