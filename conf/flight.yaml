@@ -63,5 +63,6 @@ fusion:                    # DESIGN §6
 vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
   align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth
+  intrinsics_error: 0.0    # the VO's calibration: the nominal pinhole with its focal length off by this share (0.01: 1 % long); it knows no lens distortion
   seed: 0
   params: {}               # MonocularVO keyword settings (xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment

@@ -199,3 +199,18 @@ def test_network_view_brings_a_finer_frame_to_the_networks_resolution():
     assert np.array_equal(network_view(frame, cams[0], cams[0], "linear"), frame)  # already at the networks' resolution
     with pytest.raises(ConfigError, match="geoloc.view_interpolation='cubic'"):
         network_view(frame, *cams, "cubic")
+
+
+def test_the_realistic_camera_films_the_same_flight_through_its_effects(flight, tmp_path):
+    """flight=realistic's effects: the same plan, trajectory and database, frames filmed through them; the effects recorded."""
+    ds, fl = cfgs("flight=realistic", *FLIGHT, "flight.name=real_camera")
+    real = generate_flight(ds, fl, flight.parent.parent, progress=False)
+    assert read_csv(real / "trajectory.csv") == [dict(r, image=r["image"]) for r in read_csv(flight / "trajectory.csv")]
+    assert (real / "satdb.csv").read_text() == (flight / "satdb.csv").read_text()
+    meta = read_json(real / "flight.json")
+    assert meta["camera"]["effects"]["jpeg_quality"] == 70 and "effects" not in read_json(flight / "flight.json")["camera"]
+    clean, filmed = (read_image(f / "frames" / "000040.png").astype(float) for f in (flight, real))
+    assert clean.shape == filmed.shape and np.abs(clean - filmed).mean() > 3.0
+    h, w = filmed.shape[:2]
+    corner, centre = filmed[:6, :6].mean() / clean[:6, :6].mean(), filmed[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean() / clean[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean()
+    assert corner < 0.85 * centre  # vignetted

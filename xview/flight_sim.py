@@ -72,20 +72,27 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
     """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (DESIGN §6).
 
     ``kind: opencv`` is the real monocular VO; ``kind: noise_model`` a noise model
-    of the true increments for fast tests only. Cached beside the flight.
+    of the true increments for fast tests only. The VO is given the nominal pinhole of the flight's
+    camera, its focal length off by ``intrinsics_error`` (a share), and no lens distortion. Cached beside the flight.
     """
     kind = cfg["kind"]
     params = dict(cfg.get("params") or {})
     import xview.vo
 
     code = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(xview.vo.__file__).parent.glob("*.py")))).hexdigest()  # a changed VO never reuses an old cache
-    key = hashlib.sha1(json.dumps({"kind": kind, "params": params, "align": cfg["align_distance_m"], "seed": cfg.get("seed", 0), "code": code}, sort_keys=True).encode()).hexdigest()[:12]
+    error = float(cfg.get("intrinsics_error") or 0.0)
+    if not -0.5 < error < 0.5:
+        raise ConfigError(f"vo.intrinsics_error={error}: the VO's focal length error as a fraction of the true one, in (-0.5, 0.5) (e.g. 0.01: 1 % long)")
+    described = {"kind": kind, "params": params, "align": cfg["align_distance_m"], "seed": cfg.get("seed", 0), "code": code, **({"intrinsics_error": error} if error else {})}
+    key = hashlib.sha1(json.dumps(described, sort_keys=True).encode()).hexdigest()[:12]
     cache = flight.folder / f"vo_{kind}_{key}.npz"
     if cache.exists():
         z = np.load(cache)
         return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"])
     t0 = time.perf_counter()
     k = G.intrinsics(flight.meta["camera"]["hfov_deg"], flight.meta["camera"]["width_px"], flight.meta["camera"]["height_px"])
+    k[0, 0] *= 1.0 + error  # the calibration the VO is given: the nominal pinhole, its focal length off by vo.intrinsics_error
+    k[1, 1] *= 1.0 + error  # (and no lens distortion, whatever flight.camera.effects filmed)
     if kind == "opencv":
         raw = MonocularVO(k, **params).run(read_image(p) for p in flight.frames)
         vo = align_to_ground_truth(raw, flight.positions, flight.rotations, float(cfg["align_distance_m"]))

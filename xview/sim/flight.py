@@ -20,6 +20,7 @@ Resumable (frames, crops and the map that exist are kept), deterministic, parall
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ import numpy as np
 from xview.errors import ConfigError, DataError, DataNotFoundError, run_task
 from xview import geometry as G
 from xview.io import read_json, write_csv, write_image, write_json
+from xview.sim.camera_effects import CameraEffects, distortion_maps, exposure_gains
 from xview.sim.dataset_spec import spec_from_config
 from xview.sim.generate import _bar, _stable_seed, config_diff, run_parallel, sampling_region, world_dir
 from xview.sim.render import Camera, Renderer
@@ -58,6 +60,7 @@ class FlightSpec:
     tilt_deg: tuple[float, float]
     satdb_spacing_m: float
     camera: Camera
+    effects: CameraEffects = CameraEffects()  # how the flight's camera films (flight.camera.effects; none: the ideal pinhole)
 
 
 def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Camera | None = None) -> FlightSpec:
@@ -92,7 +95,9 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Cam
             f"{camera.hfov_deg}° over {camera.width_px}x{camera.height_px} px does not contain the dataset camera's field of view "
             f"({network_camera.hfov_deg}° over {network_camera.width_px}x{network_camera.height_px}), which the networks need; widen flight.camera",
         )
-    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing, camera)  # type: ignore[arg-type]
+    effects = CameraEffects.from_config(cam.get("effects"), "flight.camera.effects")
+    need(effects.exposure_s < 1.0 / rate, "camera.effects.exposure_s", f"{effects.exposure_s} s is longer than a frame ({1.0 / rate:.3f} s at flight.rate_hz={rate:g})")
+    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing, camera, effects)  # type: ignore[arg-type]
 
 
 def _smooth(rng: np.random.Generator, t: np.ndarray, period_s: tuple[float, float], n: int = 4) -> np.ndarray:
@@ -184,17 +189,40 @@ def write_satellite_map(out: Path, renderer: Renderer, centres: np.ndarray, side
 _STATE: dict[str, Any] = {}
 
 
+def pose_at(traj: Mapping[str, np.ndarray], t: float) -> tuple[np.ndarray, float, float]:
+    """The camera's pose (position (3,) m, heading °, tilt °) at time ``t`` between the trajectory's frames (linear; the heading wrapped)."""
+    ts = traj["t"]
+    j = int(np.clip(np.searchsorted(ts, t) - 1, 0, len(ts) - 2))
+    a = float(np.clip((t - ts[j]) / (ts[j + 1] - ts[j]), -1.0, 2.0))  # beyond the ends: extrapolated by up to one frame
+    lerp = lambda key: float(traj[key][j] + a * (traj[key][j + 1] - traj[key][j]))  # noqa: E731
+    heading = float(G.wrap_deg(traj["heading_deg"][j] + a * G.angle_diff_deg(traj["heading_deg"][j + 1], traj["heading_deg"][j])))
+    return np.array([lerp("x"), lerp("y"), lerp("z")]), heading, lerp("tilt_deg")
+
+
+def exposure_means(renderer: Renderer, traj: Mapping[str, np.ndarray], camera: Camera, side_px: int = 64) -> np.ndarray:
+    """(N,) the mean grey each frame sees, from a ``side_px`` render of it: what an auto-exposure meters."""
+    small = Camera(camera.hfov_deg, side_px, max(8, int(round(side_px * camera.height_px / camera.width_px))))
+    means = np.empty(len(traj["t"]))
+    for i in range(len(means)):  # the renderer's own textures, sampled at the small camera's pixels
+        u, v, _ = renderer.uav_coords(np.array([traj["x"][i], traj["y"][i], traj["z"][i]]), traj["heading_deg"][i], traj["tilt_deg"][i], 0.0, small)
+        means[i] = float(renderer.earth.sample(u, v, renderer.antialias)[..., :3].mean())
+    return means
+
+
 def _render_frames(indices: tuple[int, ...]) -> int:
     out, traj, renderer, noise, seed = _STATE["out"], _STATE["traj"], _STATE["renderer"], _STATE["noise"], _STATE["seed"]
+    effects, gains, maps = _STATE["effects"], _STATE["gains"], _STATE["maps"]
     for i in indices:
         path = out / "frames" / f"{i:06d}.png"
         if path.exists():
             continue
         rng = np.random.default_rng(_stable_seed(seed, "frame", i))
         pos = np.array([traj["x"][i], traj["y"][i], traj["z"][i]])
-        img, ok = renderer.uav(pos, traj["heading_deg"][i], traj["tilt_deg"][i], noise_std=noise, rng=rng)
+        img, ok = renderer.uav(pos, traj["heading_deg"][i], traj["tilt_deg"][i], noise_std=0.0 if effects.noisy else noise, rng=rng)
         if not ok:
             raise ConfigError(f"frame {i} sees outside the city's imagery; lower flight.speed_mps or enlarge dataset.world.cuboid_m")
+        if effects.active:
+            img = effects.film(img, renderer.camera.k, lambda t: pose_at(traj, t), float(traj["t"][i]), float(gains[i]), rng, maps)
         write_image(path, img)
     return len(indices)
 
@@ -238,7 +266,7 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
         "dataset": ds.name,
         "city": spec.city,
         "world": f"../../worlds/{spec.city}/world.json",
-        "camera": {"hfov_deg": spec.camera.hfov_deg, "width_px": spec.camera.width_px, "height_px": spec.camera.height_px},
+        "camera": {"hfov_deg": spec.camera.hfov_deg, "width_px": spec.camera.width_px, "height_px": spec.camera.height_px, **({"effects": dataclasses.asdict(spec.effects)} if spec.effects.active else {})},
         "network_camera": {"hfov_deg": ds.camera.hfov_deg, "width_px": ds.camera.width_px, "height_px": ds.camera.height_px},
         "satellite": {"side_m": ds.sat_side_m, "size_px": ds.sat_size_px},
         "rate_hz": spec.rate_hz,
@@ -251,7 +279,10 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
     }
     write_json(meta_path, meta)
     renderer = Renderer(world, spec.camera, flat=ds.flat, antialias=ds.antialias, engine=engine)
-    _STATE.update(out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px)
+    fx = spec.effects
+    gains = exposure_gains(exposure_means(renderer, traj, spec.camera), spec.rate_hz, fx.auto_exposure_s, fx.exposure_target) if fx.auto_exposure_s > 0 else np.ones(spec.frames)
+    maps = distortion_maps(spec.camera.k, spec.camera.width_px, spec.camera.height_px, fx.distortion) if any(fx.distortion) else None
+    _STATE.update(out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px, effects=fx, gains=gains, maps=maps)
     try:
         chunks = [tuple(range(i, min(i + _CHUNK, spec.frames))) for i in range(0, spec.frames, _CHUNK)]
         bar = _bar(spec.frames, "frames", progress)
