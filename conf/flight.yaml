@@ -52,12 +52,22 @@ geoloc:                    # DESIGN §5
 fusion:                    # DESIGN §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate
   process_noise: 0.01      # Q = diag(0.01 x 6)
+  process_noise_per_m: null    # beyond the paper: variances added per metre of the VO's travel beside Q (a scalar or 6, m^2 and deg^2 a metre):
+                               #   a VO drifts with the distance it covers; null: none (the paper)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
   increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading corrections steer the travel too
   gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
   position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper); look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
   components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]: position only, the VO keeps the orientation (beyond the paper)
   keep_look_offset: false  # position=look_point only: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not the camera (beyond the paper)
+  relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc.py, RelocalizeSettings), e.g.
+                           #   {candidates: 10, agree_m: 60, lost_chi2: 30, lost_after: 3, lost_sigma_m: 50}: lost after lost_after corrections in a row
+                           #   rejected or past lost_chi2, or a horizontal sigma past lost_sigma_m; then the scene network ranks the whole database,
+                           #   the camera network verifies the best candidates, and the filter restarts from their pose; null: off (the paper)
+  start:                   # the filter's first state: the true one (the paper), or a kidnapped start
+    offset_m: 0.0          # this far from the true position, in a direction drawn from seed (300: issue 32's kidnapped start)
+    heading_known: true    # false: a heading drawn from seed; with relocalize the filter starts lost
+    seed: 0
   vo_scale: null           # beyond the paper: the VO's scale factor k as a seventh state (p += k * dp_VO), [variance at the start, variance added
                            #   a frame], e.g. [1.0e-3, 1.0e-9] (sigma 3 %, ~0.6 % a minute); null: the paper's six states
 vo:

@@ -341,3 +341,15 @@ def test_the_vo_scale_config_is_checked():
     with pytest.raises(ConfigError, match="fusion.vo_scale"):
         PoseKalman(np.zeros(6), np.eye(6), vo_scale=(1e-3, -1.0))
     assert PoseKalman(np.zeros(6), np.eye(6)).vo_scale is None  # the paper's six states
+
+
+def test_process_noise_per_metre_grows_the_covariance_with_the_distance_travelled():
+    still, moving = (PoseKalman(np.zeros(6), np.eye(6), process_noise=0.01, process_noise_per_m=[0.5, 0.5, 0.1, 0.0, 0.0, 0.0]) for _ in range(2))
+    for _ in range(10):
+        still.predict(np.zeros(3), np.eye(3))
+        moving.predict(np.array([3.0, 4.0, 0.0]), np.eye(3))  # 5 m a frame
+    assert still.covariance[0, 0] == pytest.approx(1.0 + 10 * 0.01)
+    assert moving.covariance[0, 0] == pytest.approx(1.0 + 10 * 0.01 + 50 * 0.5)
+    assert moving.covariance[2, 2] == pytest.approx(1.0 + 10 * 0.01 + 50 * 0.1) and moving.covariance[3, 3] == pytest.approx(1.1)
+    with pytest.raises(ValueError, match="fusion.process_noise_per_m"):
+        PoseKalman(np.zeros(6), np.eye(6), process_noise_per_m=[1.0, 2.0])

@@ -236,6 +236,39 @@ def test_a_bad_fusion_key_fails_before_the_visual_odometry_runs(world, tmp_path,
     assert not list(tmp_path.iterdir())  # nothing written
 
 
+def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_without_it(world, tmp_path):
+    """fusion.start 300 m off with no heading: with fusion.relocalize the filter starts lost and restarts from the oracle's first pose."""
+    oracle = {"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5, "seed": 0}
+    vo = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}
+    kidnap = {"offset_m": 300.0, "heading_known": False, "seed": 1}
+    base = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": 20.5, "start": kidnap}
+    runs = {}
+    for name, relocalize in (("off", None), ("on", {"lost_after": 2})):
+        out = tmp_path / name
+        summary = simulate(_flight_cfg(world, variants=["vo_oracle"], scene_ckpt=None, hybrid_ckpt=None, regression_ckpt=None, vo=vo, oracle=oracle, fusion={**base, "relocalize": relocalize}), out)
+        runs[name] = summary
+        traj = np.loadtxt(out / "trajectories.csv", delimiter=",", skiprows=1)
+        truth = load_flight(world["flight"]).positions
+        runs[name]["error"] = np.hypot(traj[:, 2] - truth[:, 0], traj[:, 3] - truth[:, 1])
+    assert runs["off"]["error"][0] == pytest.approx(300.0) and runs["off"]["error"][-1] > 100.0  # gated: the true corrections look like outliers
+    events = runs["on"]["stats"]["vo_oracle"]["events"]
+    assert events[0]["event"] == "lost" and events[1]["event"] == "relocalized" and events[1]["t"] <= 1.0 + 1e-9  # at the first correction
+    assert events[1]["error_m"] < 10.0 and runs["on"]["error"][int(events[1]["frame"]) :].max() < 15.0
+    assert runs["on"]["start"] == {"offset_m": 300.0, "heading_known": False, "seed": 1} and runs["on"]["relocalize"]["lost_after"] == 2
+
+
+def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):
+    from xview.geoloc import RelocalizeSettings, Relocalizer
+
+    db = SatelliteDatabase.load(world["flight"])
+    g = make_geolocalizer("vo_hybrid", db, {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}, {"k": 2})
+    found = Relocalizer(g, RelocalizeSettings(candidates=4))(read_image(load_flight(world["flight"]).frames[10]))
+    assert found.measured.all() and np.isfinite(found.vector).all()
+    assert g.encoded_crops == len(db)  # every crop ranked, once
+    with pytest.raises(ConfigError, match="needs a camera network"):
+        Relocalizer(make_geolocalizer("vo_scene", db, {"scene_ckpt": world["ckpts"]["scene"]["path"]}, {"k": 2}), RelocalizeSettings())
+
+
 def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path):
     """Truth + Table I noise at 1 Hz: the filter must pull a drifting VO back (a test of the fusion alone)."""
     drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}

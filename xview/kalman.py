@@ -63,13 +63,19 @@ class PoseKalman:
         vo_scale: ``(variance at the start, variance added a frame)`` of the
             VO's scale factor ``k`` (starting at 1), estimated as a seventh
             state (beyond the paper); None: the paper's six states.
+        process_noise_per_m: beyond the paper (None: off): variances added
+            per metre of the VO's travel (a scalar, (6,) or (6, 6), m² and deg²
+            a metre), beside ``Q``: a VO drifts with the distance it covers,
+            not with the frames it sees, so a fast stretch earns more
+            uncertainty than a slow one.
 
     Counters ``num_applied`` and ``num_rejected`` count corrections;
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
     """
 
-    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None, vo_scale: ArrayLike | None = None) -> None:
+    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None, vo_scale: ArrayLike | None = None, process_noise_per_m: ArrayLike | None = None) -> None:
         x0 = _vector("x0", x0, 6)
+        self.q_per_m = None if process_noise_per_m is None else _config_matrix("process_noise_per_m", process_noise_per_m)
         p0, q = (_config_matrix(key, value) for key, value in (("init_variance", p0), ("process_noise", process_noise)))
         try:
             np.linalg.cholesky(p0)
@@ -107,6 +113,18 @@ class PoseKalman:
         """The estimated scale factor ``k`` of the VO's travel, or None where it is not estimated."""
         return float(self._kf.x[6, 0]) if self._n == 7 else None
 
+    def reset(self, x: ArrayLike, p: ArrayLike) -> None:
+        """Restart the pose at ``x`` (6,) with covariance ``p`` (a scalar, (6,) or (6, 6)): a re-localization.
+
+        The VO scale state, where there is one, keeps its value and variance; its correlation with the pose is dropped.
+        """
+        x, p = _vector("x", x, 6), covariance_matrix("p", p, 6)
+        self._kf.x[:6, 0] = x
+        self._kf.P[:6, :] = 0.0
+        self._kf.P[:, :6] = 0.0
+        self._kf.P[:6, :6] = p
+        self._wrap_angles()
+
     def pose(self) -> tuple[np.ndarray, float, float, float]:
         """``(position (3,) m, heading °, tilt °, roll °)`` of the current state."""
         x = self.state
@@ -142,11 +160,13 @@ class PoseKalman:
         if self._n == 6:
             self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
             self._kf.predict()  # F = I: x unchanged, P = P + Q
-            return
-        self._kf.x = np.concatenate([x[:3] + x[6] * delta_p, angles, x[6:]])[:, None]
-        f = np.eye(7)
-        f[:3, 6] = delta_p  # ∂p/∂k: the travel the scale multiplies
-        self._kf.P = f @ self._kf.P @ f.T + self._kf.Q
+        else:
+            self._kf.x = np.concatenate([x[:3] + x[6] * delta_p, angles, x[6:]])[:, None]
+            f = np.eye(7)
+            f[:3, 6] = delta_p  # ∂p/∂k: the travel the scale multiplies
+            self._kf.P = f @ self._kf.P @ f.T + self._kf.Q
+        if self.q_per_m is not None:
+            self._kf.P[:6, :6] += float(np.linalg.norm(delta_p)) * self.q_per_m
 
     def update(self, estimate: GeolocEstimate, position: str = "camera", keep_look_offset: bool = False) -> bool:
         """Correct with one geolocalization estimate; returns whether it was applied.
