@@ -41,8 +41,11 @@ geoloc:                    # DESIGN §5
   surface_height_m: null   # look_point_from=centres (beyond the paper; null: flat ground): the height of the surfaces a search finds. The scene
                            #   network matches what the image's centre shows, and at a tilt a roof h above the ground lies h*tan(tilt) short of the
                            #   flat-ground look point: the search is cut about the surface point and its look point moved ahead by h*tan(tilt). A
-                           #   number (m), or dsm: the mean of the flight world's height map in a square of surface_window_m about the look point
-  surface_window_m: 60.0   # surface_height_m=dsm: the side (m) of that square
+                           #   number (m); dem: the mean of a DEM (geoloc.dem) in a square of surface_window_m about the look point; dsm: the same
+                           #   of the flight world's true height map (a privileged input: no user has it)
+  surface_window_m: 60.0   # surface_height_m=dsm or dem: the side (m) of that square
+  dem: null                # surface_height_m=dem: a DEM as a user has one, a single-band GeoTIFF of heights above the ground (m); null: the
+                           #   flight's own dem.tif, which python -m xview.sim.flight writes from the world's height map: 30 m cells, 4 m of noise
   matcher: null            # beyond the paper: sift = each camera variant also runs SIFT + RANSAC on its best crops (by scene distance) and takes
                            #   that pose where it passes the two thresholds below, its network's estimate elsewhere; variant vo_matcher is SIFT alone
   matcher_crops: 3         # how many of the candidates the matcher tries, best scene distance first

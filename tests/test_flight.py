@@ -214,3 +214,31 @@ def test_the_realistic_camera_films_the_same_flight_through_its_effects(flight, 
     h, w = filmed.shape[:2]
     corner, centre = filmed[:6, :6].mean() / clean[:6, :6].mean(), filmed[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean() / clean[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean()
     assert corner < 0.85 * centre  # vignetted
+
+
+def test_the_flight_writes_the_dem_a_user_would_have_and_the_search_reads_it(flight):
+    """dem.tif: the height map averaged over 30 m cells, plus 4 m of noise, as a GeoTIFF; geoloc.surface_height_m=dem reads it."""
+    from xview.geoloc import SurfaceHeight
+    from xview.sim.orthophoto import read_dem
+
+    heights, gsd, x0, y0 = read_dem(flight / "dem.tif")
+    world = World.load((flight / read_json(flight / "flight.json")["world"]).resolve())
+    per = int(round(30.0 / world.gsd_m))
+    assert gsd == pytest.approx(per * world.gsd_m) and (x0, y0) == (world.x0_m, world.y0_m)
+    assert heights.shape == (world.shape[0] // per, world.shape[1] // per) and heights.min() >= 0
+    block = world.dsm_m[:per, :per].mean()
+    from tests.conftest import textured_world
+    from xview.sim.flight import write_flight_dem
+
+    flat = textured_world(600, 0.5)
+    flat.dsm_m[:] = 20.0  # roofs everywhere: the clamp at 0 m never bites
+    check = flight.parent / "dem_check"
+    check.mkdir()
+    write_flight_dem(check, flat, 30.0, 4.0, seed=0)
+    noisy = read_dem(check / "dem.tif")[0]
+    assert noisy.shape == (10, 10) and abs(float(noisy.mean()) - 20.0) < 2.0 and 2.5 < float(noisy.std()) < 5.5  # 4 m of noise about the cell means
+    surface = SurfaceHeight.from_config("dem", 30.0, flight)
+    assert surface(np.array([x0 + 0.5 * gsd, y0 - 0.5 * gsd])) == pytest.approx(float(heights[0, 0]), abs=1e-4)
+    assert np.isfinite(block)
+    with pytest.raises(FileNotFoundError, match="nowhere.tif"):
+        SurfaceHeight.from_config("dem", 30.0, flight, dem=flight / "nowhere.tif")

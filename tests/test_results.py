@@ -259,7 +259,7 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     assert "Q =" not in header("flight_search_val") and "interpolation" not in header("flight_search_val")  # the paper's Q and the default view go unsaid
     assert "(`fusion.keep_look_offset=true`)" in text and "its altitude moving the tilt" in header("flight_search")
     assert "moving the tilt" not in header("flight_search_val")
-    assert "(`geoloc.surface_height_m=dsm`" in text and "on the surfaces of the height map above the ground" in header("flight_search")
+    assert "(`geoloc.surface_height_m=dsm`" in text and "on the surfaces of the true height map above the ground" in header("flight_search")
     assert "surfaces" not in header("flight_search_val")  # flat ground goes unsaid
     assert "the oracle measures what the search measures: the look point" in text and "(6.4 m on val, `oracle.look_point_m`), and the altitude with its Table I error; its heading and tilt left out" in text  # Detroit's run has it
     assert "the oracle, which has no look point" not in text  # the text follows the search summary (Detroit's first), not a fixed sentence

@@ -159,7 +159,7 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
         view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")), search_passes=geoloc_cfg.get("search_passes"),
-        surface=SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder) if camera is not None else None,
+        surface=SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder, geoloc_cfg.get("dem")) if camera is not None else None,
         matcher=matcher,
     )
 
@@ -552,7 +552,7 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         res += ", the look point among the crop centres"
     if summary.get("surface_height_m"):
         h = summary["surface_height_m"]
-        res += f", on the surfaces {'of the height map' if h == 'dsm' else f'{float(h):g} m'} above the ground"
+        res += f", on the surfaces {'of the true height map' if h == 'dsm' else 'of the DEM' if h == 'dem' else f'{float(h):g} m'} above the ground"
     if summary.get("position") == "look_point":
         res += "; the filter takes the camera variants' look point"
     if summary.get("components") and list(summary["components"]) != list(COMPONENTS):

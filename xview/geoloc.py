@@ -202,17 +202,18 @@ class SurfaceHeight:
 
     @staticmethod
     def checked(value: Any, window_m: Any) -> tuple[float | str | None, float | None]:
-        """``geoloc.surface_height_m`` and ``geoloc.surface_window_m`` checked, before anything loads: (None: flat ground, a height >= 0 m
-        or ``"dsm"``; the window in metres where ``dsm``, else None), or a ConfigError naming the key."""
+        """``geoloc.surface_height_m`` and ``geoloc.surface_window_m`` checked, before anything loads: (None: flat ground, a height >= 0 m,
+        ``"dsm"`` or ``"dem"``; the window in metres where a raster is read, else None), or a ConfigError naming the key."""
         if value is None or (isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0):
             return None, None
-        if value == "dsm":
+        if value in ("dsm", "dem"):
             window = 60.0 if window_m is None else window_m
             if isinstance(window, bool) or not isinstance(window, (int, float)) or not (math.isfinite(window) and window > 0):
                 raise ConfigError(f"geoloc.surface_window_m={window_m!r}: must be > 0 metres (the side of the square the height map is averaged over)")
-            return "dsm", float(window)
+            return str(value), float(window)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
-            raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dsm (the flight world's height map) or null (flat ground)")
+            raise ConfigError(f"geoloc.surface_height_m={value!r}: give a height >= 0 metres, dem (a DEM as a user has one: geoloc.dem, by default the flight's "
+                              "dem.tif), dsm (the flight world's true height map) or null (flat ground)")
         return float(value), None
 
     @staticmethod
@@ -223,11 +224,17 @@ class SurfaceHeight:
             raise ConfigError(f"geoloc.surface_height_m={value} moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={look_point_from}), which learned flat-ground labels: set look_point_from=centres or surface_height_m=null")
 
     @classmethod
-    def from_config(cls, value: Any, window_m: Any, flight_dir: Path) -> "SurfaceHeight | None":
-        """``geoloc.surface_height_m`` (null, a number or ``dsm``) and ``geoloc.surface_window_m``; None for flat ground."""
+    def from_config(cls, value: Any, window_m: Any, flight_dir: Path, dem: str | Path | None = None) -> "SurfaceHeight | None":
+        """``geoloc.surface_height_m`` (null, a number, ``dem`` or ``dsm``), ``geoloc.surface_window_m`` and ``geoloc.dem``
+        (the DEM's GeoTIFF; None: the flight's own ``dem.tif``); None for flat ground."""
         value, window_m = cls.checked(value, window_m)
         if value is None:
             return None
+        if value == "dem":
+            from xview.sim.orthophoto import read_dem
+
+            heights, gsd, x0, y0 = read_dem(Path(dem) if dem else flight_dir / "dem.tif")
+            return cls(0.0, heights, gsd, x0, y0, window_m)
         if value == "dsm":
             from xview.sim.world import World
 

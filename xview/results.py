@@ -132,8 +132,9 @@ SEARCH_SWEEP = (
     ("M's floors from the hybrid's 25 m-jitter val errors, not its centred val errors (the rounds before the thirteenth)", [JITTER_FLOORS]),
     ("the paper's six states: the VO's scale not estimated (the rounds before the thirteenth)", ["fusion.vo_scale=null"]),
     ("flat ground: the search's look point where the axis meets z = 0 (the rounds before the fourteenth)", ["geoloc.surface_height_m=null"]),
-    ("the look offset kept, on the surfaces of the height map", ["fusion.keep_look_offset=true"]),
+    ("the look offset kept, on the surfaces of the DEM", ["fusion.keep_look_offset=true"]),
     ("flat ground and the look offset kept (the thirteenth round's settings)", ["geoloc.surface_height_m=null", "fusion.keep_look_offset=true"]),
+    ("the true height map, not the DEM (`geoloc.surface_height_m=dsm`: a privileged input, the fourteenth round's)", ["geoloc.surface_height_m=dsm"]),
 )
 
 def search_floors(evaluate_metrics: Path) -> list[str]:
@@ -165,8 +166,10 @@ def _surface_text(summary: dict[str, Any]) -> str:
     h = summary.get("surface_height_m")
     if not h:
         return ""
-    where = (f"the surfaces of the flight world's height map (`geoloc.surface_height_m=dsm`, their mean in a {float(summary.get('surface_window_m') or 60.0):g} m square about the look point)"
-             if h == "dsm" else f"surfaces {float(h):g} m above the ground (`geoloc.surface_height_m={float(h):g}`)")
+    window = f"their mean in a {float(summary.get('surface_window_m') or 60.0):g} m square about the look point"
+    rasters = {"dsm": f"the surfaces of the flight world's true height map (`geoloc.surface_height_m=dsm`, {window}; a privileged input, which no user has)",
+               "dem": f"the surfaces of a DEM as a user has one (`geoloc.surface_height_m=dem`: the flight's dem.tif, 30 m cells with 4 m of noise; {window})"}
+    where = rasters[h] if h in rasters else f"surfaces {float(h):g} m above the ground (`geoloc.surface_height_m={h}`)"
     return ("The crops that look nearest lie short of the flat-ground look point, by the height of the roofs and crowns the image's centre shows times tanθ, "
             f"so the search is cut where the predicted optical axis meets {where} and the look point it finds is moved ahead by h·tanθ to the ground "
             "(docs/TRAINING.md, fourteenth round). ")

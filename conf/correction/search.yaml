@@ -16,11 +16,11 @@ geoloc:
                                 #   here (the figures in these comments: the two flights' VO + hybrid, docs/RESULTS.md's sweep)
   look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (sigma >= 6 m up to v6)
   search_passes: 1              # one pass: a second about the first's look point gave 6.56 against 6.54 m on the two flights' mean, a tie at twice the cost
-  surface_height_m: dsm         # the crops that look nearest lie short of the flat-ground look point by the height of the roofs and crowns the
-                                #   image's centre shows times tan(tilt) (2-6 m over boston and miami, none over springfield): the search is cut
-                                #   where the predicted axis meets the mean of the flight world's height map (60 m square), and its look point moved
-                                #   ahead to the ground; with keep_look_offset=false (below) the three flights' mean gave 6.90 against 7.35 m
-                                #   (docs/TRAINING.md, fourteenth round)
+  surface_height_m: dem         # the crops that look nearest lie short of the flat-ground look point by the height of the roofs and crowns the
+                                #   image's centre shows times tan(tilt): the search is cut where the predicted axis meets the mean height of a
+                                #   DEM as a user has one (the flight's dem.tif: 30 m cells, 4 m of noise; geoloc.dem names another) about the
+                                #   look point, and its look point moved ahead to the ground; dsm reads the world's true height map instead, a
+                                #   privileged input (both rows in docs/RESULTS.md's sweep)
 fusion:
   position: look_point          # an EKF update through g(p, psi, theta): a network's tilt error no longer moves the camera
   components: [x, y, z]         # the VO keeps the orientation (its heading and tilt drift less than the networks err); the altitude

@@ -61,6 +61,8 @@ class FlightSpec:
     satdb_spacing_m: float
     camera: Camera
     effects: CameraEffects = CameraEffects()  # how the flight's camera films (flight.camera.effects; none: the ideal pinhole)
+    dem_cell_m: float = 30.0  # the DEM a user would have (dem.tif): cells of this side, the height map's mean in each ...
+    dem_noise_m: float = 4.0  # ... plus Gaussian noise of this sigma (m)
 
 
 def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Camera | None = None) -> FlightSpec:
@@ -96,8 +98,11 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Cam
             f"({network_camera.hfov_deg}° over {network_camera.width_px}x{network_camera.height_px}), which the networks need; widen flight.camera",
         )
     effects = CameraEffects.from_config(cam.get("effects"), "flight.camera.effects")
+    dem = cfg.get("dem") or {}
+    cell, dem_noise = float(dem.get("cell_m", 30.0)), float(dem.get("noise_m", 4.0))
+    need(cell > 0 and dem_noise >= 0, "dem", f"cell_m={cell}, noise_m={dem_noise}: the DEM's cells must be > 0 m and its noise >= 0 m")
     need(effects.exposure_s < 1.0 / rate, "camera.effects.exposure_s", f"{effects.exposure_s} s is longer than a frame ({1.0 / rate:.3f} s at flight.rate_hz={rate:g})")
-    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing, camera, effects)  # type: ignore[arg-type]
+    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing, camera, effects, cell, dem_noise)  # type: ignore[arg-type]
 
 
 def _smooth(rng: np.random.Generator, t: np.ndarray, period_s: tuple[float, float], n: int = 4) -> np.ndarray:
@@ -199,6 +204,21 @@ def pose_at(traj: Mapping[str, np.ndarray], t: float) -> tuple[np.ndarray, float
     return np.array([lerp("x"), lerp("y"), lerp("z")]), heading, lerp("tilt_deg")
 
 
+def write_flight_dem(out: Path, world: World, cell_m: float, noise_m: float, seed: int) -> None:
+    """``dem.tif``: the DEM a user of the flight would have, the world's height map averaged over ``cell_m`` cells plus
+    Gaussian noise of ``noise_m`` (e.g. a 30 m DEM with metres of vertical error). Skipped when it exists (resume)."""
+    from xview.sim.orthophoto import write_dem
+
+    path = out / "dem.tif"
+    if path.exists():
+        return
+    per = max(1, int(round(cell_m / world.gsd_m)))
+    h, w = (s // per * per for s in world.shape)
+    blocks = world.dsm_m[:h, :w].reshape(h // per, per, w // per, per).mean((1, 3))
+    noisy = blocks + np.random.default_rng(_stable_seed(seed, "dem")).normal(0.0, noise_m, blocks.shape)
+    write_dem(path, np.maximum(noisy, 0.0), per * world.gsd_m, world.x0_m, world.y0_m)
+
+
 def exposure_means(renderer: Renderer, traj: Mapping[str, np.ndarray], camera: Camera, side_px: int = 64) -> np.ndarray:
     """(N,) the mean grey each frame sees, from a ``side_px`` render of it: what an auto-exposure meters."""
     small = Camera(camera.hfov_deg, side_px, max(8, int(round(side_px * camera.height_px / camera.width_px))))
@@ -293,6 +313,7 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
         run_parallel(_render_crops, crop_chunks, num_workers, bar)
         bar.close()
         write_satellite_map(out, renderer, centres, ds.sat_side_m, ds.sat_size_px, world.extent)
+        write_flight_dem(out, world, spec.dem_cell_m, spec.dem_noise_m, spec.seed)
     finally:
         _STATE.clear()
     rows = [{"frame": i, "image": f"frames/{i:06d}.png", **{k: traj[k][i] for k in TRAJECTORY_COLUMNS[2:]}} for i in range(spec.frames)]

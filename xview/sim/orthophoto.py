@@ -191,3 +191,35 @@ def _geotiff_transform(page, path: Path) -> tuple[float, float, float] | None:
     x0 = float(tie[2] - tie[0] * gsd)
     y0 = float(tie[3] + tie[1] * gsd)
     return gsd, x0, y0
+
+
+def write_dem(path: str | Path, heights_m: np.ndarray, gsd_m: float, x0_m: float, y0_m: float) -> None:
+    """A height raster as a single-band float32 GeoTIFF (north-up, square pixels of ``gsd_m``, top-left corner at
+    ``(x0_m, y0_m)``: the ModelPixelScale and ModelTiepoint tags), written to a temporary name and renamed."""
+    import tifffile
+
+    path = Path(path)
+    tags = [(33550, 12, 3, (float(gsd_m), float(gsd_m), 0.0), False), (33922, 12, 6, (0.0, 0.0, 0.0, float(x0_m), float(y0_m), 0.0), False)]
+    tmp = path.with_name(path.name + ".tmp")
+    tifffile.imwrite(tmp, np.asarray(heights_m, np.float32), extratags=tags)
+    tmp.replace(path)
+
+
+def read_dem(path: str | Path) -> tuple[np.ndarray, float, float, float]:
+    """A height raster (a single-band GeoTIFF, metres above the ground the world's frame puts at z = 0): (H, W) float32, gsd, x0, y0."""
+    import tifffile
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataNotFoundError(f"DEM not found: {path} (geoloc.dem; a flight's own, dem.tif, is written by python -m xview.sim.flight)")
+    try:
+        with tifffile.TiffFile(path) as tif:
+            page = tif.pages[0]
+            heights = page.asarray()
+            transform = _geotiff_transform(page, path)
+    except (tifffile.TiffFileError, OSError) as e:
+        raise DataError(f"DEM cannot be decoded: {path} ({e})") from e
+    if transform is None or heights.ndim != 2:
+        raise DataError(f"{path}: a DEM must be a single-band GeoTIFF with its transform (ModelPixelScale and ModelTiepoint, or ModelTransformation)")
+    gsd, x0, y0 = transform
+    return heights.astype(np.float32), gsd, x0, y0
