@@ -529,3 +529,24 @@ def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_wate
     assert "scene ROC-AUC ≥ 0.9 | 0.930 | met |" in targets and "scene Recall@1 ≥ 10 × chance (1.00 %) | 20.0 % | met |" in targets
     assert "procedural test: hybrid vertical m ≤ 1.2 × 11.43 (before the real tiles) | 12.00 | met |" in targets
     assert "procedural test: hybrid tilt deg ≤ 1.2 × 3.12 (before the real tiles) | 3.30 | met |" in targets
+
+
+def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_path: Path):
+    from xview.results import HEADLINE
+
+    out, doc, readme = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md", tmp_path / "README.md"
+    (out / "evaluate").mkdir(parents=True)
+    (out / "flight_search").mkdir()
+    readme.write_text(f"# xview\n\n{HEADLINE[0]}\nold\n{HEADLINE[1]}\n\nmore\n")
+    ev = {"command": "python evaluate.py", "camera": {"hybrid": {"model": "CameraPolarHybrid", "test": _camera(12, 11, 2.4, 3.1)}},
+          "reference": {"chance": {"test": _camera(64.4, 24.3, 91.5, 11.3)}}, "scene": {"test": {"auroc": 0.99, "recall@1": 0.95}}}
+    (out / "evaluate" / "metrics.json").write_text(json.dumps(ev))
+    flight = {"command": "python simulate_flight.py", "city": "detroit", "frames": 4000, "length_m": 2500.0, "k": 9, "vo_lost_frames": 0,
+              "results": {v: {"position_rmse_m": m, "position_rmse_pct": m / 25, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 11.8), ("vo_hybrid", 5.6))}}
+    (out / "flight_search" / "table_ii.json").write_text(json.dumps(flight))
+    write(out, doc, readme=readme)
+    text = readme.read_text()
+    assert text.startswith("# xview\n\n") and text.endswith(f"{HEADLINE[1]}\n\nmore\n") and "old" not in text
+    assert "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | 12.0 / 11.0 / 2.4 / 3.1 | 33.9 / 16.1 / 31.7 / 6.3 | 64.4 / 24.3 / 91.5 / 11.3 | — |" in text
+    assert "| Table II, Detroit: VO + hybrid (VO alone), position RMSE | 5.6 m (11.8 m) | 36.0 m (141.8 m) | VO alone | |" in text
+    assert "| the scene network, unseen cities (ROC-AUC, Recall@1) | 0.990, 95.0 % | histograms only | — | |" in text

@@ -658,7 +658,7 @@ class Source:
         return here if here is not None else _load(self.record / rel)
 
 
-def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
+def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: Path | None = None) -> str:
     """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
     from xview.evaluation import PROCEDURAL_SETS, scene_markdown, table_i_markdown
     from xview.flight_sim import process_noise_label, ring_label, table_ii_markdown
@@ -812,7 +812,50 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None) -> str:
     tmp = doc.with_suffix(".tmp")
     tmp.write_text(text)
     tmp.replace(doc)
+    readme = ROOT / "README.md" if readme is None and doc == DOC else readme
+    if readme is not None and readme.exists():
+        write_headline(readme, headline_markdown(ev, search or flight))
     return text
+
+
+HEADLINE = ("<!-- headline: written by python -m xview.results from docs/results/record; do not edit -->", "<!-- /headline -->")
+
+
+def headline_markdown(ev: dict | None, flight: dict | None) -> str:
+    """README's headline: the hybrid's Table I on the unseen cities and the real test tiles, the scene network, and Table II on
+    the test city, each beside the paper and chance (docs/RESULTS.md has every table)."""
+    from xview.evaluation import PAPER_TABLE_I
+    from xview.flight_sim import PAPER_TABLE_II
+
+    fmt = lambda m: "—" if not m else " / ".join(f"{m[f'{k}_mean']:.1f}" for k in MATCHER_COLUMNS)  # noqa: E731
+    cam, ref = (ev or {}).get("camera", {}).get("hybrid", {}), (ev or {}).get("reference", {})
+    chance = ref.get("chance", {})
+    paper = " / ".join(f"{v:.1f}" for i, v in enumerate(PAPER_TABLE_I[("hybrid", "test")]) if i != 2)
+    lines = ["| | xview | the paper | chance | SIFT + RANSAC |", "|---|---|---|---|---|"]
+    lines.append(f"| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | {fmt(cam.get('test'))} | {paper} | {fmt(chance.get('test'))} | {fmt(ref.get('classical', {}).get('test'))} |")
+    lines.append(f"| the same, real test tiles with the appearance gap | {fmt(cam.get('real_gap_test'))} | — | {fmt(chance.get('real_gap_test'))} | {fmt(ref.get('classical', {}).get('real_gap_test'))} |")
+    scene, sc = (ev or {}).get("scene", {}), (ev or {}).get("scene_reference", {}).get("chance", {})
+    cell = lambda m: "—" if not m else f"{m['auroc']:.3f}, {100 * m['recall@1']:.1f} %"  # noqa: E731
+    for key, label in (("test", "unseen cities"), ("real_gap_test", "real test tiles with the gap")):
+        lines.append(f"| the scene network, {label} (ROC-AUC, Recall@1) | {cell(scene.get(key))} | histograms only | {cell(sc.get(key))} | |")
+    r = (flight or {}).get("results", {})
+    if "vo" in r and "vo_hybrid" in r:
+        lines.append(f"| Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), position RMSE | {r['vo_hybrid']['position_rmse_m']:.1f} m ({r['vo']['position_rmse_m']:.1f} m) | "
+                     f"{PAPER_TABLE_II['vo_hybrid'][0]:.1f} m ({PAPER_TABLE_II['vo'][0]:.1f} m) | VO alone | |")
+    return "\n".join(lines)
+
+
+def write_headline(readme: Path, table: str) -> None:
+    """Replace the block between README's :data:`HEADLINE` markers with ``table``."""
+    text = readme.read_text()
+    start, end = text.find(HEADLINE[0]), text.find(HEADLINE[1])
+    if start < 0 or end < start:
+        return
+    new = text[: start + len(HEADLINE[0])] + "\n" + table + "\n" + text[end:]
+    if new != text:
+        tmp = readme.with_suffix(".tmp")
+        tmp.write_text(new)
+        tmp.replace(readme)
 
 
 def inputs_of(step: str) -> tuple[str, ...]:
