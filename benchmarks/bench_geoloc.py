@@ -82,7 +82,7 @@ def main() -> None:
     duration = len(flight.t) / flight.meta["rate_hz"]
     vo_cfg = {"kind": "opencv", "align_distance_m": 100.0, "params": {}, "seed": int(time.time())}  # a fresh seed: no VO cache
     t0 = time.perf_counter()
-    vo = visual_odometry(flight, vo_cfg)
+    vo, _ = visual_odometry(flight, vo_cfg)
     t_vo = time.perf_counter() - t0
     fusion = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None}
     t0 = time.perf_counter()

@@ -255,6 +255,9 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
     assert events[0]["event"] == "lost" and events[1]["event"] == "relocalized" and events[1]["t"] <= 1.0 + 1e-9  # at the first correction
     assert events[1]["error_m"] < 10.0 and runs["on"]["error"][int(events[1]["frame"]) :].max() < 15.0
     assert runs["on"]["start"] == {"offset_m": 300.0, "heading_known": False, "seed": 1} and runs["on"]["relocalize"]["lost_after"] == 2
+    found = runs["on"]["results"]["vo_oracle"]
+    assert found["relocalized_s"] <= 1.0 and found["after_horizontal_rmse_m"] < 10.0 and found["relocalizations"] >= 1
+    assert "relocalized_s" not in runs["off"]["results"]["vo_oracle"] and "re-localized at 1 s" in (tmp_path / "on" / "table_ii.md").read_text()
 
 
 def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):

@@ -550,3 +550,33 @@ def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_
     assert "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | 12.0 / 11.0 / 2.4 / 3.1 | 33.9 / 16.1 / 31.7 / 6.3 | 64.4 / 24.3 / 91.5 / 11.3 | — |" in text
     assert "| Table II, Detroit: VO + hybrid (VO alone), position RMSE | 5.6 m (11.8 m) | 36.0 m (141.8 m) | VO alone | |" in text
     assert "| the scene network, unseen cities (ROC-AUC, Recall@1) | 0.990, 95.0 % | histograms only | — | |" in text
+
+
+def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path):
+    out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
+
+    def flight(folder: str, rmse: dict, **extra) -> None:
+        (out / folder).mkdir(parents=True)
+        results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 25, "horizontal_rmse_m": m * 0.8, "vertical_rmse_m": m * 0.6, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0,
+                       "first_minute_rmse_m": 5.0, "last_minute_rmse_m": 6.0, **extra.get(v, {})} for v, m in rmse.items()}
+        summary = {"command": "python simulate_flight.py", "city": "detroit", "frames": 4000, "length_m": 2500.0, "duration_s": 200.0, "k": 9, "vo_lost_frames": 0,
+                   "vo_wall_s": 40.0, "results": results, "stats": {"vo_hybrid": {"wall_s": 50.0}}}
+        (out / folder / "table_ii.json").write_text(json.dumps(summary))
+
+    all5 = lambda vo, h: {"vo": vo, "vo_scene": vo * 0.9, "vo_regression": vo * 0.5, "vo_hybrid": h, "vo_oracle": h * 0.5}  # noqa: E731
+    flight("flight_realistic", all5(40.0, 10.0))
+    flight("flight_weak", all5(280.0, 60.0))
+    flight("flight_kidnapped", all5(300.0, 8.0), vo_hybrid={"relocalized_s": 1.0, "after_horizontal_rmse_m": 7.5, "after_horizontal_max_m": 20.0, "relocalizations": 1})
+    flight("flight_robust", all5(12.0, 5.5))
+    text = write(out, doc)
+    table = text.split("## Table II where drift matters")[1].split("\n## ")[0]
+    assert "| the realistic camera (`flight=realistic`, the VO's focal length 1 % off) | 2.5 | 40.00 (32.00 / 24.00) |" in table and "| 0.25 | — |" in table
+    assert "| a kidnapped start (300 m off, no heading) | 2.5 |" in table and "at 1 s, then 7.5 m |" in table
+    assert "| the long flight (`flight=long`, 15 min) | not run: `python -m xview.results run --only simulate_long` |" in table
+    targets = text.split("## Targets (issue 32, drift)")[1]
+    assert "| realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts 1.6 %) | 10.00 vs 12.00 | met |" in targets
+    assert "| weak VO, Detroit (11.2 % drift): VO + hybrid ≤ 0.3 × VO | 60.00 vs 84.00 | met |" in targets and "| weak VO, Detroit: the oracle ≤ 0.15 × VO | 30.00 vs 42.00 | met |" in targets
+    assert "| kidnapped start, Detroit: re-localized within 30 s | 1 s | met |" in targets and "| kidnapped start, Detroit: horizontal error ≤ 25 m after (RMSE) | 7.50 m | met |" in targets
+    assert "| clean flight, Detroit, without the true height map: VO ≥ + scene ≥ + regression ≥ + hybrid | 12.00 ≥ 10.80 ≥ 6.00 ≥ 5.50 | met |" in targets
+    assert "| clean flight, Detroit: VO + hybrid ≤ 0.5 × VO | 5.50 vs 6.00 | met |" in targets
+    assert "the clean paper flight: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | 2.2× | met |" in targets

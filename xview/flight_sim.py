@@ -68,8 +68,9 @@ def load_flight(folder: str | Path) -> Flight:
     return Flight(folder, meta, col("t"), np.column_stack([col("x"), col("y"), col("z")]), col("heading_deg"), col("tilt_deg"), col("roll_deg"), [folder / r["image"] for r in rows])
 
 
-def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
-    """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (DESIGN §6).
+def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajectory, float | None]:
+    """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (DESIGN §6), and the seconds
+    it took when it ran (a cache keeps them; None for a cache made before it did).
 
     ``kind: opencv`` is the real monocular VO; ``kind: noise_model`` a noise model
     of the true increments for fast tests only. The VO is given the nominal pinhole of the flight's
@@ -88,7 +89,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
     cache = flight.folder / f"vo_{kind}_{key}.npz"
     if cache.exists():
         z = np.load(cache)
-        return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"])
+        return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"]), (float(z["wall_s"]) if "wall_s" in z else None)  # caches made before it was kept: unknown
     t0 = time.perf_counter()
     k = G.intrinsics(flight.meta["camera"]["hfov_deg"], flight.meta["camera"]["width_px"], flight.meta["camera"]["height_px"])
     k[0, 0] *= 1.0 + error  # the calibration the VO is given: the nominal pinhole, its focal length off by vo.intrinsics_error
@@ -102,11 +103,12 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> VOTrajectory:
         raise ConfigError(f"vo.kind={kind!r}: use opencv (the real VO) or noise_model (fast tests only)")
     if not np.isfinite(vo.positions).all():
         raise RuntimeError(f"visual odometry of {flight.folder} produced non-finite poses")
-    log.info("VO (%s): %d frames in %.1f s, %d lost", kind, len(vo.positions), time.perf_counter() - t0, int(vo.lost.sum()))
+    wall = time.perf_counter() - t0
+    log.info("VO (%s): %d frames in %.1f s, %d lost", kind, len(vo.positions), wall, int(vo.lost.sum()))
     buf = io.BytesIO()
-    np.savez(buf, positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes)
+    np.savez(buf, positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes, wall_s=wall)
     atomic_write_bytes(cache, buf.getvalue())
-    return vo
+    return vo, wall
 
 
 def loader_from_checkpoint(path: str | Path) -> ImageLoader:
@@ -513,7 +515,21 @@ def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
     heading = np.sqrt(np.mean(G.angle_diff_deg(states[:, 3], flight.heading) ** 2))
     tilt = np.sqrt(np.mean((states[:, 4] - flight.tilt) ** 2))
     horizontal, vertical = np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.sqrt(np.mean(d[:, 2] ** 2))
-    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "horizontal_rmse_m": float(horizontal), "vertical_rmse_m": float(vertical), "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt)}
+    minute = flight.t <= flight.t[0] + 60.0, flight.t >= flight.t[-1] - 60.0  # whether the error stays bounded over a long flight
+    first, last = (float(np.sqrt(np.mean(np.sum(d[m, :3] ** 2, axis=1)))) for m in minute)
+    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "horizontal_rmse_m": float(horizontal), "vertical_rmse_m": float(vertical),
+            "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt), "first_minute_rmse_m": first, "last_minute_rmse_m": last}  # fmt: skip
+
+
+def relocalization(flight: Flight, states: np.ndarray, events: list[dict]) -> dict[str, float | None]:
+    """How a lost filter found itself: the time of its first re-localization (s; None where it never did) and the horizontal
+    RMSE and largest error after it (m)."""
+    found = next((e for e in events if e["event"] == "relocalized"), None)
+    if found is None:
+        return {"relocalized_s": None, "after_horizontal_rmse_m": None, "after_horizontal_max_m": None, "relocalizations": 0}
+    after = np.hypot(*(states[found["frame"] :, :2] - flight.positions[found["frame"] :, :2]).T)
+    return {"relocalized_s": float(found["t"]), "after_horizontal_rmse_m": float(np.sqrt(np.mean(after**2))), "after_horizontal_max_m": float(after.max()),
+            "relocalizations": sum(e["event"] == "relocalized" for e in events)}  # fmt: skip
 
 
 def rmse_cell(result: dict[str, float], unit: str = "") -> str:
@@ -582,6 +598,10 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         paper = f"{p[0]:.1f} m ({p[1]:.1f} %), {p[2]:.1f}°, {p[3]:.1f}°" if p else "—"
         lines.append(f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |")
     lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
+    found = [(v, r) for v, r in summary["results"].items() if "relocalized_s" in r]
+    if found:
+        said = lambda r: "never re-localized" if r["relocalized_s"] is None else f"re-localized at {r['relocalized_s']:.0f} s, then {r['after_horizontal_rmse_m']:.1f} m RMSE ({r['relocalizations']} times in all)"  # noqa: E731
+        lines += ["", "Lost and found (`fusion.relocalize`): " + "; ".join(f"{LABELS[v]} {said(r)}" for v, r in found) + "."]
     shares = [(v, st["matched"], st["attempted"]) for v, st in (summary.get("stats") or {}).items() if st.get("matched") or v == "vo_matcher"]
     if shares:
         lines += ["", "Corrections from the matcher: " + ", ".join(f"{m} of {n} ({LABELS[v]})" for v, m, n in shares) + "."]
@@ -745,7 +765,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
             correctors[v] = OracleCorrector(cfg["oracle"], int(cfg["oracle"].get("seed", 0)))
         elif v != "vo":
             correctors[v] = NetworkCorrector(make_geolocalizer(v, db, ckpts, cfg["geoloc"]), settings.relocalize)
-    vo = visual_odometry(flight, cfg["vo"])
+    vo, vo_wall = visual_odometry(flight, cfg["vo"])
     if vo.lost.all():
         raise RuntimeError(f"visual odometry lost track over the whole flight {flight.folder}")
     estimates, results, stats, logs = {}, {}, {}, {}
@@ -754,10 +774,12 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         estimates[v], stats[v], logs[v] = fuse(flight, vo, correctors.get(v), cfg["fusion"])
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
+        if "events" in stats[v]:
+            results[v] |= relocalization(flight, estimates[v], stats[v]["events"])
         log.info("%-24s position RMSE %.1f m (%.1f %%), heading %.1f°, tilt %.1f° (%.1f s)", LABELS[v], results[v]["position_rmse_m"], results[v]["position_rmse_pct"], results[v]["heading_rmse_deg"], results[v]["tilt_rmse_deg"], stats[v]["wall_s"])
     if "vo_oracle" in variants:
         recorded["oracle_look_point_m"] = correctors["vo_oracle"].look_point_m
-    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "results": results, "stats": stats, "command": command, "code": code}
+    summary = {**flight_summary(flight), **recorded, "vo_lost_frames": int(vo.lost.sum()), "vo_wall_s": vo_wall, "results": results, "stats": stats, "command": command, "code": code}
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))

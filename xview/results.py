@@ -106,6 +106,13 @@ VAL_FLIGHT_ARGS = {
     "flight_val2": (f"flight.city={VAL2_CITY}", f"flight.seed={VAL2_SEED}", f"flight.name={VAL2_FLIGHT}"),
     "flight_val3": (f"flight.city={VAL3_CITY}", f"flight.seed={VAL3_SEED}", f"flight.name={VAL3_FLIGHT}"),
 }
+#: The flights where drift matters (issue 32): data step -> (flight preset, its extra overrides, the flight's name). A second
+#: unseen city's flight (Orlando, with a seed of its own) reports beside Detroit's.
+DRIFT_FLIGHTS = {
+    "flight_realistic": ("realistic", (), "realistic"),
+    "flight_long": ("long", (), "long"),
+    "flight_orlando": ("paper", ("flight.city=orlando", "flight.seed=2", "flight.name=paper_orlando"), "paper_orlando"),
+}
 #: A :data:`SEARCH_SWEEP` row's marker: its run takes the floors of the 25 m-jitter val errors, as the rounds before the thirteenth did.
 JITTER_FLOORS = "<the 25 m-jitter val floors>"
 
@@ -153,7 +160,10 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
 
 
 #: The look-point search's Table II steps (``correction=search``): their oracle carries a look point too (``oracle.look_point_m``).
-SEARCH_FLIGHTS = (*(sim for _, sim, _, _, _ in VAL_STEPS), "simulate_search", "simulate_matcher")
+SEARCH_FLIGHTS = (
+    *(sim for _, sim, _, _, _ in VAL_STEPS), "simulate_search", "simulate_matcher", "simulate_robust", "simulate_robust_orlando", "simulate_realistic",
+    "simulate_long", "simulate_weak_val", "simulate_weak", "simulate_weak_orlando", "simulate_kidnapped_val", "simulate_kidnapped", "simulate_kidnapped_orlando",
+)  # fmt: skip
 
 #: The search text's clause for ``fusion.vo_scale``.
 _VO_SCALE_TEXT = (
@@ -199,17 +209,40 @@ FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {
     "simulate_search_val3": ("flight_search_val3", ("correction=search", f"flight_name={VAL3_FLIGHT}")),
     "simulate_search": ("flight_search", ("correction=search",)),
     "simulate_matcher": ("flight_matcher", ("correction=search", "geoloc.matcher=sift", "variants=[vo,vo_scene,vo_matcher,vo_regression,vo_hybrid,vo_oracle]")),
+    # Where drift matters (issue 32): the robust correction over the clean flights, the realistic camera, the long flight, a weak VO and a kidnapped start
+    "simulate_robust": ("flight_robust", ("correction=robust",)),
+    "simulate_robust_orlando": ("flight_robust_orlando", ("correction=robust", "flight_name=paper_orlando")),
+    "simulate_realistic": ("flight_realistic", ("correction=robust", "flight_name=realistic", "vo.intrinsics_error=0.01")),
+    "simulate_long": ("flight_long", ("correction=robust", "flight_name=long")),
+    "simulate_weak_val": ("flight_weak_val", ("correction=robust", f"flight_name={VAL_FLIGHT}", "+vo.params.window=0")),
+    "simulate_weak": ("flight_weak", ("correction=robust", "+vo.params.window=0")),
+    "simulate_weak_orlando": ("flight_weak_orlando", ("correction=robust", "flight_name=paper_orlando", "+vo.params.window=0")),
+    "simulate_kidnapped_val": ("flight_kidnapped_val", ("correction=robust", f"flight_name={VAL_FLIGHT}", "fusion.start.offset_m=300", "fusion.start.heading_known=false")),
+    "simulate_kidnapped": ("flight_kidnapped", ("correction=robust", "fusion.start.offset_m=300", "fusion.start.heading_known=false")),
+    "simulate_kidnapped_orlando": ("flight_kidnapped_orlando", ("correction=robust", "flight_name=paper_orlando", "fusion.start.offset_m=300", "fusion.start.heading_known=false", "fusion.start.seed=1")),
 }
+#: The robust correction's Table II steps (issue 32), in RESULTS.md's order.
+DRIFT_STEPS = tuple(name for name in FLIGHTS if FLIGHTS[name][1][:1] == ("correction=robust",))
+
+
+def flight_step_of(step: str) -> str:
+    """The data step that makes the flight a Table II step flies (its ``flight_name=``, else the paper flight's)."""
+    names = {VAL_FLIGHT: "flight_val", VAL2_FLIGHT: "flight_val2", VAL3_FLIGHT: "flight_val3", **{name: data for data, (_, _, name) in DRIFT_FLIGHTS.items()}}
+    sweep = next((fl for fl, _, sw, _, _ in VAL_STEPS if step == sw), None)
+    if sweep:
+        return sweep
+    given = [a.split("=", 1)[1] for a in FLIGHTS.get(step, ("", ()))[1] if a.startswith("flight_name=")]
+    return names[given[-1]] if given else "flight"
 #: Every step of ``run``, in its order (``--only`` takes these names).
 STEPS = (
-    "data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS),
+    "data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS), *DRIFT_FLIGHTS,
     PROCEDURAL_STEP, *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_procedural", "evaluate_paper",
     *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS),
 )  # fmt: skip
 
 
 #: The data steps (:func:`data_done`): generations that resume from what their folders hold.
-DATA_STEPS = ("data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS))
+DATA_STEPS = ("data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS), *DRIFT_FLIGHTS)
 #: The variables that set a step's threads when it runs beside others (``run --jobs``): torch's and OpenCV's pools.
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
 
@@ -423,7 +456,8 @@ def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
     return {"data": data_root / dataset / "manifest.json", "data_jitter": data_root / f"{dataset}_jitter25" / "manifest.json",
             **{f"data_{d}": data_root / d / "manifest.json" for d in SHARED_DATASETS},
             "flight": data_root / dataset / "flights" / "paper" / "flight.json",
-            **{step: data_root / dataset / "flights" / name / "flight.json" for step, _, _, _, name in VAL_STEPS}}  # fmt: skip
+            **{step: data_root / dataset / "flights" / name / "flight.json" for step, _, _, _, name in VAL_STEPS},
+            **{step: data_root / dataset / "flights" / name / "flight.json" for step, (_, _, name) in DRIFT_FLIGHTS.items()}}  # fmt: skip
 
 
 def _made(done: Path) -> bool:
@@ -498,7 +532,7 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
         elif step.startswith("evaluate"):
             needs += ["data", "data_jitter", *(f"data_{d}" for d in REAL_DATASETS)]
         elif step.startswith(("simulate", "sweep_search_val")):
-            needs.append(next((fl for fl, sim, sweep, _, _ in VAL_STEPS if step in (sim, sweep)), "flight"))
+            needs.append(flight_step_of(step))
         for need in needs:
             if want(need):
                 continue
@@ -542,6 +576,9 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
     for step, extra in VAL_FLIGHT_ARGS.items():  # the paper's flight plan over seen cities: where the beyond-the-paper correction settings are chosen
         if want(step):
             r.step(step, ["-m", "xview.sim.flight", f"dataset={dataset}", "flight=paper", *extra], done[step])
+    for step, (preset, extra, _) in DRIFT_FLIGHTS.items():
+        if want(step):
+            r.step(step, ["-m", "xview.sim.flight", f"dataset={dataset}", f"flight={preset}", *extra], done[step])
     if want(PROCEDURAL_STEP):
         r.step(PROCEDURAL_STEP, [*train_args("camera_hybrid", "procedural_", dataset), f"hydra.run.dir={r.out / PROCEDURAL_STEP}"], r.out / SUMMARIES[PROCEDURAL_STEP])
     for role in ROLES:
@@ -797,8 +834,10 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: 
             "network's estimate elsewhere. The matcher row is SIFT alone on the scene network's best crops: where it finds no pose there is no correction.",
             matcher,
         )
+    lines += drift_markdown(src, out, assets)
     lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
     lines += [real_targets_markdown(ev), ""]
+    lines += [drift_targets_markdown(src, runs), ""]
     lines += ["## Runs", "", "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one). "
               "Code: the commit each step ran at (+: with changes to the code not committed; ?: whether it had any not known; —: not recorded).", ""]
     lines += ["| step | command | wall time | machine | code | finished (UTC) |", "|---|---|---|---|---|---|"]
@@ -995,6 +1034,94 @@ def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets
             lines += _plot(out / "evaluate" / f"scene_distances_{key}.png", assets / f"scene_distances_{key}.png", f"scene distances, {key}")
         lines.append("")
     return lines
+
+
+#: What each drift flight is, for its row (issue 32).
+DRIFT_LABELS = {
+    "simulate_robust": "the clean paper flight", "simulate_robust_orlando": "the clean paper flight plan over Orlando",
+    "simulate_realistic": "the realistic camera (`flight=realistic`, the VO's focal length 1 % off)", "simulate_long": "the long flight (`flight=long`, 15 min)",
+    "simulate_weak_val": "a weak VO (`+vo.params.window=0`), over boston: validation", "simulate_weak": "a weak VO (`+vo.params.window=0`)",
+    "simulate_weak_orlando": "a weak VO over Orlando", "simulate_kidnapped_val": "a kidnapped start (300 m off, no heading), over boston: validation",
+    "simulate_kidnapped": "a kidnapped start (300 m off, no heading)", "simulate_kidnapped_orlando": "a kidnapped start over Orlando",
+}  # fmt: skip
+
+
+def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
+    """Table II where drift matters (issue 32): each flight's row with the robust correction, and the error over time."""
+    runs = {name: src(f"{FLIGHTS[name][0]}/table_ii.json") for name in DRIFT_STEPS}
+    if not any(runs.values()):
+        return []
+    from xview.flight_sim import rmse_cell
+
+    variants = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
+    lines = [
+        "## Table II where drift matters: the robust correction (`correction=robust`)",
+        "",
+        "Beyond the paper (conf/correction/robust.yaml): the look-point search above, with an innovation gate (`fusion.gate_chi2`), process noise "
+        "that grows with the VO's travel (`fusion.process_noise_per_m`), and a filter that tells when it is lost and finds itself again over the whole "
+        "database (`fusion.relocalize`: the scene network ranks every crop, the camera network verifies the best). The search reads the flight's DEM "
+        "(30 m cells, 4 m of noise), as a user has one: the map, that DEM, the camera and the frames are all that any row but the oracle reads; the "
+        "oracle reads the truth (plus Table I's errors). Position RMSE, m (horizontal / vertical); the validation flights are over a seen city, "
+        "Detroit and Orlando unseen.",
+        "",
+        "| flight | km | VO | VO + scene | VO + regression | VO + hybrid | oracle | hybrid / VO | the hybrid re-localized |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, run in runs.items():
+        if not run:
+            lines.append(f"| {DRIFT_LABELS[name]} | not run: `python -m xview.results run --only {name}` | | | | | | | |")
+            continue
+        r = run["results"]
+        cells = [rmse_cell(r[v]) if v in r else "—" for v in variants]
+        ratio = f"{r['vo_hybrid']['position_rmse_m'] / r['vo']['position_rmse_m']:.2f}" if "vo" in r and "vo_hybrid" in r else "—"
+        h = r.get("vo_hybrid", {})
+        found = "—" if "relocalized_s" not in h else ("never" if h["relocalized_s"] is None else f"at {h['relocalized_s']:.0f} s, then {h['after_horizontal_rmse_m']:.1f} m")
+        lines.append(f"| {DRIFT_LABELS[name]} | {run['length_m'] / 1000:.1f} | " + " | ".join(cells) + f" | {ratio} | {found} |")
+    lines.append("")
+    for name, title in (("simulate_long", "the long flight"), ("simulate_kidnapped", "the kidnapped start"), ("simulate_weak", "the weak VO")):
+        lines += _plot(out / FLIGHTS[name][0] / "errors.png", assets / f"{FLIGHTS[name][0]}_errors.png", f"position error over time, {title}")
+    return lines + [""]
+
+
+def drift_targets_markdown(src: "Source", runs: dict) -> str:
+    """Issue 32's targets on the test flights (Detroit, Orlando), with the numbers."""
+    rows: list[tuple[str, str, bool | None]] = []
+    r = lambda name: (src(f"{FLIGHTS[name][0]}/table_ii.json") or {}).get("results", {})  # noqa: E731
+    rmse = lambda res, v: res[v]["position_rmse_m"]  # noqa: E731
+    real = r("simulate_realistic")
+    if "vo" in real and "vo_hybrid" in real:
+        rows.append((f"realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts {real['vo']['position_rmse_pct']:.1f} %)", f"{rmse(real, 'vo_hybrid'):.2f} vs {0.3 * rmse(real, 'vo'):.2f}", rmse(real, "vo_hybrid") <= 0.3 * rmse(real, "vo")))
+    for name, city in (("simulate_weak", "Detroit"), ("simulate_weak_orlando", "Orlando")):
+        w = r(name)
+        if "vo" in w and "vo_hybrid" in w:
+            rows.append((f"weak VO, {city} ({w['vo']['position_rmse_pct']:.1f} % drift): VO + hybrid ≤ 0.3 × VO", f"{rmse(w, 'vo_hybrid'):.2f} vs {0.3 * rmse(w, 'vo'):.2f}", rmse(w, "vo_hybrid") <= 0.3 * rmse(w, "vo")))
+        if "vo" in w and "vo_oracle" in w:
+            rows.append((f"weak VO, {city}: the oracle ≤ 0.15 × VO", f"{rmse(w, 'vo_oracle'):.2f} vs {0.15 * rmse(w, 'vo'):.2f}", rmse(w, "vo_oracle") <= 0.15 * rmse(w, "vo")))
+    long = r("simulate_long").get("vo_hybrid")
+    if long:
+        rows.append(("long flight: the last minute's error ≤ 1.5 × the first minute's, VO + hybrid", f"{long['last_minute_rmse_m']:.2f} vs {1.5 * long['first_minute_rmse_m']:.2f}", long["last_minute_rmse_m"] <= 1.5 * long["first_minute_rmse_m"]))
+    for name, city in (("simulate_kidnapped", "Detroit"), ("simulate_kidnapped_orlando", "Orlando")):
+        k = r(name).get("vo_hybrid")
+        if k and "relocalized_s" in k:
+            t, after = k["relocalized_s"], k["after_horizontal_rmse_m"]
+            rows.append((f"kidnapped start, {city}: re-localized within 30 s", "never" if t is None else f"{t:.0f} s", t is not None and t <= 30))
+            rows.append((f"kidnapped start, {city}: horizontal error ≤ 25 m after (RMSE)", "—" if after is None else f"{after:.2f} m", after is not None and after <= 25))
+    for name, city in (("simulate_robust", "Detroit"), ("simulate_robust_orlando", "Orlando")):
+        c = r(name)
+        order = ("vo", "vo_scene", "vo_regression", "vo_hybrid")
+        if all(v in c for v in order):
+            shown = f"{rmse(c, order[0]):.2f}" + "".join(f" {'≥' if rmse(c, a) >= rmse(c, b) else '<'} {rmse(c, b):.2f}" for a, b in zip(order, order[1:]))
+            rows.append((f"clean flight, {city}, without the true height map: VO ≥ + scene ≥ + regression ≥ + hybrid", shown, all(rmse(c, a) >= rmse(c, b) for a, b in zip(order, order[1:]))))
+            rows.append((f"clean flight, {city}: VO + hybrid ≤ 0.5 × VO", f"{rmse(c, 'vo_hybrid'):.2f} vs {0.5 * rmse(c, 'vo'):.2f}", rmse(c, "vo_hybrid") <= 0.5 * rmse(c, "vo")))
+    for name in DRIFT_STEPS:
+        run = src(f"{FLIGHTS[name][0]}/table_ii.json")
+        st = (run or {}).get("stats", {}).get("vo_hybrid")
+        if st and run.get("duration_s"):
+            per_s = (st["wall_s"] + (run.get("vo_wall_s") or 0.0)) / run["duration_s"]
+            rows.append((f"{DRIFT_LABELS[name]}: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included)", f"{1 / per_s:.1f}×", per_s <= 0.5))
+    lines = ["## Targets (issue 32, drift)", "", "| target | measured | |", "|---|---|---|"]
+    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows] if rows else ["| not run yet | | |"]
+    return "\n".join(lines)
 
 
 def real_targets_markdown(ev: dict | None) -> str:
