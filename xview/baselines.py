@@ -199,13 +199,13 @@ class ClassicalRun:
 
 def run_classical(split: Split, matcher: ClassicalMatcher, progress: bool = False) -> ClassicalRun:
     """SIFT + RANSAC on every pair of a split; chance estimates where no pose is accepted."""
-    from tqdm import tqdm
+    from xview.progress import bar
 
     rel, heading, tilt = chance_estimates(split)
     est = np.column_stack([rel, heading, tilt])
     ok = np.zeros(len(split), bool)
     matches = []
-    for i in tqdm(range(len(split)), desc=f"classical {split.name}", disable=not progress):
+    for i in bar(range(len(split)), desc=f"classical {split.name}", disable=not progress):
         m = matcher.match(matcher.features(read_image(split.uav_paths[i])), matcher.features(read_image(split.sat_paths[i])))
         matches.append(m)
         got = matcher.accept(m)
@@ -226,10 +226,11 @@ def classical_camera(split: Split, matcher: ClassicalMatcher, progress: bool = F
 def classical_scene(split: Split, negatives: Sequence[int], matcher: ClassicalMatcher, progress: bool = False) -> dict[str, float]:
     """ROC-AUC of the RANSAC inlier count: each UAV image with its crop and with the non-matching crop ``negatives[i]``."""
     from torchmetrics.classification import BinaryAUROC
-    from tqdm import tqdm
+
+    from xview.progress import bar
 
     pos, neg = np.zeros(len(split)), np.zeros(len(split))
-    for i in tqdm(range(len(split)), desc=f"classical scene {split.name}", disable=not progress):
+    for i in bar(range(len(split)), desc=f"classical scene {split.name}", disable=not progress):
         fu = matcher.features(read_image(split.uav_paths[i]))
         pos[i] = matcher.homography(fu, matcher.features(read_image(split.sat_paths[i])))[1]
         neg[i] = matcher.homography(fu, matcher.features(read_image(split.sat_paths[int(negatives[i])])))[1]

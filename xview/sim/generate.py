@@ -377,9 +377,9 @@ def run_parallel(fn, jobs: list, workers: int, bar) -> None:
 
 
 def _bar(total: int, unit: str, enabled: bool, initial: int = 0):
-    from tqdm import tqdm
+    from xview.progress import bar
 
-    return tqdm(total=total, initial=initial, unit=unit, disable=not enabled, dynamic_ncols=True)
+    return bar(total=total, initial=initial, unit=unit, disable=not enabled, dynamic_ncols=True)
 
 
 def main() -> None:
