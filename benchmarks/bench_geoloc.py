@@ -1,15 +1,17 @@
-"""One geolocalization correction, naive vs cached; and the flight's real-time factor.
+"""One geolocalization correction, naive vs cached; and the flight's real-time factor with the correction it uses.
 
-    make bench-geoloc     # or: .venv/bin/python benchmarks/bench_geoloc.py --k 9 --size 224
+    make bench-geoloc     # or: .venv/bin/python benchmarks/bench_geoloc.py --k 9 --size 224 [--flight data/cpu_film/flights/paper]
 
 1. Latency of one correction with k candidates at ``--size`` px: *naive* runs the
    k pairs through both full networks (scene + camera-hybrid, as the paper
    did); *cached* runs the UAV branches once and the heads for the k
    candidates, the satellite features computed once per database. Same run,
    same (random-init: latency does not depend on the weights) networks.
-2. The demo flight (generated when missing): wall time of VO + Kalman fusion
-   without networks, and with the cached hybrid correction at 1 Hz, against
-   the flight's duration (real-time factor = flight time / wall time).
+2. A flight (``--flight``; the demo flight, generated when missing, by default): the wall time of the VO and the Kalman
+   fusion without networks, and with the cpu_ recipes' networks (random init, the recipes' architectures and input
+   size) correcting at 1 Hz, once with the paper's correction and once with the one Table II's headline uses
+   (``correction=search``: crops cut from the map about the predicted look point, the DEM's surfaces), against the
+   flight's duration (real-time factor = flight time / wall time).
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ def main() -> None:
     ap.add_argument("--k", type=int, default=9)
     ap.add_argument("--size", type=int, default=224)
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--flight", help="a flight folder (python -m xview.sim.flight); default: the demo flight, generated when missing")
+    ap.add_argument("--vo", default="opencv", choices=("opencv", "noise_model"), help="the VO: opencv (the real one) or noise_model (fast tests only)")
     args = ap.parse_args()
     torch.manual_seed(0)
     scene, hybrid = SceneModel().eval(), CameraHybrid(image_size=args.size).eval()
@@ -74,33 +78,63 @@ def main() -> None:
     print(f"  cached (UAV branches once + k heads):       {1000 * cached:8.1f} ms")
     print(f"  ratio naive / cached:                       {naive / cached:8.1f}x  (target >= 10x)")
 
-    flight_dir = ROOT / "data" / "demo" / "flights" / "demo"
+    flight_dir = Path(args.flight) if args.flight else ROOT / "data" / "demo" / "flights" / "demo"
     if not (flight_dir / "flight.json").exists():
+        if args.flight:
+            raise SystemExit(f"error: no flight at {flight_dir}: make one with python -m xview.sim.flight")
         for cmd in (["-m", "xview.sim.generate", "dataset=demo"], ["-m", "xview.sim.flight", "dataset=demo", "flight=demo"]):
             subprocess.run([sys.executable, *cmd], cwd=ROOT, check=True)
+    flight_rates(flight_dir, args.k, args.vo)
+
+
+def recipe_networks() -> tuple[torch.nn.Module, torch.nn.Module, ImageLoader]:
+    """The cpu_ recipes' scene and camera-hybrid networks (random init) and their input loader."""
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    nets = []
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        for experiment in ("cpu_scene", "cpu_camera_hybrid"):
+            cfg = compose("train", overrides=[f"experiment={experiment}"])
+            nets.append(instantiate(cfg.model).eval())
+    return nets[0], nets[1], ImageLoader(int(cfg.data.image_size), cfg.data.mean, cfg.data.std)
+
+
+def flight_rates(flight_dir: Path, k: int, vo_kind: str = "opencv") -> None:
+    """The flight's wall time with VO and fusion alone, then with the paper's and the search's corrections at 1 Hz."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from xview.flight_sim import NetworkCorrector, geolocalizer_for
+
     flight = load_flight(flight_dir)
     duration = len(flight.t) / flight.meta["rate_hz"]
-    vo_cfg = {"kind": "opencv", "align_distance_m": 100.0, "params": {}, "seed": int(time.time())}  # a fresh seed: no VO cache
+    vo_cfg = {"kind": vo_kind, "align_distance_m": 100.0, "params": {}, "seed": int(time.time())}  # a fresh seed: no VO cache
     t0 = time.perf_counter()
     vo, _ = visual_odometry(flight, vo_cfg)
     t_vo = time.perf_counter() - t0
-    fusion = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None}
-    t0 = time.perf_counter()
-    fuse(flight, vo, None, fusion)
-    t_kf = time.perf_counter() - t0
-    size = flight.meta["camera"]["width_px"]
-    fl_loader = ImageLoader(size, (0.485, 0.456, 0.406), (0.229, 0.224, 0.225))
-    geo = Geolocalizer(SatelliteDatabase.load(flight_dir), scene, fl_loader, CameraHybrid(image_size=size).eval(), fl_loader, k=args.k)
-    t0 = time.perf_counter()
-    with torch.inference_mode():
-        fuse(flight, vo, geo, fusion)
-    t_geo = time.perf_counter() - t0
-    for p in flight_dir.glob(f"vo_opencv_*.npz"):
-        if p.stat().st_mtime > time.time() - t_vo - t_kf - t_geo - 60:
+    for p in flight_dir.glob(f"vo_{vo_kind}_*.npz"):  # this run's cache only: its seed is no one else's
+        if p.stat().st_mtime > time.time() - t_vo - 60:
             p.unlink()
-    print(f"flight {flight_dir.relative_to(ROOT)}: {len(flight.t)} frames, {duration:.0f} s of flight, {size} px")
-    print(f"  VO + Kalman, no networks:           {t_vo + t_kf:7.1f} s wall  -> real-time factor {duration / (t_vo + t_kf):6.1f}x")
-    print(f"  VO + Kalman + hybrid geoloc at 1 Hz: {t_vo + t_geo:7.1f} s wall  -> real-time factor {duration / (t_vo + t_geo):6.1f}x")
+    scene, camera, loader = recipe_networks()
+    db = SatelliteDatabase.load(flight_dir)
+    print(f"flight {flight_dir.relative_to(ROOT) if flight_dir.is_relative_to(ROOT) else flight_dir}: {len(flight.t)} frames, {duration:.0f} s of flight, "
+          f"{flight.meta['camera']['width_px']} px; the cpu_ recipes' networks (random init), {loader.size} px, {torch.get_num_threads()} threads")
+    base = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None}
+    t0 = time.perf_counter()
+    fuse(flight, vo, None, base)
+    t_kf = time.perf_counter() - t0
+    print(f"  VO + Kalman, no networks:            {t_vo + t_kf:7.1f} s wall -> real-time factor {duration / (t_vo + t_kf):6.1f}x")
+    for correction in ("paper", "search"):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = OmegaConf.to_container(compose("flight", overrides=[f"correction={correction}", f"geoloc.k={k}"]), resolve=False)
+        corrector = NetworkCorrector(geolocalizer_for(db, scene, loader, camera, loader, cfg["geoloc"]))
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            _, stats, _ = fuse(flight, vo, corrector, cfg["fusion"])
+        t_geo = time.perf_counter() - t0
+        print(f"  VO + Kalman + the hybrid at 1 Hz, correction={correction}: {t_vo + t_geo:7.1f} s wall -> real-time factor {duration / (t_vo + t_geo):6.1f}x "
+              f"({1000 * stats['mean_correction_s']:.0f} ms a correction)")
 
 
 if __name__ == "__main__":

@@ -60,16 +60,17 @@ def main() -> None:
     ap.add_argument("--dataset", default="demo", help="dataset preset to train on (generated when missing)")
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--warmup", type=int, default=5)
+    ap.add_argument("overrides", nargs="*", help="more train.py overrides, e.g. paths.data_dir=/tmp/data dataset.counts.train=64")
     args = ap.parse_args()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=[f"experiment={args.experiment}", f"dataset={args.dataset}", f"paths.root_dir={ROOT}", f"paths.output_dir={ROOT / 'outputs' / 'bench_train'}", "data.num_workers=2"])
+        cfg = compose("train", overrides=[f"experiment={args.experiment}", f"dataset={args.dataset}", f"paths.root_dir={ROOT}", f"paths.output_dir={ROOT / 'outputs' / 'bench_train'}", "data.num_workers=2", *args.overrides])
     resolve_monitor(cfg)
     total = args.steps + args.warmup
     asked = str(cfg.trainer.precision)
     with open_dict(cfg):
         cfg.trainer.precision = trainer_precision(cfg)  # what train.py runs here
         cfg.trainer.max_steps = total
-        cfg.trainer.max_epochs = -1
+        cfg.trainer.max_epochs = 1000  # max_steps ends it; a cosine recipe's T_max follows max_epochs, which must stay > 0
         cfg.trainer.max_time = None
         cfg.trainer.limit_val_batches = 0
         cfg.trainer.enable_checkpointing = False
@@ -115,7 +116,8 @@ def main() -> None:
     with counter, torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
         _loss(model, batch).backward()
     gflop_per_pair = counter.get_total_flops() / batch_size / 1e9
-    peak32, peak16 = matmul_peak(torch.float32), matmul_peak(torch.bfloat16)
+    peak32 = matmul_peak(torch.float32)
+    peak16 = matmul_peak(torch.bfloat16) if cpu_has_bf16() else float("nan")  # emulated bf16 (no AMX or AVX512-BF16) takes minutes and is no peak
     peak = peak16 if bf16 else peak32
     print(f"experiment {args.experiment} on dataset {args.dataset}: {type(model).__name__}, {cfg.data.image_size} px, batch {batch_size}, precision {cfg.trainer.precision}, {torch.get_num_threads()} threads")
     print(f"Lightning (train.py loop): {lightning_rate:7.1f} pairs/s")

@@ -1,6 +1,6 @@
 """Monocular VO on the cpu paper flight: drift, heading and tilt RMSE, frames/s and the real-time factor.
 
-    make bench-vo            # or: .venv/bin/python benchmarks/bench_vo.py --flight data/cpu/flights/paper
+    make bench-vo            # or: .venv/bin/python benchmarks/bench_vo.py --flight data/cpu_film/flights/paper
 
 Runs xview's MonocularVO (no cache) over every frame of the flight, fixes its
 scale and frame on the first 100 m of ground truth (DESIGN §6, as the paper did
@@ -33,7 +33,7 @@ PAPER_ORB_SLAM2 = {"position_rmse_pct": 5.5, "position_rmse_m": 141.8, "heading_
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--flight", default=str(ROOT / "data" / "cpu" / "flights" / "paper"), help="a flight folder (python -m xview.sim.flight dataset=cpu flight=paper)")
+    ap.add_argument("--flight", default=str(ROOT / "data" / "cpu_film" / "flights" / "paper"), help="a flight folder (python -m xview.sim.flight dataset=cpu_film flight=paper)")
     ap.add_argument("--frames", type=int, default=0, help="only the first N frames (0: all)")
     args = ap.parse_args()
     flight = load_flight(args.flight)

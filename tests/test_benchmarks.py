@@ -19,3 +19,28 @@ def test_bench_precision_times_both_precisions_side_by_side():
     assert set(step) == {"bf16 autocast", "float32"} and all(v > 0 for v in step.values())
     ratio = float(next(line for line in lines if line.startswith("ratio bf16 / float32:")).split(":")[1].split()[0])
     assert abs(ratio - step["bf16 autocast"] / step["float32"]) < 0.01 + 0.01 * ratio  # the printed ratio is the two printed times'
+
+
+def test_bench_train_runs_train_pys_loop_beside_a_bare_one(tmp_path):
+    from tests.test_generate import TINY
+
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_train.py"), "--experiment", "cpu_camera_hybrid", "--steps", "2", "--warmup", "1",
+           f"paths.data_dir={tmp_path}", *TINY, "data.image_size=32", "trainer.precision=32-true"]  # fmt: skip
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    rates = {name: float(line.split(":")[1].split()[0]) for line in out.stdout.splitlines() for name in ("Lightning (train.py loop)", "bare PyTorch loop") if line.startswith(name)}
+    assert set(rates) == {"Lightning (train.py loop)", "bare PyTorch loop"} and all(v > 0 for v in rates.values())
+
+
+def test_bench_geoloc_times_a_correction_and_the_flight_with_the_correction_it_uses(tmp_path):
+    from tests.test_flight import cfgs
+    from xview.sim import generate as gen
+    from xview.sim.flight import generate_flight
+
+    ds, fl = cfgs()
+    flight = generate_flight(ds, fl, gen.generate(ds, tmp_path / "tiny", root=ROOT, progress=False), progress=False)
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_geoloc.py"), "--k", "2", "--size", "64", "--reps", "1", "--flight", str(flight), "--vo", "noise_model"]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    text = out.stdout
+    assert "ratio naive / cached:" in text and "correction=paper:" in text and "correction=search:" in text and "ms a correction" in text

@@ -132,31 +132,38 @@ def ring_label(radii: float | list[float]) -> str:
 
 
 def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, str | None], geoloc_cfg: Mapping[str, Any]) -> Geolocalizer:
+    """The Geolocalizer of a Table II variant from its checkpoints (``ckpts``: slot -> path) and the ``geoloc`` config."""
     scene_slot, camera_slot = SLOTS[variant]
     scene_path = ckpts.get(scene_slot)
     if scene_path is None:
         raise ConfigError(f"variant {variant} needs {scene_slot} (a checkpoint of model=scene)")
     scene = load_checkpoint(scene_path, SLOT_CLASSES[scene_slot], scene_slot)
-    camera, camera_loader, camera_path = None, None, None
+    camera, camera_loader = None, None
     if camera_slot is not None:
         camera_path = ckpts.get(camera_slot)
         if camera_path is None:
             raise ConfigError(f"variant {variant} needs {camera_slot}")
         camera = load_checkpoint(camera_path, SLOT_CLASSES[camera_slot], camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
+    return geolocalizer_for(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, geoloc_cfg, matcher_only=variant == "vo_matcher")
+
+
+def geolocalizer_for(db: SatelliteDatabase, scene, scene_loader: ImageLoader, camera, camera_loader: ImageLoader | None, geoloc_cfg: Mapping[str, Any], matcher_only: bool = False) -> Geolocalizer:
+    """The Geolocalizer of given networks over a flight's database with the ``geoloc`` config (``make_geolocalizer``'s, and
+    ``make bench-geoloc``'s on networks it builds itself); ``matcher_only``: the vo_matcher variant (SIFT whatever geoloc.matcher says)."""
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
     crops = str(geoloc_cfg.get("crops", "grid"))
     sat_map = SatelliteMap.load(db.folder) if crops == "map" and camera is not None else None
     matching = MatcherSettings.from_config(geoloc_cfg)
-    if variant == "vo_matcher" and matching.kind is None:
-        matching = dataclasses.replace(matching, kind="sift")  # the matcher's own row: SIFT whatever geoloc.matcher says
+    if matcher_only and matching.kind is None:
+        matching = dataclasses.replace(matching, kind="sift")  # the matcher's own row
     matcher = None
-    if matching.kind is not None and (camera is not None or variant == "vo_matcher"):
+    if matching.kind is not None and (camera is not None or matcher_only):
         if not meta.get("network_camera") or not meta.get("satellite"):
             raise DataError(f"{db.folder / 'flight.json'} says no network_camera or satellite, which geoloc.matcher needs; regenerate the flight (python -m xview.sim.flight)")
         matcher = CropMatcher(matching, meta["network_camera"], meta["satellite"])
     return Geolocalizer(
-        db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"),
+        db, scene, scene_loader, camera, camera_loader, k=int(geoloc_cfg["k"]), min_variance=geoloc_cfg.get("min_variance"), max_offset_m=geoloc_cfg.get("max_offset_m"),
         frame_camera=meta.get("camera"), network_camera=meta.get("network_camera"), crops=crops, sat_map=sat_map, ring_m=ring_m(geoloc_cfg), satellite=meta.get("satellite"),
         look_point_min_variance=geoloc_cfg.get("look_point_min_variance"), weights=_key(geoloc_cfg, "weights", "inverse"),
         softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)), look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
