@@ -591,7 +591,7 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
     assert search["search_passes"] == 1 and search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
     assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is False
-    assert search["surface_height_m"] == "dsm" and search["surface_window_m"] == 60.0  # the search on the height map's surfaces (the test world has one)
+    assert search["surface_height_m"] == "dem" and search["surface_window_m"] == 60.0  # the search on the terrain height map the flight writes (dem.tif)
     paper = next(r for r in runs if r["position"] == "camera")
     assert not paper["keep_look_offset"] and paper["surface_height_m"] is None
     assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]
