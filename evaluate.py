@@ -13,8 +13,8 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from xview.errors import run_task
-from xview.evaluation import evaluate
+from xview.cli import run_task
+from xview.evaluation.pairs import evaluate
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="eval")

@@ -13,7 +13,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from xview.errors import run_task
+from xview.cli import run_task
 from xview.flight_sim import simulate
 
 

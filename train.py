@@ -9,7 +9,7 @@ import os
 import hydra
 from omegaconf import DictConfig
 
-from xview.train_loop import train_in_sweep
+from xview.training.loop import train_in_sweep
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")

@@ -7,7 +7,7 @@ random images and labels of the recipe's size, and times forward, loss,
 backward and an AdamW step, best of ``--steps`` after ``--warmup``, first in
 bf16 autocast, then in float32. With AMX or AVX512-BF16 bf16 is the faster;
 without them oneDNN emulates it, and ``bf16_fallback`` (train.py,
-evaluate.py; xview/precision.py) runs such a fit in float32.
+evaluate.py; xview/training/precision.py) runs such a fit in float32.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from xview.precision import cpu_has_bf16
+from xview.training.precision import cpu_has_bf16
 
 ROOT = Path(__file__).resolve().parents[1]
 

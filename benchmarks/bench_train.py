@@ -21,8 +21,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from xview.models.scene import SceneModel
-from xview.precision import cpu_has_bf16, trainer_precision
-from xview.train_loop import build, model_class, resolve_monitor
+from xview.training.precision import cpu_has_bf16, trainer_precision
+from xview.training.loop import build, model_class, resolve_monitor
 
 ROOT = Path(__file__).resolve().parents[1]
 

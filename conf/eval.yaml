@@ -22,5 +22,5 @@ classical: true            # the classical rows: SIFT + RANSAC homography (about
 progress: true
 batch_size: 32
 precision: null            # null: the checkpoint's training precision (bf16-mixed -> bf16 autocast); or 32-true
-bf16_fallback: true        # bf16 on a CPU without bf16 instructions runs as 32-true (as train.py does; xview/precision.py)
+bf16_fallback: true        # bf16 on a CPU without bf16 instructions runs as 32-true (as train.py does; xview/training/precision.py)
 num_workers: 2

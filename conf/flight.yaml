@@ -34,7 +34,7 @@ geoloc:                    # DESIGN §5
   softmin_tau: 0.3         # weights=softmin: sharpness (small: the nearest-looking crop alone)
   look_point_from: network # camera variants' look point: network = crop centre + the network's offset; centres = the crop centres alone (with softmin: a search)
   view_interpolation: area     # how a frame comes down to the networks' resolution: area = the mean of its pixels; linear = a bilinear sample at
-                               #   each network pixel's centre, which they read like their training renders (python -m xview.view_check); with the
+                               #   each network pixel's centre, which they read like their training renders (python -m xview.evaluation.view_check); with the
                                #   paper's corrections area did better on the validation flight, and with correction=search on the mean of two (docs/TRAINING.md)
   search_passes: 1         # crops=map: each pass after the first cuts its crops about the look point of the one before (beyond the paper; 1: one pass)
   look_point_min_variance: null   # floors (m^2, x and y) of the camera networks' look point covariance, for fusion.position=look_point; null: those of x and y

@@ -1,4 +1,4 @@
-"""Fitting the learning-rate decay into trainer.max_time (xview/budget.py)."""
+"""Fitting the learning-rate decay into trainer.max_time (xview/training/budget.py)."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ from lightning.pytorch.callbacks import timer as timer_module
 
 from tests.test_train import data_dir, train_cfg  # noqa: F401  (the module's tiny dataset fixture)
 from xview import budget
-from xview.budget import CosineLR, epochs_that_fit
+from xview.training.budget import CosineLR, epochs_that_fit
 from xview.errors import ConfigError
-from xview.train_loop import train
+from xview.training.loop import train
 
 
 def _lrs(scheduler_cls, epochs: int, **kwargs) -> list[float]:
@@ -95,7 +95,7 @@ def test_epochs_that_fit():
 
 
 class _Clock:
-    """A fake ``time`` module for xview.budget and Lightning's Timer: it moves only when :class:`Tick` says."""
+    """A fake ``time`` module for xview.training.budget and Lightning's Timer: it moves only when :class:`Tick` says."""
 
     now = 0.0
 
@@ -124,7 +124,7 @@ def test_a_fit_short_of_time_ends_after_the_epochs_that_fit_with_its_decay_done(
     monkeypatch.setattr(timer_module, "time", _Clock)
     common = ("experiment=cpu_camera_hybrid", "trainer.precision=32-true", "trainer.max_time=00:00:00:15", "test=false", "logger=csv", "+callbacks.tick._target_=tests.test_budget.Tick")
     cfg = train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=500")
-    assert cfg.model.scheduler._target_ == "xview.budget.CosineLR" and cfg.model.scheduler.T_max == 500
+    assert cfg.model.scheduler._target_ == "xview.training.budget.CosineLR" and cfg.model.scheduler.T_max == 500
     train(cfg)
     ckpt = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
     # After epoch k (2 s each, margin 1.05) 15 − 2(k+1) s are left: (k+1) + floor(that / 2.1) = 7 epochs every time.

@@ -13,7 +13,7 @@ from tests.test_train import data_dir, train_cfg  # noqa: F401  (the module's ti
 from xview import compare
 from xview.errors import DataNotFoundError, UserError
 from xview.provenance import code_version, version_label
-from xview.train_loop import train
+from xview.training.loop import train
 
 
 @pytest.fixture(scope="module")

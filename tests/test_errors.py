@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from xview.errors import ConfigError, DataError, DataNotFoundError, UserError, one_line
+from xview.cli import one_line
+from xview.errors import ConfigError, DataError, DataNotFoundError, UserError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -91,7 +92,7 @@ def test_full_error_shows_the_traceback_of_a_user_error(tmp_path):
 def test_a_bug_keeps_its_traceback(tmp_path):
     # The real evaluate.py entry point, with evaluate() replaced by code that has a bug.
     script = (
-        "import runpy, sys, xview.evaluation as e\n"
+        "import runpy, sys, xview.evaluation.pairs as e\n"
         "def broken(*a, **k):\n"
         "    return {}['no such key']\n"
         "e.evaluate = broken\n"
@@ -107,7 +108,7 @@ def test_a_bug_keeps_its_traceback(tmp_path):
 @pytest.mark.parametrize("kind", ["user", "bug"])
 def test_multirun_job_failure_is_logged_and_the_sweep_goes_on(tmp_path, kind):
     # evaluate.py -m: job 0 fails (a missing checkpoint, or a bug), job 1 too, and the sweep reaches its end.
-    patch = "import xview.evaluation as e\ne.evaluate = lambda *a, **k: 1 / 0\n" if kind == "bug" else ""
+    patch = "import xview.evaluation.pairs as e\ne.evaluate = lambda *a, **k: 1 / 0\n" if kind == "bug" else ""
     script = patch + "import runpy, sys\nsys.argv = ['evaluate.py', '-m', 'hybrid_ckpt=a.ckpt,b.ckpt']\nrunpy.run_path('evaluate.py', run_name='__main__')\n"
     res = run(["-c", script], tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]

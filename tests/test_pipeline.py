@@ -18,14 +18,14 @@ from tests.test_train import train_cfg
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, UserError
-from xview.evaluation import evaluate
+from xview.evaluation.pairs import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
 from xview.geoloc import SatelliteDatabase
 from xview.io import read_csv, read_image, write_image
 from xview.provenance import code_version
 from xview.sim import generate as gen
 from xview.sim.flight import generate_flight
-from xview.train_loop import train
+from xview.training.loop import train
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = [
@@ -624,7 +624,7 @@ def test_bad_vo_kind_and_missing_checkpoint(world, tmp_path):
 
 
 def test_look_point_slope_measures_how_much_offset_is_recovered():
-    from xview.evaluation import look_point_slope
+    from xview.evaluation.pairs import look_point_slope
 
     rng = np.random.default_rng(0)
     n = 200
@@ -641,10 +641,10 @@ def test_look_point_slope_measures_how_much_offset_is_recovered():
 
 
 def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_path):
-    """``python -m xview.view_check``: the networks' view rendered at the flight's poses beside the flight's frames
+    """``python -m xview.evaluation.view_check``: the networks' view rendered at the flight's poses beside the flight's frames
     brought down by each interpolation (48 px frames to the dataset's 32 px: area and linear differ)."""
     from xview.geoloc import VIEW_INTERPOLATIONS
-    from xview.view_check import RENDERED, main, view_errors
+    from xview.evaluation.view_check import RENDERED, main, view_errors
 
     ckpt = world["ckpts"]["camera_hybrid"]["path"]
     errors = view_errors(world["flight"], ckpt, every=20, first=5)
@@ -654,6 +654,6 @@ def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_
     assert errors["flight frame, area"] != errors["flight frame, linear"]
     out = tmp_path / "view.md"
     text = main(["--flight", str(world["flight"]), "--ckpt", str(ckpt), "--every", "20", "--first", "5", "--out", str(out)])
-    assert out.read_text() == text and "python -m xview.view_check --flight" in text and text.count("\n| ") == 4
+    assert out.read_text() == text and "python -m xview.evaluation.view_check --flight" in text and text.count("\n| ") == 4
     with pytest.raises(UserError, match="none from --first"):
         view_errors(world["flight"], ckpt, first=10_000)

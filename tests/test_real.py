@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from xview import geometry as G
-from xview.baselines import CameraGeometry, ClassicalMatcher
+from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher
 from xview.data.format import open_dataset
 from xview.errors import ConfigError
 from xview.io import read_csv, read_image

@@ -32,7 +32,7 @@ from xview.models.metrics import PairErrors, pair_errors
 from xview.models.scene import SceneModel
 from xview.provenance import code_version
 from xview.sim import generate as gen
-from xview.train_loop import train
+from xview.training.loop import train
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("camera_hybrid", "camera_regression", "scene", "camera_polar_hybrid", "camera_polar_regression", "scene_polar")
@@ -83,7 +83,7 @@ def test_fast_dev_run_each_model(model, data_dir, tmp_path):
 
 def test_bf16_on_a_cpu_without_bf16_instructions_runs_as_float32(data_dir, tmp_path, monkeypatch):
     """``bf16_fallback``: emulated bf16 is ~9x slower than float32, so such a CPU runs 32-true, and says so in run_config.yaml."""
-    import xview.precision as P
+    import xview.training.precision as P
 
     assert P.effective_precision("bf16-mixed", cpu=True, has_bf16=False) == "32-true"
     assert P.effective_precision("bf16-mixed", cpu=True, has_bf16=True) == "bf16-mixed"
@@ -460,7 +460,7 @@ def test_jittered_training_crop_is_the_render_at_its_new_centre(data_dir):
 
 def test_metrics_json_keeps_the_code_of_each_sitting(tmp_path):
     """The first sitting's code stays the run's; each resume adds its own, one for each resume command (None where not recorded)."""
-    from xview.train_loop import _run_record
+    from xview.training.loop import _run_record
 
     a, b, c = ({"commit": x * 40, "code": x * 12, "modified": False} for x in "abc")
     first = _run_record(tmp_path, "python train.py first", False, 10.0, a)

@@ -239,7 +239,7 @@ def _label(run: Run, labels: Sequence[str] | None, i: int) -> str:
 
 def summary_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -> str:
     """Each run beside the chance row, the paper's Table I and issue 7's bars (horizontal / vertical / heading / tilt means)."""
-    from xview.evaluation import PAPER_TABLE_I, TABLE_I_TARGETS
+    from xview.evaluation.pairs import PAPER_TABLE_I, TABLE_I_TARGETS
 
     heads = " / ".join(label for _, label in METRICS)
     lines = [f"| run | epochs | fit | best epoch | val at the best epoch (TensorBoard): {heads} | evaluate.py, val | evaluate.py, 25 m-jitter val |", "|---|---|---|---|---|---|---|"]
@@ -300,6 +300,6 @@ def main(argv: Sequence[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    from xview.errors import run_task
+    from xview.cli import run_task
 
     run_task(lambda _: main(), None, None)

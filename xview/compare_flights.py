@@ -187,6 +187,6 @@ def main(argv: Sequence[str] | None = None) -> str:
 
 
 if __name__ == "__main__":
-    from xview.errors import run_task
+    from xview.cli import run_task
 
     run_task(lambda _: main(), None, None)

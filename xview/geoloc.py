@@ -36,7 +36,7 @@ VARIANTS = ("vo", "vo_scene", "vo_matcher", "vo_regression", "vo_hybrid", "vo_or
 #: How a flight frame is brought to the networks' camera resolution (``geoloc.view_interpolation``): ``area``
 #: averages the frame's pixels over each network pixel (cv2.INTER_AREA); ``linear`` takes one bilinear sample
 #: at each network pixel's centre (cv2.INTER_LINEAR), which the networks read like the renders they learned on
-#: (``python -m xview.view_check``: the area view reads higher and less tilted).
+#: (``python -m xview.evaluation.view_check``: the area view reads higher and less tilted).
 VIEW_INTERPOLATIONS = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 
 
@@ -299,7 +299,7 @@ class MatcherSettings:
 
 
 class CropMatcher:
-    """The classical pose (SIFT + RANSAC, :class:`~xview.baselines.ClassicalMatcher`) of a frame on a correction's best crops.
+    """The classical pose (SIFT + RANSAC, :class:`~xview.evaluation.baselines.ClassicalMatcher`) of a frame on a correction's best crops.
 
     The crops are tried in order of the scene network's distance; the pose of
     the one with the most inliers that passes the thresholds is the
@@ -308,7 +308,7 @@ class CropMatcher:
     """
 
     def __init__(self, settings: MatcherSettings, network_camera: dict, satellite: dict):
-        from xview.baselines import CameraGeometry, ClassicalMatcher
+        from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher
 
         k = G.intrinsics(float(network_camera["hfov_deg"]), int(network_camera["width_px"]), int(network_camera["height_px"]))
         geo = CameraGeometry(k, float(satellite["side_m"]), int(satellite["size_px"]))

@@ -697,7 +697,7 @@ class Source:
 
 def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: Path | None = None) -> str:
     """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
-    from xview.evaluation import PROCEDURAL_SETS, scene_markdown, table_i_markdown
+    from xview.evaluation.pairs import PROCEDURAL_SETS, scene_markdown, table_i_markdown
     from xview.flight_sim import process_noise_label, ring_label, table_ii_markdown
 
     record = doc.parent / "results" / "record" if record is None else record
@@ -805,7 +805,7 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: 
     if summary.get("view_interpolation") == "linear":
         search_text += (
             " The networks see each frame through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`), which they read "
-            "without the altitude and tilt bias of the default area-averaged view (`python -m xview.view_check`; docs/TRAINING.md, eighth round)."
+            "without the altitude and tilt bias of the default area-averaged view (`python -m xview.evaluation.view_check`; docs/TRAINING.md, eighth round)."
         )
     city = (search or flight or {}).get("city")
     test_city = str(city).title() if city else "test city's"
@@ -863,7 +863,7 @@ HEADLINE = ("<!-- headline: written by python -m xview.results from docs/results
 def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     """README's headline: the hybrid's Table I on the unseen cities and the real test tiles, the scene network, and Table II on
     the test city, each beside the paper and chance (docs/RESULTS.md has every table)."""
-    from xview.evaluation import PAPER_TABLE_I
+    from xview.evaluation.pairs import PAPER_TABLE_I
     from xview.flight_sim import PAPER_TABLE_II
 
     fmt = lambda m: "—" if not m else " / ".join(f"{m[f'{k}_mean']:.1f}" for k in MATCHER_COLUMNS)  # noqa: E731
@@ -1004,7 +1004,7 @@ MATCHER_COLUMNS = ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")
 def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets: Path) -> list[str]:
     """The real tiles' section: Table I on their val and test splits without and with the appearance gap (the procedural-only
     hybrid beside the cpu_ networks), open water as its own rows, and the scene table."""
-    from xview.evaluation import REAL_SETS, scene_markdown, table_i_markdown
+    from xview.evaluation.pairs import REAL_SETS, scene_markdown, table_i_markdown
 
     if not ev or not any(k in (ev.get("sets") or {}) for k in REAL_SETS):
         return ["## Real imagery", "", f"Not run yet: `python -m xview.results run --only {' '.join(f'data_{d}' for d in SHARED_DATASETS)} evaluate`.", ""]
@@ -1188,7 +1188,7 @@ def table_ii_targets(flight: dict | None, label: str) -> list[tuple[str, str, bo
 
 def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None, search: dict | None = None) -> str:
     """Every target of the issue, with the measured number and whether it is met."""
-    from xview.evaluation import TABLE_I_TARGETS
+    from xview.evaluation.pairs import TABLE_I_TARGETS
 
     rows: list[tuple[str, str, bool | None]] = []
     cam = (ev or {}).get("camera", {})

@@ -27,6 +27,6 @@ lr_monitor:
 progress_bar:               # on a terminal redrawn every refresh_rate batches; in a log once an epoch (xview/progress.py)
   _target_: xview.progress.ProgressBar
   refresh_rate: 10
-epoch_budget:              # with trainer.max_time: end the fit, and its cosine decay (xview.budget.CosineLR), after the last epoch that fits
-  _target_: xview.budget.EpochBudget
+epoch_budget:              # with trainer.max_time: end the fit, and its cosine decay (xview.training.budget.CosineLR), after the last epoch that fits
+  _target_: xview.training.budget.EpochBudget
   margin: 1.05             # an epoch is planned as margin x the mean wall time of the epochs so far (validation included)

@@ -12,7 +12,7 @@ geoloc:
   softmin_tau: 0.1              #   a crop centred on the look point looks nearest (0.3 up to v5's networks)
   look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
   view_interpolation: area      # the default view; linear (bilinear samples) reads boston's altitude without the area view's +7 m bias
-                                #   (python -m xview.view_check) but springfield's worse: 6.85 against 8.55 m there, 10.32 against 4.54 m
+                                #   (python -m xview.evaluation.view_check) but springfield's worse: 6.85 against 8.55 m there, 10.32 against 4.54 m
                                 #   here (the figures in these comments: the two flights' VO + hybrid, docs/RESULTS.md's sweep)
   look_point_min_variance: [16.0, 16.0]   # m^2: sigma >= 4 m per axis; the val flight's look points erred by 4.3 m on average (sigma >= 6 m up to v6)
   search_passes: 1              # one pass: a second about the first's look point gave 6.56 against 6.54 m on the two flights' mean, a tie at twice the cost

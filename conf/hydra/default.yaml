@@ -8,4 +8,4 @@ job:
   chdir: false
 callbacks:
   best_result:
-    _target_: xview.sweep.BestResult   # multiruns: <sweep dir>/best.yaml names the best job
+    _target_: xview.training.sweep.BestResult   # multiruns: <sweep dir>/best.yaml names the best job

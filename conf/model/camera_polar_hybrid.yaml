@@ -6,7 +6,7 @@ _convert_: all
 optimizer:
   lr: 2.0e-3
 scheduler:                 # cosine decay to 0 over the run's epochs (stepped per epoch; callbacks.epoch_budget shortens it to the epochs max_time allows)
-  _target_: xview.budget.CosineLR
+  _target_: xview.training.budget.CosineLR
   _partial_: true
   T_max: ${trainer.max_epochs}
   eta_min: 0.0

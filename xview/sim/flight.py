@@ -30,7 +30,8 @@ from typing import Any, Mapping
 import cv2
 import numpy as np
 
-from xview.errors import ConfigError, DataError, DataNotFoundError, run_task
+from xview.cli import run_task
+from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview import geometry as G
 from xview.io import read_json, write_csv, write_image, write_json
 from xview.sim.camera_effects import CameraEffects, distortion_maps, exposure_gains

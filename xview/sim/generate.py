@@ -27,7 +27,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from xview.errors import ConfigError, DataError, run_task
+from xview.cli import run_task
+from xview.errors import ConfigError, DataError
 from xview import geometry as G
 from xview.io import read_csv, read_json, write_csv, write_image, write_json
 from xview.sim.appearance import Appearance

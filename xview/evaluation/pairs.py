@@ -28,7 +28,7 @@ from xview.models.camera import CameraModel
 from xview.models.metrics import ERROR_NAMES, METRIC_NAMES
 from xview.models.scene import SceneModel
 from xview.models.slots import SLOT_CLASSES
-from xview.precision import effective_precision
+from xview.training.precision import effective_precision
 from xview.provenance import code_version
 
 log = logging.getLogger(__name__)
@@ -314,7 +314,7 @@ def water_subsets(split) -> dict[str, np.ndarray]:
 
 def estimate_metrics(split, est: np.ndarray, mask: np.ndarray | None = None) -> dict[str, float]:
     """The pair errors of estimates (N, 5): r̂ (3), ψ̂, θ̂, over the pairs of ``mask`` (all where None)."""
-    from xview.baselines import pair_metrics
+    from xview.evaluation.baselines import pair_metrics
 
     if mask is not None:
         split = _subset(split, mask)
@@ -351,7 +351,7 @@ def _references(results: dict, sets: Mapping[str, tuple[str, str]], indexes: Map
     Returns each set's classical run (every pair's match), for the networks' rows with the matcher.
     """
     from xview import geometry as G
-    from xview.baselines import CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, run_classical, classical_scene
+    from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, run_classical, classical_scene
     from xview.data.datasets import SceneDataset
 
     ref, scene_ref = results["reference"], results["scene_reference"]

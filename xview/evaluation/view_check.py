@@ -1,4 +1,4 @@
-"""Does a flight's network view read like the renders the networks learned on? ``python -m xview.view_check``.
+"""Does a flight's network view read like the renders the networks learned on? ``python -m xview.evaluation.view_check``.
 
 The networks learned on views rendered at their own camera's resolution; a
 flight films finer, and ``geoloc.view_interpolation`` says how each frame comes
@@ -11,7 +11,7 @@ gives, per view, the signed mean errors of altitude and tilt (a bias there is a
 view the network reads differently), their spread, and the mean heading and
 look point errors:
 
-    python -m xview.view_check --flight data/cpu/flights/paper_val --ckpt outputs/results/train_camera_hybrid/checkpoints/epoch_020.ckpt
+    python -m xview.evaluation.view_check --flight data/cpu/flights/paper_val --ckpt outputs/results/train_camera_hybrid/checkpoints/epoch_020.ckpt
 
 Choose on a validation flight (a seen city), never on the test city's.
 """
@@ -101,17 +101,17 @@ def markdown(errors: dict[str, dict[str, float]], command: str) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> str:
-    p = argparse.ArgumentParser(prog="python -m xview.view_check", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m xview.evaluation.view_check", description=__doc__.split("\n\n")[0])
     p.add_argument("--flight", type=Path, required=True, help="a flight folder (python -m xview.sim.flight), e.g. data/cpu/flights/paper_val")
     p.add_argument("--ckpt", type=Path, required=True, help="a camera network checkpoint (model=camera_hybrid or camera_regression)")
     p.add_argument("--every", type=int, default=80, help="every how many frames (default 80: from frame 100, 49 of the paper flight's 4000)")
     p.add_argument("--first", type=int, default=100, help="the first frame checked")
     p.add_argument("--out", type=Path, default=None, help="write the markdown here (default: print it)")
     args = p.parse_args(argv)
-    return print_or_write(markdown(view_errors(args.flight, args.ckpt, args.every, args.first), command_line("python -m xview.view_check", argv)), args.out)
+    return print_or_write(markdown(view_errors(args.flight, args.ckpt, args.every, args.first), command_line("python -m xview.evaluation.view_check", argv)), args.out)
 
 
 if __name__ == "__main__":
-    from xview.errors import run_task
+    from xview.cli import run_task
 
     run_task(lambda _: main(), None, None)

@@ -17,9 +17,10 @@ import lightning as L
 from lightning.fabric.utilities.exceptions import MisconfigurationException
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from xview.errors import ConfigError, DataError, DataNotFoundError, UserError, run_task
+from xview.cli import run_task
+from xview.errors import ConfigError, DataError, DataNotFoundError, UserError
 from xview.io import atomic_write_bytes, read_json, write_json
-from xview.precision import trainer_precision
+from xview.training.precision import trainer_precision
 from xview.provenance import code_version
 from xview.sim.generate import config_diff
 

@@ -4,7 +4,7 @@ The cpu_ recipes decay their learning rate to zero over ``trainer.max_epochs``
 epochs (:class:`CosineLR`), sized so that the fit ends within its
 ``trainer.max_time`` on the machine they were measured on. On a slower
 machine (a CPU without bf16 instructions runs them in float32,
-xview/precision.py, at about a third of the speed) ``max_time`` stops the fit
+xview/training/precision.py, at about a third of the speed) ``max_time`` stops the fit
 part-way through, its learning rate still high, and the model it leaves is
 far from what the recipe gives.
 
