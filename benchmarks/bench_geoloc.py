@@ -29,7 +29,8 @@ import torch
 
 from xview.data.datasets import ImageLoader
 from xview.flight_sim import fuse, load_flight, visual_odometry
-from xview.geoloc import Geolocalizer, SatelliteDatabase
+from xview.geoloc.database import SatelliteDatabase
+from xview.geoloc.localizer import Geolocalizer
 from xview.io import read_image, write_csv, write_image
 from xview.models.camera import CameraHybrid
 from xview.models.scene import SceneModel

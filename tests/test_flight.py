@@ -98,7 +98,7 @@ def test_satellite_database_covers_the_flight(flight):
 
 def test_satellite_map_crops_are_the_database_crops(flight):
     """satmap.png cut at a database crop's centre is that crop (up to resampling), and a crop off the map is refused."""
-    from xview.geoloc import SatelliteMap
+    from xview.geoloc.database import SatelliteMap
 
     meta = read_json(flight / "flight.json")
     side, size = meta["satellite"]["side_m"], meta["satellite"]["size_px"]
@@ -168,7 +168,7 @@ def test_flight_camera_must_contain_the_networks_field_of_view():
 def test_networks_see_their_training_field_of_view_of_a_wider_frame():
     """A 90° frame's centre crop at 60° is what a 60° camera at the same pose films (flat world: a homography)."""
     from tests.conftest import textured_world
-    from xview.geoloc import field_of_view_crop
+    from xview.geoloc.database import field_of_view_crop
     from xview.sim.render import Camera
 
     world = textured_world(smooth=True)
@@ -186,7 +186,7 @@ def test_network_view_brings_a_finer_frame_to_the_networks_resolution():
     """``area`` is the mean of each 4x4 block of a frame filmed at 4x the networks' resolution; ``linear`` is the
     bilinear sample at each network pixel's centre, which for 4x lies between the block's middle four pixels."""
     from xview.errors import ConfigError
-    from xview.geoloc import network_view
+    from xview.geoloc.database import network_view
 
     frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
     cams = {"hfov_deg": 60.0, "width_px": 64, "height_px": 64}, {"hfov_deg": 60.0, "width_px": 16, "height_px": 16}
@@ -218,7 +218,7 @@ def test_the_realistic_camera_films_the_same_flight_through_its_effects(flight, 
 
 def test_the_flight_writes_the_dem_a_user_would_have_and_the_search_reads_it(flight):
     """dem.tif: the height map averaged over 30 m cells, plus 4 m of noise, as a GeoTIFF; geoloc.surface_height_m=dem reads it."""
-    from xview.geoloc import SurfaceHeight
+    from xview.geoloc.surface import SurfaceHeight
     from xview.sim.orthophoto import read_dem
 
     heights, gsd, x0, y0 = read_dem(flight / "dem.tif")

@@ -5,7 +5,7 @@ import pytest
 
 from xview.geometry import angle_diff_deg
 from xview.geometry import ground_point, look_point_offset
-from xview.geoloc_math import nearest_satellites, scene_only_pose, softmin_weights, weighted_pose
+from xview.geoloc.estimate import nearest_satellites, scene_only_pose, softmin_weights, weighted_pose
 
 
 def _inputs(k: int = 3):

@@ -5,7 +5,7 @@ import pytest
 
 from xview.errors import ConfigError
 from xview.geometry import ground_point, rotation_wc
-from xview.geoloc_math import GeolocEstimate, scene_only_pose
+from xview.geoloc.estimate import GeolocEstimate, scene_only_pose
 from xview.kalman import PoseKalman, look_point_model
 
 

@@ -20,7 +20,7 @@ from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, UserError
 from xview.evaluation.pairs import evaluate
 from xview.flight_sim import load_flight, make_geolocalizer, simulate
-from xview.geoloc import SatelliteDatabase
+from xview.geoloc.database import SatelliteDatabase
 from xview.io import read_csv, read_image, write_image
 from xview.provenance import code_version
 from xview.sim import generate as gen
@@ -121,7 +121,7 @@ def test_cached_geolocalization_equals_running_the_full_networks(world, variant,
 
 def test_the_flight_config_chooses_the_networks_view(world):
     """geoloc.view_interpolation reaches the geolocalizer: its view of a frame is network_view's with that interpolation."""
-    from xview.geoloc import network_view
+    from xview.geoloc.database import network_view
 
     ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
     db = SatelliteDatabase.load(world["flight"])
@@ -261,7 +261,7 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
 
 
 def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):
-    from xview.geoloc import RelocalizeSettings, Relocalizer
+    from xview.geoloc.relocalize import RelocalizeSettings, Relocalizer
 
     db = SatelliteDatabase.load(world["flight"])
     g = make_geolocalizer("vo_hybrid", db, {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}, {"k": 2})
@@ -400,7 +400,7 @@ def test_the_look_point_oracle_feeds_a_look_point_filter(world, tmp_path):
 
 def test_camera_variants_search_around_the_look_point(world):
     """DESIGN §5: the k crops nearest to g(p, ψ, θ) for the camera variants, nearest to p for the scene-only one."""
-    from xview.geoloc_math import nearest_satellites
+    from xview.geoloc.estimate import nearest_satellites
 
     c = world["ckpts"]
     db = SatelliteDatabase.load(world["flight"])
@@ -500,7 +500,7 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     """geoloc.surface_height_m: the search is cut where the predicted optical axis meets a surface h above the ground
     (the ground point of the camera h lower: an identity), and the look point it finds is moved ahead by h·tanθ to the
     flat-ground g the filter models; ``dsm`` reads h from the flight world's height map."""
-    from xview.geoloc import SurfaceHeight, surface_shift
+    from xview.geoloc.surface import SurfaceHeight, surface_shift
 
     c = world["ckpts"]
     db = SatelliteDatabase.load(world["flight"])
@@ -643,7 +643,7 @@ def test_look_point_slope_measures_how_much_offset_is_recovered():
 def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_path):
     """``python -m xview.evaluation.view_check``: the networks' view rendered at the flight's poses beside the flight's frames
     brought down by each interpolation (48 px frames to the dataset's 32 px: area and linear differ)."""
-    from xview.geoloc import VIEW_INTERPOLATIONS
+    from xview.geoloc.database import VIEW_INTERPOLATIONS
     from xview.evaluation.view_check import RENDERED, main, view_errors
 
     ckpt = world["ckpts"]["camera_hybrid"]["path"]

@@ -221,7 +221,7 @@ def test_the_matcher_recovers_a_known_pose_from_a_rendered_homography():
 
 
 def test_a_correction_with_the_matcher_takes_the_pose_of_its_best_matching_crop():
-    from xview.geoloc import CropMatcher, MatcherSettings
+    from xview.geoloc.matcher import CropMatcher, MatcherSettings
 
     world = textured_world(1200, 0.5, seed=7)
     cam = Camera(60.0, 160, 160)

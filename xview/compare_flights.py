@@ -112,7 +112,7 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
     """The table: one row a (variant, configuration), one column a flight, and the mean where a row ran every flight
     but those of ``report`` (flight folder names), which come after the mean."""
     from xview.flight_sim import LABELS
-    from xview.geoloc import VARIANTS
+    from xview.geoloc.localizer import VARIANTS
 
     folders = {r.folder for r in runs}
     unknown_flights = sorted(set(report) - folders)

@@ -20,8 +20,12 @@ import numpy as np
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError, whole_number
-from xview.geoloc import RING_M, VARIANTS, CropMatcher, Geolocalizer, MatcherSettings, RelocalizeSettings, Relocalizer, SatelliteDatabase, SatelliteMap, SurfaceHeight, checked_search_passes
-from xview.geoloc_math import COMPONENTS, GeolocEstimate
+from xview.geoloc.database import SatelliteDatabase, SatelliteMap
+from xview.geoloc.localizer import RING_M, VARIANTS, Geolocalizer, checked_search_passes
+from xview.geoloc.matcher import CropMatcher, MatcherSettings
+from xview.geoloc.relocalize import RelocalizeSettings, Relocalizer
+from xview.geoloc.surface import SurfaceHeight
+from xview.geoloc.estimate import COMPONENTS, GeolocEstimate
 from xview.io import atomic_write_bytes, read_csv, read_image, read_json
 from xview.kalman import DEFAULT_PROCESS_NOISE, INCREMENT_FRAMES, POSITIONS, PoseKalman, checked_vo_scale, covariance_matrix
 from xview.models.base import checkpoint_dict, load_checkpoint

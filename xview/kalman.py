@@ -4,7 +4,7 @@ State ``X = (x, y, z, ψ, θ, φ)``: position in metres (world frame: ``x`` east
 ``y`` north, ``z`` up), heading ``ψ`` in compass degrees ``[−180, 180)``, tilt
 ``θ`` in degrees from nadir, roll ``φ`` in degrees (DESIGN §1). The prediction
 applies the VO increments (``F = I`` on the covariance, ``P += Q``); the
-correction takes a :class:`~xview.geoloc_math.GeolocEstimate` with
+correction takes a :class:`~xview.geoloc.estimate.GeolocEstimate` with
 ``H`` = the rows of ``I₆`` of its measured components and ``R = M`` (the
 paper), or its look point through ``g(x)`` (an extended Kalman update,
 :meth:`PoseKalman.update` with ``position="look_point"``).
@@ -23,7 +23,7 @@ from filterpy.kalman import KalmanFilter
 from numpy.typing import ArrayLike
 
 from xview.errors import ConfigError
-from xview.geoloc_math import COMPONENTS, GeolocEstimate
+from xview.geoloc.estimate import COMPONENTS, GeolocEstimate
 from xview.geometry import ground_point, heading_tilt_roll, rotation_wc, wrap_deg
 
 #: State index of the heading (also its index among the measured components).

@@ -27,7 +27,7 @@ import torch
 
 from xview import geometry as G
 from xview.errors import DataNotFoundError, UserError
-from xview.geoloc import VIEW_INTERPOLATIONS, network_view
+from xview.geoloc.database import VIEW_INTERPOLATIONS, network_view
 from xview.io import command_line, print_or_write, read_image, read_json
 from xview.sim.generate import with_added_defaults
 

@@ -1,0 +1,82 @@
+"""Wide-area re-localization: the whole database ranked, the best candidates verified (fusion.relocalize)."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from xview import geometry as G
+from xview.errors import ConfigError, whole_number
+from xview.geoloc.estimate import (
+    GeolocEstimate,
+    weighted_pose,
+)
+from xview.geoloc.localizer import Geolocalizer
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RelocalizeSettings:
+    """``fusion.relocalize`` (beyond the paper; None: off): when the filter says it is lost, and how it finds itself again."""
+
+    candidates: int = 10  # the database crops the scene network ranks best over the whole database, verified by the camera network
+    agree_m: float = 60.0  # the estimates whose look points lie within this of the best-ranked one's are pooled
+    lost_chi2: float = 30.0  # a correction whose squared Mahalanobis innovation exceeds this is a strike ...
+    lost_after: int = 3  # ... and this many strikes in a row say the filter is lost
+    lost_sigma_m: float = 50.0  # so does a horizontal sigma of the filter past this (the search radius of a correction)
+    reset_sigma: tuple[float, ...] = (15.0, 15.0, 10.0, 10.0, 5.0, 5.0)  # the filter's sigma after a re-localization: x, y, z m; heading, tilt, roll deg
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
+        if not cfg:
+            return None
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(cfg) - known)
+        if unknown:
+            raise ConfigError(f"fusion.relocalize: unknown keys {unknown}; its keys are {sorted(known)}")
+        d = cls()
+        out = cls(
+            candidates=whole_number("fusion.relocalize.candidates", cfg.get("candidates", d.candidates), "the best crops the camera network verifies"),
+            agree_m=float(cfg.get("agree_m", d.agree_m)), lost_chi2=float(cfg.get("lost_chi2", d.lost_chi2)),
+            lost_after=whole_number("fusion.relocalize.lost_after", cfg.get("lost_after", d.lost_after), "strikes in a row"),
+            lost_sigma_m=float(cfg.get("lost_sigma_m", d.lost_sigma_m)), reset_sigma=tuple(float(v) for v in cfg.get("reset_sigma", d.reset_sigma)),
+        )  # fmt: skip
+        if not (out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0) or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
+            raise ConfigError(
+                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2 and lost_sigma_m must be > 0, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
+            )
+        return out
+
+
+class Relocalizer:
+    """Wide-area re-localization (beyond the paper): where the filter is lost, the scene network ranks every crop of
+    the database against the frame, the camera network estimates the pose on the ``candidates`` best, and the
+    estimates whose look points agree with the best-ranked one's (``agree_m``) are pooled into a pose the filter
+    restarts from. The database's scene codes are computed once, on the first call.
+    """
+
+    def __init__(self, geolocalizer: Geolocalizer, settings: RelocalizeSettings):
+        if geolocalizer.camera is None:
+            raise ConfigError("fusion.relocalize needs a camera network to verify the scene network's candidates: a vo_hybrid or vo_regression variant")
+        self.g, self.settings = geolocalizer, settings
+
+    @torch.no_grad()
+    def __call__(self, uav_rgb: np.ndarray) -> GeolocEstimate:
+        g = self.g
+        view = g.network_view(uav_rgb)
+        everything = np.arange(len(g.db))
+        scene_codes, _ = g._codes(everything)
+        d = g.scene.distance(g.scene.uav_features(g.scene_loader.tensor(view)[None]), scene_codes).numpy()
+        best = np.argsort(d)[: min(self.settings.candidates, len(d))]
+        _, camera_codes = g._codes(best)
+        out = g.camera.decode(g.camera.encode_uav(g.camera_loader.tensor(view)[None]), camera_codes)
+        rel, heading, tilt = (t.double().numpy() for t in g.camera.pose(out))
+        centres = g.db.centres[best]
+        looks = centres + G.look_point_offset(rel, heading, tilt)
+        agree = np.linalg.norm(looks - looks[0], axis=1) <= self.settings.agree_m
+        return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[best][agree], **g._floor())
