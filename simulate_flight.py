@@ -14,7 +14,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from xview.cli import run_task
-from xview.flight_sim import simulate
+from xview.fusion.simulate import simulate
 
 
 def _simulate(cfg: DictConfig) -> float:

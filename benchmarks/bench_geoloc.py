@@ -28,7 +28,8 @@ import numpy as np
 import torch
 
 from xview.data.datasets import ImageLoader
-from xview.flight_sim import fuse, load_flight, visual_odometry
+from xview.fusion.filter import fuse
+from xview.fusion.flight import load_flight, visual_odometry
 from xview.geoloc.database import SatelliteDatabase
 from xview.geoloc.localizer import Geolocalizer
 from xview.io import read_image, write_csv, write_image
@@ -106,7 +107,7 @@ def flight_rates(flight_dir: Path, k: int, vo_kind: str = "opencv") -> None:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from xview.flight_sim import NetworkCorrector, geolocalizer_for
+    from xview.fusion.correctors import NetworkCorrector, geolocalizer_for
 
     flight = load_flight(flight_dir)
     duration = len(flight.t) / flight.meta["rate_hz"]

@@ -23,7 +23,8 @@ import cv2
 import numpy as np
 
 from xview import geometry as G
-from xview.flight_sim import errors, load_flight
+from xview.fusion.flight import load_flight
+from xview.fusion.table import errors
 from xview.io import read_image
 from xview.vo import MonocularVO, align_to_ground_truth
 

@@ -6,7 +6,7 @@ import pytest
 from xview.errors import ConfigError
 from xview.geometry import ground_point, rotation_wc
 from xview.geoloc.estimate import GeolocEstimate, scene_only_pose
-from xview.kalman import PoseKalman, look_point_model
+from xview.fusion.kalman import PoseKalman, look_point_model
 
 
 def _rotation(axis: np.ndarray, angle_deg: float) -> np.ndarray:
@@ -139,7 +139,7 @@ def _yawed_vo_flight(drift_deg: float):
 def test_body_frame_increments_follow_the_filter_not_the_vo_frame():
     """fusion.increments=body: a VO whose frame is yawed 40° still moves the filter along the true track
     (the filter starts at the true pose); the paper's world-frame increments turn it by those 40°."""
-    from xview.flight_sim import fuse
+    from xview.fusion.filter import fuse
 
     flight, vo = _yawed_vo_flight(40.0)
     fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0}
@@ -153,7 +153,7 @@ def test_body_frame_increments_follow_the_filter_not_the_vo_frame():
 
 def test_unknown_increment_frame_is_a_config_error():
     from xview.errors import ConfigError
-    from xview.flight_sim import fuse
+    from xview.fusion.filter import fuse
 
     flight, vo = _yawed_vo_flight(0.0)
     with pytest.raises(ConfigError, match="fusion.increments='camera'"):
@@ -163,7 +163,7 @@ def test_unknown_increment_frame_is_a_config_error():
 def test_fuse_hands_keep_look_offset_to_the_filter():
     """fusion.keep_look_offset through fuse: an exact VO and corrections that put the look point where the filter looks
     but the altitude 10 m higher; with the key the camera stays on the track and the tilt drops, without it the camera moves."""
-    from xview.flight_sim import fuse
+    from xview.fusion.filter import fuse
 
     flight, vo = _yawed_vo_flight(0.0)
 
@@ -183,7 +183,7 @@ def test_fuse_hands_keep_look_offset_to_the_filter():
 @pytest.mark.parametrize(("fusion", "match"), [({"keep_look_offset": True}, "needs fusion.position=look_point"), ({"keep_look_offset": "yes", "position": "look_point"}, "use true or false")])
 def test_keep_look_offset_outside_a_look_point_update_is_a_config_error(fusion, match):
     from xview.errors import ConfigError
-    from xview.flight_sim import fuse
+    from xview.fusion.filter import fuse
 
     flight, vo = _yawed_vo_flight(0.0)
     with pytest.raises(ConfigError, match=match):
@@ -286,7 +286,8 @@ def test_a_look_point_without_its_covariance_is_refused():
 def test_fusion_components_keep_the_vo_orientation_and_the_log_holds_every_correction():
     """fusion.components=[x, y, z]: corrections move the position but never the heading or tilt (P stays block-diagonal),
     so the filter's orientation is the VO's; the log keeps what the corrector measured, taken or not."""
-    from xview.flight_sim import CORRECTION_COLUMNS, OracleCorrector, fuse
+    from xview.fusion.correctors import OracleCorrector
+    from xview.fusion.filter import CORRECTION_COLUMNS, fuse
 
     flight, vo = _yawed_vo_flight(10.0)
     fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 4.0}

@@ -19,7 +19,9 @@ from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, UserError
 from xview.evaluation.pairs import evaluate
-from xview.flight_sim import load_flight, make_geolocalizer, simulate
+from xview.fusion.correctors import make_geolocalizer
+from xview.fusion.flight import load_flight
+from xview.fusion.simulate import simulate
 from xview.geoloc.database import SatelliteDatabase
 from xview.io import read_csv, read_image, write_image
 from xview.provenance import code_version
@@ -223,7 +225,7 @@ def test_bad_matcher_keys_name_themselves(world, geoloc, match):
 def test_a_bad_fusion_key_fails_before_the_visual_odometry_runs(world, tmp_path, monkeypatch, fusion, match):
     """simulate checks every fusion key (and geoloc's search_passes, which only a summary reads without a network) first: a bad
     one is a ConfigError naming it, not a failure a minute later, after the VO."""
-    import xview.flight_sim as fs
+    import xview.fusion.simulate as fs  # where simulate() calls it
 
     def no_vo(*args, **kwargs):
         raise AssertionError("the VO ran before the fusion config was checked")
@@ -534,7 +536,7 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     assert h > 0.5  # a city: the test below compares something
     assert np.linalg.norm(from_world.search_centre(state) - g) == pytest.approx(h * np.tan(np.radians(25.0)), rel=0.05)
     # With a height map that varies, correct_at undoes exactly the shift its search centre made, and the flight's corrector is correct_at.
-    from xview.flight_sim import NetworkCorrector
+    from xview.fusion.correctors import NetworkCorrector
 
     found = from_world.correct(img, from_world.search_centre(state))
     np.testing.assert_allclose(from_world.correct_at(img, state).look_point - found.look_point, g - from_world.search_centre(state), atol=1e-9)
@@ -591,7 +593,7 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
     assert search["search_passes"] == 1 and search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
     assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is False
-    assert search["surface_height_m"] == "dsm" and search["surface_window_m"] == 60.0  # the search on the height map's surfaces (the test world has one)
+    assert search["surface_height_m"] == "dem" and search["surface_window_m"] == 60.0  # the search on the surfaces of the flight's DEM
     paper = next(r for r in runs if r["position"] == "camera")
     assert not paper["keep_look_offset"] and paper["surface_height_m"] is None
     assert search["stats"]["vo_hybrid"]["corrections"] > 0 and "correction_look_point_m" in search["stats"]["vo_hybrid"]

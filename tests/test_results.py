@@ -60,7 +60,7 @@ def test_the_nearest_crops_flight_and_the_corrections_quality_are_written(tmp_pa
         (out / folder / "table_ii.json").write_text(json.dumps(summary))
     text = write(out, doc)
     assert "the camera networks on their nearest crops (`geoloc.max_offset_m=40`" in text
-    from xview.flight_sim import table_ii_markdown
+    from xview.fusion.table import table_ii_markdown
 
     assert "camera variants: the candidates within 40 m" in table_ii_markdown(json.loads((out / "flight_nearest" / "table_ii.json").read_text()))
     assert "| VO + camera hybrid | 21.5 m | 17.2 m | 9.5° |" in text  # the corrections' own errors beside M's claim
@@ -239,7 +239,7 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
 
 def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Path):
     """The search's text and Table II's header take Q and the network view from the run's summary, not from the preset."""
-    from xview.flight_sim import process_noise_label, table_ii_markdown
+    from xview.fusion.table import process_noise_label, table_ii_markdown
 
     assert process_noise_label(0.01) is None and process_noise_label([0.01] * 6) is None and process_noise_label(None) is None
     assert process_noise_label([0.1, 0.1, 0.01, 0.01, 0.01, 0.01]) == "diag(0.1, 0.1, 0.01, 0.01, 0.01, 0.01)"
@@ -338,7 +338,7 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     """The search's flights and sweeps take M's floors from the hybrid's centred val errors (its crops lie a few metres from
     the look point); the nearest-crops and map flights, and the sweep's marked row, from its 25 m-jitter val errors."""
     import xview.results as R
-    from xview.flight_sim import floor_overrides
+    from xview.fusion.correctors import floor_overrides
 
     out = tmp_path / "outputs"
     for role in R.ROLES:
@@ -383,7 +383,8 @@ def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
     no row of ``run --only sweep_search_val*`` fails after its VO has run."""
     from hydra import compose, initialize_config_dir
 
-    from xview.flight_sim import check_surface, correction_settings, fusion_settings
+    from xview.fusion.filter import fusion_settings
+    from xview.fusion.simulate import check_surface, correction_settings
     from xview.results import JITTER_FLOORS, ROOT, SEARCH_SWEEP
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):

@@ -85,7 +85,7 @@ def read_flight_run(path: Path) -> FlightRun:
 def _cell(result: dict[str, float] | None, stats: dict[str, Any] | None) -> str:
     if result is None:
         return "—"
-    from xview.flight_sim import rmse_cell
+    from xview.fusion.table import rmse_cell
 
     text = rmse_cell(result)
     if stats and "vo_scale_final" in stats:
@@ -95,7 +95,7 @@ def _cell(result: dict[str, float] | None, stats: dict[str, Any] | None) -> str:
 
 def _paper_line(variants: Sequence[str]) -> list[str]:
     """The paper's Table II figures of ``variants`` (its own flight of about 2.6 km), to read the table against."""
-    from xview.flight_sim import LABELS, PAPER_TABLE_II
+    from xview.fusion.table import LABELS, PAPER_TABLE_II
 
     known = [v for v in variants if v in PAPER_TABLE_II]
     if not known:
@@ -111,7 +111,7 @@ def _keys_label(config: Sequence[str], shared: set[str]) -> str:
 def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence[str] | None = None, report: Sequence[str] = ()) -> str:
     """The table: one row a (variant, configuration), one column a flight, and the mean where a row ran every flight
     but those of ``report`` (flight folder names), which come after the mean."""
-    from xview.flight_sim import LABELS
+    from xview.fusion.table import LABELS
     from xview.geoloc.localizer import VARIANTS
 
     folders = {r.folder for r in runs}

@@ -68,7 +68,7 @@ def pipeline() -> None:
         ckpts[m] = json.loads((run_dir / "metrics.json").read_text())["best_ckpt"]
     slots = [f"scene_ckpt={ckpts['scene']}", f"hybrid_ckpt={ckpts['camera_hybrid']}", f"regression_ckpt={ckpts['camera_regression']}"]
     times["evaluate"] = run(["evaluate.py", "dataset=demo", *slots, f"hydra.run.dir={base / 'evaluate'}"], "4/5 evaluate (Table I)")
-    from xview.flight_sim import oracle_overrides
+    from xview.fusion.correctors import oracle_overrides
 
     oracle = oracle_overrides(base / "evaluate" / "metrics.json")  # the oracle row at the hybrid's own validation errors
     times["flight_sim"] = run(["simulate_flight.py", "dataset=demo", "flight_name=demo", *slots, *oracle, f"hydra.run.dir={base / 'flight'}"], "5/5 simulate the flight (Table II)")

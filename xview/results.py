@@ -154,7 +154,7 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
     altitudes (σ ≈ 10.5 m about their mean) support. On the two validation flights: 7.25 m against 7.58 m
     (docs/TRAINING.md, thirteenth round).
     """
-    from xview.flight_sim import floor_overrides
+    from xview.fusion.correctors import floor_overrides
 
     return floor_overrides(evaluate_metrics, split="val")
 
@@ -605,7 +605,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
     flights = {name: (folder, list(extra)) for name, (folder, extra) in FLIGHTS.items()}
     wanted = [name for name in flights if want(name)]
     if wanted:
-        from xview.flight_sim import floor_overrides, oracle_overrides
+        from xview.fusion.correctors import floor_overrides, oracle_overrides
 
         oracle = oracle_overrides(r.out / "evaluate" / "metrics.json")
         look_oracle = oracle_overrides(r.out / "evaluate" / "metrics.json", look_point=True)  # the search's filter takes look points: so does its oracle
@@ -621,7 +621,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
     for _, _, sweep, _, flight_name in VAL_STEPS:
         if not want(sweep):
             continue
-        from xview.flight_sim import floor_overrides
+        from xview.fusion.correctors import floor_overrides
 
         metrics = r.out / "evaluate" / "metrics.json"
         for i, (_, extra) in enumerate(SEARCH_SWEEP):
@@ -662,7 +662,7 @@ def _altitude_floor_clause(summary: dict[str, Any], ev: dict | None) -> str:
     floors = summary.get("min_variance") or []
     if len(floors) < 3:
         return ""
-    from xview.flight_sim import sigma_from_mean_errors
+    from xview.fusion.correctors import sigma_from_mean_errors
 
     sigma = float(floors[2]) ** 0.5
     named = ""
@@ -675,7 +675,7 @@ def _altitude_floor_clause(summary: dict[str, Any], ev: dict | None) -> str:
 
 def _variant_section(title: str, text: str, summary: dict[str, Any]) -> list[str]:
     """A Table II variant: its heading, what differs from the paper's flight, and its table (without the table's own title)."""
-    from xview.flight_sim import table_ii_markdown
+    from xview.fusion.table import table_ii_markdown
 
     return [f"### {title}", "", text, "", _demote(table_ii_markdown(summary)).split("\n", 1)[1], ""]
 
@@ -698,7 +698,7 @@ class Source:
 def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: Path | None = None) -> str:
     """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
     from xview.evaluation.pairs import PROCEDURAL_SETS, scene_markdown, table_i_markdown
-    from xview.flight_sim import process_noise_label, ring_label, table_ii_markdown
+    from xview.fusion.table import process_noise_label, ring_label, table_ii_markdown
 
     record = doc.parent / "results" / "record" if record is None else record
     src = Source(out, record)
@@ -864,7 +864,7 @@ def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     """README's headline: the hybrid's Table I on the unseen cities and the real test tiles, the scene network, and Table II on
     the test city, each beside the paper and chance (docs/RESULTS.md has every table)."""
     from xview.evaluation.pairs import PAPER_TABLE_I
-    from xview.flight_sim import PAPER_TABLE_II
+    from xview.fusion.table import PAPER_TABLE_II
 
     fmt = lambda m: "—" if not m else " / ".join(f"{m[f'{k}_mean']:.1f}" for k in MATCHER_COLUMNS)  # noqa: E731
     cam, ref = (ev or {}).get("camera", {}).get("hybrid", {}), (ev or {}).get("reference", {})
@@ -919,7 +919,7 @@ def inputs_of(step: str) -> tuple[str, ...]:
 def sweep_markdown(src: "Source") -> list[str]:
     """The table of the choices behind ``correction=search`` (:data:`SEARCH_SWEEP`) on each validation flight, from their
     summaries in ``src``, with the mean of the flights' figures where every flight ran the row; nothing where none ran."""
-    from xview.flight_sim import rmse_cell
+    from xview.fusion.table import rmse_cell
 
     flights = []  # (city, the runs of SEARCH_SWEEP's rows: None where one did not run)
     for _, _, sweep, city, _ in VAL_STEPS:
@@ -1051,7 +1051,7 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
     runs = {name: src(f"{FLIGHTS[name][0]}/table_ii.json") for name in DRIFT_STEPS}
     if not any(runs.values()):
         return []
-    from xview.flight_sim import rmse_cell
+    from xview.fusion.table import rmse_cell
 
     variants = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
     lines = [

@@ -49,7 +49,7 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     Returns ``{view: {frames, altitude_bias_m, altitude_std_m, tilt_bias_deg, tilt_std_deg, heading_deg, look_point_m}}``,
     the views being :data:`RENDERED` and ``flight frame, <interpolation>`` for each of :data:`VIEW_INTERPOLATIONS`.
     """
-    from xview.flight_sim import load_flight, loader_from_checkpoint
+    from xview.fusion.flight import load_flight, loader_from_checkpoint
     from xview.models.base import load_checkpoint
     from xview.models.metrics import pair_errors
     from xview.models.slots import SLOT_CLASSES

@@ -2,7 +2,7 @@
 
 The networks run elsewhere; this module turns their outputs for the ``k``
 nearest satellite images into one global pose estimate and its covariance ``M``
-for the Kalman correction (:mod:`xview.kalman`).
+for the Kalman correction (:mod:`xview.fusion.kalman`).
 
 Frames and units (DESIGN §1): world ``x`` east, ``y`` north, ``z`` up, metres;
 satellite centres are ground points (``z = 0``); relative positions are the
@@ -50,7 +50,7 @@ class GeolocEstimate:
         look_point: (2,) metres, world frame: where the estimate puts the
             optical axis's ground point (camera networks only; None otherwise).
             A filter may take it instead of the horizontal position
-            (``fusion.position=look_point``, :meth:`xview.kalman.PoseKalman.update`).
+            (``fusion.position=look_point``, :meth:`xview.fusion.kalman.PoseKalman.update`).
         look_point_covariance: (2, 2) m², its covariance.
         source: ``networks`` (the scene and camera networks) or ``matcher``
             (the classical pose on the best crops, ``geoloc.matcher``).

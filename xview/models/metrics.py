@@ -12,7 +12,7 @@ from torchmetrics import Metric
 from xview import geometry as G
 
 ERROR_NAMES = ("horizontal_m", "vertical_m", "error3d_m", "heading_deg", "tilt_deg")
-#: Every error the metric keeps: Table I's, and the look point's (beyond the paper: what a look-point correction measures, xview.kalman).
+#: Every error the metric keeps: Table I's, and the look point's (beyond the paper: what a look-point correction measures, xview.fusion.kalman).
 METRIC_NAMES = (*ERROR_NAMES, "look_point_m")
 RECALL_THRESHOLDS_M = (25.0, 50.0)
 

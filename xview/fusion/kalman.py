@@ -73,7 +73,15 @@ class PoseKalman:
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
     """
 
-    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None, vo_scale: ArrayLike | None = None, process_noise_per_m: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        x0: ArrayLike,
+        p0: ArrayLike,
+        process_noise: ArrayLike = DEFAULT_PROCESS_NOISE,
+        gate_chi2: float | None = None,
+        vo_scale: ArrayLike | None = None,
+        process_noise_per_m: ArrayLike | None = None,
+    ) -> None:
         x0 = _vector("x0", x0, 6)
         self.q_per_m = None if process_noise_per_m is None else _config_matrix("process_noise_per_m", process_noise_per_m)
         p0, q = (_config_matrix(key, value) for key, value in (("init_variance", p0), ("process_noise", process_noise)))
@@ -259,7 +267,9 @@ def checked_vo_scale(value: ArrayLike | None) -> tuple[float, float] | None:
     try:
         p0, q = (float(v) for v in value)  # type: ignore[union-attr]
     except (TypeError, ValueError):
-        raise ConfigError(f"fusion.vo_scale={value!r}: give [variance at the start, variance added a frame] of the VO's scale factor, e.g. [1.0e-3, 1.0e-9], or null") from None
+        raise ConfigError(
+            f"fusion.vo_scale={value!r}: give [variance at the start, variance added a frame] of the VO's scale factor, e.g. [1.0e-3, 1.0e-9], or null"
+        ) from None
     if not (np.isfinite(p0) and np.isfinite(q) and p0 > 0 and q >= 0):
         raise ConfigError(f"fusion.vo_scale={value!r}: the variance at the start must be > 0 and the one added a frame >= 0")
     return p0, q

@@ -1,0 +1,255 @@
+"""The fusion over a flight (DESIGN §6): predict with the VO, correct at 1 Hz, tell when it is lost and find itself again."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from xview import geometry as G
+from xview.errors import ConfigError, whole_number
+from xview.fusion.correctors import _key
+from xview.fusion.flight import Flight
+from xview.fusion.kalman import (
+    INCREMENT_FRAMES,
+    POSITIONS,
+    PoseKalman,
+    checked_vo_scale,
+)
+from xview.fusion.table import CORRECTION_COLUMNS, correction_quality
+from xview.geoloc.estimate import COMPONENTS, GeolocEstimate
+from xview.geoloc.relocalize import RelocalizeSettings
+from xview.vo import VOTrajectory
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class FusionSettings:
+    """The ``fusion`` config, checked (:func:`fusion_settings`): what :func:`fuse` runs with, and what a summary records."""
+
+    increments: str  # the frame of the VO's increments (INCREMENT_FRAMES)
+    take: np.ndarray  # (5,) bool: the correction components the filter takes (fusion.components)
+    position: str  # camera or look_point (POSITIONS)
+    keep_look_offset: bool
+    correction_hz: float
+    process_noise: float | list  # Q per frame as configured: a scalar, 6 variances or a 6 x 6 matrix
+    components: list  # fusion.components as configured (all five where null)
+    vo_scale: list | None = None  # the VO scale state's [variance at the start, variance a frame]; None: not estimated (the paper)
+    process_noise_per_m: float | list | None = None  # variances added per metre of VO travel beside Q; None: none (the paper)
+    relocalize: RelocalizeSettings | None = None  # lost detection and wide-area re-localization; None: off (the paper)
+    start_offset_m: float = 0.0  # the filter starts this far from the true position (a kidnapped start; 0: known, the paper)
+    start_heading_known: bool = True  # false: the filter starts with a random heading
+    start_seed: int = 0  # the direction of the start's offset and its heading
+
+
+def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
+    """Check every key of the ``fusion`` config and return it as :class:`FusionSettings`.
+
+    :func:`simulate` calls it before the (minute-long) VO run, so that an impossible value fails
+    at once with a :class:`ConfigError` naming its key; :func:`fuse` calls it again for callers
+    that fuse directly.
+    """
+    frame = str(fusion.get("increments", "world"))
+    if frame not in INCREMENT_FRAMES:
+        raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")
+    take = taken_components(fusion)
+    position = str(_key(fusion, "position", "camera"))
+    if position not in POSITIONS:
+        raise ConfigError(f"fusion.position={position!r}: use one of {POSITIONS}")
+    keep_offset = _key(fusion, "keep_look_offset", False)
+    if not isinstance(keep_offset, bool):
+        raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
+    if keep_offset and position != "look_point":
+        raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
+    try:
+        hz = float(fusion["correction_hz"])
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError(f"fusion.correction_hz={fusion.get('correction_hz')!r}: give the correction rate in Hz, > 0") from None
+    if not hz > 0:
+        raise ConfigError(f"fusion.correction_hz={hz}: give the correction rate in Hz, > 0")
+    missing = [key for key in ("init_variance", "process_noise") if fusion.get(key) is None]
+    if missing:
+        raise ConfigError(f"fusion.{missing[0]} is missing: give a scalar, 6 variances or a 6 x 6 matrix")
+    scale = checked_vo_scale(fusion.get("vo_scale"))
+    per_m = fusion.get("process_noise_per_m")
+    PoseKalman(
+        np.zeros(6), fusion["init_variance"], fusion["process_noise"], fusion.get("gate_chi2"), process_noise_per_m=per_m
+    )  # the filter checks these, each a ConfigError naming its key
+    start = dict(fusion.get("start") or {})
+    unknown = sorted(set(start) - {"offset_m", "heading_known", "seed"})
+    if unknown:
+        raise ConfigError(f"fusion.start: unknown keys {unknown}; its keys are offset_m, heading_known, seed")
+    offset, heading_known = float(start.get("offset_m", 0.0)), start.get("heading_known", True)
+    if not offset >= 0 or not isinstance(heading_known, bool):
+        raise ConfigError(f"fusion.start={start}: offset_m must be >= 0 metres and heading_known true or false")
+    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(), [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale),
+                          None if per_m is None else np.asarray(per_m, float).tolist(), RelocalizeSettings.from_config(fusion.get("relocalize")), offset, heading_known,
+                          whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0))  # fmt: skip
+
+
+def fuse(
+    flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]
+) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
+    """Kalman filter over the flight (DESIGN §6): predict with VO increments every frame,
+    correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
+
+    ``fusion.increments`` says in which frame the VO's increments enter the
+    filter: ``world`` (the paper, DESIGN §6: ``p += Δp_VO``, ``R ← ΔR_VO·R``, both
+    in the VO's world frame, so a VO whose heading has drifted moves the
+    filter in its own drifted direction whatever the corrections say), or
+    ``body`` (beyond the paper: the VO's motion in its own camera frame,
+    re-expressed in the filter's orientation (``p += R̂·R_VOᵀ·Δp_VO``,
+    ``R̂ ← R̂·R_VOᵀ·R'_VO``: :meth:`PoseKalman.predict` with ``frame="body"``), so a corrected heading also corrects the
+    direction of travel).
+
+    Returns (N, 6) estimated states (x, y, z, ψ, θ, φ); run statistics, among
+    them what the corrections themselves are worth: their mean horizontal and
+    heading errors against the truth, beside the σ their covariance ``M``
+    claims (a filter trusts a correction by its claim); and the correction
+    log, one row per correction (:data:`CORRECTION_COLUMNS`: the estimate, the
+    σ that M claims, the truth and the filter's prediction it corrected).
+    """
+    settings = fusion_settings(fusion)
+    frame = settings.increments
+    delta_p, delta_r = vo.increments(frame)
+    truth0 = np.array([*flight.positions[0], flight.heading[0], flight.tilt[0], flight.roll[0]])
+    kf = PoseKalman(
+        start_state(truth0, settings),
+        np.asarray(fusion["init_variance"], float),
+        fusion["process_noise"],
+        fusion.get("gate_chi2"),
+        settings.vo_scale,
+        settings.process_noise_per_m,
+    )
+    watch = LostWatch(settings.relocalize, lost=settings.start_offset_m > 0 or not settings.start_heading_known)
+    relocalize = getattr(corrector, "relocalize", None) if settings.relocalize is not None else None
+    every = max(1, int(round(float(flight.meta["rate_hz"]) / settings.correction_hz)))
+    states = np.empty((len(flight.t), 6))
+    states[0] = kf.state
+    corrections, latency, matched = 0, 0.0, 0
+    log_rows: list[np.ndarray] = []
+    for i in range(1, len(flight.t)):
+        kf.predict(delta_p[i - 1], delta_r[i - 1], frame)
+        if corrector is not None and i % every == 0:
+            prior = kf.state[:5]
+            t0 = time.perf_counter()
+            if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found
+                found = relocalize(flight, i)
+                if found is not None:
+                    kf.reset(np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0], np.square(settings.relocalize.reset_sigma))
+                    watch.relocalized(flight, i, kf.state)
+                latency += time.perf_counter() - t0
+                states[i] = kf.state
+                continue
+            estimate = corrector(flight, i, kf.state)
+            latency += time.perf_counter() - t0
+            if estimate is None:  # the matcher alone found no pose: no correction this time
+                states[i] = kf.state
+                continue
+            matched += estimate.source == "matcher"
+            applied, m2 = _correct(kf, estimate, settings)
+            corrections += applied
+            watch.corrected(flight, i, applied, m2, kf.covariance)
+            log_rows.append(_log_row(flight, i, estimate, applied, m2, prior))
+        states[i] = kf.state
+    log = np.array(log_rows) if log_rows else np.empty((0, len(CORRECTION_COLUMNS)))
+    n = len(range(every, len(flight.t), every)) if corrector is not None else 0
+    stats = {"corrections": corrections, "rejected": kf.num_rejected, "mean_correction_s": latency / n if n else 0.0, "attempted": n, "matched": matched}
+    if kf.vo_scale is not None and corrector is not None:
+        stats["vo_scale_final"] = kf.vo_scale  # the VO's travel scaled by this at the end of the flight
+    if settings.relocalize is not None:
+        stats["events"] = watch.events
+    stats |= correction_quality(log)
+    return states, stats, log
+
+
+def start_state(truth: np.ndarray, settings: FusionSettings) -> np.ndarray:
+    """The filter's first state: the true one (the paper), or ``fusion.start``'s kidnapped one: ``start_offset_m`` away in a
+    direction drawn from ``start_seed``, and with a heading drawn from it where ``start_heading_known`` is false."""
+    x0 = truth.copy()
+    rng = np.random.default_rng([settings.start_seed, 3001])
+    bearing, heading = rng.uniform(0.0, 2.0 * np.pi), rng.uniform(-180.0, 180.0)
+    x0[:2] += settings.start_offset_m * np.array([np.sin(bearing), np.cos(bearing)])
+    if not settings.start_heading_known:
+        x0[3] = heading
+    return x0
+
+
+class LostWatch:
+    """Whether the filter is lost (``fusion.relocalize``): ``lost_after`` corrections in a row rejected or with a squared
+    Mahalanobis innovation past ``lost_chi2``, or a horizontal σ past ``lost_sigma_m``. ``events`` logs each change:
+    ``{"t", "frame", "event": lost | relocalized, "error_m"}`` (the filter's horizontal error then)."""
+
+    def __init__(self, settings: RelocalizeSettings | None, lost: bool = False):
+        self.settings, self.strikes, self.events = settings, 0, []
+        self.lost = bool(lost and settings is not None)
+        if self.lost:
+            self.events.append({"t": 0.0, "frame": 0, "event": "lost", "error_m": None})
+
+    def corrected(self, flight: Flight, i: int, applied: bool, m2: float, covariance: np.ndarray) -> None:
+        s = self.settings
+        if s is None:
+            return
+        self.strikes = self.strikes + 1 if (not applied or not m2 <= s.lost_chi2) else 0
+        sigma = float(np.sqrt(max(covariance[0, 0], covariance[1, 1])))
+        if self.strikes >= s.lost_after or sigma > s.lost_sigma_m:
+            self.lost, self.strikes = True, 0
+            self.events.append({"t": float(flight.t[i]), "frame": i, "event": "lost", "error_m": None})
+            log.info(
+                "lost at t = %.1f s (frame %d): %s",
+                flight.t[i],
+                i,
+                f"sigma {sigma:.0f} m" if sigma > s.lost_sigma_m else f"{s.lost_after} large innovations in a row",
+            )
+
+    def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
+        self.lost = False
+        error = float(np.hypot(*(state[:2] - flight.positions[i, :2])))
+        self.events.append({"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error})
+        log.info("re-localized at t = %.1f s (frame %d), %.1f m from the truth", flight.t[i], i, error)
+
+
+def _correct(kf: PoseKalman, estimate: GeolocEstimate, settings: FusionSettings) -> tuple[bool, float]:
+    """One correction of ``kf`` with the components of ``estimate`` the filter takes (``fusion.components``): whether it was applied, and its squared Mahalanobis innovation."""
+    take = settings.take
+    taken = estimate if (estimate.measured <= take).all() else dataclasses.replace(estimate, measured=estimate.measured & take)
+    if estimate.measured.any() and not taken.measured.any():  # fusion.components takes none of what it measured (e.g. the scene-only variant's x, y)
+        return False, np.nan
+    return kf.update(taken, settings.position, settings.keep_look_offset), kf.last_mahalanobis2
+
+
+def _log_row(flight: Flight, i: int, estimate: GeolocEstimate, applied: bool, m2: float, prior: np.ndarray) -> np.ndarray:
+    """A row of the correction log (:data:`CORRECTION_COLUMNS`): what the corrector measured, taken or not."""
+    sigma = np.where(estimate.measured, np.sqrt(np.abs(np.diag(estimate.covariance))), np.nan)
+    truth = np.array([*flight.positions[i], flight.heading[i], flight.tilt[i]])
+    look = (*estimate.look_point, np.sqrt(0.5 * np.trace(estimate.look_point_covariance))) if estimate.look_point is not None else (np.nan,) * 3
+    return np.concatenate(
+        [
+            [i, flight.t[i], float(applied), m2],
+            np.where(estimate.measured, estimate.vector, np.nan),
+            sigma,
+            truth,
+            prior,
+            look,
+            G.ground_point(flight.positions[i], flight.heading[i], flight.tilt[i]),
+        ]
+    )
+
+
+def taken_components(fusion: Mapping[str, Any]) -> np.ndarray:
+    """(5,) bool: which of a correction's components the filter takes, from ``fusion.components`` (absent or null: all five, the paper)."""
+    names = fusion.get("components")
+    if names is None:
+        return np.ones(len(COMPONENTS), bool)
+    if isinstance(names, str):
+        raise ConfigError(f"fusion.components={names!r}: give a list, e.g. [x, y, z] (null: all, the paper)")
+    names = [str(n) for n in names]
+    unknown = [n for n in names if n not in COMPONENTS]
+    if unknown or not names:
+        raise ConfigError(f"fusion.components={names}: name one or more of {list(COMPONENTS)} (null: all, the paper)")
+    return np.array([c in names for c in COMPONENTS])

@@ -1,0 +1,129 @@
+"""A flight as the fusion reads it: its frames, truth and camera, and its visual odometry (DESIGN §6)."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from xview import geometry as G
+from xview.data.datasets import ImageLoader
+from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview.io import atomic_write_bytes, read_csv, read_image, read_json
+from xview.models.base import checkpoint_dict
+from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Flight:
+    folder: Path
+    meta: dict
+    t: np.ndarray  # (N,) s
+    positions: np.ndarray  # (N, 3) m, world frame
+    heading: np.ndarray  # (N,) deg
+    tilt: np.ndarray
+    roll: np.ndarray
+    frames: list[Path]
+
+    @property
+    def rotations(self) -> np.ndarray:
+        return G.rotation_wc(self.heading, self.tilt, self.roll)
+
+    @property
+    def length_m(self) -> float:
+        return float(np.sum(np.linalg.norm(np.diff(self.positions[:, :2], axis=0), axis=1)))
+
+
+def load_flight(folder: str | Path) -> Flight:
+    folder = Path(folder)
+    meta_path = folder / "flight.json"
+    if not meta_path.exists():
+        raise DataNotFoundError(
+            f"no flight at {folder} (flight.json missing); generate one with `python -m xview.sim.flight dataset=<name> flight=<paper|demo>`"
+        )
+    meta = read_json(meta_path)
+    if not meta.get("complete"):
+        raise DataError(f"{folder}: the flight's generation was interrupted (flight.json complete: false); run it again to finish")
+    rows = read_csv(folder / "trajectory.csv")
+    col = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
+    return Flight(
+        folder,
+        meta,
+        col("t"),
+        np.column_stack([col("x"), col("y"), col("z")]),
+        col("heading_deg"),
+        col("tilt_deg"),
+        col("roll_deg"),
+        [folder / r["image"] for r in rows],
+    )
+
+
+def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajectory, float | None]:
+    """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (DESIGN §6), and the seconds
+    it took when it ran (a cache keeps them; None for a cache made before it did).
+
+    ``kind: opencv`` is the real monocular VO; ``kind: noise_model`` a noise model
+    of the true increments for fast tests only. The VO is given the nominal pinhole of the flight's
+    camera, its focal length off by ``intrinsics_error`` (a share), and no lens distortion. Cached beside the flight.
+    """
+    kind = cfg["kind"]
+    params = dict(cfg.get("params") or {})
+    import xview.vo
+
+    code = hashlib.sha1(
+        b"".join(p.read_bytes() for p in sorted(Path(xview.vo.__file__).parent.glob("*.py")))
+    ).hexdigest()  # a changed VO never reuses an old cache
+    error = float(cfg.get("intrinsics_error") or 0.0)
+    if not -0.5 < error < 0.5:
+        raise ConfigError(f"vo.intrinsics_error={error}: the VO's focal length error as a fraction of the true one, in (-0.5, 0.5) (e.g. 0.01: 1 % long)")
+    described = {
+        "kind": kind,
+        "params": params,
+        "align": cfg["align_distance_m"],
+        "seed": cfg.get("seed", 0),
+        "code": code,
+        **({"intrinsics_error": error} if error else {}),
+    }
+    key = hashlib.sha1(json.dumps(described, sort_keys=True).encode()).hexdigest()[:12]
+    cache = flight.folder / f"vo_{kind}_{key}.npz"
+    if cache.exists():
+        z = np.load(cache)
+        return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"]), (
+            float(z["wall_s"]) if "wall_s" in z else None
+        )  # caches made before it was kept: unknown
+    t0 = time.perf_counter()
+    k = G.intrinsics(flight.meta["camera"]["hfov_deg"], flight.meta["camera"]["width_px"], flight.meta["camera"]["height_px"])
+    k[0, 0] *= 1.0 + error  # the calibration the VO is given: the nominal pinhole, its focal length off by vo.intrinsics_error
+    k[1, 1] *= 1.0 + error  # (and no lens distortion, whatever flight.camera.effects filmed)
+    if kind == "opencv":
+        raw = MonocularVO(k, **params).run(read_image(p) for p in flight.frames)
+        vo = align_to_ground_truth(raw, flight.positions, flight.rotations, float(cfg["align_distance_m"]))
+    elif kind == "noise_model":
+        vo = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
+    else:
+        raise ConfigError(f"vo.kind={kind!r}: use opencv (the real VO) or noise_model (fast tests only)")
+    if not np.isfinite(vo.positions).all():
+        raise RuntimeError(f"visual odometry of {flight.folder} produced non-finite poses")
+    wall = time.perf_counter() - t0
+    log.info("VO (%s): %d frames in %.1f s, %d lost", kind, len(vo.positions), wall, int(vo.lost.sum()))
+    buf = io.BytesIO()
+    np.savez(buf, positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes, wall_s=wall)
+    atomic_write_bytes(cache, buf.getvalue())
+    return vo, wall
+
+
+def loader_from_checkpoint(path: str | Path) -> ImageLoader:
+    """The image size and normalisation a checkpoint was trained with."""
+    hp = checkpoint_dict(path).get("datamodule_hyper_parameters") or {}
+    return ImageLoader(
+        int(hp.get("image_size", 224)), hp.get("mean", (0.485, 0.456, 0.406)), hp.get("std", (0.229, 0.224, 0.225)), hp.get("normalize", "dataset")
+    )
