@@ -22,7 +22,7 @@ test-all: $(STAMP)
 	$(PY) -m pytest -q -m ''
 
 demo: $(STAMP)
-	$(PY) -m xview.demo
+	$(PY) -m xview.results.demo
 
 bench: bench-generate bench-train bench-precision bench-geoloc bench-vo
 

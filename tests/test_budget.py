@@ -12,7 +12,7 @@ import lightning as L
 from lightning.pytorch.callbacks import timer as timer_module
 
 from tests.test_train import data_dir, train_cfg  # noqa: F401  (the module's tiny dataset fixture)
-from xview import budget
+from xview.training import budget
 from xview.training.budget import CosineLR, epochs_that_fit
 from xview.errors import ConfigError
 from xview.training.loop import train

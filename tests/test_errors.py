@@ -79,7 +79,7 @@ def test_flight_without_its_dataset(tmp_path):
 def test_demo_stops_at_the_first_user_error(tmp_path):
     (tmp_path / "data" / "demo").mkdir(parents=True)
     (tmp_path / "data" / "demo" / "notes.txt").write_text("not a dataset")
-    res = run(["-m", "xview.demo"], tmp_path)
+    res = run(["-m", "xview.results.demo"], tmp_path)
     assert_one_line_error(res, "data/demo", "not an xview dataset")
     assert "demo stopped at step 1/5" in res.stderr
 

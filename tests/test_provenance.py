@@ -43,7 +43,8 @@ def test_the_code_version_follows_the_code_not_the_docs(tmp_path: Path):
 
 
 def test_the_pipeline_records_each_steps_code_and_says_when_it_changed(tmp_path: Path, monkeypatch, capsys):
-    import xview.results as results
+    import xview.results.runner as results  # where the Runner reads code_version
+    from xview.results.page import write
 
     out, record, doc = tmp_path / "outputs", tmp_path / "record", tmp_path / "docs" / "RESULTS.md"
     done = out / "evaluate" / "metrics.json"
@@ -53,7 +54,7 @@ def test_the_pipeline_records_each_steps_code_and_says_when_it_changed(tmp_path:
     results.Runner(out, record).step("evaluate", ["-c", make], done)
     assert json.loads((out / "runs.json").read_text())["evaluate"]["code"] == made
     assert json.loads((record / "runs.json").read_text())["evaluate"]["code"] == made
-    assert f"| {'a' * 7} | " in results.write(out, doc, record)
+    assert f"| {'a' * 7} | " in write(out, doc, record)
 
     results.Runner(out, record).step("evaluate", ["-c", make], done)  # the same code: done, nothing said
     assert "other code" not in capsys.readouterr().out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from xview.results import write
+from xview.results.page import write
 
 
 def _camera(h: float, z: float, psi: float, tilt: float) -> dict:
@@ -86,7 +86,7 @@ def test_the_map_crops_flight_is_written_with_its_own_targets(tmp_path: Path):
 def test_the_search_sweep_on_the_validation_flights_is_tabulated(tmp_path: Path):
     """RESULTS.md's table of the choices behind correction=search comes from the sweeps' runs on both validation flights,
     one row per row that ran on either, with the mean of the two flights' figures where both ran it."""
-    from xview.results import SEARCH_SWEEP
+    from xview.results.plan import SEARCH_SWEEP
 
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     res = lambda m, h, v: {"position_rmse_m": m, "position_rmse_pct": m / 25.0, "horizontal_rmse_m": h, "vertical_rmse_m": v, "heading_rmse_deg": 2.47, "tilt_rmse_deg": 1.03}  # noqa: E731
@@ -108,7 +108,7 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     """A finished step's summary goes to the committed record; RESULTS.md reads it where this machine has no outputs."""
     import pytest
 
-    from xview.results import Runner, best_ckpt, preset_digests
+    from xview.results.runner import Runner, best_ckpt, preset_digests
 
     out, record, doc = tmp_path / "outputs", tmp_path / "docs" / "results" / "record", tmp_path / "docs" / "RESULTS.md"
     done = out / "evaluate_paper" / "metrics.json"
@@ -165,7 +165,8 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
 
 def test_results_md_is_not_rewritten_from_an_incomplete_record(tmp_path: Path):
     """Every step of the pipeline must have a run, here or in the record, before RESULTS.md is rewritten (else --partial)."""
-    from xview.results import SEARCH_SWEEP, STEPS, SUMMARIES, VAL_STEPS, missing_runs
+    from xview.results.plan import SEARCH_SWEEP, STEPS, SUMMARIES, VAL_STEPS
+    from xview.results.runner import missing_runs
 
     out, record = tmp_path / "outputs", tmp_path / "record"
     sweeps = tuple(sweep for _, _, sweep, _, _ in VAL_STEPS)
@@ -192,7 +193,7 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
     """``run --only`` on a fresh machine: a step whose inputs no wanted step makes fails before anything runs, naming them."""
     import pytest
 
-    from xview.results import preflight
+    from xview.results.runner import preflight
 
     out, data = tmp_path / "outputs", tmp_path / "data"
     only = {"train_scene", "evaluate"}
@@ -213,7 +214,7 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
 
 def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_path: Path):
     """A partial record (``--partial``) keeps every ablation row: a recipe with no evaluation says the steps that make it."""
-    from xview.results import ablation_markdown
+    from xview.results.page import ablation_markdown
 
     ev = {"camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(13, 9, 4.5, 2.7), "test": _camera(14, 10, 4, 3)}}, "scene": {"val": {"auroc": 0.99, "recall@1": 0.9}}, "scene_model": "ScenePolar"}
     text = ablation_markdown(ev, None)
@@ -270,7 +271,8 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     import pytest
     from hydra import compose, initialize_config_dir
 
-    from xview.results import ROOT, check_one_dataset, dataset_of, train_args
+    from xview.results.plan import ROOT, dataset_of, train_args
+    from xview.results.runner import check_one_dataset
 
     assert train_args("camera_hybrid", "", "cpu") == ["train.py", "experiment=cpu_camera_hybrid", "dataset=mixed"]  # the cpu_ and paper_ recipes: the mixed data
     assert train_args("scene", "paper_", "cpu_film") == ["train.py", "experiment=cpu_paper_scene", "dataset=mixed"]
@@ -298,7 +300,7 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     check_one_dataset("cpu", {"evaluate"}, recorded)  # the record's own dataset
 
     # Runs on another dataset on this machine: refused once, before anything runs (each step would be refused in its turn).
-    from xview.results import run
+    from xview.results.runner import run
 
     here = tmp_path / "here"
     here.mkdir()
@@ -310,7 +312,8 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
 
 def test_run_defaults_to_the_records_dataset(tmp_path: Path):
     """``run`` without ``--dataset`` reruns on the committed record's dataset, so ``make results-run`` remakes the record a clone holds."""
-    from xview.results import DEFAULT_DATASET, default_dataset
+    from xview.results.plan import DEFAULT_DATASET
+    from xview.results.runner import default_dataset
 
     record = tmp_path / "record"
     assert default_dataset(record) == DEFAULT_DATASET  # no record: cpu_film
@@ -337,11 +340,13 @@ def test_run_defaults_to_the_records_dataset(tmp_path: Path):
 def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_keeps_the_jitter_row(tmp_path: Path, monkeypatch):
     """The search's flights and sweeps take M's floors from the hybrid's centred val errors (its crops lie a few metres from
     the look point); the nearest-crops and map flights, and the sweep's marked row, from its 25 m-jitter val errors."""
-    import xview.results as R
+    import xview.results.runner as R  # where run() reads preflight and Runner
     from xview.fusion.correctors import floor_overrides
+    from xview.results.page import _altitude_floor_clause
+    from xview.results.plan import JITTER_FLOORS, ROLES, SEARCH_SWEEP, search_floors
 
     out = tmp_path / "outputs"
-    for role in R.ROLES:
+    for role in ROLES:
         (out / f"train_{role}").mkdir(parents=True)
         (out / f"train_{role}" / "best.ckpt").write_bytes(b"")
         (out / f"train_{role}" / "metrics.json").write_text(json.dumps({"best_ckpt": str(out / f"train_{role}" / "best.ckpt")}))
@@ -352,14 +357,14 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     monkeypatch.setattr(R, "preflight", lambda *a, **k: None)
     monkeypatch.setattr(R.Runner, "step", lambda self, name, args, done: ran.__setitem__(name, args))
     R.run("cpu_film", {"simulate_map", "simulate_search", "sweep_search_val"}, out=out, record=tmp_path / "record")
-    centred, jitter = R.search_floors(out / "evaluate" / "metrics.json"), floor_overrides(out / "evaluate" / "metrics.json")
+    centred, jitter = search_floors(out / "evaluate" / "metrics.json"), floor_overrides(out / "evaluate" / "metrics.json")
     assert centred == floor_overrides(out / "evaluate" / "metrics.json", split="val") and centred != jitter
     assert centred[0] in ran["simulate_search"] and jitter[0] not in ran["simulate_search"]
     assert jitter[0] in ran["simulate_map"] and centred[0] not in ran["simulate_map"]
-    marked = next(i for i, (_, extra) in enumerate(R.SEARCH_SWEEP) if R.JITTER_FLOORS in extra)
-    for i in range(len(R.SEARCH_SWEEP)):
+    marked = next(i for i, (_, extra) in enumerate(SEARCH_SWEEP) if JITTER_FLOORS in extra)
+    for i in range(len(SEARCH_SWEEP)):
         args = ran[f"sweep_search_val_{i:02d}"]
-        assert R.JITTER_FLOORS not in args
+        assert JITTER_FLOORS not in args
         assert (jitter if i == marked else centred)[0] in args, i
 
     # RESULTS.md: the marked row's keys say what it changes; the search's text says which errors floor its altitude.
@@ -368,13 +373,13 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     (shown / "sweep_search_val" / f"{marked:02d}").mkdir(parents=True)
     (shown / "sweep_search_val" / f"{marked:02d}" / "table_ii.json").write_text(json.dumps({"city": "boston", "results": {"vo": res, "vo_hybrid": res}, "stats": {"vo_hybrid": {}}}))
     text = write(shown, tmp_path / "RESULTS.md", record=tmp_path / "no_record")
-    assert f"| {R.SEARCH_SWEEP[marked][0]} | `geoloc.min_variance` of the 25 m-jitter val errors |" in text
+    assert f"| {SEARCH_SWEEP[marked][0]} | `geoloc.min_variance` of the 25 m-jitter val errors |" in text
     ev = json.loads((out / "evaluate" / "metrics.json").read_text())
     for floors, named in ((centred, "the hybrid's centred val errors"), (jitter, "the hybrid's 25 m-jitter val errors")):
         variances = json.loads(floors[0].split("=", 1)[1])
-        assert R._altitude_floor_clause({"min_variance": variances}, ev) == f"M never claims the altitude better than σ = {variances[2] ** 0.5:.1f} m (`geoloc.min_variance`, {named}). "
-    assert R._altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "  # neither split's
-    assert R._altitude_floor_clause({}, ev) == ""
+        assert _altitude_floor_clause({"min_variance": variances}, ev) == f"M never claims the altitude better than σ = {variances[2] ** 0.5:.1f} m (`geoloc.min_variance`, {named}). "
+    assert _altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "  # neither split's
+    assert _altitude_floor_clause({}, ev) == ""
 
 
 def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
@@ -385,7 +390,7 @@ def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
 
     from xview.fusion.filter import fusion_settings
     from xview.fusion.simulate import check_surface, correction_settings
-    from xview.results import JITTER_FLOORS, ROOT, SEARCH_SWEEP
+    from xview.results.plan import JITTER_FLOORS, ROOT, SEARCH_SWEEP
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         for label, extra in SEARCH_SWEEP:
@@ -402,7 +407,7 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
 
     import pytest
 
-    from xview.results import THREAD_VARS, Runner, _wall_text, run
+    from xview.results.runner import THREAD_VARS, Runner, _wall_text, run
 
     out, record = tmp_path / "out", tmp_path / "record"
 
@@ -453,7 +458,7 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     runner = Runner(fresh, tmp_path / "fresh_record")  # a generation from nothing: timed in full
     runner.step("data", ["-c", f"import pathlib; p = pathlib.Path({str(fresh / 'd' / 'manifest.json')!r}); p.parent.mkdir(); p.write_text('{{}}')"], fresh / "d" / "manifest.json")
     assert "resumed" not in runner.runs["data"] and _wall_text(runner.runs["data"]).endswith(" min")
-    from xview.results import DATA_STEPS, data_done
+    from xview.results.plan import DATA_STEPS, data_done
 
     # A generation interrupted after it wrote its metadata (complete: false) is not done, though its step has an entry.
     meta = fresh / "d" / "manifest.json"
@@ -473,7 +478,7 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     assert runner.done("flight", ["-c", "pass"], marker)
 
     assert set(DATA_STEPS) == set(data_done(tmp_path, "cpu"))  # the steps flagged as resumed are exactly the generations
-    from xview.results import flight_targets_markdown
+    from xview.results.targets import flight_targets_markdown
 
     resumed = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 5.0, "resumed": True}}
     assert "flight=paper ≤ 10 min | 0.1 min (resumed: the earlier part of the generation not timed) | — |" in flight_targets_markdown(None, resumed)  # not met by a resume
@@ -481,7 +486,8 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
 
 def test_table_ii_targets_show_each_comparison_as_it_is_and_a_missing_variant_as_not_run():
     """The ordering's figures: ≥ where a comparison holds, < where it fails; a flight without a variant: not measured, named."""
-    from xview.results import _oracle_share_clause, table_ii_targets, targets_markdown
+    from xview.results.page import _oracle_share_clause
+    from xview.results.targets import table_ii_targets, targets_markdown
 
     res = lambda **m: {"results": {k: {"position_rmse_m": v} for k, v in m.items()}}  # noqa: E731
     rows = table_ii_targets(res(vo=11.78, vo_scene=11.46, vo_regression=11.83, vo_hybrid=7.75, vo_oracle=6.96), "T")
@@ -533,7 +539,7 @@ def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_wate
 
 
 def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_path: Path):
-    from xview.results import HEADLINE
+    from xview.results.page import HEADLINE
 
     out, doc, readme = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md", tmp_path / "README.md"
     (out / "evaluate").mkdir(parents=True)

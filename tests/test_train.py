@@ -203,7 +203,7 @@ def test_multirun_sweep_runs_both_jobs_and_writes_the_best(data_dir, tmp_path):
     sweep = run_train_cli(data_dir, tmp_path, "-m", "model.alpha=10,30", "debug=fdr")
     jobs = sorted(p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit())
     assert len(jobs) == 2 and all((j / "metrics.json").exists() for j in jobs)
-    # Each job's metrics.json names the command that makes that job alone (python -m xview.compare reads it).
+    # Each job's metrics.json names the command that makes that job alone (python -m xview.results.compare reads it).
     commands = sorted(json.loads((j / "metrics.json").read_text())["command"] for j in jobs)
     assert all(c.startswith("python train.py ") and "model.alpha=10,30" not in c for c in commands)
     assert ["model.alpha=10" in commands[0].split(), "model.alpha=30" in commands[1].split()] == [True, True]

@@ -1,4 +1,4 @@
-"""Training runs side by side, as a markdown table generated from their own files: ``python -m xview.compare RUN [RUN ...]``.
+"""Training runs side by side, as a markdown table generated from their own files: ``python -m xview.results.compare RUN [RUN ...]``.
 
 For each ``train.py`` run folder: the command that made it, the epochs it ran,
 its wall time, its best epoch and the validation errors there (TensorBoard),
@@ -8,7 +8,7 @@ split's own labels, the paper's Table I and issue 7's bars. Then the
 validation errors after every epoch, one table a metric, so that two recipes
 can be compared where both are at the same point of their fit.
 
-    python -m xview.compare outputs/a outputs/b --eval outputs/eval_a outputs/eval_b --out docs/compare.md
+    python -m xview.results.compare outputs/a outputs/b --eval outputs/eval_a outputs/eval_b --out docs/compare.md
 
 It reads only what the runs wrote (``metrics.json``, ``.hydra/overrides.yaml``,
 ``tensorboard/``); docs/TRAINING.md's tables of recent rounds come from it,
@@ -33,7 +33,7 @@ from xview.provenance import version_label
 METRICS = (("horizontal_m", "horizontal m"), ("vertical_m", "vertical m"), ("heading_deg", "heading °"), ("tilt_deg", "tilt °"))
 #: ``evaluate.py``'s checkpoint slots and the row each fills.
 CKPT_SLOTS = {"hybrid_ckpt": "hybrid", "regression_ckpt": "regression"}
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass
@@ -282,7 +282,7 @@ def compare_markdown(runs: Sequence[Run], command: str, labels: Sequence[str] | 
 
 
 def main(argv: Sequence[str] | None = None) -> str:
-    p = argparse.ArgumentParser(prog="python -m xview.compare", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m xview.results.compare", description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="train.py run folders (hydra.run.dir)")
     p.add_argument("--eval", nargs="+", default=[], type=Path, help="evaluate.py run folders of their checkpoints (after the runs)")
     p.add_argument("--labels", nargs="+", default=None, help="a name for each run, in order (default: its folder)")
@@ -296,7 +296,7 @@ def main(argv: Sequence[str] | None = None) -> str:
     labels = args.labels or None
     from xview.io import command_line, print_or_write
 
-    return print_or_write(compare_markdown(runs, command_line("python -m xview.compare", argv), labels, curves=not args.no_curves), args.out)
+    return print_or_write(compare_markdown(runs, command_line("python -m xview.results.compare", argv), labels, curves=not args.no_curves), args.out)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from xview.errors import USER_ERROR_STATUS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MODELS = ("camera_hybrid", "scene", "camera_regression")  # the hybrid first: the scene network starts from its polar trunks
 
 

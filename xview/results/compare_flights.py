@@ -1,4 +1,4 @@
-"""Flight runs side by side, as a markdown table generated from their own files: ``python -m xview.compare_flights RUN [RUN ...]``.
+"""Flight runs side by side, as a markdown table generated from their own files: ``python -m xview.results.compare_flights RUN [RUN ...]``.
 
 Each ``simulate_flight.py`` run folder (``hydra.run.dir``, or a job of a
 ``-m`` sweep) holds one flight under one configuration. Runs whose overrides
@@ -11,7 +11,7 @@ scale at the end of the flight where the filter estimated it
 (``fusion.vo_scale``). VO alone is one row where it is the same under every
 configuration (as the VO's cache makes it), else one row a configuration.
 
-    python -m xview.compare_flights outputs/fly/base/* outputs/fly/scale/* --report paper --out docs/rounds/fly.md
+    python -m xview.results.compare_flights outputs/fly/base/* outputs/fly/scale/* --report paper --out docs/rounds/fly.md
 
 It reads only what the runs wrote (``table_ii.json``, ``.hydra/overrides.yaml``);
 docs/TRAINING.md's Table II comparisons come from it, each with the command
@@ -74,7 +74,7 @@ def read_flight_run(path: Path) -> FlightRun:
     summary = read_json(f)
     if not isinstance(summary, dict) or not isinstance(summary.get("results"), dict):
         raise UserError(f"{f}: not a simulate_flight.py summary (no 'results'); was it written by another tool?")
-    from xview.compare import command_words, hydra_overrides
+    from xview.results.compare import command_words, hydra_overrides
 
     overrides = hydra_overrides(path)  # the job's own overrides (a sweep's command line holds every job's)
     if overrides is None:
@@ -174,7 +174,7 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
 
 
 def main(argv: Sequence[str] | None = None) -> str:
-    p = argparse.ArgumentParser(prog="python -m xview.compare_flights", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m xview.results.compare_flights", description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="simulate_flight.py run folders (hydra.run.dir, or the jobs of a -m sweep)")
     p.add_argument("--variants", nargs="+", default=None, help="the variants to show (default: every one the runs have), e.g. vo vo_hybrid")
     p.add_argument("--report", nargs="+", default=(), help="flights (their folder, e.g. paper) shown after the mean and left out of it: flights that only report")
@@ -183,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> str:
     runs = [read_flight_run(r) for r in args.runs]
     from xview.io import command_line, print_or_write
 
-    return print_or_write(flights_markdown(runs, command_line("python -m xview.compare_flights", argv), args.variants, args.report), args.out)
+    return print_or_write(flights_markdown(runs, command_line("python -m xview.results.compare_flights", argv), args.variants, args.report), args.out)
 
 
 if __name__ == "__main__":
