@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-all bench bench-generate bench-train bench-precision bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
+.PHONY: install lint format test test-all bench bench-generate bench-train bench-precision bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -14,6 +14,15 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# ruff (pyproject.toml's [tool.ruff]): the checks CI runs, and the formatter that fixes what it can
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -52,6 +52,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=1, help="generation worker processes (the warp loop runs on one)")
     ap.add_argument("--flight-px", type=int, default=512, help="side of the flight frames rendered by each engine")
     ap.add_argument("--flight-frames", type=int, default=8, help="flight frames per engine")
+    ap.add_argument("overrides", nargs="*", help="more generate.py overrides, e.g. dataset.world.cuboid_m=300 (a smaller world)")
     args = ap.parse_args()
     n_small = max(1, args.pairs // 10)
     overrides = [
@@ -62,6 +63,7 @@ def main() -> None:
         f"dataset.counts.test={n_small}",
         "dataset.world.train=[chicago]",
         "dataset.world.test=[detroit]",
+        *args.overrides,
     ]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_container(compose("generate", overrides=overrides).dataset, resolve=True)
@@ -110,7 +112,10 @@ def main() -> None:
     print(f"worlds + {total} pairs, first run:            {t_first:8.1f} s")
     for engine in ENGINES:
         rate = total / t_pairs[engine]
-        print(f"generation ({engine:5s}), pairs written to disk: {rate:8.1f} pairs/s  ({args.workers} worker(s), {t_pairs[engine]:.1f} s); / bare warp {rate / warp_rate:.3f}")
+        print(
+            f"generation ({engine:5s}), pairs written to disk: {rate:8.1f} pairs/s  "
+            f"({args.workers} worker(s), {t_pairs[engine]:.1f} s); / bare warp {rate / warp_rate:.3f}"
+        )
     print(f"bare warpPerspective + warpAffine, memory:   {warp_rate:8.1f} pairs/s  (1 process)")
     print(f"ratio numba / numpy, dataset pairs:          {t_pairs['numpy'] / t_pairs['numba']:8.2f} x")
     for engine in ENGINES:

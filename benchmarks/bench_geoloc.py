@@ -31,8 +31,8 @@ from xview.data.datasets import ImageLoader
 from xview.fusion.filter import fuse
 from xview.fusion.flight import load_flight, visual_odometry
 from xview.geoloc.database import SatelliteDatabase
-from xview.geoloc.localizer import Geolocalizer
-from xview.io import read_image, write_csv, write_image
+from xview.geoloc.localizer import Geolocalizer, LocalizerSettings
+from xview.io import write_csv, write_image
 from xview.models.camera import CameraHybrid
 from xview.models.scene import SceneModel
 
@@ -67,7 +67,7 @@ def main() -> None:
             rows.append({"sat_id": i, "sat_x": x, "sat_y": y, "sat_image": f"{i}.png"})
         write_csv(tmp / "satdb.csv", ["sat_id", "sat_x", "sat_y", "sat_image"], rows)
         db = SatelliteDatabase.load(tmp)
-        geo = Geolocalizer(db, scene, loader, hybrid, loader, k=args.k)
+        geo = Geolocalizer(db, scene, loader, hybrid, loader, LocalizerSettings(k=args.k))
         uav = rng.integers(0, 255, (args.size, args.size, 3), dtype=np.uint8)
         prior = np.array([100.0, 100.0])
         with torch.inference_mode():
@@ -120,8 +120,10 @@ def flight_rates(flight_dir: Path, k: int, vo_kind: str = "opencv") -> None:
             p.unlink()
     scene, camera, loader = recipe_networks()
     db = SatelliteDatabase.load(flight_dir)
-    print(f"flight {flight_dir.relative_to(ROOT) if flight_dir.is_relative_to(ROOT) else flight_dir}: {len(flight.t)} frames, {duration:.0f} s of flight, "
-          f"{flight.meta['camera']['width_px']} px; the cpu_ recipes' networks (random init), {loader.size} px, {torch.get_num_threads()} threads")
+    print(
+        f"flight {flight_dir.relative_to(ROOT) if flight_dir.is_relative_to(ROOT) else flight_dir}: {len(flight.t)} frames, {duration:.0f} s of flight, "
+        f"{flight.meta['camera']['width_px']} px; the cpu_ recipes' networks (random init), {loader.size} px, {torch.get_num_threads()} threads"
+    )
     base = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None}
     t0 = time.perf_counter()
     fuse(flight, vo, None, base)
@@ -135,8 +137,10 @@ def flight_rates(flight_dir: Path, k: int, vo_kind: str = "opencv") -> None:
         with torch.inference_mode():
             _, stats, _ = fuse(flight, vo, corrector, cfg["fusion"])
         t_geo = time.perf_counter() - t0
-        print(f"  VO + Kalman + the hybrid at 1 Hz, correction={correction}: {t_vo + t_geo:7.1f} s wall -> real-time factor {duration / (t_vo + t_geo):6.1f}x "
-              f"({1000 * stats['mean_correction_s']:.0f} ms a correction)")
+        print(
+            f"  VO + Kalman + the hybrid at 1 Hz, correction={correction}: {t_vo + t_geo:7.1f} s wall -> real-time factor {duration / (t_vo + t_geo):6.1f}x "
+            f"({1000 * stats['mean_correction_s']:.0f} ms a correction)"
+        )
 
 
 if __name__ == "__main__":

@@ -62,7 +62,10 @@ def main() -> None:
     }
     bf16 = step_seconds(model, batch, True, args.steps, args.warmup)
     fp32 = step_seconds(model, batch, False, args.steps, args.warmup)
-    print(f"{args.experiment}: {type(model).__name__}, {size} px, batch {b}, {torch.get_num_threads()} threads; bf16 instructions (AMX, AVX512-BF16): {'yes' if cpu_has_bf16() else 'no'}")
+    print(
+        f"{args.experiment}: {type(model).__name__}, {size} px, batch {b}, {torch.get_num_threads()} threads; "
+        f"bf16 instructions (AMX, AVX512-BF16): {'yes' if cpu_has_bf16() else 'no'}"
+    )
     print(f"training step, bf16 autocast: {bf16:7.3f} s")
     print(f"training step, float32:       {fp32:7.3f} s")
     print(f"ratio bf16 / float32:         {bf16 / fp32:7.2f}  (< 1: bf16 pays here)")

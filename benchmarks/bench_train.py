@@ -21,8 +21,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import open_dict
 
 from xview.models.scene import SceneModel
-from xview.training.precision import cpu_has_bf16, trainer_precision
 from xview.training.loop import build, model_class, resolve_monitor
+from xview.training.precision import cpu_has_bf16, trainer_precision
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,7 +63,17 @@ def main() -> None:
     ap.add_argument("overrides", nargs="*", help="more train.py overrides, e.g. paths.data_dir=/tmp/data dataset.counts.train=64")
     args = ap.parse_args()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=[f"experiment={args.experiment}", f"dataset={args.dataset}", f"paths.root_dir={ROOT}", f"paths.output_dir={ROOT / 'outputs' / 'bench_train'}", "data.num_workers=2", *args.overrides])
+        cfg = compose(
+            "train",
+            overrides=[
+                f"experiment={args.experiment}",
+                f"dataset={args.dataset}",
+                f"paths.root_dir={ROOT}",
+                f"paths.output_dir={ROOT / 'outputs' / 'bench_train'}",
+                "data.num_workers=2",
+                *args.overrides,
+            ],
+        )
     resolve_monitor(cfg)
     total = args.steps + args.warmup
     asked = str(cfg.trainer.precision)
@@ -119,13 +129,22 @@ def main() -> None:
     peak32 = matmul_peak(torch.float32)
     peak16 = matmul_peak(torch.bfloat16) if cpu_has_bf16() else float("nan")  # emulated bf16 (no AMX or AVX512-BF16) takes minutes and is no peak
     peak = peak16 if bf16 else peak32
-    print(f"experiment {args.experiment} on dataset {args.dataset}: {type(model).__name__}, {cfg.data.image_size} px, batch {batch_size}, precision {cfg.trainer.precision}, {torch.get_num_threads()} threads")
+    print(
+        f"experiment {args.experiment} on dataset {args.dataset}: {type(model).__name__}, {cfg.data.image_size} px, batch {batch_size}, "
+        f"precision {cfg.trainer.precision}, {torch.get_num_threads()} threads"
+    )
     print(f"Lightning (train.py loop): {lightning_rate:7.1f} pairs/s")
     print(f"bare PyTorch loop:         {bare_rate:7.1f} pairs/s")
     print(f"ratio Lightning / bare:    {lightning_rate / bare_rate:7.3f}  (target >= 0.9)")
     print(f"training FLOPs: {gflop_per_pair:.2f} GFLOP per pair -> {gflop_per_pair * bare_rate:.1f} GFLOP/s achieved")
-    print(f"matmul peak: {peak32:.1f} GFLOP/s float32, {peak16:.1f} GFLOP/s bf16 -> {100 * gflop_per_pair * bare_rate / peak:.0f} % of the {'bf16' if bf16 else 'float32'} peak")
-    print(f"bf16 instructions (AMX, AVX512-BF16): {'yes' if cpu_has_bf16() else 'no'}; the recipe asks {asked}, train.py runs {cfg.trainer.precision} (bf16_fallback)")
+    print(
+        f"matmul peak: {peak32:.1f} GFLOP/s float32, {peak16:.1f} GFLOP/s bf16 -> "
+        f"{100 * gflop_per_pair * bare_rate / peak:.0f} % of the {'bf16' if bf16 else 'float32'} peak"
+    )
+    print(
+        f"bf16 instructions (AMX, AVX512-BF16): {'yes' if cpu_has_bf16() else 'no'}; "
+        f"the recipe asks {asked}, train.py runs {cfg.trainer.precision} (bf16_fallback)"
+    )
 
 
 if __name__ == "__main__":

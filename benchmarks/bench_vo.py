@@ -34,7 +34,11 @@ PAPER_ORB_SLAM2 = {"position_rmse_pct": 5.5, "position_rmse_m": 141.8, "heading_
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--flight", default=str(ROOT / "data" / "cpu_film" / "flights" / "paper"), help="a flight folder (python -m xview.sim.flight dataset=cpu_film flight=paper)")
+    ap.add_argument(
+        "--flight",
+        default=str(ROOT / "data" / "cpu_film" / "flights" / "paper"),
+        help="a flight folder (python -m xview.sim.flight dataset=cpu_film flight=paper)",
+    )
     ap.add_argument("--frames", type=int, default=0, help="only the first N frames (0: all)")
     args = ap.parse_args()
     flight = load_flight(args.flight)

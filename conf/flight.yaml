@@ -28,14 +28,17 @@ geoloc:                    # DESIGN §5
   k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
-  crops: grid              # camera variants: grid = the database's crops (the paper); map = crops cut from the flight's satmap.png, one on the look point, k-1 on each ring of ring_m (beyond the paper)
+  crops: grid              # camera variants: grid = the database's crops (the paper); map = crops cut from the flight's satmap.png,
+                           #   one on the look point, k-1 on each ring of ring_m (beyond the paper)
   ring_m: 15.0             # crops=map: radius of the ring of the k-1 other crops, metres; a list: k-1 crops on each ring, e.g. [10, 20]
-  weights: inverse         # camera variants: inverse = paper eq. 3 (1/d); softmin = exp(-(z - min z)/tau) of the standardised scene distances (beyond the paper)
+  weights: inverse         # camera variants: inverse = paper eq. 3 (1/d); softmin = exp(-(z - min z)/tau) of the standardised scene
+                           #   distances (beyond the paper)
   softmin_tau: 0.3         # weights=softmin: sharpness (small: the nearest-looking crop alone)
-  look_point_from: network # camera variants' look point: network = crop centre + the network's offset; centres = the crop centres alone (with softmin: a search)
+  look_point_from: network # camera variants' look point: network = crop centre + the network's offset; centres = the crop centres alone
+                           #   (with softmin: a search)
   view_interpolation: area     # how a frame comes down to the networks' resolution: area = the mean of its pixels; linear = a bilinear sample at
-                               #   each network pixel's centre, which they read like their training renders (python -m xview.evaluation.view_check); with the
-                               #   paper's corrections area did better on the validation flight, and with correction=search on the mean of two (docs/TRAINING.md)
+                               #   each network pixel's centre, which they read like their training renders (python -m xview.evaluation.view_check); area did
+                               #   better on the validation flights with either correction (docs/notebook/config-history.md)
   search_passes: 1         # crops=map: each pass after the first cuts its crops about the look point of the one before (beyond the paper; 1: one pass)
   look_point_min_variance: null   # floors (m^2, x and y) of the camera networks' look point covariance, for fusion.position=look_point; null: those of x and y
   surface_height_m: null   # look_point_from=centres (beyond the paper; null: flat ground): the height of the surfaces a search finds. The scene
@@ -58,11 +61,15 @@ fusion:                    # DESIGN §6
   process_noise_per_m: null    # beyond the paper: variances added per metre of the VO's travel beside Q (a scalar or 6, m^2 and deg^2 a metre):
                                #   a VO drifts with the distance it covers; null: none (the paper)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
-  increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading corrections steer the travel too
+  increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading
+                           #   corrections steer the travel too
   gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
-  position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper); look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
-  components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]: position only, the VO keeps the orientation (beyond the paper)
-  keep_look_offset: false  # position=look_point only: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not the camera (beyond the paper)
+  position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper);
+                           #   look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
+  components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]:
+                           #   position only, the VO keeps the orientation (beyond the paper)
+  keep_look_offset: false  # position=look_point only; true: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not
+                           #   the camera (beyond the paper); false: it moves the camera by dz*tan(tilt) and keeps the VO's tilt
   relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc.py, RelocalizeSettings), e.g.
                            #   {candidates: 10, agree_m: 60, lost_chi2: 30, lost_after: 3, lost_sigma_m: 50}: lost after lost_after corrections in a row
                            #   rejected or past lost_chi2, or a horizontal sigma past lost_sigma_m; then the scene network ranks the whole database,

@@ -10,7 +10,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_bench_precision_times_both_precisions_side_by_side():
-    cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_precision.py"), "--experiment", "demo_camera_hybrid", "--batch", "2", "--steps", "1", "--warmup", "0"]
+    cmd = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "bench_precision.py"),
+        "--experiment",
+        "demo_camera_hybrid",
+        "--batch",
+        "2",
+        "--steps",
+        "1",
+        "--warmup",
+        "0",
+    ]
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
@@ -22,25 +33,74 @@ def test_bench_precision_times_both_precisions_side_by_side():
 
 
 def test_bench_train_runs_train_pys_loop_beside_a_bare_one(tmp_path):
-    from tests.test_generate import TINY
+    from tests.conftest import TINY
 
     cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_train.py"), "--experiment", "cpu_camera_hybrid", "--steps", "2", "--warmup", "1",
            f"paths.data_dir={tmp_path}", *TINY, "data.image_size=32", "trainer.precision=32-true"]  # fmt: skip
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
-    rates = {name: float(line.split(":")[1].split()[0]) for line in out.stdout.splitlines() for name in ("Lightning (train.py loop)", "bare PyTorch loop") if line.startswith(name)}
+    rates = {
+        name: float(line.split(":")[1].split()[0])
+        for line in out.stdout.splitlines()
+        for name in ("Lightning (train.py loop)", "bare PyTorch loop")
+        if line.startswith(name)
+    }
     assert set(rates) == {"Lightning (train.py loop)", "bare PyTorch loop"} and all(v > 0 for v in rates.values())
 
 
 def test_bench_geoloc_times_a_correction_and_the_flight_with_the_correction_it_uses(tmp_path):
-    from tests.test_flight import cfgs
+    from tests.conftest import cfgs
     from xview.sim import generate as gen
     from xview.sim.flight import generate_flight
 
     ds, fl = cfgs()
     flight = generate_flight(ds, fl, gen.generate(ds, tmp_path / "tiny", root=ROOT, progress=False), progress=False)
-    cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_geoloc.py"), "--k", "2", "--size", "64", "--reps", "1", "--flight", str(flight), "--vo", "noise_model"]
+    cmd = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "bench_geoloc.py"),
+        "--k",
+        "2",
+        "--size",
+        "64",
+        "--reps",
+        "1",
+        "--flight",
+        str(flight),
+        "--vo",
+        "noise_model",
+    ]
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     text = out.stdout
     assert "ratio naive / cached:" in text and "correction=paper:" in text and "correction=search:" in text and "ms a correction" in text
+
+
+def test_bench_vo_tracks_a_flight_and_prints_orb_slam2_beside(tmp_path):
+    """make bench-vo on a short 128 px flight (the VO needs corners to track: the 48 px test flights have too few)."""
+    from tests.conftest import cfgs
+    from xview.sim import generate as gen
+    from xview.sim.flight import generate_flight
+
+    ds, fl = cfgs("flight.camera.width_px=128", "flight.camera.height_px=128")
+    flight = generate_flight(ds, fl, gen.generate(ds, tmp_path / "tiny", root=ROOT, progress=False), progress=False)
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "bench_vo.py"), "--flight", str(flight)], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    rows = {line.split("  ")[0].strip(): line for line in out.stdout.splitlines()}
+    assert {"position RMSE", "heading RMSE", "tilt RMSE", "VO frames/s", "real-time factor"} <= set(rows), out.stdout
+    assert "paper ORB-SLAM2" in out.stdout and float(rows["VO frames/s"].split()[2]) > 0
+
+
+def test_bench_generate_times_both_engines_side_by_side():
+    """make bench-generate at a tiny size: the numba and numpy engines, each against the bare warp, and their ratios."""
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "bench_generate.py"), "--dataset", "demo", "--pairs", "2", "--flight-px", "32", "--flight-frames", "1",
+           "dataset.world.cuboid_m=300"]  # fmt: skip
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    ratios = {
+        line.split(",")[1].split(":")[0].strip(): float(line.split(":")[1].split()[0])
+        for line in out.stdout.splitlines()
+        if line.startswith("ratio numba / numpy")
+    }
+    assert set(ratios) == {"dataset pairs", "dataset views", "flight frames"} and all(v > 0 for v in ratios.values()), out.stdout

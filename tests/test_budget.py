@@ -5,16 +5,15 @@ from __future__ import annotations
 import csv
 import math
 
+import lightning as L
 import pytest
 import torch
-
-import lightning as L
 from lightning.pytorch.callbacks import timer as timer_module
 
-from tests.test_train import data_dir, train_cfg  # noqa: F401  (the module's tiny dataset fixture)
+from tests.conftest import train_cfg
+from xview.errors import ConfigError
 from xview.training import budget
 from xview.training.budget import CosineLR, epochs_that_fit
-from xview.errors import ConfigError
 from xview.training.loop import train
 
 
@@ -122,7 +121,14 @@ def test_a_fit_short_of_time_ends_after_the_epochs_that_fit_with_its_decay_done(
     monkeypatch.setattr(_Clock, "now", 0.0)
     monkeypatch.setattr(budget, "time", _Clock)
     monkeypatch.setattr(timer_module, "time", _Clock)
-    common = ("experiment=cpu_camera_hybrid", "trainer.precision=32-true", "trainer.max_time=00:00:00:15", "test=false", "logger=csv", "+callbacks.tick._target_=tests.test_budget.Tick")
+    common = (
+        "experiment=cpu_camera_hybrid",
+        "trainer.precision=32-true",
+        "trainer.max_time=00:00:00:15",
+        "test=false",
+        "logger=csv",
+        "+callbacks.tick._target_=tests.test_budget.Tick",
+    )
     cfg = train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=500")
     assert cfg.model.scheduler._target_ == "xview.training.budget.CosineLR" and cfg.model.scheduler.T_max == 500
     train(cfg)

@@ -9,7 +9,18 @@ import pytest
 
 from xview import geometry as G
 from xview.errors import ConfigError
-from xview.sim.camera_effects import CameraEffects, blur_length_px, distort_points, distortion_maps, exposure_gains, jpeg, motion_blur, sensor_noise, undistort_points, vignette
+from xview.sim.camera_effects import (
+    CameraEffects,
+    blur_length_px,
+    distort_points,
+    distortion_maps,
+    exposure_gains,
+    jpeg,
+    motion_blur,
+    sensor_noise,
+    undistort_points,
+    vignette,
+)
 
 K = G.intrinsics(60.0, 256, 256)
 
@@ -94,8 +105,14 @@ def test_the_camera_films_in_the_order_light_meets_it_and_the_defaults_change_no
 
 @pytest.mark.parametrize(
     ("cfg", "match"),
-    [({"exposure_s": -1}, r"exposure_s=-1.0: must be >= 0"), ({"jpeg_quality": 101}, "jpeg_quality=101"), ({"distortion": [0.1]}, "distortion"),
-     ({"vignetting": 1.0}, "vignetting=1.0"), ({"shutter": 1}, "unknown keys"), ({"read_noise": "loud"}, "read_noise='loud': give a number")],
+    [
+        ({"exposure_s": -1}, r"exposure_s=-1.0: must be >= 0"),
+        ({"jpeg_quality": 101}, "jpeg_quality=101"),
+        ({"distortion": [0.1]}, "distortion"),
+        ({"vignetting": 1.0}, "vignetting=1.0"),
+        ({"shutter": 1}, "unknown keys"),
+        ({"read_noise": "loud"}, "read_noise='loud': give a number"),
+    ],
 )
 def test_bad_effects_name_their_key(cfg, match):
     with pytest.raises(ConfigError, match=match):

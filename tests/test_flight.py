@@ -9,10 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from tests.test_generate import TINY
+from tests.conftest import DATA, FLIGHT, cfgs
 from xview import geometry as G
 from xview.io import read_csv, read_image, read_json
 from xview.sim import generate as gen
@@ -22,14 +20,6 @@ from xview.sim.render import Renderer
 from xview.sim.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
-FLIGHT = ["flight.camera.width_px=48", "flight.camera.height_px=48", "flight.frames=80", "flight.rate_hz=5", "flight.speed_mps=10", "flight.straight_s=11", "flight.satdb_spacing_m=25", "flight.tilt_deg=[2,14]"]
-DATA = [*TINY, "dataset.world.cuboid_m=320", "dataset.world.test=[detroit]", "dataset.counts.train=2", "dataset.counts.val=1", "dataset.counts.test=1"]
-
-
-def cfgs(*overrides: str) -> tuple[dict, dict]:
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("generate_flight", overrides=["dataset=demo", *DATA, *FLIGHT, *overrides])
-    return OmegaConf.to_container(cfg.dataset, resolve=True), OmegaConf.to_container(cfg.flight, resolve=True)
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +30,17 @@ def flight(tmp_path_factory) -> Path:
 
 
 def test_paper_trajectory_matches_spec():
-    ds, fl = cfgs("flight.frames=4000", "flight.rate_hz=20", "flight.speed_mps=12.5", "flight.straight_s=10", "dataset.world.cuboid_m=1000", "dataset.sampling.z_m=[100,200]", "dataset.sampling.tilt_deg=[0,45]", "dataset.satellite.side_m=346.41", "flight.tilt_deg=[5,40]")
+    ds, fl = cfgs(
+        "flight.frames=4000",
+        "flight.rate_hz=20",
+        "flight.speed_mps=12.5",
+        "flight.straight_s=10",
+        "dataset.world.cuboid_m=1000",
+        "dataset.sampling.z_m=[100,200]",
+        "dataset.sampling.tilt_deg=[0,45]",
+        "dataset.satellite.side_m=346.41",
+        "flight.tilt_deg=[5,40]",
+    )
     d = spec_from_config(ds)
     spec = flight_spec(fl, d.z_range, d.tilt_range)
     traj = trajectory(spec, (-500.0, 500.0, -500.0, 500.0))
@@ -212,7 +212,10 @@ def test_the_realistic_camera_films_the_same_flight_through_its_effects(flight, 
     clean, filmed = (read_image(f / "frames" / "000040.png").astype(float) for f in (flight, real))
     assert clean.shape == filmed.shape and np.abs(clean - filmed).mean() > 3.0
     h, w = filmed.shape[:2]
-    corner, centre = filmed[:6, :6].mean() / clean[:6, :6].mean(), filmed[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean() / clean[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean()
+    corner, centre = (
+        filmed[:6, :6].mean() / clean[:6, :6].mean(),
+        filmed[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean() / clean[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean(),
+    )
     assert corner < 0.85 * centre  # vignetted
 
 

@@ -12,9 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
+from tests.conftest import ROOT, TINY, dataset_cfg
 from xview import geometry as G
 from xview.io import read_csv, read_image, read_json, write_json
 from xview.sim import generate as gen
@@ -22,32 +21,9 @@ from xview.sim.dataset_spec import spec_from_config
 from xview.sim.render import Renderer
 from xview.sim.world import World
 
-ROOT = Path(__file__).resolve().parents[1]
 AUKERMAN = ROOT / "tests" / "data" / "aukerman" / "aukerman_crop.png"
 
 # Small views over small worlds: seconds, not minutes.
-TINY = [
-    "dataset.name=tiny",
-    "dataset.counts.train=6",
-    "dataset.counts.val=2",
-    "dataset.counts.test=3",
-    "dataset.world.train=[boston,miami]",
-    "dataset.world.test=[portland]",
-    "dataset.world.gsd_m=1.0",
-    "dataset.world.cuboid_m=60",
-    "dataset.camera.width_px=32",
-    "dataset.camera.height_px=32",
-    "dataset.satellite.size_px=32",
-    "dataset.satellite.side_m=60",
-    "dataset.sampling.z_m=[90,110]",
-    "dataset.sampling.tilt_deg=[0,15]",
-]
-
-
-def dataset_cfg(*overrides: str) -> dict:
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("generate", overrides=["dataset=demo", *TINY, *overrides], return_hydra_config=False)
-    return OmegaConf.to_container(cfg.dataset, resolve=True)
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +43,7 @@ def test_layout_and_manifest(tiny):
         rows = read_csv(tiny / split / "labels.csv")
         assert len(rows) == n and list(rows[0]) == list(gen.LABEL_COLUMNS)
         assert not (tiny / split / ".parts").exists()
-    for name, w in m["worlds"].items():
+    for _name, w in m["worlds"].items():
         meta = read_json(tiny / w["world"])
         for key in ("gsd_m", "x0_m", "y0_m", "map_image", "earth_image", "dsm_image"):
             assert key in meta
@@ -263,7 +239,18 @@ def test_missing_and_corrupt_rasters_are_named(tmp_path):
 
 def test_entry_point_runs_through_hydra(tmp_path):
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
-    cmd = [sys.executable, "-m", "xview.sim.generate", "dataset=demo", "progress=false", "num_workers=1", *TINY, "dataset.counts.train=2", "dataset.counts.val=1", "dataset.counts.test=1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "xview.sim.generate",
+        "dataset=demo",
+        "progress=false",
+        "num_workers=1",
+        *TINY,
+        "dataset.counts.train=2",
+        "dataset.counts.val=1",
+        "dataset.counts.test=1",
+    ]
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
     m = read_json(tmp_path / "data" / "tiny" / "manifest.json")

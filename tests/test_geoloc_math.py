@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from xview.geometry import angle_diff_deg
-from xview.geometry import ground_point, look_point_offset
 from xview.geoloc.estimate import nearest_satellites, scene_only_pose, softmin_weights, weighted_pose
+from xview.geometry import angle_diff_deg, ground_point, look_point_offset
 
 
 def _inputs(k: int = 3):

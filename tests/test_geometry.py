@@ -190,7 +190,10 @@ def test_wrap_and_diff_across_the_seam():
 def test_circular_mean():
     m = G.circular_mean_deg(np.array([170.0, -170.0]))
     assert abs(abs(m) - 180.0) < 1e-9
-    assert np.isclose(G.circular_mean_deg(np.array([10.0, 30.0]), np.array([3.0, 1.0])), np.degrees(np.arctan2(3 * np.sin(np.radians(10)) + np.sin(np.radians(30)), 3 * np.cos(np.radians(10)) + np.cos(np.radians(30)))))
+    assert np.isclose(
+        G.circular_mean_deg(np.array([10.0, 30.0]), np.array([3.0, 1.0])),
+        np.degrees(np.arctan2(3 * np.sin(np.radians(10)) + np.sin(np.radians(30)), 3 * np.cos(np.radians(10)) + np.cos(np.radians(30)))),
+    )
     assert np.isclose(G.circular_mean_deg(np.array([-90.0, 0.0])), -45.0)
 
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from xview.errors import ConfigError
-from xview.geometry import ground_point, rotation_wc
-from xview.geoloc.estimate import GeolocEstimate, scene_only_pose
 from xview.fusion.kalman import PoseKalman, look_point_model
+from xview.geoloc.estimate import GeolocEstimate, scene_only_pose
+from xview.geometry import ground_point, rotation_wc
 
 
 def _rotation(axis: np.ndarray, angle_deg: float) -> np.ndarray:
@@ -169,7 +169,15 @@ def test_fuse_hands_keep_look_offset_to_the_filter():
 
     def corrector(fl, i, state):
         truth = flight.positions[i]
-        return GeolocEstimate(truth + [0.0, 0.0, 10.0], float("nan"), float("nan"), np.diag([1e-4, 1e-4, 1e-4, np.nan, np.nan]), np.array([True, True, True, False, False]), look_point=ground_point(truth, flight.heading[i], flight.tilt[i]), look_point_covariance=np.eye(2) * 1e-4)
+        return GeolocEstimate(
+            truth + [0.0, 0.0, 10.0],
+            float("nan"),
+            float("nan"),
+            np.diag([1e-4, 1e-4, 1e-4, np.nan, np.nan]),
+            np.array([True, True, True, False, False]),
+            look_point=ground_point(truth, flight.heading[i], flight.tilt[i]),
+            look_point_covariance=np.eye(2) * 1e-4,
+        )
 
     fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0, "position": "look_point"}
     kept, _, _ = fuse(flight, vo, corrector, {**fusion, "keep_look_offset": True})
@@ -180,7 +188,10 @@ def test_fuse_hands_keep_look_offset_to_the_filter():
     assert np.linalg.norm(moved[i, :2] - flight.positions[i, :2]) > 3.0 and abs(moved[i, 4] - flight.tilt[i]) < 1e-3
 
 
-@pytest.mark.parametrize(("fusion", "match"), [({"keep_look_offset": True}, "needs fusion.position=look_point"), ({"keep_look_offset": "yes", "position": "look_point"}, "use true or false")])
+@pytest.mark.parametrize(
+    ("fusion", "match"),
+    [({"keep_look_offset": True}, "needs fusion.position=look_point"), ({"keep_look_offset": "yes", "position": "look_point"}, "use true or false")],
+)
 def test_keep_look_offset_outside_a_look_point_update_is_a_config_error(fusion, match):
     from xview.errors import ConfigError
     from xview.fusion.filter import fuse
@@ -206,7 +217,15 @@ def test_look_point_update_moves_the_position_the_orientation_is_sure_of():
     kf = PoseKalman(prior, [100.0, 100.0, 1e-6, 1e-6, 1e-6, 1e-6], process_noise=0.0)
     camera = np.array([prior[0] + 40.0, prior[1], np.nan])  # a camera position 40 m off, which the look point update must not read
     cov = np.diag([1e-4, 1e-4, np.nan, np.nan, np.nan])
-    est = GeolocEstimate(camera, float("nan"), float("nan"), cov, np.array([True, True, False, False, False]), look_point=ground_point(truth[:3], truth[3], truth[4]), look_point_covariance=np.eye(2) * 1e-4)
+    est = GeolocEstimate(
+        camera,
+        float("nan"),
+        float("nan"),
+        cov,
+        np.array([True, True, False, False, False]),
+        look_point=ground_point(truth[:3], truth[3], truth[4]),
+        look_point_covariance=np.eye(2) * 1e-4,
+    )
     assert kf.update(est, position="look_point")
     np.testing.assert_allclose(kf.state[:2], truth[:2], atol=1e-3)
     np.testing.assert_allclose(kf.state[2:], prior[2:], atol=1e-3)
@@ -230,7 +249,9 @@ def test_look_point_update_shares_the_innovation_with_an_unsure_heading():
     x = kf.state
     assert 0.5 < x[0] < 5.0 and x[3] > 0.5  # both moved east / clockwise
     np.testing.assert_allclose(look_point_model(x)[0], g, atol=1.0)  # and together they nearly explain it (R = 1 m²)
-    position_only = GeolocEstimate(np.zeros(3), float("nan"), float("nan"), cov, np.array([True, True, False, False, False]), look_point=g, look_point_covariance=np.eye(2))
+    position_only = GeolocEstimate(
+        np.zeros(3), float("nan"), float("nan"), cov, np.array([True, True, False, False, False]), look_point=g, look_point_covariance=np.eye(2)
+    )
     kf = PoseKalman(truth, [25.0, 25.0, 1e-6, 25.0, 1e-6, 1e-6], process_noise=0.0)
     kf.update(position_only, position="look_point")
     assert kf.state[3] == truth[3] and kf.state[4] == truth[4] and kf.state[0] > 4.0
@@ -240,7 +261,15 @@ def test_look_point_update_wraps_a_heading_across_the_seam():
     """A taken heading of −179° against a prediction of 179° is a 2° innovation, not 358°, in the look point update too."""
     x0 = np.array([0.0, 0.0, 150.0, 179.0, 20.0, 0.0])
     kf = PoseKalman(x0, [1.0, 1.0, 1.0, 4.0, 1.0, 1.0], process_noise=0.0)
-    est = GeolocEstimate(np.zeros(3), -179.0, 20.0, np.diag([1.0, 1.0, 1.0, 4.0, 1.0]), np.ones(5, bool), look_point=ground_point(x0[:3], x0[3], x0[4]), look_point_covariance=np.eye(2))
+    est = GeolocEstimate(
+        np.zeros(3),
+        -179.0,
+        20.0,
+        np.diag([1.0, 1.0, 1.0, 4.0, 1.0]),
+        np.ones(5, bool),
+        look_point=ground_point(x0[:3], x0[3], x0[4]),
+        look_point_covariance=np.eye(2),
+    )
     kf.update(est, position="look_point")
     assert abs(kf.state[3]) > 179.0  # moved across the seam by about 1°, not back through 0°
 
@@ -251,7 +280,15 @@ def test_keep_look_offset_moves_the_tilt_with_a_measured_altitude_not_the_camera
     prior = np.array([100.0, 50.0, 150.0, 60.0, 30.0, 0.0])
     g = ground_point(prior[:3], prior[3], prior[4])
     cov = np.diag([1e-4, 1e-4, 1e-4, np.nan, np.nan])
-    est = GeolocEstimate(np.array([0.0, 0.0, 160.0]), float("nan"), float("nan"), cov, np.array([True, True, True, False, False]), look_point=g, look_point_covariance=np.eye(2) * 1e-4)
+    est = GeolocEstimate(
+        np.array([0.0, 0.0, 160.0]),
+        float("nan"),
+        float("nan"),
+        cov,
+        np.array([True, True, True, False, False]),
+        look_point=g,
+        look_point_covariance=np.eye(2) * 1e-4,
+    )
     kept = PoseKalman(prior, [100.0, 100.0, 100.0, 1e-6, 1e-6, 1e-6], process_noise=0.0)
     assert kept.update(est, position="look_point", keep_look_offset=True)
     x = kept.state
@@ -266,7 +303,15 @@ def test_keep_look_offset_moves_the_tilt_with_a_measured_altitude_not_the_camera
     np.testing.assert_allclose(moved.state[:2], prior[:2] - 10.0 * np.tan(np.radians(prior[4])) * back, atol=1e-2)
     assert moved.state[4] == prior[4]
     # A measured tilt, or a camera-position update, is left to the plain update.
-    with_tilt = GeolocEstimate(np.array([0.0, 0.0, 160.0]), float("nan"), 25.0, np.diag([1e-4, 1e-4, 1e-4, np.nan, 1e-4]), np.array([True, True, True, False, True]), look_point=g, look_point_covariance=np.eye(2) * 1e-4)
+    with_tilt = GeolocEstimate(
+        np.array([0.0, 0.0, 160.0]),
+        float("nan"),
+        25.0,
+        np.diag([1e-4, 1e-4, 1e-4, np.nan, 1e-4]),
+        np.array([True, True, True, False, True]),
+        look_point=g,
+        look_point_covariance=np.eye(2) * 1e-4,
+    )
     a, b = (PoseKalman(prior, [100.0, 100.0, 100.0, 1e-6, 1.0, 1e-6], process_noise=0.0) for _ in range(2))
     a.update(with_tilt, position="look_point", keep_look_offset=True)
     b.update(with_tilt, position="look_point")
@@ -327,7 +372,13 @@ def test_the_vo_scale_state_predicts_through_its_jacobian_and_is_learned_from_po
         for f_ in (kf, plain):
             f_.predict([0.9 * 0.625, 0.0, 0.0], np.eye(3))
             if i % 20 == 0:
-                est = GeolocEstimate(np.array([*(truth + rng.normal(0, 3.0, 2)), 100.0]), 90.0, 10.0, np.diag([9.0, 9.0, 25.0, 1.0, 1.0]), np.array([True, True, False, False, False]))
+                est = GeolocEstimate(
+                    np.array([*(truth + rng.normal(0, 3.0, 2)), 100.0]),
+                    90.0,
+                    10.0,
+                    np.diag([9.0, 9.0, 25.0, 1.0, 1.0]),
+                    np.array([True, True, False, False, False]),
+                )
                 f_.update(est)
     assert abs(kf.vo_scale - 1 / 0.9) < 0.02  # the VO's scale, found
     lag = lambda f_: abs(f_.state[0] - truth[0])  # noqa: E731

@@ -13,10 +13,8 @@ import numpy as np
 import pytest
 import torch
 
-from tests.test_flight import FLIGHT, cfgs
-from tests.test_train import train_cfg
+from tests.conftest import cfgs, train_cfg
 from xview import geometry as G
-from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, UserError
 from xview.evaluation.pairs import evaluate
 from xview.fusion.correctors import make_geolocalizer
@@ -40,7 +38,15 @@ DATA = [
 ]
 # The world's checkpoints are read, never resumed: the best epoch's weights (as every fit keeps them), and no last.ckpt
 # (a full checkpoint of the paper's scene model holds its optimiser's state beside 456 MB of weights; tests/test_train.py covers resuming).
-SHORT = ("debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "trainer.limit_val_batches=1.0", "test=false", "logger=csv", "~callbacks.last_checkpoint")
+SHORT = (
+    "debug=limit",
+    "trainer.max_epochs=1",
+    "trainer.limit_train_batches=1",
+    "trainer.limit_val_batches=1.0",
+    "test=false",
+    "logger=csv",
+    "~callbacks.last_checkpoint",
+)
 
 
 @pytest.fixture(scope="module")
@@ -53,19 +59,41 @@ def world(tmp_path_factory):
     ckpts = {}
     for model in ("scene", "camera_hybrid", "camera_regression", "camera_polar_hybrid", "scene_polar"):
         out = root / "runs" / model
-        result = train(train_cfg(root / "data", out, f"model={model}", *SHORT, *[f"dataset.{o.split('.', 1)[1]}" for o in DATA], "dataset.world.cuboid_m=320", "dataset.world.test=[detroit]", *_flight_geometry()))
+        result = train(
+            train_cfg(
+                root / "data",
+                out,
+                f"model={model}",
+                *SHORT,
+                *[f"dataset.{o.split('.', 1)[1]}" for o in DATA],
+                "dataset.world.cuboid_m=320",
+                "dataset.world.test=[detroit]",
+                *_flight_geometry(),
+            )
+        )
         ckpts[model] = {"path": result["best_ckpt"], "metrics": result["metrics"]}
     return {"root": root, "data": data, "flight": flight, "ckpts": ckpts}
 
 
 def _flight_geometry() -> list[str]:
-    from tests.test_flight import DATA as FLIGHT_DATA
+    from tests.conftest import DATA as FLIGHT_DATA
 
     return [o for o in FLIGHT_DATA if "counts" not in o and "cuboid" not in o and "world.test" not in o]
 
 
 def test_evaluate_agrees_with_the_validation_metrics_of_training(world, tmp_path):
-    res = evaluate({"data_dir": str(world["data"]), "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"], "regression_ckpt": world["ckpts"]["camera_regression"]["path"], "scene_ckpt": world["ckpts"]["scene"]["path"], "splits": ["val", "test"], "batch_size": 4, "num_workers": 0}, tmp_path)
+    res = evaluate(
+        {
+            "data_dir": str(world["data"]),
+            "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"],
+            "regression_ckpt": world["ckpts"]["camera_regression"]["path"],
+            "scene_ckpt": world["ckpts"]["scene"]["path"],
+            "splits": ["val", "test"],
+            "batch_size": 4,
+            "num_workers": 0,
+        },
+        tmp_path,
+    )
     for model, row in (("camera_hybrid", "hybrid"), ("camera_regression", "regression")):
         logged = world["ckpts"][model]["metrics"]
         for name in ("horizontal_m_mean", "vertical_m_mean", "heading_deg_mean", "tilt_deg_mean"):
@@ -81,7 +109,19 @@ def test_evaluate_agrees_with_the_validation_metrics_of_training(world, tmp_path
 
 def test_evaluate_puts_chance_and_classical_rows_beside_the_rotation_aware_networks(world, tmp_path):
     c = world["ckpts"]
-    res = evaluate({"data_dir": str(world["data"]), "jitter_data_dir": str(world["data"]), "hybrid_ckpt": c["camera_polar_hybrid"]["path"], "scene_ckpt": c["scene_polar"]["path"], "splits": ["val", "test"], "batch_size": 4, "num_workers": 0, "progress": False}, tmp_path)
+    res = evaluate(
+        {
+            "data_dir": str(world["data"]),
+            "jitter_data_dir": str(world["data"]),
+            "hybrid_ckpt": c["camera_polar_hybrid"]["path"],
+            "scene_ckpt": c["scene_polar"]["path"],
+            "splits": ["val", "test"],
+            "batch_size": 4,
+            "num_workers": 0,
+            "progress": False,
+        },
+        tmp_path,
+    )
     chance = res["reference"]["chance"]["val"]
     s = world["data"]
     from xview.data.format import open_dataset
@@ -99,12 +139,18 @@ def test_evaluate_puts_chance_and_classical_rows_beside_the_rotation_aware_netwo
 
 def test_evaluate_refuses_a_checkpoint_in_the_wrong_slot(world, tmp_path):
     with pytest.raises(ValueError, match="hybrid_ckpt=.*SceneModel checkpoint, not a CameraHybrid or CameraPolarHybrid"):
-        evaluate({"data_dir": str(world["data"]), "hybrid_ckpt": world["ckpts"]["scene"]["path"], "splits": ["val"], "batch_size": 4, "num_workers": 0}, tmp_path)
+        evaluate(
+            {"data_dir": str(world["data"]), "hybrid_ckpt": world["ckpts"]["scene"]["path"], "splits": ["val"], "batch_size": 4, "num_workers": 0}, tmp_path
+        )
 
 
 @pytest.mark.parametrize("variant,polar", [("vo_scene", False), ("vo_hybrid", False), ("vo_regression", False), ("vo_scene", True), ("vo_hybrid", True)])
 def test_cached_geolocalization_equals_running_the_full_networks(world, variant, polar):
-    ckpts = {"scene_ckpt": world["ckpts"]["scene_polar" if polar else "scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_polar_hybrid" if polar else "camera_hybrid"]["path"], "regression_ckpt": world["ckpts"]["camera_regression"]["path"]}
+    ckpts = {
+        "scene_ckpt": world["ckpts"]["scene_polar" if polar else "scene"]["path"],
+        "hybrid_ckpt": world["ckpts"]["camera_polar_hybrid" if polar else "camera_hybrid"]["path"],
+        "regression_ckpt": world["ckpts"]["camera_regression"]["path"],
+    }
     db = SatelliteDatabase.load(world["flight"])
     geo = make_geolocalizer(variant, db, ckpts, {"k": 3})
     flight = load_flight(world["flight"])
@@ -172,7 +218,9 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
     assert set(summary["results"]) == {"vo", "vo_scene", "vo_regression", "vo_hybrid"}
     for r in summary["results"].values():
         assert all(np.isfinite(v) for v in r.values())
-        assert abs(r["horizontal_rmse_m"] ** 2 + r["vertical_rmse_m"] ** 2 - r["position_rmse_m"] ** 2) < 1e-6 * max(1.0, r["position_rmse_m"] ** 2)  # its two parts
+        assert abs(r["horizontal_rmse_m"] ** 2 + r["vertical_rmse_m"] ** 2 - r["position_rmse_m"] ** 2) < 1e-6 * max(
+            1.0, r["position_rmse_m"] ** 2
+        )  # its two parts
     assert summary["stats"]["vo_hybrid"]["corrections"] > 0 and summary["stats"]["vo"]["corrections"] == 0
     assert json.loads((tmp_path / "table_ii.json").read_text())["code"] == code_version()
     # VO alone stays close over this short flight (it was aligned on the first 100 m).
@@ -185,7 +233,12 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
 
 def test_the_matcher_rows_run_the_flight_and_say_how_many_corrections_it_made(world, tmp_path):
     geoloc = {"k": 2, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "matcher": "sift", "matcher_min_inliers": 8}
-    summary = simulate(_flight_cfg(world, variants=["vo", "vo_matcher", "vo_hybrid"], geoloc=geoloc, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}), tmp_path)
+    summary = simulate(
+        _flight_cfg(
+            world, variants=["vo", "vo_matcher", "vo_hybrid"], geoloc=geoloc, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}
+        ),
+        tmp_path,
+    )
     st = summary["stats"]
     assert st["vo_matcher"]["attempted"] == st["vo_hybrid"]["attempted"] > 0
     assert st["vo_matcher"]["corrections"] == st["vo_matcher"]["matched"] <= st["vo_matcher"]["attempted"]  # no match, no correction
@@ -197,11 +250,20 @@ def test_the_matcher_rows_run_the_flight_and_say_how_many_corrections_it_made(wo
 
 @pytest.mark.parametrize(
     ("geoloc", "match"),
-    [({"matcher": "orb"}, "geoloc.matcher='orb'"), ({"matcher": "sift", "matcher_min_inliers": 3}, "geoloc.matcher_min_inliers=3"), ({"matcher": "sift", "matcher_sigma": [1.0, 1.0]}, "geoloc.matcher_sigma")],
+    [
+        ({"matcher": "orb"}, "geoloc.matcher='orb'"),
+        ({"matcher": "sift", "matcher_min_inliers": 3}, "geoloc.matcher_min_inliers=3"),
+        ({"matcher": "sift", "matcher_sigma": [1.0, 1.0]}, "geoloc.matcher_sigma"),
+    ],
 )
 def test_bad_matcher_keys_name_themselves(world, geoloc, match):
     with pytest.raises(ConfigError, match=re.escape(match)):
-        make_geolocalizer("vo_hybrid", SatelliteDatabase.load(world["flight"]), {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}, {"k": 2, **geoloc})
+        make_geolocalizer(
+            "vo_hybrid",
+            SatelliteDatabase.load(world["flight"]),
+            {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]},
+            {"k": 2, **geoloc},
+        )
 
 
 @pytest.mark.parametrize(
@@ -247,7 +309,19 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
     runs = {}
     for name, relocalize in (("off", None), ("on", {"lost_after": 2})):
         out = tmp_path / name
-        summary = simulate(_flight_cfg(world, variants=["vo_oracle"], scene_ckpt=None, hybrid_ckpt=None, regression_ckpt=None, vo=vo, oracle=oracle, fusion={**base, "relocalize": relocalize}), out)
+        summary = simulate(
+            _flight_cfg(
+                world,
+                variants=["vo_oracle"],
+                scene_ckpt=None,
+                hybrid_ckpt=None,
+                regression_ckpt=None,
+                vo=vo,
+                oracle=oracle,
+                fusion={**base, "relocalize": relocalize},
+            ),
+            out,
+        )
         runs[name] = summary
         traj = np.loadtxt(out / "trajectories.csv", delimiter=",", skiprows=1)
         truth = load_flight(world["flight"]).positions
@@ -263,7 +337,7 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
 
 
 def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):
-    from xview.geoloc.relocalize import RelocalizeSettings, Relocalizer
+    from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
 
     db = SatelliteDatabase.load(world["flight"])
     g = make_geolocalizer("vo_hybrid", db, {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}, {"k": 2})
@@ -279,7 +353,10 @@ def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path
     drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}
     oracle = {"horizontal_m": 2.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5, "seed": 0}
     fusion = {"correction_hz": 1.0, "process_noise": 1.0, "init_variance": [1.0] * 6, "gate_chi2": None}  # a filter that expects this VO's drift
-    summary = simulate(_flight_cfg(world, variants=["vo", "vo_oracle"], scene_ckpt=None, hybrid_ckpt=None, regression_ckpt=None, vo=drift, oracle=oracle, fusion=fusion), tmp_path)
+    summary = simulate(
+        _flight_cfg(world, variants=["vo", "vo_oracle"], scene_ckpt=None, hybrid_ckpt=None, regression_ckpt=None, vo=drift, oracle=oracle, fusion=fusion),
+        tmp_path,
+    )
     r = summary["results"]
     assert r["vo_oracle"]["position_rmse_m"] < 0.5 * r["vo"]["position_rmse_m"]
     assert "VO + oracle" in (tmp_path / "table_ii.md").read_text()
@@ -325,8 +402,8 @@ def test_the_vo_scale_state_learns_a_vo_that_overmeasures_its_travel(world, tmp_
 def test_compare_flights_puts_each_configuration_beside_each_flight(world, tmp_path):
     """python -m xview.results.compare_flights: runs that differ only in the flight share a row, each flight is a column, the mean
     closes a row that ran them all, VO alone is one row where every configuration shares it; bad folders are named."""
-    from xview.results.compare_flights import main as compare_flights
     from xview.errors import DataNotFoundError
+    from xview.results.compare_flights import main as compare_flights
 
     ds, fl = cfgs(*DATA, "flight.seed=1", "flight.name=second")
     second = generate_flight(ds, fl, world["data"], progress=False)
@@ -336,7 +413,12 @@ def test_compare_flights_puts_each_configuration_beside_each_flight(world, tmp_p
     runs = {}
     for flight in (world["flight"], second):
         for scale in (None, [0.05, 1e-6]):
-            words = [f"flight_dir={flight}", "variants=[vo,vo_oracle]", *([] if scale is None else ["fusion.vo_scale=[0.05,1e-6]"]), f"hydra.run.dir=out/{flight.name}"]
+            words = [
+                f"flight_dir={flight}",
+                "variants=[vo,vo_oracle]",
+                *([] if scale is None else ["fusion.vo_scale=[0.05,1e-6]"]),
+                f"hydra.run.dir=out/{flight.name}",
+            ]
             out = tmp_path / f"{flight.name}_{'seven' if scale else 'six'}"
             cfg = _flight_cfg(world, flight_dir=str(flight), variants=["vo", "vo_oracle"], vo=drift, oracle=oracle, fusion={**fusion, "vo_scale": scale})
             runs[flight.name, scale is not None] = (out, simulate(cfg, out, " ".join(["python simulate_flight.py", *words])))
@@ -348,7 +430,10 @@ def test_compare_flights_puts_each_configuration_beside_each_flight(world, tmp_p
     assert rows[0] == f"| variant | keys | {city} ({world['flight'].name}) | {city} (second) | mean |"
     vo = [r for r in rows if r.startswith("| VO |")]
     assert len(vo) == 1 and "(every row's)" in vo[0]  # the same noise-model VO under both configurations
-    six, seven = (next(r for r in rows if r.startswith("| VO + oracle") and cond(r)) for cond in (lambda r: "vo_scale" not in r, lambda r: "`fusion.vo_scale=[0.05,1e-6]`" in r))
+    six, seven = (
+        next(r for r in rows if r.startswith("| VO + oracle") and cond(r))
+        for cond in (lambda r: "vo_scale" not in r, lambda r: "`fusion.vo_scale=[0.05,1e-6]`" in r)
+    )
     for row, on in ((six, False), (seven, True)):
         res = [runs[name, on][1]["results"]["vo_oracle"] for name in (world["flight"].name, second.name)]
         for r in res:
@@ -384,7 +469,14 @@ def test_the_look_point_oracle_feeds_a_look_point_filter(world, tmp_path):
     fusion.position=look_point filter takes it: with a precise look point and camera positions 40 m off on average, the
     fused camera stays far closer than the same filter fed the camera positions alone."""
     oracle = {"horizontal_m": 40.0, "vertical_m": 1.0, "heading_deg": 1.0, "tilt_deg": 0.5, "seed": 0}
-    fusion = {"correction_hz": 1.0, "process_noise": 1.0, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point", "components": None}  # the heading too: this VO drifts by 25°
+    fusion = {
+        "correction_hz": 1.0,
+        "process_noise": 1.0,
+        "init_variance": [1.0] * 6,
+        "gate_chi2": None,
+        "position": "look_point",
+        "components": None,
+    }  # the heading too: this VO drifts by 25°
     drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}
     runs = {}
     for name, look in (("camera", None), ("look", 1.0)):
@@ -452,7 +544,16 @@ def test_map_crops_centre_on_the_search_centre_and_equal_the_full_networks(world
     # The scene-only variant keeps the grid (its estimate is the crops' weighted centre).
     assert not make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "crops": "map"}).uses_map
     # Through the flight: each correction's crops are cut where the filter predicts the look point.
-    summary = simulate(_flight_cfg(world, variants=["vo", "vo_hybrid"], geoloc={"k": 3, "crops": "map", "ring_m": 10.0, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0]}, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}, **ckpts), tmp_path)
+    summary = simulate(
+        _flight_cfg(
+            world,
+            variants=["vo", "vo_hybrid"],
+            geoloc={"k": 3, "crops": "map", "ring_m": 10.0, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0]},
+            vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}},
+            **ckpts,
+        ),
+        tmp_path,
+    )
     assert summary["crops"] == "map" and summary["stats"]["vo_hybrid"]["corrections"] > 0
     assert "crops cut from the map on the predicted look point and a 10 m ring" in (tmp_path / "table_ii.md").read_text()
     with pytest.raises(ConfigError, match="geoloc.crops"):
@@ -545,7 +646,17 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
     np.testing.assert_allclose(surface_shift(state, 1e4), surface_shift(state, 0.95 * state[2]))
     np.testing.assert_allclose(surface_shift(np.array([0.0, 0.0, -3.0, 10.0, 30.0]), 12.0), [0.0, 0.0])
     # Through the flight, recorded in its summary.
-    summary = simulate(_flight_cfg(world, variants=["vo", "vo_scene", "vo_hybrid"], geoloc={**cfg, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "surface_height_m": "dsm", "surface_window_m": 60.0}, fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point"}, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}, **ckpts), tmp_path)
+    summary = simulate(
+        _flight_cfg(
+            world,
+            variants=["vo", "vo_scene", "vo_hybrid"],
+            geoloc={**cfg, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "surface_height_m": "dsm", "surface_window_m": 60.0},
+            fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point"},
+            vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}},
+            **ckpts,
+        ),
+        tmp_path,
+    )
     assert summary["surface_height_m"] == "dsm" and summary["surface_window_m"] == 60.0 and summary["stats"]["vo_hybrid"]["corrections"] > 0
     for bad in (-1.0, "roof", True):
         with pytest.raises(ConfigError, match="geoloc.surface_height_m"):
@@ -555,12 +666,22 @@ def test_a_search_on_raised_surfaces_is_cut_where_the_axis_meets_them_and_gives_
             make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "surface_height_m": "dsm", "surface_window_m": window})
     # Only a look-point filter takes the moved look point: the flight fails before anything loads, whatever the camera variants.
     with pytest.raises(ConfigError, match="only fusion.position=look_point"):
-        simulate(_flight_cfg(world, variants=["vo", "vo_hybrid"], geoloc={**cfg, "surface_height_m": 5.0}, fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None}), tmp_path / "camera")
+        simulate(
+            _flight_cfg(
+                world,
+                variants=["vo", "vo_hybrid"],
+                geoloc={**cfg, "surface_height_m": 5.0},
+                fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None},
+            ),
+            tmp_path / "camera",
+        )
     with pytest.raises(ConfigError, match="geoloc.surface_height_m='roof'"):
         simulate(_flight_cfg(world, variants=["vo", "vo_scene"], geoloc={**cfg, "surface_height_m": "roof"}), tmp_path / "roof")
     with pytest.raises(ConfigError, match="look_point_from=centres"):
         make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "look_point_from": "network", "surface_height_m": 5.0})
-    assert make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "surface_height_m": 5.0}).surface is None  # the scene-only variant estimates a camera position
+    assert (
+        make_geolocalizer("vo_scene", db, {"scene_ckpt": c["scene"]["path"]}, {"k": 3, "surface_height_m": 5.0}).surface is None
+    )  # the scene-only variant estimates a camera position
     # A world without a height map: flat ground, and a warning that says what to give instead.
     import logging
     import shutil
@@ -591,7 +712,13 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     runs = [json.loads((d / "table_ii.json").read_text()) for d in sweep.iterdir() if (d / "table_ii.json").exists()]
     assert sorted((r["k"], r["position"]) for r in runs) == [(1, "camera"), (1, "look_point"), (2, "camera"), (2, "look_point")]
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra
-    assert search["search_passes"] == 1 and search["crops"] == "map" and search["ring_m"] == [10.0, 20.0] and search["weights"] == "softmin" and search["components"] == ["x", "y", "z"]
+    assert (
+        search["search_passes"] == 1
+        and search["crops"] == "map"
+        and search["ring_m"] == [10.0, 20.0]
+        and search["weights"] == "softmin"
+        and search["components"] == ["x", "y", "z"]
+    )
     assert search["process_noise"] == [0.02, 0.02, 0.01, 0.01, 0.01, 0.01] and search["view_interpolation"] == "area" and search["keep_look_offset"] is False
     assert search["surface_height_m"] == "dem" and search["surface_window_m"] == 60.0  # the search on the surfaces of the flight's DEM
     paper = next(r for r in runs if r["position"] == "camera")
@@ -645,8 +772,8 @@ def test_look_point_slope_measures_how_much_offset_is_recovered():
 def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_path):
     """``python -m xview.evaluation.view_check``: the networks' view rendered at the flight's poses beside the flight's frames
     brought down by each interpolation (48 px frames to the dataset's 32 px: area and linear differ)."""
-    from xview.geoloc.database import VIEW_INTERPOLATIONS
     from xview.evaluation.view_check import RENDERED, main, view_errors
+    from xview.geoloc.database import VIEW_INTERPOLATIONS
 
     ckpt = world["ckpts"]["camera_hybrid"]["path"]
     errors = view_errors(world["flight"], ckpt, every=20, first=5)

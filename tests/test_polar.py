@@ -119,7 +119,7 @@ def test_scene_polar_distance_is_rotation_invariant_and_starts_from_camera_trunk
 
 def _small_rendered_pairs(tmp_path, train: int, tilt: str, rotations: str):
     """A small fixed dataset of 64 px pairs over two cities (64 val pairs), set up in RAM with batches of 32."""
-    from tests.test_generate import ROOT, dataset_cfg
+    from tests.conftest import ROOT, dataset_cfg
     from xview.data.datamodule import PairDataModule
     from xview.sim import generate as gen
 
@@ -184,7 +184,13 @@ def test_the_polar_regression_regresses_the_heading_the_hybrid_classifies():
     reg, hyb = CameraPolarRegression(**kw), CameraPolarHybrid(**kw)
     reg.load_state_dict(hyb.state_dict())
     uav, sat = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
-    batch = {"uav": uav, "sat": sat, "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    batch = {
+        "uav": uav,
+        "sat": sat,
+        "heading": torch.tensor([30.0, -100.0]),
+        "tilt": torch.tensor([10.0, 20.0]),
+        "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]]),
+    }
     out_r, out_h = reg(uav, sat), hyb(uav, sat)
     torch.testing.assert_close(out_r["heading_logits"], out_h["heading_logits"])
     torch.testing.assert_close(out_r["heading"], soft_heading(out_r["heading_logits"]))
@@ -272,7 +278,13 @@ def test_tilt_bins_targets_expectation_and_the_classified_tilt():
     kw = dict(angles=8, radii=8, widths=(4, 4), radial_strides=(1,), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2)
     model = CameraPolarHybrid(tilt_bins=n, tilt_ce_weight=0.5, **kw)
     uav, sat = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
-    batch = {"uav": uav, "sat": sat, "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    batch = {
+        "uav": uav,
+        "sat": sat,
+        "heading": torch.tensor([30.0, -100.0]),
+        "tilt": torch.tensor([10.0, 20.0]),
+        "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]]),
+    }
     out = model(uav, sat)
     assert out["tilt_logits"].shape == (2, n)
     torch.testing.assert_close(out["tilt"], interval_expectation(out["tilt_logits"], lo, hi))
@@ -321,7 +333,18 @@ def test_fine_scale_correlation_reads_an_earlier_layer_at_its_finer_radius():
     from xview.errors import ConfigError
 
     torch.manual_seed(0)
-    kw = dict(angles=8, radii=16, widths=(4, 6, 6), radial_strides=(1, 2), pose_widths=(4,), pose_hidden=8, pose_angle_pool=2, log_radius=True, min_radius=0.0625, scale_shifts=1)
+    kw = dict(
+        angles=8,
+        radii=16,
+        widths=(4, 6, 6),
+        radial_strides=(1, 2),
+        pose_widths=(4,),
+        pose_hidden=8,
+        pose_angle_pool=2,
+        log_radius=True,
+        min_radius=0.0625,
+        scale_shifts=1,
+    )
     model = CameraPolarHybrid(fine_scale_layer=0, fine_scale_shifts=3, fine_scale_offset=-2, **kw).eval()
     uav, sat = torch.rand(2, 3, 32, 32), torch.rand(2, 3, 32, 32)
     trunk = model.heading_head.uav_trunk
@@ -333,7 +356,13 @@ def test_fine_scale_correlation_reads_an_earlier_layer_at_its_finer_radius():
     assert set(code) == {"map", "fine"}
     # the MLP takes the pooled conv features, the coarse correlation (±1) and the fine one (±3), per angle pool of 2
     assert model.pose_head.mlp[0].in_features == 4 * 4 + 4 * 3 + 4 * 7
-    batch = {"uav": uav, "sat": sat, "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    batch = {
+        "uav": uav,
+        "sat": sat,
+        "heading": torch.tensor([30.0, -100.0]),
+        "tilt": torch.tensor([10.0, 20.0]),
+        "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]]),
+    }
     model.train()
     model.loss(model.training_forward(batch), batch)["loss"].backward()
     assert model.pose_head.fine_norm.weight.grad.abs().sum() > 0
@@ -390,7 +419,13 @@ def test_the_uav_only_tilt_head_and_the_residual_offset():
     torch.testing.assert_close(a["rel_fr"] - b["rel_fr"], torch.stack([-reach, torch.zeros(3)], -1))
 
     model.train()
-    batch = {"uav": torch.rand(2, 3, 32, 32), "sat": torch.rand(2, 3, 32, 32), "heading": torch.tensor([30.0, -100.0]), "tilt": torch.tensor([10.0, 20.0]), "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]])}
+    batch = {
+        "uav": torch.rand(2, 3, 32, 32),
+        "sat": torch.rand(2, 3, 32, 32),
+        "heading": torch.tensor([30.0, -100.0]),
+        "tilt": torch.tensor([10.0, 20.0]),
+        "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0]]),
+    }
     model = CameraPolarHybrid(tilt_head="uav", **kw)
     model.loss(model.training_forward(batch), batch)["loss"].backward()
     assert model.tilt_net.head[-1].weight.grad.abs().sum() > 0  # the tilt's L1 trains the UAV-only network

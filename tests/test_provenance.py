@@ -54,12 +54,15 @@ def test_the_pipeline_records_each_steps_code_and_says_when_it_changed(tmp_path:
     results.Runner(out, record).step("evaluate", ["-c", make], done)
     assert json.loads((out / "runs.json").read_text())["evaluate"]["code"] == made
     assert json.loads((record / "runs.json").read_text())["evaluate"]["code"] == made
-    assert f"| {'a' * 7} | " in write(out, doc, record)
+    write(out, doc, record)
+    assert f"| {'a' * 7} | " in (doc.parent / "results" / "runs.md").read_text()  # the Runs page beside RESULTS.md
 
     results.Runner(out, record).step("evaluate", ["-c", make], done)  # the same code: done, nothing said
     assert "other code" not in capsys.readouterr().out
     monkeypatch.setattr(results, "code_version", lambda: {"commit": "b" * 40, "code": "222222222222", "modified": True})
     results.Runner(out, record).step("evaluate", ["-c", make], done)  # other code: kept (not refused), and said
     said = capsys.readouterr().out
-    assert "evaluate: done (" in said and "with other code in xview, conf" in said and f"(commit {'a' * 7}; this checkout {'b' * 7}+)" in said and "aside" in said
+    assert (
+        "evaluate: done (" in said and "with other code in xview, conf" in said and f"(commit {'a' * 7}; this checkout {'b' * 7}+)" in said and "aside" in said
+    )
     assert json.loads((out / "runs.json").read_text())["evaluate"]["code"] == made  # the run is still the one it was

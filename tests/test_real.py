@@ -8,13 +8,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import textured_world
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from xview import geometry as G
-from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher
 from xview.data.format import open_dataset
 from xview.errors import ConfigError
+from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher
 from xview.io import read_csv, read_image
 from xview.sim import generate as gen
 from xview.sim.appearance import Appearance
@@ -22,8 +23,6 @@ from xview.sim.dataset_spec import spec_from_config
 from xview.sim.orthophoto import NO_DATA_FRINGE_PX, load_orthophoto, no_data_mask, water_mask
 from xview.sim.render import Camera, Renderer
 from xview.sim.world import World
-
-from conftest import textured_world
 
 ROOT = Path(__file__).resolve().parents[1]
 MASSGIS = Path(os.environ.get("XVIEW_MASSGIS", ROOT.parent / "shared" / "data" / "massgis"))

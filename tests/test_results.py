@@ -14,29 +14,52 @@ def _camera(h: float, z: float, psi: float, tilt: float) -> dict:
     return {**out, "recall_25m": 0.5, "recall_50m": 0.8}
 
 
+def linked_pages(doc: Path) -> str:
+    """The pages RESULTS.md links to (docs/results/flights.md and runs.md), which ``write`` writes beside it."""
+    return "".join((doc.parent / "results" / name).read_text() for name in ("flights.md", "runs.md"))
+
+
 def test_results_are_written_from_the_outputs(tmp_path: Path):
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     (out / "evaluate").mkdir(parents=True)
     (out / "flight").mkdir()
     ev = {
         "command": "python evaluate.py dataset=cpu",
-        "camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(15, 9, 4, 3), "test": _camera(18, 10, 5, 3.5), "val_jitter": _camera(25, 11, 9, 4)}, "regression": {"model": "CameraRegression", "val": _camera(60, 20, 90, 9), "test": _camera(62, 21, 91, 9)}},
+        "camera": {
+            "hybrid": {"model": "CameraPolarHybrid", "val": _camera(15, 9, 4, 3), "test": _camera(18, 10, 5, 3.5), "val_jitter": _camera(25, 11, 9, 4)},
+            "regression": {"model": "CameraRegression", "val": _camera(60, 20, 90, 9), "test": _camera(62, 21, 91, 9)},
+        },
         "reference": {"chance": {"val": _camera(64, 24, 90, 11.3), "test": _camera(64.4, 24.3, 90, 11.3)}},
         "jitter_m": {"val": 0.0, "test": 0.0, "val_jitter": 25.0},
-        "scene": {"val": {"auroc": 0.95, "recall@1": 0.8, "recall@5": 0.9, "recall@10": 0.95}, "test": {"auroc": 0.96, "recall@1": 0.82, "recall@5": 0.9, "recall@10": 0.93}},
+        "scene": {
+            "val": {"auroc": 0.95, "recall@1": 0.8, "recall@5": 0.9, "recall@10": 0.95},
+            "test": {"auroc": 0.96, "recall@1": 0.82, "recall@5": 0.9, "recall@10": 0.93},
+        },
         "scene_model": "ScenePolar",
-        "scene_reference": {"chance": {"test": {"auroc": 0.5, "recall@1": 0.005, "recall@5": 0.025, "recall@10": 0.05}}, "classical": {"test": {"auroc": 0.72}}},
+        "scene_reference": {
+            "chance": {"test": {"auroc": 0.5, "recall@1": 0.005, "recall@5": 0.025, "recall@10": 0.05}},
+            "classical": {"test": {"auroc": 0.72}},
+        },
     }
     (out / "evaluate" / "metrics.json").write_text(json.dumps(ev))
-    flight = {"command": "python simulate_flight.py", "city": "detroit", "camera": {"hfov_deg": 60, "width_px": 512, "height_px": 512}, "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0,
-              "results": {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 100.0), ("vo_scene", 90.0), ("vo_regression", 80.0), ("vo_hybrid", 40.0), ("vo_oracle", 20.0))}}  # fmt: skip
+    flight = {"command": "python simulate_flight.py", "city": "detroit", "camera": {"hfov_deg": 60, "width_px": 512, "height_px": 512}, "frames": 4000,
+              "length_m": 2493.0, "k": 9, "vo_lost_frames": 0,
+              "results": {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0}
+                          for v, m in (("vo", 100.0), ("vo_scene", 90.0), ("vo_regression", 80.0), ("vo_hybrid", 40.0), ("vo_oracle", 20.0))}}  # fmt: skip
     (out / "flight" / "table_ii.json").write_text(json.dumps(flight))
-    runs = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 306.0}, "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid", "wall_s": 1700.0}}
+    runs = {
+        "flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 306.0},
+        "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid", "wall_s": 1700.0},
+    }
     (out / "runs.json").write_text(json.dumps({k: {**r, "machine": "test cpu", "finished": "2026-12-13 12:00:00"} for k, r in runs.items()}))
     text = write(out, doc)
     assert doc.read_text() == text
-    for section in ("## Table I", "## Scene localization", "## Ablation", "## Table II", "## Targets (issue 7)", "## Targets (issue 8)", "## Runs"):
+    for section in ("## Summary", "## Table I", "## Scene localization", "## Ablation", "## Table II", "## Targets (issue 7)", "## Targets (issue 8)"):
         assert section in text, section
+    assert "| [(issue 7)](#targets-issue-7) |" in text  # the summary counts each issue's targets, linked to its section
+    assert "`python train.py" not in text.split("## Targets")[0]  # the runs' commands are on their own page
+    text += linked_pages(doc)
+    assert "# Runs" in text
     assert "| cpu_ hybrid, val: mean heading deg ≤ 10 | 4.00 | met |" in text
     assert "| cpu_ hybrid, val: mean tilt deg ≤ 4 | 3.00 | met |" in text
     assert "| regression, val: horizontal below chance (64.0 m) | 60.00 | met |" in text
@@ -52,13 +75,28 @@ def test_results_are_written_from_the_outputs(tmp_path: Path):
 
 def test_the_nearest_crops_flight_and_the_corrections_quality_are_written(tmp_path: Path):
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
-    results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))}
-    stats = {"vo": {"corrections": 0}, "vo_hybrid": {"corrections": 199, "correction_horizontal_m": 21.5, "correction_sigma_m": 17.25, "correction_heading_deg": 9.5}}
+    results = {
+        v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))
+    }
+    stats = {
+        "vo": {"corrections": 0},
+        "vo_hybrid": {"corrections": 199, "correction_horizontal_m": 21.5, "correction_sigma_m": 17.25, "correction_heading_deg": 9.5},
+    }
     for folder, extra in (("flight", {}), ("flight_nearest", {"max_offset_m": 40.0})):
         (out / folder).mkdir(parents=True)
-        summary = {"command": f"python simulate_flight.py ({folder})", "city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, "stats": stats, **extra}
+        summary = {
+            "command": f"python simulate_flight.py ({folder})",
+            "city": "detroit",
+            "frames": 4000,
+            "length_m": 2493.0,
+            "k": 9,
+            "vo_lost_frames": 0,
+            "results": results,
+            "stats": stats,
+            **extra,
+        }
         (out / folder / "table_ii.json").write_text(json.dumps(summary))
-    text = write(out, doc)
+    text = write(out, doc) + linked_pages(doc)
     assert "the camera networks on their nearest crops (`geoloc.max_offset_m=40`" in text
     from xview.fusion.table import table_ii_markdown
 
@@ -69,18 +107,33 @@ def test_the_nearest_crops_flight_and_the_corrections_quality_are_written(tmp_pa
 
 def test_the_map_crops_flight_is_written_with_its_own_targets(tmp_path: Path):
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
-    rows = {"flight": (("vo", 10.0), ("vo_scene", 9.0), ("vo_regression", 10.5), ("vo_hybrid", 11.0)), "flight_map": (("vo", 10.0), ("vo_scene", 9.0), ("vo_regression", 6.0), ("vo_hybrid", 4.5))}
+    rows = {
+        "flight": (("vo", 10.0), ("vo_scene", 9.0), ("vo_regression", 10.5), ("vo_hybrid", 11.0)),
+        "flight_map": (("vo", 10.0), ("vo_scene", 9.0), ("vo_regression", 6.0), ("vo_hybrid", 4.5)),
+    }
     for folder, extra in (("flight", {}), ("flight_map", {"crops": "map", "ring_m": 15.0})):
         (out / folder).mkdir(parents=True)
         results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in rows[folder]}
-        summary = {"command": f"python simulate_flight.py ({folder})", "city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, **extra}
+        summary = {
+            "command": f"python simulate_flight.py ({folder})",
+            "city": "detroit",
+            "frames": 4000,
+            "length_m": 2493.0,
+            "k": 9,
+            "vo_lost_frames": 0,
+            "results": results,
+            **extra,
+        }
         (out / folder / "table_ii.json").write_text(json.dumps(summary))
-    text = write(out, doc)
+    text = write(out, doc) + linked_pages(doc)
     assert "crops cut from the map at the predicted look point (`geoloc.crops=map`" in text and "15 m ring" in text
     assert "| Table II: VO+hybrid ≤ 0.5 × VO | 11.00 vs 5.00 | **missed** |" in text
     assert "| Table II: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.00 ≥ 9.00 < 10.50 < 11.00 | **missed** |" in text
     assert "| Table II, crops cut from the map (`geoloc.crops=map`): VO+hybrid ≤ 0.5 × VO | 4.50 vs 5.00 | met |" in text
-    assert "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.00 ≥ 9.00 ≥ 6.00 ≥ 4.50 | met |" in text
+    assert (
+        "| Table II, crops cut from the map (`geoloc.crops=map`): position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid | 10.00 ≥ 9.00 ≥ 6.00 ≥ 4.50 | met |"
+        in text
+    )
 
 
 def test_the_search_sweep_on_the_validation_flights_is_tabulated(tmp_path: Path):
@@ -89,14 +142,25 @@ def test_the_search_sweep_on_the_validation_flights_is_tabulated(tmp_path: Path)
     from xview.results.plan import SEARCH_SWEEP
 
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
-    res = lambda m, h, v: {"position_rmse_m": m, "position_rmse_pct": m / 25.0, "horizontal_rmse_m": h, "vertical_rmse_m": v, "heading_rmse_deg": 2.47, "tilt_rmse_deg": 1.03}  # noqa: E731
+    res = lambda m, h, v: {
+        "position_rmse_m": m,
+        "position_rmse_pct": m / 25.0,
+        "horizontal_rmse_m": h,
+        "vertical_rmse_m": v,
+        "heading_rmse_deg": 2.47,
+        "tilt_rmse_deg": 1.03,
+    }  # noqa: E731
     for sweep, city, vo, rows in (("sweep_search_val", "boston", 8.99, ((0, 6.76), (3, 7.39))), ("sweep_search_val2", "springfield", 24.05, ((0, 9.24),))):
         for i, hybrid in rows:
             folder = out / sweep / f"{i:02d}"
             folder.mkdir(parents=True)
-            summary = {"city": city, "results": {"vo": res(vo, 6.89, 5.77), "vo_hybrid": res(hybrid, 5.33, 4.16)}, "stats": {"vo": {}, "vo_hybrid": {"correction_look_point_m": 4.5}}}
+            summary = {
+                "city": city,
+                "results": {"vo": res(vo, 6.89, 5.77), "vo_hybrid": res(hybrid, 5.33, 4.16)},
+                "stats": {"vo": {}, "vo_hybrid": {"correction_look_point_m": 4.5}},
+            }
             (folder / "table_ii.json").write_text(json.dumps(summary))
-    text = write(out, doc)
+    text = write(out, doc) + linked_pages(doc)
     assert "The choices behind `correction=search`, on the validation flights (boston, springfield)" in text
     assert "VO alone (position RMSE, horizontal / vertical): boston 8.99 m (6.89 / 5.77); springfield 24.05 m (6.89 / 5.77)." in text
     assert f"| {SEARCH_SWEEP[0][0]} | — | 6.76 m (5.33 / 4.16) | 9.24 m (5.33 / 4.16) | 8.00 m | 4.5 m / 4.5 m |" in text
@@ -130,7 +194,9 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     preset_step = out / "preset_step" / "metrics.json"
     make = f"import pathlib; p = pathlib.Path({str(preset_step)!r}); p.parent.mkdir(parents=True); p.write_text('{{}}')"
     Runner(out, record, conf).step("preset_step", ["-c", make, "correction=search"], preset_step)
-    assert json.loads((out / "runs.json").read_text())["preset_step"]["presets"] == {"conf/correction/search.yaml": preset_digests(["correction=search"], conf)["conf/correction/search.yaml"]}
+    assert json.loads((out / "runs.json").read_text())["preset_step"]["presets"] == {
+        "conf/correction/search.yaml": preset_digests(["correction=search"], conf)["conf/correction/search.yaml"]
+    }
     preset.write_text("# the same values, another comment\nfusion:\n  process_noise: [0.1, 0.1]\n")
     Runner(out, record, conf).step("preset_step", ["-c", make, "correction=search"], preset_step)  # done: skipped, not refused
     preset.write_text("fusion:\n  process_noise: [0.02, 0.02]\n")
@@ -139,20 +205,20 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
 
     # A fresh clone: no outputs, only the record; the paper's row of the ablation comes from it.
     fresh = tmp_path / "fresh_outputs"
-    text = write(fresh, doc)
+    text = write(fresh, doc) + linked_pages(doc)
     assert "| camera hybrid | paper (`cpu_paper_camera_hybrid`) | CameraHybrid | 73.1 / 21.3 / 93.0 / 10.2 |" in text
     assert "| evaluate_paper | `python -c" in text
     # Outputs made here take precedence over the record.
     (fresh / "evaluate_paper").mkdir(parents=True)
     paper["camera"]["hybrid"]["val"] = _camera(70.0, 20.0, 90.0, 10.0)
     (fresh / "evaluate_paper" / "metrics.json").write_text(json.dumps(paper))
-    assert "CameraHybrid | 70.0 / 20.0 / 90.0 / 10.0 |" in write(fresh, doc)
+    assert "CameraHybrid | 70.0 / 20.0 / 90.0 / 10.0 |" in write(fresh, doc) + linked_pages(doc)
 
     # A step that finished before a step whose outputs it reads is flagged.
     runs = json.loads((record / "runs.json").read_text())
     runs["train_paper_camera_hybrid"] = {**runs["evaluate_paper"], "finished": "2999-01-01 00:00:00"}
     (record / "runs.json").write_text(json.dumps(runs))
-    assert "**(before train_paper_camera_hybrid, whose outputs it reads: rerun it)**" in write(fresh, doc)
+    assert "**(before train_paper_camera_hybrid, whose outputs it reads: rerun it)**" in write(fresh, doc) + linked_pages(doc)
 
     # The record keeps figures, not weights: a step that needs a checkpoint says which step makes it.
     (fresh / "train_camera_hybrid").mkdir()
@@ -197,7 +263,9 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
 
     out, data = tmp_path / "outputs", tmp_path / "data"
     only = {"train_scene", "evaluate"}
-    with pytest.raises(SystemExit, match=r"add data data_jitter data_real data_real_gap data_mixed train_camera_hybrid train_camera_regression to --only \(nothing was run\)"):
+    with pytest.raises(
+        SystemExit, match=r"add data data_jitter data_real data_real_gap data_mixed train_camera_hybrid train_camera_regression to --only \(nothing was run\)"
+    ):
         preflight(lambda n: n in only, out, data, "cpu")
     with pytest.raises(SystemExit, match=r"train_camera_hybrid needs train_procedural_camera_hybrid's outputs.*add train_procedural_camera_hybrid to --only"):
         preflight(lambda n: n in {"train_camera_hybrid", "data_mixed"}, out, data, "cpu")
@@ -216,24 +284,40 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
     """A partial record (``--partial``) keeps every ablation row: a recipe with no evaluation says the steps that make it."""
     from xview.results.page import ablation_markdown
 
-    ev = {"camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(13, 9, 4.5, 2.7), "test": _camera(14, 10, 4, 3)}}, "scene": {"val": {"auroc": 0.99, "recall@1": 0.9}}, "scene_model": "ScenePolar"}
+    ev = {
+        "camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(13, 9, 4.5, 2.7), "test": _camera(14, 10, 4, 3)}},
+        "scene": {"val": {"auroc": 0.99, "recall@1": 0.9}},
+        "scene_model": "ScenePolar",
+    }
     text = ablation_markdown(ev, None)
     paper = "`python -m xview.results run --only train_paper_camera_hybrid train_paper_scene train_paper_camera_regression evaluate_paper`"
-    for row in ("| camera hybrid | paper (`cpu_paper_camera_hybrid`) | — | not in this record: ", "| camera regression | paper (`cpu_paper_camera_regression`) | — | not in this record: ", "| scene | paper (`cpu_paper_scene`) | — | not in this record: "):
+    for row in (
+        "| camera hybrid | paper (`cpu_paper_camera_hybrid`) | — | not in this record: ",
+        "| camera regression | paper (`cpu_paper_camera_regression`) | — | not in this record: ",
+        "| scene | paper (`cpu_paper_scene`) | — | not in this record: ",
+    ):
         assert row + paper in text, row
     assert "| camera hybrid | cpu_ (`cpu_camera_hybrid`) | CameraPolarHybrid | 13.0 / 9.0 / 4.5 / 2.7 | 14.0 / 10.0 / 4.0 / 3.0 | — |" in text
     assert "cpu_ (`cpu_camera_regression`)" not in text  # evaluated, but without that role: nothing to say of it
     assert "| scene | cpu_ (`cpu_scene`) | ScenePolar | 0.990, R@1 90.0 % | — | |" in text
     text = ablation_markdown(None, {"camera": {"hybrid": {"model": "CameraHybrid", "val": _camera(73, 21, 93, 10)}}})
-    assert "| camera hybrid | cpu_ (`cpu_camera_hybrid`) | — | not in this record: `python -m xview.results run --only train_camera_hybrid train_scene train_camera_regression evaluate`" in text
+    assert (
+        "| camera hybrid | cpu_ (`cpu_camera_hybrid`) | — | not in this record: "
+        "`python -m xview.results run --only train_camera_hybrid train_scene train_camera_regression evaluate`" in text
+    )
 
     # The whole document says that it is incomplete, and which steps would complete it.
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     (out / "evaluate").mkdir(parents=True)
     (out / "evaluate" / "metrics.json").write_text(json.dumps({**ev, "command": "python evaluate.py"}))
-    (out / "runs.json").write_text(json.dumps({"evaluate": {"command": "python evaluate.py", "wall_s": 60.0, "machine": "test cpu", "finished": "2026-12-18 08:50:00"}}))
+    (out / "runs.json").write_text(
+        json.dumps({"evaluate": {"command": "python evaluate.py", "wall_s": 60.0, "machine": "test cpu", "finished": "2026-12-18 08:50:00"}})
+    )
     head = write(out, doc).split("\n## ")[0]
-    assert "**Incomplete:** no run of data, data_jitter, data_real, data_real_gap, data_mixed, flight, " in head and "`python -m xview.results run --only data data_jitter data_real " in head
+    assert (
+        "**Incomplete:** no run of data, data_jitter, data_real, data_real_gap, data_mixed, flight, " in head
+        and "`python -m xview.results run --only data data_jitter data_real " in head
+    )
     named = head.split("**Incomplete:** no run of ")[1].split(" here or")[0].split(", ")
     assert "evaluate_paper" in named and "evaluate" not in named  # evaluate ran here
 
@@ -246,13 +330,35 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     assert process_noise_label([0.1, 0.1, 0.01, 0.01, 0.01, 0.01]) == "diag(0.1, 0.1, 0.01, 0.01, 0.01, 0.01)"
     assert process_noise_label([[0.1, 0.05, 0, 0, 0, 0], [0.05, 0.1, 0, 0, 0, 0], *[[0] * 6] * 4]) == "a full 6 x 6 matrix"
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
-    results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))}
-    base = {"city": "detroit", "frames": 4000, "length_m": 2493.0, "k": 9, "vo_lost_frames": 0, "results": results, "crops": "map", "ring_m": [10.0, 20.0], "components": ["x", "y", "z"]}
-    runs = {"flight_search": {"process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01], "view_interpolation": "linear", "keep_look_offset": True, "oracle_look_point_m": 6.395, "surface_height_m": "dsm", "surface_window_m": 60.0}, "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"}}
+    results = {
+        v: {"position_rmse_m": m, "position_rmse_pct": m / 24.93, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 10.0), ("vo_hybrid", 6.0))
+    }
+    base = {
+        "city": "detroit",
+        "frames": 4000,
+        "length_m": 2493.0,
+        "k": 9,
+        "vo_lost_frames": 0,
+        "results": results,
+        "crops": "map",
+        "ring_m": [10.0, 20.0],
+        "components": ["x", "y", "z"],
+    }
+    runs = {
+        "flight_search": {
+            "process_noise": [0.1, 0.1, 0.01, 0.01, 0.01, 0.01],
+            "view_interpolation": "linear",
+            "keep_look_offset": True,
+            "oracle_look_point_m": 6.395,
+            "surface_height_m": "dsm",
+            "surface_window_m": 60.0,
+        },
+        "flight_search_val": {"process_noise": 0.01, "view_interpolation": "area", "city": "boston"},
+    }
     for folder, extra in runs.items():
         (out / folder).mkdir(parents=True)
         (out / folder / "table_ii.json").write_text(json.dumps({"command": f"python simulate_flight.py ({folder})", **base, **extra}))
-    text = write(out, doc)
+    text = write(out, doc) + linked_pages(doc)
     assert "`fusion.components=[x,y,z]`; Q = diag(0.1, 0.1, 0.01, 0.01, 0.01, 0.01) a frame, against the paper's 0.01" in text
     assert "through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`)" in text
     header = lambda folder: table_ii_markdown(json.loads((out / folder / "table_ii.json").read_text())).splitlines()[0]  # noqa: E731
@@ -262,7 +368,10 @@ def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Pa
     assert "moving the tilt" not in header("flight_search_val")
     assert "(`geoloc.surface_height_m=dsm`" in text and "on the surfaces of the true height map above the ground" in header("flight_search")
     assert "surfaces" not in header("flight_search_val")  # flat ground goes unsaid
-    assert "the oracle measures what the search measures: the look point" in text and "(6.4 m on val, `oracle.look_point_m`), and the altitude with its Table I error; its heading and tilt left out" in text  # Detroit's run has it
+    assert (
+        "the oracle measures what the search measures: the look point" in text
+        and "(6.4 m on val, `oracle.look_point_m`), and the altitude with its Table I error; its heading and tilt left out" in text
+    )  # Detroit's run has it
     assert "the oracle, which has no look point" not in text  # the text follows the search summary (Detroit's first), not a fixed sentence
 
 
@@ -274,22 +383,40 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     from xview.results.plan import ROOT, dataset_of, train_args
     from xview.results.runner import check_one_dataset
 
-    assert train_args("camera_hybrid", "", "cpu") == ["train.py", "experiment=cpu_camera_hybrid", "dataset=mixed"]  # the cpu_ and paper_ recipes: the mixed data
+    assert train_args("camera_hybrid", "", "cpu") == [
+        "train.py",
+        "experiment=cpu_camera_hybrid",
+        "dataset=mixed",
+    ]  # the cpu_ and paper_ recipes: the mixed data
     assert train_args("scene", "paper_", "cpu_film") == ["train.py", "experiment=cpu_paper_scene", "dataset=mixed"]
-    assert train_args("camera_hybrid", "procedural_", "cpu_film") == ["train.py", "experiment=cpu_procedural_camera_hybrid", "dataset=cpu_film"]  # the procedural dataset
+    assert train_args("camera_hybrid", "procedural_", "cpu_film") == [
+        "train.py",
+        "experiment=cpu_procedural_camera_hybrid",
+        "dataset=cpu_film",
+    ]  # the procedural dataset
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("train", overrides=train_args("camera_hybrid", "procedural_", "cpu")[1:])
         mixed = compose("train", overrides=train_args("camera_hybrid", "", "cpu_film")[1:])
     assert cfg.dataset.name == "cpu" and cfg.model._target_.endswith("CameraPolarHybrid")  # the command line's dataset wins over the recipe's
     assert mixed.dataset.name == "mixed" and mixed.data.batch_size == cfg.data.batch_size  # the procedural recipe on the mixed data
-    for command, dataset in (("python train.py experiment=cpu_scene hydra.run.dir=x", "cpu"), ("python -m xview.sim.generate dataset=cpu_film_jitter25", "cpu_film"),
-                             ("python evaluate.py dataset=cpu_film jitter_data_dir=data/cpu_film_jitter25", "cpu_film"), ("python -m xview.sim.generate dataset=cpu", "cpu"),
-                             ("python train.py experiment=cpu_scene dataset=mixed", None), ("python -m xview.sim.generate dataset=real_gap", None)):  # shared by every run
+    for command, dataset in (
+        ("python train.py experiment=cpu_scene hydra.run.dir=x", "cpu"),
+        ("python -m xview.sim.generate dataset=cpu_film_jitter25", "cpu_film"),
+        ("python evaluate.py dataset=cpu_film jitter_data_dir=data/cpu_film_jitter25", "cpu_film"),
+        ("python -m xview.sim.generate dataset=cpu", "cpu"),
+        ("python train.py experiment=cpu_scene dataset=mixed", None),
+        ("python -m xview.sim.generate dataset=real_gap", None),
+    ):  # shared by every run
         assert dataset_of(command) == dataset, command
 
-    recorded = {"data": {"command": "python -m xview.sim.generate dataset=cpu"}, "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid"},
-                "evaluate": {"command": "python evaluate.py dataset=cpu"}}
-    with pytest.raises(SystemExit, match=r"record's data, train_camera_hybrid ran on dataset cpu.*run --dataset cpu_film`, which resumes\) \(nothing was run\)"):
+    recorded = {
+        "data": {"command": "python -m xview.sim.generate dataset=cpu"},
+        "train_camera_hybrid": {"command": "python train.py experiment=cpu_camera_hybrid"},
+        "evaluate": {"command": "python evaluate.py dataset=cpu"},
+    }
+    with pytest.raises(
+        SystemExit, match=r"record's data, train_camera_hybrid ran on dataset cpu.*run --dataset cpu_film`, which resumes\) \(nothing was run\)"
+    ):
         check_one_dataset("cpu_film", {"evaluate"}, recorded)
     check_one_dataset("cpu_film", None, recorded)  # the whole pipeline replaces every step
     check_one_dataset("cpu_film", {"data", "train_camera_hybrid", "evaluate"}, recorded)  # ... and so does a rerun of all the others
@@ -329,12 +456,21 @@ def test_run_defaults_to_the_records_dataset(tmp_path: Path):
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
     out.mkdir()
     when = {"wall_s": 60.0, "machine": "test cpu", "finished": "2026-12-18 08:50:00"}
-    (out / "runs.json").write_text(json.dumps({"data": {**when, "command": "python -m xview.sim.generate dataset=cpu_film"},
-                                               "train_camera_hybrid": {**when, "command": "python train.py experiment=cpu_camera_hybrid"}}))
-    text = write(out, doc, record=tmp_path / "no_record")
+    (out / "runs.json").write_text(
+        json.dumps(
+            {
+                "data": {**when, "command": "python -m xview.sim.generate dataset=cpu_film"},
+                "train_camera_hybrid": {**when, "command": "python train.py experiment=cpu_camera_hybrid"},
+            }
+        )
+    )
+    text = write(out, doc, record=tmp_path / "no_record") + linked_pages(doc)
     assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
     assert "same data (mixed), each fit ≤ 30 min (wall times under Runs), evaluated on cpu_film" in text
-    assert "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | 2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text
+    assert (
+        "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | "
+        "2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text
+    )
 
 
 def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_keeps_the_jitter_row(tmp_path: Path, monkeypatch):
@@ -371,14 +507,21 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     res = {"position_rmse_m": 7.0, "position_rmse_pct": 0.3, "horizontal_rmse_m": 4.0, "vertical_rmse_m": 5.0, "heading_rmse_deg": 2.0, "tilt_rmse_deg": 1.0}
     shown = tmp_path / "shown"
     (shown / "sweep_search_val" / f"{marked:02d}").mkdir(parents=True)
-    (shown / "sweep_search_val" / f"{marked:02d}" / "table_ii.json").write_text(json.dumps({"city": "boston", "results": {"vo": res, "vo_hybrid": res}, "stats": {"vo_hybrid": {}}}))
-    text = write(shown, tmp_path / "RESULTS.md", record=tmp_path / "no_record")
+    (shown / "sweep_search_val" / f"{marked:02d}" / "table_ii.json").write_text(
+        json.dumps({"city": "boston", "results": {"vo": res, "vo_hybrid": res}, "stats": {"vo_hybrid": {}}})
+    )
+    text = write(shown, tmp_path / "RESULTS.md", record=tmp_path / "no_record") + linked_pages(tmp_path / "RESULTS.md")
     assert f"| {SEARCH_SWEEP[marked][0]} | `geoloc.min_variance` of the 25 m-jitter val errors |" in text
     ev = json.loads((out / "evaluate" / "metrics.json").read_text())
     for floors, named in ((centred, "the hybrid's centred val errors"), (jitter, "the hybrid's 25 m-jitter val errors")):
         variances = json.loads(floors[0].split("=", 1)[1])
-        assert _altitude_floor_clause({"min_variance": variances}, ev) == f"M never claims the altitude better than σ = {variances[2] ** 0.5:.1f} m (`geoloc.min_variance`, {named}). "
-    assert _altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "  # neither split's
+        assert (
+            _altitude_floor_clause({"min_variance": variances}, ev)
+            == f"M never claims the altitude better than σ = {variances[2] ** 0.5:.1f} m (`geoloc.min_variance`, {named}). "
+        )
+    assert (
+        _altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "
+    )  # neither split's
     assert _altitude_floor_clause({}, ev) == ""
 
 
@@ -393,7 +536,7 @@ def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
     from xview.results.plan import JITTER_FLOORS, ROOT, SEARCH_SWEEP
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        for label, extra in SEARCH_SWEEP:
+        for _label, extra in SEARCH_SWEEP:
             cfg = compose("flight", overrides=["correction=search", *[e for e in extra if e != JITTER_FLOORS]])
             geoloc, fusion = (dict(cfg[k]) for k in ("geoloc", "fusion"))
             settings = fusion_settings(fusion)
@@ -412,8 +555,13 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     out, record = tmp_path / "out", tmp_path / "record"
 
     def writes(done: Path, wait_for: Path | None = None) -> list[str]:  # a step: wait for the other's file (if any), then write the threads it was given
-        wait = f"import time; t = time.time()\nwhile not pathlib.Path({str(wait_for)!r}).exists() and time.time() - t < 30: time.sleep(0.05)\n" if wait_for else ""
-        code = f"import os, pathlib\n{wait}done = pathlib.Path({str(done)!r}); done.parent.mkdir(parents=True, exist_ok=True)\ndone.write_text(os.environ.get('OMP_NUM_THREADS', ''))"
+        wait = (
+            f"import time; t = time.time()\nwhile not pathlib.Path({str(wait_for)!r}).exists() and time.time() - t < 30: time.sleep(0.05)\n" if wait_for else ""
+        )
+        code = (
+            f"import os, pathlib\n{wait}done = pathlib.Path({str(done)!r}); done.parent.mkdir(parents=True, exist_ok=True)\n"
+            "done.write_text(os.environ.get('OMP_NUM_THREADS', ''))"
+        )
         return ["-c", code]
 
     a, b = out / "a" / "table_ii.json", out / "b" / "table_ii.json"
@@ -425,7 +573,7 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     assert runs["a"]["threads"] == threads and runs["a"]["wall_s"] < 25 and "resumed" not in runs["a"]
     assert set(json.loads((record / "runs.json").read_text())) == {"a", "b"}
     assert (out / "logs" / "a.log").exists()
-    assert _wall_text(runs["a"]).endswith(f"beside other flights: `--jobs`)")
+    assert _wall_text(runs["a"]).endswith("beside other flights: `--jobs`)")
     assert set(THREAD_VARS) >= {"OMP_NUM_THREADS", "OPENCV_FOR_THREADS_NUM"}
 
     # Done steps are skipped; one made by another command is refused before any step runs.
@@ -438,7 +586,15 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     d, e, f = (out / n / "table_ii.json" for n in "def")
     slow = ["-c", f"import time, pathlib; time.sleep(2); p = pathlib.Path({str(d)!r}); p.parent.mkdir(); p.write_text('{{}}')"]
     with pytest.raises(SystemExit, match=r"step boom failed with status 3; .*its output: .*logs/boom\.log"):
-        Runner(out, record).steps([("boom", ["-c", "import sys; print('boom'); sys.exit(3)"], out / "boom" / "table_ii.json"), ("d", slow, d), ("e", writes(e), e), ("f", writes(f), f)], jobs=2)
+        Runner(out, record).steps(
+            [
+                ("boom", ["-c", "import sys; print('boom'); sys.exit(3)"], out / "boom" / "table_ii.json"),
+                ("d", slow, d),
+                ("e", writes(e), e),
+                ("f", writes(f), f),
+            ],
+            jobs=2,
+        )
     assert (out / "logs" / "boom.log").read_text().strip() == "boom"
     runs = json.loads((out / "runs.json").read_text())
     assert "d" in runs and d.exists() and "boom" not in runs
@@ -456,7 +612,11 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     assert _wall_text(runner.runs["data"]).endswith("(resumed: the earlier part of the generation not timed)")
     fresh = tmp_path / "fresh"
     runner = Runner(fresh, tmp_path / "fresh_record")  # a generation from nothing: timed in full
-    runner.step("data", ["-c", f"import pathlib; p = pathlib.Path({str(fresh / 'd' / 'manifest.json')!r}); p.parent.mkdir(); p.write_text('{{}}')"], fresh / "d" / "manifest.json")
+    runner.step(
+        "data",
+        ["-c", f"import pathlib; p = pathlib.Path({str(fresh / 'd' / 'manifest.json')!r}); p.parent.mkdir(); p.write_text('{{}}')"],
+        fresh / "d" / "manifest.json",
+    )
     assert "resumed" not in runner.runs["data"] and _wall_text(runner.runs["data"]).endswith(" min")
     from xview.results.plan import DATA_STEPS, data_done
 
@@ -478,30 +638,39 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
     assert runner.done("flight", ["-c", "pass"], marker)
 
     assert set(DATA_STEPS) == set(data_done(tmp_path, "cpu"))  # the steps flagged as resumed are exactly the generations
-    from xview.results.targets import flight_targets_markdown
+    from xview.results.targets import issue8_rows, targets_table
 
     resumed = {"flight": {"command": "python -m xview.sim.flight dataset=cpu flight=paper", "wall_s": 5.0, "resumed": True}}
-    assert "flight=paper ≤ 10 min | 0.1 min (resumed: the earlier part of the generation not timed) | — |" in flight_targets_markdown(None, resumed)  # not met by a resume
+    assert "flight=paper ≤ 10 min | 0.1 min (resumed: the earlier part of the generation not timed) | — |" in targets_table(
+        "T", issue8_rows(None, resumed)
+    )  # not met by a resume
 
 
 def test_table_ii_targets_show_each_comparison_as_it_is_and_a_missing_variant_as_not_run():
     """The ordering's figures: ≥ where a comparison holds, < where it fails; a flight without a variant: not measured, named."""
     from xview.results.page import _oracle_share_clause
-    from xview.results.targets import table_ii_targets, targets_markdown
+    from xview.results.targets import issue7_rows, table_ii_targets, targets_table
 
     res = lambda **m: {"results": {k: {"position_rmse_m": v} for k, v in m.items()}}  # noqa: E731
     rows = table_ii_targets(res(vo=11.78, vo_scene=11.46, vo_regression=11.83, vo_hybrid=7.75, vo_oracle=6.96), "T")
     assert rows[0] == ("T: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", "11.78 ≥ 11.46 < 11.83 ≥ 7.75", False)
     assert rows[1] == ("T: VO+hybrid ≤ 0.5 × VO", "7.75 vs 5.89", False)
     assert rows[2][2] is False and rows[2][1] == "6.96 vs 11.78"
-    assert table_ii_targets(res(vo=10.0, vo_hybrid=4.0), "T")[0] == ("T: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid", "not run: vo_scene, vo_regression", None)
+    assert table_ii_targets(res(vo=10.0, vo_hybrid=4.0), "T")[0] == (
+        "T: position RMSE VO ≥ VO+scene ≥ VO+regression ≥ VO+hybrid",
+        "not run: vo_scene, vo_regression",
+        None,
+    )
     assert table_ii_targets(None, "T") == []
     assert _oracle_share_clause(res(vo=280.0, vo_oracle=129.0)) == ": even the oracle keeps 46 % of the VO's position RMSE (129.0 against 280.0 m)"
     assert _oracle_share_clause(res(vo=280.0)) == ""
     # The paper_ fits are held to the same 30 min as the cpu_ ones (the ablation's same budget).
     runs = {"train_paper_scene": {"wall_s": 1900.0}, "train_scene": {"wall_s": 900.0}}
-    text = targets_markdown(None, None, runs)
-    assert "| train_paper_scene: python train.py ≤ 30 min | 31.7 min | **missed** |" in text and "| train_scene: python train.py ≤ 30 min | 15.0 min | met |" in text
+    text = targets_table("T", issue7_rows(None, None, runs))
+    assert (
+        "| train_paper_scene: python train.py ≤ 30 min | 31.7 min | **missed** |" in text
+        and "| train_scene: python train.py ≤ 30 min | 15.0 min | met |" in text
+    )
 
 
 def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_water_and_their_targets(tmp_path: Path):
@@ -509,22 +678,34 @@ def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_wate
     (out / "evaluate").mkdir(parents=True)
     (out / "evaluate_procedural").mkdir()
     sets = {k: {"data_dir": "d", "split": k.rsplit("_", 1)[-1]} for k in ("val", "test", "real_gap_val", "real_gap_test")}
-    hybrid = {"model": "CameraPolarHybrid", "test": _camera(13, 12, 2.5, 3.3), "real_gap_test": _camera(15, 7, 6, 8), "real_gap_test/land": _camera(14, 7, 4, 8), "real_gap_test/water": _camera(40, 11, 70, 12)}
+    hybrid = {
+        "model": "CameraPolarHybrid",
+        "test": _camera(13, 12, 2.5, 3.3),
+        "real_gap_test": _camera(15, 7, 6, 8),
+        "real_gap_test/land": _camera(14, 7, 4, 8),
+        "real_gap_test/water": _camera(40, 11, 70, 12),
+    }
     matched = {"model": "CameraPolarHybrid + SIFT", "real_gap_test": {**_camera(3, 1, 5, 3), "matcher_rate": 0.9}}
     ev = {
         "command": "python evaluate.py", "sets": sets, "subset_counts": {"real_gap_test/land": 285, "real_gap_test/water": 15},
         "camera": {"hybrid": hybrid, "hybrid + matcher": matched},
-        "reference": {"chance": {"real_gap_test": _camera(34, 12, 90, 7.7), "real_gap_test/land": _camera(34, 12, 90, 7.7), "real_gap_test/water": _camera(33, 11, 88, 8)},
+        "reference": {"chance": {"real_gap_test": _camera(34, 12, 90, 7.7), "real_gap_test/land": _camera(34, 12, 90, 7.7),
+                                 "real_gap_test/water": _camera(33, 11, 88, 8)},
                       "classical": {"real_gap_test": {**_camera(2, 0.5, 6, 2), "success_rate": 0.97}}},
         "scene": {"real_gap_test": {"auroc": 0.93, "recall@1": 0.2, "recall@5": 0.5, "recall@10": 0.6}}, "scene_model": "ScenePolar",
         "scene_reference": {"chance": {"real_gap_test": {"auroc": 0.5, "recall@1": 0.01, "recall@5": 0.05, "recall@10": 0.1}}},
     }  # fmt: skip
     (out / "evaluate" / "metrics.json").write_text(json.dumps(ev))
-    (out / "evaluate_procedural" / "metrics.json").write_text(json.dumps({"camera": {"hybrid": {"model": "CameraPolarHybrid", "test": _camera(12, 11, 2.4, 3.1), "real_gap_test": _camera(31, 22, 41, 8)}}}))
-    text = write(out, doc)
+    (out / "evaluate_procedural" / "metrics.json").write_text(
+        json.dumps({"camera": {"hybrid": {"model": "CameraPolarHybrid", "test": _camera(12, 11, 2.4, 3.1), "real_gap_test": _camera(31, 22, 41, 8)}}})
+    )
+    text = write(out, doc) + linked_pages(doc)
     real = text.split("## Real imagery\n")[1].split("\n## Ablation")[0]
     assert "| hybrid, procedural only (CameraPolarHybrid), real tiles with the appearance gap, test | 31.00 (31.00)" in real
-    assert "| hybrid + matcher (CameraPolarHybrid + SIFT), real tiles with the appearance gap, test | 3.00 (3.00) | 1.00 (1.00)" in real and "matcher's pose for 90 %" in real
+    assert (
+        "| hybrid + matcher (CameraPolarHybrid + SIFT), real tiles with the appearance gap, test | 3.00 (3.00) | 1.00 (1.00)" in real
+        and "matcher's pose for 90 %" in real
+    )
     assert "real tiles with the appearance gap, test, over open water (15 pairs) | 33.00" in real and "over land (285 pairs)" in real
     assert "| scene (ScenePolar), real tiles with the appearance gap, test | 0.930 | 20.0 % |" in real
     assert "| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | CameraPolarHybrid | — | 12.0 / 11.0 / 2.4 / 3.1 | — |" in text
@@ -545,16 +726,32 @@ def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_
     (out / "evaluate").mkdir(parents=True)
     (out / "flight_search").mkdir()
     readme.write_text(f"# xview\n\n{HEADLINE[0]}\nold\n{HEADLINE[1]}\n\nmore\n")
-    ev = {"command": "python evaluate.py", "camera": {"hybrid": {"model": "CameraPolarHybrid", "test": _camera(12, 11, 2.4, 3.1)}},
-          "reference": {"chance": {"test": _camera(64.4, 24.3, 91.5, 11.3)}}, "scene": {"test": {"auroc": 0.99, "recall@1": 0.95}}}
+    ev = {
+        "command": "python evaluate.py",
+        "camera": {"hybrid": {"model": "CameraPolarHybrid", "test": _camera(12, 11, 2.4, 3.1)}},
+        "reference": {"chance": {"test": _camera(64.4, 24.3, 91.5, 11.3)}},
+        "scene": {"test": {"auroc": 0.99, "recall@1": 0.95}},
+    }
     (out / "evaluate" / "metrics.json").write_text(json.dumps(ev))
-    flight = {"command": "python simulate_flight.py", "city": "detroit", "frames": 4000, "length_m": 2500.0, "k": 9, "vo_lost_frames": 0,
-              "results": {v: {"position_rmse_m": m, "position_rmse_pct": m / 25, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 11.8), ("vo_hybrid", 5.6))}}
+    flight = {
+        "command": "python simulate_flight.py",
+        "city": "detroit",
+        "frames": 4000,
+        "length_m": 2500.0,
+        "k": 9,
+        "vo_lost_frames": 0,
+        "results": {
+            v: {"position_rmse_m": m, "position_rmse_pct": m / 25, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0} for v, m in (("vo", 11.8), ("vo_hybrid", 5.6))
+        },
+    }
     (out / "flight_search" / "table_ii.json").write_text(json.dumps(flight))
     write(out, doc, readme=readme)
     text = readme.read_text()
     assert text.startswith("# xview\n\n") and text.endswith(f"{HEADLINE[1]}\n\nmore\n") and "old" not in text
-    assert "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | 12.0 / 11.0 / 2.4 / 3.1 | 33.9 / 16.1 / 31.7 / 6.3 | 64.4 / 24.3 / 91.5 / 11.3 | — |" in text
+    assert (
+        "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | 12.0 / 11.0 / 2.4 / 3.1 | "
+        "33.9 / 16.1 / 31.7 / 6.3 | 64.4 / 24.3 / 91.5 / 11.3 | — |" in text
+    )
     assert "| Table II, Detroit: VO + hybrid (VO alone), position RMSE | 5.6 m (11.8 m) | 36.0 m (141.8 m) | VO alone | |" in text
     assert "| the scene network, unseen cities (ROC-AUC, Recall@1) | 0.990, 95.0 % | histograms only | — | |" in text
 
@@ -564,26 +761,79 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
 
     def flight(folder: str, rmse: dict, **extra) -> None:
         (out / folder).mkdir(parents=True)
-        results = {v: {"position_rmse_m": m, "position_rmse_pct": m / 25, "horizontal_rmse_m": m * 0.8, "vertical_rmse_m": m * 0.6, "heading_rmse_deg": 1.0, "tilt_rmse_deg": 1.0,
-                       "first_minute_rmse_m": 5.0, "last_minute_rmse_m": 6.0, **extra.get(v, {})} for v, m in rmse.items()}
-        summary = {"command": "python simulate_flight.py", "city": "detroit", "frames": 4000, "length_m": 2500.0, "duration_s": 200.0, "k": 9, "vo_lost_frames": 0,
-                   "vo_wall_s": 40.0, "results": results, "stats": {"vo_hybrid": {"wall_s": 50.0}}}
+        results = {
+            v: {
+                "position_rmse_m": m,
+                "position_rmse_pct": m / 25,
+                "horizontal_rmse_m": m * 0.8,
+                "vertical_rmse_m": m * 0.6,
+                "heading_rmse_deg": 1.0,
+                "tilt_rmse_deg": 1.0,
+                "first_minute_rmse_m": 5.0,
+                "last_minute_rmse_m": 6.0,
+                **extra.get(v, {}),
+            }
+            for v, m in rmse.items()
+        }
+        summary = {
+            "command": "python simulate_flight.py",
+            "city": "detroit",
+            "frames": 4000,
+            "length_m": 2500.0,
+            "duration_s": 200.0,
+            "k": 9,
+            "vo_lost_frames": 0,
+            "vo_wall_s": 40.0,
+            "results": results,
+            "stats": {"vo_hybrid": {"wall_s": 50.0}},
+        }
         (out / folder / "table_ii.json").write_text(json.dumps(summary))
 
     all5 = lambda vo, h: {"vo": vo, "vo_scene": vo * 0.9, "vo_regression": vo * 0.5, "vo_hybrid": h, "vo_oracle": h * 0.5}  # noqa: E731
     flight("flight_realistic", all5(40.0, 10.0))
     flight("flight_weak", all5(280.0, 60.0))
-    flight("flight_kidnapped", all5(300.0, 8.0), vo_hybrid={"relocalized_s": 1.0, "after_horizontal_rmse_m": 7.5, "after_horizontal_max_m": 20.0, "relocalizations": 1})
+    flight(
+        "flight_kidnapped",
+        all5(300.0, 8.0),
+        vo_hybrid={"relocalized_s": 1.0, "after_horizontal_rmse_m": 7.5, "after_horizontal_max_m": 20.0, "relocalizations": 1},
+    )
     flight("flight_robust", all5(12.0, 5.5))
-    text = write(out, doc)
+    text = write(out, doc) + linked_pages(doc)
     table = text.split("## Table II where drift matters")[1].split("\n## ")[0]
     assert "| the realistic camera (`flight=realistic`, the VO's focal length 1 % off) | 2.5 | 40.00 (32.00 / 24.00) |" in table and "| 0.25 | — |" in table
     assert "| a kidnapped start (300 m off, no heading) | 2.5 |" in table and "at 1 s, then 7.5 m |" in table
     assert "| the long flight (`flight=long`, 15 min) | not run: `python -m xview.results run --only simulate_long` |" in table
     targets = text.split("## Targets (issue 32, drift)")[1]
     assert "| realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts 1.6 %) | 10.00 vs 12.00 | met |" in targets
-    assert "| weak VO, Detroit (11.2 % drift): VO + hybrid ≤ 0.3 × VO | 60.00 vs 84.00 | met |" in targets and "| weak VO, Detroit: the oracle ≤ 0.15 × VO | 30.00 vs 42.00 | met |" in targets
-    assert "| kidnapped start, Detroit: re-localized within 30 s | 1 s | met |" in targets and "| kidnapped start, Detroit: horizontal error ≤ 25 m after (RMSE) | 7.50 m | met |" in targets
+    assert (
+        "| weak VO, Detroit (11.2 % drift): VO + hybrid ≤ 0.3 × VO | 60.00 vs 84.00 | met |" in targets
+        and "| weak VO, Detroit: the oracle ≤ 0.15 × VO | 30.00 vs 42.00 | met |" in targets
+    )
+    assert (
+        "| kidnapped start, Detroit: re-localized within 30 s | 1 s | met |" in targets
+        and "| kidnapped start, Detroit: horizontal error ≤ 25 m after (RMSE) | 7.50 m | met |" in targets
+    )
     assert "| clean flight, Detroit, without the true height map: VO ≥ + scene ≥ + regression ≥ + hybrid | 12.00 ≥ 10.80 ≥ 6.00 ≥ 5.50 | met |" in targets
     assert "| clean flight, Detroit: VO + hybrid ≤ 0.5 × VO | 5.50 vs 6.00 | met |" in targets
     assert "the clean paper flight: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | 2.2× | met |" in targets
+
+
+def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
+    """`make results` on a fresh clone: docs/RESULTS.md, its linked pages and README's headline, rebuilt from the committed
+    record alone (no outputs/), are the committed ones: every figure on them comes from the record."""
+    import shutil
+
+    from xview.results.page import FLIGHTS_PAGE, RUNS_PAGE
+
+    root = Path(__file__).resolve().parents[1]
+    docs = tmp_path / "docs"
+    (docs / "results").mkdir(parents=True)
+    for png in (root / "docs" / "results").glob("*.png"):  # the plots committed beside the pages (their runs are not here)
+        shutil.copy(png, docs / "results" / png.name)
+    shutil.copy(root / "README.md", tmp_path / "README.md")
+    text = write(tmp_path / "no_outputs", docs / "RESULTS.md", record=root / "docs" / "results" / "record", readme=tmp_path / "README.md")
+    assert text == (root / "docs" / "RESULTS.md").read_text(), "docs/RESULTS.md is not what the record writes: run `make results`"
+    for page in (FLIGHTS_PAGE, RUNS_PAGE):
+        assert (docs / "results" / page).read_text() == (root / "docs" / "results" / page).read_text(), page
+    assert (tmp_path / "README.md").read_text() == (root / "README.md").read_text(), "README's headline: run `make results`"
+    assert len(text.encode()) <= 30_000  # the main page reads in a minute; the long sections are on the linked pages

@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf, open_dict
 
-from tests.test_generate import TINY, dataset_cfg
+from tests.conftest import TRAIN_DATA, train_cfg
 from xview import geometry as G
 from xview.data.datamodule import PairDataModule
 from xview.data.datasets import ImageLoader, PairDataset
@@ -31,46 +30,11 @@ from xview.models.losses import angle_l1, contrastive_loss
 from xview.models.metrics import PairErrors, pair_errors
 from xview.models.scene import SceneModel
 from xview.provenance import code_version
-from xview.sim import generate as gen
 from xview.training.loop import train
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("camera_hybrid", "camera_regression", "scene", "camera_polar_hybrid", "camera_polar_regression", "scene_polar")
 EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
-TRAIN_DATA = [o for o in TINY if "counts" not in o] + ["dataset.world.cuboid_m=250", "dataset.counts.train=8", "dataset.counts.val=4", "dataset.counts.test=4"]
-
-
-@pytest.fixture(scope="module")
-def data_dir(tmp_path_factory) -> Path:
-    root = tmp_path_factory.mktemp("data")
-    cfg = dataset_cfg(*TRAIN_DATA)
-    gen.generate(cfg, root / cfg["name"], root=ROOT, progress=False)
-    return root
-
-
-def train_cfg(data_dir: Path, out: Path, *overrides: str):
-    """The real train.yaml, shrunk: tiny dataset, 64 px, CPU, a tmp run folder."""
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(
-            "train",
-            return_hydra_config=True,
-            overrides=[
-                *overrides,
-                *TRAIN_DATA,
-                f"paths.data_dir={data_dir}",
-                f"paths.root_dir={ROOT}",
-                f"paths.output_dir={out}",
-                "data.image_size=64",
-                "data.batch_size=4",
-                "data.num_workers=0",
-                "trainer.accelerator=cpu",
-                "callbacks.progress_bar=null",
-            ],
-        )
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        del cfg.hydra
-    return cfg
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -101,14 +65,33 @@ def test_bf16_on_a_cpu_without_bf16_instructions_runs_as_float32(data_dir, tmp_p
 
 def test_fine_scale_correlation_through_hydra(data_dir, tmp_path):
     """``model.fine_scale_layer`` and its shifts are config keys of the polar camera networks: one fast_dev_run."""
-    result = train(train_cfg(data_dir, tmp_path, "model=camera_polar_hybrid", "model.log_radius=true", "model.fine_scale_layer=1", "model.fine_scale_shifts=4", "model.fine_scale_offset=-4", "debug=fdr"))
+    result = train(
+        train_cfg(
+            data_dir,
+            tmp_path,
+            "model=camera_polar_hybrid",
+            "model.log_radius=true",
+            "model.fine_scale_layer=1",
+            "model.fine_scale_shifts=4",
+            "model.fine_scale_offset=-4",
+            "debug=fdr",
+        )
+    )
     assert np.isfinite(result["metrics"]["train/loss"])
 
 
 def test_uav_tilt_head_through_hydra(data_dir, tmp_path):
     """``model.tilt_head=uav`` and ``model.xy_estimate=residual`` are config keys of the polar camera networks: one fast_dev_run each role."""
     for model, precision in (("camera_polar_hybrid", "bf16-mixed"), ("camera_polar_regression", "32-true")):
-        keys = (f"model={model}", "model.tilt_head=uav", "model.tilt_widths=[8,16]", "model.xy_estimate=residual", f"trainer.precision={precision}", "bf16_fallback=false", "debug=fdr")
+        keys = (
+            f"model={model}",
+            "model.tilt_head=uav",
+            "model.tilt_widths=[8,16]",
+            "model.xy_estimate=residual",
+            f"trainer.precision={precision}",
+            "bf16_fallback=false",
+            "debug=fdr",
+        )
         cfg = train_cfg(data_dir, tmp_path / model, *keys)
         result = train(cfg)
         assert np.isfinite(result["metrics"]["train/loss"])
@@ -121,10 +104,15 @@ def test_uav_tilt_head_through_hydra(data_dir, tmp_path):
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_every_experiment_composes_and_runs_one_step(experiment, data_dir, tmp_path):
     cfg = train_cfg(data_dir, tmp_path, f"experiment={experiment}", "debug=fdr", "trainer.precision=bf16-mixed", "trainer.max_time=null")
-    assert cfg.dataset.name == "tiny"
     with open_dict(cfg):
         cfg.trainer.devices = 1
-    train(cfg)
+    result = train(cfg)
+    assert np.isfinite(result["metrics"]["train/loss"])  # a real step of the experiment's own network, loss and optimiser
+    own = OmegaConf.load(ROOT / "conf" / "experiment" / f"{experiment}.yaml")
+    ran = OmegaConf.load(tmp_path / "run_config.yaml")
+    for key, value in (own.get("model") or {}).items():  # the recipe's model keys are the ones the run was made with
+        if not str(key).startswith("_") and not OmegaConf.is_config(value) and key != "pretrained":
+            assert ran.model[key] == value, (experiment, key)
 
 
 def test_config_typo_is_an_error(data_dir, tmp_path):
@@ -153,7 +141,8 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=1"), "python train.py first")
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == 1
     first = json.loads((tmp_path / "metrics.json").read_text())
-    # The best epoch's checkpoint keeps the weights only (about half a full one under SGD with momentum, a third under Adam); resuming from it is refused, naming last.ckpt.
+    # The best epoch's checkpoint keeps the weights only (about half a full one under SGD with momentum, a third under Adam);
+    # resuming from it is refused, naming last.ckpt.
     best, last = Path(first["best_ckpt"]), tmp_path / "checkpoints" / "last.ckpt"
     blob = torch.load(best, weights_only=False)
     assert "state_dict" in blob and "optimizer_states" not in blob and "optimizer_states" in torch.load(last, weights_only=False)
@@ -185,7 +174,11 @@ def test_resume_continues_the_epoch_count_and_refuses_a_changed_config(data_dir,
 
 
 def test_checkpoint_of_another_model_is_refused(data_dir, tmp_path):
-    train(train_cfg(data_dir, tmp_path, "model=camera_regression", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "logger=csv"))
+    train(
+        train_cfg(
+            data_dir, tmp_path, "model=camera_regression", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "logger=csv"
+        )
+    )
     with pytest.raises(ValueError, match="CameraRegression checkpoint, not a CameraHybrid"):
         load_checkpoint(tmp_path / "checkpoints" / "last.ckpt", CameraHybrid, "hybrid_ckpt")
 
@@ -193,7 +186,17 @@ def test_checkpoint_of_another_model_is_refused(data_dir, tmp_path):
 def run_train_cli(data_dir: Path, tmp_path: Path, *args: str) -> Path:
     """``python train.py <args>`` on the tiny dataset, shrunk; returns the sweep folder."""
     env = {**os.environ, "XVIEW_ROOT": str(tmp_path)}
-    cmd = [sys.executable, "train.py", *args, *TRAIN_DATA, f"paths.data_dir={data_dir}", "data.image_size=64", "data.batch_size=4", "data.num_workers=0", "logger=csv"]
+    cmd = [
+        sys.executable,
+        "train.py",
+        *args,
+        *TRAIN_DATA,
+        f"paths.data_dir={data_dir}",
+        "data.image_size=64",
+        "data.batch_size=4",
+        "data.num_workers=0",
+        "logger=csv",
+    ]
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     return next((tmp_path / "outputs" / "train" / "multiruns").iterdir())
@@ -224,7 +227,18 @@ def test_tensorboard_shows_pairs_histograms_and_hparams(data_dir, tmp_path):
     for model, tag in (("camera_hybrid", "val/pairs"), ("scene", "val/distance_match")):
         out = tmp_path / model
         # Weights-only checkpoints, no last.ckpt: the scene model's full checkpoint is ~1.4 GB, and this test reads none.
-        train(train_cfg(data_dir, out, f"model={model}", "debug=limit", "trainer.max_epochs=1", "trainer.limit_train_batches=1", "test=false", "~callbacks.last_checkpoint"))
+        train(
+            train_cfg(
+                data_dir,
+                out,
+                f"model={model}",
+                "debug=limit",
+                "trainer.max_epochs=1",
+                "trainer.limit_train_batches=1",
+                "test=false",
+                "~callbacks.last_checkpoint",
+            )
+        )
         events = EventAccumulator(str(out / "tensorboard"), size_guidance={"images": 0, "histograms": 0}).Reload()
         tags = events.Tags()
         assert tag in tags["images"] + tags["histograms"], tags
@@ -367,7 +381,9 @@ def test_overfitting_a_handful_of_pairs(data_dir):
     dm = PairDataModule(str(data_dir / "tiny"), image_size=64, batch_size=8, num_workers=0, rotations="none")
     dm.setup()
     batch = next(iter(dm.train_dataloader()))
-    model = CameraHybrid(partial(torch.optim.AdamW, lr=3e-4), image_size=64, freeze_trunk_epochs=0, dropout=0.0, num_cells=16, hidden=(256,))  # narrower heads: the same check, a quarter of the weights to update
+    model = CameraHybrid(
+        partial(torch.optim.AdamW, lr=3e-4), image_size=64, freeze_trunk_epochs=0, dropout=0.0, num_cells=16, hidden=(256,)
+    )  # narrower heads: the same check, a quarter of the weights to update
     opt = model.configure_optimizers()
     with torch.no_grad():
         start = pair_errors(*_pose_and_truth(model, batch))
@@ -415,7 +431,12 @@ def test_scene_model_separates_a_handful_of_pairs(data_dir):
 
 @pytest.mark.parametrize(
     "search,key,experiment",
-    [("weights_grid", "model.alpha", "cpu_paper_camera_hybrid"), ("num_cells", "model.num_cells", "cpu_paper_camera_hybrid"), ("polar_weights", "model.tilt_weight", "cpu_camera_hybrid"), ("optuna", "model.optimizer.lr", "cpu_paper_camera_hybrid")],
+    [
+        ("weights_grid", "model.alpha", "cpu_paper_camera_hybrid"),
+        ("num_cells", "model.num_cells", "cpu_paper_camera_hybrid"),
+        ("polar_weights", "model.tilt_weight", "cpu_camera_hybrid"),
+        ("optuna", "model.optimizer.lr", "cpu_paper_camera_hybrid"),
+    ],
 )
 def test_hparams_searches_compose_with_a_named_metric(search, key, experiment, data_dir, tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):

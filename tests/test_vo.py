@@ -110,7 +110,7 @@ def test_tracking_loss_is_detected_and_survived(flight, gap):
         frames[i] = np.zeros_like(frames[i]) if i < start + black else rng.integers(0, 256, frames[i].shape, dtype=np.uint8)
     vo = MonocularVO(flight["k"], max_gap=10).run(frames)
     assert vo.lost[list(bad)].all()
-    assert not vo.lost[: start].any() and vo.lost.sum() <= len(bad) + 2
+    assert not vo.lost[:start].any() and vo.lost.sum() <= len(bad) + 2
     assert np.isfinite(vo.positions).all() and np.isfinite(vo.rotations).all()
     assert (vo.keyframes > bad[-1]).sum() >= 3  # tracking resumed after the gap
     traj = align_to_ground_truth(vo, flight["pos"], flight["rot"])

@@ -12,8 +12,9 @@ import math
 import os
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from xview.errors import USER_ERROR_STATUS, UserError
 from xview.io import atomic_write_bytes

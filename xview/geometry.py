@@ -204,8 +204,7 @@ def view_margin_m(hfov_deg: float, width_px: int, height_px: int, z_max_m: float
     """
     if tilt_max_deg + vfov_deg(hfov_deg, width_px, height_px) / 2.0 >= 90.0:
         raise ConfigError(
-            f"tilt {tilt_max_deg}° + half the vertical FOV reaches the horizon: the view would be unbounded; "
-            "lower sampling.tilt_deg or camera.hfov_deg"
+            f"tilt {tilt_max_deg}° + half the vertical FOV reaches the horizon: the view would be unbounded; lower sampling.tilt_deg or camera.hfov_deg"
         )
     k = intrinsics(hfov_deg, width_px, height_px)
     corners = np.array([[-0.5, -0.5], [width_px - 0.5, -0.5], [-0.5, height_px - 0.5], [width_px - 0.5, height_px - 0.5]])

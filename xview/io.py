@@ -12,8 +12,9 @@ import io
 import json
 import os
 import tempfile
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -116,3 +117,17 @@ def _fmt(v: Any) -> str:
     if isinstance(v, (float, np.floating)):
         return f"{float(v):.6f}"
     return str(v)
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]], align: str | None = None) -> str:
+    """A Markdown table: ``header``'s cells, then one line a row (cells as ``str``), every column left-aligned unless
+    ``align`` gives one of ``l``, ``r``, ``c`` per column. The one place the reports join a table."""
+    if align is not None and len(align) != len(header):
+        raise ValueError(f"markdown_table: align {align!r} has {len(align)} columns, the header {len(header)}")
+    rule = {"l": "---", "r": "---:", "c": ":---:"}
+    lines = ["| " + " | ".join(map(str, header)) + " |", "|" + "|".join(rule[a] for a in (align or "l" * len(header))) + "|"]
+    for row in rows:
+        if len(row) != len(header):
+            raise ValueError(f"markdown_table: a row of {len(row)} cells under a header of {len(header)}: {row!r}")
+        lines.append("| " + " | ".join(map(str, row)) + " |")
+    return "\n".join(lines)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+
 import cv2
 import numpy as np
 
@@ -37,7 +38,14 @@ def pair_grid(uav, sat, rel_true, rel_pred, num_cells: int | None, loader=None, 
     uav_img, sat_img = to_uint8(uav, mean, std), to_uint8(sat, mean, std)
     rows = []
     for k in range(len(uav_img)):
-        rows.append(np.hstack([cv2.resize(uav_img[k], (tile_px, tile_px)), _draw_cells(sat_img[k], rel_true[k].cpu().numpy(), rel_pred[k].cpu().numpy(), num_cells, sat_side_m, tile_px)]))
+        rows.append(
+            np.hstack(
+                [
+                    cv2.resize(uav_img[k], (tile_px, tile_px)),
+                    _draw_cells(sat_img[k], rel_true[k].cpu().numpy(), rel_pred[k].cpu().numpy(), num_cells, sat_side_m, tile_px),
+                ]
+            )
+        )
     return np.vstack(rows)
 
 

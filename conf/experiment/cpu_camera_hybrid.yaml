@@ -1,7 +1,7 @@
 # @package _global_
 # The camera-hybrid role on a 2-core CPU in <= 30 minutes: the procedural recipe (cpu_procedural_camera_hybrid) on the
 # mixed data, the procedural cities and the real MassGIS tiles with the appearance gap (dataset=mixed), started from a
-# fit of that recipe (model.pretrained): each fit <= 30 min (docs/TRAINING.md, seventeenth round; docs/RESULTS.md).
+# fit of that recipe (model.pretrained): each fit <= 30 min (docs/TRAINING.md; docs/RESULTS.md).
 #   python train.py experiment=cpu_procedural_camera_hybrid
 #   python train.py experiment=cpu_camera_hybrid model.pretrained=<that fit's best checkpoint>
 # model.pretrained=null trains it from random init on the mixed data alone (the ablation's row).

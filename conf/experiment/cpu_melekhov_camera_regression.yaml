@@ -1,6 +1,6 @@
 # @package _global_
 # The Melekhov-faithful regression network (model=camera_regression) with the cpu training recipe
-# (it was cpu_camera_regression until the rotation-aware regression took that role):
+# (the regression role itself is experiment=cpu_camera_regression, the rotation-aware network):
 #   python train.py experiment=cpu_melekhov_camera_regression
 # From random init it stays at the predict-the-centre floor on this budget (docs/TRAINING.md).
 # 128-px inputs, bf16 autocast with channels_last (~1.3x faster here), AdamW from random

@@ -25,5 +25,5 @@ model:
   min_radius: 0.0625
 trainer:
   precision: bf16-mixed
-  max_epochs: 14             # the cosine schedule's length (~64 s an epoch here: 14.9 min with v5's trunks)
+  max_epochs: 14             # the cosine schedule's length (~64 s an epoch on this 2-core CPU: about 15 min)
   max_time: "00:00:26:00"

@@ -2,7 +2,7 @@
 # A couple of minutes on a 2-core CPU, over the demo dataset (make demo):
 #   python train.py experiment=demo_camera_hybrid
 # The rotation-aware hybrid (model=camera_polar_hybrid), as the cpu_ recipe but with the pose head's tilt
-# (model.tilt_head=pose, the default; the cpu_ recipe v6 adds model.tilt_head=uav, not measured within the demo's budget).
+# (model.tilt_head=pose, the default; the cpu_ recipe's model.tilt_head=uav is untested within the demo's budget).
 defaults:
   - override /dataset: demo
   - override /optimizer: adamw

@@ -21,24 +21,28 @@ radial_strides: [1, 2]     # trunk layers that halve the radius
 pose_widths: [128, 128]
 pose_hidden: 256
 pose_angle_pool: 4
-pose_keep_radius: false    # true: the pose MLP takes each radial position of its convolved maps, not their mean (near vs far from the look point)
+pose_keep_radius: false    # true: the pose MLP takes each radial position of its convolved maps, not their mean (an ablation, not adopted:
+                           #   docs/notebook/training.md)
 scale_shifts: 0            # >0: the radial (log-scale) correlation of the two maps over ±shifts bins joins the pose head (altitude, tilt)
 scale_offset: 0            # the bin that window is centred on (0: equal scales; < 0: the UAV image shows the ground larger than the crop)
-fine_scale_layer: null     # a trunk layer (0-based): the same radial correlation on its maps, finer along the radius than the output's (null = off)
+fine_scale_layer: null     # a trunk layer (0-based): the same radial correlation on its maps, finer along the radius than the output's (null = off;
+                           #   an ablation, not adopted: docs/notebook/training.md)
 fine_scale_shifts: 0       # ... over ±shifts of that layer's bins (> 0 with fine_scale_layer)
 fine_scale_offset: 0       # ... centred this many of its bins off equal scales
 heading_weight: 1.0        # cross-entropy over the heading bins
 z_weight: 0.1              # per metre
 tilt_weight: 0.5           # per degree
 xy_weight: 0.05            # per metre (L1 over forward and right)
-align_noise_bins: 1
-xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only) | residual (-z·tanθ forward plus the regressed offset: the crop's jitter; the offset's L1 then trains z and θ too)
+align_noise_bins: 1        # training only: the satellite map is aligned at the true heading bin ± a uniform draw of this many bins (0: exact)
+xy_estimate: regressed     # regressed | geometric (-z·tanθ along ψ; centred crops only) | residual (-z·tanθ forward plus the regressed
+                           #   offset: the crop's jitter; the offset's L1 then trains z and θ too)
 heading_objective: classify   # classify (cross-entropy over the bins) | regress (model=camera_polar_regression)
 tilt_head: pose            # pose (the pose head regresses θ) | uav (a Cartesian CNN on the UAV image alone, xview/models/tilt.py; its θ̂ joins the pose head)
                            #   | uav_pair (that θ̂ plus the pose head's correction from the pair; the same weights as uav)
 tilt_widths: [24, 48, 64, 96, 128]   # tilt_head=uav: the channels of its stride-2 stages
 tilt_hidden: 128           # tilt_head=uav: its MLP's units
 tilt_bins: 0               # 0: regress the tilt (L1); N >= 2: classify it over N bins of [0, 45] deg (cross-entropy), its estimate the softmax's mean
+                           #   (an ablation, not adopted: docs/notebook/training.md)
 tilt_ce_weight: 1.0        # with tilt_bins: the weight of that cross-entropy (the L1 of the estimate keeps tilt_weight)
 pretrained: null           # a camera_polar_hybrid / camera_polar_regression checkpoint whose weights start this network (e.g. a fit on
                            #   the procedural cities before one on the mixed data); null: random init

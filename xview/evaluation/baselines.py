@@ -18,8 +18,8 @@ A network's figure means something only beside these:
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -120,7 +120,9 @@ class ClassicalMatcher:
     pixels, and the pose it gives is possible (:meth:`accept`).
     """
 
-    def __init__(self, geo: CameraGeometry, upscale: float = 2.0, ratio: float = 0.85, min_inliers: int = 15, ransac_px: float = 1.5, max_error_px: float = float("inf")):
+    def __init__(
+        self, geo: CameraGeometry, upscale: float = 2.0, ratio: float = 0.85, min_inliers: int = 15, ransac_px: float = 1.5, max_error_px: float = float("inf")
+    ):
         self.geo, self.upscale, self.ratio, self.min_inliers, self.ransac_px = geo, upscale, ratio, min_inliers, ransac_px
         self.max_error_px = max_error_px
         self.sift = cv2.SIFT_create()

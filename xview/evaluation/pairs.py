@@ -11,25 +11,26 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import torch
 from torchmetrics.classification import BinaryAUROC
 
 from xview import geometry as G
-from xview.errors import ConfigError
 from xview.data.datamodule import PairDataModule
 from xview.data.format import open_dataset
+from xview.errors import ConfigError
 from xview.io import atomic_write_bytes, write_csv
 from xview.models.base import checkpoint_dict, load_checkpoint
 from xview.models.camera import CameraModel
 from xview.models.metrics import ERROR_NAMES, METRIC_NAMES
 from xview.models.scene import SceneModel
 from xview.models.slots import SLOT_CLASSES
-from xview.training.precision import effective_precision
 from xview.provenance import code_version
+from xview.training.precision import effective_precision
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +42,19 @@ RETRIEVAL_K = (1, 5, 10)
 def datamodule_for(ckpt: str | Path, data_dir: str | Path, mode: str, batch_size: int, num_workers: int) -> PairDataModule:
     """A data module over ``data_dir`` with the image size and normalisation the checkpoint trained with."""
     hp = checkpoint_dict(ckpt).get("datamodule_hyper_parameters") or {}
-    dm = PairDataModule(str(data_dir), mode=mode, image_size=int(hp.get("image_size", 224)), batch_size=batch_size, num_workers=num_workers, rotations="none", mean=hp.get("mean", (0.485, 0.456, 0.406)), std=hp.get("std", (0.229, 0.224, 0.225)), min_negative_distance_m=hp.get("min_negative_distance_m", 100.0), seed=hp.get("seed", 0), normalize=hp.get("normalize", "dataset"))
+    dm = PairDataModule(
+        str(data_dir),
+        mode=mode,
+        image_size=int(hp.get("image_size", 224)),
+        batch_size=batch_size,
+        num_workers=num_workers,
+        rotations="none",
+        mean=hp.get("mean", (0.485, 0.456, 0.406)),
+        std=hp.get("std", (0.229, 0.224, 0.225)),
+        min_negative_distance_m=hp.get("min_negative_distance_m", 100.0),
+        seed=hp.get("seed", 0),
+        normalize=hp.get("normalize", "dataset"),
+    )
     dm.setup()
     return dm
 
@@ -63,7 +76,19 @@ def evaluate_camera(model: CameraModel, dm: PairDataModule, split: str, out: Pat
     errors.reset()
     s = dm.index.splits[split]
     p = torch.cat(preds).numpy()
-    rows = [{"pair_id": s.pair_ids[i], "city": s.cities[i], "rel_x_hat": p[i, 0], "rel_y_hat": p[i, 1], "rel_z_hat": p[i, 2], "heading_hat": p[i, 3], "tilt_hat": p[i, 4], **{n: per_pair[n][i] for n in METRIC_NAMES}} for i in range(len(s))]
+    rows = [
+        {
+            "pair_id": s.pair_ids[i],
+            "city": s.cities[i],
+            "rel_x_hat": p[i, 0],
+            "rel_y_hat": p[i, 1],
+            "rel_z_hat": p[i, 2],
+            "heading_hat": p[i, 3],
+            "tilt_hat": p[i, 4],
+            **{n: per_pair[n][i] for n in METRIC_NAMES},
+        }
+        for i in range(len(s))
+    ]
     write_csv(out / f"pairs_{name}_{label or split}.csv", list(rows[0]), rows)
     slope = look_point_slope(torch.cat(preds), torch.as_tensor(s.rel), torch.as_tensor(s.heading_deg), torch.as_tensor(s.tilt_deg))
     if slope is not None:
@@ -72,7 +97,8 @@ def evaluate_camera(model: CameraModel, dm: PairDataModule, split: str, out: Pat
 
 
 def look_point_slope(preds: torch.Tensor, rel: torch.Tensor, heading: torch.Tensor, tilt: torch.Tensor) -> float | None:
-    """How much of a crop's true look point offset the network recovers: the least-squares slope of its estimated offset on the true one, averaged over east and north.
+    """How much of a crop's true look point offset the network recovers: the least-squares slope of its estimated offset on the true one,
+    averaged over east and north.
 
     1 recovers it all, 0 always answers the crop centre. ``preds`` (N, 5): r̂ (3), ψ̂, θ̂. None where the
     crops are centred on their look points (offsets spread under a metre along an axis: no slope to fit).
@@ -203,7 +229,11 @@ def table_i_markdown(results: Mapping[str, Any], command: str, sets: tuple[str, 
                     lines.append(_row(f"{name} ({by_set['model']}), {here}", m, note))
             for (role, split), p in PAPER_TABLE_I.items():
                 if split == (key.removeprefix("real_gap_").removeprefix("real_") if not sub else None):
-                    lines.append(f"| paper {role}, {'their ' + split + ' split' if key != split else here} | " + " | ".join(f"{v:.2f}" for v in p) + " | | | their data |")
+                    lines.append(
+                        f"| paper {role}, {'their ' + split + ' split' if key != split else here} | "
+                        + " | ".join(f"{v:.2f}" for v in p)
+                        + " | | | their data |"
+                    )
     return "\n".join(lines) + "\n"
 
 
@@ -221,7 +251,11 @@ def scene_markdown(results: Mapping[str, Any], command: str, sets: tuple[str, ..
     for split, label in SET_LABELS.items():
         if sets is not None and split not in sets:
             continue
-        rows = [("chance", ref.get("chance", {}).get(split)), ("classical (SIFT + RANSAC inliers)", ref.get("classical", {}).get(split)), (f"scene ({results.get('scene_model', '')})", results.get("scene", {}).get(split))]
+        rows = [
+            ("chance", ref.get("chance", {}).get(split)),
+            ("classical (SIFT + RANSAC inliers)", ref.get("classical", {}).get(split)),
+            (f"scene ({results.get('scene_model', '')})", results.get("scene", {}).get(split)),
+        ]
         for name, m in rows:
             if m is None:
                 continue
@@ -255,7 +289,13 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     sets = {key: (cfg[d], split) for key, (d, split, _) in EVAL_SETS.items() if cfg.get(d) and split in cfg["splits"]}
     indexes = {d: open_dataset(d) for d, _ in sets.values()}
     writer = SummaryWriter(str(out / "tensorboard"))
-    results: dict[str, Any] = {"camera": {}, "scene": {}, "reference": {}, "scene_reference": {}, "jitter_m": {k: float(indexes[d].satellite.get("jitter_m", 0.0)) for k, (d, _) in sets.items()}}
+    results: dict[str, Any] = {
+        "camera": {},
+        "scene": {},
+        "reference": {},
+        "scene_reference": {},
+        "jitter_m": {k: float(indexes[d].satellite.get("jitter_m", 0.0)) for k, (d, _) in sets.items()},
+    }
     results["checkpoints"] = {slot: str(Path(path).resolve()) for slot, path in given.items()}  # which run each row is (python -m xview.results.compare)
     results["sets"] = {k: {"data_dir": str(d), "split": split} for k, (d, split) in sets.items()}
     subsets = {k: water_subsets(indexes[d].splits[split]) for k, (d, split) in sets.items()}
@@ -290,7 +330,15 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
             m = row[key]
             for k, v in m.items():
                 writer.add_scalar(f"{name}/{key}/{k}", v)
-            log.info("%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°", name, key, m["horizontal_m_mean"], m["vertical_m_mean"], m["heading_deg_mean"], m["tilt_deg_mean"])
+            log.info(
+                "%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°",
+                name,
+                key,
+                m["horizontal_m_mean"],
+                m["vertical_m_mean"],
+                m["heading_deg_mean"],
+                m["tilt_deg_mean"],
+            )
     writer.close()
     results["command"] = command
     results["code"] = code
@@ -329,12 +377,16 @@ def _subset(split, mask: np.ndarray):
     take = lambda a: None if a is None else a[idx]  # noqa: E731
     return dataclasses.replace(
         split,
-        pair_ids=[split.pair_ids[i] for i in idx], cities=split.cities[idx], uav_paths=[split.uav_paths[i] for i in idx], sat_paths=[split.sat_paths[i] for i in idx],
-        position=split.position[idx], heading_deg=split.heading_deg[idx], tilt_deg=split.tilt_deg[idx], sat_xy=split.sat_xy[idx], rel=split.rel[idx], water=take(split.water),
+        pair_ids=[split.pair_ids[i] for i in idx], cities=split.cities[idx],
+        uav_paths=[split.uav_paths[i] for i in idx], sat_paths=[split.sat_paths[i] for i in idx],
+        position=split.position[idx], heading_deg=split.heading_deg[idx], tilt_deg=split.tilt_deg[idx],
+        sat_xy=split.sat_xy[idx], rel=split.rel[idx], water=take(split.water),
     )  # fmt: skip
 
 
-def _with_matcher(results: dict, name: str, model_name: str, key: str, split, est: np.ndarray, run, subsets: Mapping[str, np.ndarray], cfg: Mapping[str, Any]) -> None:
+def _with_matcher(
+    results: dict, name: str, model_name: str, key: str, split, est: np.ndarray, run, subsets: Mapping[str, np.ndarray], cfg: Mapping[str, Any]
+) -> None:
     """The network with the matcher: the matcher's pose where it passes the thresholds, the network's elsewhere."""
     matcher_est, ok = run.accepted(int(cfg.get("matcher_min_inliers", 15)), float(cfg.get("matcher_max_error_px", 1.5)))
     fused = np.where(ok[:, None], matcher_est, est)
@@ -345,14 +397,22 @@ def _with_matcher(results: dict, name: str, model_name: str, key: str, split, es
         row[f"{key}/{sub}" if sub else key] = m
 
 
-def _references(results: dict, sets: Mapping[str, tuple[str, str]], indexes: Mapping[str, Any], subsets: Mapping[str, Mapping[str, np.ndarray]], cfg: Mapping[str, Any], classical: bool, scene: bool) -> dict[str, Any]:
+def _references(
+    results: dict,
+    sets: Mapping[str, tuple[str, str]],
+    indexes: Mapping[str, Any],
+    subsets: Mapping[str, Mapping[str, np.ndarray]],
+    cfg: Mapping[str, Any],
+    classical: bool,
+    scene: bool,
+) -> dict[str, Any]:
     """The chance and classical rows of every evaluation set (camera, with its land and open-water subsets), and of every set but the jittered one (scene).
 
     Returns each set's classical run (every pair's match), for the networks' rows with the matcher.
     """
     from xview import geometry as G
-    from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, run_classical, classical_scene
     from xview.data.datasets import SceneDataset
+    from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, classical_scene, run_classical
 
     ref, scene_ref = results["reference"], results["scene_reference"]
     runs = {}
@@ -373,9 +433,19 @@ def _references(results: dict, sets: Mapping[str, tuple[str, str]], indexes: Map
             m = estimate_metrics(s, run.estimates, mask)
             m["success_rate"] = float(run.ok[mask].mean() if mask is not None else run.ok.mean())
             ref.setdefault("classical", {})[f"{key}/{sub}" if sub else key] = m
-        log.info("classical %s: pose for %.0f %% of pairs, horizontal %.1f m, heading %.1f°", key, 100 * ref["classical"][key]["success_rate"], ref["classical"][key]["horizontal_m_mean"], ref["classical"][key]["heading_deg_mean"])
+        log.info(
+            "classical %s: pose for %.0f %% of pairs, horizontal %.1f m, heading %.1f°",
+            key,
+            100 * ref["classical"][key]["success_rate"],
+            ref["classical"][key]["horizontal_m_mean"],
+            ref["classical"][key]["heading_deg_mean"],
+        )
         if scene and key != "val_jitter":
             hp = checkpoint_dict(cfg["scene_ckpt"]).get("datamodule_hyper_parameters") or {}
-            negatives = SceneDataset(s, None, min_distance_m=hp.get("min_negative_distance_m", 100.0), seed=hp.get("seed", 0))  # the network's own non-matching pairs
-            scene_ref.setdefault("classical", {})[key] = classical_scene(s, [negatives.negative(i, i) for i in range(len(s))], matcher, progress=bool(cfg.get("progress", True)))
+            negatives = SceneDataset(
+                s, None, min_distance_m=hp.get("min_negative_distance_m", 100.0), seed=hp.get("seed", 0)
+            )  # the network's own non-matching pairs
+            scene_ref.setdefault("classical", {})[key] = classical_scene(
+                s, [negatives.negative(i, i) for i in range(len(s))], matcher, progress=bool(cfg.get("progress", True))
+            )
     return runs

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +16,7 @@ from xview.errors import ConfigError, DataError
 from xview.fusion.flight import Flight, loader_from_checkpoint
 from xview.geoloc.database import SatelliteDatabase, SatelliteMap
 from xview.geoloc.estimate import GeolocEstimate
-from xview.geoloc.localizer import RING_M, Geolocalizer
+from xview.geoloc.localizer import RING_M, FlightContext, Geolocalizer, LocalizerSettings
 from xview.geoloc.matcher import CropMatcher, MatcherSettings
 from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
 from xview.geoloc.surface import SurfaceHeight
@@ -79,35 +80,16 @@ def geolocalizer_for(
     if matching.kind is not None and (camera is not None or matcher_only):
         if not meta.get("network_camera") or not meta.get("satellite"):
             raise DataError(
-                f"{db.folder / 'flight.json'} says no network_camera or satellite, which geoloc.matcher needs; regenerate the flight (python -m xview.sim.flight)"
+                f"{db.folder / 'flight.json'} says no network_camera or satellite, which geoloc.matcher needs; "
+                "regenerate the flight (python -m xview.sim.flight)"
             )
         matcher = CropMatcher(matching, meta["network_camera"], meta["satellite"])
-    return Geolocalizer(
-        db,
-        scene,
-        scene_loader,
-        camera,
-        camera_loader,
-        k=int(geoloc_cfg["k"]),
-        min_variance=geoloc_cfg.get("min_variance"),
-        max_offset_m=geoloc_cfg.get("max_offset_m"),
-        frame_camera=meta.get("camera"),
-        network_camera=meta.get("network_camera"),
-        crops=crops,
-        sat_map=sat_map,
-        ring_m=ring_m(geoloc_cfg),
-        satellite=meta.get("satellite"),
-        look_point_min_variance=geoloc_cfg.get("look_point_min_variance"),
-        weights=_key(geoloc_cfg, "weights", "inverse"),
-        softmin_tau=float(_key(geoloc_cfg, "softmin_tau", 0.3)),
-        look_point_from=_key(geoloc_cfg, "look_point_from", "network"),
-        view_interpolation=str(_key(geoloc_cfg, "view_interpolation", "area")),
-        search_passes=geoloc_cfg.get("search_passes"),
-        surface=SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder, geoloc_cfg.get("dem"))
-        if camera is not None
-        else None,
-        matcher=matcher,
-    )
+    settings = LocalizerSettings.from_config(geoloc_cfg)
+    surface = None
+    if camera is not None:
+        surface = SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder, geoloc_cfg.get("dem"))
+    flight = FlightContext(meta.get("camera"), meta.get("network_camera"), sat_map, meta.get("satellite"))
+    return Geolocalizer(db, scene, scene_loader, camera, camera_loader, settings, flight=flight, surface=surface, matcher=matcher)
 
 
 def _key(cfg: Mapping[str, Any], name: str, default):

@@ -5,8 +5,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -87,8 +88,10 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     offset, heading_known = float(start.get("offset_m", 0.0)), start.get("heading_known", True)
     if not offset >= 0 or not isinstance(heading_known, bool):
         raise ConfigError(f"fusion.start={start}: offset_m must be >= 0 metres and heading_known true or false")
-    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(), [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale),
-                          None if per_m is None else np.asarray(per_m, float).tolist(), RelocalizeSettings.from_config(fusion.get("relocalize")), offset, heading_known,
+    return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(),
+                          [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale),
+                          None if per_m is None else np.asarray(per_m, float).tolist(), RelocalizeSettings.from_config(fusion.get("relocalize")),
+                          offset, heading_known,
                           whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0))  # fmt: skip
 
 
@@ -215,7 +218,8 @@ class LostWatch:
 
 
 def _correct(kf: PoseKalman, estimate: GeolocEstimate, settings: FusionSettings) -> tuple[bool, float]:
-    """One correction of ``kf`` with the components of ``estimate`` the filter takes (``fusion.components``): whether it was applied, and its squared Mahalanobis innovation."""
+    """One correction of ``kf`` with the components of ``estimate`` the filter takes (``fusion.components``): whether it was applied,
+    and its squared Mahalanobis innovation."""
     take = settings.take
     taken = estimate if (estimate.measured <= take).all() else dataclasses.replace(estimate, measured=estimate.measured & take)
     if estimate.measured.any() and not taken.measured.any():  # fusion.components takes none of what it measured (e.g. the scene-only variant's x, y)

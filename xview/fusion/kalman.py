@@ -204,7 +204,7 @@ class PoseKalman:
         corrected altitude no longer moves the camera along its heading by
         ``Δz·tanθ``. A monocular VO's altitude and tilt errors partly cancel in
         its look offset, which the filter would otherwise spoil with the
-        network's altitude error (docs/TRAINING.md, ninth round). ``P`` is
+        network's altitude error (docs/notebook/training.md, ninth round). ``P`` is
         left as the update made it (the tilt's variance is not updated).
         """
         if position not in POSITIONS:

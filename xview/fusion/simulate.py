@@ -9,8 +9,9 @@ import dataclasses
 import json
 import logging
 import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from xview.errors import ConfigError
 from xview.fusion.correctors import (
@@ -67,7 +68,8 @@ def check_surface(recorded: Mapping[str, Any], settings: FusionSettings, variant
         return
     if settings.position != "look_point":
         raise ConfigError(
-            f"geoloc.surface_height_m={recorded['surface_height_m']} moves the search's look point, which only fusion.position=look_point takes (fusion.position={settings.position}): set geoloc.surface_height_m=null"
+            f"geoloc.surface_height_m={recorded['surface_height_m']} moves the search's look point, which only fusion.position=look_point takes "
+            f"(fusion.position={settings.position}): set geoloc.surface_height_m=null"
         )
     SurfaceHeight.check_use(recorded["surface_height_m"], str(recorded.get("look_point_from")))  # the Geolocalizer's own rule, before any network loads
 
@@ -102,13 +104,8 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
 def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_flight.py") -> dict[str, Any]:
     """Run every requested variant over the flight; write Table II, plots and TensorBoard into ``out``."""
     code = code_version()  # as the run starts
-    from xview.sim.world import World
-    from xview.viz import save_figure
-
     out.mkdir(parents=True, exist_ok=True)
     flight = load_flight(cfg["flight_dir"])
-    db = SatelliteDatabase.load(flight.folder)
-    ckpts = {s: cfg.get(s) for s in ("scene_ckpt", "hybrid_ckpt", "regression_ckpt")}
     variants = list(cfg["variants"])
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
@@ -116,12 +113,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     settings = fusion_settings(cfg["fusion"])  # before the networks load and the VO runs: a bad fusion key fails now, not a minute later
     recorded = correction_settings(cfg["geoloc"], settings)
     check_surface(recorded, settings, variants)
-    correctors: dict[str, Callable] = {}
-    for v in variants:  # every checkpoint slot is checked before the (long) VO run
-        if v == "vo_oracle":
-            correctors[v] = OracleCorrector(cfg["oracle"], int(cfg["oracle"].get("seed", 0)))
-        elif v != "vo":
-            correctors[v] = NetworkCorrector(make_geolocalizer(v, db, ckpts, cfg["geoloc"]), settings.relocalize)
+    correctors = _correctors(cfg, variants, SatelliteDatabase.load(flight.folder), settings)
     vo, vo_wall = visual_odometry(flight, cfg["vo"])
     if vo.lost.all():
         raise RuntimeError(f"visual odometry lost track over the whole flight {flight.folder}")
@@ -156,12 +148,41 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     }
     atomic_write_bytes(out / "table_ii.json", (json.dumps(summary, indent=2) + "\n").encode())
     atomic_write_bytes(out / "table_ii.md", table_ii_markdown(summary).encode())
+    logged = _write_tracks(out, flight, variants, estimates, logs)
+    _write_plots(out, flight, estimates, logged, results)
+    return summary
+
+
+def _correctors(cfg: Mapping[str, Any], variants: list[str], db: SatelliteDatabase, settings) -> dict[str, Callable]:
+    """Each corrected variant's corrector; every checkpoint slot is checked here, before the (long) VO run."""
+    ckpts = {s: cfg.get(s) for s in ("scene_ckpt", "hybrid_ckpt", "regression_ckpt")}
+    correctors: dict[str, Callable] = {}
+    for v in variants:
+        if v == "vo_oracle":
+            correctors[v] = OracleCorrector(cfg["oracle"], int(cfg["oracle"].get("seed", 0)))
+        elif v != "vo":
+            correctors[v] = NetworkCorrector(make_geolocalizer(v, db, ckpts, cfg["geoloc"]), settings.relocalize)
+    return correctors
+
+
+def _write_tracks(out: Path, flight, variants: list[str], estimates: dict, logs: dict) -> dict:
+    """trajectories.csv (every variant's pose a frame) and corrections.csv (each correction); returns the variants' correction logs."""
     header = "frame,t," + ",".join(f"{v}_{c}" for v in variants for c in ("x", "y", "z", "heading_deg", "tilt_deg"))
     rows = [f"{i},{flight.t[i]:.3f}," + ",".join(f"{estimates[v][i, j]:.3f}" for v in variants for j in range(5)) for i in range(len(flight.t))]
     atomic_write_bytes(out / "trajectories.csv", ("\n".join([header, *rows]) + "\n").encode())
     logged = {v: rows for v, rows in logs.items() if len(rows)}  # (not `log`: the module's logger)
     lines = ["variant," + ",".join(CORRECTION_COLUMNS)] + [f"{v}," + ",".join(f"{x:.4f}" for x in row) for v, rows in logged.items() for row in rows]
     atomic_write_bytes(out / "corrections.csv", ("\n".join(lines) + "\n").encode())
+    return logged
+
+
+def _write_plots(out: Path, flight, estimates: dict, logged: dict, results: dict) -> None:
+    """The trajectories over the map, the errors over time and the corrections, as PNG and in TensorBoard with the errors."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from xview.sim.world import World
+    from xview.viz import save_figure
+
     world = World.load((flight.folder / flight.meta["world"]).resolve())
     x_min, x_max, y_min, y_max = world.extent
     step = max(1, max(world.shape) // 1500)
@@ -171,8 +192,6 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     }
     if logged:
         figs["corrections"] = correction_figure(logged)
-    from torch.utils.tensorboard import SummaryWriter
-
     writer = SummaryWriter(str(out / "tensorboard"))
     for name, fig in figs.items():
         save_figure(fig, out / f"{name}.png", close=False)
@@ -181,4 +200,3 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
         for key, value in r.items():
             writer.add_scalar(f"flight/{v}/{key}", value)
     writer.close()
-    return summary

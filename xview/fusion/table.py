@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import logging
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,8 @@ def log_columns(log: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def correction_quality(log: np.ndarray) -> dict[str, float]:
-    """What a correction log's corrections are worth: mean horizontal, look point and heading errors against the truth, and the mean σ that M claims (:func:`log_columns`)."""
+    """What a correction log's corrections are worth: mean horizontal, look point and heading errors against the truth,
+    and the mean σ that M claims (:func:`log_columns`)."""
     col = log_columns(log)
     out: dict[str, float] = {}
     horizontal = np.isfinite(col["x_est"])
@@ -78,7 +80,8 @@ def errors(flight: Flight, states: np.ndarray) -> dict[str, float]:
     horizontal, vertical = np.sqrt(np.mean(np.sum(d[:, :2] ** 2, axis=1))), np.sqrt(np.mean(d[:, 2] ** 2))
     minute = flight.t <= flight.t[0] + 60.0, flight.t >= flight.t[-1] - 60.0  # whether the error stays bounded over a long flight
     first, last = (float(np.sqrt(np.mean(np.sum(d[m, :3] ** 2, axis=1)))) for m in minute)
-    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m), "horizontal_rmse_m": float(horizontal), "vertical_rmse_m": float(vertical),
+    return {"position_rmse_m": float(pos), "position_rmse_pct": float(100 * pos / flight.length_m),
+            "horizontal_rmse_m": float(horizontal), "vertical_rmse_m": float(vertical),
             "heading_rmse_deg": float(heading), "tilt_rmse_deg": float(tilt), "first_minute_rmse_m": first, "last_minute_rmse_m": last}  # fmt: skip
 
 
@@ -160,7 +163,8 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         p = PAPER_TABLE_II.get(v)
         paper = f"{p[0]:.1f} m ({p[1]:.1f} %), {p[2]:.1f}°, {p[3]:.1f}°" if p else "—"
         lines.append(
-            f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | {r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |"
+            f"| {LABELS[v]} | {r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %) | "
+            f"{r['heading_rmse_deg']:.1f}° | {r['tilt_rmse_deg']:.1f}° | {paper} |"
         )
     lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
     found = [(v, r) for v, r in summary["results"].items() if "relocalized_s" in r]
@@ -235,7 +239,8 @@ def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
 
 
 def correction_figure(logs: Mapping[str, np.ndarray]):
-    """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud), and horizontal error over time beside the σ that M claims (and the look point's, for the camera networks)."""
+    """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud),
+    and horizontal error over time beside the σ that M claims (and the look point's, for the camera networks)."""
     from xview.viz import pyplot
 
     plt = pyplot()

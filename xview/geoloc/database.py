@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -83,7 +83,7 @@ def network_view(frame: np.ndarray, frame_camera: dict, network_camera: dict, in
 
     The networks learned on views rendered at their own resolution; a flight
     camera films finer, and how its frame comes down to that resolution changes
-    what the networks read from it (docs/TRAINING.md, "The flight's network
+    what the networks read from it (docs/notebook/training.md, "The flight's network
     view"): ``area`` averages the frame's pixels over each network pixel,
     ``linear`` takes a bilinear sample at each network pixel's centre.
     """
@@ -129,7 +129,8 @@ class SatelliteMap:
         image = read_image(flight_dir / meta["image"])
         if image.shape[:2] != (int(meta["height_px"]), int(meta["width_px"])):
             raise DataError(
-                f"{flight_dir / meta['image']} is {image.shape[1]}×{image.shape[0]} px but {meta_path} says {meta['width_px']}×{meta['height_px']}; regenerate the map (delete both files and rerun `python -m xview.sim.flight`)"
+                f"{flight_dir / meta['image']} is {image.shape[1]}×{image.shape[0]} px but {meta_path} says {meta['width_px']}×{meta['height_px']}; "
+                "regenerate the map (delete both files and rerun `python -m xview.sim.flight`)"
             )
         return cls(flight_dir / meta["image"], image, float(meta["x_left"]), float(meta["y_top"]), float(meta["m_per_px"]))
 

@@ -15,8 +15,8 @@ Measurement components, in order: ``(x, y, z, heading, tilt)``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

@@ -12,8 +12,9 @@ networks, as the paper did, for checks and the benchmark.
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
-from typing import Any, Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import torch
@@ -65,6 +66,54 @@ RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitte
 WEIGHTS = ("inverse", "softmin")
 
 
+@dataclass(frozen=True)
+class LocalizerSettings:
+    """The ``geoloc`` keys of one correction (conf/geoloc/default.yaml; :class:`Geolocalizer` says what each does)."""
+
+    k: int = 9
+    min_variance: Sequence[float] | None = None
+    max_offset_m: float | None = None
+    crops: str = "grid"
+    ring_m: float | Sequence[float] = RING_M
+    look_point_min_variance: Sequence[float] | None = None
+    weights: str = "inverse"
+    softmin_tau: float = 0.3
+    look_point_from: str = "network"
+    view_interpolation: str = "area"
+    search_passes: int | None = 1
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "LocalizerSettings":
+        """From a ``geoloc`` config node; a key absent or null keeps its default (a config written before the key existed),
+        except those whose null means something (min_variance, max_offset_m, look_point_min_variance, search_passes)."""
+        key = lambda name, default: default if cfg.get(name) is None else cfg.get(name)  # noqa: E731
+        ring = cfg.get("ring_m")
+        return cls(
+            k=int(cfg["k"]),
+            min_variance=cfg.get("min_variance"),
+            max_offset_m=cfg.get("max_offset_m"),
+            crops=str(cfg.get("crops", "grid")),
+            ring_m=RING_M if ring is None else (float(ring) if np.ndim(ring) == 0 else [float(v) for v in ring]),
+            look_point_min_variance=cfg.get("look_point_min_variance"),
+            weights=key("weights", "inverse"),
+            softmin_tau=float(key("softmin_tau", 0.3)),
+            look_point_from=key("look_point_from", "network"),
+            view_interpolation=str(key("view_interpolation", "area")),
+            search_passes=cfg.get("search_passes"),
+        )
+
+
+@dataclass(frozen=True)
+class FlightContext:
+    """What a flight's folder says that a correction needs: its frames' and the networks' cameras (flight.json), its map
+    (satmap.json, for ``crops=map``) and its crops' side and size."""
+
+    frame_camera: dict | None = None
+    network_camera: dict | None = None
+    sat_map: SatelliteMap | None = None
+    satellite: dict | None = None
+
+
 class Geolocalizer:
     """One correction from a UAV image and a position prior (DESIGN §5).
 
@@ -72,6 +121,10 @@ class Geolocalizer:
         scene: scene network (distances and the 1/d weights); required.
         camera: camera_hybrid or camera_regression network; None for the scene-only variant.
         loaders: image loaders (size, normalisation) of each network's training data.
+        settings: the ``geoloc`` keys (:class:`LocalizerSettings`), each checked here against the database and the networks:
+        flight: what the flight's folder says of its cameras, map and crops (:class:`FlightContext`).
+
+    The settings:
         k: candidates per correction (paper: 9).
         max_offset_m: camera variants only (beyond the paper; None = the
             paper): of the k candidates, only those centred within this many
@@ -124,25 +177,19 @@ class Geolocalizer:
         scene_loader: ImageLoader,
         camera: CameraModel | None = None,
         camera_loader: ImageLoader | None = None,
+        settings: LocalizerSettings | None = None,
         *,
-        k: int = 9,
-        min_variance=None,
-        max_offset_m: float | None = None,
-        frame_camera: dict | None = None,
-        network_camera: dict | None = None,
-        crops: str = "grid",
-        sat_map: SatelliteMap | None = None,
-        ring_m: float | Sequence[float] = RING_M,
-        satellite: dict | None = None,
-        look_point_min_variance=None,
-        weights: str = "inverse",
-        softmin_tau: float = 0.3,
-        look_point_from: str = "network",
-        view_interpolation: str = "area",
-        search_passes: int | None = 1,
+        flight: FlightContext | None = None,
         surface: SurfaceHeight | None = None,
         matcher: CropMatcher | None = None,
     ):
+        s = LocalizerSettings() if settings is None else settings
+        fc = FlightContext() if flight is None else flight
+        k, min_variance, max_offset_m, crops, ring_m = s.k, s.min_variance, s.max_offset_m, s.crops, s.ring_m
+        look_point_min_variance, weights, softmin_tau, look_point_from = s.look_point_min_variance, s.weights, s.softmin_tau, s.look_point_from
+        view_interpolation, search_passes = s.view_interpolation, s.search_passes
+        frame_camera, network_camera, sat_map, satellite = fc.frame_camera, fc.network_camera, fc.sat_map, fc.satellite
+        self.settings = s
         if not 1 <= k <= len(db):
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
@@ -155,11 +202,14 @@ class Geolocalizer:
                 raise ConfigError(f"geoloc.ring_m={ring_m}: must be > 0 metres (one radius or a list) when geoloc.k > 1")
             if max_offset_m is not None:
                 raise ConfigError(
-                    f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other"
+                    f"geoloc.max_offset_m={max_offset_m} selects among the grid's crops; "
+                    "with geoloc.crops=map every crop is cut within geoloc.ring_m of the look point: set one or the other"
                 )
             if abs(sat_map.m_per_px - float(satellite["side_m"]) / int(satellite["size_px"])) > 1e-6 * sat_map.m_per_px:
                 raise DataError(
-                    f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)"
+                    f"{sat_map.path} has {sat_map.m_per_px:g} m per pixel but "
+                    f"the flight's crops {float(satellite['side_m']) / int(satellite['size_px']):g}; "
+                    "regenerate the map (delete satmap.png and satmap.json, rerun `python -m xview.sim.flight`)"
                 )
         self.search_passes = checked_search_passes(search_passes, crops)
         if camera is not None:
@@ -183,7 +233,8 @@ class Geolocalizer:
             np.ndim(look_point_min_variance) != 1 or len(look_point_min_variance) != 2 or not all(float(v) > 0 for v in look_point_min_variance)
         ):
             raise ConfigError(
-                f"geoloc.look_point_min_variance={look_point_min_variance}: give two variances > 0 (m², x and y), e.g. [36, 36], or null (the floors of x and y)"
+                f"geoloc.look_point_min_variance={look_point_min_variance}: give two variances > 0 (m², x and y), "
+                "e.g. [36, 36], or null (the floors of x and y)"
             )
         self.look_point_min_variance = look_point_min_variance
         self._look_floor = {} if look_point_min_variance is None else {"look_point_min_variance": tuple(float(v) for v in look_point_min_variance)}
@@ -275,7 +326,8 @@ class Geolocalizer:
         return self.crops == "map" and self.camera is not None
 
     def map_centres(self, prior_xy: np.ndarray) -> np.ndarray:
-        """Centres (1 + (k − 1)·rings, 2) of the crops cut from the map: ``prior_xy`` and k − 1 on each ring about it (:func:`ring_centres`), each kept inside the map."""
+        """Centres (1 + (k − 1)·rings, 2) of the crops cut from the map: ``prior_xy`` and k − 1 on each ring about it (:func:`ring_centres`),
+        each kept inside the map."""
         side = float(self.satellite["side_m"])
         return np.array([self.sat_map.clamp(c, side) for c in ring_centres(prior_xy, self.k, self.ring_m)])
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -41,7 +41,8 @@ class MatcherSettings:
         sigma = tuple(float(v) for v in geoloc.get("matcher_sigma", d.sigma))
         if not error > 0 or len(sigma) != 4 or not all(v > 0 for v in sigma):
             raise ConfigError(
-                f"geoloc.matcher_max_error_px={error}, geoloc.matcher_sigma={list(sigma)}: give an error > 0 px and four σ > 0 (horizontal m, vertical m, heading °, tilt °)"
+                f"geoloc.matcher_max_error_px={error}, geoloc.matcher_sigma={list(sigma)}: give an error > 0 px and "
+                "four σ > 0 (horizontal m, vertical m, heading °, tilt °)"
             )
         return cls(kind, crops, inliers, error, sigma)  # type: ignore[arg-type]
 

@@ -48,7 +48,8 @@ class RelocalizeSettings:
         )  # fmt: skip
         if not (out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0) or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
             raise ConfigError(
-                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2 and lost_sigma_m must be > 0, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
+                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2 and lost_sigma_m must be > 0, "
+                "reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
         return out
 

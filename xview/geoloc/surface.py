@@ -23,7 +23,7 @@ class SurfaceHeight:
     The scene network matches a UAV image to the satellite crop that shows what the image's centre shows. At a tilt θ
     the optical axis meets a roof or a crown h above the ground h·tanθ short of the flat-ground look point
     ``g(p, ψ, θ)`` (DESIGN §2), and the crops that look nearest lie short of ``g`` along the heading by about the mean
-    height of the surfaces about it times tanθ (docs/TRAINING.md, fourteenth round). A number: that height (m) everywhere;
+    height of the surfaces about it times tanθ (docs/notebook/training.md, fourteenth round). A number: that height (m) everywhere;
     ``dsm``: the mean of the flight world's height map (``dsm_m``) in a square of ``window_m`` about the point; 0 or null: flat ground (the paper).
     """
 
@@ -58,7 +58,9 @@ class SurfaceHeight:
         flat-ground labels: a ConfigError naming both keys otherwise (``value``: ``geoloc.surface_height_m``, None for flat ground)."""
         if value is not None and look_point_from != "centres":
             raise ConfigError(
-                f"geoloc.surface_height_m={value} moves a search's look point (geoloc.look_point_from=centres), not the networks' own (look_point_from={look_point_from}), which learned flat-ground labels: set look_point_from=centres or surface_height_m=null"
+                f"geoloc.surface_height_m={value} moves a search's look point (geoloc.look_point_from=centres), "
+                f"not the networks' own (look_point_from={look_point_from}), "
+                "which learned flat-ground labels: set look_point_from=centres or surface_height_m=null"
             )
 
     @classmethod
@@ -85,7 +87,8 @@ class SurfaceHeight:
             dsm, world = World.load_dsm(world_json)
             if dsm is None:
                 log.warning(
-                    "geoloc.surface_height_m=dsm: %s has no height map (dsm_image), so the search takes flat ground; give the surfaces' height in metres instead (e.g. geoloc.surface_height_m=5)",
+                    "geoloc.surface_height_m=dsm: %s has no height map (dsm_image), so the search takes flat ground; "
+                    "give the surfaces' height in metres instead (e.g. geoloc.surface_height_m=5)",
                     world_json,
                 )
                 return cls(0.0)

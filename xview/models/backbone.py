@@ -85,7 +85,9 @@ def load_pretrained(module: nn.Module, path: str | Path | None, what: str = "bac
         return
     path = Path(path)
     if not path.is_file():
-        raise DataNotFoundError(f"model.pretrained={path}: file not found; give the path of alexnet_places365.pth.tar (or a state dict of the same layout), or null for random init")
+        raise DataNotFoundError(
+            f"model.pretrained={path}: file not found; give the path of alexnet_places365.pth.tar (or a state dict of the same layout), or null for random init"
+        )
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises several types for a file that is not a checkpoint
@@ -101,7 +103,15 @@ def load_pretrained(module: nn.Module, path: str | Path | None, what: str = "bac
     if missing or unexpected or shapes:
         raise DataError(
             f"model.pretrained={path} does not match the AlexNet {what}: "
-            + "; ".join(p for p in (f"missing keys {missing}" if missing else "", f"unexpected keys {unexpected}" if unexpected else "", f"shape mismatch {shapes}" if shapes else "") if p)
+            + "; ".join(
+                p
+                for p in (
+                    f"missing keys {missing}" if missing else "",
+                    f"unexpected keys {unexpected}" if unexpected else "",
+                    f"shape mismatch {shapes}" if shapes else "",
+                )
+                if p
+            )
         )
     module.load_state_dict({k: state[k] for k in own})
     log.info("%s: loaded %d tensors from %s", what, len(own), path)

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import lightning as L
 import torch
@@ -113,5 +114,12 @@ def _describe(factory: Any) -> str:
 
 
 def _config_name(cls: type) -> str:
-    names = {"SceneModel": "scene", "ScenePolar": "scene_polar", "CameraHybrid": "camera_hybrid", "CameraRegression": "camera_regression", "CameraPolarHybrid": "camera_polar_hybrid", "CameraPolarRegression": "camera_polar_regression"}
+    names = {
+        "SceneModel": "scene",
+        "ScenePolar": "scene_polar",
+        "CameraHybrid": "camera_hybrid",
+        "CameraRegression": "camera_regression",
+        "CameraPolarHybrid": "camera_polar_hybrid",
+        "CameraPolarRegression": "camera_polar_regression",
+    }
     return names.get(cls.__name__, cls.__name__)

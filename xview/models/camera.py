@@ -9,13 +9,13 @@ their ranges; every loss and metric is in metres and degrees.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn
 
-from xview.errors import ConfigError
 from xview import geometry as G
+from xview.errors import ConfigError
 from xview.models.backbone import AlexNetTrunk, load_pretrained
 from xview.models.base import XviewModule
 from xview.models.losses import angle_l1
@@ -120,7 +120,9 @@ class CameraModel(XviewModule):
         n = min(8, len(batch["uav"]))
         dm = getattr(self.trainer, "datamodule", None)
         side = dm.index.satellite["side_m"] if dm is not None and dm.index is not None else 346.41
-        grid = pair_grid(batch["uav"][:n], batch["sat"][:n], batch["rel"][:n, :2], rel_hat[:n, :2].detach(), self.num_cells_for_grid(), getattr(dm, "loader", None), side)
+        grid = pair_grid(
+            batch["uav"][:n], batch["sat"][:n], batch["rel"][:n, :2], rel_hat[:n, :2].detach(), self.num_cells_for_grid(), getattr(dm, "loader", None), side
+        )
         tb.add_image("val/pairs", grid, self.current_epoch, dataformats="HWC")
 
     def num_cells_for_grid(self) -> int | None:

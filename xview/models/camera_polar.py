@@ -37,16 +37,28 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Sequence
 
 import torch
 
 from xview import geometry as G
 from xview.errors import ConfigError
 from xview.models.camera import CameraModel
+from xview.models.polar import (
+    AlignedPoseHead,
+    PolarHeadingHead,
+    align,
+    from_uav_frame,
+    heading_bin,
+    heading_from_logits,
+    interval_expectation,
+    interval_targets,
+    soft_cross_entropy,
+    to_uav_frame,
+)
 from xview.models.tilt import UavTiltNet
-from xview.models.polar import AlignedPoseHead, PolarHeadingHead, align, from_uav_frame, heading_bin, heading_from_logits, interval_expectation, interval_targets, soft_cross_entropy, to_uav_frame
 
 log = logging.getLogger(__name__)
 
@@ -68,10 +80,11 @@ def behind_look_point(z: torch.Tensor, tilt_deg: torch.Tensor) -> torch.Tensor:
     return torch.stack([-reach, torch.zeros_like(reach)], -1)
 
 
-class CameraPolarHybrid(CameraModel):
-    """Polar heading classification + pose regression in the heading-aligned frame.
+@dataclass(frozen=True)
+class CameraPolarSettings:
+    """The keys of model=camera_polar_hybrid (conf/model/camera_polar_hybrid.yaml), checked as they are built.
 
-    Args:
+    Keys:
         angles, radii, log_radius, min_radius, max_radius, supersample, widths,
             radial_strides: the polar views and trunks (:mod:`xview.models.polar`).
         pose_widths, pose_hidden, pose_angle_pool: the aligned pose head.
@@ -107,79 +120,130 @@ class CameraPolarHybrid(CameraModel):
             (``−ẑ·tanθ̂`` along ψ̂; centred crops only) or ``residual`` (``−ẑ·tanθ̂``
             forward plus the regressed offset, which then only has the crop's jitter to learn;
             the offset's L1 term reaches ẑ and θ̂ through that product too).
+    """
+
+    angles: int = 72
+    radii: int = 32
+    log_radius: bool = False
+    min_radius: float = 1.0 / 64
+    max_radius: float = 1.0
+    supersample: int = 2
+    widths: Sequence[int] = (32, 64, 64, 96, 96)
+    radial_strides: Sequence[int] = (1, 2)
+    pose_widths: Sequence[int] = (128, 128)
+    pose_hidden: int = 256
+    pose_angle_pool: int = 4
+    pose_keep_radius: bool = False
+    scale_shifts: int = 0
+    scale_offset: int = 0
+    fine_scale_layer: int | None = None
+    fine_scale_shifts: int = 0
+    fine_scale_offset: int = 0
+    heading_weight: float = 1.0
+    z_weight: float = 0.1
+    tilt_weight: float = 0.5
+    xy_weight: float = 0.05
+    align_noise_bins: int = 1
+    xy_estimate: str = "regressed"
+    heading_objective: str = "classify"
+    tilt_head: str = "pose"
+    tilt_widths: Sequence[int] = (24, 48, 64, 96, 128)
+    tilt_hidden: int = 128
+    tilt_bins: int = 0
+    tilt_ce_weight: float = 1.0
+    z_mean_m: float = 150.0
+    z_scale_m: float = 50.0
+    tilt_mean_deg: float = 22.5
+    tilt_scale_deg: float = 22.5
+    xy_scale_m: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.xy_estimate not in XY_ESTIMATES:
+            raise ConfigError(f"model.xy_estimate={self.xy_estimate!r}: use one of {XY_ESTIMATES}")
+        if self.heading_objective not in HEADING_OBJECTIVES:
+            raise ConfigError(f"model.heading_objective={self.heading_objective!r}: use one of {HEADING_OBJECTIVES}")
+        if self.tilt_head not in TILT_HEADS:
+            raise ConfigError(f"model.tilt_head={self.tilt_head!r}: use one of {TILT_HEADS}")
+        if self.tilt_head != "pose" and self.tilt_bins:
+            raise ConfigError(
+                f"model.tilt_head=uav with model.tilt_bins={self.tilt_bins}: the UAV-only tilt is regressed; set model.tilt_bins=0 or model.tilt_head=pose"
+            )
+        if self.tilt_bins < 0 or self.tilt_bins == 1:
+            raise ConfigError(f"model.tilt_bins={self.tilt_bins}: 0 (regress the tilt) or >= 2 bins")
+        if self.align_noise_bins < 0:
+            raise ConfigError(f"model.align_noise_bins={self.align_noise_bins}: must be >= 0")
+
+    @classmethod
+    def from_kwargs(cls, kwargs: dict, model: str = "camera_polar_hybrid") -> "CameraPolarSettings":
+        """From the model's config keys; a key it does not have is a ConfigError that names it and the keys it has."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(kwargs) - known)
+        if unknown:
+            raise ConfigError(f"model.{unknown[0]}: not a key of model={model}; its keys: {', '.join(sorted(known))}")
+        return cls(**kwargs)
+
+
+class CameraPolarHybrid(CameraModel):
+    """Polar heading classification + pose regression in the heading-aligned frame.
+
+    Args:
+        optimizer, scheduler: as every model's (:class:`~xview.models.camera.CameraModel`).
         pretrained: a ``camera_polar_hybrid`` or ``camera_polar_regression``
             checkpoint whose weights start this network (every tensor of the same
             name and shape; the architecture must match), e.g. a fit on the
             procedural cities before one on the real tiles; None: random init.
+        settings: the model's keys (:class:`CameraPolarSettings`), as the config gives them.
     """
 
-    def __init__(
-        self,
-        optimizer=None,
-        scheduler=None,
-        angles: int = 72,
-        radii: int = 32,
-        log_radius: bool = False,
-        min_radius: float = 1.0 / 64,
-        max_radius: float = 1.0,
-        supersample: int = 2,
-        widths: Sequence[int] = (32, 64, 64, 96, 96),
-        radial_strides: Sequence[int] = (1, 2),
-        pose_widths: Sequence[int] = (128, 128),
-        pose_hidden: int = 256,
-        pose_angle_pool: int = 4,
-        pose_keep_radius: bool = False,
-        scale_shifts: int = 0,
-        scale_offset: int = 0,
-        fine_scale_layer: int | None = None,
-        fine_scale_shifts: int = 0,
-        fine_scale_offset: int = 0,
-        heading_weight: float = 1.0,
-        z_weight: float = 0.1,
-        tilt_weight: float = 0.5,
-        xy_weight: float = 0.05,
-        align_noise_bins: int = 1,
-        xy_estimate: str = "regressed",
-        heading_objective: str = "classify",
-        tilt_head: str = "pose",
-        tilt_widths: Sequence[int] = (24, 48, 64, 96, 128),
-        tilt_hidden: int = 128,
-        tilt_bins: int = 0,
-        tilt_ce_weight: float = 1.0,
-        z_mean_m: float = 150.0,
-        z_scale_m: float = 50.0,
-        tilt_mean_deg: float = 22.5,
-        tilt_scale_deg: float = 22.5,
-        xy_scale_m: float = 100.0,
-        pretrained: str | None = None,
-    ):
+    def __init__(self, optimizer=None, scheduler=None, pretrained: str | None = None, **settings):
         super().__init__(optimizer, scheduler)
-        if xy_estimate not in XY_ESTIMATES:
-            raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use one of {XY_ESTIMATES}")
-        if heading_objective not in HEADING_OBJECTIVES:
-            raise ConfigError(f"model.heading_objective={heading_objective!r}: use one of {HEADING_OBJECTIVES}")
-        if tilt_head not in TILT_HEADS:
-            raise ConfigError(f"model.tilt_head={tilt_head!r}: use one of {TILT_HEADS}")
-        if tilt_head != "pose" and tilt_bins:
-            raise ConfigError(f"model.tilt_head=uav with model.tilt_bins={tilt_bins}: the UAV-only tilt is regressed; set model.tilt_bins=0 or model.tilt_head=pose")
-        if tilt_bins < 0 or tilt_bins == 1:
-            raise ConfigError(f"model.tilt_bins={tilt_bins}: 0 (regress the tilt) or >= 2 bins")
-        if align_noise_bins < 0:
-            raise ConfigError(f"model.align_noise_bins={align_noise_bins}: must be >= 0")
-        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        self.heading_head = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
+        s = CameraPolarSettings.from_kwargs(settings)
+        self.settings = s
+        self.save_hyperparameters({**asdict(s), "pretrained": pretrained})
+        self.heading_head = PolarHeadingHead(
+            s.angles,
+            s.radii,
+            max_radius=s.max_radius,
+            supersample=s.supersample,
+            log_radius=s.log_radius,
+            min_radius=s.min_radius,
+            widths=s.widths,
+            radial_strides=s.radial_strides,
+        )
         trunk = self.heading_head.uav_trunk
-        if (fine_scale_layer is None) != (fine_scale_shifts == 0):
-            raise ConfigError(f"model.fine_scale_layer={fine_scale_layer} with model.fine_scale_shifts={fine_scale_shifts}: set both (a trunk layer and shifts > 0) or neither")
-        self.fine_layer = None if fine_scale_layer is None else trunk.check_layer(fine_scale_layer)
+        if (s.fine_scale_layer is None) != (s.fine_scale_shifts == 0):
+            raise ConfigError(
+                f"model.fine_scale_layer={s.fine_scale_layer} with model.fine_scale_shifts={s.fine_scale_shifts}: "
+                "set both (a trunk layer and shifts > 0) or neither"
+            )
+        self.fine_layer = None if s.fine_scale_layer is None else trunk.check_layer(s.fine_scale_layer)
         if self.fine_layer is not None:
             if self.fine_layer == len(trunk.layers) - 1:
-                raise ConfigError(f"model.fine_scale_layer={fine_scale_layer} is the trunk's last layer, whose maps model.scale_shifts correlates already; use an earlier one (0..{len(trunk.layers) - 2})")
+                raise ConfigError(
+                    f"model.fine_scale_layer={s.fine_scale_layer} is the trunk's last layer, whose maps model.scale_shifts correlates already; "
+                    f"use an earlier one (0..{len(trunk.layers) - 2})"
+                )
             r = trunk.radial_size(self.fine_layer)
-            if fine_scale_shifts + abs(fine_scale_offset) >= r:
-                raise ConfigError(f"model.fine_scale_shifts={fine_scale_shifts} with model.fine_scale_offset={fine_scale_offset}: the window reaches past the {r} radial bins of layer {self.fine_layer}'s maps; keep shifts + |offset| < {r}")
-        self.tilt_net = UavTiltNet(tilt_widths, tilt_hidden) if tilt_head != "pose" else None
-        self.pose_head = AlignedPoseHead(2 * trunk.out_channels, angles, pose_widths, pose_angle_pool, pose_hidden, scale_shifts, scale_offset, tilt_bins, trunk.radial_size() if pose_keep_radius else None, fine_scale_shifts, fine_scale_offset, cond=1 if self.tilt_net is not None else 0)
+            if s.fine_scale_shifts + abs(s.fine_scale_offset) >= r:
+                raise ConfigError(
+                    f"model.fine_scale_shifts={s.fine_scale_shifts} with model.fine_scale_offset={s.fine_scale_offset}: "
+                    f"the window reaches past the {r} radial bins of layer {self.fine_layer}'s maps; keep shifts + |offset| < {r}"
+                )
+        self.tilt_net = UavTiltNet(s.tilt_widths, s.tilt_hidden) if s.tilt_head != "pose" else None
+        self.pose_head = AlignedPoseHead(
+            2 * trunk.out_channels,
+            s.angles,
+            s.pose_widths,
+            s.pose_angle_pool,
+            s.pose_hidden,
+            s.scale_shifts,
+            s.scale_offset,
+            s.tilt_bins,
+            trunk.radial_size() if s.pose_keep_radius else None,
+            s.fine_scale_shifts,
+            s.fine_scale_offset,
+            cond=1 if self.tilt_net is not None else 0,
+        )
         self._init_metrics()
         if pretrained:
             load_camera_weights(self, pretrained)
@@ -201,7 +265,9 @@ class CameraPolarHybrid(CameraModel):
         out, fine = trunk.forward_with(images, self.fine_layer)
         return {"map": out, "fine": fine}
 
-    def decode(self, uav_code: dict[str, torch.Tensor], sat_code: dict[str, torch.Tensor], align_heading: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def decode(
+        self, uav_code: dict[str, torch.Tensor], sat_code: dict[str, torch.Tensor], align_heading: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
         """Heading logits and estimate, then the pose head on the maps aligned by ``align_heading`` (default: the estimate)."""
         u, v = uav_code["map"], sat_code["map"]
         logits = self.heading_head.logits(u, v).float()
@@ -282,7 +348,9 @@ class CameraPolarRegression(CameraPolarHybrid):
 
     def __init__(self, *args, heading_objective: str = "regress", **kwargs):
         if heading_objective != "regress":
-            raise ConfigError(f"model.heading_objective={heading_objective!r}: camera_polar_regression regresses the heading; use model=camera_polar_hybrid to classify it")
+            raise ConfigError(
+                f"model.heading_objective={heading_objective!r}: camera_polar_regression regresses the heading; use model=camera_polar_hybrid to classify it"
+            )
         super().__init__(*args, heading_objective=heading_objective, **kwargs)
 
 
@@ -300,11 +368,17 @@ def load_camera_weights(model: CameraPolarHybrid, path: str | Path) -> None:
         raise DataNotFoundError(f"model.pretrained={path}: checkpoint not found; give a camera_polar_hybrid or camera_polar_regression checkpoint, or null")
     blob = checkpoint_dict(path)
     if blob.get("xview_model") not in ("CameraPolarHybrid", "CameraPolarRegression"):
-        raise DataError(f"model.pretrained={path} holds a {blob.get('xview_model') or 'non-xview'} checkpoint; give a camera_polar_hybrid or camera_polar_regression checkpoint")
+        raise DataError(
+            f"model.pretrained={path} holds a {blob.get('xview_model') or 'non-xview'} checkpoint; "
+            "give a camera_polar_hybrid or camera_polar_regression checkpoint"
+        )
     own, theirs = model.state_dict(), blob.get("state_dict", {})
     missing = [k for k in own if k not in theirs]
     shapes = [k for k in own if k in theirs and theirs[k].shape != own[k].shape]
     if missing or shapes:
-        raise DataError(f"model.pretrained={path}: its network differs from this one (missing {missing[:3]}, other shapes {shapes[:3]}); use the same model keys it was trained with")
+        raise DataError(
+            f"model.pretrained={path}: its network differs from this one (missing {missing[:3]}, other shapes {shapes[:3]}); "
+            "use the same model keys it was trained with"
+        )
     model.load_state_dict({k: theirs[k] for k in own})
     log.info("%s: weights from %s", type(model).__name__, path)

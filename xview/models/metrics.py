@@ -17,7 +17,9 @@ METRIC_NAMES = (*ERROR_NAMES, "look_point_m")
 RECALL_THRESHOLDS_M = (25.0, 50.0)
 
 
-def pair_errors(rel_hat: torch.Tensor, rel: torch.Tensor, heading_hat: torch.Tensor, heading: torch.Tensor, tilt_hat: torch.Tensor, tilt: torch.Tensor) -> dict[str, torch.Tensor]:
+def pair_errors(
+    rel_hat: torch.Tensor, rel: torch.Tensor, heading_hat: torch.Tensor, heading: torch.Tensor, tilt_hat: torch.Tensor, tilt: torch.Tensor
+) -> dict[str, torch.Tensor]:
     """Per-sample errors: horizontal ``‖r̂_xy − r_xy‖``, vertical ``|ẑ − z|``, 3D ``‖r̂ − r‖`` (m), heading ``|wrap(ψ̂ − ψ)|``, tilt ``|θ̂ − θ|`` (°),
     and the look point's ``‖ĝ − g‖`` (m; :func:`xview.geometry.look_point_offset` of the estimate and of the label)."""
     d = rel_hat - rel

@@ -20,7 +20,7 @@ correlation peaks at the shift ``s = ψ / (360°/A)``.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 import torch.nn.functional as F
@@ -42,7 +42,9 @@ class PolarSampler(nn.Module):
     not alias and the k·90° identity stays exact.
     """
 
-    def __init__(self, angles: int = 72, radii: int = 32, max_radius: float = 1.0, supersample: int = 2, log_radius: bool = False, min_radius: float = 1.0 / 64):
+    def __init__(
+        self, angles: int = 72, radii: int = 32, max_radius: float = 1.0, supersample: int = 2, log_radius: bool = False, min_radius: float = 1.0 / 64
+    ):
         super().__init__()
         if angles < 4 or angles % 4:
             raise ConfigError(f"model.polar.angles={angles}: must be a multiple of 4 (so that k·90° rotations are whole shifts)")
@@ -281,7 +283,18 @@ class PolarHeadingHead(nn.Module):
     the ``A`` bins (trained by cross-entropy on :func:`heading_targets`).
     """
 
-    def __init__(self, angles: int = 72, radii: int = 32, *, max_radius: float = 1.0, supersample: int = 2, log_radius: bool = False, min_radius: float = 1.0 / 64, widths: Sequence[int] = (32, 64, 64, 96, 96), radial_strides: Sequence[int] = (1, 2)):
+    def __init__(
+        self,
+        angles: int = 72,
+        radii: int = 32,
+        *,
+        max_radius: float = 1.0,
+        supersample: int = 2,
+        log_radius: bool = False,
+        min_radius: float = 1.0 / 64,
+        widths: Sequence[int] = (32, 64, 64, 96, 96),
+        radial_strides: Sequence[int] = (1, 2),
+    ):
         super().__init__()
         self.angles = angles
         self.uav_trunk = PolarTrunk(PolarSampler(angles, radii, max_radius, supersample, log_radius, min_radius), widths, radial_strides)
@@ -321,7 +334,21 @@ class AlignedPoseHead(nn.Module):
     bins, ``model.tilt_bins``).
     """
 
-    def __init__(self, in_channels: int, angles: int, widths: Sequence[int] = (128, 128), angle_pool: int = 4, hidden: int = 256, scale_shifts: int = 0, scale_offset: int = 0, extra: int = 0, radii: int | None = None, fine_shifts: int = 0, fine_offset: int = 0, cond: int = 0):
+    def __init__(
+        self,
+        in_channels: int,
+        angles: int,
+        widths: Sequence[int] = (128, 128),
+        angle_pool: int = 4,
+        hidden: int = 256,
+        scale_shifts: int = 0,
+        scale_offset: int = 0,
+        extra: int = 0,
+        radii: int | None = None,
+        fine_shifts: int = 0,
+        fine_offset: int = 0,
+        cond: int = 0,
+    ):
         super().__init__()
         if angles % angle_pool:
             raise ConfigError(f"model.pose_angle_pool={angle_pool} must divide model.angles={angles}")
@@ -355,7 +382,14 @@ class AlignedPoseHead(nn.Module):
         pool = (self.angle_pool, 1)
         return norm(radial_correlation(F.avg_pool2d(u, pool), F.avg_pool2d(v, pool), shifts, offset).flatten(1))
 
-    def forward(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor, uav_fine: torch.Tensor | None = None, sat_fine: torch.Tensor | None = None, cond: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        uav_map: torch.Tensor,
+        sat_aligned: torch.Tensor,
+        uav_fine: torch.Tensor | None = None,
+        sat_fine: torch.Tensor | None = None,
+        cond: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """``uav_fine``, ``sat_fine`` (aligned): an earlier layer's maps, for the fine radial correlation (``fine_shifts > 0``);
         ``cond`` (B, cond): the MLP's extra inputs (``cond > 0``)."""
         uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)

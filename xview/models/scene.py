@@ -113,7 +113,9 @@ class SceneModel(XviewModule):
 
         tb.add_histogram(f"{stage}/distance_match", match, self.current_epoch)
         tb.add_histogram(f"{stage}/distance_non_match", non, self.current_epoch)
-        tb.add_figure(f"{stage}/distance_histograms", distance_histogram_figure(match.numpy(), non.numpy(), f"{stage}, epoch {self.current_epoch}"), self.current_epoch)
+        tb.add_figure(
+            f"{stage}/distance_histograms", distance_histogram_figure(match.numpy(), non.numpy(), f"{stage}, epoch {self.current_epoch}"), self.current_epoch
+        )
 
     def on_validation_epoch_end(self) -> None:
         self._log_distances("val")

@@ -19,8 +19,8 @@ paper's eq. 2 on ``d``). ``pretrained`` may name a ``camera_polar_hybrid`` or
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import torch
 import torch.nn.functional as F
@@ -69,7 +69,16 @@ class ScenePolar(SceneModel):
         if temperature <= 0 or margin <= 0:
             raise ConfigError(f"model.temperature={temperature}, model.margin={margin}: both must be > 0")
         self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        self.trunks = PolarHeadingHead(angles, radii, max_radius=max_radius, supersample=supersample, log_radius=log_radius, min_radius=min_radius, widths=widths, radial_strides=radial_strides)
+        self.trunks = PolarHeadingHead(
+            angles,
+            radii,
+            max_radius=max_radius,
+            supersample=supersample,
+            log_radius=log_radius,
+            min_radius=min_radius,
+            widths=widths,
+            radial_strides=radial_strides,
+        )
         if pretrained:
             load_polar_trunks(self.trunks, pretrained)
         self._init_metrics()
@@ -106,12 +115,18 @@ def load_polar_trunks(head: PolarHeadingHead, path: str | Path) -> None:
     state = blob.get("state_dict", {})
     prefix = next((p for p in ("heading_head.", "trunks.") if any(k.startswith(p) for k in state)), None)
     if prefix is None:
-        raise DataError(f"model.pretrained={path} holds no polar trunks ({blob.get('xview_model', 'not an xview checkpoint')}); give a camera_polar_hybrid or scene_polar checkpoint")
+        raise DataError(
+            f"model.pretrained={path} holds no polar trunks ({blob.get('xview_model', 'not an xview checkpoint')}); "
+            "give a camera_polar_hybrid or scene_polar checkpoint"
+        )
     own = head.state_dict()
     theirs = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
     shapes = [k for k in own if k in theirs and theirs[k].shape != own[k].shape]
     missing = [k for k in own if k not in theirs]
     if shapes or missing:
-        raise DataError(f"model.pretrained={path}: its polar trunks differ from this model's (missing {missing[:3]}, shapes {shapes[:3]}); use the same angles, radii and widths")
+        raise DataError(
+            f"model.pretrained={path}: its polar trunks differ from this model's (missing {missing[:3]}, shapes {shapes[:3]}); "
+            "use the same angles, radii and widths"
+        )
     head.load_state_dict({k: theirs[k] for k in own})
     log.info("scene_polar: trunks from %s (%s)", path, blob.get("xview_model"))

@@ -12,12 +12,12 @@ network, with the image's rows and columns kept, can learn them.
 The polar trunks resample the image about its centre, which bends those
 straight lines and spreads the vertical axis over the angle bins; from them
 the pose head's tilt stays at 4–5° on the cpu val set. With this network
-beside them the batch-8 fit's tilt is 2.7° against 4.8° (docs/TRAINING.md, sixth round).
+beside them the batch-8 fit's tilt is 2.7° against 4.8° (docs/notebook/training.md, sixth round).
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

@@ -11,7 +11,7 @@ can be compared where both are at the same point of their fit.
     python -m xview.results.compare outputs/a outputs/b --eval outputs/eval_a outputs/eval_b --out docs/compare.md
 
 It reads only what the runs wrote (``metrics.json``, ``.hydra/overrides.yaml``,
-``tensorboard/``); docs/TRAINING.md's tables of recent rounds come from it,
+``tensorboard/``); the training notebook's tables (docs/notebook/rounds/) come from it,
 each with the command that made it.
 """
 
@@ -22,9 +22,10 @@ import json
 import math
 import re
 import shlex
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from xview.errors import DataNotFoundError, UserError
 from xview.provenance import version_label
@@ -66,7 +67,9 @@ def read_run(path: Path) -> Run:
         raise UserError(f"{path}: an evaluate.py folder (its metrics.json has camera rows); pass it with --eval, and the train.py run folder as a run")
     tb = path / "tensorboard"
     if not tb.is_dir():
-        raise DataNotFoundError(f"{path}: no tensorboard/ folder; pass a folder train.py wrote (hydra.run.dir, e.g. outputs/train/runs/<date>_<time>) with logger=tensorboard")
+        raise DataNotFoundError(
+            f"{path}: no tensorboard/ folder; pass a folder train.py wrote (hydra.run.dir, e.g. outputs/train/runs/<date>_<time>) with logger=tensorboard"
+        )
     command = metrics.get("command") or _command_from_overrides(path)
     curves, spans = _val_curves(tb)
     if not any(math.isfinite(v) for c in curves.values() for v in c):
@@ -176,7 +179,9 @@ def attach_evaluations(runs: Sequence[Run], eval_dirs: Sequence[Path]) -> None:
         d = Path(d).resolve()
         res = _json(d / "metrics.json")
         if not isinstance(res, dict) or "camera" not in res:
-            raise DataNotFoundError(f"{d}: no evaluate.py metrics.json (with camera rows) there; pass the folder evaluate.py wrote (hydra.run.dir), not a train.py run")
+            raise DataNotFoundError(
+                f"{d}: no evaluate.py metrics.json (with camera rows) there; pass the folder evaluate.py wrote (hydra.run.dir), not a train.py run"
+            )
         matched = False
         for slot, ckpt in _evaluated_checkpoints(d, res).items():
             for run in runs:
@@ -186,7 +191,10 @@ def attach_evaluations(runs: Sequence[Run], eval_dirs: Sequence[Path]) -> None:
                     run.chance = res.get("reference", {}).get("chance", {})
                     matched = True
         if not matched:
-            raise UserError(f"{d}: it evaluates no checkpoint inside the run folders given ({', '.join(str(r.path) for r in runs)}); pass the run folder its hybrid_ckpt / regression_ckpt lies in")
+            raise UserError(
+                f"{d}: it evaluates no checkpoint inside the run folders given ({', '.join(str(r.path) for r in runs)}); "
+                "pass the run folder its hybrid_ckpt / regression_ckpt lies in"
+            )
 
 
 def _evaluated_checkpoints(d: Path, res: dict) -> dict[str, Path]:
@@ -242,12 +250,18 @@ def summary_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -
     from xview.evaluation.pairs import PAPER_TABLE_I, TABLE_I_TARGETS
 
     heads = " / ".join(label for _, label in METRICS)
-    lines = [f"| run | epochs | fit | best epoch | val at the best epoch (TensorBoard): {heads} | evaluate.py, val | evaluate.py, 25 m-jitter val |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"| run | epochs | fit | best epoch | val at the best epoch (TensorBoard): {heads} | evaluate.py, val | evaluate.py, 25 m-jitter val |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for i, r in enumerate(runs):
         at_best = {f"{s}_mean": r.curves[s][r.best_epoch - 1] for s, _ in METRICS if r.best_epoch and len(r.curves.get(s, [])) >= r.best_epoch}
-        lines.append(f"| {_label(r, labels, i)} | {r.epochs} | {_minutes(r)} | {r.best_epoch or '—'} | {_fmt(at_best)} | {_fmt(r.evaluated.get('val'))} | {_fmt(r.evaluated.get('val_jitter'))} |")
+        lines.append(
+            f"| {_label(r, labels, i)} | {r.epochs} | {_minutes(r)} | {r.best_epoch or '—'} | {_fmt(at_best)} | "
+            f"{_fmt(r.evaluated.get('val'))} | {_fmt(r.evaluated.get('val_jitter'))} |"
+        )
     chances = {json.dumps(r.chance, sort_keys=True): r.chance for r in runs if r.chance}  # one row per distinct evaluation data
-    for k, chance in enumerate(chances.values()):
+    for _k, chance in enumerate(chances.values()):
         which = "" if len(chances) == 1 else f", the evaluation of {', '.join(_label(r, labels, i) for i, r in enumerate(runs) if r.chance == chance)}"
         lines.append(f"| chance (centre, mean z and θ, uniform ψ{which}) | | | | | {_fmt(chance.get('val'))} | {_fmt(chance.get('val_jitter'))} |")
     for role in sorted({r.role for r in runs}):
@@ -257,7 +271,9 @@ def summary_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -
     if any(r.role == "hybrid" for r in runs):
         bar = lambda split: " / ".join(f"≤ {TABLE_I_TARGETS[split][s]}" if s in TABLE_I_TARGETS[split] else "—" for s, _ in METRICS)  # noqa: E731
         lines.append(f"| issue 7's bars (cpu_ hybrid) | | ≤ 30 min | | | {bar('val')} | {bar('val_jitter')} |")
-    lines += ["", "Commands:", ""] + [f"- {_label(r, labels, i)}: `{r.command}`" + (f" (code {version_label(r.code)})" if r.code else "") for i, r in enumerate(runs)]
+    lines += ["", "Commands:", ""] + [
+        f"- {_label(r, labels, i)}: `{r.command}`" + (f" (code {version_label(r.code)})" if r.code else "") for i, r in enumerate(runs)
+    ]
     return "\n".join(lines)
 
 

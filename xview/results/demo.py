@@ -71,7 +71,9 @@ def pipeline() -> None:
     from xview.fusion.correctors import oracle_overrides
 
     oracle = oracle_overrides(base / "evaluate" / "metrics.json")  # the oracle row at the hybrid's own validation errors
-    times["flight_sim"] = run(["simulate_flight.py", "dataset=demo", "flight_name=demo", *slots, *oracle, f"hydra.run.dir={base / 'flight'}"], "5/5 simulate the flight (Table II)")
+    times["flight_sim"] = run(
+        ["simulate_flight.py", "dataset=demo", "flight_name=demo", *slots, *oracle, f"hydra.run.dir={base / 'flight'}"], "5/5 simulate the flight (Table II)"
+    )
     total = time.perf_counter() - t_start
     print("\n" + (base / "evaluate" / "table_i.md").read_text())
     print((base / "evaluate" / "scene.md").read_text())

@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from xview.io import markdown_table
 from xview.provenance import version_label
 from xview.results.plan import (
     DEFAULT_DATASET,
@@ -34,17 +36,12 @@ from xview.results.runner import (
     missing_runs,
     runs_dataset,
 )
-from xview.results.targets import (
-    MATCHER_COLUMNS,
-    drift_targets_markdown,
-    real_targets_markdown,
-    targets_markdown,
-)
+from xview.results.targets import MATCHER_COLUMNS, all_targets, targets_table
 
 #: The search text's clause for ``fusion.vo_scale``.
 _VO_SCALE_TEXT = (
     "It also estimates the VO's scale factor as a seventh state (`fusion.vo_scale`): the monocular VO's scale, fixed on the first 100 m, "
-    "drifts by several percent over a flight, and the corrections measure it through the travel it multiplies (docs/TRAINING.md, thirteenth round). "
+    "drifts by several percent over a flight, and the corrections measure it through the travel it multiplies (docs/notebook/training.md, thirteenth round). "
 )
 
 
@@ -62,7 +59,7 @@ def _surface_text(summary: dict[str, Any]) -> str:
     return (
         "The crops that look nearest lie short of the flat-ground look point, by the height of the roofs and crowns the image's centre shows times tanθ, "
         f"so the search is cut where the predicted optical axis meets {where} and the look point it finds is moved ahead by h·tanθ to the ground "
-        "(docs/TRAINING.md, fourteenth round). "
+        "(docs/notebook/training.md, fourteenth round). "
     )
 
 
@@ -70,14 +67,14 @@ def _surface_text(summary: dict[str, Any]) -> str:
 _KEEP_OFFSET_TEXT = (
     "A corrected altitude moves the tilt, not the camera (`fusion.keep_look_offset=true`): the look offset z·tanθ stays as the VO had it, "
     "since the monocular VO's altitude and tilt errors partly cancel in it, and the network's altitude error no longer shifts the camera "
-    "by Δz·tanθ along its heading (docs/TRAINING.md, ninth round). "
+    "by Δz·tanθ along its heading (docs/notebook/training.md, ninth round). "
 )
 
 
 # ----------------------------------------------------------------------------
 # write
 # ----------------------------------------------------------------------------
-def _plot(png: Path, copy: Path, alt: str) -> list[str]:
+def _plot(png: Path, copy: Path, alt: str, prefix: str = "results/") -> list[str]:
     """A run's plot copied beside docs/RESULTS.md, as a Markdown image line.
 
     Where the run is not on this machine (its figures come from the record), the
@@ -87,7 +84,7 @@ def _plot(png: Path, copy: Path, alt: str) -> list[str]:
         shutil.copy(png, copy)
     elif png.parent.exists() or not copy.exists():  # the run here made no such plot, or there is none to keep
         return []
-    return [f"![{alt}](results/{copy.name})"]
+    return [f"![{alt}]({prefix}{copy.name})"]
 
 
 def _slope_clause(ev: dict | None) -> str:
@@ -124,111 +121,110 @@ def _variant_section(title: str, text: str, summary: dict[str, Any]) -> list[str
     return [f"### {title}", "", text, "", _demote(table_ii_markdown(summary)).split("\n", 1)[1], ""]
 
 
-def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: Path | None = None) -> str:
-    """docs/RESULTS.md from the outputs under ``out``, or the record (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing."""
-    from xview.evaluation.pairs import PROCEDURAL_SETS, scene_markdown, table_i_markdown
-    from xview.fusion.table import process_noise_label, ring_label, table_ii_markdown
+@dataclass
+class _Page:
+    """What every section of the results pages reads: the runs' summaries (here, or in the record) and where plots go."""
 
-    record = doc.parent / "results" / "record" if record is None else record
-    src = Source(out, record)
-    runs = {**_load(record / "runs.json", {}), **_load(out / "runs.json", {})}
-    ev, ev_paper, flight = src("evaluate/metrics.json"), src("evaluate_paper/metrics.json"), src("flight/table_ii.json")
-    ev_procedural = src("evaluate_procedural/metrics.json")
+    out: Path
+    assets: Path
+    src: Source
+    runs: dict[str, Any]
+    dataset: str
+    ev: dict | None
+    ev_paper: dict | None
+    ev_procedural: dict | None
+    flight: dict | None
+    search: dict | None
+    map_flight: dict | None
+
+    @classmethod
+    def read(cls, out: Path, doc: Path, record: Path) -> "_Page":
+        src = Source(out, record)
+        runs = {**_load(record / "runs.json", {}), **_load(out / "runs.json", {})}
+        assets = doc.parent / "results"
+        assets.mkdir(parents=True, exist_ok=True)
+        return cls(
+            out, assets, src, runs, runs_dataset(runs),
+            src("evaluate/metrics.json"), src("evaluate_paper/metrics.json"), src("evaluate_procedural/metrics.json"),
+            src("flight/table_ii.json"), src("flight_search/table_ii.json"), src("flight_map/table_ii.json"),
+        )  # fmt: skip
+
+    def plot(self, step: str, name: str, alt: str, prefix: str = "results/") -> list[str]:
+        """``step``'s ``name``.png beside the pages (see :func:`_plot`)."""
+        return _plot(self.out / step / f"{name}.png", self.assets / f"{step}_{name}.png", alt, prefix)
+
+
+#: The pages beside docs/RESULTS.md that its long sections go to (docs/results/<name>).
+FLIGHTS_PAGE, RUNS_PAGE = "flights.md", "runs.md"
+
+
+def _header(p: _Page, absent: list[str]) -> list[str]:
     lines = [
         "# Results",
         "",
-        "Generated by `python -m xview.results` from the runs below (`python -m xview.results run` made them); never edited by hand.",
-        "Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
+        "Generated by `python -m xview.results` from the runs in [the Runs page](results/runs.md) (`python -m xview.results run` made them); "
+        "never edited by hand. Every network starts from random initialisation: no Places365 or other pretrained weights exist on this machine.",
         "",
     ]
-    dataset = runs_dataset(runs)
-    mixed = [n for n, r in runs.items() if dataset_of(r.get("command", "")) not in (None, dataset)]
+    mixed = [n for n, r in p.runs.items() if dataset_of(r.get("command", "")) not in (None, p.dataset)]
     if mixed:  # a whole rerun on another dataset, interrupted: the record holds both
         lines += [
-            f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({dataset}); they are flagged under Runs "
-            f"(`python -m xview.results run --dataset {dataset}` reruns them).",
+            f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({p.dataset}); they are flagged under Runs "
+            f"(`python -m xview.results run --dataset {p.dataset}` reruns them).",
             "",
         ]
-    absent = missing_runs(out, record)
     if absent:  # written with --partial
         lines += [
-            f"**Incomplete:** no run of {', '.join(absent)} here or in docs/results/record; the sections that need them say so (`python -m xview.results run --only {' '.join(absent)}`).",
+            f"**Incomplete:** no run of {', '.join(absent)} here or in docs/results/record; the sections that need them say so "
+            f"(`python -m xview.results run --only {' '.join(absent)}`).",
             "",
         ]
-    assets = doc.parent / "results"
-    assets.mkdir(parents=True, exist_ok=True)
-    if ev:
-        lines += [_demote(table_i_markdown(ev, ev["command"], sets=PROCEDURAL_SETS)), ""]
-        if ev.get("scene"):
-            lines += [_demote(scene_markdown(ev, ev["command"], sets=PROCEDURAL_SETS)), ""]
-            for split in ("val", "test"):
-                lines += _plot(out / "evaluate" / f"scene_distances_{split}.png", assets / f"scene_distances_{split}.png", f"scene distances, {split}")
-            lines.append("")
-    else:
-        lines += ["## Table I", "", "Not run yet: `python -m xview.results run --only evaluate`.", ""]
-    lines += real_markdown(ev, ev_procedural, out, assets)
-    lines += [ablation_markdown(ev, ev_paper, dataset, ev_procedural), ""]
-    if flight:
-        lines += [_demote(table_ii_markdown(flight)), ""]
-        for name in ("trajectories", "errors"):
-            lines += _plot(out / "flight" / f"{name}.png", assets / f"flight_{name}.png", f"flight {name}")
+    return lines
+
+
+def _summary(p: _Page, targets: list[tuple[str, list[tuple[str, str, bool | None]], str]]) -> list[str]:
+    """The one-screen summary: the headline figures beside the paper, chance and SIFT + RANSAC, and each issue's targets counted."""
+    counts = []
+    for title, rows, _ in targets:
+        anchor = title.lower().replace(" ", "-").replace("(", "").replace(")", "").replace(",", "")
+        counts.append([f"[{title.removeprefix('Targets ')}](#{anchor})", *(sum(1 for *_, ok in rows if ok is want) for want in (True, False, None))])
+    lines = ["## Summary", "", headline_markdown(p.ev, p.search or p.flight), "", markdown_table(["targets", "met", "missed", "not measured"], counts)]
+    return lines + ["", "", f"Every Table II variant and the search's choices: [flights]({'results/' + FLIGHTS_PAGE}).", ""]
+
+
+def _table_i(p: _Page) -> list[str]:
+    from xview.evaluation.pairs import PROCEDURAL_SETS, scene_markdown, table_i_markdown
+
+    if not p.ev:
+        return ["## Table I", "", "Not run yet: `python -m xview.results run --only evaluate`.", ""]
+    lines = [_demote(table_i_markdown(p.ev, p.ev["command"], sets=PROCEDURAL_SETS)), ""]
+    if p.ev.get("scene"):
+        lines += [_demote(scene_markdown(p.ev, p.ev["command"], sets=PROCEDURAL_SETS)), ""]
+        for split in ("val", "test"):
+            lines += _plot(p.out / "evaluate" / f"scene_distances_{split}.png", p.assets / f"scene_distances_{split}.png", f"scene distances, {split}")
         lines.append("")
-    else:
-        lines += ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
-    paper_vo = src("flight_paper_vo/table_ii.json")
-    if paper_vo:
-        lines += _variant_section(
-            "Table II with a VO that drifts",
-            "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`), "
-            f"which drifts by {paper_vo['results']['vo']['position_rmse_pct']:.1f} % (the paper's ORB-SLAM2: 5.5 %), so the corrections have something to correct. "
-            "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction" + _oracle_share_clause(paper_vo) + ".",
-            paper_vo,
-        )
-        lines += _plot(out / "flight_paper_vo" / "trajectories.png", assets / "flight_paper_vo_trajectories.png", "flight trajectories, paper-like VO") + [""]
-    for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
-        body = src(f"{name}/table_ii.json")
-        if body:
-            lines += _variant_section(
-                f"Table II, VO increments in the body frame (`fusion.increments=body`), {what}",
-                "Beyond the paper: the VO's motion in its own camera frame, re-expressed in the filter's orientation, "
-                "so that a corrected heading also corrects the direction of travel (the paper's filter moves along the VO's drifted frame).",
-                body,
-            )
-    nearest = src("flight_nearest/table_ii.json")
-    if nearest:
-        lines += _variant_section(
-            f"Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
-            f"Beyond the paper: of the k = {nearest['k']} candidates (for 9, a 3×3 block of the 50 m grid, up to 100 m from the look point) the camera "
-            f"variants keep those within {NEAREST_M:g} m, which the networks' training jitter covers, and M never claims less than "
-            "the hybrid's errors on the 25 m-jitter val set (`geoloc.min_variance`, from evaluate.py). The scene-only row is the paper's.",
-            nearest,
-        )
-    map_flight = src("flight_map/table_ii.json")
-    if map_flight:
-        lines += _variant_section(
-            "Table II, the camera networks on crops cut from the map at the predicted look point (`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
-            f"Beyond the paper: instead of the 50 m grid's crops, the camera variants cut their k = {map_flight['k']} crops from the flight region's "
-            f"georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, the others on {ring_label(map_flight['ring_m'])} "
-            "about it. Their crops are then off the true look point by the filter's own error (and the ring), not by up to 35 m of grid. M has the floors "
-            "of the nearest-crops table above (`geoloc.min_variance`, from evaluate.py), so that the two differ only in their crops. The scene-only row is the paper's.",
-            map_flight,
-        )
-    search_val = src("flight_search_val/table_ii.json")
-    search = src("flight_search/table_ii.json")
-    summary = search or search_val or {}
+    return lines
+
+
+def _search_text(p: _Page) -> str:
+    """What ``correction=search`` does beyond the paper, from its runs' own settings: written once, on the main page."""
+    from xview.fusion.table import process_noise_label, ring_label
+
+    summary = p.search or p.src("flight_search_val/table_ii.json") or {}
     comps = summary.get("components") or ["x", "y", "z"]  # the runs' own fusion.components and Q (conf/correction/search.yaml)
     q = process_noise_label(summary.get("process_noise"))
     q_text = f"Q = {q} a frame, against the paper's 0.01" if q else "Q stays the paper's"
-    search_text = (
+    text = (
         "Beyond the paper (`correction=search`, conf/correction/search.yaml): the camera variants cut their crops from the map about the predicted look "
         f"point on {ring_label(summary.get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
         "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
-        f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(ev)}. "
+        f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(p.ev)}. "
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
         f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}{_surface_text(summary)}"
-        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}{_altitude_floor_clause(summary, ev) if 'z' in comps else ''}The scene-only row is the paper's; "
+        f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}"
+        f"{_altitude_floor_clause(summary, p.ev) if 'z' in comps else ''}The scene-only row is the paper's; "
         + (
             f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "
             f"({summary['oracle_look_point_m']:.1f} m on val, `oracle.look_point_m`){', and the altitude with its Table I error' if 'z' in comps else ''}; "
@@ -238,62 +234,154 @@ def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: 
         + f"its heading{' and tilt' if 'z' in comps else ', tilt and altitude'} left out like the networks'."
     )
     if summary.get("view_interpolation") == "linear":
-        search_text += (
+        text += (
             " The networks see each frame through bilinear samples at their own resolution (`geoloc.view_interpolation=linear`), which they read "
-            "without the altitude and tilt bias of the default area-averaged view (`python -m xview.evaluation.view_check`; docs/TRAINING.md, eighth round)."
+            "without the altitude and tilt bias of the default area-averaged view (`python -m xview.evaluation.view_check`; docs/TRAINING.md)."
         )
-    city = (search or flight or {}).get("city")
-    test_city = str(city).title() if city else "test city's"
-    for _, sim, _, _, _ in VAL_STEPS:
-        val = src(f"{FLIGHTS[sim][0]}/table_ii.json")
-        if val:
-            lines += _variant_section(
-                f"Table II on a validation flight ({val.get('city')}, a seen city), the look-point search (`correction=search`): where its settings were chosen",
-                search_text + f" These settings were chosen on the mean of the validation flights' figures; the {test_city} table below only reports them.",
-                val,
-            )
-    lines += sweep_markdown(src)
-    if search:
-        lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flights", search_text, search)
-        for name in ("errors", "corrections"):
-            lines += _plot(out / "flight_search" / f"{name}.png", assets / f"flight_search_{name}.png", f"flight {name}, look-point search")
+    return text
+
+
+def _table_ii(p: _Page) -> list[str]:
+    """The paper's flight, and the look-point search the headline reports (chosen on the validation flights)."""
+    from xview.fusion.table import table_ii_markdown
+
+    if p.flight:
+        lines = [_demote(table_ii_markdown(p.flight)), ""]
+        for name in ("trajectories", "errors"):
+            lines += p.plot("flight", name, f"flight {name}")
         lines.append("")
-    matcher = src("flight_matcher/table_ii.json")
+    else:
+        lines = ["## Table II", "", "Not run yet: `python -m xview.results run --only simulate`.", ""]
+    if p.search:
+        lines += _variant_section("Table II, the look-point search (`correction=search`), chosen on the validation flights", _search_text(p), p.search)
+        for name in ("errors", "corrections"):
+            lines += p.plot("flight_search", name, f"flight {name}, look-point search")
+        lines.append("")
+    return lines + [f"The other variants (a VO that drifts, body-frame increments, nearest crops, map crops, the matcher) and the validation "
+                    f"flights the search was chosen on: [flights](results/{FLIGHTS_PAGE}).", ""]  # fmt: skip
+
+
+def flights_page(p: _Page) -> str:
+    """docs/results/flights.md: every Table II variant beyond the headline's, and the validation flights with the search's choices."""
+    from xview.fusion.table import ring_label
+
+    lines = ["# Table II, every variant", "", "Generated by `python -m xview.results` with [RESULTS.md](../RESULTS.md), from the same runs.", ""]
+    paper_vo = p.src("flight_paper_vo/table_ii.json")
+    if paper_vo:
+        lines += _variant_section(
+            "Table II with a VO that drifts",
+            "The same flight and networks, the VO without its local bundle adjustment (`+vo.params.window=0`), "
+            f"which drifts by {paper_vo['results']['vo']['position_rmse_pct']:.1f} % (the paper's ORB-SLAM2: 5.5 %), "
+            "so the corrections have something to correct. "
+            "With the paper's Q = 0.01 the filter trusts the VO far more than a 1 Hz correction" + _oracle_share_clause(paper_vo) + ".",
+            paper_vo,
+        )
+        lines += p.plot("flight_paper_vo", "trajectories", "flight trajectories, paper-like VO", prefix="") + [""]
+    for name, what in (("flight_body", "the VO with its local bundle adjustment"), ("flight_paper_vo_body", "the VO without it (`+vo.params.window=0`)")):
+        body = p.src(f"{name}/table_ii.json")
+        if body:
+            lines += _variant_section(
+                f"Table II, VO increments in the body frame (`fusion.increments=body`), {what}",
+                "Beyond the paper: the VO's motion in its own camera frame, re-expressed in the filter's orientation, "
+                "so that a corrected heading also corrects the direction of travel (the paper's filter moves along the VO's drifted frame).",
+                body,
+            )
+    nearest = p.src("flight_nearest/table_ii.json")
+    if nearest:
+        lines += _variant_section(
+            f"Table II, the camera networks on their nearest crops (`geoloc.max_offset_m={NEAREST_M:g}`, M floored at the hybrid's 25 m-jitter val errors)",
+            f"Beyond the paper: of the k = {nearest['k']} candidates "
+            "(for 9, a 3×3 block of the 50 m grid, up to 100 m from the look point) the camera "
+            f"variants keep those within {NEAREST_M:g} m, which the networks' training jitter covers, and M never claims less than "
+            "the hybrid's errors on the 25 m-jitter val set (`geoloc.min_variance`, from evaluate.py). "
+            "The scene-only row is the paper's.",
+            nearest,
+        )
+    if p.map_flight:
+        lines += _variant_section(
+            "Table II, the camera networks on crops cut from the map at the predicted look point "
+            "(`geoloc.crops=map`, M floored at the hybrid's 25 m-jitter val errors)",
+            f"Beyond the paper: instead of the 50 m grid's crops, the camera variants cut their k = {p.map_flight['k']} crops from the flight region's "
+            "georeferenced map (`satmap.png`): one centred on the look point g(p, ψ, θ) predicted by the filter, "
+            f"the others on {ring_label(p.map_flight['ring_m'])} "
+            "about it. Their crops are then off the true look point by the filter's own error (and the ring), not by up to 35 m of grid. M has the floors "
+            "of the nearest-crops table above (`geoloc.min_variance`, from evaluate.py), so that the two differ only in their crops. "
+            "The scene-only row is the paper's.",
+            p.map_flight,
+        )
+    matcher = p.src("flight_matcher/table_ii.json")
     if matcher:
         m = matcher.get("matcher") or {}
         lines += _variant_section(
             "Table II with the matcher (`geoloc.matcher=sift`), the look-point search",
-            "Beyond the paper: the search of the section above, and each camera variant also runs SIFT + RANSAC on its "
+            "Beyond the paper: the search of RESULTS.md's Table II, and each camera variant also runs SIFT + RANSAC on its "
             f"{m.get('crops', 3)} crops the scene network ranks best, taking that pose (with σ {', '.join(f'{v:g}' for v in m.get('sigma', []))}: "
             f"horizontal m, vertical m, heading °, tilt °) where it has ≥ {m.get('min_inliers')} inliers within {m.get('max_error_px')} px, and its "
             "network's estimate elsewhere. The matcher row is SIFT alone on the scene network's best crops: where it finds no pose there is no correction.",
             matcher,
         )
-    lines += drift_markdown(src, out, assets)
-    lines += [targets_markdown(ev, flight, runs, map_flight, search), ""]
-    lines += [real_targets_markdown(ev), ""]
-    lines += [drift_targets_markdown(src, runs), ""]
-    lines += [
-        "## Runs",
+    city = (p.search or p.flight or {}).get("city")
+    test_city = str(city).title() if city else "test city's"
+    for _, sim, _, _, _ in VAL_STEPS:
+        val = p.src(f"{FLIGHTS[sim][0]}/table_ii.json")
+        if val:
+            lines += _variant_section(
+                f"Table II on a validation flight ({val.get('city')}, a seen city), the look-point search (`correction=search`): "
+                "where its settings were chosen",
+                f"The search as [RESULTS.md](../RESULTS.md) describes it. Its settings were chosen on the mean of the validation flights' figures; "
+                f"the {test_city} table there only reports them.",
+                val,
+            )
+    lines += sweep_markdown(p.src)
+    return "\n".join(lines) + "\n"
+
+
+def runs_page(p: _Page) -> str:
+    """docs/results/runs.md: every step's command, wall time, machine and code, with the steps to rerun flagged."""
+    lines = [
+        "# Runs",
         "",
         "Each step's figures are kept in docs/results/record/ (`python -m xview.results run --only <step>` reruns one). "
         "Code: the commit each step ran at (+: with changes to the code not committed; ?: whether it had any not known; —: not recorded).",
         "",
     ]
-    lines += ["| step | command | wall time | machine | code | finished (UTC) |", "|---|---|---|---|---|---|"]
-    for name, r in runs.items():
-        stale = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]
+    mixed = {n for n, r in p.runs.items() if dataset_of(r.get("command", "")) not in (None, p.dataset)}
+    rows = []
+    for name, r in p.runs.items():
+        stale = [d for d in inputs_of(name) if d in p.runs and p.runs[d]["finished"] > r["finished"]]
         flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
         if name in mixed:
-            flag += f" **(on dataset {dataset_of(r['command'])}, not {dataset}: rerun it)**"
-        lines.append(f"| {name} | `{r['command']}` | {_wall_text(r)} | {r['machine']} | {version_label(r.get('code'))} | {r['finished']}{flag} |")
-    text = ("\n".join(lines) + "\n").replace(str(ROOT) + os.sep, "")  # paths relative to the repository
-    tmp = doc.with_suffix(".tmp")
+            flag += f" **(on dataset {dataset_of(r['command'])}, not {p.dataset}: rerun it)**"
+        rows.append([name, f"`{r['command']}`", _wall_text(r), r["machine"], version_label(r.get("code")), r["finished"] + flag])
+    lines.append(markdown_table(["step", "command", "wall time", "machine", "code", "finished (UTC)"], rows))
+    return "\n".join(lines) + "\n"
+
+
+def _write_page(path: Path, text: str) -> str:
+    text = text.replace(str(ROOT) + os.sep, "")  # paths relative to the repository
+    tmp = path.with_suffix(".tmp")
     tmp.write_text(text)
-    tmp.replace(doc)
+    tmp.replace(path)
+    return text
+
+
+def write(out: Path = OUT, doc: Path = DOC, record: Path | None = None, readme: Path | None = None) -> str:
+    """docs/RESULTS.md and its linked pages (docs/results/flights.md, runs.md) from the outputs under ``out``, or the record
+    (default: ``results/record`` beside ``doc``) where a step has none; missing steps are said to be missing. Returns the main page."""
+    p = _Page.read(out, doc, doc.parent / "results" / "record" if record is None else record)
+    targets = all_targets(p.src, p.ev, p.runs)
+    lines = _header(p, missing_runs(out, p.src.record)) + _summary(p, targets) + _table_i(p)
+    lines += real_markdown(p.ev, p.ev_procedural, out, p.assets)
+    lines += [ablation_markdown(p.ev, p.ev_paper, p.dataset, p.ev_procedural), ""]
+    lines += _table_ii(p) + drift_markdown(p.src, out, p.assets)
+    for title, rows, preface in targets:
+        lines += [targets_table(title, rows, preface), ""]
+    _write_page(p.assets / FLIGHTS_PAGE, flights_page(p))
+    _write_page(p.assets / RUNS_PAGE, runs_page(p))
+    text = _write_page(doc, "\n".join(lines) + "\n")
     readme = ROOT / "README.md" if readme is None and doc == DOC else readme
     if readme is not None and readme.exists():
-        write_headline(readme, headline_markdown(ev, search or flight))
+        write_headline(readme, headline_markdown(p.ev, p.search or p.flight))
     return text
 
 
@@ -312,10 +400,12 @@ def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     paper = " / ".join(f"{v:.1f}" for i, v in enumerate(PAPER_TABLE_I[("hybrid", "test")]) if i != 2)
     lines = ["| | xview | the paper | chance | SIFT + RANSAC |", "|---|---|---|---|---|"]
     lines.append(
-        f"| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | {fmt(cam.get('test'))} | {paper} | {fmt(chance.get('test'))} | {fmt(ref.get('classical', {}).get('test'))} |"
+        "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | "
+        f"{fmt(cam.get('test'))} | {paper} | {fmt(chance.get('test'))} | {fmt(ref.get('classical', {}).get('test'))} |"
     )
     lines.append(
-        f"| the same, real test tiles with the appearance gap | {fmt(cam.get('real_gap_test'))} | — | {fmt(chance.get('real_gap_test'))} | {fmt(ref.get('classical', {}).get('real_gap_test'))} |"
+        f"| the same, real test tiles with the appearance gap | {fmt(cam.get('real_gap_test'))} | — | {fmt(chance.get('real_gap_test'))} | "
+        f"{fmt(ref.get('classical', {}).get('real_gap_test'))} |"
     )
     scene, sc = (ev or {}).get("scene", {}), (ev or {}).get("scene_reference", {}).get("chance", {})
     cell = lambda m: "—" if not m else f"{m['auroc']:.3f}, {100 * m['recall@1']:.1f} %"  # noqa: E731
@@ -324,7 +414,8 @@ def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     r = (flight or {}).get("results", {})
     if "vo" in r and "vo_hybrid" in r:
         lines.append(
-            f"| Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), position RMSE | {r['vo_hybrid']['position_rmse_m']:.1f} m ({r['vo']['position_rmse_m']:.1f} m) | "
+            f"| Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), position RMSE | "
+            f"{r['vo_hybrid']['position_rmse_m']:.1f} m ({r['vo']['position_rmse_m']:.1f} m) | "
             f"{PAPER_TABLE_II['vo_hybrid'][0]:.1f} m ({PAPER_TABLE_II['vo'][0]:.1f} m) | VO alone | |"
         )
     return "\n".join(lines)
@@ -359,7 +450,8 @@ def sweep_markdown(src: "Source") -> list[str]:
     lines = [
         f"### The choices behind `correction=search`, on the validation flights ({', '.join(city for city, _ in flights)})",
         "",
-        f"Each row is `python simulate_flight.py … correction=search <its keys>` on each flight (`python -m xview.results run --only {' '.join(s for _, _, s, _, _ in VAL_STEPS)}`; "
+        "Each row is `python simulate_flight.py … correction=search <its keys>` on each flight "
+        f"(`python -m xview.results run --only {' '.join(s for _, _, s, _, _ in VAL_STEPS)}`; "
         f"the commands are under Runs). VO alone (position RMSE, horizontal / vertical): {vo_text}.",
         "",
         "| row | keys beyond `correction=search` | "
@@ -405,7 +497,8 @@ def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = DEF
     row = (ev_procedural or {}).get("camera", {}).get("hybrid")
     if row:
         lines.append(
-            f"| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | {row['model']} | {fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |"
+            f"| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | {row['model']} | "
+            f"{fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |"
         )
     for role in ("hybrid", "regression"):
         for kind, recipe, e in (("paper_", "paper (`cpu_paper_camera_" + role + "`)", ev_paper), ("", "cpu_ (`cpu_camera_" + role + "`)", ev)):
@@ -505,7 +598,10 @@ def _oracle_share_clause(summary: dict[str, Any]) -> str:
     if "vo" not in r or "vo_oracle" not in r or not r["vo"]["position_rmse_m"]:
         return ""
     share = r["vo_oracle"]["position_rmse_m"] / r["vo"]["position_rmse_m"]
-    return f": even the oracle keeps {100 * share:.0f} % of the VO's position RMSE ({r['vo_oracle']['position_rmse_m']:.1f} against {r['vo']['position_rmse_m']:.1f} m)"
+    return (
+        f": even the oracle keeps {100 * share:.0f} % of the VO's position RMSE "
+        f"({r['vo_oracle']['position_rmse_m']:.1f} against {r['vo']['position_rmse_m']:.1f} m)"
+    )
 
 
 def _demote(markdown: str) -> str:

@@ -76,7 +76,7 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
     less than the 25 m-jitter val set's. Of the floors only the altitude's acts (the search's filter takes the look
     point, with floors of its own, and the altitude): σ ≥ 11.5 m instead of 16.2 m on cpu_film, which its flights'
     altitudes (σ ≈ 10.5 m about their mean) support. On the two validation flights: 7.25 m against 7.58 m
-    (docs/TRAINING.md, thirteenth round).
+    (docs/notebook/training.md, thirteenth round).
     """
     from xview.fusion.correctors import floor_overrides
 

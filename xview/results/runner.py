@@ -98,7 +98,8 @@ class Runner:
             log = self.out / "logs" / f"{name}.log"
             log.parent.mkdir(parents=True, exist_ok=True)
             print(
-                f"[results] {name}: started, {threads} thread{'s' * (threads > 1)}, output in {log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}\n$ {command}",
+                f"[results] {name}: started, {threads} thread{'s' * (threads > 1)}, "
+                f"output in {log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}\n$ {command}",
                 flush=True,
             )
             env = {**os.environ, **{var: str(threads) for var in THREAD_VARS}}
@@ -250,7 +251,8 @@ def best_ckpt(run_dir: Path) -> str:
     ckpt = _ckpt_here(run_dir)
     if ckpt is None:
         raise SystemExit(
-            f"[results] {(_load(run_dir / 'metrics.json') or {}).get('best_ckpt') or run_dir / 'metrics.json'} is not on this machine (docs/results/record keeps {run_dir.name}'s figures, not its weights): "
+            f"[results] {(_load(run_dir / 'metrics.json') or {}).get('best_ckpt') or run_dir / 'metrics.json'} is not on this machine "
+            f"(docs/results/record keeps {run_dir.name}'s figures, not its weights): "
             f"run `python -m xview.results run --only {run_dir.name} …` first, or with the steps that need it"
         )
     return ckpt
@@ -329,7 +331,6 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
         raise SystemExit(f"error: --jobs {jobs}: give 1 or more flights to run at a time (nothing was run)")
     r = Runner(out, record)
     want = lambda name: only is None or name in only  # noqa: E731
-    jitter = f"{dataset}_jitter25"
     here = sorted({dataset_of(v.get("command", "")) for v in r.runs.values()} - {dataset, None})
     if here:  # every step would be refused in its turn, as made by another command
         raise SystemExit(
@@ -338,6 +339,24 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
         )
     check_one_dataset(dataset, only, {**_load(r.record / "runs.json", {}), **r.runs})
     preflight(want, r.out, ROOT / "data", dataset)
+    _data_steps(r, want, dataset)
+    _train_steps(r, want, dataset)
+    _evaluate_steps(r, want, dataset)
+    r.steps(_flight_steps(r, want, dataset) + _sweep_steps(r, want, dataset), jobs)
+
+
+def _checkpoints(r: "Runner", kind: str = "") -> list[str]:
+    """evaluate.py's and simulate_flight.py's three checkpoint overrides: the cpu_ fits' (``kind=""``) or the paper_ fits'."""
+    return [
+        f"scene_ckpt={best_ckpt(r.out / f'train_{kind}scene')}",
+        f"hybrid_ckpt={best_ckpt(r.out / f'train_{kind}camera_hybrid')}",
+        f"regression_ckpt={best_ckpt(r.out / f'train_{kind}camera_regression')}",
+    ]
+
+
+def _data_steps(r: "Runner", want, dataset: str) -> None:
+    """The generations: the procedural dataset and its jitter val set, the real tiles and the mixed data, and the flights."""
+    jitter = f"{dataset}_jitter25"
     done = data_done(ROOT / "data", dataset)
     if want("data"):
         r.step("data", ["-m", "xview.sim.generate", f"dataset={dataset}"], done["data"])
@@ -354,6 +373,10 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
     for step, (preset, extra, _) in DRIFT_FLIGHTS.items():
         if want(step):
             r.step(step, ["-m", "xview.sim.flight", f"dataset={dataset}", f"flight={preset}", *extra], done[step])
+
+
+def _train_steps(r: "Runner", want, dataset: str) -> None:
+    """The procedural fit, then each role's cpu_ fit (from its weights) and paper_ fit."""
     if want(PROCEDURAL_STEP):
         r.step(
             PROCEDURAL_STEP,
@@ -372,11 +395,12 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
             elif not kind:  # the camera networks start from the procedural fit: two fits of <= 30 min
                 extra = [f"model.pretrained={best_ckpt(r.out / PROCEDURAL_STEP)}"]
             r.step(name, [*train_args(role, kind, dataset), *extra, f"hydra.run.dir={run_dir}"], r.out / SUMMARIES[name])
-    slots = lambda kind: [
-        f"scene_ckpt={best_ckpt(r.out / f'train_{kind}scene')}",
-        f"hybrid_ckpt={best_ckpt(r.out / f'train_{kind}camera_hybrid')}",
-        f"regression_ckpt={best_ckpt(r.out / f'train_{kind}camera_regression')}",
-    ]  # noqa: E731
+
+
+def _evaluate_steps(r: "Runner", want, dataset: str) -> None:
+    """evaluate.py on the cpu_ fits (with the baselines), the procedural fit and the paper_ fits, on every evaluation set."""
+    slots = lambda kind: _checkpoints(r, kind)  # noqa: E731
+    jitter = f"{dataset}_jitter25"
     sets = [f"jitter_data_dir={ROOT / 'data' / jitter}", *(f"{d}_data_dir={ROOT / 'data' / d}" for d in REAL_DATASETS)]  # beside the procedural val and test
     if want("evaluate"):
         r.step("evaluate", ["evaluate.py", f"dataset={dataset}", *sets, *slots(""), f"hydra.run.dir={r.out / 'evaluate'}"], r.out / SUMMARIES["evaluate"])
@@ -399,7 +423,13 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
             ["evaluate.py", f"dataset={dataset}", *sets, "baselines=false", *slots("paper_"), f"hydra.run.dir={r.out / 'evaluate_paper'}"],
             r.out / SUMMARIES["evaluate_paper"],
         )
-    todo: list[tuple[str, list[str], Path]] = []  # the flights and the sweeps' rows: each reads only the checkpoints, evaluate's figures and its flight
+
+
+def _flight_steps(r: "Runner", want, dataset: str) -> list[tuple[str, list[str], Path]]:
+    """Table II's flights (:data:`FLIGHTS`), with the oracle's and M's floors from evaluate.py's figures; each reads only the
+    checkpoints, evaluate's figures and its flight."""
+    slots = lambda kind: _checkpoints(r, kind)  # noqa: E731
+    todo: list[tuple[str, list[str], Path]] = []
     flights = {name: (folder, list(extra)) for name, (folder, extra) in FLIGHTS.items()}
     wanted = [name for name in flights if want(name)]
     if wanted:
@@ -431,6 +461,13 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
                     r.out / SUMMARIES[name],
                 )
             )
+    return todo
+
+
+def _sweep_steps(r: "Runner", want, dataset: str) -> list[tuple[str, list[str], Path]]:
+    """The search sweep's rows (:data:`SEARCH_SWEEP`) on each validation flight."""
+    slots = lambda kind: _checkpoints(r, kind)  # noqa: E731
+    todo: list[tuple[str, list[str], Path]] = []
     for _, _, sweep, _, flight_name in VAL_STEPS:
         if not want(sweep):
             continue
@@ -453,7 +490,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
                 f"hydra.run.dir={run_dir}",
             ]
             todo.append((f"{sweep}_{i:02d}", args, r.out / SUMMARIES[f"{sweep}_{i:02d}"]))
-    r.steps(todo, jobs)
+    return todo
 
 
 def _load(path: Path, default: Any = None) -> Any:

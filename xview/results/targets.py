@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from xview.io import markdown_table
 from xview.results.plan import DRIFT_LABELS, DRIFT_STEPS, FLIGHTS
 from xview.results.runner import Source, _wall_text
 
@@ -14,11 +15,21 @@ PROCEDURAL_TEST_BEFORE = {"horizontal_m": 11.71, "vertical_m": 11.43, "heading_d
 MATCHER_COLUMNS = ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")
 
 
-def drift_targets_markdown(src: "Source", runs: dict) -> str:
-    """Issue 32's targets on the test flights (Detroit, Orlando), with the numbers."""
-    rows: list[tuple[str, str, bool | None]] = []
-    r = lambda name: (src(f"{FLIGHTS[name][0]}/table_ii.json") or {}).get("results", {})  # noqa: E731
-    rmse = lambda res, v: res[v]["position_rmse_m"]  # noqa: E731
+Rows = list[tuple[str, str, bool | None]]
+
+
+def _flight_results(src: "Source", name: str) -> dict:
+    return (src(f"{FLIGHTS[name][0]}/table_ii.json") or {}).get("results", {})
+
+
+def _rmse(res: dict, variant: str) -> float:
+    return res[variant]["position_rmse_m"]
+
+
+def _drift_ratio_rows(src: "Source") -> Rows:
+    """The realistic camera and the weak VO: the hybrid's share of the VO's error, and the oracle's."""
+    rows: Rows = []
+    r, rmse = lambda name: _flight_results(src, name), _rmse
     real = r("simulate_realistic")
     if "vo" in real and "vo_hybrid" in real:
         rows.append(
@@ -46,6 +57,13 @@ def drift_targets_markdown(src: "Source", runs: dict) -> str:
                     rmse(w, "vo_oracle") <= 0.15 * rmse(w, "vo"),
                 )
             )
+    return rows
+
+
+def _long_and_kidnapped_rows(src: "Source") -> Rows:
+    """The long flight's last minute against its first, and the kidnapped start's re-localization."""
+    rows: Rows = []
+    r = lambda name: _flight_results(src, name)
     long = r("simulate_long").get("vo_hybrid")
     if long:
         rows.append(
@@ -67,6 +85,13 @@ def drift_targets_markdown(src: "Source", runs: dict) -> str:
                     after is not None and after <= 25,
                 )
             )
+    return rows
+
+
+def _robust_rows(src: "Source") -> Rows:
+    """The clean flights without the true height map: the paper's order, and the hybrid's share of the VO's error."""
+    rows: Rows = []
+    r, rmse = lambda name: _flight_results(src, name), _rmse
     for name, city in (("simulate_robust", "Detroit"), ("simulate_robust_orlando", "Orlando")):
         c = r(name)
         order = ("vo", "vo_scene", "vo_regression", "vo_hybrid")
@@ -86,6 +111,12 @@ def drift_targets_markdown(src: "Source", runs: dict) -> str:
                     rmse(c, "vo_hybrid") <= 0.5 * rmse(c, "vo"),
                 )
             )
+    return rows
+
+
+def _real_time_rows(src: "Source") -> Rows:
+    """Each drift flight's real-time factor, from its fusion's and its VO's own wall time."""
+    rows: Rows = []
     for name in DRIFT_STEPS:
         run = src(f"{FLIGHTS[name][0]}/table_ii.json")
         st = (run or {}).get("stats", {}).get("vo_hybrid")
@@ -98,12 +129,15 @@ def drift_targets_markdown(src: "Source", runs: dict) -> str:
                     per_s <= 0.5,
                 )
             )
-    lines = ["## Targets (issue 32, drift)", "", "| target | measured | |", "|---|---|---|"]
-    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows] if rows else ["| not run yet | | |"]
-    return "\n".join(lines)
+    return rows
 
 
-def real_targets_markdown(ev: dict | None) -> str:
+def drift_rows(src: "Source") -> Rows:
+    """Issue 32's targets on the test flights (Detroit, Orlando), with the numbers."""
+    return _drift_ratio_rows(src) + _long_and_kidnapped_rows(src) + _robust_rows(src) + _real_time_rows(src)
+
+
+def real_rows(ev: dict | None) -> list[tuple[str, str, bool | None]]:
     """Issue 31's targets: the real test tiles with the appearance gap (hybrid, with the matcher, scene) and the procedural test split."""
     rows: list[tuple[str, str, bool | None]] = []
     cam, ref = (ev or {}).get("camera", {}), (ev or {}).get("reference", {})
@@ -151,16 +185,7 @@ def real_targets_markdown(ev: dict | None) -> str:
                     t[f"{name}_mean"] <= 1.2 * before,
                 )
             )
-    lines = [
-        "## Targets (issue 31, real imagery)",
-        "",
-        "Held-out real places are evaluated outside the project.",
-        "",
-        "| target | measured | |",
-        "|---|---|---|",
-    ]
-    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows] if rows else ["| not run yet | | |"]
-    return "\n".join(lines)
+    return rows
 
 
 def _check(ok: bool | None) -> str:
@@ -189,7 +214,9 @@ def table_ii_targets(flight: dict | None, label: str) -> list[tuple[str, str, bo
     return rows
 
 
-def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None, search: dict | None = None) -> str:
+def issue7_rows(
+    ev: dict | None, flight: dict | None, runs: dict, map_flight: dict | None = None, search: dict | None = None
+) -> list[tuple[str, str, bool | None]]:
     """Every target of the issue, with the measured number and whether it is met."""
     from xview.evaluation.pairs import TABLE_I_TARGETS
 
@@ -237,12 +264,10 @@ def targets_markdown(ev: dict | None, flight: dict | None, runs: dict, map_fligh
     for name, run in runs.items():  # the cpu_ fits' budget, and the paper_ fits' (the ablation's same budget)
         if name.startswith("train_"):
             rows.append((f"{name}: python train.py ≤ 30 min", f"{run['wall_s'] / 60:.1f} min", run["wall_s"] <= 30 * 60))
-    lines = ["## Targets (issue 7)", "", "| target | measured | |", "|---|---|---|"]
-    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows]
-    return "\n".join(lines + ["", flight_targets_markdown(flight, runs)])
+    return rows
 
 
-def flight_targets_markdown(flight: dict | None, runs: dict) -> str:
+def issue8_rows(flight: dict | None, runs: dict) -> list[tuple[str, str, bool | None]]:
     """Issue 8's targets: the flight's generation time and the VO on the cpu paper flight (better than ORB-SLAM2)."""
     rows: list[tuple[str, str, bool | None]] = []
     if "flight" in runs:
@@ -258,6 +283,21 @@ def flight_targets_markdown(flight: dict | None, runs: dict) -> str:
             ("VO tilt RMSE ≤ 5° (ORB-SLAM2 10.9°)", f"{vo['tilt_rmse_deg']:.2f}°", vo["tilt_rmse_deg"] <= 5),
             ("VO frames lost", str(flight.get("vo_lost_frames", "—")), None),
         ]
-    lines = ["## Targets (issue 8)", "", "Frames per second and the real-time factor: `make bench-vo`.", "", "| target | measured | |", "|---|---|---|"]
-    lines += [f"| {t} | {v} | {_check(ok)} |" for t, v, ok in rows]
-    return "\n".join(lines)
+    return rows
+
+
+def targets_table(title: str, rows: list[tuple[str, str, bool | None]], preface: str = "") -> str:
+    """A section of targets: each row's target, the measured number, and met, **missed** or — (not measured)."""
+    table = markdown_table(["target", "measured", ""], [(t, v, _check(ok)) for t, v, ok in rows] or [("not run yet", "", "")])
+    return "\n".join([f"## {title}", "", *([preface, ""] if preface else []), table])
+
+
+def all_targets(src: "Source", ev: dict | None, runs: dict) -> list[tuple[str, list[tuple[str, str, bool | None]], str]]:
+    """Every issue's targets as (title, rows, preface), in RESULTS.md's order."""
+    flight = src("flight/table_ii.json")
+    return [
+        ("Targets (issue 7)", issue7_rows(ev, flight, runs, src("flight_map/table_ii.json"), src("flight_search/table_ii.json")), ""),
+        ("Targets (issue 8)", issue8_rows(flight, runs), "Frames per second and the real-time factor: `make bench-vo`."),
+        ("Targets (issue 31, real imagery)", real_rows(ev), "Held-out real places are evaluated outside the project."),
+        ("Targets (issue 32, drift)", drift_rows(src), ""),
+    ]

@@ -20,8 +20,9 @@ them in the order light meets them. The defaults change nothing.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import cv2
 import numpy as np
@@ -64,9 +65,12 @@ class CameraEffects:
         out = cls(**{**{f.name: getattr(d, f.name) for f in fields(cls)}, **values})
         checks = (
             ("exposure_s", out.exposure_s >= 0, ">= 0 seconds"), ("blur_samples", out.blur_samples >= 2, ">= 2 views"),
-            ("vignetting", 0 <= out.vignetting < 1, "in [0, 1)"), ("distortion", len(out.distortion) == 2 and all(abs(k) < 1 for k in out.distortion), "[k1, k2], each in (-1, 1)"),
-            ("auto_exposure_s", out.auto_exposure_s >= 0, ">= 0 seconds (0: a fixed exposure)"), ("exposure_target", 0 < out.exposure_target < 255, "a grey level in (0, 255)"),
-            ("shot_noise", out.shot_noise >= 0, ">= 0"), ("read_noise", out.read_noise >= 0, ">= 0 grey levels"), ("jpeg_quality", 0 <= out.jpeg_quality <= 100, "0 (lossless) or a quality in 1-100"),
+            ("vignetting", 0 <= out.vignetting < 1, "in [0, 1)"),
+            ("distortion", len(out.distortion) == 2 and all(abs(k) < 1 for k in out.distortion), "[k1, k2], each in (-1, 1)"),
+            ("auto_exposure_s", out.auto_exposure_s >= 0, ">= 0 seconds (0: a fixed exposure)"),
+            ("exposure_target", 0 < out.exposure_target < 255, "a grey level in (0, 255)"),
+            ("shot_noise", out.shot_noise >= 0, ">= 0"), ("read_noise", out.read_noise >= 0, ">= 0 grey levels"),
+            ("jpeg_quality", 0 <= out.jpeg_quality <= 100, "0 (lossless) or a quality in 1-100"),
         )  # fmt: skip
         for name, ok, what in checks:
             if not ok:
@@ -82,8 +86,8 @@ class CameraEffects:
         """Whether the sensor's noise is this camera's (else the renderer's own ``noise_std``)."""
         return self.shot_noise > 0 or self.read_noise > 0
 
-    def film(self, frame: np.ndarray, k: np.ndarray, pose_at: Callable[[float], tuple[np.ndarray, float, float]], t: float, gain: float, rng: np.random.Generator,
-             maps: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+    def film(self, frame: np.ndarray, k: np.ndarray, pose_at: Callable[[float], tuple[np.ndarray, float, float]], t: float, gain: float,
+             rng: np.random.Generator, maps: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
         """A rendered frame ((H, W, 3) uint8, the ideal pinhole at time ``t``) as this camera films it.
 
         ``pose_at(t)``: (position (3,) m, heading °, tilt °) at time ``t``; ``gain``: the auto-exposure's
@@ -105,7 +109,9 @@ class CameraEffects:
         return jpeg(out, self.jpeg_quality) if self.jpeg_quality else out
 
 
-def motion_blur(frame: np.ndarray, k: np.ndarray, pose_at: Callable[[float], tuple[np.ndarray, float, float]], t: float, exposure_s: float, samples: int) -> np.ndarray:
+def motion_blur(
+    frame: np.ndarray, k: np.ndarray, pose_at: Callable[[float], tuple[np.ndarray, float, float]], t: float, exposure_s: float, samples: int
+) -> np.ndarray:
     """The mean of ``samples`` views over the exposure ``[t − e/2, t + e/2]``: the frame (float, (H, W, 3)) warped by the
     ground plane's homography from its pose at ``t`` to the pose at each instant (the frame's own motion, translation and rotation)."""
     h, w = frame.shape[:2]

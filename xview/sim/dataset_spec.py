@@ -9,12 +9,13 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-from xview.errors import ConfigError
 from xview import geometry as G
+from xview.errors import ConfigError
 from xview.sim.appearance import Appearance
 from xview.sim.render import Camera, checked_supersample
 
@@ -77,81 +78,98 @@ class DatasetSpec:
         return int(math.ceil((self.cuboid_m + 2.0 * self.margin_m) / self.gsd_m))
 
 
-def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
-    """Validate a ``dataset`` config node (see conf/dataset/paper.yaml)."""
+def _need(cond: bool, key: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"dataset.{key}: {msg}")
+
+
+def _worlds(world: Mapping[str, Any]) -> tuple[dict[str, tuple[str, ...]], dict[str, dict]]:
+    """Checked ``dataset.world``: each split's worlds (val draws from the train worlds unless world.val names its own) and the orthophotos."""
     from xview.sim.cities import CITY_NAMES
 
-    def need(cond: bool, key: str, msg: str) -> None:
-        if not cond:
-            raise ConfigError(f"dataset.{key}: {msg}")
-
-    name = str(cfg["name"])
-    need(bool(name) and "/" not in name and name not in (".", ".."), "name", f"{name!r} must be a plain folder name")
-    counts = {s: int(cfg["counts"][s]) for s in SPLITS}
-    for s, n in counts.items():
-        need(n >= 1, f"counts.{s}", f"{n} pairs; every split needs at least 1")
-    world = cfg["world"]
     orthophotos = {str(k): dict(v) for k, v in (world.get("orthophotos") or {}).items()}
     for key, o in orthophotos.items():
-        need(o.get("path") is not None, f"world.orthophotos.{key}.path", "the raster file of this world is required")
+        _need(o.get("path") is not None, f"world.orthophotos.{key}.path", "the raster file of this world is required")
         if o.get("gsd_m") is not None:
-            need(float(o["gsd_m"]) > 0, f"world.orthophotos.{key}.gsd_m", f"{o['gsd_m']} must be > 0 (metres per pixel)")
-    # val draws from the train worlds (seen, the paper's) unless world.val names its own
+            _need(float(o["gsd_m"]) > 0, f"world.orthophotos.{key}.gsd_m", f"{o['gsd_m']} must be > 0 (metres per pixel)")
     val = world.get("val") or world["train"]
     worlds_by_split = {"train": tuple(world["train"]), "val": tuple(val), "test": tuple(world["test"])}
     for split, names in worlds_by_split.items():
         key = "train" if split == "val" and not world.get("val") else split
-        need(len(names) >= 1, f"world.{key}", "name at least one world")
+        _need(len(names) >= 1, f"world.{key}", "name at least one world")
         for w in names:
-            need(w in orthophotos or w in CITY_NAMES, f"world.{key}", f"unknown world {w!r}: use a procedural city ({', '.join(CITY_NAMES)}) or a key of dataset.world.orthophotos")
+            _need(
+                w in orthophotos or w in CITY_NAMES,
+                f"world.{key}",
+                f"unknown world {w!r}: use a procedural city ({', '.join(CITY_NAMES)}) or a key of dataset.world.orthophotos",
+            )
     overlap = set(world["train"]) & set(world["test"])
     if overlap:
         log.warning("worlds %s are in both train and test: the test split is not of unseen worlds", sorted(overlap))
-    gsd = float(world["gsd_m"])
-    need(gsd > 0, "world.gsd_m", f"{gsd} must be > 0 (metres per pixel)")
-    cuboid = float(world["cuboid_m"])
-    need(cuboid > 0, "world.cuboid_m", f"{cuboid} must be > 0 metres")
-    cam_cfg = cfg["camera"]
+    return worlds_by_split, orthophotos
+
+
+def _ranges(node: Mapping[str, Any], key: str, half_vfov: float, side: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Checked (z_m, tilt_deg) of a sampling node; ``key`` is its config path."""
+    z = tuple(float(v) for v in node["z_m"])
+    tilt = tuple(float(v) for v in node["tilt_deg"])
+    _need(len(z) == 2 and 0 < z[0] <= z[1], f"{key}.z_m", f"{list(z)}: give [min, max] altitudes above ground with 0 < min <= max (metres)")
+    _need(len(tilt) == 2 and 0 <= tilt[0] <= tilt[1] < 90, f"{key}.tilt_deg", f"{list(tilt)}: give [min, max] tilts from nadir within [0, 90) degrees")
+    _need(
+        tilt[1] + half_vfov < 90,
+        f"{key}.tilt_deg",
+        f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; lower the tilt or camera.hfov_deg",
+    )
+    reach = G.label_reach_m(z[1], tilt[1])
+    _need(
+        reach <= G.CELL_RANGE_M,
+        key,
+        f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of DESIGN §3; lower {key}.z_m or {key}.tilt_deg",
+    )
+    _need(
+        side >= reach,
+        "satellite.side_m",
+        f"{side} m cannot hold the label range: UAV positions lie up to {reach:.1f} m from the crop centre; use side_m >= {reach:.1f}",
+    )
+    return z, tilt
+
+
+def _camera(cam_cfg: Mapping[str, Any]) -> Camera:
     hfov = float(cam_cfg["hfov_deg"])
-    need(0 < hfov < 180, "camera.hfov_deg", f"{hfov} must lie in (0, 180)")
+    _need(0 < hfov < 180, "camera.hfov_deg", f"{hfov} must lie in (0, 180)")
     for k in ("width_px", "height_px"):
-        need(int(cam_cfg[k]) >= 8, f"camera.{k}", f"{cam_cfg[k]} must be >= 8 pixels")
-    camera = Camera(hfov, int(cam_cfg["width_px"]), int(cam_cfg["height_px"]))
+        _need(int(cam_cfg[k]) >= 8, f"camera.{k}", f"{cam_cfg[k]} must be >= 8 pixels")
+    return Camera(hfov, int(cam_cfg["width_px"]), int(cam_cfg["height_px"]))
+
+
+def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
+    """Validate a ``dataset`` config node (see conf/dataset/paper.yaml)."""
+    name = str(cfg["name"])
+    _need(bool(name) and "/" not in name and name not in (".", ".."), "name", f"{name!r} must be a plain folder name")
+    counts = {s: int(cfg["counts"][s]) for s in SPLITS}
+    for s, n in counts.items():
+        _need(n >= 1, f"counts.{s}", f"{n} pairs; every split needs at least 1")
+    world = cfg["world"]
+    worlds_by_split, orthophotos = _worlds(world)
+    gsd = float(world["gsd_m"])
+    _need(gsd > 0, "world.gsd_m", f"{gsd} must be > 0 (metres per pixel)")
+    cuboid = float(world["cuboid_m"])
+    _need(cuboid > 0, "world.cuboid_m", f"{cuboid} must be > 0 metres")
+    camera = _camera(cfg["camera"])
     side = float(cfg["satellite"]["side_m"])
     size = int(cfg["satellite"]["size_px"])
-    need(side > 0, "satellite.side_m", f"{side} must be > 0 metres")
-    need(size >= 8, "satellite.size_px", f"{size} must be >= 8 pixels")
+    _need(side > 0, "satellite.side_m", f"{side} must be > 0 metres")
+    _need(size >= 8, "satellite.size_px", f"{size} must be >= 8 pixels")
     jitter = float(cfg["satellite"].get("jitter_m", 0.0))
-    need(0 <= jitter <= G.CELL_RANGE_M / 2, "satellite.jitter_m", f"{jitter} must lie in [0, {G.CELL_RANGE_M / 2:.0f}] metres")
-    half_vfov = G.vfov_deg(hfov, camera.width_px, camera.height_px) / 2
-
-    def ranges(node: Mapping[str, Any], key: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """Checked (z_m, tilt_deg) of a sampling node; ``key`` is its config path."""
-        z = tuple(float(v) for v in node["z_m"])
-        tilt = tuple(float(v) for v in node["tilt_deg"])
-        need(len(z) == 2 and 0 < z[0] <= z[1], f"{key}.z_m", f"{list(z)}: give [min, max] altitudes above ground with 0 < min <= max (metres)")
-        need(len(tilt) == 2 and 0 <= tilt[0] <= tilt[1] < 90, f"{key}.tilt_deg", f"{list(tilt)}: give [min, max] tilts from nadir within [0, 90) degrees")
-        need(tilt[1] + half_vfov < 90, f"{key}.tilt_deg", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; lower the tilt or camera.hfov_deg")
-        reach = G.label_reach_m(z[1], tilt[1])
-        need(
-            reach <= G.CELL_RANGE_M,
-            key,
-            f"labels reach {reach:.1f} m (z_max·tan θ_max) beyond the ±{G.CELL_RANGE_M:.0f} m cell square of DESIGN §3; lower {key}.z_m or {key}.tilt_deg",
-        )
-        need(
-            side >= reach,
-            "satellite.side_m",
-            f"{side} m cannot hold the label range: UAV positions lie up to {reach:.1f} m from the crop centre; use side_m >= {reach:.1f}",
-        )
-        return z, tilt
-
-    z, tilt = ranges(cfg["sampling"], "sampling")
+    _need(0 <= jitter <= G.CELL_RANGE_M / 2, "satellite.jitter_m", f"{jitter} must lie in [0, {G.CELL_RANGE_M / 2:.0f}] metres")
+    half_vfov = G.vfov_deg(camera.hfov_deg, camera.width_px, camera.height_px) / 2
+    z, tilt = _ranges(cfg["sampling"], "sampling", half_vfov, side)
     for key, o in orthophotos.items():
         if o.get("z_m") is not None or o.get("tilt_deg") is not None:
-            ranges({"z_m": o.get("z_m") or z, "tilt_deg": o.get("tilt_deg") or tilt}, f"world.orthophotos.{key}")
+            _ranges({"z_m": o.get("z_m") or z, "tilt_deg": o.get("tilt_deg") or tilt}, f"world.orthophotos.{key}", half_vfov, side)
     render = cfg["render"]
     noise = float(render["noise_std"])
-    need(noise >= 0, "render.noise_std", f"{noise} must be >= 0")
+    _need(noise >= 0, "render.noise_std", f"{noise} must be >= 0")
     return DatasetSpec(
         name=name,
         seed=int(cfg["seed"]),

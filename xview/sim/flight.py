@@ -23,16 +23,17 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
 
+from xview import geometry as G
 from xview.cli import run_task
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview import geometry as G
 from xview.io import read_json, write_csv, write_image, write_json
 from xview.sim.camera_effects import CameraEffects, distortion_maps, exposure_gains
 from xview.sim.dataset_spec import spec_from_config
@@ -77,7 +78,11 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Cam
     need(frames >= 2, "frames", f"{frames} must be >= 2")
     need(rate > 0, "rate_hz", f"{rate} must be > 0")
     need(speed > 0, "speed_mps", f"{speed} must be > 0")
-    need(straight * speed > 100.0, "straight_s", f"the first pure translation is {straight * speed:.0f} m; it must exceed 100 m (VO scale is fixed on the first 100 m)")
+    need(
+        straight * speed > 100.0,
+        "straight_s",
+        f"the first pure translation is {straight * speed:.0f} m; it must exceed 100 m (VO scale is fixed on the first 100 m)",
+    )
     need(straight < frames / rate, "straight_s", f"{straight} s is longer than the flight ({frames / rate:.0f} s)")
     z = tuple(float(v) for v in (cfg.get("z_m") or z_range))
     tilt = tuple(float(v) for v in (cfg.get("tilt_deg") or tilt_range))
@@ -90,10 +95,14 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Cam
     need(0 < camera.hfov_deg < 180, "camera.hfov_deg", f"{camera.hfov_deg} must lie in (0, 180)")
     need(min(camera.width_px, camera.height_px) >= 16, "camera", f"{camera.width_px}x{camera.height_px} px: both sides must be >= 16 pixels")
     half_vfov = G.vfov_deg(camera.hfov_deg, camera.width_px, camera.height_px) / 2
-    need(tilt[1] + half_vfov < 90, "camera", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; narrow flight.camera.hfov_deg")
+    need(
+        tilt[1] + half_vfov < 90, "camera", f"max tilt {tilt[1]}° + half the vertical FOV ({half_vfov:.1f}°) reaches the horizon; narrow flight.camera.hfov_deg"
+    )
     if network_camera is not None:
         need(
-            camera.hfov_deg >= network_camera.hfov_deg - 1e-9 and G.vfov_deg(camera.hfov_deg, camera.width_px, camera.height_px) >= G.vfov_deg(network_camera.hfov_deg, network_camera.width_px, network_camera.height_px) - 1e-9,
+            camera.hfov_deg >= network_camera.hfov_deg - 1e-9
+            and G.vfov_deg(camera.hfov_deg, camera.width_px, camera.height_px)
+            >= G.vfov_deg(network_camera.hfov_deg, network_camera.width_px, network_camera.height_px) - 1e-9,
             "camera",
             f"{camera.hfov_deg}° over {camera.width_px}x{camera.height_px} px does not contain the dataset camera's field of view "
             f"({network_camera.hfov_deg}° over {network_camera.width_px}x{network_camera.height_px}), which the networks need; widen flight.camera",
@@ -102,8 +111,28 @@ def flight_spec(cfg: Mapping[str, Any], z_range, tilt_range, network_camera: Cam
     dem = cfg.get("dem") or {}
     cell, dem_noise = float(dem.get("cell_m", 30.0)), float(dem.get("noise_m", 4.0))
     need(cell > 0 and dem_noise >= 0, "dem", f"cell_m={cell}, noise_m={dem_noise}: the DEM's cells must be > 0 m and its noise >= 0 m")
-    need(effects.exposure_s < 1.0 / rate, "camera.effects.exposure_s", f"{effects.exposure_s} s is longer than a frame ({1.0 / rate:.3f} s at flight.rate_hz={rate:g})")
-    return FlightSpec(str(cfg["name"]), str(cfg["city"]), int(cfg["seed"]), frames, rate, speed, straight, float(cfg["max_turn_dps"]), z, tilt, spacing, camera, effects, cell, dem_noise)  # type: ignore[arg-type]
+    need(
+        effects.exposure_s < 1.0 / rate,
+        "camera.effects.exposure_s",
+        f"{effects.exposure_s} s is longer than a frame ({1.0 / rate:.3f} s at flight.rate_hz={rate:g})",
+    )
+    return FlightSpec(
+        str(cfg["name"]),
+        str(cfg["city"]),
+        int(cfg["seed"]),
+        frames,
+        rate,
+        speed,
+        straight,
+        float(cfg["max_turn_dps"]),
+        z,
+        tilt,
+        spacing,
+        camera,
+        effects,
+        cell,
+        dem_noise,
+    )  # type: ignore[arg-type]
 
 
 def _smooth(rng: np.random.Generator, t: np.ndarray, period_s: tuple[float, float], n: int = 4) -> np.ndarray:
@@ -258,7 +287,9 @@ def _render_crops(rows: list[dict[str, Any]]) -> int:
     return len(rows)
 
 
-def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any], dataset_dir: Path, *, num_workers: int = 1, progress: bool = True, engine: str = "numba") -> Path:
+def generate_flight(
+    dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any], dataset_dir: Path, *, num_workers: int = 1, progress: bool = True, engine: str = "numba"
+) -> Path:
     """Generate (or resume) a flight and its satellite database inside a generated dataset."""
     ds = spec_from_config(dataset_cfg)
     spec = flight_spec(flight_cfg, ds.z_range, ds.tilt_range, ds.camera)
@@ -287,7 +318,12 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
         "dataset": ds.name,
         "city": spec.city,
         "world": f"../../worlds/{spec.city}/world.json",
-        "camera": {"hfov_deg": spec.camera.hfov_deg, "width_px": spec.camera.width_px, "height_px": spec.camera.height_px, **({"effects": dataclasses.asdict(spec.effects)} if spec.effects.active else {})},
+        "camera": {
+            "hfov_deg": spec.camera.hfov_deg,
+            "width_px": spec.camera.width_px,
+            "height_px": spec.camera.height_px,
+            **({"effects": dataclasses.asdict(spec.effects)} if spec.effects.active else {}),
+        },
         "network_camera": {"hfov_deg": ds.camera.hfov_deg, "width_px": ds.camera.width_px, "height_px": ds.camera.height_px},
         "satellite": {"side_m": ds.sat_side_m, "size_px": ds.sat_size_px},
         "rate_hz": spec.rate_hz,
@@ -301,9 +337,15 @@ def generate_flight(dataset_cfg: Mapping[str, Any], flight_cfg: Mapping[str, Any
     write_json(meta_path, meta)
     renderer = Renderer(world, spec.camera, flat=ds.flat, antialias=ds.antialias, engine=engine)
     fx = spec.effects
-    gains = exposure_gains(exposure_means(renderer, traj, spec.camera), spec.rate_hz, fx.auto_exposure_s, fx.exposure_target) if fx.auto_exposure_s > 0 else np.ones(spec.frames)
+    gains = (
+        exposure_gains(exposure_means(renderer, traj, spec.camera), spec.rate_hz, fx.auto_exposure_s, fx.exposure_target)
+        if fx.auto_exposure_s > 0
+        else np.ones(spec.frames)
+    )
     maps = distortion_maps(spec.camera.k, spec.camera.width_px, spec.camera.height_px, fx.distortion) if any(fx.distortion) else None
-    _STATE.update(out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px, effects=fx, gains=gains, maps=maps)
+    _STATE.update(
+        out=out, traj=traj, renderer=renderer, noise=ds.noise_std, seed=spec.seed, side=ds.sat_side_m, size=ds.sat_size_px, effects=fx, gains=gains, maps=maps
+    )
     try:
         chunks = [tuple(range(i, min(i + _CHUNK, spec.frames))) for i in range(0, spec.frames, _CHUNK)]
         bar = _bar(spec.frames, "frames", progress)
@@ -353,7 +395,9 @@ def main() -> None:
         def task(cfg: DictConfig) -> None:
             ds = OmegaConf.to_container(cfg.dataset, resolve=True)
             fl = OmegaConf.to_container(cfg.flight, resolve=True)
-            generate_flight(ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress), engine=str(cfg.render_engine))
+            generate_flight(
+                ds, fl, Path(cfg.paths.data_dir) / ds["name"], num_workers=int(cfg.num_workers), progress=bool(cfg.progress), engine=str(cfg.render_engine)
+            )
 
         run_task(task, cfg)
 

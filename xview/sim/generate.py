@@ -21,15 +21,16 @@ import math
 import multiprocessing as mp
 import shutil
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
+from xview import geometry as G
 from xview.cli import run_task
 from xview.errors import ConfigError, DataError
-from xview import geometry as G
 from xview.io import read_csv, read_json, write_csv, write_image, write_json
 from xview.sim.appearance import Appearance
 from xview.sim.dataset_spec import FILTER_GUARD_M, SPLITS, DatasetSpec, resolve_path, spec_from_config
@@ -75,7 +76,9 @@ def build_world(spec: DatasetSpec, name: str, root: Path) -> World:
 
         o = spec.orthophotos[name]
         uav = o.get("uav_path")
-        return load_orthophoto(resolve_path(o["path"], root), o.get("gsd_m"), uav_path=None if uav is None else resolve_path(uav, root), name=name, seed=spec.seed)
+        return load_orthophoto(
+            resolve_path(o["path"], root), o.get("gsd_m"), uav_path=None if uav is None else resolve_path(uav, root), name=name, seed=spec.seed
+        )
     from xview.sim.cities import generate_city
 
     size = spec.city_size_px()
@@ -100,7 +103,9 @@ def sampling_region(spec: DatasetSpec, world: World) -> tuple[float, float, floa
         region = (max(region[0], -c), min(region[1], c), max(region[2], -c), min(region[3], c))
     top = float(world.dsm_m.max())
     if top >= spec.z_range[0]:
-        raise ConfigError(f"dataset.sampling.z_m: the lowest altitude {spec.z_range[0]} m is not above world {world.name!r}'s tallest structure ({top:.1f} m); raise it")
+        raise ConfigError(
+            f"dataset.sampling.z_m: the lowest altitude {spec.z_range[0]} m is not above world {world.name!r}'s tallest structure ({top:.1f} m); raise it"
+        )
     if region[0] >= region[1] or region[2] >= region[3]:
         raise ConfigError(
             f"world {world.name!r} ({x_max - x_min:.0f} x {y_max - y_min:.0f} m) is too small for its views: every UAV "
@@ -186,7 +191,9 @@ def view_outline(spec: DatasetSpec, pos: np.ndarray, heading: float, tilt: float
     cam = spec.camera
     t = np.linspace(0.0, 1.0, per_side, endpoint=False)
     w, h = cam.width_px - 1.0, cam.height_px - 1.0
-    border = np.concatenate([np.stack([t * w, 0 * t], -1), np.stack([w + 0 * t, t * h], -1), np.stack([w - t * w, h + 0 * t], -1), np.stack([0 * t, h - t * h], -1)])
+    border = np.concatenate(
+        [np.stack([t * w, 0 * t], -1), np.stack([w + 0 * t, t * h], -1), np.stack([w - t * w, h + 0 * t], -1), np.stack([0 * t, h - t * h], -1)]
+    )
     return G.backproject_to_ground(border, pos, G.rotation_wc(heading, tilt), cam.k)[:, :2]
 
 
@@ -278,7 +285,12 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
         mine = [c for c in chunks if c.world == name]
         if not mine:
             continue
-        _STATE.update(spec=wspec, out=out, region=regions[name], renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine, supersample=spec.supersample))
+        _STATE.update(
+            spec=wspec,
+            out=out,
+            region=regions[name],
+            renderer=Renderer(world, spec.camera, flat=spec.flat, antialias=spec.antialias, engine=engine, supersample=spec.supersample),
+        )
         try:
             run_parallel(_render_chunk, mine, num_workers, bar)
         finally:
@@ -297,7 +309,9 @@ def generate(cfg: Mapping[str, Any], out: Path, *, root: Path, num_workers: int 
     manifest.update(
         complete=True,
         counts=counts,
-        worlds={n: {"world": f"worlds/{n}/world.json", "region_m": list(regions[n]), "splits": [s for s in SPLITS if n in spec.worlds_by_split[s]]} for n in names},
+        worlds={
+            n: {"world": f"worlds/{n}/world.json", "region_m": list(regions[n]), "splits": [s for s in SPLITS if n in spec.worlds_by_split[s]]} for n in names
+        },
     )
     write_json(out / "manifest.json", manifest)
     log.info("wrote %s: %s", out, counts)

@@ -59,7 +59,10 @@ def load_orthophoto(path: str | Path, gsd_m: float | None = None, *, uav_path: s
     if uav_path is not None:
         earth, _, _ = _read_raster(Path(uav_path))
         if earth.shape != rgb.shape:
-            raise DataError(f"{uav_path}: UAV raster is {earth.shape[1]}x{earth.shape[0]} px, the map raster {path} is {w}x{h}; they must cover the same area at the same size")
+            raise DataError(
+                f"{uav_path}: UAV raster is {earth.shape[1]}x{earth.shape[0]} px, the map raster {path} is {w}x{h}; "
+                "they must cover the same area at the same size"
+            )
     else:
         earth = photometric_shift(rgb, np.random.default_rng([seed, zlib.crc32((name or path.stem).encode())]))
     return World(
@@ -141,7 +144,10 @@ def photometric_shift(rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def _read_raster(path: Path) -> tuple[np.ndarray, np.ndarray | None, tuple[float, float, float] | None]:
     """RGB uint8, alpha (or None) and, for a GeoTIFF, (gsd, x0, y0) of its transform."""
     if not path.is_file():
-        raise DataNotFoundError(f"orthophoto raster not found: {path} (set dataset.world.orthophotos.<name>.path; the real-tile presets read dataset.world.massgis_dir, or the XVIEW_MASSGIS environment variable)")
+        raise DataNotFoundError(
+            f"orthophoto raster not found: {path} (set dataset.world.orthophotos.<name>.path; "
+            "the real-tile presets read dataset.world.massgis_dir, or the XVIEW_MASSGIS environment variable)"
+        )
     transform = None
     if path.suffix.lower() in _TIFF:
         import tifffile

@@ -167,7 +167,9 @@ class Texture:
         du = (u_cols[-1] - u_cols[0]) / max(len(u_cols) - 1, 1)
         dv = (v_rows[-1] - v_rows[0]) / max(len(v_rows) - 1, 1)
         m = np.array([[du * s, 0.0, u_cols[0] * s], [0.0, dv * s, v_rows[0] * s]])
-        return cv2.warpAffine(self.levels[level], m, (len(u_cols), len(v_rows)), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        return cv2.warpAffine(
+            self.levels[level], m, (len(u_cols), len(v_rows)), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
 
     def _remap(self, level: int, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return self._remap_u8(level, u, v).astype(np.float32)
@@ -270,7 +272,23 @@ class Renderer:
             w = self.world
             bounds, sizes = self._block_bounds
             top = self._view_top(position, corner_rays) if self.h_max > 0 else 0.0
-            return march(position, r_wc, camera.k, shape[0], shape[1], *self._dsm_packed, bounds, sizes, w.x0_m, w.y0_m, w.gsd_m, top, _COARSE_STEP_M, _FINE_STEPS, _WALL_DEPTH_M)
+            return march(
+                position,
+                r_wc,
+                camera.k,
+                shape[0],
+                shape[1],
+                *self._dsm_packed,
+                bounds,
+                sizes,
+                w.x0_m,
+                w.y0_m,
+                w.gsd_m,
+                top,
+                _COARSE_STEP_M,
+                _FINE_STEPS,
+                _WALL_DEPTH_M,
+            )
         d = G.pixel_rays(camera.pixel_grid, r_wc, camera.k).reshape(-1, 3)
         if self.h_max <= 0:
             t = -position[2] / d[:, 2]
@@ -283,7 +301,8 @@ class Renderer:
 
     @cached_property
     def _dsm_packed(self) -> tuple[np.ndarray, float]:
-        """The DSM for the numba march: uint16 centimetres where that is exactly the float32 DSM (a world read from its PNG), else float32 metres; and the unit."""
+        """The DSM for the numba march: uint16 centimetres where that is exactly the float32 DSM (a world read from its PNG),
+        else float32 metres; and the unit."""
         cm = np.float32(0.01)
         if self.dsm.size and 0.0 <= self.dsm.min() and self.dsm.max() <= 65535 * cm:
             packed = np.rint(self.dsm / cm).astype(np.uint16)
@@ -297,7 +316,9 @@ class Renderer:
         from xview.sim.render_kernels import block_bounds
 
         # Blocks of 2**shift pixels, at least half the length each level skips (larger blocks only skip less).
-        shifts = tuple(max(0, math.ceil(math.log2(max(1.0, 0.5 * length / self.world.gsd_m)))) for length in (4 * _COARSE_STEP_M, _COARSE_STEP_M, _COARSE_STEP_M / 4))
+        shifts = tuple(
+            max(0, math.ceil(math.log2(max(1.0, 0.5 * length / self.world.gsd_m)))) for length in (4 * _COARSE_STEP_M, _COARSE_STEP_M, _COARSE_STEP_M / 4)
+        )
         return tuple(block_bounds(self.dsm, s) for s in shifts), shifts
 
     def _view_top(self, position: np.ndarray, corner_rays: np.ndarray) -> float:
@@ -379,8 +400,9 @@ class Renderer:
         v = ((self.world.y0_m - y) / self.world.gsd_m - 0.5).astype(np.float32)
         return _remap_any(field, u, v)
 
-
-    def uav(self, position, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0, *, noise_std: float = 0.0, rng: np.random.Generator | None = None) -> tuple[np.ndarray, bool]:
+    def uav(
+        self, position, heading_deg: float, tilt_deg: float, roll_deg: float = 0.0, *, noise_std: float = 0.0, rng: np.random.Generator | None = None
+    ) -> tuple[np.ndarray, bool]:
         """Render the UAV image at a pose (DESIGN §1).
 
         Args:

@@ -70,7 +70,22 @@ def _at(field: np.ndarray, u: float, v: float, shift: int, clamp: bool = True) -
 
 
 @njit(inline="always", fastmath=_FAST)
-def _skip(bound: np.ndarray, shift: int, i: int, span: int, n_fine: int, t_top: float, step: float, cz: float, dz: float, u0: float, v0: float, du: float, dv: float, clamp: bool) -> int:
+def _skip(
+    bound: np.ndarray,
+    shift: int,
+    i: int,
+    span: int,
+    n_fine: int,
+    t_top: float,
+    step: float,
+    cz: float,
+    dz: float,
+    u0: float,
+    v0: float,
+    du: float,
+    dv: float,
+    clamp: bool,
+) -> int:
     """What the ray's fine steps ``i … i + span`` can meet, from ``bound`` at their midpoint.
 
     1: nothing (they end above it; not the ray's last span, which ends on the
@@ -321,7 +336,9 @@ def _bilinear(data: np.ndarray, offset: int, lh: int, lw: int, x: float, y: floa
 
 
 @njit(cache=True, fastmath=_FAST)
-def sample(data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: np.ndarray, u: np.ndarray, v: np.ndarray, taps_max: int, opaque: bool) -> np.ndarray:
+def sample(
+    data: np.ndarray, offsets: np.ndarray, heights: np.ndarray, widths: np.ndarray, u: np.ndarray, v: np.ndarray, taps_max: int, opaque: bool
+) -> np.ndarray:
     """Anti-aliased RGBA samples (H, W, 4) float32 of a packed mip pyramid at raster coordinates u, v (H, W) float32.
 
     ``data``, ``offsets``, ``heights``, ``widths``: :attr:`Texture.packed`

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from xview.errors import DataError
 from xview import geometry as G
+from xview.errors import DataError
 from xview.io import read_image, read_json, write_image, write_json
 
 WORLD_FORMAT_VERSION = 1

@@ -152,8 +152,12 @@ class EpochBudget(L.Callback):
         planned = int(trainer.strategy.broadcast(planned))  # every rank stops after the same epoch
         if planned != trainer.fit_loop.max_epochs:
             log.warning(
-                "trainer.max_time: at %.0f s an epoch, %d of trainer.max_epochs=%d epochs fit; the fit ends after epoch %d and its learning-rate decay with it (callbacks.epoch_budget)",
-                epoch_s, planned, configured, planned,
+                "trainer.max_time: at %.0f s an epoch, %d of trainer.max_epochs=%d epochs fit; "
+                "the fit ends after epoch %d and its learning-rate decay with it (callbacks.epoch_budget)",
+                epoch_s,
+                planned,
+                configured,
+                planned,
             )
             trainer.fit_loop.max_epochs = planned
         for scheduler in horizons:

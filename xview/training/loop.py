@@ -20,9 +20,9 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from xview.cli import run_task
 from xview.errors import ConfigError, DataError, DataNotFoundError, UserError
 from xview.io import atomic_write_bytes, read_json, write_json
-from xview.training.precision import trainer_precision
 from xview.provenance import code_version
 from xview.sim.generate import config_diff
+from xview.training.precision import trainer_precision
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +73,10 @@ def resolve_ckpt(cfg: DictConfig) -> str | None:
     if saved.exists():
         diff = [d for d in config_diff(_plain(OmegaConf.load(saved)), _plain(cfg), "") if not _runtime(d)]
         if diff:
-            raise ConfigError(f"ckpt_path={ckpt}: the saved run {saved.parent} was made by a different config ({'; '.join(d.lstrip('.') for d in diff)}). Resume with the same config, or start a new run without ckpt_path")
+            raise ConfigError(
+                f"ckpt_path={ckpt}: the saved run {saved.parent} was made by a different config ({'; '.join(d.lstrip('.') for d in diff)}). "
+                "Resume with the same config, or start a new run without ckpt_path"
+            )
     return str(path)
 
 
@@ -84,7 +87,11 @@ def _checkpoint_keys(path: Path, given: Any) -> set[str]:
     try:
         return set(checkpoint_dict(path))
     except Exception as e:  # a truncated or foreign file: say which
-        hint = "it may have been cut short: start a new run without ckpt_path" if path.name == "last.ckpt" else "pass a run's checkpoints/last.ckpt (ckpt_path=last)"
+        hint = (
+            "it may have been cut short: start a new run without ckpt_path"
+            if path.name == "last.ckpt"
+            else "pass a run's checkpoints/last.ckpt (ckpt_path=last)"
+        )
         raise DataError(f"ckpt_path={given}: {path} is not a readable checkpoint ({type(e).__name__}: {e}); {hint}") from e
 
 
@@ -201,7 +208,14 @@ def train(cfg: DictConfig, command: str | None = None) -> dict[str, Any]:
         trainer.test(model, datamodule=datamodule, ckpt_path=use)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items() if k.startswith("test/")})
     value = metrics.get(cfg.optimized_metric, float("nan"))
-    result = {"metric": cfg.optimized_metric, "mode": cfg.optimized_mode, "value": value, "best_ckpt": best, "metrics": metrics, **_run_record(out, command, ckpt_path is not None, fit_wall_s, code)}
+    result = {
+        "metric": cfg.optimized_metric,
+        "mode": cfg.optimized_mode,
+        "value": value,
+        "best_ckpt": best,
+        "metrics": metrics,
+        **_run_record(out, command, ckpt_path is not None, fit_wall_s, code),
+    }
     write_json(out / "metrics.json", result)
     log.info("%s = %s; best checkpoint %s", cfg.optimized_metric, value, best)
     return result

@@ -59,6 +59,13 @@ class BestResult(Callback):
         }
         atomic_write_bytes(sweep_dir / self.filename, OmegaConf.to_yaml(OmegaConf.create(summary)).encode())
         if ranked:
-            log.info("best of %d jobs: %s = %.4g (%s) in %s", len(self.jobs), summary["metric"], ranked[0]["value"], " ".join(ranked[0]["overrides"]), ranked[0]["dir"])
+            log.info(
+                "best of %d jobs: %s = %.4g (%s) in %s",
+                len(self.jobs),
+                summary["metric"],
+                ranked[0]["value"],
+                " ".join(ranked[0]["overrides"]),
+                ranked[0]["dir"],
+            )
         else:
             log.warning("no job of the sweep finished; see %s", sweep_dir / self.filename)

@@ -33,7 +33,9 @@ class PnPPose:
         max_rotation_jump_deg: largest rotation from the guess accepted.
     """
 
-    def __init__(self, k: np.ndarray, min_tracked: int = 30, pnp_threshold_px: float = 2.0, max_reprojection_px: float = 1.5, max_rotation_jump_deg: float = 10.0):
+    def __init__(
+        self, k: np.ndarray, min_tracked: int = 30, pnp_threshold_px: float = 2.0, max_reprojection_px: float = 1.5, max_rotation_jump_deg: float = 10.0
+    ):
         self.k, self.min_tracked = k, min_tracked
         self.pnp_threshold_px, self.max_reprojection_px, self.max_rotation_jump_deg = pnp_threshold_px, max_reprojection_px, max_rotation_jump_deg
 

@@ -17,6 +17,8 @@ system per step) does it in milliseconds, where a general sparse solver
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from xview.vo.trajectory import exp_so3
@@ -38,7 +40,14 @@ class WindowAdjustment:
     def __init__(self, k: np.ndarray, window: int = 10, pixel_scale: float = 1.0, plane_sigma: float = 0.02, max_evaluations: int = 30):
         self.k, self.window, self.pixel_scale, self.plane_sigma, self.max_evaluations = k, window, pixel_scale, plane_sigma, max_evaluations
 
-    def adjust(self, poses: dict[int, Pose], observations: dict[int, tuple[np.ndarray, np.ndarray]], landmarks: dict[int, np.ndarray], ground: set[int], plane: tuple[np.ndarray, float]) -> tuple[dict[int, Pose], dict[int, np.ndarray]]:
+    def adjust(
+        self,
+        poses: dict[int, Pose],
+        observations: dict[int, tuple[np.ndarray, np.ndarray]],
+        landmarks: dict[int, np.ndarray],
+        ground: set[int],
+        plane: tuple[np.ndarray, float],
+    ) -> tuple[dict[int, Pose], dict[int, np.ndarray]]:
         """Refined poses of the window's keyframes and positions of its landmarks.
 
         Args:
@@ -50,29 +59,11 @@ class WindowAdjustment:
         Returns:
             The keyframes and landmarks that changed, as new dicts.
         """
-        frames = [f for f in sorted(observations) if f in poses][-self.window :]
-        if self.window < 2 or len(frames) < 3:
+        window = self._window(poses, observations, landmarks)
+        if window is None:
             return {}, {}
-        counts: dict[int, int] = {}
-        for f in frames:
-            for t in observations[f][0]:
-                if int(t) in landmarks:
-                    counts[int(t)] = counts.get(int(t), 0) + 1
-        ids = sorted(t for t, c in counts.items() if c >= 2)
-        if len(ids) < 20:
-            return {}, {}
-        col = {t: j for j, t in enumerate(ids)}
+        frames, ids, col, obs_f, obs_l, obs_uv = window
         free = frames[1:]
-        obs_f, obs_l, obs_uv = [], [], []
-        for fi, f in enumerate(frames):
-            tids, uv = observations[f]
-            for t, p in zip(tids, uv):
-                j = col.get(int(t))
-                if j is not None:
-                    obs_f.append(fi)
-                    obs_l.append(j)
-                    obs_uv.append(p)
-        obs_f, obs_l, obs_uv = np.array(obs_f), np.array(obs_l), np.array(obs_uv, dtype=np.float64)
         n, d = plane
         height = abs(d - n @ poses[frames[-1]][0])
         on_plane = np.array([t in ground for t in ids])
@@ -120,68 +111,37 @@ class WindowAdjustment:
             e = np.linalg.norm(r, axis=1) / self.pixel_scale
             return float(np.sum(2 * (np.sqrt(1 + e**2) - 1))) * self.pixel_scale**2 + float(plane_r @ plane_r)
 
-        x = x0.copy()
-        r, plane_r, j_pose, j_point = evaluate(x, True)
-        current, lam = cost(r, plane_r), 1e-3
-        for _ in range(self.max_evaluations):
-            # Levenberg-Marquardt on the soft-L1 cost by reweighting, the landmarks eliminated (Schur complement).
-            e2 = np.sum(r**2, axis=1) / self.pixel_scale**2
-            w = 1.0 / np.sqrt(1.0 + e2)  # soft_l1's IRLS weight
-            jw_p, jw_x = j_pose * w[:, None, None], j_point * w[:, None, None]
-            h_pp = np.zeros((n_free, 6, 6))
-            g_p = np.zeros((n_free, 6))
-            np.add.at(h_pp, obs_f[moving] - 1, np.einsum("nai,naj->nij", jw_p[moving], j_pose[moving]))
-            np.add.at(g_p, obs_f[moving] - 1, np.einsum("nai,na->ni", jw_p[moving], r[moving]))
-            h_ll = np.zeros((len(ids), 3, 3))
-            g_l = np.zeros((len(ids), 3))
-            np.add.at(h_ll, obs_l, np.einsum("nai,naj->nij", jw_x, j_point))
-            np.add.at(g_l, obs_l, np.einsum("nai,na->ni", jw_x, r))
-            h_ll[plane_idx] += w_plane**2 * np.outer(n, n)
-            g_l[plane_idx] += w_plane * plane_r[:, None] * n
-            h_pl = np.einsum("nai,naj->nij", jw_p, j_point)  # (n_obs, 6, 3): pose–landmark blocks
-            h_pp_d = h_pp + lam * np.einsum("nii->ni", h_pp)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
-            h_ll_d = h_ll + lam * np.einsum("nii->ni", h_ll)[:, :, None] * np.eye(3) + 1e-9 * np.eye(3)
-            inv_ll = np.linalg.inv(h_ll_d)
-            s_mat = np.zeros((n_free * 6, n_free * 6))
-            for f in range(n_free):
-                s_mat[6 * f : 6 * f + 6, 6 * f : 6 * f + 6] = h_pp_d[f]
-            b = g_p.ravel().copy()
-            y = np.einsum("nij,njk->nik", h_pl, inv_ll[obs_l])  # H_pl·H_ll⁻¹ per observation
-            for a in range(1, len(frames)):
-                oa = by_point[:, a]
-                has_a = oa >= 0
-                b[6 * (a - 1) : 6 * a] -= np.einsum("nij,nj->i", y[oa[has_a]], g_l[has_a])
-                for c in range(1, len(frames)):
-                    oc = by_point[:, c]
-                    both = has_a & (oc >= 0)
-                    if both.any():
-                        s_mat[6 * (a - 1) : 6 * a, 6 * (c - 1) : 6 * c] -= np.einsum("nij,nkj->ik", y[oa[both]], h_pl[oc[both]])
-            try:
-                dp = np.linalg.solve(s_mat, -b)
-            except np.linalg.LinAlgError:
-                break
-            dp_obs = np.zeros((n_obs, 6))
-            dp_obs[moving] = dp.reshape(-1, 6)[obs_f[moving] - 1]
-            rhs = -g_l.copy()
-            np.add.at(rhs, obs_l, -np.einsum("nij,ni->nj", h_pl, dp_obs))
-            dx = np.einsum("nij,nj->ni", inv_ll, rhs)
-            trial = x + np.concatenate([dp, dx.ravel()])
-            r_t, plane_t, _, _ = evaluate(trial, False)
-            new = cost(r_t, plane_t)
-            if new < current:
-                converged = current - new < 1e-6 * current
-                x, current, lam = trial, new, max(lam / 3, 1e-7)
-                if converged:
-                    break
-                r, plane_r, j_pose, j_point = evaluate(x, True)
-            else:
-                lam *= 4
-                if lam > 1e4:
-                    break
-
+        prob = _Problem(obs_f, obs_l, moving, plane_idx, by_point, n, w_plane, self.pixel_scale, n_free, len(frames), len(ids))
+        x = _minimise(x0, evaluate, cost, prob, self.max_evaluations)
         _, centres, r_cw, pts = unpack(x)
         new_poses = {f: (centres[i + 1].copy(), r_cw[i + 1].T.copy()) for i, f in enumerate(free)}
         return new_poses, {t: pts[j].copy() for t, j in col.items()}
+
+    def _window(self, poses, observations, landmarks):
+        """The window's keyframes, the landmarks two of them see (ids, id → column) and their observations
+        (keyframe index, landmark column, pixel); None where there is too little to adjust."""
+        frames = [f for f in sorted(observations) if f in poses][-self.window :]
+        if self.window < 2 or len(frames) < 3:
+            return None
+        counts: dict[int, int] = {}
+        for f in frames:
+            for t in observations[f][0]:
+                if int(t) in landmarks:
+                    counts[int(t)] = counts.get(int(t), 0) + 1
+        ids = sorted(t for t, c in counts.items() if c >= 2)
+        if len(ids) < 20:
+            return None
+        col = {t: j for j, t in enumerate(ids)}
+        obs_f, obs_l, obs_uv = [], [], []
+        for fi, f in enumerate(frames):
+            tids, uv = observations[f]
+            for t, p in zip(tids, uv):
+                j = col.get(int(t))
+                if j is not None:
+                    obs_f.append(fi)
+                    obs_l.append(j)
+                    obs_uv.append(p)
+        return frames, ids, col, np.array(obs_f), np.array(obs_l), np.array(obs_uv, dtype=np.float64)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -199,3 +159,97 @@ def _left_jacobian(w: np.ndarray) -> np.ndarray:
     if theta < 1e-8:
         return np.eye(3) + 0.5 * k
     return np.eye(3) + (1 - np.cos(theta)) / theta**2 * k + (theta - np.sin(theta)) / theta**3 * (k @ k)
+
+
+def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.ndarray, j_point: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """One Levenberg-Marquardt step on the soft-L1 cost by reweighting, the landmarks eliminated (Schur complement):
+    the free keyframes' step (6 a keyframe) and the landmarks' (L, 3); None where the reduced system is singular."""
+    obs_f, obs_l, moving, plane_idx, n, w_plane = prob.obs_f, prob.obs_l, prob.moving, prob.plane_idx, prob.n, prob.w_plane
+    n_free, n_obs, n_frames, by_point = prob.n_free, len(prob.obs_f), prob.n_frames, prob.by_point
+    n_ids = prob.n_ids
+    e2 = np.sum(r**2, axis=1) / prob.pixel_scale**2
+    w = 1.0 / np.sqrt(1.0 + e2)  # soft_l1's IRLS weight
+    jw_p, jw_x = j_pose * w[:, None, None], j_point * w[:, None, None]
+    h_pp = np.zeros((n_free, 6, 6))
+    g_p = np.zeros((n_free, 6))
+    np.add.at(h_pp, obs_f[moving] - 1, np.einsum("nai,naj->nij", jw_p[moving], j_pose[moving]))
+    np.add.at(g_p, obs_f[moving] - 1, np.einsum("nai,na->ni", jw_p[moving], r[moving]))
+    h_ll = np.zeros((n_ids, 3, 3))
+    g_l = np.zeros((n_ids, 3))
+    np.add.at(h_ll, obs_l, np.einsum("nai,naj->nij", jw_x, j_point))
+    np.add.at(g_l, obs_l, np.einsum("nai,na->ni", jw_x, r))
+    h_ll[plane_idx] += w_plane**2 * np.outer(n, n)
+    g_l[plane_idx] += w_plane * plane_r[:, None] * n
+    h_pl = np.einsum("nai,naj->nij", jw_p, j_point)  # (n_obs, 6, 3): pose–landmark blocks
+    h_pp_d = h_pp + lam * np.einsum("nii->ni", h_pp)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
+    h_ll_d = h_ll + lam * np.einsum("nii->ni", h_ll)[:, :, None] * np.eye(3) + 1e-9 * np.eye(3)
+    inv_ll = np.linalg.inv(h_ll_d)
+    s_mat = np.zeros((n_free * 6, n_free * 6))
+    for f in range(n_free):
+        s_mat[6 * f : 6 * f + 6, 6 * f : 6 * f + 6] = h_pp_d[f]
+    b = g_p.ravel().copy()
+    y = np.einsum("nij,njk->nik", h_pl, inv_ll[obs_l])  # H_pl·H_ll⁻¹ per observation
+    for a in range(1, n_frames):
+        oa = by_point[:, a]
+        has_a = oa >= 0
+        b[6 * (a - 1) : 6 * a] -= np.einsum("nij,nj->i", y[oa[has_a]], g_l[has_a])
+        for c in range(1, n_frames):
+            oc = by_point[:, c]
+            both = has_a & (oc >= 0)
+            if both.any():
+                s_mat[6 * (a - 1) : 6 * a, 6 * (c - 1) : 6 * c] -= np.einsum("nij,nkj->ik", y[oa[both]], h_pl[oc[both]])
+    try:
+        dp = np.linalg.solve(s_mat, -b)
+    except np.linalg.LinAlgError:
+        return None
+    dp_obs = np.zeros((n_obs, 6))
+    dp_obs[moving] = dp.reshape(-1, 6)[obs_f[moving] - 1]
+    rhs = -g_l.copy()
+    np.add.at(rhs, obs_l, -np.einsum("nij,ni->nj", h_pl, dp_obs))
+    dx = np.einsum("nij,nj->ni", inv_ll, rhs)
+    return dp, dx
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """A window's observations as the normal equations index them."""
+
+    obs_f: np.ndarray  # each observation's keyframe (0: the fixed one)
+    obs_l: np.ndarray  # each observation's landmark
+    moving: np.ndarray  # observations by a free keyframe
+    plane_idx: np.ndarray  # the landmarks on the ground plane
+    by_point: np.ndarray  # (L, W) each landmark's observation in each keyframe (−1: none)
+    n: np.ndarray  # the plane's normal
+    w_plane: float
+    pixel_scale: float
+    n_free: int
+    n_frames: int
+    n_ids: int
+
+
+def _minimise(x0: np.ndarray, evaluate, cost, prob: "_Problem", max_evaluations: int) -> np.ndarray:
+    """Levenberg-Marquardt from ``x0``: a step (:func:`_lm_step`) is taken where it lowers the cost, and the damping
+    shrinks; else the damping grows. Ends on a relative decrease below 1e-6, after ``max_evaluations`` steps, or when
+    the damping passes 1e4."""
+    x = x0.copy()
+    r, plane_r, j_pose, j_point = evaluate(x, True)
+    current, lam = cost(r, plane_r), 1e-3
+    for _ in range(max_evaluations):
+        step = _lm_step(prob, r, plane_r, j_pose, j_point, lam)
+        if step is None:
+            break
+        dp, dx = step
+        trial = x + np.concatenate([dp, dx.ravel()])
+        r_t, plane_t, _, _ = evaluate(trial, False)
+        new = cost(r_t, plane_t)
+        if new < current:
+            converged = current - new < 1e-6 * current
+            x, current, lam = trial, new, max(lam / 3, 1e-7)
+            if converged:
+                break
+            r, plane_r, j_pose, j_point = evaluate(x, True)
+        else:
+            lam *= 4
+            if lam > 1e4:
+                break
+    return x

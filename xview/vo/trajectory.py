@@ -113,7 +113,9 @@ def align_to_ground_truth(vo: VOTrajectory, gt_positions: np.ndarray, gt_rotatio
     return replace(vo, positions=scale * vo.positions @ rot.T + trans, rotations=rot @ vo.rotations)
 
 
-def noise_model_vo(gt_positions: np.ndarray, gt_rotations: np.ndarray, rng: np.random.Generator, sigma_p: float = 0.02, sigma_deg: float = 0.05, scale_bias: float = 0.01) -> VOTrajectory:
+def noise_model_vo(
+    gt_positions: np.ndarray, gt_rotations: np.ndarray, rng: np.random.Generator, sigma_p: float = 0.02, sigma_deg: float = 0.05, scale_bias: float = 0.01
+) -> VOTrajectory:
     """A NOISE-MODEL stand-in for VO, for fast tests only; never used for results.
 
     The ground-truth increments corrupted as a drifting VO would be: each
