@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-all bench bench-generate bench-train bench-precision bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
+.PHONY: install lint format test test-all bench bench-generate bench-train bench-precision bench-geoloc bench-vo demo results results-run data-demo data-cpu clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -15,6 +15,15 @@ $(STAMP): pyproject.toml constraints.txt
 
 install: $(STAMP)
 
+# ruff (pyproject.toml's [tool.ruff]): the checks CI runs, and the formatter that fixes what it can
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
 test: $(STAMP)
 	$(PY) -m pytest -q
 
@@ -22,7 +31,7 @@ test-all: $(STAMP)
 	$(PY) -m pytest -q -m ''
 
 demo: $(STAMP)
-	$(PY) -m xview.demo
+	$(PY) -m xview.results.demo
 
 bench: bench-generate bench-train bench-precision bench-geoloc bench-vo
 

@@ -13,8 +13,8 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from xview.errors import run_task
-from xview.flight_sim import simulate
+from xview.cli import run_task
+from xview.fusion.simulate import simulate
 
 
 def _simulate(cfg: DictConfig) -> float:

@@ -43,7 +43,8 @@ def test_the_code_version_follows_the_code_not_the_docs(tmp_path: Path):
 
 
 def test_the_pipeline_records_each_steps_code_and_says_when_it_changed(tmp_path: Path, monkeypatch, capsys):
-    import xview.results as results
+    import xview.results.runner as results  # where the Runner reads code_version
+    from xview.results.page import write
 
     out, record, doc = tmp_path / "outputs", tmp_path / "record", tmp_path / "docs" / "RESULTS.md"
     done = out / "evaluate" / "metrics.json"
@@ -53,12 +54,15 @@ def test_the_pipeline_records_each_steps_code_and_says_when_it_changed(tmp_path:
     results.Runner(out, record).step("evaluate", ["-c", make], done)
     assert json.loads((out / "runs.json").read_text())["evaluate"]["code"] == made
     assert json.loads((record / "runs.json").read_text())["evaluate"]["code"] == made
-    assert f"| {'a' * 7} | " in results.write(out, doc, record)
+    write(out, doc, record)
+    assert f"| {'a' * 7} | " in (doc.parent / "results" / "runs.md").read_text()  # the Runs page beside RESULTS.md
 
     results.Runner(out, record).step("evaluate", ["-c", make], done)  # the same code: done, nothing said
     assert "other code" not in capsys.readouterr().out
     monkeypatch.setattr(results, "code_version", lambda: {"commit": "b" * 40, "code": "222222222222", "modified": True})
     results.Runner(out, record).step("evaluate", ["-c", make], done)  # other code: kept (not refused), and said
     said = capsys.readouterr().out
-    assert "evaluate: done (" in said and "with other code in xview, conf" in said and f"(commit {'a' * 7}; this checkout {'b' * 7}+)" in said and "aside" in said
+    assert (
+        "evaluate: done (" in said and "with other code in xview, conf" in said and f"(commit {'a' * 7}; this checkout {'b' * 7}+)" in said and "aside" in said
+    )
     assert json.loads((out / "runs.json").read_text())["evaluate"]["code"] == made  # the run is still the one it was

@@ -4,7 +4,7 @@ The cpu_ recipes decay their learning rate to zero over ``trainer.max_epochs``
 epochs (:class:`CosineLR`), sized so that the fit ends within its
 ``trainer.max_time`` on the machine they were measured on. On a slower
 machine (a CPU without bf16 instructions runs them in float32,
-xview/precision.py, at about a third of the speed) ``max_time`` stops the fit
+xview/training/precision.py, at about a third of the speed) ``max_time`` stops the fit
 part-way through, its learning rate still high, and the model it leaves is
 far from what the recipe gives.
 
@@ -152,8 +152,12 @@ class EpochBudget(L.Callback):
         planned = int(trainer.strategy.broadcast(planned))  # every rank stops after the same epoch
         if planned != trainer.fit_loop.max_epochs:
             log.warning(
-                "trainer.max_time: at %.0f s an epoch, %d of trainer.max_epochs=%d epochs fit; the fit ends after epoch %d and its learning-rate decay with it (callbacks.epoch_budget)",
-                epoch_s, planned, configured, planned,
+                "trainer.max_time: at %.0f s an epoch, %d of trainer.max_epochs=%d epochs fit; "
+                "the fit ends after epoch %d and its learning-rate decay with it (callbacks.epoch_budget)",
+                epoch_s,
+                planned,
+                configured,
+                planned,
             )
             trainer.fit_loop.max_epochs = planned
         for scheduler in horizons:

@@ -4,7 +4,7 @@ State ``X = (x, y, z, ψ, θ, φ)``: position in metres (world frame: ``x`` east
 ``y`` north, ``z`` up), heading ``ψ`` in compass degrees ``[−180, 180)``, tilt
 ``θ`` in degrees from nadir, roll ``φ`` in degrees (DESIGN §1). The prediction
 applies the VO increments (``F = I`` on the covariance, ``P += Q``); the
-correction takes a :class:`~xview.geoloc_math.GeolocEstimate` with
+correction takes a :class:`~xview.geoloc.estimate.GeolocEstimate` with
 ``H`` = the rows of ``I₆`` of its measured components and ``R = M`` (the
 paper), or its look point through ``g(x)`` (an extended Kalman update,
 :meth:`PoseKalman.update` with ``position="look_point"``).
@@ -23,7 +23,7 @@ from filterpy.kalman import KalmanFilter
 from numpy.typing import ArrayLike
 
 from xview.errors import ConfigError
-from xview.geoloc_math import COMPONENTS, GeolocEstimate
+from xview.geoloc.estimate import COMPONENTS, GeolocEstimate
 from xview.geometry import ground_point, heading_tilt_roll, rotation_wc, wrap_deg
 
 #: State index of the heading (also its index among the measured components).
@@ -73,7 +73,15 @@ class PoseKalman:
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
     """
 
-    def __init__(self, x0: ArrayLike, p0: ArrayLike, process_noise: ArrayLike = DEFAULT_PROCESS_NOISE, gate_chi2: float | None = None, vo_scale: ArrayLike | None = None, process_noise_per_m: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        x0: ArrayLike,
+        p0: ArrayLike,
+        process_noise: ArrayLike = DEFAULT_PROCESS_NOISE,
+        gate_chi2: float | None = None,
+        vo_scale: ArrayLike | None = None,
+        process_noise_per_m: ArrayLike | None = None,
+    ) -> None:
         x0 = _vector("x0", x0, 6)
         self.q_per_m = None if process_noise_per_m is None else _config_matrix("process_noise_per_m", process_noise_per_m)
         p0, q = (_config_matrix(key, value) for key, value in (("init_variance", p0), ("process_noise", process_noise)))
@@ -196,7 +204,7 @@ class PoseKalman:
         corrected altitude no longer moves the camera along its heading by
         ``Δz·tanθ``. A monocular VO's altitude and tilt errors partly cancel in
         its look offset, which the filter would otherwise spoil with the
-        network's altitude error (docs/TRAINING.md, ninth round). ``P`` is
+        network's altitude error (docs/notebook/training.md, ninth round). ``P`` is
         left as the update made it (the tilt's variance is not updated).
         """
         if position not in POSITIONS:
@@ -259,7 +267,9 @@ def checked_vo_scale(value: ArrayLike | None) -> tuple[float, float] | None:
     try:
         p0, q = (float(v) for v in value)  # type: ignore[union-attr]
     except (TypeError, ValueError):
-        raise ConfigError(f"fusion.vo_scale={value!r}: give [variance at the start, variance added a frame] of the VO's scale factor, e.g. [1.0e-3, 1.0e-9], or null") from None
+        raise ConfigError(
+            f"fusion.vo_scale={value!r}: give [variance at the start, variance added a frame] of the VO's scale factor, e.g. [1.0e-3, 1.0e-9], or null"
+        ) from None
     if not (np.isfinite(p0) and np.isfinite(q) and p0 > 0 and q >= 0):
         raise ConfigError(f"fusion.vo_scale={value!r}: the variance at the start must be > 0 and the one added a frame >= 0")
     return p0, q
