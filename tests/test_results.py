@@ -466,7 +466,7 @@ def test_run_defaults_to_the_records_dataset(tmp_path: Path):
     )
     text = write(out, doc, record=tmp_path / "no_record") + linked_pages(doc)
     assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
-    assert "same data (mixed), each fit ≤ 30 min (wall times under Runs), evaluated on cpu_film" in text
+    assert "same data (mixed), each fit ≤ 30 min (wall times: the Runs page), evaluated on cpu_film" in text
     assert (
         "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | "
         "2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text

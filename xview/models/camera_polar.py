@@ -197,7 +197,7 @@ class CameraPolarHybrid(CameraModel):
 
     def __init__(self, optimizer=None, scheduler=None, pretrained: str | None = None, **settings):
         super().__init__(optimizer, scheduler)
-        s = CameraPolarSettings.from_kwargs(settings)
+        s = CameraPolarSettings.from_kwargs(settings, "camera_polar_regression" if isinstance(self, CameraPolarRegression) else "camera_polar_hybrid")
         self.settings = s
         self.save_hyperparameters({**asdict(s), "pretrained": pretrained})
         self.heading_head = PolarHeadingHead(

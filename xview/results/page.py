@@ -169,7 +169,8 @@ def _header(p: _Page, absent: list[str]) -> list[str]:
     mixed = [n for n, r in p.runs.items() if dataset_of(r.get("command", "")) not in (None, p.dataset)]
     if mixed:  # a whole rerun on another dataset, interrupted: the record holds both
         lines += [
-            f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({p.dataset}); they are flagged under Runs "
+            f"**Mixed datasets:** {', '.join(mixed)} ran on another dataset than the data step's ({p.dataset}); "
+            "they are flagged on the [Runs page](results/runs.md) "
             f"(`python -m xview.results run --dataset {p.dataset}` reruns them).",
             "",
         ]
@@ -325,11 +326,11 @@ def flights_page(p: _Page) -> str:
     for _, sim, _, _, _ in VAL_STEPS:
         val = p.src(f"{FLIGHTS[sim][0]}/table_ii.json")
         if val:
+            said = "The search as [RESULTS.md](../RESULTS.md) describes it." if p.search else _search_text(p)  # there, or here where no test flight ran
             lines += _variant_section(
                 f"Table II on a validation flight ({val.get('city')}, a seen city), the look-point search (`correction=search`): "
                 "where its settings were chosen",
-                f"The search as [RESULTS.md](../RESULTS.md) describes it. Its settings were chosen on the mean of the validation flights' figures; "
-                f"the {test_city} table there only reports them.",
+                f"{said} Its settings were chosen on the mean of the validation flights' figures; the {test_city} table there only reports them.",
                 val,
             )
     lines += sweep_markdown(p.src)
@@ -452,7 +453,7 @@ def sweep_markdown(src: "Source") -> list[str]:
         "",
         "Each row is `python simulate_flight.py … correction=search <its keys>` on each flight "
         f"(`python -m xview.results run --only {' '.join(s for _, _, s, _, _ in VAL_STEPS)}`; "
-        f"the commands are under Runs). VO alone (position RMSE, horizontal / vertical): {vo_text}.",
+        f"the commands are on the [Runs page](runs.md)). VO alone (position RMSE, horizontal / vertical): {vo_text}.",
         "",
         "| row | keys beyond `correction=search` | "
         + " | ".join(f"{city}: VO + hybrid (horizontal / vertical)" for city, _ in flights)
@@ -475,7 +476,8 @@ def sweep_markdown(src: "Source") -> list[str]:
 def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = DEFAULT_DATASET, ev_procedural: dict | None = None) -> str:
     """Each role's paper recipe against its cpu_ recipe, on the same data and budget, and the procedural-only hybrid; evaluated on ``dataset``."""
     lines = [
-        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({TRAIN_DATASET}), each fit ≤ 30 min (wall times under Runs), evaluated on {dataset}",
+        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({TRAIN_DATASET}), each fit ≤ 30 min "
+        f"(wall times: the Runs page), evaluated on {dataset}",
         "",
         "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops. "
         "The procedural-only hybrid is the cpu_ recipe before the real tiles (`cpu_procedural_camera_hybrid`, on the procedural cities alone), "
