@@ -218,7 +218,9 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     runs = json.loads((record / "runs.json").read_text())
     runs["train_paper_camera_hybrid"] = {**runs["evaluate_paper"], "finished": "2999-01-01 00:00:00"}
     (record / "runs.json").write_text(json.dumps(runs))
-    assert "**(before train_paper_camera_hybrid, whose outputs it reads: rerun it)**" in write(fresh, doc) + linked_pages(doc)
+    main = write(fresh, doc)
+    assert "**(before train_paper_camera_hybrid, whose outputs it reads: rerun it)**" in linked_pages(doc)
+    assert "**Stale:** evaluate_paper ran before train_paper_camera_hybrid, whose outputs they read" in main  # said on the summary too
 
     # The record keeps figures, not weights: a step that needs a checkpoint says which step makes it.
     (fresh / "train_camera_hybrid").mkdir()

@@ -189,8 +189,26 @@ def _summary(p: _Page, targets: list[tuple[str, list[tuple[str, str, bool | None
     for title, rows, _ in targets:
         anchor = title.lower().replace(" ", "-").replace("(", "").replace(")", "").replace(",", "")
         counts.append([f"[{title.removeprefix('Targets ')}](#{anchor})", *(sum(1 for *_, ok in rows if ok is want) for want in (True, False, None))])
-    lines = ["## Summary", "", headline_markdown(p.ev, p.search or p.flight), "", markdown_table(["targets", "met", "missed", "not measured"], counts)]
-    return lines + ["", "", f"Every Table II variant and the search's choices: [flights]({'results/' + FLIGHTS_PAGE}).", ""]
+    lines = ["## Summary", "", headline_markdown(p.ev, p.search or p.flight), ""]
+    stale = _stale(p.runs)
+    if stale:  # a figure beside those it depends on, made before them: said where the figure is shown
+        lines += [
+            f"**Stale:** {', '.join(sorted(stale))} ran before {', '.join(sorted({d for ds in stale.values() for d in ds}))}, whose outputs "
+            f"they read: their figures come from the networks before (`python -m xview.results run --only {' '.join(sorted(stale))}`).",
+            "",
+        ]
+    lines.append(markdown_table(["targets", "met", "missed", "not measured"], counts))
+    return lines + ["", f"Every Table II variant and the search's choices: [flights]({'results/' + FLIGHTS_PAGE}).", ""]
+
+
+def _stale(runs: dict[str, Any]) -> dict[str, list[str]]:
+    """Each step that finished before a step whose outputs it reads (:func:`inputs_of`): step → those inputs."""
+    stale = {}
+    for name, r in runs.items():
+        later = [d for d in inputs_of(name) if d in runs and runs[d]["finished"] > r["finished"]]
+        if later:
+            stale[name] = later
+    return stale
 
 
 def _table_i(p: _Page) -> list[str]:
@@ -348,9 +366,9 @@ def runs_page(p: _Page) -> str:
     ]
     mixed = {n for n, r in p.runs.items() if dataset_of(r.get("command", "")) not in (None, p.dataset)}
     rows = []
+    stale = _stale(p.runs)
     for name, r in p.runs.items():
-        stale = [d for d in inputs_of(name) if d in p.runs and p.runs[d]["finished"] > r["finished"]]
-        flag = f" **(before {', '.join(stale)}, whose outputs it reads: rerun it)**" if stale else ""
+        flag = f" **(before {', '.join(stale[name])}, whose outputs it reads: rerun it)**" if name in stale else ""
         if name in mixed:
             flag += f" **(on dataset {dataset_of(r['command'])}, not {p.dataset}: rerun it)**"
         rows.append([name, f"`{r['command']}`", _wall_text(r), r["machine"], version_label(r.get("code")), r["finished"] + flag])
