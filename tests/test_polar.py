@@ -513,3 +513,18 @@ def test_the_pair_corrects_the_uav_only_tilt_by_the_pose_heads_residual():
         residual = pair.pose_head(code["map"], aligned, cond=code["tilt"][:, None])[:, 1]
     torch.testing.assert_close(b["tilt"] - a["tilt"], pair.hparams.tilt_scale_deg * residual, atol=1e-4, rtol=1e-4)
     torch.testing.assert_close(a["z"], b["z"])
+
+
+def test_the_polar_camera_settings_check_their_keys_as_they_are_built():
+    """CameraPolarSettings: an unknown key names itself and the model; a bad value names its key; the model keeps them."""
+    from xview.errors import ConfigError
+    from xview.models.camera_polar import CameraPolarHybrid, CameraPolarRegression, CameraPolarSettings
+
+    with pytest.raises(ConfigError, match=r"model\.no_such_key: not a key of model=camera_polar_regression; its keys: .*angles"):
+        CameraPolarRegression(no_such_key=1)
+    with pytest.raises(ConfigError, match=r"model\.tilt_head='sideways'"):
+        CameraPolarSettings(tilt_head="sideways")
+    with pytest.raises(ConfigError, match=r"model\.tilt_bins=1: 0 \(regress the tilt\) or >= 2 bins"):
+        CameraPolarSettings(tilt_bins=1)
+    net = CameraPolarHybrid(angles=8, radii=4, widths=(4, 4), radial_strides=(1,), pose_widths=(8,), pose_hidden=8)
+    assert net.settings.angles == 8 and net.hparams.angles == 8 and net.hparams.pretrained is None  # what a checkpoint keeps
