@@ -127,3 +127,16 @@ def test_look_point_from_the_network_and_from_the_centres():
     assert floored.look_point_covariance[0, 0] >= 36.0 - 1e-9 and floored.look_point_covariance[1, 1] >= 49.0 - 1e-9
     with pytest.raises(Exception, match="look_point_from"):
         weighted_pose(centres, rel, heading, tilt, d, look_point_from="sky")
+
+
+def test_localizer_settings_from_a_geoloc_config_keep_the_defaults_of_absent_and_null_keys():
+    """A geoloc node written before a key existed (absent) or with it null gets that key's default; given keys are typed."""
+    from xview.geoloc.localizer import RING_M, LocalizerSettings
+
+    old = LocalizerSettings.from_config({"k": 9})
+    assert old == LocalizerSettings(search_passes=None) and old.ring_m == RING_M  # search_passes null: one pass, as 1
+    nulls = LocalizerSettings.from_config({"k": 4, "weights": None, "softmin_tau": None, "look_point_from": None, "view_interpolation": None})
+    assert (nulls.k, nulls.weights, nulls.softmin_tau, nulls.look_point_from, nulls.view_interpolation) == (4, "inverse", 0.3, "network", "area")
+    given = LocalizerSettings.from_config({"k": "3", "ring_m": 15, "crops": "map", "weights": "softmin", "softmin_tau": "0.5", "search_passes": 2})
+    assert (given.k, given.ring_m, given.crops, given.softmin_tau, given.search_passes) == (3, 15.0, "map", 0.5, 2)
+    assert LocalizerSettings.from_config({"k": 9, "ring_m": [10, 20]}).ring_m == [10.0, 20.0]
