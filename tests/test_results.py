@@ -15,8 +15,8 @@ def _camera(h: float, z: float, psi: float, tilt: float) -> dict:
 
 
 def linked_pages(doc: Path) -> str:
-    """The pages RESULTS.md links to (docs/results/flights.md and runs.md), which ``write`` writes beside it."""
-    return "".join((doc.parent / "results" / name).read_text() for name in ("flights.md", "runs.md"))
+    """The pages RESULTS.md links to (docs/results/flights.md, runs.md and real.md), which ``write`` writes beside it."""
+    return "".join((doc.parent / "results" / name).read_text() for name in ("flights.md", "runs.md", "real.md"))
 
 
 def test_results_are_written_from_the_outputs(tmp_path: Path):
@@ -708,7 +708,9 @@ def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_wate
         "| hybrid + matcher (CameraPolarHybrid + SIFT), real tiles with the appearance gap, test | 3.00 (3.00) | 1.00 (1.00)" in real
         and "matcher's pose for 90 %" in real
     )
-    assert "real tiles with the appearance gap, test, over open water (15 pairs) | 33.00" in real and "over land (285 pairs)" in real
+    assert "over open water (15 pairs)" not in real  # the whole splits here; over land and over open water on the real tiles' page
+    water = (doc.parent / "results" / "real.md").read_text()
+    assert "real tiles with the appearance gap, test, over open water (15 pairs) | 33.00" in water and "over land (285 pairs)" in water
     assert "| scene (ScenePolar), real tiles with the appearance gap, test | 0.930 | 20.0 % |" in real
     assert "| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | CameraPolarHybrid | — | 12.0 / 11.0 / 2.4 / 3.1 | — |" in text
     targets = text.split("## Targets (issue 31, real imagery)")[1]
@@ -825,7 +827,7 @@ def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
     record alone (no outputs/), are the committed ones: every figure on them comes from the record."""
     import shutil
 
-    from xview.results.page import FLIGHTS_PAGE, RUNS_PAGE
+    from xview.results.page import FLIGHTS_PAGE, REAL_PAGE, RUNS_PAGE
 
     root = Path(__file__).resolve().parents[1]
     docs = tmp_path / "docs"
@@ -835,7 +837,7 @@ def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
     shutil.copy(root / "README.md", tmp_path / "README.md")
     text = write(tmp_path / "no_outputs", docs / "RESULTS.md", record=root / "docs" / "results" / "record", readme=tmp_path / "README.md")
     assert text == (root / "docs" / "RESULTS.md").read_text(), "docs/RESULTS.md is not what the record writes: run `make results`"
-    for page in (FLIGHTS_PAGE, RUNS_PAGE):
+    for page in (FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE):
         assert (docs / "results" / page).read_text() == (root / "docs" / "results" / page).read_text(), page
     assert (tmp_path / "README.md").read_text() == (root / "README.md").read_text(), "README's headline: run `make results`"
     assert len(text.encode()) <= 30_000  # the main page reads in a minute; the long sections are on the linked pages

@@ -189,11 +189,14 @@ def _row(name: str, m: Mapping[str, float], note: str = "") -> str:
 PROCEDURAL_SETS, REAL_SETS = ("val", "test", "val_jitter"), ("real_val", "real_test", "real_gap_val", "real_gap_test")
 
 
-def table_i_markdown(results: Mapping[str, Any], command: str, sets: tuple[str, ...] | None = None, title: str = "Table I — camera localization") -> str:
+def table_i_markdown(
+    results: Mapping[str, Any], command: str, sets: tuple[str, ...] | None = None, title: str = "Table I — camera localization", subsets: bool = True
+) -> str:
     """Table I: per evaluation set (``sets``, or all), the chance and classical rows, every network (and with the matcher), and the paper's figure.
 
     A set whose labels say where the UAV image is over open water gets its
-    land and open-water pairs as rows of their own beside the whole set.
+    land and open-water pairs as rows of their own beside the whole set (``subsets=False``: the whole sets only, and the
+    paper's rows only beside its own splits).
     """
     lines = [
         f"# {title} (pair errors: means, medians in brackets)",
@@ -209,7 +212,7 @@ def table_i_markdown(results: Mapping[str, Any], command: str, sets: tuple[str, 
             continue
         jitter = results.get("jitter_m", {}).get(set_key)
         label = f"{label}, up to {jitter:g} m" if set_key == "val_jitter" and jitter is not None else label
-        for sub, sub_label in (("", ""), *SUBSETS.items()):
+        for sub, sub_label in (("", ""), *(SUBSETS.items() if subsets else ())):
             key = f"{set_key}/{sub}" if sub else set_key
             here = f"{label}, {sub_label}" if sub else label
             counts = results.get("subset_counts", {}).get(key)
@@ -228,7 +231,7 @@ def table_i_markdown(results: Mapping[str, Any], command: str, sets: tuple[str, 
                     note = f"matcher's pose for {100 * m['matcher_rate']:.0f} %" if "matcher_rate" in m else ""
                     lines.append(_row(f"{name} ({by_set['model']}), {here}", m, note))
             for (role, split), p in PAPER_TABLE_I.items():
-                if split == (key.removeprefix("real_gap_").removeprefix("real_") if not sub else None):
+                if split == (key.removeprefix("real_gap_").removeprefix("real_") if not sub else None) and (subsets or key == split):
                     lines.append(
                         f"| paper {role}, {'their ' + split + ' split' if key != split else here} | "
                         + " | ".join(f"{v:.2f}" for v in p)
