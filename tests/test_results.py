@@ -234,7 +234,7 @@ def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
 def test_results_md_is_not_rewritten_from_an_incomplete_record(tmp_path: Path):
     """Every step of the pipeline must have a run, here or in the record, before RESULTS.md is rewritten (else --partial)."""
     from xview.results.plan import SEARCH_SWEEP, STEPS, SUMMARIES, VAL_STEPS
-    from xview.results.runner import missing_runs
+    from xview.results.record import missing_runs
 
     out, record = tmp_path / "outputs", tmp_path / "record"
     sweeps = tuple(sweep for _, _, sweep, _, _ in VAL_STEPS)
@@ -284,7 +284,7 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
 
 def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_path: Path):
     """A partial record (``--partial``) keeps every ablation row: a recipe with no evaluation says the steps that make it."""
-    from xview.results.page import ablation_markdown
+    from xview.results.sections import ablation_markdown
 
     ev = {
         "camera": {"hybrid": {"model": "CameraPolarHybrid", "val": _camera(13, 9, 4.5, 2.7), "test": _camera(14, 10, 4, 3)}},
@@ -442,7 +442,7 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
 def test_run_defaults_to_the_records_dataset(tmp_path: Path):
     """``run`` without ``--dataset`` reruns on the committed record's dataset, so ``make results-run`` remakes the record a clone holds."""
     from xview.results.plan import DEFAULT_DATASET
-    from xview.results.runner import default_dataset
+    from xview.results.record import default_dataset
 
     record = tmp_path / "record"
     assert default_dataset(record) == DEFAULT_DATASET  # no record: cpu_film
@@ -480,8 +480,8 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     the look point); the nearest-crops and map flights, and the sweep's marked row, from its 25 m-jitter val errors."""
     import xview.results.runner as R  # where run() reads preflight and Runner
     from xview.fusion.correctors import floor_overrides
-    from xview.results.page import _altitude_floor_clause
     from xview.results.plan import JITTER_FLOORS, ROLES, SEARCH_SWEEP, search_floors
+    from xview.results.sections import _altitude_floor_clause
 
     out = tmp_path / "outputs"
     for role in ROLES:
@@ -552,7 +552,8 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
 
     import pytest
 
-    from xview.results.runner import THREAD_VARS, Runner, _wall_text, run
+    from xview.results.record import _wall_text
+    from xview.results.runner import THREAD_VARS, Runner, run
 
     out, record = tmp_path / "out", tmp_path / "record"
 
@@ -650,7 +651,7 @@ def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_
 
 def test_table_ii_targets_show_each_comparison_as_it_is_and_a_missing_variant_as_not_run():
     """The ordering's figures: ≥ where a comparison holds, < where it fails; a flight without a variant: not measured, named."""
-    from xview.results.page import _oracle_share_clause
+    from xview.results.sections import _oracle_share_clause
     from xview.results.targets import issue7_rows, table_ii_targets, targets_table
 
     res = lambda **m: {"results": {k: {"position_rmse_m": v} for k, v in m.items()}}  # noqa: E731
@@ -724,7 +725,7 @@ def test_the_real_tiles_get_their_section_with_the_procedural_only_row_open_wate
 
 
 def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_path: Path):
-    from xview.results.page import HEADLINE
+    from xview.results.sections import HEADLINE
 
     out, doc, readme = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md", tmp_path / "README.md"
     (out / "evaluate").mkdir(parents=True)
@@ -827,7 +828,7 @@ def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
     record alone (no outputs/), are the committed ones: every figure on them comes from the record."""
     import shutil
 
-    from xview.results.page import FLIGHTS_PAGE, REAL_PAGE, RUNS_PAGE
+    from xview.results.sections import FLIGHTS_PAGE, REAL_PAGE, RUNS_PAGE
 
     root = Path(__file__).resolve().parents[1]
     docs = tmp_path / "docs"

@@ -16,7 +16,8 @@ from xview.results.plan import (
     STEPS,
     TRAIN_DATASET,
 )
-from xview.results.runner import _load, default_dataset, missing_runs, run
+from xview.results.record import _load, default_dataset, missing_runs
+from xview.results.runner import run
 
 
 def main() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from xview.io import markdown_table
 from xview.results.plan import DRIFT_LABELS, DRIFT_STEPS, FLIGHTS
-from xview.results.runner import Source, _wall_text
+from xview.results.record import Source, _wall_text
 
 #: Issue 31's bar for the procedural test split: no worse than 1.2 x the record's figures before the real tiles (docs/RESULTS.md
 #: at 7b20284: the cpu_ hybrid on cpu_film's test split, horizontal m, vertical m, heading °, tilt °).
