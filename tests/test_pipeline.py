@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests.conftest import cfgs, train_cfg
+from tests.conftest import ROOT, cfgs, train_cfg
 from xview import geometry as G
 from xview.errors import ConfigError, UserError
 from xview.evaluation.pairs import evaluate
@@ -27,7 +27,6 @@ from xview.sim import generate as gen
 from xview.sim.flight import generate_flight
 from xview.training.loop import train
 
-ROOT = Path(__file__).resolve().parents[1]
 DATA = [
     "dataset.camera.width_px=96",
     "dataset.camera.height_px=96",

@@ -16,7 +16,7 @@ from xview.errors import ConfigError, DataError
 from xview.fusion.flight import Flight, loader_from_checkpoint
 from xview.geoloc.database import SatelliteDatabase, SatelliteMap
 from xview.geoloc.estimate import GeolocEstimate
-from xview.geoloc.localizer import RING_M, FlightContext, Geolocalizer, LocalizerSettings
+from xview.geoloc.localizer import FlightContext, Geolocalizer, LocalizerSettings
 from xview.geoloc.matcher import CropMatcher, MatcherSettings
 from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
 from xview.geoloc.surface import SurfaceHeight
@@ -32,14 +32,6 @@ SLOTS = {
     "vo_regression": ("scene_ckpt", "regression_ckpt"),
     "vo_hybrid": ("scene_ckpt", "hybrid_ckpt"),
 }
-
-
-def ring_m(geoloc_cfg: Mapping[str, Any]) -> float | list[float]:
-    """``geoloc.ring_m`` (one radius or a list), its default where absent or null."""
-    value = geoloc_cfg.get("ring_m")
-    if value is None:
-        return RING_M
-    return float(value) if np.ndim(value) == 0 else [float(v) for v in value]
 
 
 def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, str | None], geoloc_cfg: Mapping[str, Any]) -> Geolocalizer:
@@ -90,12 +82,6 @@ def geolocalizer_for(
         surface = SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder, geoloc_cfg.get("dem"))
     flight = FlightContext(meta.get("camera"), meta.get("network_camera"), sat_map, meta.get("satellite"))
     return Geolocalizer(db, scene, scene_loader, camera, camera_loader, settings, flight=flight, surface=surface, matcher=matcher)
-
-
-def _key(cfg: Mapping[str, Any], name: str, default):
-    """``cfg[name]``, or ``default`` where absent or null (a config written before the key existed)."""
-    value = cfg.get(name)
-    return default if value is None else value
 
 
 class NetworkCorrector:

@@ -13,7 +13,6 @@ import numpy as np
 
 from xview import geometry as G
 from xview.errors import ConfigError, whole_number
-from xview.fusion.correctors import _key
 from xview.fusion.flight import Flight
 from xview.fusion.kalman import (
     INCREMENT_FRAMES,
@@ -23,6 +22,7 @@ from xview.fusion.kalman import (
 )
 from xview.fusion.table import CORRECTION_COLUMNS, correction_quality
 from xview.geoloc.estimate import COMPONENTS, GeolocEstimate
+from xview.geoloc.localizer import config_value as _key
 from xview.geoloc.relocalize import RelocalizeSettings
 from xview.vo import VOTrajectory
 

@@ -18,9 +18,7 @@ from xview.fusion.correctors import (
     SLOTS,
     NetworkCorrector,
     OracleCorrector,
-    _key,
     make_geolocalizer,
-    ring_m,
 )
 from xview.fusion.filter import (
     CORRECTION_COLUMNS,
@@ -39,7 +37,8 @@ from xview.fusion.table import (
     trajectory_figure,
 )
 from xview.geoloc.database import SatelliteDatabase
-from xview.geoloc.localizer import VARIANTS, checked_search_passes
+from xview.geoloc.localizer import VARIANTS, checked_search_passes, ring_m
+from xview.geoloc.localizer import config_value as _key
 from xview.geoloc.matcher import MatcherSettings
 from xview.geoloc.surface import SurfaceHeight
 from xview.io import atomic_write_bytes

@@ -66,6 +66,20 @@ RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitte
 WEIGHTS = ("inverse", "softmin")
 
 
+def config_value(cfg: Mapping[str, Any], name: str, default):
+    """``cfg[name]``, or ``default`` where absent or null (a config written before the key existed)."""
+    value = cfg.get(name)
+    return default if value is None else value
+
+
+def ring_m(geoloc_cfg: Mapping[str, Any]) -> float | list[float]:
+    """``geoloc.ring_m`` (one radius or a list), its default where absent or null."""
+    value = geoloc_cfg.get("ring_m")
+    if value is None:
+        return RING_M
+    return float(value) if np.ndim(value) == 0 else [float(v) for v in value]
+
+
 @dataclass(frozen=True)
 class LocalizerSettings:
     """The ``geoloc`` keys of one correction (conf/geoloc/default.yaml; :class:`Geolocalizer` says what each does)."""
@@ -86,14 +100,13 @@ class LocalizerSettings:
     def from_config(cls, cfg: Mapping[str, Any]) -> "LocalizerSettings":
         """From a ``geoloc`` config node; a key absent or null keeps its default (a config written before the key existed),
         except those whose null means something (min_variance, max_offset_m, look_point_min_variance, search_passes)."""
-        key = lambda name, default: default if cfg.get(name) is None else cfg.get(name)  # noqa: E731
-        ring = cfg.get("ring_m")
+        key = lambda name, default: config_value(cfg, name, default)  # noqa: E731
         return cls(
             k=int(cfg["k"]),
             min_variance=cfg.get("min_variance"),
             max_offset_m=cfg.get("max_offset_m"),
             crops=str(cfg.get("crops", "grid")),
-            ring_m=RING_M if ring is None else (float(ring) if np.ndim(ring) == 0 else [float(v) for v in ring]),
+            ring_m=ring_m(cfg),
             look_point_min_variance=cfg.get("look_point_min_variance"),
             weights=key("weights", "inverse"),
             softmin_tau=float(key("softmin_tau", 0.3)),

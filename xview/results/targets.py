@@ -26,37 +26,24 @@ def _rmse(res: dict, variant: str) -> float:
     return res[variant]["position_rmse_m"]
 
 
+def _share_row(label: str, res: dict, variant: str, share: float) -> tuple[str, str, bool]:
+    """A target that ``variant``'s position RMSE is at most ``share`` × the VO's, with both numbers."""
+    return label, f"{_rmse(res, variant):.2f} vs {share * _rmse(res, 'vo'):.2f}", _rmse(res, variant) <= share * _rmse(res, "vo")
+
+
 def _drift_ratio_rows(src: "Source") -> Rows:
     """The realistic camera and the weak VO: the hybrid's share of the VO's error, and the oracle's."""
     rows: Rows = []
-    r, rmse = lambda name: _flight_results(src, name), _rmse
+    r = lambda name: _flight_results(src, name)  # noqa: E731
     real = r("simulate_realistic")
     if "vo" in real and "vo_hybrid" in real:
-        rows.append(
-            (
-                f"realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts {real['vo']['position_rmse_pct']:.1f} %)",
-                f"{rmse(real, 'vo_hybrid'):.2f} vs {0.3 * rmse(real, 'vo'):.2f}",
-                rmse(real, "vo_hybrid") <= 0.3 * rmse(real, "vo"),
-            )
-        )
+        rows.append(_share_row(f"realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts {real['vo']['position_rmse_pct']:.1f} %)", real, "vo_hybrid", 0.3))
     for name, city in (("simulate_weak", "Detroit"), ("simulate_weak_orlando", "Orlando")):
         w = r(name)
         if "vo" in w and "vo_hybrid" in w:
-            rows.append(
-                (
-                    f"weak VO, {city} ({w['vo']['position_rmse_pct']:.1f} % drift): VO + hybrid ≤ 0.3 × VO",
-                    f"{rmse(w, 'vo_hybrid'):.2f} vs {0.3 * rmse(w, 'vo'):.2f}",
-                    rmse(w, "vo_hybrid") <= 0.3 * rmse(w, "vo"),
-                )
-            )
+            rows.append(_share_row(f"weak VO, {city} ({w['vo']['position_rmse_pct']:.1f} % drift): VO + hybrid ≤ 0.3 × VO", w, "vo_hybrid", 0.3))
         if "vo" in w and "vo_oracle" in w:
-            rows.append(
-                (
-                    f"weak VO, {city}: the oracle ≤ 0.15 × VO",
-                    f"{rmse(w, 'vo_oracle'):.2f} vs {0.15 * rmse(w, 'vo'):.2f}",
-                    rmse(w, "vo_oracle") <= 0.15 * rmse(w, "vo"),
-                )
-            )
+            rows.append(_share_row(f"weak VO, {city}: the oracle ≤ 0.15 × VO", w, "vo_oracle", 0.15))
     return rows
 
 
@@ -104,13 +91,7 @@ def _robust_rows(src: "Source") -> Rows:
                     all(rmse(c, a) >= rmse(c, b) for a, b in zip(order, order[1:])),
                 )
             )
-            rows.append(
-                (
-                    f"clean flight, {city}: VO + hybrid ≤ 0.5 × VO",
-                    f"{rmse(c, 'vo_hybrid'):.2f} vs {0.5 * rmse(c, 'vo'):.2f}",
-                    rmse(c, "vo_hybrid") <= 0.5 * rmse(c, "vo"),
-                )
-            )
+            rows.append(_share_row(f"clean flight, {city}: VO + hybrid ≤ 0.5 × VO", c, "vo_hybrid", 0.5))
     return rows
 
 
