@@ -16,6 +16,11 @@ real_data_dir: null        # real tiles (e.g. ${paths.data_dir}/real): every net
 real_gap_data_dir: null    # real tiles with the appearance gap (e.g. ${paths.data_dir}/real_gap): the same
 matcher_min_inliers: 15    # the networks' rows with the matcher: its pose where it has this many RANSAC inliers ...
 matcher_max_error_px: 1.5  # ... at most this RMS transfer error (satellite px), the network's elsewhere
+matcher_confirm_min_inliers: 6     # also a weaker match of this many inliers (null: off) where the network agrees: its heading
+matcher_confirm_heading_deg: 10.0  #   within this of the matcher's, and its position within matcher_confirm_m
+matcher_confirm_m: 80.0            #   (all three chosen on the val pairs: docs/notebook/training.md, nineteenth round)
+matcher_max_roll_deg: 10.0         # every matcher's pose (the classical rows too) is refused where its rotation lies further than this
+                                   #   from a camera without roll (a wrong match's homography often needs a rolled camera)
 splits: [val, test]        # val: seen cities; test: unseen cities (paper Table I)
 baselines: true            # the chance rows (from each split's labels)
 classical: true            # the classical rows: SIFT + RANSAC homography (about a minute per split)

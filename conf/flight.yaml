@@ -50,10 +50,14 @@ geoloc:                    # DESIGN §5
   dem: null                # surface_height_m=dem: a DEM as a user has one, a single-band GeoTIFF of heights above the ground (m); null: the
                            #   flight's own dem.tif, which python -m xview.sim.flight writes from the world's height map: 30 m cells, 4 m of noise
   matcher: null            # beyond the paper: sift = each camera variant also runs SIFT + RANSAC on its best crops (by scene distance) and takes
-                           #   that pose where it passes the two thresholds below, its network's estimate elsewhere; variant vo_matcher is SIFT alone
+                           #   that pose where it passes the thresholds below, its network's estimate elsewhere; variant vo_matcher is SIFT alone
   matcher_crops: 3         # how many of the candidates the matcher tries, best scene distance first
   matcher_min_inliers: 15  # a matcher's pose needs this many RANSAC inliers ...
   matcher_max_error_px: 1.5    # ... at most this RMS transfer error, satellite pixels
+  matcher_confirm_min_inliers: 6     # ... or this many (null: off) where the camera network's estimate agrees: its heading within
+  matcher_confirm_heading_deg: 10.0  #   this of the matcher's and its position within matcher_confirm_m (vo_matcher has no network
+  matcher_confirm_m: 80.0            #   to agree: matcher_min_inliers alone)
+  matcher_max_roll_deg: 10.0         # a pose whose rotation lies further than this from a camera without roll is refused
   matcher_sigma: [3.0, 3.0, 5.0, 2.0]   # the covariance a matcher's pose claims: sigma horizontal m, vertical m, heading deg, tilt deg
 fusion:                    # DESIGN §6
   correction_hz: 1.0       # paper: corrections at 1 Hz, predictions at the 20 Hz frame rate

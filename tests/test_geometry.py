@@ -50,6 +50,19 @@ def test_rotations_are_orthonormal_and_invertible():
     assert abs(psi0 - 123.0) < 1e-8 and abs(th0) < 1e-6 and phi0 == 0
 
 
+def test_the_roll_free_fit_inverts_rotation_wc_and_keeps_the_heading_near_nadir():
+    for psi, th in zip(RNG.uniform(-180, 180, 50), RNG.uniform(0, 60, 50)):
+        got = G.heading_tilt_fit(G.rotation_wc(psi, th))
+        assert abs(G.angle_diff_deg(got[0], psi)) < 1e-6 and abs(got[1] - th) < 1e-6
+    # 0.2° of tilt and a 0.3° rotation error about the axis (an estimate's): the optical axis's heading swings, the fit's does not
+    noise = G.rotation_wc(0.0, 0.3) @ G.rotation_wc(0.0, 0.0).T  # a small rotation about the world x axis
+    r = noise @ G.rotation_wc(70.0, 0.2)
+    axis_heading = G.heading_tilt_roll(r)[0]
+    fit_heading, fit_tilt = G.heading_tilt_fit(r)
+    assert abs(G.angle_diff_deg(axis_heading, 70.0)) > 30.0
+    assert abs(G.angle_diff_deg(fit_heading, 70.0)) < 1.0 and fit_tilt < 0.6
+
+
 def test_project_then_backproject_is_identity():
     k = G.intrinsics(60.0, 224, 160)
     for _ in range(20):

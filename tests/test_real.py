@@ -241,6 +241,64 @@ def test_a_correction_with_the_matcher_takes_the_pose_of_its_best_matching_crop(
     assert only_first.estimate(uav, centres, np.array([0.5, 1.0, 2.0]), crops) is None  # the far crop shows other ground
 
 
+def test_the_matchers_heading_holds_at_nadir():
+    """At a tilt of a fraction of a degree the optical axis's azimuth is noise; the roll-free fit reads the heading from the image's rotation."""
+    world = textured_world(1200, 0.5, seed=7)
+    cam = Camera(60.0, 160, 160)
+    r = Renderer(world, cam, flat=True)
+    matcher = ClassicalMatcher(CameraGeometry(cam.k, 180.0, 160))
+    for heading, tilt in ((-120.0, 0.3), (45.0, 0.0)):
+        pos = np.array([-30.0, 25.0, 120.0])
+        uav, _ = r.uav(pos, heading, tilt)
+        sat, _ = r.satellite(G.ground_point(pos, heading, tilt), 180.0, 160)
+        _, psi, theta = matcher.accept(matcher.match(matcher.features(uav), matcher.features(sat)))
+        assert abs(G.angle_diff_deg(psi, heading)) < 1.0 and theta < 1.5
+
+
+def test_a_pose_is_read_from_an_exact_homography_and_a_rolled_camera_is_refused():
+    """The homography of a camera (ground → UAV image, through the crop's pixels) gives back its pose; a roll is what it leaves out."""
+    from xview.evaluation.baselines import Match, pose_from_homography
+
+    k, side, size = G.intrinsics(60.0, 160, 160), 180.0, 160
+    geo = CameraGeometry(k, side, size)
+    rel, heading = np.array([14.0, -9.0, 120.0]), -35.0
+    forward = np.array([np.sin(np.radians(heading)), np.cos(np.radians(heading)), 0.0])  # the horizontal direction the camera looks
+    for bank in (0.0, 4.0, 20.0):  # a camera banked about that direction: no heading and tilt without roll make it
+        r_wc = cv2.Rodrigues(np.radians(bank) * forward)[0] @ G.rotation_wc(heading, 22.0)
+        ground_to_uav = G.homography_ground_to_image(rel, r_wc, k)
+        uav_to_sat = np.linalg.inv(ground_to_uav @ geo.sat_pixel_to_ground())  # satellite px → ground → UAV px, inverted
+        got = pose_from_homography(uav_to_sat, geo)
+        assert got is not None and abs(got[3] - bank) < 0.5
+        if bank == 0.0:
+            np.testing.assert_allclose(got[0], rel, atol=1e-6)
+            assert abs(G.angle_diff_deg(got[1], heading)) < 1e-6 and abs(got[2] - 22.0) < 1e-6 and got[3] < 1e-6
+        accepted = ClassicalMatcher(geo, max_roll_deg=10.0).accept(Match(uav_to_sat, 100, 0.1))
+        assert (accepted is None) == (bank > 10.0)
+    with pytest.raises(ConfigError, match="matcher_max_roll_deg=0"):
+        ClassicalMatcher(geo, max_roll_deg=0)
+
+
+def test_a_weak_match_is_taken_only_where_the_network_agrees():
+    from xview.evaluation.baselines import Match, MatchRule
+
+    rule = MatchRule(min_inliers=15, max_error_px=1.5, confirm_min_inliers=6, confirm_heading_deg=10.0, confirm_m=80.0)
+    strong, weak, few, blurred = Match(np.eye(3), 40, 0.5), Match(np.eye(3), 8, 0.5), Match(np.eye(3), 5, 0.5), Match(np.eye(3), 40, 2.0)
+    xy = np.array([10.0, -5.0])
+    assert rule.takes(strong, xy, 30.0) and not rule.takes(blurred, xy, 30.0)
+    assert not rule.takes(weak, xy, 30.0)  # no network to agree
+    assert rule.takes(weak, xy, 30.0, (xy + (50.0, 50.0), 38.0))  # 71 m and 8°
+    assert not rule.takes(weak, xy, 30.0, (xy + (60.0, 60.0), 38.0))  # 85 m
+    assert not rule.takes(weak, xy, -175.0, (xy, 170.0))  # 15° across ±180
+    assert rule.takes(weak, xy, -175.0, (xy, 178.0))  # 7° across ±180
+    assert not rule.takes(few, xy, 30.0, (xy, 30.0))
+    assert not MatchRule(confirm_min_inliers=None).takes(weak, xy, 30.0, (xy, 30.0))
+    assert MatchRule.from_config({"matcher_confirm_min_inliers": 6, "matcher_confirm_m": None}) == MatchRule(confirm_min_inliers=6)
+    with pytest.raises(ConfigError, match="matcher_confirm_min_inliers=20"):
+        MatchRule(min_inliers=15, confirm_min_inliers=20)
+    with pytest.raises(ConfigError, match="matcher_confirm_m=0"):
+        MatchRule.from_config({"matcher_confirm_m": 0})
+
+
 def test_per_image_normalisation_removes_a_capture_gain_and_offset_per_channel():
     from xview.data.datasets import ImageLoader
 

@@ -168,6 +168,19 @@ def test_the_search_sweep_on_the_validation_flights_is_tabulated(tmp_path: Path)
     assert SEARCH_SWEEP[1][0] not in text  # a row that ran on neither flight is not shown
 
 
+def test_two_runners_on_the_same_outputs_keep_each_others_steps(tmp_path: Path):
+    """A second `python -m xview.results run --only ...` beside a first: neither's finished step drops out of runs.json."""
+    from xview.results.runner import Runner
+
+    out, record = tmp_path / "outputs", tmp_path / "record"
+    writes = lambda p: ["-c", f"import pathlib; p = pathlib.Path({str(p)!r}); p.parent.mkdir(parents=True); p.write_text('{{}}')"]  # noqa: E731
+    first, second = Runner(out, record), Runner(out, record)  # both started before either finished a step
+    first.step("a", writes(out / "a" / "done.json"), out / "a" / "done.json")
+    second.step("b", writes(out / "b" / "done.json"), out / "b" / "done.json")
+    for f in (out / "runs.json", record / "runs.json"):
+        assert set(json.loads(f.read_text())) == {"a", "b"}, f
+
+
 def test_the_record_keeps_each_steps_figures_for_a_fresh_clone(tmp_path: Path):
     """A finished step's summary goes to the committed record; RESULTS.md reads it where this machine has no outputs."""
     import pytest

@@ -124,6 +124,27 @@ def heading_tilt_roll(r_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     return wrap_deg(np.degrees(heading)), tilt, wrap_deg(np.degrees(roll))
 
 
+def heading_tilt_fit(r_wc: np.ndarray, iterations: int = 8) -> tuple[float, float]:
+    """(ψ, θ) degrees of the roll-free rotation :func:`rotation_wc` (ψ, θ, 0) nearest to one ``(3, 3)`` rotation (Frobenius).
+
+    The camera model has no roll (DESIGN §1), so an estimated rotation (a
+    homography's, with noise and some roll) is projected on it.
+    :func:`heading_tilt_roll` takes ψ from the optical axis, whose horizontal
+    part is sin θ long: near nadir a small error there swings ψ by tens of
+    degrees. Here ψ and θ maximise ``tr(R(ψ, θ, 0)ᵀ·R_wc)``, each in closed form
+    given the other, from ψ of the camera's x axis (well conditioned at any tilt).
+    """
+    r = np.asarray(r_wc, dtype=np.float64)
+    psi = np.arctan2(-r[1, 0], r[0, 0])
+    theta = np.arccos(np.clip(-r[2, 2], -1.0, 1.0))
+    for _ in range(iterations):
+        a = r @ rotation_wc(0.0, np.degrees(theta)).T  # tr((Rz(−ψ)·T(θ))ᵀ·R) = tr(Rz(ψ)·a)
+        psi = np.arctan2(a[0, 1] - a[1, 0], a[0, 0] + a[1, 1])
+        b = _rot_z(psi) @ r  # tr(T(θ)ᵀ·b) = b₀₀ − cos θ·(b₁₁ + b₂₂) + sin θ·(b₁₂ − b₂₁)
+        theta = max(0.0, np.arctan2(b[1, 2] - b[2, 1], -(b[1, 1] + b[2, 2])))
+    return float(wrap_deg(np.degrees(psi))), float(np.degrees(theta))
+
+
 def optical_axis(heading_deg, tilt_deg) -> np.ndarray:
     """Unit optical axis in the world, ``(sinθ·sinψ, sinθ·cosψ, −cosθ)``, shape (…, 3)."""
     psi, th = np.radians(heading_deg), np.radians(tilt_deg)

@@ -27,10 +27,15 @@ import torch
 
 from xview import geometry as G
 from xview.data.format import Split
+from xview.errors import ConfigError
 from xview.io import read_image
 from xview.models.metrics import PairErrors
 
 log = logging.getLogger(__name__)
+
+#: The matcher refuses a pose whose homography's rotation lies further than this (°) from a roll-free camera's (chosen on the
+#: procedural and the real val pairs: docs/notebook/training.md, nineteenth round).
+MAX_ROLL_DEG = 10.0
 
 #: Uniform heading guess: its expected error is 90°; as a point estimate we use 0 (north), whose error |ψ| has that mean.
 CHANCE_HEADING_DEG = 0.0
@@ -78,8 +83,8 @@ class CameraGeometry:
         return np.array([[m, 0.0, -m * c], [0.0, -m, m * c], [0.0, 0.0, 1.0]])
 
 
-def pose_from_homography(h_uav_to_sat: np.ndarray, geo: CameraGeometry) -> tuple[np.ndarray, float, float] | None:
-    """Camera (r (3,) m relative to the crop centre, ψ °, θ °) from a UAV→satellite pixel homography; None if impossible.
+def camera_from_homography(h_uav_to_sat: np.ndarray, geo: CameraGeometry) -> tuple[np.ndarray, np.ndarray] | None:
+    """Camera centre r (3,) m relative to the crop centre and rotation R_wc (3, 3) from a UAV→satellite pixel homography; None if impossible.
 
     The ground → UAV-image homography is ``K·[r₁ r₂ t]`` with ``r_i`` the
     columns of R_cw and ``t = −R_cw·C`` (geometry.homography_ground_to_image):
@@ -98,9 +103,24 @@ def pose_from_homography(h_uav_to_sat: np.ndarray, geo: CameraGeometry) -> tuple
             continue
         centre = -r_cw.T @ t
         if centre[2] > 0:
-            heading, tilt, _ = G.heading_tilt_roll(r_cw.T)
-            return centre, float(heading), float(tilt)
+            return centre, r_cw.T
     return None
+
+
+def pose_from_homography(h_uav_to_sat: np.ndarray, geo: CameraGeometry) -> tuple[np.ndarray, float, float, float] | None:
+    """Camera (r (3,) m relative to the crop centre, ψ °, θ °) from a UAV→satellite pixel homography, and the rotation (°) it leaves out.
+
+    The camera has no roll: (ψ, θ) are those of the roll-free rotation nearest
+    to the homography's (:func:`~xview.geometry.heading_tilt_fit`), and the
+    last value is the angle between the two; None if no camera fits.
+    """
+    got = camera_from_homography(h_uav_to_sat, geo)
+    if got is None:
+        return None
+    centre, r_wc = got
+    heading, tilt = G.heading_tilt_fit(r_wc)
+    rest = G.rotation_wc(heading, tilt).T @ r_wc
+    return centre, heading, tilt, float(np.degrees(np.arccos(np.clip((np.trace(rest) - 1.0) / 2.0, -1.0, 1.0))))
 
 
 @dataclass(frozen=True)
@@ -112,19 +132,88 @@ class Match:
     error_px: float  # RMS transfer error of the inliers, satellite pixels (inf without h)
 
 
+@dataclass(frozen=True)
+class MatchRule:
+    """When a matcher's pose is taken over a network's: a strong match alone, a weaker one where the network agrees.
+
+    Strong: at least ``min_inliers`` RANSAC inliers. Confirmed (beyond the
+    paper; off where ``confirm_min_inliers`` is None): at least
+    ``confirm_min_inliers``, with a heading within ``confirm_heading_deg`` and a
+    position within ``confirm_m`` of the network's estimate on the same image.
+    Both at most ``max_error_px`` RMS transfer error. A few inliers alone
+    often fit a wrong place; the network's agreement makes them a pose.
+    """
+
+    min_inliers: int = 15
+    max_error_px: float = 1.5
+    confirm_min_inliers: int | None = None
+    confirm_heading_deg: float = 10.0
+    confirm_m: float = 80.0
+
+    def __post_init__(self):
+        if self.min_inliers < 4 or (self.confirm_min_inliers is not None and not 4 <= self.confirm_min_inliers <= self.min_inliers):
+            raise ConfigError(
+                f"matcher_min_inliers={self.min_inliers}, matcher_confirm_min_inliers={self.confirm_min_inliers}: a homography needs 4 "
+                "inliers; give 4 ≤ confirm ≤ min_inliers (e.g. 6 and 15), or null for strong matches only"
+            )
+        if not (self.max_error_px > 0 and self.confirm_heading_deg > 0 and self.confirm_m > 0):
+            raise ConfigError(
+                f"matcher_max_error_px={self.max_error_px}, matcher_confirm_heading_deg={self.confirm_heading_deg}, "
+                f"matcher_confirm_m={self.confirm_m}: each must be > 0"
+            )
+
+    @classmethod
+    def from_config(cls, cfg, prefix: str = "matcher_") -> "MatchRule":
+        """From ``<prefix>min_inliers``, ``max_error_px``, ``confirm_min_inliers``, ``confirm_heading_deg``, ``confirm_m`` (absent: the defaults)."""
+        d, get = cls(), lambda key, default: default if cfg.get(prefix + key) is None else cfg.get(prefix + key)
+        confirm = cfg.get(prefix + "confirm_min_inliers")
+        return cls(
+            int(get("min_inliers", d.min_inliers)), float(get("max_error_px", d.max_error_px)), None if confirm is None else int(confirm),
+            float(get("confirm_heading_deg", d.confirm_heading_deg)), float(get("confirm_m", d.confirm_m)),
+        )  # fmt: skip
+
+    @property
+    def least_inliers(self) -> int:
+        return self.min_inliers if self.confirm_min_inliers is None else self.confirm_min_inliers
+
+    def takes(self, m: "Match", xy: np.ndarray, heading_deg: float, network: tuple[np.ndarray, float] | None = None) -> bool:
+        """Whether the pose (``xy`` m, ``heading_deg``) of a possible match ``m`` is taken, given the network's (xy, ψ) in the same frame."""
+        if m.error_px > self.max_error_px or m.inliers < self.least_inliers:
+            return False
+        if m.inliers >= self.min_inliers:
+            return True
+        if network is None:
+            return False
+        dxy = np.asarray(xy, float)[:2] - np.asarray(network[0], float)[:2]
+        return abs(float(G.wrap_deg(heading_deg - network[1]))) <= self.confirm_heading_deg and float(np.hypot(*dxy)) <= self.confirm_m
+
+
 class ClassicalMatcher:
     """SIFT + ratio test + RANSAC homography between a UAV image and a satellite crop.
 
     A pose is accepted when the homography has at least ``min_inliers``
     inliers whose RMS transfer error is at most ``max_error_px`` satellite
-    pixels, and the pose it gives is possible (:meth:`accept`).
+    pixels, and the pose it gives is possible (:meth:`accept`): above the
+    ground, in reach of the crop, and within ``max_roll_deg`` of a camera
+    without roll (a wrong match's homography often needs a rolled one).
     """
 
     def __init__(
-        self, geo: CameraGeometry, upscale: float = 2.0, ratio: float = 0.85, min_inliers: int = 15, ransac_px: float = 1.5, max_error_px: float = float("inf")
+        self,
+        geo: CameraGeometry,
+        upscale: float = 2.0,
+        ratio: float = 0.85,
+        min_inliers: int = 15,
+        ransac_px: float = 1.5,
+        max_error_px: float = float("inf"),
+        max_roll_deg: float = MAX_ROLL_DEG,
     ):
         self.geo, self.upscale, self.ratio, self.min_inliers, self.ransac_px = geo, upscale, ratio, min_inliers, ransac_px
-        self.max_error_px = max_error_px
+        self.max_error_px, self.max_roll_deg = max_error_px, max_roll_deg
+        if not max_roll_deg > 0:
+            raise ConfigError(
+                f"matcher_max_roll_deg={max_roll_deg}: give an angle > 0 degrees (e.g. {MAX_ROLL_DEG:g}) that a pose may lie from a roll-free camera"
+            )
         self.sift = cv2.SIFT_create()
         self.matcher = cv2.BFMatcher(cv2.NORM_L2)
 
@@ -169,10 +258,10 @@ class ClassicalMatcher:
         got = pose_from_homography(m.h, self.geo)
         if got is None:
             return None
-        rel, heading, tilt = got
-        if not (0 < rel[2] < 1000 and tilt < 80 and np.all(np.abs(rel[:2]) < 2 * G.CELL_RANGE_M)):
+        rel, heading, tilt, roll = got
+        if not (0 < rel[2] < 1000 and tilt < 80 and roll <= self.max_roll_deg and np.all(np.abs(rel[:2]) < 2 * G.CELL_RANGE_M)):
             return None
-        return got
+        return rel, heading, tilt
 
     def pose(self, uav: tuple, sat: tuple) -> tuple[np.ndarray, float, float] | None:
         return self.accept(self.match(uav, sat))
@@ -187,13 +276,13 @@ class ClassicalRun:
     estimates: np.ndarray  # (N, 5): r̂ (3), ψ̂, θ̂; chance where no pose was accepted
     ok: np.ndarray  # (N,) bool
 
-    def accepted(self, min_inliers: int, max_error_px: float) -> tuple[np.ndarray, np.ndarray]:
-        """(N, 5) poses and (N,) flags at other thresholds (NaN rows where none is accepted)."""
+    def accepted(self, rule: MatchRule, network: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 5) poses and (N,) flags of the matches ``rule`` takes (NaN rows elsewhere), beside the network's estimates (N, 5) if given."""
         est = np.full((len(self.matches), 5), np.nan)
         ok = np.zeros(len(self.matches), bool)
         for i, m in enumerate(self.matches):
-            got = self.matcher.accept(m, min_inliers, max_error_px)
-            if got is not None:
+            got = self.matcher.accept(m, 4, rule.max_error_px)  # possible at all; the rule says whether it is taken
+            if got is not None and rule.takes(m, got[0], got[1], None if network is None else (network[i, :2], float(network[i, 3]))):
                 est[i, :3], est[i, 3], est[i, 4] = got
                 ok[i] = True
         return est, ok

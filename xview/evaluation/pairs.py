@@ -279,7 +279,9 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     val and test splits without and with the appearance gap. With the
     classical rows, each camera network also gets a row with the matcher: the
     matcher's pose where it passes ``matcher_min_inliers`` and
-    ``matcher_max_error_px``, the network's elsewhere.
+    ``matcher_max_error_px``, or ``matcher_confirm_min_inliers`` and agrees with
+    the network (``matcher_confirm_heading_deg``, ``matcher_confirm_m``), the
+    network's elsewhere.
     """
     code = code_version()  # as the run starts
     from torch.utils.tensorboard import SummaryWriter
@@ -289,6 +291,9 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     if not given:
         raise ConfigError("give at least one of hybrid_ckpt=, regression_ckpt=, scene_ckpt=")
     models = {slot: load_checkpoint(path, SLOTS[slot], slot) for slot, path in given.items()}  # every slot is checked first
+    from xview.evaluation.baselines import MatchRule
+
+    MatchRule.from_config(cfg)  # the matcher's thresholds too, before any run
     sets = {key: (cfg[d], split) for key, (d, split, _) in EVAL_SETS.items() if cfg.get(d) and split in cfg["splits"]}
     indexes = {d: open_dataset(d) for d, _ in sets.values()}
     writer = SummaryWriter(str(out / "tensorboard"))
@@ -390,8 +395,10 @@ def _subset(split, mask: np.ndarray):
 def _with_matcher(
     results: dict, name: str, model_name: str, key: str, split, est: np.ndarray, run, subsets: Mapping[str, np.ndarray], cfg: Mapping[str, Any]
 ) -> None:
-    """The network with the matcher: the matcher's pose where it passes the thresholds, the network's elsewhere."""
-    matcher_est, ok = run.accepted(int(cfg.get("matcher_min_inliers", 15)), float(cfg.get("matcher_max_error_px", 1.5)))
+    """The network with the matcher: the matcher's pose where :class:`~xview.evaluation.baselines.MatchRule` takes it, the network's elsewhere."""
+    from xview.evaluation.baselines import MatchRule
+
+    matcher_est, ok = run.accepted(MatchRule.from_config(cfg), est)
     fused = np.where(ok[:, None], matcher_est, est)
     row = results["camera"].setdefault(f"{name} + matcher", {"model": f"{model_name} + SIFT"})
     for sub, mask in {"": None, **subsets}.items():
@@ -415,7 +422,7 @@ def _references(
     """
     from xview import geometry as G
     from xview.data.datasets import SceneDataset
-    from xview.evaluation.baselines import CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, classical_scene, run_classical
+    from xview.evaluation.baselines import MAX_ROLL_DEG, CameraGeometry, ClassicalMatcher, chance_estimates, chance_recall, classical_scene, run_classical
 
     ref, scene_ref = results["reference"], results["scene_reference"]
     runs = {}
@@ -430,7 +437,8 @@ def _references(
         if not classical:
             continue
         cam, sat = index.camera, index.satellite
-        matcher = ClassicalMatcher(CameraGeometry(G.intrinsics(cam["hfov_deg"], cam["width_px"], cam["height_px"]), float(sat["side_m"]), int(sat["size_px"])))
+        geo = CameraGeometry(G.intrinsics(cam["hfov_deg"], cam["width_px"], cam["height_px"]), float(sat["side_m"]), int(sat["size_px"]))
+        matcher = ClassicalMatcher(geo, max_roll_deg=float(cfg.get("matcher_max_roll_deg", MAX_ROLL_DEG)))
         runs[key] = run = run_classical(s, matcher, progress=bool(cfg.get("progress", True)))
         for sub, mask in {"": None, **subsets[key]}.items():
             m = estimate_metrics(s, run.estimates, mask)

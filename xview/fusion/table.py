@@ -147,7 +147,12 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     if matcher.get("kind"):
         res += (
             f"; the camera variants with the matcher ({matcher['kind']} on the {matcher['crops']} best crops, taken at ≥ {matcher['min_inliers']} inliers "
-            f"within {matcher['max_error_px']:g} px)"
+            f"within {matcher['max_error_px']:g} px"
+            + (
+                f", or ≥ {matcher['confirm_min_inliers']} where the network agrees within {matcher['confirm_heading_deg']:g}° and {matcher['confirm_m']:g} m)"
+                if matcher.get("confirm_min_inliers") is not None
+                else ")"
+            )
         )
     if summary.get("view_interpolation", "area") != "area":
         res += f"; the networks see each frame brought down by `{summary['view_interpolation']}` interpolation"

@@ -357,14 +357,15 @@ class Geolocalizer:
             centres = self.db.centres[idx]
             sat_scene, sat_camera = self._codes(idx)
             d = self.scene.distance(f_uav, sat_scene).numpy()
+            estimate = None
+            if self.camera is not None:
+                estimate = self._estimate(centres, d, self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera))
             if self.matcher is not None:
-                matched = self.matcher.estimate(uav_rgb, centres, d, [lambda i=int(i): read_image(self.db.paths[i]) for i in idx], [int(i) for i in idx])
+                reader = [lambda i=int(i): read_image(self.db.paths[i]) for i in idx]
+                matched = self.matcher.estimate(uav_rgb, centres, d, reader, [int(i) for i in idx], network=estimate)
                 if matched is not None or self.camera is None:
                     return matched
-            if self.camera is None:
-                return scene_only_pose(centres, d, **self._floor())
-            out = self.camera.decode(self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None]), sat_camera)
-            return self._estimate(centres, d, out)
+            return scene_only_pose(centres, d, **self._floor()) if estimate is None else estimate
         code_uav = self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None])
         for _ in range(self.search_passes):  # each pass about the look point of the one before
             centres = self.map_centres(prior_xy)
@@ -375,7 +376,7 @@ class Geolocalizer:
             estimate = self._estimate(centres, d, self.camera.decode(code_uav, sat_camera))
             prior_xy = estimate.look_point
         if self.matcher is not None:
-            matched = self.matcher.estimate(uav_rgb, centres, d, crops)
+            matched = self.matcher.estimate(uav_rgb, centres, d, crops, network=estimate)
             if matched is not None:
                 return matched
         return estimate

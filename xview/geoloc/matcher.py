@@ -10,9 +10,8 @@ import numpy as np
 
 from xview import geometry as G
 from xview.errors import ConfigError, whole_number
-from xview.geoloc.estimate import (
-    GeolocEstimate,
-)
+from xview.evaluation.baselines import MAX_ROLL_DEG, MatchRule
+from xview.geoloc.estimate import GeolocEstimate
 
 log = logging.getLogger(__name__)
 
@@ -27,6 +26,10 @@ class MatcherSettings:
     crops: int = 3  # how many of the candidates, best scene distance first, the matcher tries
     min_inliers: int = 15  # a pose is taken from at least this many RANSAC inliers ...
     max_error_px: float = 1.5  # ... whose RMS transfer error is at most this (satellite px)
+    confirm_min_inliers: int | None = 6  # ... or from this many where the camera network agrees (null: off) ...
+    confirm_heading_deg: float = 10.0  # ... its heading within this ...
+    confirm_m: float = 80.0  # ... and its position within this (MatchRule; chosen on the procedural and the real val pairs)
+    max_roll_deg: float = MAX_ROLL_DEG  # a pose whose rotation lies further than this from a roll-free camera's is refused
     sigma: tuple[float, float, float, float] = (3.0, 3.0, 5.0, 2.0)  # its σ: horizontal m, vertical m, heading °, tilt °
 
     @classmethod
@@ -44,7 +47,19 @@ class MatcherSettings:
                 f"geoloc.matcher_max_error_px={error}, geoloc.matcher_sigma={list(sigma)}: give an error > 0 px and "
                 "four σ > 0 (horizontal m, vertical m, heading °, tilt °)"
             )
-        return cls(kind, crops, inliers, error, sigma)  # type: ignore[arg-type]
+        confirm = geoloc.get("matcher_confirm_min_inliers", d.confirm_min_inliers)
+        confirm = None if confirm is None else min(inliers, whole_number("geoloc.matcher_confirm_min_inliers", confirm, "e.g. 6, or null", minimum=4))
+        got = cls(
+            kind, crops, inliers, error, confirm,  # type: ignore[arg-type]
+            float(geoloc.get("matcher_confirm_heading_deg", d.confirm_heading_deg)), float(geoloc.get("matcher_confirm_m", d.confirm_m)),
+            float(geoloc.get("matcher_max_roll_deg", d.max_roll_deg)), sigma,  # type: ignore[arg-type]
+        )  # fmt: skip
+        _ = got.rule  # the thresholds checked now, not at the first correction
+        return got
+
+    @property
+    def rule(self) -> MatchRule:
+        return MatchRule(self.min_inliers, self.max_error_px, self.confirm_min_inliers, self.confirm_heading_deg, self.confirm_m)
 
 
 class CropMatcher:
@@ -62,7 +77,7 @@ class CropMatcher:
         k = G.intrinsics(float(network_camera["hfov_deg"]), int(network_camera["width_px"]), int(network_camera["height_px"]))
         geo = CameraGeometry(k, float(satellite["side_m"]), int(satellite["size_px"]))
         self.settings = settings
-        self.matcher = ClassicalMatcher(geo, min_inliers=settings.min_inliers, max_error_px=settings.max_error_px)
+        self.matcher = ClassicalMatcher(geo, min_inliers=settings.min_inliers, max_error_px=settings.max_error_px, max_roll_deg=settings.max_roll_deg)
         self._features: dict[int, tuple] = {}
         s = settings.sigma
         self.covariance = np.diag([s[0] ** 2, s[0] ** 2, s[1] ** 2, s[2] ** 2, s[3] ** 2])
@@ -77,18 +92,29 @@ class CropMatcher:
         return f
 
     def estimate(
-        self, uav_rgb: np.ndarray, centres: np.ndarray, d: np.ndarray, crops: Sequence, keys: Sequence[int | None] | None = None
+        self,
+        uav_rgb: np.ndarray,
+        centres: np.ndarray,
+        d: np.ndarray,
+        crops: Sequence,
+        keys: Sequence[int | None] | None = None,
+        network: GeolocEstimate | None = None,
     ) -> GeolocEstimate | None:
         """The matcher's pose among the ``settings.crops`` best crops (lowest ``d``), or None where none passes.
 
-        ``uav_rgb``: the frame's network view (the dataset camera); ``centres`` (k, 2) m and ``crops`` the candidates.
+        ``uav_rgb``: the frame's network view (the dataset camera); ``centres`` (k, 2) m and ``crops`` the candidates;
+        ``network``: the camera network's estimate of the same frame, which confirms a weaker match (:class:`MatchRule`).
         """
         fu = self.matcher.features(uav_rgb)
+        rule = self.settings.rule
         best, best_inliers = None, -1
         for j in np.argsort(d)[: self.settings.crops]:
             m = self.matcher.match(fu, self.crop_features(None if keys is None else keys[j], crops[j]))
-            got = self.matcher.accept(m)
-            if got is not None and m.inliers > best_inliers:
+            got = self.matcher.accept(m, 4, rule.max_error_px)
+            if got is None or m.inliers <= best_inliers:
+                continue
+            xy = np.asarray(centres[j], float)[:2] + got[0][:2]
+            if rule.takes(m, xy, got[1], None if network is None else (network.position[:2], network.heading_deg)):
                 best, best_inliers = (centres[j], *got), m.inliers
         if best is None:
             return None

@@ -120,8 +120,8 @@ class Runner:
             **({"resumed": True} if resumed else {}),
             **({"threads": threads} if threads is not None else {}),
         }
-        with self.lock:
-            self.runs[name] = entry
+        with self.lock:  # the file read again: another runner on these outputs may have finished steps since
+            self.runs = {**_load(self.path, {}), name: entry}
             _write_json(self.path, self.runs)
             self.keep(name, done)
         if threads is not None:
