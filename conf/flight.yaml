@@ -64,6 +64,9 @@ fusion:                    # DESIGN §6
   process_noise: 0.01      # Q = diag(0.01 x 6)
   process_noise_per_m: null    # beyond the paper: variances added per metre of the VO's travel beside Q (a scalar or 6, m^2 and deg^2 a metre):
                                #   a VO drifts with the distance it covers; null: none (the paper)
+  adaptive_noise: null     # beyond the paper: [n, max]: Q (and the per-metre noise) scaled by the innovations' mean size per component
+                           #   over about n corrections, between 1 and max, so that a VO drifting faster than Q says does not make the
+                           #   filter reject the corrections that would hold it; null: off (the paper)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
   increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading
                            #   corrections steer the travel too

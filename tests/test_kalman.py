@@ -405,3 +405,30 @@ def test_process_noise_per_metre_grows_the_covariance_with_the_distance_travelle
     assert moving.covariance[2, 2] == pytest.approx(1.0 + 10 * 0.01 + 50 * 0.1) and moving.covariance[3, 3] == pytest.approx(1.1)
     with pytest.raises(ValueError, match="fusion.process_noise_per_m"):
         PoseKalman(np.zeros(6), np.eye(6), process_noise_per_m=[1.0, 2.0])
+
+
+def test_adaptive_noise_scales_q_by_the_innovations_a_filter_did_not_expect():
+    """Innovations as large as the filter predicts leave Q alone; ones ten times its σ scale Q up, to at most max."""
+    rng = np.random.default_rng(0)
+    cov = np.diag([4.0, 4.0, 4.0, 1.0, 1.0])
+    calm, surprised = (PoseKalman(np.zeros(6), np.eye(6) * 4.0, process_noise=0.01, adaptive_noise=[10, 50]) for _ in range(2))
+    for _ in range(40):
+        for kf, scale in ((calm, 1.0), (surprised, 10.0)):
+            sigma = np.sqrt(np.diag(kf.covariance)[:5] + np.diag(cov))  # the innovation's σ the filter predicts
+            z = kf.state[:5] + scale * sigma * rng.normal(size=5)
+            kf.update(_estimate(z[:3], z[3], abs(z[4]), cov))
+            kf.predict(np.zeros(3), np.eye(3))
+    assert calm.q_scale < 2.0 and surprised.q_scale == pytest.approx(50.0)
+    before = surprised.covariance[0, 0]
+    surprised.predict(np.zeros(3), np.eye(3))
+    assert surprised.covariance[0, 0] - before == pytest.approx(50.0 * 0.01)
+    with pytest.raises(ConfigError, match="fusion.adaptive_noise"):
+        PoseKalman(np.zeros(6), np.eye(6), adaptive_noise=[0, 10])
+
+
+def test_a_flight_figure_without_a_number_is_left_out_of_tensorboard():
+    """A filter lost and never found again has relocalized_s None: the other figures are still logged (it crashed the run)."""
+    from xview.fusion.simulate import scalars
+
+    got = scalars({"vo": {"position_rmse_m": 11.5}, "vo_hybrid": {"position_rmse_m": 5.0, "relocalized_s": None, "relocalizations": 0}})
+    assert got == [("flight/vo/position_rmse_m", 11.5), ("flight/vo_hybrid/position_rmse_m", 5.0), ("flight/vo_hybrid/relocalizations", 0.0)]

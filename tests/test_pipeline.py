@@ -335,13 +335,33 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
     assert "relocalized_s" not in runs["off"]["results"]["vo_oracle"] and "re-localized at 1 s" in (tmp_path / "on" / "table_ii.md").read_text()
 
 
+def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_them():
+    from xview.fusion.filter import LostWatch
+    from xview.geoloc.relocalize import RelocalizeSettings
+
+    watch = LostWatch(RelocalizeSettings(confirm=2, confirm_m=50.0), lost=True)
+    assert not watch.confirmed([500.0, 0.0], [0.0, 0.0])  # the first alone
+    assert not watch.confirmed([-300.0, 200.0], [10.0, 0.0])  # elsewhere: the chain starts again from it
+    assert watch.confirmed([-270.0, 230.0], [30.0, 20.0])  # 20 m on, the filter 20 m on: the same place, 14 m apart
+    assert not watch.confirmed([0.0, 0.0], [0.0, 0.0])  # taken: the next episode starts afresh
+    one = LostWatch(RelocalizeSettings(), lost=True)
+    assert one.confirmed([1.0, 2.0], [0.0, 0.0])  # confirm = 1: the first is taken (the default)
+    with pytest.raises(ConfigError, match="fusion.relocalize.pool='vote'"):
+        RelocalizeSettings.from_config({"pool": "vote"})
+    with pytest.raises(ConfigError, match="fusion.relocalize.confirm=0"):
+        RelocalizeSettings.from_config({"confirm": 0})
+
+
 def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):
     from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
 
     db = SatelliteDatabase.load(world["flight"])
     g = make_geolocalizer("vo_hybrid", db, {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}, {"k": 2})
-    found = Relocalizer(g, RelocalizeSettings(candidates=4))(read_image(load_flight(world["flight"]).frames[10]))
+    frame = read_image(load_flight(world["flight"]).frames[10])
+    found = Relocalizer(g, RelocalizeSettings(candidates=4))(frame)
     assert found.measured.all() and np.isfinite(found.vector).all()
+    pooled = Relocalizer(g, RelocalizeSettings(candidates=4, pool="consensus", agree_m=1e6))(frame)  # one group of all four: best's too
+    np.testing.assert_allclose(pooled.vector, Relocalizer(g, RelocalizeSettings(candidates=4, agree_m=1e6))(frame).vector)
     assert g.encoded_crops == len(db)  # every crop ranked, once
     with pytest.raises(ConfigError, match="needs a camera network"):
         Relocalizer(make_geolocalizer("vo_scene", db, {"scene_ckpt": world["ckpts"]["scene"]["path"]}, {"k": 2}), RelocalizeSettings())

@@ -7,12 +7,19 @@ defaults:
   - search
   - _self_
 fusion:
+  components: [x, y, z, heading]  # a VO that drifts drifts in heading too: the networks' heading is taken (search keeps the VO's)
+  increments: body              # the VO's motion follows the filter's corrected heading, not the VO's own drifted one
+  adaptive_noise: [10, 100]     # Q scaled by the innovations' mean size over about 10 corrections (1 to 100 x): a VO that drifts
+                                #   faster than Q says no longer makes the filter reject the corrections that would hold it
   gate_chi2: 16.3               # a correction whose squared Mahalanobis innovation passes chi2(3) at 0.999 (the look point and the altitude) is rejected
   process_noise_per_m: [0.01, 0.01, 0.002, 0.0, 0.0, 0.0]   # beside Q: m^2 per metre of VO travel for x, y and z (a VO drifts with distance)
   relocalize:                   # lost after 3 corrections in a row rejected or past lost_chi2, or a horizontal sigma past 50 m: the scene network
-    candidates: 10              #   ranks the whole database, the camera network verifies its 10 best, the estimates within 60 m of the best-ranked
-    agree_m: 60.0               #   one's are pooled, and the filter restarts from that pose
+    candidates: 10              #   ranks the whole database, the camera network estimates the pose on its 10 best, the estimates whose look
+    agree_m: 60.0               #   points lie within 60 m of each other are grouped, and the filter restarts from the largest group's pose
     lost_chi2: 30.0
     lost_after: 3
     lost_sigma_m: 50.0
     reset_sigma: [15.0, 15.0, 10.0, 10.0, 5.0, 5.0]
+    confirm: 2                  # the filter restarts once two re-localizations in a row agree within confirm_m, the VO carrying
+    confirm_m: 50.0             #   the first to the second (one alone is often a look-alike place)
+    pool: consensus             # the largest group of the candidates whose look points agree, not the best-ranked one's

@@ -18,6 +18,7 @@ from xview.fusion.kalman import (
     INCREMENT_FRAMES,
     POSITIONS,
     PoseKalman,
+    checked_adaptive_noise,
     checked_vo_scale,
 )
 from xview.fusion.table import CORRECTION_COLUMNS, correction_quality
@@ -43,6 +44,7 @@ class FusionSettings:
     vo_scale: list | None = None  # the VO scale state's [variance at the start, variance a frame]; None: not estimated (the paper)
     process_noise_per_m: float | list | None = None  # variances added per metre of VO travel beside Q; None: none (the paper)
     relocalize: RelocalizeSettings | None = None  # lost detection and wide-area re-localization; None: off (the paper)
+    adaptive_noise: list | None = None  # Q scaled by the innovations' size, [corrections averaged, largest scale]; None: off (the paper)
     start_offset_m: float = 0.0  # the filter starts this far from the true position (a kidnapped start; 0: known, the paper)
     start_heading_known: bool = True  # false: the filter starts with a random heading
     start_seed: int = 0  # the direction of the start's offset and its heading
@@ -78,6 +80,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
         raise ConfigError(f"fusion.{missing[0]} is missing: give a scalar, 6 variances or a 6 x 6 matrix")
     scale = checked_vo_scale(fusion.get("vo_scale"))
     per_m = fusion.get("process_noise_per_m")
+    adaptive = checked_adaptive_noise(fusion.get("adaptive_noise"))
     PoseKalman(
         np.zeros(6), fusion["init_variance"], fusion["process_noise"], fusion.get("gate_chi2"), process_noise_per_m=per_m
     )  # the filter checks these, each a ConfigError naming its key
@@ -91,7 +94,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     return FusionSettings(frame, take, position, keep_offset, hz, np.asarray(fusion["process_noise"], float).tolist(),
                           [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale),
                           None if per_m is None else np.asarray(per_m, float).tolist(), RelocalizeSettings.from_config(fusion.get("relocalize")),
-                          offset, heading_known,
+                          None if adaptive is None else list(adaptive), offset, heading_known,
                           whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0))  # fmt: skip
 
 
@@ -128,6 +131,7 @@ def fuse(
         fusion.get("gate_chi2"),
         settings.vo_scale,
         settings.process_noise_per_m,
+        settings.adaptive_noise,
     )
     watch = LostWatch(settings.relocalize, lost=settings.start_offset_m > 0 or not settings.start_heading_known)
     relocalize = getattr(corrector, "relocalize", None) if settings.relocalize is not None else None
@@ -141,9 +145,9 @@ def fuse(
         if corrector is not None and i % every == 0:
             prior = kf.state[:5]
             t0 = time.perf_counter()
-            if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found
+            if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found (once confirmed)
                 found = relocalize(flight, i)
-                if found is not None:
+                if found is not None and watch.confirmed(found.position[:2], kf.state[:2]):
                     kf.reset(np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0], np.square(settings.relocalize.reset_sigma))
                     watch.relocalized(flight, i, kf.state)
                 latency += time.perf_counter() - t0
@@ -191,6 +195,7 @@ class LostWatch:
     def __init__(self, settings: RelocalizeSettings | None, lost: bool = False):
         self.settings, self.strikes, self.events = settings, 0, []
         self.lost = bool(lost and settings is not None)
+        self.chain: list[np.ndarray] = []  # the re-localizations in a row that agree so far: each (found xy − the filter's xy then)
         if self.lost:
             self.events.append({"t": 0.0, "frame": 0, "event": "lost", "error_m": None})
 
@@ -209,6 +214,19 @@ class LostWatch:
                 i,
                 f"sigma {sigma:.0f} m" if sigma > s.lost_sigma_m else f"{s.lost_after} large innovations in a row",
             )
+
+    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
+        """Whether a re-localization (``found_xy``, the filter's own ``filter_xy`` at that frame) completes ``confirm`` in a row
+        that agree within ``confirm_m``: each earlier one carried to this frame by the filter's VO-predicted motion since."""
+        s = self.settings
+        offset = np.asarray(found_xy, float) - np.asarray(filter_xy, float)  # the VO moves the filter, not this offset
+        if self.chain and not np.hypot(*(offset - self.chain[-1])) <= s.confirm_m:
+            self.chain = []
+        self.chain.append(offset)
+        if len(self.chain) < s.confirm:
+            return False
+        self.chain = []
+        return True
 
     def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
         self.lost = False

@@ -68,6 +68,15 @@ class PoseKalman:
             a metre), beside ``Q``: a VO drifts with the distance it covers,
             not with the frames it sees, so a fast stretch earns more
             uncertainty than a slow one.
+        adaptive_noise: beyond the paper (None: off): ``(corrections, max)``.
+            ``Q`` and the per-metre noise are scaled by how much larger the
+            innovations are than the filter predicts: the mean over about
+            ``corrections`` corrections (an exponential average, rejected ones
+            included) of ``yᵀS⁻¹y`` per measured component, clipped to
+            ``[1, max]``. A VO that drifts faster than ``Q`` says makes the
+            filter too sure of itself, and a sure filter rejects the
+            corrections that would pull it back; this lets one ``Q`` serve a
+            good VO and a poor one.
 
     Counters ``num_applied`` and ``num_rejected`` count corrections;
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
@@ -81,8 +90,11 @@ class PoseKalman:
         gate_chi2: float | None = None,
         vo_scale: ArrayLike | None = None,
         process_noise_per_m: ArrayLike | None = None,
+        adaptive_noise: ArrayLike | None = None,
     ) -> None:
         x0 = _vector("x0", x0, 6)
+        self.adaptive = checked_adaptive_noise(adaptive_noise)
+        self.q_scale, self._nis = 1.0, 1.0  # the scale of Q, and the average innovation per component it follows
         self.q_per_m = None if process_noise_per_m is None else _config_matrix("process_noise_per_m", process_noise_per_m)
         p0, q = (_config_matrix(key, value) for key, value in (("init_variance", p0), ("process_noise", process_noise)))
         try:
@@ -165,16 +177,17 @@ class PoseKalman:
         else:
             r_new = delta_r @ r
         angles = np.array(heading_tilt_roll(r_new), dtype=np.float64)
+        q = self._kf.Q if self.q_scale == 1.0 else self.q_scale * self._kf.Q
         if self._n == 6:
             self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
-            self._kf.predict()  # F = I: x unchanged, P = P + Q
+            self._kf.P = self._kf.P + q  # F = I: x unchanged, P = P + Q
         else:
             self._kf.x = np.concatenate([x[:3] + x[6] * delta_p, angles, x[6:]])[:, None]
             f = np.eye(7)
             f[:3, 6] = delta_p  # ∂p/∂k: the travel the scale multiplies
-            self._kf.P = f @ self._kf.P @ f.T + self._kf.Q
+            self._kf.P = f @ self._kf.P @ f.T + q
         if self.q_per_m is not None:
-            self._kf.P[:6, :6] += float(np.linalg.norm(delta_p)) * self.q_per_m
+            self._kf.P[:6, :6] += self.q_scale * float(np.linalg.norm(delta_p)) * self.q_per_m
 
     def update(self, estimate: GeolocEstimate, position: str = "camera", keep_look_offset: bool = False) -> bool:
         """Correct with one geolocalization estimate; returns whether it was applied.
@@ -236,6 +249,10 @@ class PoseKalman:
         x = self._kf.x[:, 0]
         s = h @ self._kf.P @ h.T + r
         self.last_mahalanobis2 = float(y @ np.linalg.solve(s, y))
+        if self.adaptive is not None:
+            n, top = self.adaptive
+            self._nis += (self.last_mahalanobis2 / len(y) - self._nis) / n
+            self.q_scale = float(np.clip(self._nis, 1.0, top))
         if self.gate_chi2 is not None and self.last_mahalanobis2 > self.gate_chi2:
             self.num_rejected += 1
             return False
@@ -258,6 +275,19 @@ class PoseKalman:
         x[HEADING, 0] = wrap_deg(x[HEADING, 0])
         x[ROLL, 0] = wrap_deg(x[ROLL, 0])
         x[TILT, 0] = max(x[TILT, 0], 0.0)
+
+
+def checked_adaptive_noise(value: ArrayLike | None) -> tuple[float, float] | None:
+    """``fusion.adaptive_noise`` as ``(corrections, max)``, or None (off)."""
+    if value is None:
+        return None
+    try:
+        n, top = (float(v) for v in np.asarray(value, dtype=float).ravel())
+    except (TypeError, ValueError):
+        raise ConfigError(f"fusion.adaptive_noise={value!r}: give [corrections, max scale], e.g. [10, 100], or null (off)") from None
+    if not (n >= 1 and top >= 1):
+        raise ConfigError(f"fusion.adaptive_noise={value!r}: the corrections averaged must be >= 1 and the largest scale >= 1")
+    return n, top
 
 
 def checked_vo_scale(value: ArrayLike | None) -> tuple[float, float] | None:

@@ -94,6 +94,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "keep_look_offset": settings.keep_look_offset,
         "vo_scale": settings.vo_scale,
         "process_noise_per_m": settings.process_noise_per_m,
+        "adaptive_noise": settings.adaptive_noise,
         "relocalize": None if settings.relocalize is None else dataclasses.asdict(settings.relocalize),
         "start": {"offset_m": settings.start_offset_m, "heading_known": settings.start_heading_known, "seed": settings.start_seed},
         "matcher": dataclasses.asdict(MatcherSettings.from_config(dict(geoloc))),
@@ -195,7 +196,12 @@ def _write_plots(out: Path, flight, estimates: dict, logged: dict, results: dict
     for name, fig in figs.items():
         save_figure(fig, out / f"{name}.png", close=False)
         writer.add_figure(f"flight/{name}", fig)  # closes it
-    for v, r in results.items():
-        for key, value in r.items():
-            writer.add_scalar(f"flight/{v}/{key}", value)
+    for tag, value in scalars(results):
+        writer.add_scalar(tag, value)
     writer.close()
+
+
+def scalars(results: dict[str, dict[str, Any]]) -> list[tuple[str, float]]:
+    """Each variant's figures as TensorBoard scalars (``flight/<variant>/<key>``), leaving out those that have no number
+    (a filter that was lost and never found itself again has no ``relocalized_s``: None)."""
+    return [(f"flight/{v}/{key}", float(value)) for v, r in results.items() for key, value in r.items() if isinstance(value, (int, float))]

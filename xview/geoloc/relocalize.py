@@ -20,6 +20,9 @@ from xview.geoloc.localizer import Geolocalizer
 log = logging.getLogger(__name__)
 
 
+POOLS = ("best", "consensus")
+
+
 @dataclass(frozen=True)
 class RelocalizeSettings:
     """``fusion.relocalize`` (beyond the paper; None: off): when the filter says it is lost, and how it finds itself again."""
@@ -30,6 +33,9 @@ class RelocalizeSettings:
     lost_after: int = 3  # ... and this many strikes in a row say the filter is lost
     lost_sigma_m: float = 50.0  # so does a horizontal sigma of the filter past this (the search radius of a correction)
     reset_sigma: tuple[float, ...] = (15.0, 15.0, 10.0, 10.0, 5.0, 5.0)  # the filter's sigma after a re-localization: x, y, z m; heading, tilt, roll deg
+    confirm: int = 1  # the filter restarts once this many re-localizations in a row agree, each carried by the VO to the next (1: the first)
+    confirm_m: float = 50.0  # ... within this (m, horizontally)
+    pool: str = "best"  # best: the estimates that agree with the best-ranked candidate's look point; consensus: the largest such group
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -45,12 +51,17 @@ class RelocalizeSettings:
             agree_m=float(cfg.get("agree_m", d.agree_m)), lost_chi2=float(cfg.get("lost_chi2", d.lost_chi2)),
             lost_after=whole_number("fusion.relocalize.lost_after", cfg.get("lost_after", d.lost_after), "strikes in a row"),
             lost_sigma_m=float(cfg.get("lost_sigma_m", d.lost_sigma_m)), reset_sigma=tuple(float(v) for v in cfg.get("reset_sigma", d.reset_sigma)),
+            confirm=whole_number("fusion.relocalize.confirm", cfg.get("confirm", d.confirm), "re-localizations in a row that must agree, 1 or more"),
+            confirm_m=float(cfg.get("confirm_m", d.confirm_m)), pool=str(cfg.get("pool", d.pool)),
         )  # fmt: skip
-        if not (out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0) or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
+        ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0
+        if not ok or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
             raise ConfigError(
-                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2 and lost_sigma_m must be > 0, "
+                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m and confirm_m must be > 0, "
                 "reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
+        if out.pool not in POOLS:
+            raise ConfigError(f"fusion.relocalize.pool={out.pool!r}: use one of {list(POOLS)}")
         return out
 
 
@@ -79,5 +90,8 @@ class Relocalizer:
         rel, heading, tilt = (t.double().numpy() for t in g.camera.pose(out))
         centres = g.db.centres[best]
         looks = centres + G.look_point_offset(rel, heading, tilt)
-        agree = np.linalg.norm(looks - looks[0], axis=1) <= self.settings.agree_m
+        near = np.linalg.norm(looks[:, None] - looks[None], axis=2) <= self.settings.agree_m  # (n, n): whose look points agree
+        # best: the group about the best-ranked candidate; consensus: the largest group (ties: the better-ranked centre)
+        centre = 0 if self.settings.pool == "best" else int(np.argmax(near.sum(1)))
+        agree = near[centre]
         return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[best][agree], **g._floor())

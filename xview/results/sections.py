@@ -291,9 +291,11 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
     lines = [
         "## Table II where drift matters: the robust correction (`correction=robust`)",
         "",
-        "Beyond the paper (conf/correction/robust.yaml): the look-point search above, with an innovation gate (`fusion.gate_chi2`), process noise "
-        "that grows with the VO's travel (`fusion.process_noise_per_m`), and a filter that tells when it is lost and finds itself again over the whole "
-        "database (`fusion.relocalize`: the scene network ranks every crop, the camera network verifies the best). The search reads the flight's DEM "
+        "Beyond the paper (conf/correction/robust.yaml, chosen on the validation flights): the look-point search above, the networks' heading taken "
+        "and the VO's travel turned by it (`fusion.increments=body`), an innovation gate, process noise that grows with the VO's travel and with the "
+        "innovations' size (`fusion.adaptive_noise`), and a filter that tells when it is lost and finds itself again over the whole database "
+        "(`fusion.relocalize`: the scene network ranks every crop, the camera network's poses on the best are grouped, two in a row must agree). "
+        "The search reads the flight's DEM "
         "(30 m cells, 4 m of noise), as a user has one: the map, that DEM, the camera and the frames are all that any row but the oracle reads; the "
         "oracle reads the truth (plus Table I's errors). Position RMSE, m (horizontal / vertical); the validation flights are over a seen city, "
         "Detroit and Orlando unseen.",
