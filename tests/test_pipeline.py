@@ -335,6 +335,11 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
     assert "relocalized_s" not in runs["off"]["results"]["vo_oracle"] and "re-localized at 1 s" in (tmp_path / "on" / "table_ii.md").read_text()
 
 
+class _FakeFlight:
+    t = np.zeros(1)
+    positions = np.zeros((1, 3))
+
+
 def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_them():
     from xview.fusion.filter import LostWatch
     from xview.geoloc.relocalize import RelocalizeSettings
@@ -346,6 +351,11 @@ def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_
     assert not watch.confirmed([0.0, 0.0], [0.0, 0.0])  # taken: the next episode starts afresh
     one = LostWatch(RelocalizeSettings(), lost=True)
     assert one.confirmed([1.0, 2.0], [0.0, 0.0])  # confirm = 1: the first is taken (the default)
+    capped = LostWatch(RelocalizeSettings(max_jump_m=150.0), lost=True)
+    assert capped.within_reach([900.0, 0.0], [0.0, 0.0])  # lost from the start (kidnapped): anywhere
+    capped.relocalized(_FakeFlight(), 0, np.zeros(6))
+    capped.lost = True  # then lost in flight: the VO has carried it, so only near where it is
+    assert capped.within_reach([100.0, 100.0], [0.0, 0.0]) and not capped.within_reach([900.0, 0.0], [0.0, 0.0])
     with pytest.raises(ConfigError, match="fusion.relocalize.pool='vote'"):
         RelocalizeSettings.from_config({"pool": "vote"})
     with pytest.raises(ConfigError, match="fusion.relocalize.confirm=0"):

@@ -147,7 +147,7 @@ def fuse(
             t0 = time.perf_counter()
             if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found (once confirmed)
                 found = relocalize(flight, i)
-                if found is not None and watch.confirmed(found.position[:2], kf.state[:2]):
+                if found is not None and watch.within_reach(found.position[:2], kf.state[:2]) and watch.confirmed(found.position[:2], kf.state[:2]):
                     kf.reset(np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0], np.square(settings.relocalize.reset_sigma))
                     watch.relocalized(flight, i, kf.state)
                 latency += time.perf_counter() - t0
@@ -196,6 +196,7 @@ class LostWatch:
         self.settings, self.strikes, self.events = settings, 0, []
         self.lost = bool(lost and settings is not None)
         self.chain: list[np.ndarray] = []  # the re-localizations in a row that agree so far: each (found xy − the filter's xy then)
+        self.from_start = self.lost  # lost from the start (a kidnapped start): where the filter is says nothing
         if self.lost:
             self.events.append({"t": 0.0, "frame": 0, "event": "lost", "error_m": None})
 
@@ -215,6 +216,12 @@ class LostWatch:
                 f"sigma {sigma:.0f} m" if sigma > s.lost_sigma_m else f"{s.lost_after} large innovations in a row",
             )
 
+    def within_reach(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
+        """Whether a re-localization lies within ``max_jump_m`` of the filter, where it was lost in flight (its VO has carried
+        it since); anywhere for a filter lost from the start, or without ``max_jump_m``."""
+        cap = self.settings.max_jump_m
+        return self.from_start or cap is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
+
     def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
         """Whether a re-localization (``found_xy``, the filter's own ``filter_xy`` at that frame) completes ``confirm`` in a row
         that agree within ``confirm_m``: each earlier one carried to this frame by the filter's VO-predicted motion since."""
@@ -229,7 +236,7 @@ class LostWatch:
         return True
 
     def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
-        self.lost = False
+        self.lost, self.from_start = False, False
         error = float(np.hypot(*(state[:2] - flight.positions[i, :2])))
         self.events.append({"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error})
         log.info("re-localized at t = %.1f s (frame %d), %.1f m from the truth", flight.t[i], i, error)

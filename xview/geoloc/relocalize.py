@@ -36,6 +36,7 @@ class RelocalizeSettings:
     confirm: int = 1  # the filter restarts once this many re-localizations in a row agree, each carried by the VO to the next (1: the first)
     confirm_m: float = 50.0  # ... within this (m, horizontally)
     pool: str = "best"  # best: the estimates that agree with the best-ranked candidate's look point; consensus: the largest such group
+    max_jump_m: float | None = None  # a filter lost in flight restarts only within this of where the VO has carried it (None: anywhere)
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -53,11 +54,12 @@ class RelocalizeSettings:
             lost_sigma_m=float(cfg.get("lost_sigma_m", d.lost_sigma_m)), reset_sigma=tuple(float(v) for v in cfg.get("reset_sigma", d.reset_sigma)),
             confirm=whole_number("fusion.relocalize.confirm", cfg.get("confirm", d.confirm), "re-localizations in a row that must agree, 1 or more"),
             confirm_m=float(cfg.get("confirm_m", d.confirm_m)), pool=str(cfg.get("pool", d.pool)),
+            max_jump_m=None if cfg.get("max_jump_m") is None else float(cfg["max_jump_m"]),
         )  # fmt: skip
-        ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0
+        ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
         if not ok or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
             raise ConfigError(
-                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m and confirm_m must be > 0, "
+                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m and max_jump_m (or null) must be > 0, "
                 "reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
         if out.pool not in POOLS:
