@@ -15,8 +15,8 @@ def _camera(h: float, z: float, psi: float, tilt: float) -> dict:
 
 
 def linked_pages(doc: Path) -> str:
-    """The pages RESULTS.md links to (docs/results/flights.md, runs.md and real.md), which ``write`` writes beside it."""
-    return "".join((doc.parent / "results" / name).read_text() for name in ("flights.md", "runs.md", "real.md"))
+    """The pages RESULTS.md links to (docs/results/flights.md, runs.md, real.md and targets.md), which ``write`` writes beside it."""
+    return "".join((doc.parent / "results" / name).read_text() for name in ("flights.md", "runs.md", "real.md", "targets.md"))
 
 
 def test_results_are_written_from_the_outputs(tmp_path: Path):
@@ -54,9 +54,11 @@ def test_results_are_written_from_the_outputs(tmp_path: Path):
     (out / "runs.json").write_text(json.dumps({k: {**r, "machine": "test cpu", "finished": "2026-12-13 12:00:00"} for k, r in runs.items()}))
     text = write(out, doc)
     assert doc.read_text() == text
-    for section in ("## Summary", "## Table I", "## Scene localization", "## Ablation", "## Table II", "## Targets (issue 7)", "## Targets (issue 8)"):
+    for section in ("## Summary", "## Table I", "## Scene localization", "## Ablation", "## Table II"):
         assert section in text, section
-    assert "| [(issue 7)](#targets-issue-7) |" in text  # the summary counts each issue's targets, linked to its section
+    assert "| [(issue 7)](results/targets.md#targets-issue-7) |" in text  # the summary counts each issue's targets, linked to their page
+    targets = (doc.parent / "results" / "targets.md").read_text()
+    assert "## Targets (issue 7)" in targets and "## Targets (issue 8)" in targets and "## Targets" not in text
     assert "`python train.py" not in text.split("## Targets")[0]  # the runs' commands are on their own page
     text += linked_pages(doc)
     assert "# Runs" in text
@@ -841,7 +843,7 @@ def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
     record alone (no outputs/), are the committed ones: every figure on them comes from the record."""
     import shutil
 
-    from xview.results.sections import FLIGHTS_PAGE, REAL_PAGE, RUNS_PAGE
+    from xview.results.sections import FLIGHTS_PAGE, REAL_PAGE, RUNS_PAGE, TARGETS_PAGE
 
     root = Path(__file__).resolve().parents[1]
     docs = tmp_path / "docs"
@@ -851,7 +853,7 @@ def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
     shutil.copy(root / "README.md", tmp_path / "README.md")
     text = write(tmp_path / "no_outputs", docs / "RESULTS.md", record=root / "docs" / "results" / "record", readme=tmp_path / "README.md")
     assert text == (root / "docs" / "RESULTS.md").read_text(), "docs/RESULTS.md is not what the record writes: run `make results`"
-    for page in (FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE):
+    for page in (FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE, TARGETS_PAGE):
         assert (docs / "results" / page).read_text() == (root / "docs" / "results" / page).read_text(), page
     assert (tmp_path / "README.md").read_text() == (root / "README.md").read_text(), "README's headline: run `make results`"
     assert len(text.encode()) <= 30_000  # the main page reads in a minute; the long sections are on the linked pages

@@ -26,7 +26,7 @@ from xview.results.record import (
 from xview.results.targets import MATCHER_COLUMNS
 
 #: The pages beside docs/RESULTS.md that its long sections go to (docs/results/<name>).
-FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE = "flights.md", "runs.md", "real.md"
+FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE, TARGETS_PAGE = "flights.md", "runs.md", "real.md", "targets.md"
 
 
 #: The search text's clause for ``fusion.vo_scale``.
