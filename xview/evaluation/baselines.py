@@ -119,8 +119,10 @@ def pose_from_homography(h_uav_to_sat: np.ndarray, geo: CameraGeometry) -> tuple
         return None
     centre, r_wc = got
     heading, tilt = G.heading_tilt_fit(r_wc)
-    rest = G.rotation_wc(heading, tilt).T @ r_wc
-    return centre, heading, tilt, float(np.degrees(np.arccos(np.clip((np.trace(rest) - 1.0) / 2.0, -1.0, 1.0))))
+    from xview.vo.trajectory import log_so3
+
+    left_out = log_so3(G.rotation_wc(heading, tilt).T @ r_wc)  # the rotation from the roll-free camera to the homography's
+    return centre, heading, tilt, float(np.degrees(np.linalg.norm(left_out)))
 
 
 @dataclass(frozen=True)
