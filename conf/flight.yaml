@@ -80,7 +80,10 @@ fusion:                    # DESIGN §6
   relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc.py, RelocalizeSettings), e.g.
                            #   {candidates: 10, agree_m: 60, lost_chi2: 30, lost_after: 3, lost_sigma_m: 50}: lost after lost_after corrections in a row
                            #   rejected or past lost_chi2, or a horizontal sigma past lost_sigma_m; then the scene network ranks the whole database,
-                           #   the camera network verifies the best candidates, and the filter restarts from their pose; null: off (the paper)
+                           #   the camera network verifies the best candidates, and the filter restarts from their pose; null: off (the paper).
+                           #   Its other keys (RelocalizeSettings): lost_agree_m (strikes count in a row only while their innovations agree within
+                           #   it; null: any), confirm / confirm_m / confirm_gap_s (re-localizations in a row that agree, spaced in flight time),
+                           #   pool (best | consensus), max_jump_m, reset_sigma
   start:                   # the filter's first state: the true one (the paper), or a kidnapped start
     offset_m: 0.0          # this far from the true position, in a direction drawn from seed (300: issue 32's kidnapped start)
     heading_known: true    # false: a heading drawn from seed; with relocalize the filter starts lost

@@ -79,7 +79,9 @@ def test_gating_rejects_an_outlier_and_accepts_an_inlier():
     assert not kf.update(_estimate([300.0, 0.0, 100.0], 0.0, 10.0, cov))
     np.testing.assert_array_equal(kf.state, before)
     assert kf.num_rejected == 1 and kf.last_mahalanobis2 == pytest.approx(300.0**2 / 2)
+    np.testing.assert_allclose(kf.last_innovation_xy, [300.0, 0.0])  # a rejected correction still tells which way it pointed
     assert kf.update(_estimate([1.0, -1.0, 101.0], 2.0, 11.0, cov))
+    np.testing.assert_allclose(kf.last_innovation_xy, [1.0, -1.0])
     assert kf.num_applied == 1 and kf.state[0] == pytest.approx(0.5)
 
 

@@ -362,6 +362,38 @@ def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_
         RelocalizeSettings.from_config({"confirm": 0})
 
 
+def test_only_strikes_that_point_the_same_way_say_lost_and_confirmations_are_spaced_in_time():
+    from xview.fusion.filter import LostWatch
+    from xview.geoloc.relocalize import RelocalizeSettings
+
+    flight, small = _FakeFlight(), np.eye(6)  # sigma 1 m: only the strikes can say lost
+    scattered = LostWatch(RelocalizeSettings(lost_after=3, lost_agree_m=30.0))
+    for xy in ([80.0, 0.0], [-60.0, 40.0], [10.0, -90.0], [70.0, 70.0]):  # wrong corrections over a good VO: each elsewhere
+        scattered.corrected(flight, 0, False, 99.0, small, np.array(xy))
+    assert not scattered.lost and scattered.strikes == 1
+    counting = LostWatch(RelocalizeSettings(lost_after=3))  # without lost_agree_m the same four strikes say lost
+    for xy in ([80.0, 0.0], [-60.0, 40.0], [10.0, -90.0]):
+        counting.corrected(flight, 0, False, 99.0, small, np.array(xy))
+    assert counting.lost
+    off = LostWatch(RelocalizeSettings(lost_after=3, lost_agree_m=30.0))
+    for xy in ([80.0, 0.0], [95.0, 10.0], [88.0, -5.0]):  # the filter ~90 m off: every correction says so
+        off.corrected(flight, 0, False, 99.0, small, np.array(xy))
+    assert off.lost and off.events[-1]["event"] == "lost"
+    broken = LostWatch(RelocalizeSettings(lost_after=2, lost_agree_m=30.0))
+    broken.corrected(flight, 0, False, 99.0, small, np.array([80.0, 0.0]))
+    broken.corrected(flight, 0, True, 1.0, small, np.array([1.0, 0.0]))  # a good correction between them ends the run
+    broken.corrected(flight, 0, False, 99.0, small, np.array([82.0, 0.0]))
+    assert not broken.lost
+    spaced = LostWatch(RelocalizeSettings(confirm=2, confirm_gap_s=5.0), lost=True)
+    assert spaced.due(1.0) and not spaced.confirmed([300.0, 0.0], [0.0, 0.0], 1.0)
+    assert not spaced.due(3.0) and spaced.due(6.0)  # the next try waits 5 s of flight: another view of the ground
+    assert spaced.confirmed([310.0, 0.0], [0.0, 0.0], 6.0) and spaced.due(7.0)
+    with pytest.raises(ConfigError, match="lost_agree_m"):
+        RelocalizeSettings.from_config({"lost_agree_m": 0})
+    with pytest.raises(ConfigError, match="confirm_gap_s"):
+        RelocalizeSettings.from_config({"confirm_gap_s": -1})
+
+
 def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):
     from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
 

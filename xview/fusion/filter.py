@@ -146,8 +146,9 @@ def fuse(
             prior = kf.state[:5]
             t0 = time.perf_counter()
             if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found (once confirmed)
-                found = relocalize(flight, i)
-                if found is not None and watch.within_reach(found.position[:2], kf.state[:2]) and watch.confirmed(found.position[:2], kf.state[:2]):
+                found = relocalize(flight, i) if watch.due(float(flight.t[i])) else None
+                reach = found is not None and watch.within_reach(found.position[:2], kf.state[:2])
+                if reach and watch.confirmed(found.position[:2], kf.state[:2], float(flight.t[i])):
                     kf.reset(np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0], np.square(settings.relocalize.reset_sigma))
                     watch.relocalized(flight, i, kf.state)
                 latency += time.perf_counter() - t0
@@ -161,7 +162,7 @@ def fuse(
             matched += estimate.source == "matcher"
             applied, m2 = _correct(kf, estimate, settings)
             corrections += applied
-            watch.corrected(flight, i, applied, m2, kf.covariance)
+            watch.corrected(flight, i, applied, m2, kf.covariance, kf.last_innovation_xy)
             log_rows.append(_log_row(flight, i, estimate, applied, m2, prior))
         states[i] = kf.state
     log = np.array(log_rows) if log_rows else np.empty((0, len(CORRECTION_COLUMNS)))
@@ -189,25 +190,38 @@ def start_state(truth: np.ndarray, settings: FusionSettings) -> np.ndarray:
 
 class LostWatch:
     """Whether the filter is lost (``fusion.relocalize``): ``lost_after`` corrections in a row rejected or with a squared
-    Mahalanobis innovation past ``lost_chi2``, or a horizontal σ past ``lost_sigma_m``. ``events`` logs each change:
-    ``{"t", "frame", "event": lost | relocalized, "error_m"}`` (the filter's horizontal error then)."""
+    Mahalanobis innovation past ``lost_chi2`` (with ``lost_agree_m``: and horizontal innovations that agree with each
+    other, so that scattered wrong corrections over a good VO are not taken for the filter being off), or a horizontal σ
+    past ``lost_sigma_m``. ``events`` logs each change: ``{"t", "frame", "event": lost | relocalized, "error_m"}`` (the
+    filter's horizontal error then)."""
 
     def __init__(self, settings: RelocalizeSettings | None, lost: bool = False):
         self.settings, self.strikes, self.events = settings, 0, []
         self.lost = bool(lost and settings is not None)
         self.chain: list[np.ndarray] = []  # the re-localizations in a row that agree so far: each (found xy − the filter's xy then)
+        self.chain_t: float | None = None  # the flight time of the chain's latest
+        self.strike_xy: np.ndarray | None = None  # the latest strike's horizontal innovation (lost_agree_m)
         self.from_start = self.lost  # lost from the start (a kidnapped start): where the filter is says nothing
         if self.lost:
             self.events.append({"t": 0.0, "frame": 0, "event": "lost", "error_m": None})
 
-    def corrected(self, flight: Flight, i: int, applied: bool, m2: float, covariance: np.ndarray) -> None:
+    def corrected(self, flight: Flight, i: int, applied: bool, m2: float, covariance: np.ndarray, innovation_xy: np.ndarray | None = None) -> None:
         s = self.settings
         if s is None:
             return
-        self.strikes = self.strikes + 1 if (not applied or not m2 <= s.lost_chi2) else 0
+        strike = not applied or not m2 <= s.lost_chi2
+        if not strike:
+            self.strikes, self.strike_xy = 0, None
+        elif s.lost_agree_m is None:
+            self.strikes += 1
+        else:  # a strike extends the run only where it points the same way as the one before
+            xy = None if innovation_xy is None else np.asarray(innovation_xy, float)
+            agree = xy is not None and self.strike_xy is not None and float(np.hypot(*(xy - self.strike_xy))) <= s.lost_agree_m
+            self.strikes = self.strikes + 1 if agree else 1
+            self.strike_xy = xy
         sigma = float(np.sqrt(max(covariance[0, 0], covariance[1, 1])))
         if self.strikes >= s.lost_after or sigma > s.lost_sigma_m:
-            self.lost, self.strikes = True, 0
+            self.lost, self.strikes, self.strike_xy = True, 0, None
             self.events.append({"t": float(flight.t[i]), "frame": i, "event": "lost", "error_m": None})
             log.info(
                 "lost at t = %.1f s (frame %d): %s",
@@ -216,23 +230,29 @@ class LostWatch:
                 f"sigma {sigma:.0f} m" if sigma > s.lost_sigma_m else f"{s.lost_after} large innovations in a row",
             )
 
+    def due(self, t: float) -> bool:
+        """Whether a re-localization is worth running at flight time ``t``: always, but ``confirm_gap_s`` after the chain's latest."""
+        return self.chain_t is None or t - self.chain_t >= self.settings.confirm_gap_s - 1e-9
+
     def within_reach(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
         """Whether a re-localization lies within ``max_jump_m`` of the filter, where it was lost in flight (its VO has carried
         it since); anywhere for a filter lost from the start, or without ``max_jump_m``."""
         cap = self.settings.max_jump_m
         return self.from_start or cap is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
 
-    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
-        """Whether a re-localization (``found_xy``, the filter's own ``filter_xy`` at that frame) completes ``confirm`` in a row
-        that agree within ``confirm_m``: each earlier one carried to this frame by the filter's VO-predicted motion since."""
+    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray, t: float = 0.0) -> bool:
+        """Whether a re-localization (``found_xy``, the filter's own ``filter_xy`` at that frame, flight time ``t``) completes
+        ``confirm`` in a row that agree within ``confirm_m``: each earlier one carried to this frame by the filter's
+        VO-predicted motion since (:meth:`due` spaces them ``confirm_gap_s`` apart)."""
         s = self.settings
         offset = np.asarray(found_xy, float) - np.asarray(filter_xy, float)  # the VO moves the filter, not this offset
         if self.chain and not np.hypot(*(offset - self.chain[-1])) <= s.confirm_m:
             self.chain = []
         self.chain.append(offset)
+        self.chain_t = float(t)
         if len(self.chain) < s.confirm:
             return False
-        self.chain = []
+        self.chain, self.chain_t = [], None
         return True
 
     def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:

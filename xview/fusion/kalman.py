@@ -117,6 +117,7 @@ class PoseKalman:
         self.num_applied = 0
         self.num_rejected = 0
         self.last_mahalanobis2: float | None = None
+        self.last_innovation_xy: np.ndarray | None = None  # the latest update's horizontal innovation (m), None where it measured none
 
     @property
     def state(self) -> np.ndarray:
@@ -245,6 +246,7 @@ class PoseKalman:
             r = estimate.covariance[np.ix_(idx, idx)]
             y = estimate.vector[idx] - h @ x
         y[idx == HEADING] = wrap_deg(y[idx == HEADING])
+        self.last_innovation_xy = y[:2].copy() if mask[:2].all() else None  # horizontal (camera or look point), m
         h = np.pad(h, ((0, 0), (0, self._n - 6)))  # a correction measures no VO scale: the gain reaches it through P
         x = self._kf.x[:, 0]
         s = h @ self._kf.P @ h.T + r

@@ -37,6 +37,8 @@ class RelocalizeSettings:
     confirm_m: float = 50.0  # ... within this (m, horizontally)
     pool: str = "best"  # best: the estimates that agree with the best-ranked candidate's look point; consensus: the largest such group
     max_jump_m: float | None = None  # a filter lost in flight restarts only within this of where the VO has carried it (None: anywhere)
+    lost_agree_m: float | None = None  # strikes count in a row only while their horizontal innovations agree within this (m; None: any)
+    confirm_gap_s: float = 0.0  # the re-localizations a confirmation chains lie at least this far apart in flight time (s; 0: every correction)
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -55,12 +57,15 @@ class RelocalizeSettings:
             confirm=whole_number("fusion.relocalize.confirm", cfg.get("confirm", d.confirm), "re-localizations in a row that must agree, 1 or more"),
             confirm_m=float(cfg.get("confirm_m", d.confirm_m)), pool=str(cfg.get("pool", d.pool)),
             max_jump_m=None if cfg.get("max_jump_m") is None else float(cfg["max_jump_m"]),
+            lost_agree_m=None if cfg.get("lost_agree_m") is None else float(cfg["lost_agree_m"]),
+            confirm_gap_s=float(cfg.get("confirm_gap_s", d.confirm_gap_s)),
         )  # fmt: skip
         ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
+        ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0
         if not ok or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
             raise ConfigError(
-                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m and max_jump_m (or null) must be > 0, "
-                "reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
+                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m, max_jump_m and lost_agree_m (or null) must be > 0, "
+                "confirm_gap_s >= 0, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
         if out.pool not in POOLS:
             raise ConfigError(f"fusion.relocalize.pool={out.pool!r}: use one of {list(POOLS)}")
