@@ -2,6 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
+# Under pytest-xdist (`make test` runs two workers) each worker, and every process it starts, takes its share of the
+# cores: torch's, OpenMP's and numba's threads would otherwise be twice the cores. Set before torch or numba loads.
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _WORKERS > 1:
+    for _name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(_name, str(max(1, (os.cpu_count() or 1) // _WORKERS)))
+
 from pathlib import Path
 
 import cv2
