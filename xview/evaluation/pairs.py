@@ -312,41 +312,7 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     if cfg.get("baselines", True):
         classical_runs = _references(results, sets, indexes, subsets, cfg, bool(cfg.get("classical", True)), "scene_ckpt" in given)
     for slot, path in given.items():
-        model = models[slot]
-        precision = str(cfg.get("precision") or checkpoint_dict(path).get("xview_precision", "32-true"))
-        precision = effective_precision(precision, cpu=True, fallback=bool(cfg.get("bf16_fallback", True)))
-        results.setdefault("precision", {})[slot.removesuffix("_ckpt")] = precision
-        autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision.startswith("bf16"))
-        for key, (data_dir, split) in sets.items():
-            if slot == "scene_ckpt" and key == "val_jitter":
-                continue
-            dm = datamodule_for(path, data_dir, model.pair_mode, int(cfg["batch_size"]), int(cfg["num_workers"]))
-            with autocast:
-                if slot == "scene_ckpt":
-                    results["scene"][key] = evaluate_scene(model, dm, split, out, writer, key)
-                    results["scene_model"] = type(model).__name__
-                    log.info("scene %s: %s", key, results["scene"][key])
-                    continue
-                name = ROW_NAMES[slot]
-                row = results["camera"].setdefault(name, {"model": type(model).__name__})
-                row[key], est = evaluate_camera(model, dm, split, out, name, key)
-            s = indexes[data_dir].splits[split]
-            for sub, mask in subsets[key].items():
-                row[f"{key}/{sub}"] = estimate_metrics(s, est, mask)
-            if key in classical_runs:
-                _with_matcher(results, name, type(model).__name__, key, s, est, classical_runs[key], subsets[key], cfg)
-            m = row[key]
-            for k, v in m.items():
-                writer.add_scalar(f"{name}/{key}/{k}", v)
-            log.info(
-                "%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°",
-                name,
-                key,
-                m["horizontal_m_mean"],
-                m["vertical_m_mean"],
-                m["heading_deg_mean"],
-                m["tilt_deg_mean"],
-            )
+        _evaluate_slot(results, slot, path, models[slot], sets, indexes, subsets, classical_runs, cfg, out, writer)
     writer.close()
     results["command"] = command
     results["code"] = code
@@ -356,6 +322,44 @@ def evaluate(cfg: Mapping[str, Any], out: Path, command: str = "python evaluate.
     if results["scene"]:
         atomic_write_bytes(out / "scene.md", scene_markdown(results, command).encode())
     return results
+
+
+def _evaluate_slot(results, slot, path, model, sets, indexes, subsets, classical_runs, cfg, out: Path, writer) -> None:
+    """One checkpoint slot on every evaluation set: its rows of ``results`` (with its water subsets and its matcher row)."""
+    precision = str(cfg.get("precision") or checkpoint_dict(path).get("xview_precision", "32-true"))
+    precision = effective_precision(precision, cpu=True, fallback=bool(cfg.get("bf16_fallback", True)))
+    results.setdefault("precision", {})[slot.removesuffix("_ckpt")] = precision
+    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision.startswith("bf16"))
+    for key, (data_dir, split) in sets.items():
+        if slot == "scene_ckpt" and key == "val_jitter":
+            continue
+        dm = datamodule_for(path, data_dir, model.pair_mode, int(cfg["batch_size"]), int(cfg["num_workers"]))
+        with autocast:
+            if slot == "scene_ckpt":
+                results["scene"][key] = evaluate_scene(model, dm, split, out, writer, key)
+                results["scene_model"] = type(model).__name__
+                log.info("scene %s: %s", key, results["scene"][key])
+                continue
+            name = ROW_NAMES[slot]
+            row = results["camera"].setdefault(name, {"model": type(model).__name__})
+            row[key], est = evaluate_camera(model, dm, split, out, name, key)
+        s = indexes[data_dir].splits[split]
+        for sub, mask in subsets[key].items():
+            row[f"{key}/{sub}"] = estimate_metrics(s, est, mask)
+        if key in classical_runs:
+            _with_matcher(results, name, type(model).__name__, key, s, est, classical_runs[key], subsets[key], cfg)
+        m = row[key]
+        for k, v in m.items():
+            writer.add_scalar(f"{name}/{key}/{k}", v)
+        log.info(
+            "%s %s: horizontal %.1f m, vertical %.1f m, heading %.1f°, tilt %.1f°",
+            name,
+            key,
+            m["horizontal_m_mean"],
+            m["vertical_m_mean"],
+            m["heading_deg_mean"],
+            m["tilt_deg_mean"],
+        )
 
 
 def water_subsets(split) -> dict[str, np.ndarray]:
