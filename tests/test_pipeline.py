@@ -253,6 +253,7 @@ def test_the_matcher_rows_run_the_flight_and_say_how_many_corrections_it_made(wo
         ({"matcher": "orb"}, "geoloc.matcher='orb'"),
         ({"matcher": "sift", "matcher_min_inliers": 3}, "geoloc.matcher_min_inliers=3"),
         ({"matcher": "sift", "matcher_sigma": [1.0, 1.0]}, "geoloc.matcher_sigma"),
+        ({"matcher": "sift", "matcher_min_inliers": 8, "matcher_confirm_min_inliers": 10}, "matcher_confirm_min_inliers=10"),  # as evaluate.py's rule
     ],
 )
 def test_bad_matcher_keys_name_themselves(world, geoloc, match):

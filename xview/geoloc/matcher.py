@@ -48,13 +48,13 @@ class MatcherSettings:
                 "four σ > 0 (horizontal m, vertical m, heading °, tilt °)"
             )
         confirm = geoloc.get("matcher_confirm_min_inliers", d.confirm_min_inliers)
-        confirm = None if confirm is None else min(inliers, whole_number("geoloc.matcher_confirm_min_inliers", confirm, "e.g. 6, or null", minimum=4))
+        confirm = None if confirm is None else whole_number("geoloc.matcher_confirm_min_inliers", confirm, "e.g. 6, or null", minimum=4)
         got = cls(
             kind, crops, inliers, error, confirm,  # type: ignore[arg-type]
             float(geoloc.get("matcher_confirm_heading_deg", d.confirm_heading_deg)), float(geoloc.get("matcher_confirm_m", d.confirm_m)),
             float(geoloc.get("matcher_max_roll_deg", d.max_roll_deg)), sigma,  # type: ignore[arg-type]
         )  # fmt: skip
-        _ = got.rule  # the thresholds checked now, not at the first correction
+        _ = got.rule  # the thresholds checked now, not at the first correction (MatchRule: confirm_min_inliers ≤ min_inliers, as evaluate.py's)
         return got
 
     @property
