@@ -93,6 +93,8 @@ fusion:                    # DESIGN §6
 vo:
   kind: opencv             # opencv: the real monocular VO; noise_model: fast tests only
   align_distance_m: 100.0  # paper: scale and frame fixed on the first 100 m of ground truth
-  intrinsics_error: 0.0    # the VO's calibration: the nominal pinhole with its focal length off by this share (0.01: 1 % long); it knows no lens distortion
+  intrinsics_error: 0.0    # the VO's calibration: the nominal pinhole with its focal length off by this share (0.01: 1 % long)
+  undistort: false         # true: the VO also knows the lens's radial distortion (the flight's camera.effects.distortion) and undistorts each
+                           #   frame before tracking, as a calibrated real VO does (beyond the paper); false: it knows no lens distortion
   seed: 0
   params: {}               # MonocularVO keyword settings (xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment

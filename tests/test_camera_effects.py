@@ -19,6 +19,7 @@ from xview.sim.camera_effects import (
     motion_blur,
     sensor_noise,
     undistort_points,
+    undistortion_maps,
     vignette,
 )
 
@@ -61,6 +62,23 @@ def test_the_lens_distortion_round_trips_and_its_maps_put_each_ideal_pixel_where
     for r, c in ((30, 40), (180, 200), (5, 250)):  # the ideal pixel a map names goes, through the lens, to that pixel of the distorted frame
         np.testing.assert_allclose(distort_points(np.array([[mx[r, c], my[r, c]]], float), K, d)[0], [c, r], atol=1e-3)
     np.testing.assert_allclose([mx[128, 128], my[128, 128]], [128.0, 128.0], atol=0.6)  # the centre stays
+
+
+def test_undistorting_a_filmed_frame_gives_back_the_ideal_one():
+    import cv2
+
+    from xview.fusion.flight import undistorted
+
+    d = (-0.08, 0.01)  # flight=realistic's lens
+    u, v = np.meshgrid(np.arange(256.0), np.arange(256.0))
+    ideal = (127.5 + 60.0 * np.sin(u / 9.0) * np.cos(v / 13.0))[..., None].repeat(3, -1).astype(np.uint8)  # smooth: interpolation errs little
+    filmed = cv2.remap(ideal, *distortion_maps(K, 256, 256, d), cv2.INTER_LINEAR)
+    mx, my = undistortion_maps(K, 256, 256, d)
+    for r, c in ((30, 40), (180, 200), (250, 5)):  # each ideal pixel is read where the lens put it
+        np.testing.assert_allclose([mx[r, c], my[r, c]], distort_points(np.array([[c, r]], float), K, d)[0], atol=1e-4)
+    (back,) = undistorted([filmed], K, {"width_px": 256, "height_px": 256}, d)
+    inner = np.s_[20:-20, 20:-20]
+    assert np.abs(back[inner].astype(float) - ideal[inner]).mean() < 1.0 < np.abs(filmed[inner].astype(float) - ideal[inner]).mean()
 
 
 def test_the_auto_exposure_follows_a_step_in_brightness_with_its_time_constant():
@@ -117,3 +135,14 @@ def test_the_camera_films_in_the_order_light_meets_it_and_the_defaults_change_no
 def test_bad_effects_name_their_key(cfg, match):
     with pytest.raises(ConfigError, match=match):
         CameraEffects.from_config(cfg)
+
+
+@pytest.mark.parametrize(("key", "value"), [("undistort", "yes"), ("intrinsics_error", 0.7)])
+def test_the_vo_calibration_keys_are_checked_before_the_vo_runs(tmp_path, key, value):
+    from types import SimpleNamespace
+
+    from xview.fusion.flight import visual_odometry
+
+    flight = SimpleNamespace(folder=tmp_path, meta={"camera": {"hfov_deg": 60.0, "width_px": 64, "height_px": 64}}, frames=[])
+    with pytest.raises(ConfigError, match=f"vo.{key}"):
+        visual_odometry(flight, {"kind": "opencv", "align_distance_m": 100.0, key: value})

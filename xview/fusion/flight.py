@@ -74,7 +74,9 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
 
     ``kind: opencv`` is the real monocular VO; ``kind: noise_model`` a noise model
     of the true increments for fast tests only. The VO is given the nominal pinhole of the flight's
-    camera, its focal length off by ``intrinsics_error`` (a share), and no lens distortion. Cached beside the flight.
+    camera, its focal length off by ``intrinsics_error`` (a share), and no lens distortion; with ``undistort``
+    (beyond the paper) it also has the lens's calibrated radial distortion (the flight's ``camera.effects.distortion``)
+    and undistorts each frame before tracking, as a real VO does with its calibration. Cached beside the flight.
     """
     kind = cfg["kind"]
     params = dict(cfg.get("params") or {})
@@ -86,6 +88,10 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     error = float(cfg.get("intrinsics_error") or 0.0)
     if not -0.5 < error < 0.5:
         raise ConfigError(f"vo.intrinsics_error={error}: the VO's focal length error as a fraction of the true one, in (-0.5, 0.5) (e.g. 0.01: 1 % long)")
+    undistort = cfg.get("undistort", False)
+    if not isinstance(undistort, bool):
+        raise ConfigError(f"vo.undistort={undistort!r}: use true (the VO undistorts each frame with the lens's calibration) or false")
+    lens = tuple((flight.meta["camera"].get("effects") or {}).get("distortion") or (0.0, 0.0)) if undistort else (0.0, 0.0)
     described = {
         "kind": kind,
         "params": params,
@@ -93,6 +99,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
         "seed": cfg.get("seed", 0),
         "code": code,
         **({"intrinsics_error": error} if error else {}),
+        **({"undistort": list(lens)} if any(lens) else {}),
     }
     key = hashlib.sha1(json.dumps(described, sort_keys=True).encode()).hexdigest()[:12]
     cache = flight.folder / f"vo_{kind}_{key}.npz"
@@ -106,7 +113,10 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     k[0, 0] *= 1.0 + error  # the calibration the VO is given: the nominal pinhole, its focal length off by vo.intrinsics_error
     k[1, 1] *= 1.0 + error  # (and no lens distortion, whatever flight.camera.effects filmed)
     if kind == "opencv":
-        raw = MonocularVO(k, **params).run(read_image(p) for p in flight.frames)
+        frames = (read_image(p) for p in flight.frames)
+        if any(lens):
+            frames = undistorted(frames, k, flight.meta["camera"], lens)
+        raw = MonocularVO(k, **params).run(frames)
         vo = align_to_ground_truth(raw, flight.positions, flight.rotations, float(cfg["align_distance_m"]))
     elif kind == "noise_model":
         vo = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
@@ -120,6 +130,17 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     np.savez(buf, positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes, wall_s=wall)
     atomic_write_bytes(cache, buf.getvalue())
     return vo, wall
+
+
+def undistorted(frames, k: np.ndarray, camera: Mapping[str, Any], distortion) -> Any:
+    """Each frame as an ideal pinhole of ``k`` films it: every pixel taken from where the lens (radial ``distortion``) put it."""
+    import cv2
+
+    from xview.sim.camera_effects import undistortion_maps
+
+    mx, my = undistortion_maps(k, int(camera["width_px"]), int(camera["height_px"]), distortion)
+    for frame in frames:
+        yield cv2.remap(frame, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
 def loader_from_checkpoint(path: str | Path) -> ImageLoader:

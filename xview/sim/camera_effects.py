@@ -172,6 +172,13 @@ def distortion_maps(k: np.ndarray, width: int, height: int, distortion: Sequence
     return ideal[:, 0].reshape(height, width).astype(np.float32), ideal[:, 1].reshape(height, width).astype(np.float32)
 
 
+def undistortion_maps(k: np.ndarray, width: int, height: int, distortion: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """cv2.remap maps (H, W) float32 that undo the lens: for each ideal pixel, where the lens put it in the distorted frame."""
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    seen = distort_points(np.stack([u.ravel(), v.ravel()], -1), k, distortion)
+    return seen[:, 0].reshape(height, width).astype(np.float32), seen[:, 1].reshape(height, width).astype(np.float32)
+
+
 def exposure_gains(means: np.ndarray, rate_hz: float, time_constant_s: float, target: float) -> np.ndarray:
     """(N,) gains of an auto-exposure: each frame's gain moves from the last one toward ``target / mean`` by
     ``1 − exp(−dt / τ)``, so it follows the scene's brightness with a lag of about ``τ``; the first frame's is exact."""
