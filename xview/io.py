@@ -120,14 +120,15 @@ def _fmt(v: Any) -> str:
 
 
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]], align: str | None = None) -> str:
-    """A Markdown table: ``header``'s cells, then one line a row (cells as ``str``), every column left-aligned unless
-    ``align`` gives one of ``l``, ``r``, ``c`` per column. The one place the reports join a table."""
+    """A Markdown table: ``header``'s cells, then one line a row (cells as ``str``, an empty one as ``| |``), every column
+    left-aligned unless ``align`` gives one of ``l``, ``r``, ``c`` per column. The one place the reports join a table."""
     if align is not None and len(align) != len(header):
         raise ValueError(f"markdown_table: align {align!r} has {len(align)} columns, the header {len(header)}")
     rule = {"l": "---", "r": "---:", "c": ":---:"}
-    lines = ["| " + " | ".join(map(str, header)) + " |", "|" + "|".join(rule[a] for a in (align or "l" * len(header))) + "|"]
+    line = lambda cells: "|" + "|".join(f" {c} " if c else " " for c in map(str, cells)) + "|"  # noqa: E731
+    lines = [line(header), "|" + "|".join(rule[a] for a in (align or "l" * len(header))) + "|"]
     for row in rows:
         if len(row) != len(header):
             raise ValueError(f"markdown_table: a row of {len(row)} cells under a header of {len(header)}: {row!r}")
-        lines.append("| " + " | ".join(map(str, row)) + " |")
+        lines.append(line(row))
     return "\n".join(lines)

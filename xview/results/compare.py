@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from xview.errors import DataNotFoundError, UserError
+from xview.io import markdown_table
 from xview.provenance import version_label
 
 #: The validation errors compared: TensorBoard tag stem (``val/<stem>_mean``), column label.
@@ -250,28 +251,25 @@ def summary_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) -
     from xview.evaluation.pairs import PAPER_TABLE_I, TABLE_I_TARGETS
 
     heads = " / ".join(label for _, label in METRICS)
-    lines = [
-        f"| run | epochs | fit | best epoch | val at the best epoch (TensorBoard): {heads} | evaluate.py, val | evaluate.py, 25 m-jitter val |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    header = ["run", "epochs", "fit", "best epoch", f"val at the best epoch (TensorBoard): {heads}", "evaluate.py, val", "evaluate.py, 25 m-jitter val"]
+    rows: list[list[Any]] = []
     for i, r in enumerate(runs):
         at_best = {f"{s}_mean": r.curves[s][r.best_epoch - 1] for s, _ in METRICS if r.best_epoch and len(r.curves.get(s, [])) >= r.best_epoch}
-        lines.append(
-            f"| {_label(r, labels, i)} | {r.epochs} | {_minutes(r)} | {r.best_epoch or '—'} | {_fmt(at_best)} | "
-            f"{_fmt(r.evaluated.get('val'))} | {_fmt(r.evaluated.get('val_jitter'))} |"
+        rows.append(
+            [_label(r, labels, i), r.epochs, _minutes(r), r.best_epoch or "—", _fmt(at_best), _fmt(r.evaluated.get("val")), _fmt(r.evaluated.get("val_jitter"))]
         )
     chances = {json.dumps(r.chance, sort_keys=True): r.chance for r in runs if r.chance}  # one row per distinct evaluation data
     for _k, chance in enumerate(chances.values()):
         which = "" if len(chances) == 1 else f", the evaluation of {', '.join(_label(r, labels, i) for i, r in enumerate(runs) if r.chance == chance)}"
-        lines.append(f"| chance (centre, mean z and θ, uniform ψ{which}) | | | | | {_fmt(chance.get('val'))} | {_fmt(chance.get('val_jitter'))} |")
+        rows.append([f"chance (centre, mean z and θ, uniform ψ{which})", "", "", "", "", _fmt(chance.get("val")), _fmt(chance.get("val_jitter"))])
     for role in sorted({r.role for r in runs}):
         p = PAPER_TABLE_I.get((role, "val"))
         if p:
-            lines.append(f"| the paper's {role} (its data) | | | | | {p[0]:.2f} / {p[1]:.2f} / {p[3]:.2f} / {p[4]:.2f} | |")
+            rows.append([f"the paper's {role} (its data)", "", "", "", "", f"{p[0]:.2f} / {p[1]:.2f} / {p[3]:.2f} / {p[4]:.2f}", ""])
     if any(r.role == "hybrid" for r in runs):
         bar = lambda split: " / ".join(f"≤ {TABLE_I_TARGETS[split][s]}" if s in TABLE_I_TARGETS[split] else "—" for s, _ in METRICS)  # noqa: E731
-        lines.append(f"| issue 7's bars (cpu_ hybrid) | | ≤ 30 min | | | {bar('val')} | {bar('val_jitter')} |")
-    lines += ["", "Commands:", ""] + [
+        rows.append(["issue 7's bars (cpu_ hybrid)", "", "≤ 30 min", "", "", bar("val"), bar("val_jitter")])
+    lines = [markdown_table(header, rows), "", "Commands:", ""] + [
         f"- {_label(r, labels, i)}: `{r.command}`" + (f" (code {version_label(r.code)})" if r.code else "") for i, r in enumerate(runs)
     ]
     return "\n".join(lines)
@@ -282,11 +280,11 @@ def curves_markdown(runs: Sequence[Run], labels: Sequence[str] | None = None) ->
     n = max((r.epochs for r in runs), default=0)
     out: list[str] = []
     for stem, label in METRICS:
-        out += [f"Validation {label} (mean) after each epoch:", "", "| run | " + " | ".join(str(i + 1) for i in range(n)) + " |", "|---|" + "---|" * n]
+        rows = []
         for k, r in enumerate(runs):
             c = r.curves.get(stem, [])
-            out.append(f"| {_label(r, labels, k)} | " + " | ".join(f"{c[i]:.2f}" if i < len(c) else "" for i in range(n)) + " |")
-        out.append("")
+            rows.append([_label(r, labels, k), *(f"{c[i]:.2f}" if i < len(c) else "" for i in range(n))])
+        out += [f"Validation {label} (mean) after each epoch:", "", markdown_table(["run", *(str(i + 1) for i in range(n))], rows), ""]
     return "\n".join(out).rstrip()
 
 

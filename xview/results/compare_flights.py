@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from xview.errors import DataNotFoundError, UserError
+from xview.io import markdown_table
 
 #: Overrides that choose the flight, not the configuration: runs that differ only in these share a row.
 FLIGHT_KEYS = ("flight_name", "flight_dir")
@@ -155,9 +156,8 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
         *_paper_line(chosen),
         *([f"The mean is over {', '.join(averaged)}; {', '.join(reported)} only report{'s' if len(reported) == 1 else ''} (`--report`)."] if reported else []),
         "",
-        "| variant | keys | " + " | ".join(averaged) + " | mean |" + "".join(f" {f} |" for f in reported),
-        "|---|---|" + "---|" * (len(flights) + 1),
     ]
+    rows = []
 
     def vo_is_shared() -> bool:
         for f in flights:
@@ -177,10 +177,8 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
             means = results[: len(averaged)]
             mean = f"{sum(res['position_rmse_m'] for res in means) / len(means):.2f}" if all(means) else "—"
             keys = "(every row's)" if c is None else _keys_label(c, shared)
-            lines.append(
-                f"| {LABELS.get(v, v)} | {keys} | {' | '.join(cells[: len(averaged)])} | {mean} |" + "".join(f" {x} |" for x in cells[len(averaged) :])
-            )
-    lines += ["", "The runs:", ""]
+            rows.append([LABELS.get(v, v), keys, *cells[: len(averaged)], mean, *cells[len(averaged) :]])
+    lines += [markdown_table(["variant", "keys", *averaged, "mean", *reported], rows), "", "The runs:", ""]
     lines += [f"- `{r.path}`: `python simulate_flight.py {' '.join(shlex.quote(o) for o in r.overrides)}`" for r in runs]
     return "\n".join(lines) + "\n"
 

@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+from xview.io import markdown_table
 from xview.results.plan import (
     DEFAULT_DATASET,
     DRIFT_LABELS,
@@ -125,27 +126,38 @@ def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     cam, ref = (ev or {}).get("camera", {}).get("hybrid", {}), (ev or {}).get("reference", {})
     chance = ref.get("chance", {})
     paper = " / ".join(f"{v:.1f}" for i, v in enumerate(PAPER_TABLE_I[("hybrid", "test")]) if i != 2)
-    lines = ["| | xview | the paper | chance | SIFT + RANSAC |", "|---|---|---|---|---|"]
-    lines.append(
-        "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | "
-        f"{fmt(cam.get('test'))} | {paper} | {fmt(chance.get('test'))} | {fmt(ref.get('classical', {}).get('test'))} |"
-    )
-    lines.append(
-        f"| the same, real test tiles with the appearance gap | {fmt(cam.get('real_gap_test'))} | — | {fmt(chance.get('real_gap_test'))} | "
-        f"{fmt(ref.get('classical', {}).get('real_gap_test'))} |"
-    )
+    rows = [
+        [
+            "Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °)",
+            fmt(cam.get("test")),
+            paper,
+            fmt(chance.get("test")),
+            fmt(ref.get("classical", {}).get("test")),
+        ],
+        [
+            "the same, real test tiles with the appearance gap",
+            fmt(cam.get("real_gap_test")),
+            "—",
+            fmt(chance.get("real_gap_test")),
+            fmt(ref.get("classical", {}).get("real_gap_test")),
+        ],
+    ]
     scene, sc = (ev or {}).get("scene", {}), (ev or {}).get("scene_reference", {}).get("chance", {})
     cell = lambda m: "—" if not m else f"{m['auroc']:.3f}, {100 * m['recall@1']:.1f} %"  # noqa: E731
     for key, label in (("test", "unseen cities"), ("real_gap_test", "real test tiles with the gap")):
-        lines.append(f"| the scene network, {label} (ROC-AUC, Recall@1) | {cell(scene.get(key))} | histograms only | {cell(sc.get(key))} | |")
+        rows.append([f"the scene network, {label} (ROC-AUC, Recall@1)", cell(scene.get(key)), "histograms only", cell(sc.get(key)), ""])
     r = (flight or {}).get("results", {})
     if "vo" in r and "vo_hybrid" in r:
-        lines.append(
-            f"| Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), position RMSE | "
-            f"{r['vo_hybrid']['position_rmse_m']:.1f} m ({r['vo']['position_rmse_m']:.1f} m) | "
-            f"{PAPER_TABLE_II['vo_hybrid'][0]:.1f} m ({PAPER_TABLE_II['vo'][0]:.1f} m) | VO alone | |"
+        rows.append(
+            [
+                f"Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), position RMSE",
+                f"{r['vo_hybrid']['position_rmse_m']:.1f} m ({r['vo']['position_rmse_m']:.1f} m)",
+                f"{PAPER_TABLE_II['vo_hybrid'][0]:.1f} m ({PAPER_TABLE_II['vo'][0]:.1f} m)",
+                "VO alone",
+                "",
+            ]
         )
-    return "\n".join(lines)
+    return markdown_table(["", "xview", "the paper", "chance", "SIFT + RANSAC"], rows)
 
 
 def write_headline(readme: Path, table: str) -> None:
@@ -181,11 +193,15 @@ def sweep_markdown(src: "Source") -> list[str]:
         f"(`python -m xview.results run --only {' '.join(s for _, _, s, _, _ in VAL_STEPS)}`; "
         f"the commands are on the [Runs page](runs.md)). VO alone (position RMSE, horizontal / vertical): {vo_text}.",
         "",
-        "| row | keys beyond `correction=search` | "
-        + " | ".join(f"{city}: VO + hybrid (horizontal / vertical)" for city, _ in flights)
-        + " | mean | the hybrid's look point error |",
-        "|---|---|" + "---|" * len(flights) + "---|---|",
     ]
+    header = [
+        "row",
+        "keys beyond `correction=search`",
+        *(f"{city}: VO + hybrid (horizontal / vertical)" for city, _ in flights),
+        "mean",
+        "the hybrid's look point error",
+    ]
+    rows = []
     for i, (label, extra) in enumerate(SEARCH_SWEEP):
         ran = [runs[i] for _, runs in flights]
         if not any(ran):
@@ -195,8 +211,8 @@ def sweep_markdown(src: "Source") -> list[str]:
         looks = [r["stats"]["vo_hybrid"].get("correction_look_point_m") if r else None for r in ran]
         look = " / ".join("—" if v is None else f"{v:.1f} m" for v in looks)
         keys = " ".join("`geoloc.min_variance` of the 25 m-jitter val errors" if e == JITTER_FLOORS else f"`{e}`" for e in extra) or "—"
-        lines.append(f"| {label} | {keys} | {' | '.join(cells)} | {mean} | {look} |")
-    return lines + [""]
+        rows.append([label, keys, *cells, mean, look])
+    return lines + [markdown_table(header, rows), ""]
 
 
 def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = DEFAULT_DATASET, ev_procedural: dict | None = None) -> str:
@@ -209,39 +225,44 @@ def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = DEF
         "The procedural-only hybrid is the cpu_ recipe before the real tiles (`cpu_procedural_camera_hybrid`, on the procedural cities alone), "
         "the fit the cpu_ camera networks start from; the real tiles' figures of every row are in the Real imagery section.",
         "",
-        "| role | recipe | model | validation | test | validation, crops off-centre |",
-        "|---|---|---|---|---|---|",
     ]
     if not ev and not ev_paper:
         return "\n".join(lines[:1] + ["", "Not run yet: `python -m xview.results run`."])
     fmt = lambda m: "—" if m is None else f"{m['horizontal_m_mean']:.1f} / {m['vertical_m_mean']:.1f} / {m['heading_deg_mean']:.1f} / {m['tilt_deg_mean']:.1f}"  # noqa: E731
     cell = lambda m: "—" if m is None else f"{m['auroc']:.3f}, R@1 {100 * m['recall@1']:.1f} %"  # noqa: E731
 
-    def missing(label: str, recipe: str, kind: str) -> str:
+    def missing(label: str, recipe: str, kind: str) -> list[str]:
         """A recipe with no evaluation here or in the record: said, with the steps that make it (its evaluation reads all three roles' checkpoints)."""
         steps = " ".join([*(f"train_{kind}{r}" for r in ROLES), "evaluate" + ("_paper" if kind else "")])
-        return f"| {label} | {recipe} | — | not in this record: `python -m xview.results run --only {steps}` | | |"
+        return [label, recipe, "—", f"not in this record: `python -m xview.results run --only {steps}`", "", ""]
 
+    rows: list[list[str]] = []
     row = (ev_procedural or {}).get("camera", {}).get("hybrid")
     if row:
-        lines.append(
-            f"| camera hybrid | procedural only (`cpu_procedural_camera_hybrid`) | {row['model']} | "
-            f"{fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |"
+        rows.append(
+            [
+                "camera hybrid",
+                "procedural only (`cpu_procedural_camera_hybrid`)",
+                row["model"],
+                fmt(row.get("val")),
+                fmt(row.get("test")),
+                fmt(row.get("val_jitter")),
+            ]
         )
     for role in ("hybrid", "regression"):
         for kind, recipe, e in (("paper_", "paper (`cpu_paper_camera_" + role + "`)", ev_paper), ("", "cpu_ (`cpu_camera_" + role + "`)", ev)):
             row = (e or {}).get("camera", {}).get(role)
             if row:
-                lines.append(f"| camera {role} | {recipe} | {row['model']} | {fmt(row.get('val'))} | {fmt(row.get('test'))} | {fmt(row.get('val_jitter'))} |")
+                rows.append([f"camera {role}", recipe, row["model"], fmt(row.get("val")), fmt(row.get("test")), fmt(row.get("val_jitter"))])
             elif e is None:
-                lines.append(missing(f"camera {role}", recipe, kind))
+                rows.append(missing(f"camera {role}", recipe, kind))
     for kind, recipe, e in (("paper_", "paper (`cpu_paper_scene`)", ev_paper), ("", "cpu_ (`cpu_scene`)", ev)):
         s = (e or {}).get("scene")
         if s:
-            lines.append(f"| scene | {recipe} | {e.get('scene_model')} | {cell(s.get('val'))} | {cell(s.get('test'))} | |")
+            rows.append(["scene", recipe, e.get("scene_model"), cell(s.get("val")), cell(s.get("test")), ""])
         elif e is None:
-            lines.append(missing("scene", recipe, kind))
-    return "\n".join(lines)
+            rows.append(missing("scene", recipe, kind))
+    return "\n".join([*lines, markdown_table(["role", "recipe", "model", "validation", "test", "validation, crops off-centre"], rows)])
 
 
 def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets: Path) -> list[str]:
@@ -300,12 +321,12 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "oracle reads the truth (plus Table I's errors). Position RMSE, m (horizontal / vertical); the validation flights are over a seen city, "
         "Detroit and Orlando unseen.",
         "",
-        "| flight | km | VO | VO + scene | VO + regression | VO + hybrid | oracle | hybrid / VO | the hybrid re-localized |",
-        "|---|---|---|---|---|---|---|---|---|",
     ]
+    header = ["flight", "km", "VO", "VO + scene", "VO + regression", "VO + hybrid", "oracle", "hybrid / VO", "the hybrid re-localized"]
+    rows = []
     for name, run in runs.items():
         if not run:
-            lines.append(f"| {DRIFT_LABELS[name]} | not run: `python -m xview.results run --only {name}` | | | | | | | |")
+            rows.append([DRIFT_LABELS[name], f"not run: `python -m xview.results run --only {name}`", *[""] * 7])
             continue
         r = run["results"]
         cells = [rmse_cell(r[v]) if v in r else "—" for v in variants]
@@ -316,8 +337,8 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
             if "relocalized_s" not in h
             else ("never" if h["relocalized_s"] is None else f"at {h['relocalized_s']:.0f} s, then {h['after_horizontal_rmse_m']:.1f} m")
         )
-        lines.append(f"| {DRIFT_LABELS[name]} | {run['length_m'] / 1000:.1f} | " + " | ".join(cells) + f" | {ratio} | {found} |")
-    lines.append("")
+        rows.append([DRIFT_LABELS[name], f"{run['length_m'] / 1000:.1f}", *cells, ratio, found])
+    lines += [markdown_table(header, rows), ""]
     for name, title in (("simulate_long", "the long flight"), ("simulate_kidnapped", "the kidnapped start"), ("simulate_weak", "the weak VO")):
         lines += _plot(out / FLIGHTS[name][0] / "errors.png", assets / f"{FLIGHTS[name][0]}_errors.png", f"position error over time, {title}")
     return lines + [""]
