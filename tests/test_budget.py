@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 
 import lightning as L
 import pytest
@@ -149,3 +150,24 @@ def test_a_fit_short_of_time_ends_after_the_epochs_that_fit_with_its_decay_done(
     # The same count: the saved plan holds, and the finished fit trains no further.
     train(train_cfg(data_dir, tmp_path, *common, "trainer.max_epochs=500", "ckpt_path=last"))
     assert torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["global_step"] == ckpt["global_step"]
+
+
+def test_an_epoch_that_shared_the_cores_is_logged_and_warned_of_once(caplog):
+    from types import SimpleNamespace
+
+    logged = {}
+    module = SimpleNamespace(log=lambda name, value, **_: logged.__setitem__(name, value))
+    trainer = SimpleNamespace(train_dataloader=SimpleNamespace(num_workers=0), current_epoch=3)
+    cb = budget.EpochBudget()
+    threads = max(1, min(torch.get_num_threads(), os.cpu_count() or 1))
+    with caplog.at_level("WARNING", logger="xview.training.budget"):
+        cb._cpu_share(trainer, module, cpu_s=100.0 * threads, wall_s=100.0)  # every thread busy: alone
+        assert logged["budget/cpu_share"] == pytest.approx(1.0) and not caplog.records
+        cb._cpu_share(trainer, module, cpu_s=40.0 * threads, wall_s=100.0)  # 40 %: another process took the rest
+        cb._cpu_share(trainer, module, cpu_s=30.0 * threads, wall_s=100.0)
+    assert logged["budget/cpu_share"] == pytest.approx(0.3)
+    assert len(caplog.records) == 1 and "epoch 3 had 40 %" in caplog.records[0].getMessage()
+    logged.clear()
+    workers = SimpleNamespace(train_dataloader=SimpleNamespace(num_workers=2), current_epoch=0)
+    cb._cpu_share(workers, module, cpu_s=1.0, wall_s=100.0)  # the workers' CPU is not this process's: nothing said
+    assert not logged

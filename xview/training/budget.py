@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import time
+from time import process_time as _cpu_time  # this process's CPU seconds, all its threads (not the fake clock a test installs)
 
 import lightning as L
 from lightning.pytorch.callbacks import Timer
@@ -110,7 +112,14 @@ class EpochBudget(L.Callback):
     resumed fit starts from the horizon its scheduler saved. A fit without
     ``max_time``, or whose schedulers have no horizon, is left alone, and so
     is an epoch that ``max_time`` (or early stopping) already stopped.
+
+    A fit bounded by wall time needs the cores to itself: each epoch's share of
+    its threads' time that this process got (``budget/cpu_share``, where the
+    data loads in the main process) is logged, and a warning says when another
+    process took much of it (below ``CONTENDED``), since the plan then has fewer epochs.
     """
+
+    CONTENDED = 0.6
 
     def __init__(self, margin: float = 1.05):
         if not margin > 0:
@@ -119,6 +128,8 @@ class EpochBudget(L.Callback):
         self._configured: int | None = None
         self._mark: float | None = None
         self._epochs_s: list[float] = []
+        self._cpu_mark: float | None = None
+        self._warned = False
 
     @staticmethod
     def _timer(trainer: L.Trainer) -> Timer | None:
@@ -130,7 +141,7 @@ class EpochBudget(L.Callback):
 
     def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         self._configured = trainer.fit_loop.max_epochs
-        self._epochs_s, self._mark = [], time.monotonic()
+        self._epochs_s, self._mark, self._cpu_mark = [], time.monotonic(), _cpu_time()
         horizons = self._horizons(trainer)
         planned = [s.horizon for s in horizons if s.horizon < s.T_max_built]  # a resumed fit's plan, saved with its scheduler
         if self._timer(trainer) is not None and planned and self._configured is not None and self._configured > 0:
@@ -140,9 +151,10 @@ class EpochBudget(L.Callback):
         timer, horizons, configured = self._timer(trainer), self._horizons(trainer), self._configured
         if timer is None or not horizons or self._mark is None or configured is None or configured < 0 or trainer.should_stop:
             return
-        now = time.monotonic()
+        now, cpu = time.monotonic(), _cpu_time()
         self._epochs_s.append(now - self._mark)
-        self._mark = now
+        self._cpu_share(trainer, pl_module, cpu - (self._cpu_mark or cpu), now - self._mark)
+        self._mark, self._cpu_mark = now, cpu
         steady = self._epochs_s[1:] or self._epochs_s  # the first epoch also warms up (allocations, caches)
         epoch_s = self.margin * sum(steady) / len(steady)
         if not epoch_s > 0:  # a clock that did not move: nothing to plan by
@@ -164,3 +176,23 @@ class EpochBudget(L.Callback):
             if min(planned, scheduler.T_max_built) != scheduler.horizon:
                 scheduler.set_horizon(planned)
         pl_module.log("budget/epochs", float(planned), on_epoch=True, logger=True)
+
+    def _cpu_share(self, trainer: L.Trainer, pl_module: L.LightningModule, cpu_s: float, wall_s: float) -> None:
+        """Log the epoch's CPU share (its CPU seconds over wall seconds × threads) and warn once if others took much of it."""
+        loader = getattr(trainer, "train_dataloader", None)
+        if not wall_s > 0 or getattr(loader, "num_workers", 0):  # workers' CPU time is not this process's: no share to tell
+            return
+        import torch
+
+        threads = max(1, min(torch.get_num_threads(), os.cpu_count() or 1))
+        share = cpu_s / (wall_s * threads)
+        pl_module.log("budget/cpu_share", float(share), on_epoch=True, logger=True)
+        if share < self.CONTENDED and not self._warned:
+            self._warned = True
+            log.warning(
+                "epoch %d had %.0f %% of its %d threads' time: another process shares the cores, and a fit bounded by trainer.max_time "
+                "plans fewer epochs (give a fit the machine: docs/TRAINING.md)",
+                trainer.current_epoch,
+                100.0 * share,
+                threads,
+            )
