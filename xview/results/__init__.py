@@ -35,6 +35,9 @@ simulate_map (``geoloc.crops=map``, the same floors); flight_val, flight_val2 an
 plan over three seen cities, with other seeds, the third reaching the test flight's tilts), simulate_search_val,
 simulate_search_val2 and simulate_search_val3 on them and simulate_search (``correction=search``, M floored at
 the hybrid's centred val errors), simulate_matcher (the search with ``geoloc.matcher=sift`` and the matcher's own row);
+flight_realistic, flight_long and flight_orlando (issue 32's drift flights) and the robust correction's steps over them and
+the validation flights (simulate_robust*, simulate_realistic, simulate_long, simulate_weak*, simulate_kidnapped*; a
+``*_val_tilt`` step is a candidate setting on a validation flight: xview/results/plan.yaml);
 sweep_search_val, sweep_search_val2 and sweep_search_val3 (the choices behind ``correction=search``, :data:`SEARCH_SWEEP`,
 on each validation flight).
 

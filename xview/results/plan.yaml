@@ -42,16 +42,28 @@ flights:
   - {step: simulate_robust, folder: flight_robust, overrides: [correction=robust], search: true, label: the clean paper flight}
   - {step: simulate_robust_orlando, folder: flight_robust_orlando, overrides: [correction=robust, flight_name=paper_orlando], search: true,
      label: the clean paper flight plan over Orlando}
+  - {step: simulate_robust_val, folder: flight_robust_val, overrides: [correction=robust, flight_name=paper_val], search: true,
+     label: "the clean paper flight plan over boston: validation"}
+  - {step: simulate_robust_val_tilt, folder: flight_robust_val_tilt, search: true,
+     overrides: [correction=robust, flight_name=paper_val, "fusion.components=[x,y,z,heading,tilt]"],
+     label: "the same, the networks' tilt taken too (a candidate): validation"}
   - {step: simulate_realistic, folder: flight_realistic, overrides: [correction=robust, flight_name=realistic, vo.intrinsics_error=0.01], search: true,
      label: "the realistic camera (`flight=realistic`, the VO's focal length 1 % off)"}
   - {step: simulate_long, folder: flight_long, overrides: [correction=robust, flight_name=long], search: true, label: "the long flight (`flight=long`, 15 min)"}
   - {step: simulate_weak_val, folder: flight_weak_val, overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0], search: true,
      label: "a weak VO (`+vo.params.window=0`), over boston: validation"}
+  - {step: simulate_weak_val_tilt, folder: flight_weak_val_tilt, search: true,
+     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, "fusion.components=[x,y,z,heading,tilt]"],
+     label: "the same, the networks' tilt taken too (a candidate): validation"}
   - {step: simulate_weak, folder: flight_weak, overrides: [correction=robust, +vo.params.window=0], search: true, label: "a weak VO (`+vo.params.window=0`)"}
   - {step: simulate_weak_orlando, folder: flight_weak_orlando, overrides: [correction=robust, flight_name=paper_orlando, +vo.params.window=0], search: true,
      label: a weak VO over Orlando}
   - {step: simulate_kidnapped_val, folder: flight_kidnapped_val, search: true, label: "a kidnapped start (300 m off, no heading), over boston: validation",
      overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false]}
+  - {step: simulate_kidnapped_val_tilt, folder: flight_kidnapped_val_tilt, search: true,
+     label: "the same, the networks' tilt taken too (a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false,
+                 "fusion.components=[x,y,z,heading,tilt]"]}
   - {step: simulate_kidnapped, folder: flight_kidnapped, search: true, label: "a kidnapped start (300 m off, no heading)",
      overrides: [correction=robust, fusion.start.offset_m=300, fusion.start.heading_known=false]}
   - {step: simulate_kidnapped_orlando, folder: flight_kidnapped_orlando, search: true, label: a kidnapped start over Orlando,
