@@ -168,7 +168,7 @@ def test_flight_camera_must_contain_the_networks_field_of_view():
 def test_networks_see_their_training_field_of_view_of_a_wider_frame():
     """A 90° frame's centre crop at 60° is what a 60° camera at the same pose films (flat world: a homography)."""
     from tests.conftest import textured_world
-    from xview.geoloc.database import field_of_view_crop
+    from xview.data.views import field_of_view_crop
     from xview.sim.render import Camera
 
     world = textured_world(smooth=True)
@@ -185,8 +185,8 @@ def test_networks_see_their_training_field_of_view_of_a_wider_frame():
 def test_network_view_brings_a_finer_frame_to_the_networks_resolution():
     """``area`` is the mean of each 4x4 block of a frame filmed at 4x the networks' resolution; ``linear`` is the
     bilinear sample at each network pixel's centre, which for 4x lies between the block's middle four pixels."""
+    from xview.data.views import network_view
     from xview.errors import ConfigError
-    from xview.geoloc.database import network_view
 
     frame = np.random.default_rng(0).integers(0, 256, (64, 64, 3), dtype=np.uint8)
     cams = {"hfov_deg": 60.0, "width_px": 64, "height_px": 64}, {"hfov_deg": 60.0, "width_px": 16, "height_px": 16}

@@ -168,7 +168,7 @@ def test_cached_geolocalization_equals_running_the_full_networks(world, variant,
 
 def test_the_flight_config_chooses_the_networks_view(world):
     """geoloc.view_interpolation reaches the geolocalizer: its view of a frame is network_view's with that interpolation."""
-    from xview.geoloc.database import network_view
+    from xview.data.views import network_view
 
     ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
     db = SatelliteDatabase.load(world["flight"])
@@ -834,8 +834,8 @@ def test_look_point_slope_measures_how_much_offset_is_recovered():
 def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_path):
     """``python -m xview.evaluation.view_check``: the networks' view rendered at the flight's poses beside the flight's frames
     brought down by each interpolation (48 px frames to the dataset's 32 px: area and linear differ)."""
+    from xview.data.views import VIEW_INTERPOLATIONS
     from xview.evaluation.view_check import RENDERED, main, view_errors
-    from xview.geoloc.database import VIEW_INTERPOLATIONS
 
     ckpt = world["ckpts"]["camera_hybrid"]["path"]
     errors = view_errors(world["flight"], ckpt, every=20, first=5)

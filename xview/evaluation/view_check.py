@@ -2,7 +2,7 @@
 
 The networks learned on views rendered at their own camera's resolution; a
 flight films finer, and ``geoloc.view_interpolation`` says how each frame comes
-down to that resolution (:func:`xview.geoloc.network_view`). For frames of a
+down to that resolution (:func:`xview.data.views.network_view`). For frames of a
 flight this renders the networks' own camera at the frame's true pose, as the
 dataset was rendered, and runs a camera network on that render and on the
 flight frame brought down by each interpolation, each against the satellite
@@ -26,8 +26,8 @@ import numpy as np
 import torch
 
 from xview import geometry as G
+from xview.data.views import VIEW_INTERPOLATIONS, network_view
 from xview.errors import DataNotFoundError, UserError
-from xview.geoloc.database import VIEW_INTERPOLATIONS, network_view
 from xview.io import command_line, markdown_table, print_or_write, read_image, read_json
 from xview.sim.generate import with_added_defaults
 

@@ -21,14 +21,9 @@ import torch
 
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
+from xview.data.views import network_view, view_interpolation_flag
 from xview.errors import ConfigError, DataError, whole_number
-from xview.geoloc.database import (
-    SatelliteDatabase,
-    SatelliteMap,
-    network_view,
-    ring_centres,
-    view_interpolation_flag,
-)
+from xview.geoloc.database import SatelliteDatabase, SatelliteMap, ring_centres
 from xview.geoloc.estimate import (
     LOOK_POINTS,
     GeolocEstimate,
