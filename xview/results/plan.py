@@ -95,6 +95,11 @@ DRIFT_LABELS = {f["step"]: f["label"] for f in PLAN["flights"] if "label" in f}
 DRIFT_STEPS = tuple(name for name in FLIGHTS if FLIGHTS[name][1][:1] == ("correction=robust",))
 
 
+def is_validation(step: str) -> bool:
+    """Whether a Table II step flies a validation flight (over a seen city), where settings are chosen, not reported."""
+    return flight_step_of(step) in {fl for fl, _, _, _, _ in VAL_STEPS}
+
+
 def flight_step_of(step: str) -> str:
     """The data step that makes the flight a Table II step flies (its ``flight_name=``, else the paper flight's)."""
     names = {VAL_FLIGHT: "flight_val", VAL2_FLIGHT: "flight_val2", VAL3_FLIGHT: "flight_val3", **{name: data for data, (_, _, name) in DRIFT_FLIGHTS.items()}}

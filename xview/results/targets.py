@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from xview.io import markdown_table
-from xview.results.plan import DRIFT_LABELS, DRIFT_STEPS, FLIGHTS
+from xview.results.plan import DRIFT_LABELS, DRIFT_STEPS, FLIGHTS, is_validation
 from xview.results.record import Source, _wall_text
 
 #: Issue 31's bar for the procedural test split: no worse than 1.2 x the record's figures before the real tiles (docs/RESULTS.md
@@ -96,9 +96,10 @@ def _robust_rows(src: "Source") -> Rows:
 
 
 def _real_time_rows(src: "Source") -> Rows:
-    """Each drift flight's real-time factor, from its fusion's and its VO's own wall time."""
+    """Each drift test flight's real-time factor, from its fusion's and its VO's own wall time (the validation flights'
+    are for choosing settings, not targets)."""
     rows: Rows = []
-    for name in DRIFT_STEPS:
+    for name in (n for n in DRIFT_STEPS if not is_validation(n)):
         run = src(f"{FLIGHTS[name][0]}/table_ii.json")
         st = (run or {}).get("stats", {}).get("vo_hybrid")
         if st and run.get("duration_s"):

@@ -173,10 +173,10 @@ def distortion_maps(k: np.ndarray, width: int, height: int, distortion: Sequence
 
 
 def undistortion_maps(k: np.ndarray, width: int, height: int, distortion: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
-    """cv2.remap maps (H, W) float32 that undo the lens: for each ideal pixel, where the lens put it in the distorted frame."""
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    seen = distort_points(np.stack([u.ravel(), v.ravel()], -1), k, distortion)
-    return seen[:, 0].reshape(height, width).astype(np.float32), seen[:, 1].reshape(height, width).astype(np.float32)
+    """cv2.remap maps (H, W) float32 that undo the lens: for each ideal pixel, where the lens put it in the distorted frame
+    (:func:`distort_points`'s model is OpenCV's radial one, so OpenCV's own undistortion map is it)."""
+    coefficients = np.array([distortion[0], distortion[1], 0.0, 0.0, 0.0])  # k1, k2, no tangential terms, no k3
+    return cv2.initUndistortRectifyMap(k, coefficients, None, k, (width, height), cv2.CV_32FC1)
 
 
 def exposure_gains(means: np.ndarray, rate_hz: float, time_constant_s: float, target: float) -> np.ndarray:
