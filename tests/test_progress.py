@@ -2,7 +2,7 @@
 
 import io
 
-from xview import progress
+from xview.io import progress
 
 
 def test_in_a_log_the_bars_redraw_at_most_once_a_minute_and_lightnings_once_an_epoch(monkeypatch):

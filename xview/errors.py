@@ -15,6 +15,8 @@ may raise them.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import fields
 from typing import Any
 
 #: Exit status of an entry point stopped by a user error (argparse's convention).
@@ -39,6 +41,17 @@ def whole_number(key: str, value: Any, hint: str, minimum: int = 1) -> int:
     if not ok:
         raise ConfigError(f"{key}={value!r}: give a whole number >= {minimum} ({hint})")
     return int(value)
+
+
+def settings_from(cls: type, keys: Mapping[str, Any], where: str) -> Any:
+    """The settings dataclass ``cls`` built from a config group's keys (``where``: e.g. ``model=scene_polar``); a key it does
+    not have is a :class:`ConfigError` that names it and the keys it has. The dataclass checks its values itself."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(keys) - known)
+    if unknown:
+        group = where.split("=", 1)[0]
+        raise ConfigError(f"{group}.{unknown[0]}: not a key of {where}; its keys: {', '.join(sorted(known))}")
+    return cls(**keys)
 
 
 class DataError(UserError, ValueError):

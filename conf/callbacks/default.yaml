@@ -24,8 +24,8 @@ early_stopping:
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: epoch
-progress_bar:               # on a terminal redrawn every refresh_rate batches; in a log once an epoch (xview/progress.py)
-  _target_: xview.progress.ProgressBar
+progress_bar:               # on a terminal redrawn every refresh_rate batches; in a log once an epoch (xview/io/progress.py)
+  _target_: xview.io.progress.ProgressBar
   refresh_rate: 10
 epoch_budget:              # with trainer.max_time: end the fit, and its cosine decay (xview.training.budget.CosineLR), after the last epoch that fits
   _target_: xview.training.budget.EpochBudget

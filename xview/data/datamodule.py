@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import lightning as L
 from torch.utils.data import DataLoader
 
-from xview.errors import ConfigError
+from xview.errors import ConfigError, settings_from
 from xview.data.datasets import ImageLoader, PairDataset, SceneDataset
 from xview.data.format import DatasetIndex, open_dataset
 from xview.data.jitter import SatelliteJitter
@@ -22,19 +23,21 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
-class PairDataModule(L.LightningDataModule):
-    """Train / val / test pairs; ``mode`` is ``camera`` (pairs) or ``scene`` (matching + non-matching).
+@dataclass(frozen=True)
+class PairDataSettings:
+    """The keys of the ``data`` config group (conf/data/), checked as they are built.
 
-    Args:
-        data_dir: the dataset folder.
-        generate: the ``dataset`` config that makes ``data_dir`` when it is
-            missing (``prepare_data`` then generates it, and says so); None to
-            require an existing dataset.
+    Keys:
+        mode: ``camera`` (pairs) or ``scene`` (matching + non-matching).
         image_size: network input side, pixels (images are resized).
         batch_size: pairs per batch; for ``scene`` UAV images per batch, each
             giving one matching and one non-matching pair (paper: 64 → 128).
+        num_workers, pin_memory: the DataLoaders'.
         rotations: satellite rotation augmentation for training:
             ``all4`` (paper, ×4 per epoch), ``random`` or ``none``.
+        mean, std: the per-channel normalisation (``normalize=dataset``).
+        min_negative_distance_m: ``scene``: a non-matching crop lies at least this far from the UAV's look point.
+        seed: the draws of the non-matching pairs.
         cache: decode every image once into RAM (uint8 at ``image_size``)
             instead of at every access.
         sat_jitter_m, sat_jitter_fraction: camera training pairs only: that
@@ -52,39 +55,51 @@ class PairDataModule(L.LightningDataModule):
             (each image by its own per-channel mean and std; beyond the paper).
     """
 
-    def __init__(
-        self,
-        data_dir: str,
-        generate: Mapping[str, Any] | None = None,
-        mode: str = "camera",
-        image_size: int = 224,
-        batch_size: int = 64,
-        num_workers: int = 2,
-        rotations: str = "all4",
-        mean: Sequence[float] = IMAGENET_MEAN,
-        std: Sequence[float] = IMAGENET_STD,
-        min_negative_distance_m: float = 100.0,
-        pin_memory: bool = False,
-        seed: int = 0,
-        cache: bool = False,
-        sat_jitter_m: float = 0.0,
-        sat_jitter_fraction: float = 1.0,
-        mirror: float = 0.0,
-        photometric: Mapping[str, Any] | None = None,
-        normalize: str = "dataset",
-    ):
+    mode: str = "camera"
+    image_size: int = 224
+    batch_size: int = 64
+    num_workers: int = 2
+    rotations: str = "all4"
+    mean: Sequence[float] = IMAGENET_MEAN
+    std: Sequence[float] = IMAGENET_STD
+    min_negative_distance_m: float = 100.0
+    pin_memory: bool = False
+    seed: int = 0
+    cache: bool = False
+    sat_jitter_m: float = 0.0
+    sat_jitter_fraction: float = 1.0
+    mirror: float = 0.0
+    photometric: Mapping[str, Any] | None = None
+    normalize: str = "dataset"
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("camera", "scene"):
+            raise ConfigError(f"data mode {self.mode!r}: use camera or scene")
+        if self.batch_size < 1:
+            raise ConfigError(f"data.batch_size={self.batch_size}: must be >= 1")
+        if self.sat_jitter_m < 0:
+            raise ConfigError(f"data.sat_jitter_m={self.sat_jitter_m}: must be >= 0 metres (0 = centred crops, the paper)")
+
+
+class PairDataModule(L.LightningDataModule):
+    """Train / val / test pairs of a dataset in the format of docs/DATASET.md.
+
+    Args:
+        data_dir: the dataset folder.
+        generate: the ``dataset`` config that makes ``data_dir`` when it is
+            missing (``prepare_data`` then generates it, and says so); None to
+            require an existing dataset.
+        settings: the ``data`` keys (:class:`PairDataSettings`), as the config gives them.
+    """
+
+    def __init__(self, data_dir: str, generate: Mapping[str, Any] | None = None, **settings):
         super().__init__()
-        if mode not in ("camera", "scene"):
-            raise ConfigError(f"data mode {mode!r}: use camera or scene")
-        if batch_size < 1:
-            raise ConfigError(f"data.batch_size={batch_size}: must be >= 1")
-        if sat_jitter_m < 0:
-            raise ConfigError(f"data.sat_jitter_m={sat_jitter_m}: must be >= 0 metres (0 = centred crops, the paper)")
-        self.save_hyperparameters(ignore=["generate"])
+        s = self.settings = settings_from(PairDataSettings, settings, "data")
+        self.save_hyperparameters({"data_dir": data_dir, **asdict(s)})
         self.data_dir = Path(data_dir)
         self.generate_cfg = dict(generate) if generate is not None else None
-        self.loader = ImageLoader(image_size, mean, std, normalize)
-        self.photometric = Appearance.from_config(photometric, "data.photometric")
+        self.loader = ImageLoader(s.image_size, s.mean, s.std, s.normalize)
+        self.photometric = Appearance.from_config(s.photometric, "data.photometric")
         self.index: DatasetIndex | None = None
 
     def prepare_data(self) -> None:

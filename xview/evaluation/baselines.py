@@ -292,7 +292,7 @@ class ClassicalRun:
 
 def run_classical(split: Split, matcher: ClassicalMatcher, progress: bool = False) -> ClassicalRun:
     """SIFT + RANSAC on every pair of a split; chance estimates where no pose is accepted."""
-    from xview.progress import bar
+    from xview.io.progress import bar
 
     rel, heading, tilt = chance_estimates(split)
     est = np.column_stack([rel, heading, tilt])
@@ -320,7 +320,7 @@ def classical_scene(split: Split, negatives: Sequence[int], matcher: ClassicalMa
     """ROC-AUC of the RANSAC inlier count: each UAV image with its crop and with the non-matching crop ``negatives[i]``."""
     from torchmetrics.classification import BinaryAUROC
 
-    from xview.progress import bar
+    from xview.io.progress import bar
 
     pos, neg = np.zeros(len(split)), np.zeros(len(split))
     for i in bar(range(len(split)), desc=f"classical scene {split.name}", disable=not progress):

@@ -114,7 +114,7 @@ def look_point_slope(preds: torch.Tensor, rel: torch.Tensor, heading: torch.Tens
 @torch.no_grad()
 def evaluate_scene(model: SceneModel, dm: PairDataModule, split: str, out: Path, writer=None, label: str | None = None) -> dict[str, float]:
     """ROC-AUC, retrieval Recall@K within each city, and the distance histograms (PNG, TensorBoard); ``label`` names the set (the split's name by default)."""
-    from xview.viz import distance_histogram_figure, save_figure
+    from xview.io.plots import distance_histogram_figure, save_figure
 
     model.eval()
     ds = dm.val_set if split == "val" else dm.test_set

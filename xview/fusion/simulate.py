@@ -180,8 +180,8 @@ def _write_plots(out: Path, flight, estimates: dict, logged: dict, results: dict
     """The trajectories over the map, the errors over time and the corrections, as PNG and in TensorBoard with the errors."""
     from torch.utils.tensorboard import SummaryWriter
 
+    from xview.io.plots import save_figure
     from xview.sim.world import World
-    from xview.viz import save_figure
 
     world = World.load((flight.folder / flight.meta["world"]).resolve())
     x_min, x_max, y_min, y_max = world.extent

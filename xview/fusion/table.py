@@ -210,7 +210,7 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
 
 def trajectory_figure(flight: Flight, estimates: Mapping[str, np.ndarray], world_map: np.ndarray | None = None, extent=None):
     """Top view of every trajectory over the map, with the ground truth."""
-    from xview.viz import pyplot
+    from xview.io.plots import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 7))
@@ -233,7 +233,7 @@ def trajectory_figure(flight: Flight, estimates: Mapping[str, np.ndarray], world
 
 def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
     """Position and heading error against time."""
-    from xview.viz import pyplot
+    from xview.io.plots import pyplot
 
     plt = pyplot()
     fig, (a, b) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
@@ -251,7 +251,7 @@ def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
 def correction_figure(logs: Mapping[str, np.ndarray]):
     """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud),
     and horizontal error over time beside the σ that M claims (and the look point's, for the camera networks)."""
-    from xview.viz import pyplot
+    from xview.io.plots import pyplot
 
     plt = pyplot()
     fig, axes = plt.subplots(2, len(logs), figsize=(3.6 * len(logs), 6.6), squeeze=False)

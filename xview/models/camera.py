@@ -10,12 +10,13 @@ their ranges; every loss and metric is in metres and degrees.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn
 
 from xview import geometry as G
-from xview.errors import ConfigError
+from xview.errors import ConfigError, settings_from
 from xview.models.backbone import AlexNetTrunk, load_pretrained
 from xview.models.base import XviewModule
 from xview.models.losses import angle_l1
@@ -115,7 +116,7 @@ class CameraModel(XviewModule):
         tb = self.tensorboard()
         if tb is None:
             return
-        from xview.viz import pair_grid
+        from xview.io.plots import pair_grid
 
         n = min(8, len(batch["uav"]))
         dm = getattr(self.trainer, "datamodule", None)
@@ -133,8 +134,6 @@ class AlexNetCamera(CameraModel):
     """The paper's camera networks: Siamese AlexNet conv trunks (unshared), FC heads on their concatenated features."""
 
     def _init_trunks(self, pretrained: str | None, last_pool: bool, image_size: int, channels_last: bool) -> int:
-        if self.hparams.heading_loss not in ("wrapped", "plain"):
-            raise ConfigError(f"model.heading_loss={self.hparams.heading_loss!r}: use wrapped or plain")
         self.uav_trunk = AlexNetTrunk(last_pool)  # f_C
         self.sat_trunk = AlexNetTrunk(last_pool)  # f_D
         load_pretrained(self.uav_trunk, pretrained, f"{type(self).__name__} UAV trunk")
@@ -208,50 +207,89 @@ class AlexNetCamera(CameraModel):
         return self.heads_from_parts(uav_code, sat_code)
 
 
+@dataclass(frozen=True)
+class AlexNetCameraSettings:
+    """The keys both of the paper's camera networks have (``model=camera_hybrid`` and ``model=camera_regression``).
+
+    Args:
+        beta, gamma: loss weights of the heading and tilt L1 terms (paper: 1, 0.5).
+        heading_loss: ``wrapped`` (DESIGN §4) or ``plain`` (the paper's L1).
+        image_size: the input side (pixels), which fixes the trunks' feature size.
+        channels_last: run the trunks in channels-last memory layout (a speed option).
+        z_mean_m, z_scale_m, tilt_mean_deg, tilt_scale_deg, heading_scale_deg: the
+            affine maps from unit-scale outputs to metres and degrees (the middle of
+            each range and its half-width).
+    """
+
+    beta: float = 1.0
+    gamma: float = 0.5
+    heading_loss: str = "wrapped"
+    image_size: int = 224
+    channels_last: bool = False
+    z_mean_m: float = 150.0
+    z_scale_m: float = 50.0
+    tilt_mean_deg: float = 22.5
+    tilt_scale_deg: float = 22.5
+    heading_scale_deg: float = 90.0
+
+    def __post_init__(self) -> None:
+        if self.heading_loss not in ("wrapped", "plain"):
+            raise ConfigError(f"model.heading_loss={self.heading_loss!r}: use wrapped or plain")
+
+
+@dataclass(frozen=True)
+class CameraHybridSettings(AlexNetCameraSettings):
+    """The paper's camera-hybrid keys (``model=camera_hybrid``), beside :class:`AlexNetCameraSettings`'.
+
+    Args:
+        alpha: the cell cross-entropy's loss weight (paper: 30).
+        num_cells: n² cells over [−200, 200]² m (paper: 64); a perfect square ≥ 4.
+        xy_estimate: ``argmax`` (paper) or ``expectation`` (probability-weighted cell centres).
+        freeze_trunk_epochs: epochs training the heads alone before fine-tuning all.
+        hidden, dropout: the heads' hidden layers and their dropout.
+    """
+
+    alpha: float = 30.0
+    num_cells: int = 64
+    xy_estimate: str = "argmax"
+    freeze_trunk_epochs: int = 1
+    hidden: Sequence[int] = (1024,)
+    dropout: float = 0.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        G.cells_per_side(self.num_cells)  # a clear error unless a perfect square >= 4
+        if self.xy_estimate not in ("argmax", "expectation"):
+            raise ConfigError(f"model.xy_estimate={self.xy_estimate!r}: use argmax or expectation")
+        if self.freeze_trunk_epochs < 0:
+            raise ConfigError(f"model.freeze_trunk_epochs={self.freeze_trunk_epochs}: must be >= 0")
+
+
+@dataclass(frozen=True)
+class CameraRegressionSettings(AlexNetCameraSettings):
+    """The camera-regression keys (``model=camera_regression``): :class:`AlexNetCameraSettings`' and ``xy_scale_m``, the
+    metres of a unit horizontal output."""
+
+    xy_scale_m: float = 100.0
+
+
 class CameraHybrid(AlexNetCamera):
     """The paper's camera-hybrid network: cell classification of (r_x, r_y), regression of (z, ψ, θ).
 
     Args:
-        alpha, beta, gamma: loss weights of CE, heading and tilt (paper: 30, 1, 0.5).
-        num_cells: n² cells over [−200, 200]² m (paper: 64); a perfect square ≥ 4.
-        xy_estimate: ``argmax`` (paper) or ``expectation`` (probability-weighted cell centres).
-        heading_loss: ``wrapped`` (DESIGN §4) or ``plain`` (the paper's L1).
-        freeze_trunk_epochs: epochs training the heads alone before fine-tuning all.
+        optimizer, scheduler: as every model's.
+        pretrained: a file of AlexNet trunk weights (e.g. Places365), or None.
+        settings: the model's keys (:class:`CameraHybridSettings`), as the config gives them.
     """
 
-    def __init__(
-        self,
-        optimizer=None,
-        scheduler=None,
-        alpha: float = 30.0,
-        beta: float = 1.0,
-        gamma: float = 0.5,
-        num_cells: int = 64,
-        xy_estimate: str = "argmax",
-        heading_loss: str = "wrapped",
-        freeze_trunk_epochs: int = 1,
-        hidden: Sequence[int] = (1024,),
-        dropout: float = 0.5,
-        pretrained: str | None = None,
-        image_size: int = 224,
-        channels_last: bool = False,
-        z_mean_m: float = 150.0,
-        z_scale_m: float = 50.0,
-        tilt_mean_deg: float = 22.5,
-        tilt_scale_deg: float = 22.5,
-        heading_scale_deg: float = 90.0,
-    ):
+    def __init__(self, optimizer=None, scheduler=None, pretrained: str | None = None, **settings):
         super().__init__(optimizer, scheduler)
-        G.cells_per_side(num_cells)  # a clear error unless a perfect square >= 4
-        if xy_estimate not in ("argmax", "expectation"):
-            raise ConfigError(f"model.xy_estimate={xy_estimate!r}: use argmax or expectation")
-        if freeze_trunk_epochs < 0:
-            raise ConfigError(f"model.freeze_trunk_epochs={freeze_trunk_epochs}: must be >= 0")
-        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        dim = self._init_trunks(pretrained, True, image_size, channels_last)
-        self.cell_head = mlp(dim, hidden, num_cells, dropout)
-        self.pose_head = mlp(dim, hidden, 3, dropout)
-        self.register_buffer("cell_centres", torch.as_tensor(G.cell_centers(num_cells), dtype=torch.float32), persistent=False)
+        s = self.settings = settings_from(CameraHybridSettings, settings, "model=camera_hybrid")
+        self.save_hyperparameters({**asdict(s), "pretrained": pretrained})
+        dim = self._init_trunks(pretrained, True, s.image_size, s.channels_last)
+        self.cell_head = mlp(dim, s.hidden, s.num_cells, s.dropout)
+        self.pose_head = mlp(dim, s.hidden, 3, s.dropout)
+        self.register_buffer("cell_centres", torch.as_tensor(G.cell_centers(s.num_cells), dtype=torch.float32), persistent=False)
 
     def head_modules(self) -> dict[str, nn.Module]:
         return {"cell": self.cell_head, "pose": self.pose_head}
@@ -296,28 +334,14 @@ class CameraRegression(AlexNetCamera):
     """The camera-regression baseline (Melekhov et al. 2017): conv trunks without the last max-pool, one FC layer to (r_x, r_y, r_z, ψ, θ).
 
     Loss: ``|r̂_xy − r_xy|₁ + |ẑ − z| + β·|ψ̂ − ψ| + γ·|θ̂ − θ|`` (metres, degrees), heading wrapped unless ``heading_loss=plain``.
+    Its keys: :class:`CameraRegressionSettings`; ``pretrained`` as :class:`CameraHybrid`'s.
     """
 
-    def __init__(
-        self,
-        optimizer=None,
-        scheduler=None,
-        beta: float = 1.0,
-        gamma: float = 0.5,
-        heading_loss: str = "wrapped",
-        pretrained: str | None = None,
-        image_size: int = 224,
-        channels_last: bool = False,
-        xy_scale_m: float = 100.0,
-        z_mean_m: float = 150.0,
-        z_scale_m: float = 50.0,
-        tilt_mean_deg: float = 22.5,
-        tilt_scale_deg: float = 22.5,
-        heading_scale_deg: float = 90.0,
-    ):
+    def __init__(self, optimizer=None, scheduler=None, pretrained: str | None = None, **settings):
         super().__init__(optimizer, scheduler)
-        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        dim = self._init_trunks(pretrained, False, image_size, channels_last)
+        s = self.settings = settings_from(CameraRegressionSettings, settings, "model=camera_regression")
+        self.save_hyperparameters({**asdict(s), "pretrained": pretrained})
+        dim = self._init_trunks(pretrained, False, s.image_size, s.channels_last)
         self.fc = nn.Linear(dim, 5)
 
     def head_modules(self) -> dict[str, nn.Module]:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
@@ -272,6 +273,36 @@ def from_uav_frame(rel_fr: torch.Tensor, heading_deg: torch.Tensor) -> torch.Ten
     s, c = torch.sin(psi), torch.cos(psi)
     f, r = rel_fr[:, 0], rel_fr[:, 1]
     return torch.stack([f * s + r * c, f * c - r * s], -1)
+
+
+@dataclass(frozen=True)
+class PolarTrunkSettings:
+    """The keys of the polar views and trunks that every polar network has (``model=camera_polar_hybrid``,
+    ``camera_polar_regression``, ``scene_polar``): ``angles`` bins of heading, ``radii`` of the polar views (log-spaced from
+    ``min_radius`` with ``log_radius``, to ``max_radius`` of half the image side, ``supersample``² samples a bin), and the
+    trunks' ``widths`` and ``radial_strides`` (:class:`PolarTrunk`)."""
+
+    angles: int = 72
+    radii: int = 32
+    log_radius: bool = False
+    min_radius: float = 1.0 / 64
+    max_radius: float = 1.0
+    supersample: int = 2
+    widths: Sequence[int] = (32, 64, 64, 96, 96)
+    radial_strides: Sequence[int] = (1, 2)
+
+    def heading_head(self) -> "PolarHeadingHead":
+        """The two polar trunks and their heading correlation, as these keys say."""
+        return PolarHeadingHead(
+            self.angles,
+            self.radii,
+            max_radius=self.max_radius,
+            supersample=self.supersample,
+            log_radius=self.log_radius,
+            min_radius=self.min_radius,
+            widths=self.widths,
+            radial_strides=self.radial_strides,
+        )
 
 
 class PolarHeadingHead(nn.Module):

@@ -109,7 +109,7 @@ class SceneModel(XviewModule):
         tb = self.tensorboard()
         if tb is None or self.trainer.sanity_checking:
             return
-        from xview.viz import distance_histogram_figure
+        from xview.io.plots import distance_histogram_figure
 
         tb.add_histogram(f"{stage}/distance_match", match, self.current_epoch)
         tb.add_histogram(f"{stage}/distance_non_match", non, self.current_epoch)

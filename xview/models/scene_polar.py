@@ -19,16 +19,16 @@ paper's eq. 2 on ``d``). ``pretrained`` may name a ``camera_polar_hybrid`` or
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
 import torch.nn.functional as F
 
-from xview.errors import ConfigError, DataError, DataNotFoundError
+from xview.errors import ConfigError, DataError, DataNotFoundError, settings_from
 from xview.models.base import checkpoint_dict
 from xview.models.losses import contrastive_loss
-from xview.models.polar import PolarHeadingHead, angular_descriptor, circular_correlation, pairwise_circular_correlation
+from xview.models.polar import PolarHeadingHead, PolarTrunkSettings, angular_descriptor, circular_correlation, pairwise_circular_correlation
 from xview.models.scene import SceneModel
 
 log = logging.getLogger(__name__)
@@ -36,49 +36,37 @@ log = logging.getLogger(__name__)
 OBJECTIVES = ("infonce", "contrastive")
 
 
+@dataclass(frozen=True)
+class ScenePolarSettings(PolarTrunkSettings):
+    """The keys of ``model=scene_polar`` (conf/model/scene_polar.yaml), checked as they are built: the polar trunks'
+    (:class:`~xview.models.polar.PolarTrunkSettings`, as ``camera_polar_hybrid``'s), the ``objective`` (``infonce`` or
+    ``contrastive``), InfoNCE's similarity scale ``temperature`` and the contrastive ``margin`` on d."""
+
+    objective: str = "infonce"
+    temperature: float = 20.0
+    margin: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(f"model.objective={self.objective!r}: use one of {OBJECTIVES}")
+        if self.temperature <= 0 or self.margin <= 0:
+            raise ConfigError(f"model.temperature={self.temperature}, model.margin={self.margin}: both must be > 0")
+
+
 class ScenePolar(SceneModel):
     """Polar descriptors; similarity = the best circular correlation; ``d = 1 − similarity``.
 
     Args:
-        objective: ``infonce`` or ``contrastive`` (margin ``margin`` on d).
-        temperature: InfoNCE's similarity scale.
+        optimizer, scheduler: as every model's.
         pretrained: a camera_polar_hybrid / scene_polar checkpoint whose trunks start this network, or None.
-        angles … radial_strides: the polar trunks (as ``camera_polar_hybrid``).
+        settings: the model's keys (:class:`ScenePolarSettings`), as the config gives them.
     """
 
-    def __init__(
-        self,
-        optimizer=None,
-        scheduler=None,
-        objective: str = "infonce",
-        temperature: float = 20.0,
-        margin: float = 0.5,
-        pretrained: str | None = None,
-        angles: int = 72,
-        radii: int = 32,
-        log_radius: bool = False,
-        min_radius: float = 1.0 / 64,
-        max_radius: float = 1.0,
-        supersample: int = 2,
-        widths: Sequence[int] = (32, 64, 64, 96, 96),
-        radial_strides: Sequence[int] = (1, 2),
-    ):
+    def __init__(self, optimizer=None, scheduler=None, pretrained: str | None = None, **settings):
         super(SceneModel, self).__init__(optimizer, scheduler)  # the base module, not SceneModel's AlexNet branches
-        if objective not in OBJECTIVES:
-            raise ConfigError(f"model.objective={objective!r}: use one of {OBJECTIVES}")
-        if temperature <= 0 or margin <= 0:
-            raise ConfigError(f"model.temperature={temperature}, model.margin={margin}: both must be > 0")
-        self.save_hyperparameters(ignore=["optimizer", "scheduler"])
-        self.trunks = PolarHeadingHead(
-            angles,
-            radii,
-            max_radius=max_radius,
-            supersample=supersample,
-            log_radius=log_radius,
-            min_radius=min_radius,
-            widths=widths,
-            radial_strides=radial_strides,
-        )
+        s = self.settings = settings_from(ScenePolarSettings, settings, "model=scene_polar")
+        self.save_hyperparameters({**asdict(s), "pretrained": pretrained})
+        self.trunks = s.heading_head()
         if pretrained:
             load_polar_trunks(self.trunks, pretrained)
         self._init_metrics()

@@ -392,7 +392,7 @@ def run_parallel(fn, jobs: list, workers: int, bar) -> None:
 
 
 def _bar(total: int, unit: str, enabled: bool, initial: int = 0):
-    from xview.progress import bar
+    from xview.io.progress import bar
 
     return bar(total=total, initial=initial, unit=unit, disable=not enabled, dynamic_ncols=True)
 

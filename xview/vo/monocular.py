@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from xview.errors import ConfigError
+from xview.errors import ConfigError, settings_from
 from xview.vo.initialisation import PlaneInitialiser, plane_points
 from xview.vo.keyframes import RESTART, WAIT, KeyframePolicy, keyframe_tracks
 from xview.vo.pose import PnPPose, Triangulator
@@ -17,11 +18,11 @@ from xview.vo.tracking import FeatureTracker, Tracks
 from xview.vo.trajectory import VOTrajectory, fill
 
 
-class MonocularVO:
-    """Monocular VO of a downward-looking camera over near-planar ground.
+@dataclass(frozen=True)
+class VOSettings:
+    """The VO's keys (``vo.params``, conf/flight.yaml), checked as they are built.
 
-    Args:
-        k: (3, 3) camera intrinsics, pixels.
+    Keys:
         max_features: corners kept per frame.
         min_tracked: fewer tracked corners (or homography inliers) means tracking loss.
         keyframe_min_flow_px: median flow since the keyframe that makes a new keyframe
@@ -44,40 +45,49 @@ class MonocularVO:
             resolution is a config value: the same settings hold a 128 px and a 512 px camera.
     """
 
-    def __init__(
-        self,
-        k: np.ndarray,
-        *,
-        max_features: int = 400,
-        min_tracked: int = 30,
-        keyframe_min_flow_px: float = 8.0,
-        ransac_threshold_px: float = 1.0,
-        max_reprojection_px: float = 1.5,
-        fb_max_px: float = 0.5,
-        min_distance_px: float = 5.0,
-        max_gap: int = 10,
-        init_flow_factor: float = 2.0,
-        keyframe_max_frames: int = 20,
-        pnp_threshold_px: float = 2.0,
-        min_parallax_deg: float = 1.0,
-        max_rotation_jump_deg: float = 10.0,
-        window: int = 10,
-        plane_sigma: float = 0.02,
-        reference_width_px: int = 128,
-    ):
+    max_features: int = 400
+    min_tracked: int = 30
+    keyframe_min_flow_px: float = 8.0
+    ransac_threshold_px: float = 1.0
+    max_reprojection_px: float = 1.5
+    fb_max_px: float = 0.5
+    min_distance_px: float = 5.0
+    max_gap: int = 10
+    init_flow_factor: float = 2.0
+    keyframe_max_frames: int = 20
+    pnp_threshold_px: float = 2.0
+    min_parallax_deg: float = 1.0
+    max_rotation_jump_deg: float = 10.0
+    window: int = 10
+    plane_sigma: float = 0.02
+    reference_width_px: int = 128
+
+    def __post_init__(self) -> None:
+        if self.reference_width_px < 1:
+            raise ConfigError(f"vo.params.reference_width_px={self.reference_width_px}: must be >= 1 pixel")
+
+
+class MonocularVO:
+    """Monocular VO of a downward-looking camera over near-planar ground.
+
+    Args:
+        k: (3, 3) camera intrinsics, pixels.
+        params: the VO's keys (:class:`VOSettings`, ``vo.params``).
+    """
+
+    def __init__(self, k: np.ndarray, **params):
+        s = self.settings = settings_from(VOSettings, params, "vo.params")
         self.k = np.asarray(k, dtype=np.float64)
-        self.min_tracked = min_tracked
-        if reference_width_px < 1:
-            raise ConfigError(f"vo.params.reference_width_px={reference_width_px}: must be >= 1 pixel")
-        scale = (2.0 * self.k[0, 2] + 1.0) / reference_width_px  # the frame width, from the principal point at its centre
-        self.tracker = FeatureTracker(max_features, min_distance_px * scale, fb_max_px)
-        self.initialiser = PlaneInitialiser(self.k, min_tracked, ransac_threshold_px)
-        self.keyframes = KeyframePolicy(keyframe_min_flow_px * scale, init_flow_factor, keyframe_max_frames, min_tracked, max_features)
-        self.pnp = PnPPose(self.k, min_tracked, pnp_threshold_px, max_reprojection_px, max_rotation_jump_deg)
-        self.triangulator = Triangulator(self.k, min_parallax_deg)
-        self.recovery = Recovery(max_gap)
-        self.refinement = WindowAdjustment(self.k, window, plane_sigma=plane_sigma)
-        self.window = window
+        self.min_tracked = s.min_tracked
+        scale = (2.0 * self.k[0, 2] + 1.0) / s.reference_width_px  # the frame width, from the principal point at its centre
+        self.tracker = FeatureTracker(s.max_features, s.min_distance_px * scale, s.fb_max_px)
+        self.initialiser = PlaneInitialiser(self.k, s.min_tracked, s.ransac_threshold_px)
+        self.keyframes = KeyframePolicy(s.keyframe_min_flow_px * scale, s.init_flow_factor, s.keyframe_max_frames, s.min_tracked, s.max_features)
+        self.pnp = PnPPose(self.k, s.min_tracked, s.pnp_threshold_px, s.max_reprojection_px, s.max_rotation_jump_deg)
+        self.triangulator = Triangulator(self.k, s.min_parallax_deg)
+        self.recovery = Recovery(s.max_gap)
+        self.refinement = WindowAdjustment(self.k, s.window, plane_sigma=s.plane_sigma)
+        self.window = s.window
 
     def run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
         """Run over a sequence of RGB uint8 (H, W, 3) or grey (H, W) frames (streamed).
