@@ -528,3 +528,49 @@ def test_the_polar_camera_settings_check_their_keys_as_they_are_built():
         CameraPolarSettings(tilt_bins=1)
     net = CameraPolarHybrid(angles=8, radii=4, widths=(4, 4), radial_strides=(1,), pose_widths=(8,), pose_hidden=8)
     assert net.settings.angles == 8 and net.hparams.angles == 8 and net.hparams.pretrained is None  # what a checkpoint keeps
+
+
+def test_a_kept_tilt_net_is_what_the_pretrained_fit_left(tmp_path):
+    """model.freeze_tilt_net: the UAV-only tilt network keeps model.pretrained's weights and BatchNorm statistics through
+    training steps, while the pose head (and with uav_pair its correction of θ̂) trains; without a start it is a ConfigError."""
+    from xview.errors import ConfigError
+    from xview.models.camera_polar import CameraPolarSettings
+
+    torch.manual_seed(0)
+    small = dict(radii=16, widths=(8, 16), radial_strides=(1,), pose_widths=(16,), pose_hidden=16, tilt_widths=(8, 8), tilt_hidden=8)
+    first = CameraPolarHybrid(**small, tilt_head="uav")
+    path = tmp_path / "first.ckpt"
+    torch.save({"state_dict": first.state_dict(), "xview_model": "CameraPolarHybrid"}, path)
+    net = CameraPolarHybrid(**small, tilt_head="uav_pair", freeze_tilt_net=True, pretrained=str(path), optimizer=torch.optim.AdamW)
+    kept = {k: v.clone() for k, v in net.tilt_net.state_dict().items()}
+    head = net.pose_head.mlp[-1].weight.detach().clone()
+    opt = net.configure_optimizers()
+    net.train()
+    assert not net.tilt_net.training and net.pose_head.training
+    batch = {
+        "uav": torch.rand(4, 3, 32, 32),
+        "sat": torch.rand(4, 3, 32, 32),
+        "heading": torch.tensor([30.0, -100.0, 5.0, 170.0]),
+        "tilt": torch.tensor([10.0, 20.0, 30.0, 0.0]),
+        "rel": torch.tensor([[5.0, -3.0, 120.0], [0.0, 40.0, 150.0], [-10.0, 2.0, 110.0], [3.0, 3.0, 180.0]]),
+    }
+    for _ in range(3):
+        opt.zero_grad()
+        net.loss(net.training_forward(batch), batch)["loss"].backward()
+        opt.step()
+    for k, v in net.tilt_net.state_dict().items():
+        torch.testing.assert_close(v, kept[k], msg=k)  # weights and running statistics alike
+    assert (net.pose_head.mlp[-1].weight[1] - head[1]).abs().sum() > 0  # the pair's correction of θ̂ trains
+    with pytest.raises(ConfigError, match=r"model\.freeze_tilt_net=true keeps the tilt network model\.pretrained gives"):
+        CameraPolarHybrid(**small, tilt_head="uav", freeze_tilt_net=True).on_fit_start()  # a fit without a start to keep
+    path = tmp_path / "kept.ckpt"
+    import lightning
+
+    blob = {"state_dict": net.state_dict(), "xview_model": "CameraPolarHybrid", "hyper_parameters": dict(net.hparams)}
+    torch.save({**blob, "pytorch-lightning_version": lightning.__version__}, path)
+    from xview.models.base import load_checkpoint
+
+    loaded = load_checkpoint(path, CameraPolarHybrid)  # evaluated: its own weights, no start needed
+    torch.testing.assert_close(loaded.tilt_net.state_dict()["head.2.weight"], kept["head.2.weight"])
+    with pytest.raises(ConfigError, match=r"model\.freeze_tilt_net=true with model\.tilt_head=pose"):
+        CameraPolarSettings(freeze_tilt_net=True)

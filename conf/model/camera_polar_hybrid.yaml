@@ -44,5 +44,7 @@ tilt_hidden: 128           # tilt_head=uav: its MLP's units
 tilt_bins: 0               # 0: regress the tilt (L1); N >= 2: classify it over N bins of [0, 45] deg (cross-entropy), its estimate the softmax's mean
                            #   (an ablation, not adopted: docs/notebook/training.md)
 tilt_ce_weight: 1.0        # with tilt_bins: the weight of that cross-entropy (the L1 of the estimate keeps tilt_weight)
+freeze_tilt_net: false     # true: the UAV-only tilt net stays as model.pretrained left it (with uav_pair only the pair's correction of θ̂ trains;
+                           #   a candidate for the mixed stage: docs/notebook/training.md)
 pretrained: null           # a camera_polar_hybrid / camera_polar_regression checkpoint whose weights start this network (e.g. a fit on
                            #   the procedural cities before one on the mixed data); null: random init

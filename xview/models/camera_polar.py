@@ -38,17 +38,17 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
 
 from xview import geometry as G
-from xview.errors import ConfigError
+from xview.errors import ConfigError, settings_from
 from xview.models.camera import CameraModel
 from xview.models.polar import (
     AlignedPoseHead,
-    PolarHeadingHead,
+    PolarTrunkSettings,
     align,
     from_uav_frame,
     heading_bin,
@@ -81,7 +81,7 @@ def behind_look_point(z: torch.Tensor, tilt_deg: torch.Tensor) -> torch.Tensor:
 
 
 @dataclass(frozen=True)
-class CameraPolarSettings:
+class CameraPolarSettings(PolarTrunkSettings):
     """The keys of model=camera_polar_hybrid (conf/model/camera_polar_hybrid.yaml), checked as they are built.
 
     Keys:
@@ -111,6 +111,10 @@ class CameraPolarSettings:
             ``uav_pair`` (that θ plus the pose head's correction from the pair: the
             scale of the UAV image against the crop ahead and behind; the same
             weights as ``uav``, so either starts from the other).
+        freeze_tilt_net: keep the UAV-only tilt network as ``model.pretrained`` left it
+            (no gradient, its BatchNorm statistics fixed): with ``uav_pair`` a fit on
+            other imagery then trains only the pair's correction of θ̂ (beyond the paper;
+            an ablation of the mixed stage, docs/notebook/training.md).
         tilt_bins: 0 regresses θ (the recipes); ``N >= 2`` classifies it over
             ``N`` equal bins of [tilt_mean − tilt_scale, tilt_mean + tilt_scale]
             (cross-entropy on the two nearest bins, ``tilt_ce_weight``), θ̂ the
@@ -122,14 +126,6 @@ class CameraPolarSettings:
             the offset's L1 term reaches ẑ and θ̂ through that product too).
     """
 
-    angles: int = 72
-    radii: int = 32
-    log_radius: bool = False
-    min_radius: float = 1.0 / 64
-    max_radius: float = 1.0
-    supersample: int = 2
-    widths: Sequence[int] = (32, 64, 64, 96, 96)
-    radial_strides: Sequence[int] = (1, 2)
     pose_widths: Sequence[int] = (128, 128)
     pose_hidden: int = 256
     pose_angle_pool: int = 4
@@ -151,6 +147,7 @@ class CameraPolarSettings:
     tilt_hidden: int = 128
     tilt_bins: int = 0
     tilt_ce_weight: float = 1.0
+    freeze_tilt_net: bool = False
     z_mean_m: float = 150.0
     z_scale_m: float = 50.0
     tilt_mean_deg: float = 22.5
@@ -168,6 +165,8 @@ class CameraPolarSettings:
             raise ConfigError(
                 f"model.tilt_head=uav with model.tilt_bins={self.tilt_bins}: the UAV-only tilt is regressed; set model.tilt_bins=0 or model.tilt_head=pose"
             )
+        if self.freeze_tilt_net and self.tilt_head == "pose":
+            raise ConfigError("model.freeze_tilt_net=true with model.tilt_head=pose: there is no UAV-only tilt network to keep; use tilt_head=uav or uav_pair")
         if self.tilt_bins < 0 or self.tilt_bins == 1:
             raise ConfigError(f"model.tilt_bins={self.tilt_bins}: 0 (regress the tilt) or >= 2 bins")
         if self.align_noise_bins < 0:
@@ -176,11 +175,7 @@ class CameraPolarSettings:
     @classmethod
     def from_kwargs(cls, kwargs: dict, model: str = "camera_polar_hybrid") -> "CameraPolarSettings":
         """From the model's config keys; a key it does not have is a ConfigError that names it and the keys it has."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(kwargs) - known)
-        if unknown:
-            raise ConfigError(f"model.{unknown[0]}: not a key of model={model}; its keys: {', '.join(sorted(known))}")
-        return cls(**kwargs)
+        return settings_from(cls, kwargs, f"model={model}")
 
 
 class CameraPolarHybrid(CameraModel):
@@ -200,16 +195,7 @@ class CameraPolarHybrid(CameraModel):
         s = CameraPolarSettings.from_kwargs(settings, "camera_polar_regression" if isinstance(self, CameraPolarRegression) else "camera_polar_hybrid")
         self.settings = s
         self.save_hyperparameters({**asdict(s), "pretrained": pretrained})
-        self.heading_head = PolarHeadingHead(
-            s.angles,
-            s.radii,
-            max_radius=s.max_radius,
-            supersample=s.supersample,
-            log_radius=s.log_radius,
-            min_radius=s.min_radius,
-            widths=s.widths,
-            radial_strides=s.radial_strides,
-        )
+        self.heading_head = s.heading_head()
         trunk = self.heading_head.uav_trunk
         if (s.fine_scale_layer is None) != (s.fine_scale_shifts == 0):
             raise ConfigError(
@@ -247,6 +233,20 @@ class CameraPolarHybrid(CameraModel):
         self._init_metrics()
         if pretrained:
             load_camera_weights(self, pretrained)
+        if s.freeze_tilt_net:
+            self.tilt_net.requires_grad_(False)
+
+    def on_fit_start(self) -> None:
+        # A checkpoint loaded to evaluate has its own weights (pretrained None); a fit must start from the weights it keeps.
+        if self.settings.freeze_tilt_net and not self.hparams.pretrained:
+            raise ConfigError("model.freeze_tilt_net=true keeps the tilt network model.pretrained gives: set model.pretrained=<a camera_polar checkpoint>")
+
+    def train(self, mode: bool = True):
+        """As every module's; a kept tilt network (``freeze_tilt_net``) stays in eval mode, its BatchNorm statistics fixed."""
+        super().train(mode)
+        if self.settings.freeze_tilt_net:
+            self.tilt_net.eval()
+        return self
 
     # -- codes and decoding (geolocalization caches the satellite map per crop) -------
     def encode_uav(self, uav: torch.Tensor) -> dict[str, torch.Tensor]:
