@@ -77,13 +77,13 @@ fusion:                    # DESIGN §6
                            #   position only, the VO keeps the orientation (beyond the paper)
   keep_look_offset: false  # position=look_point only; true: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not
                            #   the camera (beyond the paper); false: it moves the camera by dz*tan(tilt) and keeps the VO's tilt
-  relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc.py, RelocalizeSettings), e.g.
+  relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc/relocalize.py, RelocalizeSettings), e.g.
                            #   {candidates: 10, agree_m: 60, lost_chi2: 30, lost_after: 3, lost_sigma_m: 50}: lost after lost_after corrections in a row
                            #   rejected or past lost_chi2, or a horizontal sigma past lost_sigma_m; then the scene network ranks the whole database,
                            #   the camera network verifies the best candidates, and the filter restarts from their pose; null: off (the paper).
                            #   Its other keys (RelocalizeSettings): lost_agree_m (strikes count in a row only while their innovations agree within
                            #   it; null: any), confirm / confirm_m / confirm_gap_s (re-localizations in a row that agree, spaced in flight time),
-                           #   pool (best | consensus), max_jump_m, reset_sigma
+                           #   pool (best | consensus), agree_deg (pooled estimates agree in heading too; null: any), max_jump_m, reset_sigma
   start:                   # the filter's first state: the true one (the paper), or a kidnapped start
     offset_m: 0.0          # this far from the true position, in a direction drawn from seed (300: issue 32's kidnapped start)
     heading_known: true    # false: a heading drawn from seed; with relocalize the filter starts lost
@@ -97,4 +97,4 @@ vo:
   undistort: false         # true: the VO also knows the lens's radial distortion (the flight's camera.effects.distortion) and undistorts each
                            #   frame before tracking, as a calibrated real VO does (beyond the paper); false: it knows no lens distortion
   seed: 0
-  params: {}               # MonocularVO keyword settings (xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment
+  params: {}               # the VO's settings (VOSettings, xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment

@@ -339,6 +339,7 @@ def test_a_kidnapped_start_is_found_again_by_relocalization_and_stays_lost_witho
 class _FakeFlight:
     t = np.zeros(1)
     positions = np.zeros((1, 3))
+    heading = np.zeros(1)
 
 
 def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_them():
@@ -393,6 +394,22 @@ def test_only_strikes_that_point_the_same_way_say_lost_and_confirmations_are_spa
         RelocalizeSettings.from_config({"lost_agree_m": 0})
     with pytest.raises(ConfigError, match="confirm_gap_s"):
         RelocalizeSettings.from_config({"confirm_gap_s": -1})
+
+
+def test_the_pooled_candidates_agree_in_look_point_and_with_agree_deg_in_heading():
+    """One place seen at two headings: one group by look point alone, two with ``agree_deg`` (the larger is pooled)."""
+    from xview.geoloc.relocalize import RelocalizeSettings, pooled_candidates
+
+    looks = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 12.0], [500.0, 0.0]])
+    heading = np.array([100.0, 10.0, 8.0, 100.0])  # the best-ranked disagrees with the two beside it by 90 deg
+    np.testing.assert_array_equal(pooled_candidates(looks, heading, RelocalizeSettings(agree_m=60.0, pool="best")), [True, True, True, False])
+    by_heading = RelocalizeSettings.from_config({"agree_m": 60.0, "agree_deg": 30.0, "pool": "consensus"})
+    np.testing.assert_array_equal(pooled_candidates(looks, heading, by_heading), [False, True, True, False])
+    wrapped = np.array([179.0, -179.0, -170.0, 0.0])  # across ±180 they agree
+    np.testing.assert_array_equal(pooled_candidates(looks, wrapped, by_heading), [True, True, True, False])
+    for bad in (0, 181):
+        with pytest.raises(ConfigError, match="agree_deg"):
+            RelocalizeSettings.from_config({"agree_deg": bad})
 
 
 def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing_candidates(world):

@@ -258,8 +258,9 @@ class LostWatch:
     def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
         self.lost, self.from_start = False, False
         error = float(np.hypot(*(state[:2] - flight.positions[i, :2])))
-        self.events.append({"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error})
-        log.info("re-localized at t = %.1f s (frame %d), %.1f m from the truth", flight.t[i], i, error)
+        heading_error = float(abs(G.angle_diff_deg(state[3], flight.heading[i])))
+        self.events.append({"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error, "heading_error_deg": heading_error})
+        log.info("re-localized at t = %.1f s (frame %d), %.1f m and %.1f deg from the truth", flight.t[i], i, error, heading_error)
 
 
 def _correct(kf: PoseKalman, estimate: GeolocEstimate, settings: FusionSettings) -> tuple[bool, float]:

@@ -39,6 +39,7 @@ class RelocalizeSettings:
     max_jump_m: float | None = None  # a filter lost in flight restarts only within this of where the VO has carried it (None: anywhere)
     lost_agree_m: float | None = None  # strikes count in a row only while their horizontal innovations agree within this (m; None: any)
     confirm_gap_s: float = 0.0  # the re-localizations a confirmation chains lie at least this far apart in flight time (s; 0: every correction)
+    agree_deg: float | None = None  # pooled estimates must also agree in heading within this (deg; None: any): one place seen at two headings is two groups
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -59,13 +60,14 @@ class RelocalizeSettings:
             max_jump_m=None if cfg.get("max_jump_m") is None else float(cfg["max_jump_m"]),
             lost_agree_m=None if cfg.get("lost_agree_m") is None else float(cfg["lost_agree_m"]),
             confirm_gap_s=float(cfg.get("confirm_gap_s", d.confirm_gap_s)),
+            agree_deg=None if cfg.get("agree_deg") is None else float(cfg["agree_deg"]),
         )  # fmt: skip
         ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
-        ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0
+        ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0 and (out.agree_deg is None or 0 < out.agree_deg <= 180)
         if not ok or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
             raise ConfigError(
                 f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m, max_jump_m and lost_agree_m (or null) must be > 0, "
-                "confirm_gap_s >= 0, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
+                "confirm_gap_s >= 0, agree_deg in (0, 180] or null, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
         if out.pool not in POOLS:
             raise ConfigError(f"fusion.relocalize.pool={out.pool!r}: use one of {list(POOLS)}")
@@ -75,8 +77,8 @@ class RelocalizeSettings:
 class Relocalizer:
     """Wide-area re-localization (beyond the paper): where the filter is lost, the scene network ranks every crop of
     the database against the frame, the camera network estimates the pose on the ``candidates`` best, and the
-    estimates whose look points agree with the best-ranked one's (``agree_m``) are pooled into a pose the filter
-    restarts from. The database's scene codes are computed once, on the first call.
+    estimates whose look points agree with the best-ranked one's (``agree_m``), and with ``agree_deg`` whose headings
+    agree too, are pooled into a pose the filter restarts from. The database's scene codes are computed once, on the first call.
     """
 
     def __init__(self, geolocalizer: Geolocalizer, settings: RelocalizeSettings):
@@ -97,8 +99,15 @@ class Relocalizer:
         rel, heading, tilt = (t.double().numpy() for t in g.camera.pose(out))
         centres = g.db.centres[best]
         looks = centres + G.look_point_offset(rel, heading, tilt)
-        near = np.linalg.norm(looks[:, None] - looks[None], axis=2) <= self.settings.agree_m  # (n, n): whose look points agree
-        # best: the group about the best-ranked candidate; consensus: the largest group (ties: the better-ranked centre)
-        centre = 0 if self.settings.pool == "best" else int(np.argmax(near.sum(1)))
-        agree = near[centre]
+        agree = pooled_candidates(looks, heading, self.settings)
         return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[best][agree], **g._floor())
+
+
+def pooled_candidates(looks: np.ndarray, heading_deg: np.ndarray, settings: RelocalizeSettings) -> np.ndarray:
+    """(n,) bool: the candidates (ranked best first) pooled into the restart pose. Two agree when their look points
+    (n, 2) lie within ``agree_m`` and, with ``agree_deg``, their headings within that; ``pool=best`` takes those that
+    agree with the best-ranked candidate, ``consensus`` the largest such group (ties: the better-ranked centre)."""
+    near = np.linalg.norm(looks[:, None] - looks[None], axis=2) <= settings.agree_m
+    if settings.agree_deg is not None:
+        near &= np.abs(G.wrap_deg(heading_deg[:, None] - heading_deg[None])) <= settings.agree_deg
+    return near[0 if settings.pool == "best" else int(np.argmax(near.sum(1)))]

@@ -44,6 +44,7 @@ from xview.results.sections import (
     _variant_section,
     ablation_markdown,
     drift_markdown,
+    drift_validation_markdown,
     headline_markdown,
     real_markdown,
     sweep_markdown,
@@ -302,7 +303,7 @@ def flights_page(p: _Page) -> str:
                 f"{said} Its settings were chosen on the mean of the validation flights' figures; the {test_city} table there only reports them.",
                 val,
             )
-    lines += sweep_markdown(p.src)
+    lines += drift_validation_markdown(p.src) + sweep_markdown(p.src)
     return "\n".join(lines) + "\n"
 
 

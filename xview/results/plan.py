@@ -95,9 +95,13 @@ DRIFT_LABELS = {f["step"]: f["label"] for f in PLAN["flights"] if "label" in f}
 DRIFT_STEPS = tuple(name for name in FLIGHTS if FLIGHTS[name][1][:1] == ("correction=robust",))
 
 
+#: The drift flights over a seen city's plan (``validation: true``), where their settings are chosen.
+VAL_DRIFT_FLIGHTS = frozenset(f["step"] for f in PLAN["drift_flights"] if f.get("validation"))
+
+
 def is_validation(step: str) -> bool:
     """Whether a Table II step flies a validation flight (over a seen city), where settings are chosen, not reported."""
-    return flight_step_of(step) in {fl for fl, _, _, _, _ in VAL_STEPS}
+    return flight_step_of(step) in {fl for fl, _, _, _, _ in VAL_STEPS} | VAL_DRIFT_FLIGHTS
 
 
 def flight_step_of(step: str) -> str:

@@ -20,6 +20,8 @@ drift_flights:
   - {step: flight_realistic, preset: realistic, overrides: [], name: realistic}
   - {step: flight_long, preset: long, overrides: [], name: long}
   - {step: flight_orlando, preset: paper, overrides: [flight.city=orlando, flight.seed=2, flight.name=paper_orlando], name: paper_orlando}
+  # the realistic camera over the validation flight's plan (boston), where the VO's settings for it are chosen
+  - {step: flight_realistic_val, preset: realistic, overrides: [flight.city=boston, flight.name=realistic_val], name: realistic_val, validation: true}
 
 # Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors (folder: under the
 # outputs). search: the look-point search (its oracle carries a look point, its floors are the centred val errors');
@@ -49,6 +51,12 @@ flights:
      label: "the same, the networks' tilt taken too (a candidate): validation"}
   - {step: simulate_realistic, folder: flight_realistic, overrides: [correction=robust, flight_name=realistic, vo.intrinsics_error=0.01], search: true,
      label: "the realistic camera (`flight=realistic`, the VO's focal length 1 % off)"}
+  - {step: simulate_realistic_val, folder: flight_realistic_val, search: true,
+     overrides: [correction=robust, flight_name=realistic_val, vo.intrinsics_error=0.01],
+     label: "the realistic camera over boston's plan: validation"}
+  - {step: simulate_realistic_val_undistort, folder: flight_realistic_val_undistort, search: true,
+     overrides: [correction=robust, flight_name=realistic_val, vo.intrinsics_error=0.01, vo.undistort=true],
+     label: "the same, the VO undistorting each frame with the lens's calibration (`vo.undistort`, a candidate): validation"}
   - {step: simulate_long, folder: flight_long, overrides: [correction=robust, flight_name=long], search: true, label: "the long flight (`flight=long`, 15 min)"}
   - {step: simulate_weak_val, folder: flight_weak_val, overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0], search: true,
      label: "a weak VO (`+vo.params.window=0`), over boston: validation"}
@@ -64,6 +72,25 @@ flights:
      label: "the same, the networks' tilt taken too (a candidate): validation",
      overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false,
                  "fusion.components=[x,y,z,heading,tilt]"]}
+  # candidates of the re-localization, each on the validation flights before correction=robust changes (off in it today)
+  - {step: simulate_robust_val_heading, folder: flight_robust_val_heading, search: true,
+     label: "the clean plan over boston, the pooled estimates agreeing in heading within 30° (`agree_deg`, a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, fusion.relocalize.agree_deg=30]}
+  - {step: simulate_weak_val_heading, folder: flight_weak_val_heading, search: true,
+     label: "the weak VO over boston, `agree_deg=30` (a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, fusion.relocalize.agree_deg=30]}
+  - {step: simulate_kidnapped_val_heading, folder: flight_kidnapped_val_heading, search: true,
+     label: "the kidnapped start over boston, `agree_deg=30` (a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, fusion.relocalize.agree_deg=30]}
+  - {step: simulate_robust_val_agree, folder: flight_robust_val_agree, search: true,
+     label: "the clean plan over boston, strikes that agree within 40 m (`lost_agree_m`, a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, fusion.relocalize.lost_agree_m=40]}
+  - {step: simulate_weak_val_agree, folder: flight_weak_val_agree, search: true,
+     label: "the weak VO over boston, `lost_agree_m=40` (a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, fusion.relocalize.lost_agree_m=40]}
+  - {step: simulate_kidnapped_val_gap, folder: flight_kidnapped_val_gap, search: true,
+     label: "the kidnapped start over boston, confirmations 5 s apart (`confirm_gap_s`, a candidate): validation",
+     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, fusion.relocalize.confirm_gap_s=5]}
   - {step: simulate_kidnapped, folder: flight_kidnapped, search: true, label: "a kidnapped start (300 m off, no heading)",
      overrides: [correction=robust, fusion.start.offset_m=300, fusion.start.heading_known=false]}
   - {step: simulate_kidnapped_orlando, folder: flight_kidnapped_orlando, search: true, label: a kidnapped start over Orlando,

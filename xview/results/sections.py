@@ -20,6 +20,7 @@ from xview.results.plan import (
     SHARED_DATASETS,
     TRAIN_DATASET,
     VAL_STEPS,
+    is_validation,
 )
 from xview.results.record import (
     Source,
@@ -302,13 +303,11 @@ def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets
 
 
 def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
-    """Table II where drift matters (issue 32): each flight's row with the robust correction, and the error over time."""
-    runs = {name: src(f"{FLIGHTS[name][0]}/table_ii.json") for name in DRIFT_STEPS}
+    """Table II where drift matters (issue 32): each test flight's row with the robust correction, and the error over time
+    (the validation flights' rows: :func:`drift_validation_markdown`, on the flights page)."""
+    runs = {name: src(f"{FLIGHTS[name][0]}/table_ii.json") for name in DRIFT_STEPS if not is_validation(name)}
     if not any(runs.values()):
         return []
-    from xview.fusion.table import rmse_cell
-
-    variants = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
     lines = [
         "## Table II where drift matters: the robust correction (`correction=robust`)",
         "",
@@ -318,10 +317,35 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "(`fusion.relocalize`: the scene network ranks every crop, the camera network's poses on the best are grouped, two in a row must agree). "
         "The search reads the flight's DEM "
         "(30 m cells, 4 m of noise), as a user has one: the map, that DEM, the camera and the frames are all that any row but the oracle reads; the "
-        "oracle reads the truth (plus Table I's errors). Position RMSE, m (horizontal / vertical); the validation flights are over a seen city, "
-        "Detroit and Orlando unseen.",
+        "oracle reads the truth (plus Table I's errors). Position RMSE, m (horizontal / vertical), over Detroit and Orlando (unseen); the "
+        f"validation flights over a seen city, where the settings and the candidates are chosen, are on [the flights page](results/{FLIGHTS_PAGE}).",
         "",
     ]
+    lines += [_drift_table(runs), ""]
+    for name, title in (("simulate_long", "the long flight"), ("simulate_kidnapped", "the kidnapped start"), ("simulate_weak", "the weak VO")):
+        lines += _plot(out / FLIGHTS[name][0] / "errors.png", assets / f"{FLIGHTS[name][0]}_errors.png", f"position error over time, {title}")
+    return lines + [""]
+
+
+def drift_validation_markdown(src: "Source") -> list[str]:
+    """The robust correction's validation flights (over a seen city): the kept settings and each candidate's rows."""
+    runs = {name: src(f"{FLIGHTS[name][0]}/table_ii.json") for name in DRIFT_STEPS if is_validation(name)}
+    if not any(runs.values()):
+        return []
+    lines = [
+        "## Where drift matters: the validation flights (`correction=robust`)",
+        "",
+        "The flight plans over boston (a seen city) on which `correction=robust` and its candidates are chosen, each candidate a config key "
+        "beside the kept settings; the test flights' rows are in RESULTS.md. Position RMSE, m (horizontal / vertical).",
+        "",
+    ]
+    return lines + [_drift_table(runs), ""]
+
+
+def _drift_table(runs: dict[str, Any]) -> str:
+    from xview.fusion.table import rmse_cell
+
+    variants = ("vo", "vo_scene", "vo_regression", "vo_hybrid", "vo_oracle")
     header = ["flight", "km", "VO", "VO + scene", "VO + regression", "VO + hybrid", "oracle", "hybrid / VO", "the hybrid re-localized"]
     rows = []
     for name, run in runs.items():
@@ -338,10 +362,7 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
             else ("never" if h["relocalized_s"] is None else f"at {h['relocalized_s']:.0f} s, then {h['after_horizontal_rmse_m']:.1f} m")
         )
         rows.append([DRIFT_LABELS[name], f"{run['length_m'] / 1000:.1f}", *cells, ratio, found])
-    lines += [markdown_table(header, rows), ""]
-    for name, title in (("simulate_long", "the long flight"), ("simulate_kidnapped", "the kidnapped start"), ("simulate_weak", "the weak VO")):
-        lines += _plot(out / FLIGHTS[name][0] / "errors.png", assets / f"{FLIGHTS[name][0]}_errors.png", f"position error over time, {title}")
-    return lines + [""]
+    return markdown_table(header, rows)
 
 
 def _oracle_share_clause(summary: dict[str, Any]) -> str:
