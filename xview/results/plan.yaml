@@ -75,22 +75,22 @@ flights:
   # candidates of the re-localization, each on the validation flights before correction=robust changes (off in it today)
   - {step: simulate_robust_val_heading, folder: flight_robust_val_heading, search: true,
      label: "the clean plan over boston, the pooled estimates agreeing in heading within 30° (`agree_deg`, a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, fusion.relocalize.agree_deg=30]}
+     overrides: [correction=robust, flight_name=paper_val, +fusion.relocalize.agree_deg=30]}
   - {step: simulate_weak_val_heading, folder: flight_weak_val_heading, search: true,
      label: "the weak VO over boston, `agree_deg=30` (a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, fusion.relocalize.agree_deg=30]}
+     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, +fusion.relocalize.agree_deg=30]}
   - {step: simulate_kidnapped_val_heading, folder: flight_kidnapped_val_heading, search: true,
      label: "the kidnapped start over boston, `agree_deg=30` (a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, fusion.relocalize.agree_deg=30]}
+     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, +fusion.relocalize.agree_deg=30]}
   - {step: simulate_robust_val_agree, folder: flight_robust_val_agree, search: true,
      label: "the clean plan over boston, strikes that agree within 40 m (`lost_agree_m`, a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, fusion.relocalize.lost_agree_m=40]}
+     overrides: [correction=robust, flight_name=paper_val, +fusion.relocalize.lost_agree_m=40]}
   - {step: simulate_weak_val_agree, folder: flight_weak_val_agree, search: true,
      label: "the weak VO over boston, `lost_agree_m=40` (a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, fusion.relocalize.lost_agree_m=40]}
+     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, +fusion.relocalize.lost_agree_m=40]}
   - {step: simulate_kidnapped_val_gap, folder: flight_kidnapped_val_gap, search: true,
      label: "the kidnapped start over boston, confirmations 5 s apart (`confirm_gap_s`, a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, fusion.relocalize.confirm_gap_s=5]}
+     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, +fusion.relocalize.confirm_gap_s=5]}
   - {step: simulate_kidnapped, folder: flight_kidnapped, search: true, label: "a kidnapped start (300 m off, no heading)",
      overrides: [correction=robust, fusion.start.offset_m=300, fusion.start.heading_known=false]}
   - {step: simulate_kidnapped_orlando, folder: flight_kidnapped_orlando, search: true, label: a kidnapped start over Orlando,
