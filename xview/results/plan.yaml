@@ -49,8 +49,8 @@ flights:
   - {step: simulate_robust_val_tilt, folder: flight_robust_val_tilt, search: true,
      overrides: [correction=robust, flight_name=paper_val, "fusion.components=[x,y,z,heading,tilt]"],
      label: "the same, the networks' tilt taken too (a candidate): validation"}
-  - {step: simulate_realistic, folder: flight_realistic, overrides: [correction=robust, flight_name=realistic, vo.intrinsics_error=0.01], search: true,
-     label: "the realistic camera (`flight=realistic`, the VO's focal length 1 % off)"}
+  - {step: simulate_realistic, folder: flight_realistic, overrides: [correction=robust, flight_name=realistic, vo.intrinsics_error=0.01, vo.undistort=true],
+     search: true, label: "the realistic camera (`flight=realistic`, the VO's focal length 1 % off, its frames undistorted by the lens's calibration)"}
   - {step: simulate_realistic_val, folder: flight_realistic_val, search: true,
      overrides: [correction=robust, flight_name=realistic_val, vo.intrinsics_error=0.01],
      label: "the realistic camera over boston's plan: validation"}
