@@ -396,6 +396,28 @@ def test_only_strikes_that_point_the_same_way_say_lost_and_confirmations_are_spa
         RelocalizeSettings.from_config({"confirm_gap_s": -1})
 
 
+def test_a_kidnapped_starts_relocalization_bounds_the_next_only_once_it_has_held():
+    """hold_after: lost again before hold_after corrections in a row held, the filter may restart anywhere (its first
+    re-localization may have been a look-alike); once they have, only within max_jump_m of where its VO carried it."""
+    from xview.fusion.filter import LostWatch
+    from xview.geoloc.relocalize import RelocalizeSettings
+
+    flight, small, far, near = _FakeFlight(), np.eye(6), [900.0, 0.0], [100.0, 100.0]
+    watch = LostWatch(RelocalizeSettings(max_jump_m=150.0, hold_after=3), lost=True)
+    watch.relocalized(flight, 0, np.zeros(6))
+    for applied in (True, True, False, True, True):  # a strike starts the run again: 2 held of 3
+        watch.corrected(flight, 0, applied, 1.0 if applied else 99.0, small)
+    watch.lost = True
+    assert watch.within_reach(far, [0.0, 0.0])  # not yet held: anywhere
+    watch.relocalized(flight, 0, np.zeros(6))  # still from the start: the run of 3 again
+    for _ in range(3):
+        watch.corrected(flight, 0, True, 1.0, small)
+    watch.lost = True
+    assert watch.within_reach(near, [0.0, 0.0]) and not watch.within_reach(far, [0.0, 0.0])  # held: bounded
+    with pytest.raises(ConfigError, match="hold_after"):
+        RelocalizeSettings.from_config({"hold_after": -1})
+
+
 def test_the_pooled_candidates_agree_in_look_point_and_with_agree_deg_in_heading():
     """One place seen at two headings: one group by look point alone, two with ``agree_deg`` (the larger is pooled)."""
     from xview.geoloc.relocalize import RelocalizeSettings, pooled_candidates

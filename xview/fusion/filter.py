@@ -202,6 +202,7 @@ class LostWatch:
         self.chain_t: float | None = None  # the flight time of the chain's latest
         self.strike_xy: np.ndarray | None = None  # the latest strike's horizontal innovation (lost_agree_m)
         self.from_start = self.lost  # lost from the start (a kidnapped start): where the filter is says nothing
+        self.unheld = 0  # corrections a re-localization from the start must still hold before it bounds the next (hold_after)
         if self.lost:
             self.events.append({"t": 0.0, "frame": 0, "event": "lost", "error_m": None})
 
@@ -212,9 +213,13 @@ class LostWatch:
         strike = not applied or not m2 <= s.lost_chi2
         if not strike:
             self.strikes, self.strike_xy = 0, None
-        elif s.lost_agree_m is None:
+            self.unheld = max(0, self.unheld - 1)  # one more correction held since a re-localization from the start
+            self.from_start = self.from_start and self.unheld > 0
+        elif self.unheld:  # ... and a strike starts that run of held corrections again
+            self.unheld = s.hold_after
+        if strike and s.lost_agree_m is None:
             self.strikes += 1
-        else:  # a strike extends the run only where it points the same way as the one before
+        elif strike:  # a strike extends the run only where it points the same way as the one before
             xy = None if innovation_xy is None else np.asarray(innovation_xy, float)
             agree = xy is not None and self.strike_xy is not None and float(np.hypot(*(xy - self.strike_xy))) <= s.lost_agree_m
             self.strikes = self.strikes + 1 if agree else 1
@@ -256,7 +261,10 @@ class LostWatch:
         return True
 
     def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
-        self.lost, self.from_start = False, False
+        """The filter restarted from a re-localization. Lost from the start, it stays "from the start" (the next may lie
+        anywhere) until ``hold_after`` corrections in a row have held, since a first re-localization may be a look-alike."""
+        self.unheld = self.settings.hold_after if self.from_start else 0
+        self.lost, self.from_start = False, self.unheld > 0
         error = float(np.hypot(*(state[:2] - flight.positions[i, :2])))
         heading_error = float(abs(G.angle_diff_deg(state[3], flight.heading[i])))
         self.events.append({"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error, "heading_error_deg": heading_error})

@@ -40,6 +40,7 @@ class RelocalizeSettings:
     lost_agree_m: float | None = None  # strikes count in a row only while their horizontal innovations agree within this (m; None: any)
     confirm_gap_s: float = 0.0  # the re-localizations a confirmation chains lie at least this far apart in flight time (s; 0: every correction)
     agree_deg: float | None = None  # pooled estimates must also agree in heading within this (deg; None: any): one place seen at two headings is two groups
+    hold_after: int = 0  # a kidnapped start's re-localization bounds later ones by max_jump_m only once this many corrections in a row held (0: at once)
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -61,6 +62,7 @@ class RelocalizeSettings:
             lost_agree_m=None if cfg.get("lost_agree_m") is None else float(cfg["lost_agree_m"]),
             confirm_gap_s=float(cfg.get("confirm_gap_s", d.confirm_gap_s)),
             agree_deg=None if cfg.get("agree_deg") is None else float(cfg["agree_deg"]),
+            hold_after=whole_number("fusion.relocalize.hold_after", cfg.get("hold_after", d.hold_after), "corrections in a row, 0 for none", minimum=0),
         )  # fmt: skip
         ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
         ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0 and (out.agree_deg is None or 0 < out.agree_deg <= 180)
