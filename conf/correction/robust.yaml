@@ -23,4 +23,5 @@ fusion:
     confirm: 2                  # the filter restarts once two re-localizations in a row agree within confirm_m, the VO carrying
     confirm_m: 50.0             #   the first to the second (one alone is often a look-alike place)
     pool: consensus             # the largest group of the candidates whose look points agree, not the best-ranked one's
-    max_jump_m: 150.0           # lost in flight, the filter restarts only within 150 m of where its VO has carried it
+    max_jump_m: 150.0           # lost in flight, the filter restarts only within 150 m of where its VO has carried it ...
+    hold_after: 10              # ... once a kidnapped start's re-localization has held 10 corrections in a row (before that: anywhere)

@@ -91,9 +91,6 @@ flights:
   - {step: simulate_kidnapped_val_gap, folder: flight_kidnapped_val_gap, search: true,
      label: "the kidnapped start over boston, confirmations 5 s apart (`confirm_gap_s`, a candidate): validation",
      overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, +fusion.relocalize.confirm_gap_s=5]}
-  - {step: simulate_kidnapped_val_hold, folder: flight_kidnapped_val_hold, search: true,
-     label: "the kidnapped start over boston, `max_jump_m` only once a re-localization held 10 corrections (`hold_after`, a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false, +fusion.relocalize.hold_after=10]}
   - {step: simulate_kidnapped, folder: flight_kidnapped, search: true, label: "a kidnapped start (300 m off, no heading)",
      overrides: [correction=robust, fusion.start.offset_m=300, fusion.start.heading_known=false]}
   - {step: simulate_kidnapped_orlando, folder: flight_kidnapped_orlando, search: true, label: a kidnapped start over Orlando,
