@@ -820,7 +820,8 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
     flight("flight_robust", all5(12.0, 5.5))
     text = write(out, doc) + linked_pages(doc)
     table = text.split("## Table II where drift matters")[1].split("\n## ")[0]
-    assert "| the realistic camera (`flight=realistic`, the VO's focal length 1 % off) | 2.5 | 40.00 (32.00 / 24.00) |" in table and "| 0.25 | — |" in table
+    label = "the realistic camera (`flight=realistic`, the VO's focal length 1 % off, its frames undistorted by the lens's calibration)"
+    assert f"| {label} | 2.5 | 40.00 (32.00 / 24.00) |" in table and "| 0.25 | — |" in table
     assert "| a kidnapped start (300 m off, no heading) | 2.5 |" in table and "at 1 s, then 7.5 m |" in table
     assert "| the long flight (`flight=long`, 15 min) | not run: `python -m xview.results run --only simulate_long` |" in table
     targets = text.split("## Targets (issue 32, drift)")[1]
