@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from xview.results.page import write
 
 
@@ -858,3 +860,16 @@ def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):
         assert (docs / "results" / page).read_text() == (root / "docs" / "results" / page).read_text(), page
     assert (tmp_path / "README.md").read_text() == (root / "README.md").read_text(), "README's headline: run `make results`"
     assert len(text.encode()) <= 30_000  # the main page reads in a minute; the long sections are on the linked pages
+
+
+def test_the_main_page_is_its_template_with_the_sections_in_place():
+    """xview/results/page.md: fixed lines kept, each $name line replaced by its section (an empty one leaves nothing);
+    a section the template does not place, or a $name no section fills, is an error."""
+    from xview.results.page import from_template
+
+    template = "# Title\n\n$one\n$two\ntail"
+    assert from_template(template, {"one": ["a", "b"], "two": []}) == ["# Title", "", "a", "b", "tail"]
+    with pytest.raises(KeyError, match=r"places no \$two"):
+        from_template("$one", {"one": [], "two": ["x"]})
+    with pytest.raises(KeyError, match=r"\$three is no section"):
+        from_template("$one\n$three", {"one": []})
