@@ -770,12 +770,10 @@ def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_
     write(out, doc, readme=readme)
     text = readme.read_text()
     assert text.startswith("# xview\n\n") and text.endswith(f"{HEADLINE[1]}\n\nmore\n") and "old" not in text
-    assert (
-        "| Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °) | 12.0 / 11.0 / 2.4 / 3.1 | "
-        "33.9 / 16.1 / 31.7 / 6.3 | 64.4 / 24.3 / 91.5 / 11.3 | — |" in text
-    )
-    assert "| Table II, Detroit: VO + hybrid (VO alone), position RMSE | 5.6 m (11.8 m) | 36.0 m (141.8 m) | VO alone | |" in text
-    assert "| the scene network, unseen cities (ROC-AUC, Recall@1) | 0.990, 95.0 % | histograms only | — | |" in text
+    assert "| Table I, hybrid, unseen cities | 12.0/11.0/2.4/3.1 | 33.9/16.1/31.7/6.3 | 64.4/24.3/91.5/11.3 | — |" in text
+    assert "| Table II, Detroit: VO + hybrid (VO alone), RMSE | 5.6 m (11.8 m) | 36.0 m (141.8 m) | VO alone | |" in text
+    assert "| scene network, unseen cities (ROC-AUC, R@1) | 0.990, 95.0 % | histograms only | — | |" in text
+    assert all(len(line) <= 120 for line in text.splitlines())  # README's lines, the headline's too
 
 
 def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path):

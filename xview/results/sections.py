@@ -123,20 +123,20 @@ def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     from xview.evaluation.pairs import PAPER_TABLE_I
     from xview.fusion.table import PAPER_TABLE_II
 
-    fmt = lambda m: "—" if not m else " / ".join(f"{m[f'{k}_mean']:.1f}" for k in MATCHER_COLUMNS)  # noqa: E731
+    fmt = lambda m: "—" if not m else "/".join(f"{m[f'{k}_mean']:.1f}" for k in MATCHER_COLUMNS)  # noqa: E731
     cam, ref = (ev or {}).get("camera", {}).get("hybrid", {}), (ev or {}).get("reference", {})
     chance = ref.get("chance", {})
-    paper = " / ".join(f"{v:.1f}" for i, v in enumerate(PAPER_TABLE_I[("hybrid", "test")]) if i != 2)
+    paper = "/".join(f"{v:.1f}" for i, v in enumerate(PAPER_TABLE_I[("hybrid", "test")]) if i != 2)
     rows = [
         [
-            "Table I, the camera hybrid, unseen cities (horiz. m / vert. m / heading ° / tilt °)",
+            "Table I, hybrid, unseen cities",
             fmt(cam.get("test")),
             paper,
             fmt(chance.get("test")),
             fmt(ref.get("classical", {}).get("test")),
         ],
         [
-            "the same, real test tiles with the appearance gap",
+            "the same, real test tiles with the gap",
             fmt(cam.get("real_gap_test")),
             "—",
             fmt(chance.get("real_gap_test")),
@@ -145,20 +145,20 @@ def headline_markdown(ev: dict | None, flight: dict | None) -> str:
     ]
     scene, sc = (ev or {}).get("scene", {}), (ev or {}).get("scene_reference", {}).get("chance", {})
     cell = lambda m: "—" if not m else f"{m['auroc']:.3f}, {100 * m['recall@1']:.1f} %"  # noqa: E731
-    for key, label in (("test", "unseen cities"), ("real_gap_test", "real test tiles with the gap")):
-        rows.append([f"the scene network, {label} (ROC-AUC, Recall@1)", cell(scene.get(key)), "histograms only", cell(sc.get(key)), ""])
+    for key, label in (("test", "unseen cities"), ("real_gap_test", "real tiles, gap")):
+        rows.append([f"scene network, {label} (ROC-AUC, R@1)", cell(scene.get(key)), "histograms only", cell(sc.get(key)), ""])
     r = (flight or {}).get("results", {})
     if "vo" in r and "vo_hybrid" in r:
         rows.append(
             [
-                f"Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), position RMSE",
+                f"Table II, {str(flight.get('city', '?')).title()}: VO + hybrid (VO alone), RMSE",
                 f"{r['vo_hybrid']['position_rmse_m']:.1f} m ({r['vo']['position_rmse_m']:.1f} m)",
                 f"{PAPER_TABLE_II['vo_hybrid'][0]:.1f} m ({PAPER_TABLE_II['vo'][0]:.1f} m)",
                 "VO alone",
                 "",
             ]
         )
-    return markdown_table(["", "xview", "the paper", "chance", "SIFT + RANSAC"], rows)
+    return markdown_table(["Table I: h m/v m/ψ °/θ °", "xview", "the paper", "chance", "SIFT + RANSAC"], rows)
 
 
 def write_headline(readme: Path, table: str) -> None:
