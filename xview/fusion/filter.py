@@ -215,15 +215,16 @@ class LostWatch:
             self.strikes, self.strike_xy = 0, None
             self.unheld = max(0, self.unheld - 1)  # one more correction held since a re-localization from the start
             self.from_start = self.from_start and self.unheld > 0
-        elif self.unheld:  # ... and a strike starts that run of held corrections again
-            self.unheld = s.hold_after
-        if strike and s.lost_agree_m is None:
-            self.strikes += 1
-        elif strike:  # a strike extends the run only where it points the same way as the one before
-            xy = None if innovation_xy is None else np.asarray(innovation_xy, float)
-            agree = xy is not None and self.strike_xy is not None and float(np.hypot(*(xy - self.strike_xy))) <= s.lost_agree_m
-            self.strikes = self.strikes + 1 if agree else 1
-            self.strike_xy = xy
+        else:
+            if self.unheld:  # a strike starts that run of held corrections again
+                self.unheld = s.hold_after
+            if s.lost_agree_m is None:
+                self.strikes += 1
+            else:  # a strike extends the run only where it points the same way as the one before
+                xy = None if innovation_xy is None else np.asarray(innovation_xy, float)
+                agree = xy is not None and self.strike_xy is not None and float(np.hypot(*(xy - self.strike_xy))) <= s.lost_agree_m
+                self.strikes = self.strikes + 1 if agree else 1
+                self.strike_xy = xy
         sigma = float(np.sqrt(max(covariance[0, 0], covariance[1, 1])))
         if self.strikes >= s.lost_after or sigma > s.lost_sigma_m:
             self.lost, self.strikes, self.strike_xy = True, 0, None

@@ -111,5 +111,5 @@ def pooled_candidates(looks: np.ndarray, heading_deg: np.ndarray, settings: Relo
     agree with the best-ranked candidate, ``consensus`` the largest such group (ties: the better-ranked centre)."""
     near = np.linalg.norm(looks[:, None] - looks[None], axis=2) <= settings.agree_m
     if settings.agree_deg is not None:
-        near &= np.abs(G.wrap_deg(heading_deg[:, None] - heading_deg[None])) <= settings.agree_deg
+        near &= np.abs(G.angle_diff_deg(heading_deg[:, None], heading_deg[None])) <= settings.agree_deg
     return near[0 if settings.pool == "best" else int(np.argmax(near.sum(1)))]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +14,18 @@ import torch
 from xview.errors import ConfigError, DataError, DataNotFoundError
 
 log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class OutputRanges:
+    """The keys every camera network shares: the affine maps from unit-scale outputs to metres and degrees
+    (ẑ = ``z_mean_m`` + ``z_scale_m``·out, θ̂ = ``tilt_mean_deg`` + ``tilt_scale_deg``·out), so that the outputs start
+    near the middle of their ranges."""
+
+    z_mean_m: float = 150.0
+    z_scale_m: float = 50.0
+    tilt_mean_deg: float = 22.5
+    tilt_scale_deg: float = 22.5
 
 
 class XviewModule(L.LightningModule):

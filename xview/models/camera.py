@@ -18,7 +18,7 @@ from torch import nn
 from xview import geometry as G
 from xview.errors import ConfigError, settings_from
 from xview.models.backbone import AlexNetTrunk, load_pretrained
-from xview.models.base import XviewModule
+from xview.models.base import OutputRanges, XviewModule
 from xview.models.losses import angle_l1
 from xview.models.metrics import PairErrors
 
@@ -208,7 +208,7 @@ class AlexNetCamera(CameraModel):
 
 
 @dataclass(frozen=True)
-class AlexNetCameraSettings:
+class AlexNetCameraSettings(OutputRanges):
     """The keys both of the paper's camera networks have (``model=camera_hybrid`` and ``model=camera_regression``).
 
     Args:
@@ -216,9 +216,8 @@ class AlexNetCameraSettings:
         heading_loss: ``wrapped`` (DESIGN §4) or ``plain`` (the paper's L1).
         image_size: the input side (pixels), which fixes the trunks' feature size.
         channels_last: run the trunks in channels-last memory layout (a speed option).
-        z_mean_m, z_scale_m, tilt_mean_deg, tilt_scale_deg, heading_scale_deg: the
-            affine maps from unit-scale outputs to metres and degrees (the middle of
-            each range and its half-width).
+        heading_scale_deg: the degrees of a unit heading output (the other ranges:
+            :class:`~xview.models.base.OutputRanges`).
     """
 
     beta: float = 1.0
@@ -226,10 +225,6 @@ class AlexNetCameraSettings:
     heading_loss: str = "wrapped"
     image_size: int = 224
     channels_last: bool = False
-    z_mean_m: float = 150.0
-    z_scale_m: float = 50.0
-    tilt_mean_deg: float = 22.5
-    tilt_scale_deg: float = 22.5
     heading_scale_deg: float = 90.0
 
     def __post_init__(self) -> None:

@@ -45,6 +45,7 @@ import torch
 
 from xview import geometry as G
 from xview.errors import ConfigError, settings_from
+from xview.models.base import OutputRanges
 from xview.models.camera import CameraModel
 from xview.models.polar import (
     AlignedPoseHead,
@@ -81,7 +82,7 @@ def behind_look_point(z: torch.Tensor, tilt_deg: torch.Tensor) -> torch.Tensor:
 
 
 @dataclass(frozen=True)
-class CameraPolarSettings(PolarTrunkSettings):
+class CameraPolarSettings(PolarTrunkSettings, OutputRanges):
     """The keys of model=camera_polar_hybrid (conf/model/camera_polar_hybrid.yaml), checked as they are built.
 
     Keys:
@@ -148,10 +149,6 @@ class CameraPolarSettings(PolarTrunkSettings):
     tilt_bins: int = 0
     tilt_ce_weight: float = 1.0
     freeze_tilt_net: bool = False
-    z_mean_m: float = 150.0
-    z_scale_m: float = 50.0
-    tilt_mean_deg: float = 22.5
-    tilt_scale_deg: float = 22.5
     xy_scale_m: float = 100.0
 
     def __post_init__(self) -> None:
