@@ -6,7 +6,7 @@ defaults:
   - hydra: default
   - dataset: demo
   - _self_
-  - correction: paper      # paper | search (beyond the paper: conf/correction/search.yaml)
+  - correction: paper      # paper | search | robust | robust_drift (beyond the paper: conf/correction/*.yaml)
 
 task_name: simulate_flight
 flight_name: paper
@@ -67,6 +67,8 @@ fusion:                    # DESIGN §6
   adaptive_noise: null     # beyond the paper: [n, max]: Q (and the per-metre noise) scaled by the innovations' mean size per component
                            #   over about n corrections, between 1 and max, so that a VO drifting faster than Q says does not make the
                            #   filter reject the corrections that would hold it; null: off (the paper)
+  adaptive_bias: false     # adaptive_noise only; true: Q's scale also follows the innovations' mean (whitened, over the same n corrections),
+                           #   which a steady drift moves long before any one innovation is large against a noisy fix (beyond the paper)
   init_variance: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # P0: the flight starts from a known pose
   increments: world        # world: the paper (VO increments in the VO's frame); body: re-expressed in the filter's orientation, so heading
                            #   corrections steer the travel too
@@ -75,6 +77,9 @@ fusion:                    # DESIGN §6
                            #   look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
   components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]:
                            #   position only, the VO keeps the orientation (beyond the paper)
+  travel_jacobian: false   # increments=body only; true: the prediction's Jacobian couples the travel to the orientation (an extended Kalman
+                           #   prediction, F = I + d(R dp)/d(heading, tilt, roll)), so the position fixes correct a drifting heading and tilt
+                           #   too (beyond the paper); false: F = I (the paper)
   keep_look_offset: false  # position=look_point only; true: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not
                            #   the camera (beyond the paper); false: it moves the camera by dz*tan(tilt) and keeps the VO's tilt
   relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc/relocalize.py, RelocalizeSettings), e.g.

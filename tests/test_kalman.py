@@ -434,3 +434,62 @@ def test_a_flight_figure_without_a_number_is_left_out_of_tensorboard():
 
     got = scalars({"vo": {"position_rmse_m": 11.5}, "vo_hybrid": {"position_rmse_m": 5.0, "relocalized_s": None, "relocalizations": 0}})
     assert got == [("flight/vo/position_rmse_m", 11.5), ("flight/vo_hybrid/position_rmse_m", 5.0), ("flight/vo_hybrid/relocalizations", 0.0)]
+
+
+def test_the_travel_jacobian_turns_the_travel_about_the_vertical_with_the_heading():
+    """``∂(R·Δp)/∂ψ`` of a compass heading (clockwise seen from above) is ``−ẑ × (R·Δp)`` a radian, at any tilt and roll;
+    the tilt's column keeps the travel's length (a rotation moves it at right angles to itself)."""
+    from xview.fusion.kalman import travel_jacobian
+    from xview.geometry import rotation_wc
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        angles, travel = np.array([rng.uniform(-180, 180), rng.uniform(0, 45), rng.uniform(-10, 10)]), rng.normal(size=3) * 5.0
+        jac, world = travel_jacobian(angles, travel), rotation_wc(*angles) @ travel
+        np.testing.assert_allclose(jac[:, 0], -np.cross([0.0, 0.0, 1.0], world) * np.pi / 180.0, atol=1e-6)
+        assert abs(jac[:, 1] @ world) < 1e-5 and abs(jac[:, 2] @ world) < 1e-5
+
+
+def test_with_the_travel_jacobian_a_position_fix_corrects_a_wrong_heading():
+    """A filter whose heading is 10° off flies 200 m 'straight ahead' in its body frame; the fixes of where it really is
+    turn its heading back with the travel Jacobian (the cross-covariance the prediction builds), and leave it as it
+    was without (F = I: a position fix cannot reach the heading)."""
+    from xview.geometry import rotation_wc
+
+    true_heading, x0 = 0.0, np.array([0.0, 0.0, 100.0, 10.0, 20.0, 0.0])
+    ahead_body = rotation_wc(true_heading, 20.0).T @ np.array([0.0, 1.0, 0.0])  # 1 m north, in the camera's frame
+    runs = {}
+    for coupled in (False, True):
+        kf = PoseKalman(x0, [1.0, 1.0, 1.0, 100.0, 1.0, 1.0], process_noise=0.0, travel_jacobian=coupled)
+        for step in range(1, 201):
+            kf.predict(ahead_body, np.eye(3), frame="body")
+            if step % 20 == 0:
+                truth = np.array([0.0, float(step), 100.0])
+                est = GeolocEstimate(truth, 0.0, 20.0, np.diag([4.0, 4.0, 4.0, 1.0, 1.0]), np.array([True, True, True, False, False]))
+                kf.update(est)
+        runs[coupled] = abs(kf.state[3] - true_heading)
+    assert runs[False] == pytest.approx(10.0, abs=1e-6) and runs[True] < 2.0
+    with pytest.raises(ConfigError, match="fusion.travel_jacobian"):
+        PoseKalman(x0, 1.0, travel_jacobian="yes")
+
+
+def test_adaptive_bias_scales_q_for_innovations_that_keep_one_sign():
+    """Innovations of 1.5 σ of the filter's own S, always the same way (a drift), barely move the size-only scale
+    (their NIS is about 2); with ``adaptive_bias`` their mean, which a consistent filter keeps near 0, scales Q up.
+    Zero-mean innovations of the same size leave the bias scale near 1."""
+    cov = np.diag([4.0, 4.0, 4.0, 1.0, 1.0])
+
+    def scale(bias: bool, signs) -> float:
+        kf = PoseKalman([0.0, 0.0, 100.0, 0.0, 20.0, 0.0], np.eye(6) * 4.0, process_noise=0.01, adaptive_noise=[10, 1000], adaptive_bias=bias)
+        for sign in signs:
+            sigma = np.sqrt(np.diag(kf.covariance)[:5] + np.diag(cov))
+            z = kf.state[:5] + 1.5 * sigma * sign
+            kf.update(_estimate(z[:3], z[3], z[4], cov))
+            kf.predict(np.zeros(3), np.eye(3))
+        return kf.q_scale
+
+    steady, alternating = np.ones((40, 5)), np.array([[1, -1, 1, -1, 1], [-1, 1, -1, 1, -1]] * 20)
+    assert scale(False, steady) < 3.0 and scale(True, steady) > 10.0
+    assert scale(True, alternating) < 3.0
+    with pytest.raises(ConfigError, match="fusion.adaptive_bias"):
+        PoseKalman(np.zeros(6), np.eye(6), adaptive_bias=True)  # without adaptive_noise

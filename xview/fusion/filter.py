@@ -48,6 +48,8 @@ class FusionSettings:
     start_offset_m: float = 0.0  # the filter starts this far from the true position (a kidnapped start; 0: known, the paper)
     start_heading_known: bool = True  # false: the filter starts with a random heading
     start_seed: int = 0  # the direction of the start's offset and its heading
+    adaptive_bias: bool = False  # adaptive_noise follows the innovations' mean too (a steady drift); False: their size alone
+    travel_jacobian: bool = False  # body increments: the prediction's F couples the travel to the orientation (an EKF); False: F = I (the paper)
 
 
 def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
@@ -67,6 +69,14 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     keep_offset = _key(fusion, "keep_look_offset", False)
     if not isinstance(keep_offset, bool):
         raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
+    bias = _key(fusion, "adaptive_bias", False)
+    if not isinstance(bias, bool) or (bias and fusion.get("adaptive_noise") is None):
+        raise ConfigError(f"fusion.adaptive_bias={bias!r}: use true or false; true needs fusion.adaptive_noise ([corrections, max scale])")
+    jacobian = _key(fusion, "travel_jacobian", False)
+    if not isinstance(jacobian, bool):
+        raise ConfigError(f"fusion.travel_jacobian={jacobian!r}: use true or false")
+    if jacobian and frame != "body":
+        raise ConfigError("fusion.travel_jacobian=true needs fusion.increments=body (world increments do not depend on the filter's orientation)")
     if keep_offset and position != "look_point":
         raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
     try:
@@ -95,7 +105,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
                           [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale),
                           None if per_m is None else np.asarray(per_m, float).tolist(), RelocalizeSettings.from_config(fusion.get("relocalize")),
                           None if adaptive is None else list(adaptive), offset, heading_known,
-                          whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0))  # fmt: skip
+                          whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0), bias, jacobian)  # fmt: skip
 
 
 def fuse(
@@ -132,6 +142,8 @@ def fuse(
         settings.vo_scale,
         settings.process_noise_per_m,
         settings.adaptive_noise,
+        settings.travel_jacobian,
+        settings.adaptive_bias,
     )
     watch = LostWatch(settings.relocalize, lost=settings.start_offset_m > 0 or not settings.start_heading_known)
     relocalize = getattr(corrector, "relocalize", None) if settings.relocalize is not None else None

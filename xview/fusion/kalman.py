@@ -77,6 +77,24 @@ class PoseKalman:
             filter too sure of itself, and a sure filter rejects the
             corrections that would pull it back; this lets one ``Q`` serve a
             good VO and a poor one.
+        adaptive_bias: beyond the paper (False: off; needs ``adaptive_noise``):
+            ``Q``'s scale also follows the innovations' *mean*, not only their
+            size: the average over the same ``corrections`` of the whitened
+            innovation ``L⁻¹y`` (``S = LLᵀ``), whose squared norm per
+            component a consistent filter keeps near ``α/(2−α)``
+            (``α = 1/corrections``). A VO that drifts steadily makes every
+            innovation point the same way long before any one of them is
+            large against a noisy fix's ``R``; the ratio of the two is the
+            scale (the larger of it and the size's).
+        travel_jacobian: beyond the paper (False: ``F = I``, the paper's);
+            with ``frame="body"`` increments, the prediction's Jacobian over
+            the orientation, ``∂(R(ψ, θ, φ)·Δp)/∂(ψ, θ, φ)``, enters ``F``: the
+            travel follows the filter's heading and tilt, so ``P`` learns how
+            an orientation error moves the position, and the position and
+            altitude corrections then correct the heading and tilt through
+            that cross-covariance (an extended Kalman prediction). A VO whose
+            rotation drifts faster than any orientation correction holds it
+            is steered back by where the fixes find it.
 
     Counters ``num_applied`` and ``num_rejected`` count corrections;
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
@@ -91,8 +109,20 @@ class PoseKalman:
         vo_scale: ArrayLike | None = None,
         process_noise_per_m: ArrayLike | None = None,
         adaptive_noise: ArrayLike | None = None,
+        travel_jacobian: bool = False,
+        adaptive_bias: bool = False,
     ) -> None:
         x0 = _vector("x0", x0, 6)
+        if not isinstance(travel_jacobian, bool):
+            raise ConfigError(f"fusion.travel_jacobian={travel_jacobian!r}: use true or false")
+        self.travel_jacobian = travel_jacobian
+        if not isinstance(adaptive_bias, bool):
+            raise ConfigError(f"fusion.adaptive_bias={adaptive_bias!r}: use true or false")
+        if adaptive_bias and adaptive_noise is None:
+            raise ConfigError("fusion.adaptive_bias=true needs fusion.adaptive_noise ([corrections, max scale]): it scales the same Q")
+        self.adaptive_bias = adaptive_bias
+        self._bias: np.ndarray | None = None  # the average whitened innovation (adaptive_bias), per row of the latest layout
+        self._bias_rows: tuple = ()  # the state component of each of its rows
         self.adaptive = checked_adaptive_noise(adaptive_noise)
         self.q_scale, self._nis = 1.0, 1.0  # the scale of Q, and the average innovation per component it follows
         self.q_per_m = None if process_noise_per_m is None else _config_matrix("process_noise_per_m", process_noise_per_m)
@@ -173,7 +203,11 @@ class PoseKalman:
             raise ValueError("delta_r must be a rotation matrix (orthonormal, det +1)")
         x = self._kf.x[:, 0]
         r = rotation_wc(x[HEADING], x[TILT], x[ROLL])
+        f = np.eye(self._n)  # F = I (the paper), but for the columns below
+        coupled = frame == "body" and self.travel_jacobian
         if frame == "body":
+            if coupled:  # ∂(R·Δp)/∂(ψ, θ, φ), by forward differences (degrees)
+                f[:3, 3:6] = travel_jacobian(x[3:6], delta_p, r) * (x[6] if self._n == 7 else 1.0)
             delta_p, r_new = r @ delta_p, r @ delta_r
         else:
             r_new = delta_r @ r
@@ -181,12 +215,11 @@ class PoseKalman:
         q = self._kf.Q if self.q_scale == 1.0 else self.q_scale * self._kf.Q
         if self._n == 6:
             self._kf.x = np.concatenate([x[:3] + delta_p, angles])[:, None]
-            self._kf.P = self._kf.P + q  # F = I: x unchanged, P = P + Q
         else:
             self._kf.x = np.concatenate([x[:3] + x[6] * delta_p, angles, x[6:]])[:, None]
-            f = np.eye(7)
             f[:3, 6] = delta_p  # ∂p/∂k: the travel the scale multiplies
-            self._kf.P = f @ self._kf.P @ f.T + q
+        # P = F P Fᵀ + Q: P + Q where F = I (the paper's filter)
+        self._kf.P = (f @ self._kf.P @ f.T if coupled or self._n == 7 else self._kf.P) + q
         if self.q_per_m is not None:
             self._kf.P[:6, :6] += self.q_scale * float(np.linalg.norm(delta_p)) * self.q_per_m
 
@@ -254,7 +287,7 @@ class PoseKalman:
         if self.adaptive is not None:
             n, top = self.adaptive
             self._nis += (self.last_mahalanobis2 / len(y) - self._nis) / n
-            self.q_scale = float(np.clip(self._nis, 1.0, top))
+            self.q_scale = float(np.clip(max(self._nis, self._bias_ratio(s, y, idx, 1.0 / n)), 1.0, top))
         if self.gate_chi2 is not None and self.last_mahalanobis2 > self.gate_chi2:
             self.num_rejected += 1
             return False
@@ -265,6 +298,18 @@ class PoseKalman:
         self._wrap_angles()
         self.num_applied += 1
         return True
+
+    def _bias_ratio(self, s: np.ndarray, y: np.ndarray, rows: np.ndarray, alpha: float) -> float:
+        """``adaptive_bias``: the mean whitened innovation's squared size per component over what a consistent filter's
+        would be (0 where off, or where the measured components changed: the average restarts)."""
+        if not self.adaptive_bias:
+            return 0.0
+        white = np.linalg.solve(np.linalg.cholesky(s), y)
+        layout = tuple(rows.tolist())
+        if self._bias is None or self._bias_rows != layout:
+            self._bias, self._bias_rows = np.zeros(len(y)), layout
+        self._bias += alpha * (white - self._bias)
+        return float(np.mean(self._bias**2) / (alpha / (2.0 - alpha)))
 
     def _wrap_angles(self) -> None:
         """Heading and roll to ``[−180, 180)``, tilt to ``≥ 0``.
@@ -277,6 +322,23 @@ class PoseKalman:
         x[HEADING, 0] = wrap_deg(x[HEADING, 0])
         x[ROLL, 0] = wrap_deg(x[ROLL, 0])
         x[TILT, 0] = max(x[TILT, 0], 0.0)
+
+
+#: Step (degrees) of the forward differences of :func:`travel_jacobian`.
+_JACOBIAN_STEP_DEG = 1e-4
+
+
+def travel_jacobian(angles: ArrayLike, travel_body: ArrayLike, r: np.ndarray | None = None) -> np.ndarray:
+    """(3, 3) ``∂(R(ψ, θ, φ)·Δp)/∂(ψ, θ, φ)`` in metres a degree: how a body-frame travel ``Δp`` (3,) moves in the world
+    as the orientation ``angles`` (heading, tilt, roll, degrees) changes; ``r``: ``R(angles)`` where the caller has it."""
+    angles, travel_body = np.asarray(angles, np.float64), np.asarray(travel_body, np.float64)
+    base = (rotation_wc(*angles) if r is None else r) @ travel_body
+    jac = np.empty((3, 3))
+    for j in range(3):
+        step = angles.copy()
+        step[j] += _JACOBIAN_STEP_DEG
+        jac[:, j] = (rotation_wc(*step) @ travel_body - base) / _JACOBIAN_STEP_DEG
+    return jac
 
 
 def checked_adaptive_noise(value: ArrayLike | None) -> tuple[float, float] | None:
