@@ -562,6 +562,26 @@ def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
             check_surface(correction_settings(geoloc, settings), settings, ["vo", "vo_hybrid"])
 
 
+def test_every_drift_step_of_the_plan_is_a_valid_flight_config():
+    """Each correction=robust / robust_drift step of the plan composed through Hydra: its fusion keys check, and its
+    look-point surface agrees with what its filter takes (robust_drift takes the camera position: flat ground)."""
+    from hydra import compose, initialize_config_dir
+
+    from xview.fusion.filter import fusion_settings
+    from xview.fusion.simulate import check_surface, correction_settings
+    from xview.results.plan import DRIFT_STEPS, FLIGHTS, ROOT
+
+    assert {"simulate_weak", "simulate_weak_val_drift", "simulate_robust"} <= set(DRIFT_STEPS)
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        for step in DRIFT_STEPS:
+            cfg = compose("flight", overrides=list(FLIGHTS[step][1]))
+            geoloc, fusion = (dict(cfg[k]) for k in ("geoloc", "fusion"))
+            settings = fusion_settings(fusion)
+            check_surface(correction_settings(geoloc, settings), settings, ["vo", "vo_hybrid"])
+            if "correction=robust_drift" in FLIGHTS[step][1]:
+                assert settings.position == "camera" and settings.travel_jacobian and settings.adaptive_bias
+
+
 def test_the_flights_run_side_by_side_with_the_cores_shared_and_a_failure_stops_the_rest(tmp_path: Path):
     """``run --jobs 2``: flight steps overlap, each with its share of the threads and its output in logs/; every step is
     checked before any runs; after a failure nothing new starts and the failure names its log; a resumed generation says so."""

@@ -91,8 +91,8 @@ SEARCH_FLIGHTS = tuple(f["step"] for f in PLAN["flights"] if f.get("search"))
 DRIFT_LABELS = {f["step"]: f["label"] for f in PLAN["flights"] if "label" in f}
 
 
-#: The robust correction's Table II steps (issue 32), in RESULTS.md's order.
-DRIFT_STEPS = tuple(name for name in FLIGHTS if FLIGHTS[name][1][:1] == ("correction=robust",))
+#: The robust corrections' Table II steps (issue 32: correction=robust and robust_drift), in RESULTS.md's order.
+DRIFT_STEPS = tuple(name for name in FLIGHTS if FLIGHTS[name][1][:1] in (("correction=robust",), ("correction=robust_drift",)))
 
 
 #: The drift flights over a seen city's plan (``validation: true``), where their settings are chosen.

@@ -63,9 +63,13 @@ flights:
   - {step: simulate_weak_val_tilt, folder: flight_weak_val_tilt, search: true,
      overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, "fusion.components=[x,y,z,heading,tilt]"],
      label: "the same, the networks' tilt taken too (a candidate): validation"}
-  - {step: simulate_weak, folder: flight_weak, overrides: [correction=robust, +vo.params.window=0], search: true, label: "a weak VO (`+vo.params.window=0`)"}
-  - {step: simulate_weak_orlando, folder: flight_weak_orlando, overrides: [correction=robust, flight_name=paper_orlando, +vo.params.window=0], search: true,
-     label: a weak VO over Orlando}
+  - {step: simulate_weak_val_drift, folder: flight_weak_val_drift, search: true,
+     overrides: [correction=robust_drift, flight_name=paper_val, +vo.params.window=0],
+     label: "the same, `correction=robust_drift` (the camera position and tilt taken, a drifting VO's Q; adopted for the weak VO): validation"}
+  - {step: simulate_weak, folder: flight_weak, overrides: [correction=robust_drift, +vo.params.window=0], search: true,
+     label: "a weak VO (`+vo.params.window=0`, `correction=robust_drift`)"}
+  - {step: simulate_weak_orlando, folder: flight_weak_orlando, overrides: [correction=robust_drift, flight_name=paper_orlando, +vo.params.window=0], search: true,
+     label: "a weak VO over Orlando (`correction=robust_drift`)"}
   - {step: simulate_kidnapped_val, folder: flight_kidnapped_val, search: true, label: "a kidnapped start (300 m off, no heading), over boston: validation",
      overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false]}
   - {step: simulate_kidnapped_val_tilt, folder: flight_kidnapped_val_tilt, search: true,

@@ -1,0 +1,19 @@
+# @package _global_
+# Beyond the paper: correction=robust for a VO that drifts by percent (a weak VO: no bundle adjustment, ~10 % drift),
+#   python simulate_flight.py correction=robust_drift +vo.params.window=0 ...
+# chosen on the weak-VO validation flight over boston (docs/notebook/training.md, twenty-third round). Such a VO's heading
+# errs by degrees a second and its direction of travel by metres a second, so the filter takes what a good VO's does not
+# need from the networks: the camera position (not the look point, which a drifting tilt would turn into a position error),
+# the tilt, and a Q as large as that VO's errors.
+defaults:
+  - robust
+  - _self_
+fusion:
+  position: camera
+  components: [x, y, z, heading, tilt]
+  process_noise: [0.02, 0.02, 0.01, 0.05, 0.2, 0.01]   # deg^2 a frame: the heading ~1 deg/s, the tilt ~2 deg/s at 20 Hz
+  process_noise_per_m: [1.0, 1.0, 0.2, 0.0, 0.0, 0.0]  # m^2 a metre of travel: ~3.5 m/s of drift at 12.5 m/s
+  adaptive_bias: true           # Q also follows the innovations' mean: a steady drift, long before one fix is large
+  travel_jacobian: true         # the travel follows the filter's heading and tilt, so the fixes correct them too
+geoloc:
+  surface_height_m: null      # the camera position is what the filter takes: the DEM moves only the look point
