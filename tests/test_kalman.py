@@ -436,18 +436,46 @@ def test_a_flight_figure_without_a_number_is_left_out_of_tensorboard():
     assert got == [("flight/vo/position_rmse_m", 11.5), ("flight/vo_hybrid/position_rmse_m", 5.0), ("flight/vo_hybrid/relocalizations", 0.0)]
 
 
-def test_the_travel_jacobian_turns_the_travel_about_the_vertical_with_the_heading():
+def test_the_travel_jacobian_is_the_derivative_of_the_rotated_travel():
     """``∂(R·Δp)/∂ψ`` of a compass heading (clockwise seen from above) is ``−ẑ × (R·Δp)`` a radian, at any tilt and roll;
-    the tilt's column keeps the travel's length (a rotation moves it at right angles to itself)."""
+    the tilt's column is ``Rz(−ψ)·∂T/∂θ·Rz(φ)·Δp`` and the roll's ``R·(ẑ × Δp)``, each a radian."""
     from xview.fusion.kalman import travel_jacobian
     from xview.geometry import rotation_wc
 
     rng = np.random.default_rng(3)
+    deg = np.pi / 180.0
     for _ in range(5):
-        angles, travel = np.array([rng.uniform(-180, 180), rng.uniform(0, 45), rng.uniform(-10, 10)]), rng.normal(size=3) * 5.0
+        angles, travel = np.array([rng.uniform(-180, 180), rng.uniform(1, 45), rng.uniform(-10, 10)]), rng.normal(size=3) * 5.0
         jac, world = travel_jacobian(angles, travel), rotation_wc(*angles) @ travel
-        np.testing.assert_allclose(jac[:, 0], -np.cross([0.0, 0.0, 1.0], world) * np.pi / 180.0, atol=1e-6)
-        assert abs(jac[:, 1] @ world) < 1e-5 and abs(jac[:, 2] @ world) < 1e-5
+        np.testing.assert_allclose(jac[:, 0], -np.cross([0.0, 0.0, 1.0], world) * deg, atol=1e-5)
+        c, s = np.cos(angles[1] * deg), np.sin(angles[1] * deg)
+        d_tilt = np.array([[0.0, 0.0, 0.0], [0.0, s, c], [0.0, -c, s]])  # ∂T/∂θ of T's columns (1,0,0), (0,−cosθ,−sinθ), (0,sinθ,−cosθ)
+        roll_free = rotation_wc(angles[0], 0.0) @ np.diag([1.0, -1.0, -1.0])  # Rz(−ψ), as T(0) = diag(1, −1, −1); Rz(φ) = T(0)·R(0, 0, φ)
+        np.testing.assert_allclose(jac[:, 1], roll_free @ d_tilt @ (np.diag([1.0, -1.0, -1.0]) @ rotation_wc(0.0, 0.0, angles[2]) @ travel) * deg, atol=1e-5)
+        np.testing.assert_allclose(jac[:, 2], rotation_wc(*angles) @ np.cross([0.0, 0.0, 1.0], travel) * deg, atol=1e-5)
+
+
+def test_with_a_scale_state_the_prediction_uses_the_whole_jacobian_of_its_transition():
+    """With ``vo_scale`` (7 states, as correction=robust_drift runs) and the travel Jacobian, ``P ← F P Fᵀ + Q`` with
+    ``F`` the numerical Jacobian of ``x ↦ (p + k·R(ψ, θ, φ)·Δp, angles, k)`` for a pure translation."""
+    from xview.geometry import rotation_wc
+
+    x0, travel = np.array([5.0, -3.0, 120.0, 40.0, 20.0, 2.0]), np.array([0.3, -0.8, 0.4])
+    p0 = np.diag([4.0, 4.0, 9.0, 25.0, 16.0, 1.0])
+    kf = PoseKalman(x0, p0, process_noise=0.0, vo_scale=[1e-3, 0.0], travel_jacobian=True)
+    kf.predict(travel, np.eye(3), frame="body")
+
+    def move(x):
+        return np.concatenate([x[:3] + x[6] * rotation_wc(*x[3:6]) @ travel, x[3:]])
+
+    x, f = np.append(x0, 1.0), np.empty((7, 7))
+    for j in range(7):
+        step = np.zeros(7)
+        step[j] = 1e-6
+        f[:, j] = (move(x + step) - move(x - step)) / 2e-6
+    p = np.zeros((7, 7))
+    p[:6, :6], p[6, 6] = p0, 1e-3
+    np.testing.assert_allclose(kf.covariance, (f @ p @ f.T)[:6, :6], rtol=1e-4, atol=1e-8)  # the filter's forward differences
 
 
 def test_with_the_travel_jacobian_a_position_fix_corrects_a_wrong_heading():
@@ -491,5 +519,9 @@ def test_adaptive_bias_scales_q_for_innovations_that_keep_one_sign():
     steady, alternating = np.ones((40, 5)), np.array([[1, -1, 1, -1, 1], [-1, 1, -1, 1, -1]] * 20)
     assert scale(False, steady) < 3.0 and scale(True, steady) > 10.0
     assert scale(True, alternating) < 3.0
+    kf = PoseKalman([0.0, 0.0, 100.0, 0.0, 20.0, 0.0], np.eye(6) * 4.0, adaptive_noise=[10, 1000], adaptive_bias=True)
+    kf._bias, kf._bias_rows = np.full(5, 3.0), (0, 1, 2, 3, 4)  # a drift's average, then a re-localization: it starts again
+    kf.reset([0.0, 0.0, 100.0, 0.0, 20.0, 0.0], 4.0)
+    assert kf._bias is None
     with pytest.raises(ConfigError, match="fusion.adaptive_bias"):
         PoseKalman(np.zeros(6), np.eye(6), adaptive_bias=True)  # without adaptive_noise

@@ -11,7 +11,7 @@ defaults:
 fusion:
   position: camera
   components: [x, y, z, heading, tilt]
-  process_noise: [0.02, 0.02, 0.01, 0.05, 0.2, 0.01]   # deg^2 a frame: the heading ~1 deg/s, the tilt ~2 deg/s at 20 Hz
+  process_noise: [0.02, 0.02, 0.01, 0.05, 0.2, 0.01]   # a frame, m^2 (x, y, z) and deg^2: the heading ~1 deg/s, the tilt ~2 deg/s at 20 Hz
   process_noise_per_m: [1.0, 1.0, 0.2, 0.0, 0.0, 0.0]  # m^2 a metre of travel: ~3.5 m/s of drift at 12.5 m/s
   adaptive_bias: true           # Q also follows the innovations' mean: a steady drift, long before one fix is large
   travel_jacobian: true         # the travel follows the filter's heading and tilt, so the fixes correct them too

@@ -71,7 +71,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
         raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
     bias = _key(fusion, "adaptive_bias", False)
     if not isinstance(bias, bool) or (bias and fusion.get("adaptive_noise") is None):
-        raise ConfigError(f"fusion.adaptive_bias={bias!r}: use true or false; true needs fusion.adaptive_noise ([corrections, max scale])")
+        raise ConfigError(f"fusion.adaptive_bias={bias!r}: give true or false, and true only with fusion.adaptive_noise ([corrections, max scale])")
     jacobian = _key(fusion, "travel_jacobian", False)
     if not isinstance(jacobian, bool):
         raise ConfigError(f"fusion.travel_jacobian={jacobian!r}: use true or false")

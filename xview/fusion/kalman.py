@@ -168,12 +168,14 @@ class PoseKalman:
         """Restart the pose at ``x`` (6,) with covariance ``p`` (a scalar, (6,) or (6, 6)): a re-localization.
 
         The VO scale state, where there is one, keeps its value and variance; its correlation with the pose is dropped.
+        ``adaptive_bias``'s average of the innovations starts again (they were against the pose left behind).
         """
         x, p = _vector("x", x, 6), covariance_matrix("p", p, 6)
         self._kf.x[:6, 0] = x
         self._kf.P[:6, :] = 0.0
         self._kf.P[:, :6] = 0.0
         self._kf.P[:6, :6] = p
+        self._bias, self._bias_rows = None, ()
         self._wrap_angles()
 
     def pose(self) -> tuple[np.ndarray, float, float, float]:
