@@ -89,7 +89,9 @@ fusion:                    # DESIGN §6
                            #   Its other keys (RelocalizeSettings): lost_agree_m (strikes count in a row only while their innovations agree within
                            #   it; null: any), confirm / confirm_m / confirm_gap_s (re-localizations in a row that agree, spaced in flight time),
                            #   pool (best | consensus), agree_deg (pooled estimates agree in heading too; null: any), max_jump_m,
-                           #   hold_after (a kidnapped start's re-localization bounds the next by max_jump_m once this many corrections held), reset_sigma
+                           #   hold_after (a kidnapped start's re-localization bounds the next by max_jump_m once this many corrections held),
+                           #   grid_m (with geoloc.crops=map: crops cut from the map every grid_m metres are ranked, indexed before the flight;
+                           #   null: the database's), reset_sigma
   start:                   # the filter's first state: the true one (the paper), or a kidnapped start
     offset_m: 0.0          # this far from the true position, in a direction drawn from seed (300: issue 32's kidnapped start)
     heading_known: true    # false: a heading drawn from seed; with relocalize the filter starts lost

@@ -449,6 +449,31 @@ def test_the_network_relocalizer_ranks_the_whole_database_and_pools_the_agreeing
         Relocalizer(make_geolocalizer("vo_scene", db, {"scene_ckpt": world["ckpts"]["scene"]["path"]}, {"k": 2}), RelocalizeSettings())
 
 
+def test_the_relocalizer_can_rank_map_crops_on_a_grid_indexed_once(world):
+    """``grid_m``: the candidates are crops cut from the flight's map every grid_m metres, each wholly inside it, their
+    scene codes indexed once (shared by a second relocalizer of the same scene network); the pose pools as before.
+    Without the map (crops=grid) it says which key to set, as does a grid_m that is not > 0."""
+    from xview.geoloc.database import SatelliteMap
+    from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
+
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
+    g = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 12.0})
+    first = Relocalizer(g, RelocalizeSettings(candidates=4, grid_m=20.0))
+    centres, codes = first.grid
+    side, m = float(g.satellite["side_m"]), SatelliteMap.load(world["flight"])
+    assert len(centres) == len(codes) > 4 and all(m.contains(c, side) for c in centres)
+    steps = np.diff(np.unique(np.round(centres[:, 0], 6)))
+    np.testing.assert_allclose(steps, 20.0)
+    assert Relocalizer(g, RelocalizeSettings(candidates=4, grid_m=20.0)).grid[1] is codes  # indexed once
+    found = first(read_image(load_flight(world["flight"]).frames[10]))
+    assert found.measured.all() and np.isfinite(found.vector).all()
+    with pytest.raises(ConfigError, match="geoloc.crops=map"):
+        Relocalizer(make_geolocalizer("vo_hybrid", db, ckpts, {"k": 2}), RelocalizeSettings(grid_m=20.0))
+    with pytest.raises(ConfigError, match="grid_m"):
+        RelocalizeSettings.from_config({"grid_m": 0})
+
+
 def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path):
     """Truth + Table I noise at 1 Hz: the filter must pull a drifting VO back (a test of the fusion alone)."""
     drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}

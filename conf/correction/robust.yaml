@@ -25,3 +25,5 @@ fusion:
     pool: consensus             # the largest group of the candidates whose look points agree, not the best-ranked one's
     max_jump_m: 150.0           # lost in flight, the filter restarts only within 150 m of where its VO has carried it ...
     hold_after: 10              # ... once a kidnapped start's re-localization has held 10 corrections in a row (before that: anywhere)
+    grid_m: 12.5                # the scene network ranks crops cut from the map every 12.5 m (indexed once, before the flight), not the
+                                #   database's 50 m grid: on boston's plan its top candidate lies within 36 m of the truth 72 % of the time, not 29 %

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +42,7 @@ class RelocalizeSettings:
     confirm_gap_s: float = 0.0  # the re-localizations a confirmation chains lie at least this far apart in flight time (s; 0: every correction)
     agree_deg: float | None = None  # pooled estimates must also agree in heading within this (deg; None: any): one place seen at two headings is two groups
     hold_after: int = 0  # a kidnapped start's re-localization bounds later ones by max_jump_m only once this many corrections in a row held (0: at once)
+    grid_m: float | None = None  # rank crops cut from the map (geoloc.crops=map) every grid_m metres, indexed before the flight (None: the database's)
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -63,12 +65,14 @@ class RelocalizeSettings:
             confirm_gap_s=float(cfg.get("confirm_gap_s", d.confirm_gap_s)),
             agree_deg=None if cfg.get("agree_deg") is None else float(cfg["agree_deg"]),
             hold_after=whole_number("fusion.relocalize.hold_after", cfg.get("hold_after", d.hold_after), "corrections in a row, 0 for none", minimum=0),
+            grid_m=None if cfg.get("grid_m") is None else float(cfg["grid_m"]),
         )  # fmt: skip
         ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
         ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0 and (out.agree_deg is None or 0 < out.agree_deg <= 180)
+        ok = ok and (out.grid_m is None or out.grid_m > 0)
         if not ok or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
             raise ConfigError(
-                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m, max_jump_m and lost_agree_m (or null) must be > 0, "
+                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m, max_jump_m, lost_agree_m and grid_m (or null) must be > 0, "
                 "confirm_gap_s >= 0, agree_deg in (0, 180] or null, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
         if out.pool not in POOLS:
@@ -87,22 +91,61 @@ class Relocalizer:
         if geolocalizer.camera is None:
             raise ConfigError("fusion.relocalize needs a camera network to verify the scene network's candidates: a vo_hybrid or vo_regression variant")
         self.g, self.settings = geolocalizer, settings
+        self.grid: tuple[np.ndarray, torch.Tensor] | None = None  # grid_m: the map crops' centres (n, 2) and scene codes
+        if settings.grid_m is not None:
+            if geolocalizer.sat_map is None or not geolocalizer.satellite:
+                raise ConfigError(
+                    f"fusion.relocalize.grid_m={settings.grid_m:g} cuts its crops from the flight's map: "
+                    "set geoloc.crops=map, or grid_m=null (the database's crops)"
+                )
+            self.grid = map_index(geolocalizer, settings.grid_m)
+
+    def _crops(self, idx: np.ndarray) -> torch.Tensor:
+        """The camera network's input of grid crops ``idx``, cut from the map."""
+        g, side, size = self.g, float(self.g.satellite["side_m"]), int(self.g.satellite["size_px"])
+        return torch.stack([g.camera_loader.tensor(g.sat_map.crop(c, side, size)) for c in self.grid[0][idx]])
 
     @torch.no_grad()
     def __call__(self, uav_rgb: np.ndarray) -> GeolocEstimate:
         g = self.g
         view = g.network_view(uav_rgb)
-        everything = np.arange(len(g.db))
-        scene_codes, _ = g._codes(everything)
+        scene_codes = g._codes(np.arange(len(g.db)))[0] if self.grid is None else self.grid[1]
         d = g.scene.distance(g.scene.uav_features(g.scene_loader.tensor(view)[None]), scene_codes).numpy()
         best = np.argsort(d)[: min(self.settings.candidates, len(d))]
-        _, camera_codes = g._codes(best)
+        camera_codes = g._codes(best)[1] if self.grid is None else g.camera.encode_sat(self._crops(best))
         out = g.camera.decode(g.camera.encode_uav(g.camera_loader.tensor(view)[None]), camera_codes)
         rel, heading, tilt = (t.double().numpy() for t in g.camera.pose(out))
-        centres = g.db.centres[best]
+        centres = (g.db.centres if self.grid is None else self.grid[0])[best]
         looks = centres + G.look_point_offset(rel, heading, tilt)
         agree = pooled_candidates(looks, heading, self.settings)
         return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[best][agree], **g._floor())
+
+
+#: Map indexes built this process: (map file, grid_m, the scene network's fingerprint) -> (centres, scene codes).
+_INDEXES: dict[tuple, tuple[np.ndarray, torch.Tensor]] = {}
+
+
+@torch.no_grad()
+def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]:
+    """Centres (n, 2) of crops cut from ``g``'s map every ``grid_m`` metres (each wholly inside it), and their scene codes:
+    the index a user builds of their map before the flight, once for every variant that shares the scene network."""
+    side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
+    first = next(g.scene.parameters())
+    key = (str(g.sat_map.path), float(grid_m), side, size, sum(p.numel() for p in g.scene.parameters()), tuple(first.flatten()[:8].tolist()))
+    if key not in _INDEXES:
+        m, t0 = g.sat_map, time.perf_counter()
+        h, w = m.image.shape[:2]
+        xs = np.arange(m.x_left + side / 2, m.x_left + w * m.m_per_px - side / 2 + 1e-6, grid_m)
+        ys = np.arange(m.y_top - h * m.m_per_px + side / 2, m.y_top - side / 2 + 1e-6, grid_m)
+        if not (len(xs) and len(ys)):
+            raise ConfigError(f"fusion.relocalize.grid_m: the map {m.path} is smaller than one {side:g} m crop")
+        centres = np.array([(x, y) for y in ys for x in xs])
+        codes = [
+            g.scene.sat_features(torch.stack([g.scene_loader.tensor(m.crop(c, side, size)) for c in centres[i : i + 64]])) for i in range(0, len(centres), 64)
+        ]
+        _INDEXES[key] = (centres, torch.cat(codes))
+        log.info("re-localization: %d map crops every %g m indexed in %.1f s (before the flight)", len(centres), grid_m, time.perf_counter() - t0)
+    return _INDEXES[key]
 
 
 def pooled_candidates(looks: np.ndarray, heading_deg: np.ndarray, settings: RelocalizeSettings) -> np.ndarray:
