@@ -465,9 +465,11 @@ def test_the_relocalizer_can_rank_map_crops_on_a_grid_indexed_once(world):
     assert len(centres) == len(codes) > 4 and all(m.contains(c, side) for c in centres)
     steps = np.diff(np.unique(np.round(centres[:, 0], 6)))
     np.testing.assert_allclose(steps, 20.0)
-    assert Relocalizer(g, RelocalizeSettings(candidates=4, grid_m=20.0)).grid[1] is codes  # indexed once
+    again = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 12.0})  # the same checkpoint loaded again
+    assert Relocalizer(again, RelocalizeSettings(candidates=4, grid_m=20.0)).grid[1] is codes  # indexed once
+    assert Relocalizer(g, RelocalizeSettings(candidates=4, grid_m=25.0)).grid[1] is not codes  # another grid, another index
     found = first(read_image(load_flight(world["flight"]).frames[10]))
-    assert found.measured.all() and np.isfinite(found.vector).all()
+    assert found.measured.all() and np.isfinite(found.vector).all() and g.encoded_crops == 0  # no database crop was used
     with pytest.raises(ConfigError, match="geoloc.crops=map"):
         Relocalizer(make_geolocalizer("vo_hybrid", db, ckpts, {"k": 2}), RelocalizeSettings(grid_m=20.0))
     with pytest.raises(ConfigError, match="grid_m"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from dataclasses import dataclass
@@ -121,8 +122,24 @@ class Relocalizer:
         return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[best][agree], **g._floor())
 
 
-#: Map indexes built this process: (map file, grid_m, the scene network's fingerprint) -> (centres, scene codes).
+#: Map indexes built this process, oldest first: (the map's, grid_m, crop side and size, the scene network's and its loader's
+#: fingerprints) -> (centres, scene codes); at most _KEEP_INDEXES of them (one holds ~200 MB for a 12.5 m grid).
 _INDEXES: dict[tuple, tuple[np.ndarray, torch.Tensor]] = {}
+_KEEP_INDEXES = 2
+
+
+def network_fingerprint(net: torch.nn.Module) -> str:
+    """A digest of every parameter and buffer of ``net``: two checkpoints share an index only where their weights are the same."""
+    h = hashlib.sha256()
+    for name, tensor in net.state_dict().items():
+        h.update(name.encode())
+        h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()
+
+
+def map_fingerprint(sat_map) -> tuple:
+    """The map's file, extent and pixel size, and a digest of its pixels: a map regenerated at the same path is another map."""
+    return (str(sat_map.path), sat_map.x_left, sat_map.y_top, sat_map.m_per_px, sat_map.image.shape, hashlib.sha256(sat_map.image.tobytes()).hexdigest())
 
 
 @torch.no_grad()
@@ -130,8 +147,7 @@ def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]
     """Centres (n, 2) of crops cut from ``g``'s map every ``grid_m`` metres (each wholly inside it), and their scene codes:
     the index a user builds of their map before the flight, once for every variant that shares the scene network."""
     side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
-    first = next(g.scene.parameters())
-    key = (str(g.sat_map.path), float(grid_m), side, size, sum(p.numel() for p in g.scene.parameters()), tuple(first.flatten()[:8].tolist()))
+    key = (map_fingerprint(g.sat_map), float(grid_m), side, size, network_fingerprint(g.scene), repr(vars(g.scene_loader)))
     if key not in _INDEXES:
         m, t0 = g.sat_map, time.perf_counter()
         h, w = m.image.shape[:2]
@@ -143,6 +159,8 @@ def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]
         codes = [
             g.scene.sat_features(torch.stack([g.scene_loader.tensor(m.crop(c, side, size)) for c in centres[i : i + 64]])) for i in range(0, len(centres), 64)
         ]
+        while len(_INDEXES) >= _KEEP_INDEXES:  # a long process (the tests) flies many maps: keep the latest few
+            _INDEXES.pop(next(iter(_INDEXES)))
         _INDEXES[key] = (centres, torch.cat(codes))
         log.info("re-localization: %d map crops every %g m indexed in %.1f s (before the flight)", len(centres), grid_m, time.perf_counter() - t0)
     return _INDEXES[key]
