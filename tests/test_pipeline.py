@@ -914,3 +914,21 @@ def test_view_check_reads_each_network_view_against_the_rendered_one(world, tmp_
     assert out.read_text() == text and "python -m xview.evaluation.view_check --flight" in text and text.count("\n| ") == 4
     with pytest.raises(UserError, match="none from --first"):
         view_errors(world["flight"], ckpt, first=10_000)
+
+
+def test_relocalize_check_counts_the_frames_whose_best_crop_is_the_place(world, tmp_path):
+    """``python -m xview.evaluation.relocalize_check``: one row per grid (0: the database's), shares between 0 and 1, top-k
+    at least top-1; an impossible radius is a one-line error."""
+    from xview.evaluation.relocalize_check import main, recall
+
+    scene, camera = world["ckpts"]["scene"]["path"], world["ckpts"]["camera_hybrid"]["path"]
+    rows = recall(world["flight"], scene, camera, [0.0, 20.0], every=20, candidates=3, radius_m=30.0)
+    assert [r["grid_m"] for r in rows] == [0.0, 20.0] and all(r["frames"] == len(range(0, 80, 20)) for r in rows)
+    assert all(0.0 <= r["top1"] <= r["topk"] <= 1.0 and r["best_m"] >= 0 for r in rows)
+    assert rows[0]["crops"] == len(SatelliteDatabase.load(world["flight"]))
+    out = tmp_path / "recall.md"
+    args = ["--flight", str(world["flight"]), "--scene-ckpt", str(scene), "--camera-ckpt", str(camera), "--grids", "0", "20", "--every", "20"]
+    text = main([*args, "--out", str(out)])
+    assert out.read_text() == text and "python -m xview.evaluation.relocalize_check --flight" in text and text.count("\n| ") == 3
+    with pytest.raises(UserError, match="radius"):
+        recall(world["flight"], scene, camera, [0.0], radius_m=0.0)
