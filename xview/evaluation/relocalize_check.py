@@ -23,21 +23,20 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from xview import geometry as G
 from xview.errors import UserError
 from xview.io import command_line, markdown_table, print_or_write, read_image
 
 
-@torch.no_grad()
 def recall(flight_dir: str | Path, scene_ckpt: str | Path, camera_ckpt: str | Path, grids: Sequence[float], every: int = 50,
            candidates: int = 10, radius_m: float = 36.0) -> list[dict]:  # fmt: skip
-    """One row per grid (0: the database's crops): crops, top-1 and top-``candidates`` shares, median best distance, heading error."""
+    """One row per grid (0: the database's crops): crops, top-1 and top-``candidates`` shares, median best distance, heading
+    error, each from the candidates :meth:`Relocalizer.candidates` gives (what a re-localization pools)."""
     from xview.fusion.correctors import make_geolocalizer
     from xview.fusion.flight import load_flight
     from xview.geoloc.database import SatelliteDatabase
-    from xview.geoloc.relocalize import map_index
+    from xview.geoloc.relocalize import Relocalizer, RelocalizeSettings
 
     if every < 1 or candidates < 1 or not radius_m > 0:
         raise UserError(f"--every {every}, --candidates {candidates}, --radius-m {radius_m}: the first two must be >= 1, the radius > 0")
@@ -45,29 +44,23 @@ def recall(flight_dir: str | Path, scene_ckpt: str | Path, camera_ckpt: str | Pa
     db = SatelliteDatabase.load(flight.folder)
     g = make_geolocalizer("vo_hybrid", db, {"scene_ckpt": str(scene_ckpt), "hybrid_ckpt": str(camera_ckpt)}, {"k": 9, "crops": "map"})
     frames = range(0, len(flight.t), every)
-    views = [g.network_view(read_image(flight.frames[i])) for i in frames]
-    uav = [g.scene.uav_features(g.scene_loader.tensor(v)[None]) for v in views]
+    images = [read_image(flight.frames[i]) for i in frames]
     truth = [G.ground_point(flight.positions[i], flight.heading[i], flight.tilt[i]) for i in frames]
     rows = []
     for grid in grids:
-        if grid == 0:
-            centres, codes = db.centres, g._codes(np.arange(len(db)))[0]
-        else:
-            centres, codes = map_index(g, float(grid))
+        reloc = Relocalizer(g, RelocalizeSettings(candidates=candidates, grid_m=float(grid) if grid else None))
         top1, topk, best_m, heading = [], [], [], []
-        for i, view, feats, look in zip(frames, views, uav, truth):
-            order = np.argsort(g.scene.distance(feats, codes).numpy())[:candidates]
-            off = np.hypot(*(centres[order] - look).T)
-            top1.append(off[0] <= radius_m)
-            topk.append(bool((off <= radius_m).any()))
+        for i, image, look in zip(frames, images, truth):
+            centres, _, _, psi, _ = reloc.candidates(image)
+            off = np.hypot(*(centres - look).T)
+            right = off <= radius_m
+            top1.append(bool(right[0]))
+            topk.append(bool(right.any()))
             best_m.append(off[0])
-            if topk[-1]:
-                j = order[int(np.argmax(off <= radius_m))]
-                side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
-                crop = g.camera_loader.tensor(g.sat_map.crop(g.sat_map.clamp(centres[j], side), side, size))[None]
-                _, psi, _ = g.camera.pose(g.camera.decode(g.camera.encode_uav(g.camera_loader.tensor(view)[None]), g.camera.encode_sat(crop)))
-                heading.append(abs(float(G.angle_diff_deg(float(psi[0]), flight.heading[i]))))
-        rows.append({"grid_m": float(grid), "crops": len(centres), "frames": len(top1), "top1": float(np.mean(top1)), "topk": float(np.mean(topk)),
+            if right.any():
+                heading.append(abs(float(G.angle_diff_deg(psi[int(np.argmax(right))], flight.heading[i]))))
+        crops = len(db) if reloc.grid is None else len(reloc.grid[0])
+        rows.append({"grid_m": float(grid), "crops": crops, "frames": len(top1), "top1": float(np.mean(top1)), "topk": float(np.mean(topk)),
                      "best_m": float(np.median(best_m)), "heading_deg": float(np.mean(heading)) if heading else None})  # fmt: skip
     return rows
 

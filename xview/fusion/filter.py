@@ -69,13 +69,8 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     keep_offset = _key(fusion, "keep_look_offset", False)
     if not isinstance(keep_offset, bool):
         raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
-    bias = _key(fusion, "adaptive_bias", False)
-    if not isinstance(bias, bool) or (bias and fusion.get("adaptive_noise") is None):
-        raise ConfigError(f"fusion.adaptive_bias={bias!r}: give true or false, and true only with fusion.adaptive_noise ([corrections, max scale])")
-    jacobian = _key(fusion, "travel_jacobian", False)
-    if not isinstance(jacobian, bool):
-        raise ConfigError(f"fusion.travel_jacobian={jacobian!r}: use true or false")
-    if jacobian and frame != "body":
+    bias, jacobian = _key(fusion, "adaptive_bias", False), _key(fusion, "travel_jacobian", False)  # PoseKalman below checks each
+    if jacobian is True and frame != "body":
         raise ConfigError("fusion.travel_jacobian=true needs fusion.increments=body (world increments do not depend on the filter's orientation)")
     if keep_offset and position != "look_point":
         raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
@@ -92,7 +87,14 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     per_m = fusion.get("process_noise_per_m")
     adaptive = checked_adaptive_noise(fusion.get("adaptive_noise"))
     PoseKalman(
-        np.zeros(6), fusion["init_variance"], fusion["process_noise"], fusion.get("gate_chi2"), process_noise_per_m=per_m
+        np.zeros(6),
+        fusion["init_variance"],
+        fusion["process_noise"],
+        fusion.get("gate_chi2"),
+        process_noise_per_m=per_m,
+        adaptive_noise=fusion.get("adaptive_noise"),
+        travel_jacobian=jacobian,
+        adaptive_bias=bias,
     )  # the filter checks these, each a ConfigError naming its key
     start = dict(fusion.get("start") or {})
     unknown = sorted(set(start) - {"offset_m", "heading_known", "seed"})

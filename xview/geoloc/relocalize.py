@@ -101,25 +101,29 @@ class Relocalizer:
                 )
             self.grid = map_index(geolocalizer, settings.grid_m)
 
-    def _crops(self, idx: np.ndarray) -> torch.Tensor:
-        """The camera network's input of grid crops ``idx``, cut from the map."""
-        g, side, size = self.g, float(self.g.satellite["side_m"]), int(self.g.satellite["size_px"])
-        return torch.stack([g.camera_loader.tensor(g.sat_map.crop(c, side, size)) for c in self.grid[0][idx]])
-
     @torch.no_grad()
-    def __call__(self, uav_rgb: np.ndarray) -> GeolocEstimate:
+    def candidates(self, uav_rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The ``candidates`` crops the scene network ranks best for a frame, best first, and the camera network's pose on
+        each: centres (k, 2) m, scene distances (k,), positions relative to the centres (k, 3) m, headings and tilts (k,) deg."""
         g = self.g
         view = g.network_view(uav_rgb)
         scene_codes = g._codes(np.arange(len(g.db)))[0] if self.grid is None else self.grid[1]
         d = g.scene.distance(g.scene.uav_features(g.scene_loader.tensor(view)[None]), scene_codes).numpy()
         best = np.argsort(d)[: min(self.settings.candidates, len(d))]
-        camera_codes = g._codes(best)[1] if self.grid is None else g.camera.encode_sat(self._crops(best))
+        if self.grid is None:
+            centres, camera_codes = g.db.centres[best], g._codes(best)[1]
+        else:
+            centres = self.grid[0][best]
+            camera_codes = g.camera.encode_sat(torch.stack([g.camera_loader.tensor(c) for c in g._map_crops(centres)]))
         out = g.camera.decode(g.camera.encode_uav(g.camera_loader.tensor(view)[None]), camera_codes)
         rel, heading, tilt = (t.double().numpy() for t in g.camera.pose(out))
-        centres = (g.db.centres if self.grid is None else self.grid[0])[best]
+        return centres, d[best], rel, heading, tilt
+
+    def __call__(self, uav_rgb: np.ndarray) -> GeolocEstimate:
+        centres, d, rel, heading, tilt = self.candidates(uav_rgb)
         looks = centres + G.look_point_offset(rel, heading, tilt)
         agree = pooled_candidates(looks, heading, self.settings)
-        return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[best][agree], **g._floor())
+        return weighted_pose(centres[agree], rel[agree], heading[agree], tilt[agree], d[agree], **self.g._floor())
 
 
 #: Map indexes built this process, oldest first: (the map's, grid_m, crop side and size, the scene network's and its loader's
@@ -156,9 +160,7 @@ def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]
         if not (len(xs) and len(ys)):
             raise ConfigError(f"fusion.relocalize.grid_m: the map {m.path} is smaller than one {side:g} m crop")
         centres = np.array([(x, y) for y in ys for x in xs])
-        codes = [
-            g.scene.sat_features(torch.stack([g.scene_loader.tensor(m.crop(c, side, size)) for c in centres[i : i + 64]])) for i in range(0, len(centres), 64)
-        ]
+        codes = [g.scene.sat_features(torch.stack([g.scene_loader.tensor(c) for c in g._map_crops(centres[i : i + 64])])) for i in range(0, len(centres), 64)]
         while len(_INDEXES) >= _KEEP_INDEXES:  # a long process (the tests) flies many maps: keep the latest few
             _INDEXES.pop(next(iter(_INDEXES)))
         _INDEXES[key] = (centres, torch.cat(codes))
