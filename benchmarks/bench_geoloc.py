@@ -9,9 +9,10 @@
    same (random-init: latency does not depend on the weights) networks.
 2. A flight (``--flight``; the demo flight, generated when missing, by default): the wall time of the VO and the Kalman
    fusion without networks, and with the cpu_ recipes' networks (random init, the recipes' architectures and input
-   size) correcting at 1 Hz, once with the paper's correction and once with the one Table II's headline uses
-   (``correction=search``: crops cut from the map about the predicted look point, the DEM's surfaces), against the
-   flight's duration (real-time factor = flight time / wall time).
+   size) correcting at 1 Hz, with the paper's correction, the one Table II's headline uses (``correction=search``:
+   crops cut from the map about the predicted look point, the DEM's surfaces) and the one the drift flights use
+   (``correction=robust``: the same, with its lost detection and re-localization, whose map index is built before
+   the timing, as before a flight), against the flight's duration (real-time factor = flight time / wall time).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 import torch
 
 from xview.data.datasets import ImageLoader
-from xview.fusion.filter import fuse
+from xview.fusion.filter import fuse, fusion_settings
 from xview.fusion.flight import load_flight, visual_odometry
 from xview.geoloc.database import SatelliteDatabase
 from xview.geoloc.localizer import Geolocalizer, LocalizerSettings
@@ -129,10 +130,11 @@ def flight_rates(flight_dir: Path, k: int, vo_kind: str = "opencv") -> None:
     fuse(flight, vo, None, base)
     t_kf = time.perf_counter() - t0
     print(f"  VO + Kalman, no networks:            {t_vo + t_kf:7.1f} s wall -> real-time factor {duration / (t_vo + t_kf):6.1f}x")
-    for correction in ("paper", "search"):
+    for correction in ("paper", "search", "robust"):
         with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
             cfg = OmegaConf.to_container(compose("flight", overrides=[f"correction={correction}", f"geoloc.k={k}"]), resolve=False)
-        corrector = NetworkCorrector(geolocalizer_for(db, scene, loader, camera, loader, cfg["geoloc"]))
+        relocalize = fusion_settings(cfg["fusion"]).relocalize
+        corrector = NetworkCorrector(geolocalizer_for(db, scene, loader, camera, loader, cfg["geoloc"]), relocalize)
         t0 = time.perf_counter()
         with torch.inference_mode():
             _, stats, _ = fuse(flight, vo, corrector, cfg["fusion"])

@@ -73,6 +73,7 @@ def test_bench_geoloc_times_a_correction_and_the_flight_with_the_correction_it_u
     assert out.returncode == 0, out.stderr[-3000:]
     text = out.stdout
     assert "ratio naive / cached:" in text and "correction=paper:" in text and "correction=search:" in text and "ms a correction" in text
+    assert "correction=robust:" in text  # the drift flights' correction, re-localization included
 
 
 def test_bench_vo_tracks_a_flight_and_prints_orb_slam2_beside(tmp_path):
