@@ -105,4 +105,5 @@ vo:
   undistort: false         # true: the VO also knows the lens's radial distortion (the flight's camera.effects.distortion) and undistorts each
                            #   frame before tracking, as a calibrated real VO does (beyond the paper); false: it knows no lens distortion
   seed: 0
+  cache: true              # reuse the VO cached beside the flight (same flight, settings and VO code); false: run it again and time it
   params: {}               # the VO's settings (VOSettings, xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment

@@ -544,6 +544,43 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     assert _altitude_floor_clause({}, ev) == ""
 
 
+def test_the_timed_flights_fly_their_steps_alone_after_every_other_step(tmp_path: Path, monkeypatch):
+    """The real-time factor's steps (``time_<step>``): each drift test flight's own command, VO + hybrid alone and its VO run
+    again, into its own folder; ``run`` runs them after the other flights, one at a time whatever ``--jobs`` says."""
+    from hydra import compose, initialize_config_dir
+
+    import xview.results.runner as R
+    from xview.results.plan import DRIFT_STEPS, FLIGHTS, ROLES, ROOT, SUMMARIES, TIMED, TIMED_OVERRIDES, is_validation
+
+    assert set(TIMED.values()) == {n for n in DRIFT_STEPS if not is_validation(n)} and "simulate_kidnapped" in TIMED.values()
+    out = tmp_path / "outputs"
+    for role in ROLES:
+        (out / f"train_{role}").mkdir(parents=True)
+        (out / f"train_{role}" / "best.ckpt").write_bytes(b"")
+        (out / f"train_{role}" / "metrics.json").write_text(json.dumps({"best_ckpt": str(out / f"train_{role}" / "best.ckpt")}))
+    (out / "evaluate").mkdir()
+    split = {**_camera(13.0, 9.0, 4.0, 3.0), "look_point_m_mean": 6.0}
+    (out / "evaluate" / "metrics.json").write_text(json.dumps({"camera": {"hybrid": {"val": split, "val_jitter": split}}}))
+    calls: list[tuple[list[str], int]] = []
+    ran: dict[str, list[str]] = {}
+
+    def steps(self, todo, jobs=1):
+        calls.append(([name for name, _, _ in todo], jobs))
+        ran.update({name: args for name, args, _ in todo})
+
+    monkeypatch.setattr(R, "preflight", lambda *a, **k: None)
+    monkeypatch.setattr(R.Runner, "steps", steps)
+    R.run("cpu_film", {"simulate_kidnapped", "time_simulate_kidnapped"}, out=out, record=tmp_path / "record", jobs=2)
+    assert calls == [(["simulate_kidnapped"], 2), (["time_simulate_kidnapped"], 1)]
+    base, timed = ran["simulate_kidnapped"], ran["time_simulate_kidnapped"]
+    assert timed == [*base[:-1], *TIMED_OVERRIDES, f"hydra.run.dir={out / 'time_flight_kidnapped'}"]
+    assert base[-1] == f"hydra.run.dir={out / FLIGHTS['simulate_kidnapped'][0]}"
+    assert SUMMARIES["time_simulate_kidnapped"] == "time_flight_kidnapped/table_ii.json"
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("flight", overrides=[*FLIGHTS["simulate_kidnapped"][1], *TIMED_OVERRIDES])
+    assert list(cfg.variants) == ["vo_hybrid"] and cfg.vo.cache is False
+
+
 def test_every_row_of_the_search_sweep_is_a_valid_flight_config():
     """Each SEARCH_SWEEP row composed with conf/correction/search.yaml through Hydra: its fusion keys and its look-point
     surface agree (e.g. a row with the network's own look point, or the camera position, says flat ground), so that
@@ -799,7 +836,7 @@ def test_the_readme_headline_is_written_between_its_markers_from_the_record(tmp_
 def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path):
     out, doc = tmp_path / "outputs", tmp_path / "docs" / "RESULTS.md"
 
-    def flight(folder: str, rmse: dict, **extra) -> None:
+    def flight(folder: str, rmse: dict, vo_wall_s: float = 40.0, **extra) -> None:
         (out / folder).mkdir(parents=True)
         results = {
             v: {
@@ -823,7 +860,7 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
             "duration_s": 200.0,
             "k": 9,
             "vo_lost_frames": 0,
-            "vo_wall_s": 40.0,
+            "vo_wall_s": vo_wall_s,
             "results": results,
             "stats": {"vo_hybrid": {"wall_s": 50.0}},
         }
@@ -838,6 +875,7 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
         vo_hybrid={"relocalized_s": 1.0, "after_horizontal_rmse_m": 7.5, "after_horizontal_max_m": 20.0, "relocalizations": 1},
     )
     flight("flight_robust", all5(12.0, 5.5))
+    flight("time_flight_kidnapped", {"vo_hybrid": 8.0}, vo_wall_s=60.0)  # its timed step, alone: 200 / (60 + 50) s
     text = write(out, doc) + linked_pages(doc)
     table = text.split("## Table II where drift matters")[1].split("\n## ")[0]
     label = "the realistic camera (`flight=realistic`, the VO's focal length 1 % off, its frames undistorted by the lens's calibration)"
@@ -856,7 +894,14 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
     )
     assert "| clean flight, Detroit, without the true height map: VO ≥ + scene ≥ + regression ≥ + hybrid | 12.00 ≥ 10.80 ≥ 6.00 ≥ 5.50 | met |" in targets
     assert "| clean flight, Detroit: VO + hybrid ≤ 0.5 × VO | 5.50 vs 6.00 | met |" in targets
-    assert "the clean paper flight: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | 2.2× | met |" in targets
+    assert (
+        "the clean paper flight: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | 2.2× (VO 40 s + fusion "
+        "50 s for 200 s, its Table II run's: `time_simulate_robust` has not run) | met |"
+    ) in targets
+    assert (
+        "a kidnapped start (300 m off, no heading): VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | "
+        "1.8× (VO 60 s + fusion 50 s for 200 s, alone) | **missed** |"
+    ) in targets
 
 
 def test_the_committed_results_pages_are_what_the_record_writes(tmp_path: Path):

@@ -159,3 +159,54 @@ def test_window_adjustment_recovers_perturbed_keyframes():
         assert np.linalg.norm(c - truth[f][0]) < 0.05
         assert np.degrees(np.linalg.norm(log_so3(r @ truth[f][1].T))) < 0.02
     assert np.median([np.linalg.norm(new_points[i] - points[i]) for i in new_points]) < 0.05
+
+
+def test_prefetched_keeps_the_order_raises_at_the_failing_item_and_stops_when_closed():
+    import threading
+
+    from xview.io import prefetched
+
+    assert list(prefetched(lambda x: x * x, range(50), depth=3)) == [x * x for x in range(50)]
+
+    def fail_at_3(x):
+        if x == 3:
+            raise ValueError("item 3")
+        return x
+
+    got = []
+    with pytest.raises(ValueError, match="item 3"):
+        for x in prefetched(fail_at_3, range(10)):
+            got.append(x)
+    assert got == [0, 1, 2]
+    it = prefetched(lambda x: x, iter(range(10**9)), depth=2)  # endless: closing must stop the thread
+    assert next(it) == 0
+    it.close()
+    assert not any(t.name == "prefetch" and t.is_alive() for t in threading.enumerate())
+
+
+def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_reruns_it(flight, tmp_path):
+    """visual_odometry decodes the frames to grey on a thread of its own: the VO is the same as over the RGB frames; a
+    second call reads the cache (and its wall time), ``cache: false`` runs it again, timed, with the same poses."""
+    from types import SimpleNamespace
+
+    from xview.errors import ConfigError
+    from xview.fusion.flight import visual_odometry
+    from xview.io import read_image, write_image
+
+    paths = [tmp_path / f"{i:06d}.png" for i in range(len(flight["frames"]))]
+    for p, frame in zip(paths, flight["frames"]):
+        write_image(p, frame)
+    fl = SimpleNamespace(
+        folder=tmp_path, meta={"camera": {"hfov_deg": 60.0, "width_px": 128, "height_px": 128}}, frames=paths, positions=flight["pos"], rotations=flight["rot"]
+    )
+    cfg = {"kind": "opencv", "align_distance_m": 100.0}
+    vo, wall = visual_odometry(fl, cfg)
+    rgb = align_to_ground_truth(MonocularVO(flight["k"]).run(read_image(p) for p in paths), flight["pos"], flight["rot"], distance_m=100.0)
+    assert np.array_equal(vo.positions, rgb.positions) and np.array_equal(vo.rotations, rgb.rotations)
+    cached, cached_wall = visual_odometry(fl, cfg)
+    assert cached_wall == wall and np.array_equal(cached.positions, vo.positions)
+    again, again_wall = visual_odometry(fl, {**cfg, "cache": False})
+    assert again_wall != wall and np.array_equal(again.positions, vo.positions)
+    assert visual_odometry(fl, cfg)[1] == again_wall  # the rerun's time is the cache's now
+    with pytest.raises(ConfigError, match="vo.cache"):
+        visual_odometry(fl, {**cfg, "cache": "no"})

@@ -7,17 +7,18 @@ import io
 import json
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.io import atomic_write_bytes, read_csv, read_image, read_json
+from xview.io import atomic_write_bytes, prefetched, read_csv, read_image, read_json
 from xview.models.base import checkpoint_dict
 from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
 
@@ -76,7 +77,8 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     of the true increments for fast tests only. The VO is given the nominal pinhole of the flight's
     camera, its focal length off by ``intrinsics_error`` (a share), and no lens distortion; with ``undistort``
     (beyond the paper) it also has the lens's calibrated radial distortion (the flight's ``camera.effects.distortion``)
-    and undistorts each frame before tracking, as a real VO does with its calibration. Cached beside the flight.
+    and undistorts each frame before tracking, as a real VO does with its calibration. Cached beside the flight; ``cache: false``
+    runs it again, timed, and rewrites the cache (a real-time measurement).
     """
     kind = cfg["kind"]
     params = dict(cfg.get("params") or {})
@@ -103,7 +105,10 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     }
     key = hashlib.sha1(json.dumps(described, sort_keys=True).encode()).hexdigest()[:12]
     cache = flight.folder / f"vo_{kind}_{key}.npz"
-    if cache.exists():
+    reuse = cfg.get("cache", True)
+    if not isinstance(reuse, bool):
+        raise ConfigError(f"vo.cache={reuse!r}: use true (reuse the VO cached beside the flight) or false (run it again and time it)")
+    if reuse and cache.exists():
         z = np.load(cache)
         return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"]), (
             float(z["wall_s"]) if "wall_s" in z else None
@@ -113,10 +118,12 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     k[0, 0] *= 1.0 + error  # the calibration the VO is given: the nominal pinhole, its focal length off by vo.intrinsics_error
     k[1, 1] *= 1.0 + error  # (and no lens distortion, whatever flight.camera.effects filmed)
     if kind == "opencv":
-        frames = (read_image(p) for p in flight.frames)
-        if any(lens):
-            frames = undistorted(frames, k, flight.meta["camera"], lens)
-        raw = MonocularVO(k, **params).run(frames)
+        if any(lens):  # undistorted in colour, then grey: the pixels the VO's own conversion gave
+            remap = _undistorter(k, flight.meta["camera"], lens)
+            read = lambda p: cv2.cvtColor(remap(read_image(p)), cv2.COLOR_RGB2GRAY)  # noqa: E731
+        else:
+            read = lambda p: read_image(p, grey=True)  # noqa: E731
+        raw = MonocularVO(k, **params).run(prefetched(read, flight.frames))  # decoded on a thread of its own, ahead of the VO
         vo = align_to_ground_truth(raw, flight.positions, flight.rotations, float(cfg["align_distance_m"]))
     elif kind == "noise_model":
         vo = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
@@ -132,15 +139,19 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     return vo, wall
 
 
-def undistorted(frames, k: np.ndarray, camera: Mapping[str, Any], distortion) -> Any:
-    """Each frame as an ideal pinhole of ``k`` films it: every pixel taken from where the lens (radial ``distortion``) put it."""
-    import cv2
-
+def _undistorter(k: np.ndarray, camera: Mapping[str, Any], distortion) -> Callable[[np.ndarray], np.ndarray]:
+    """A frame as an ideal pinhole of ``k`` films it: every pixel taken from where the lens (radial ``distortion``) put it."""
     from xview.sim.camera_effects import undistortion_maps
 
     mx, my = undistortion_maps(k, int(camera["width_px"]), int(camera["height_px"]), distortion)
+    return lambda frame: cv2.remap(frame, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+
+def undistorted(frames, k: np.ndarray, camera: Mapping[str, Any], distortion) -> Any:
+    """Each frame as an ideal pinhole of ``k`` films it (:func:`_undistorter`)."""
+    remap = _undistorter(k, camera, distortion)
     for frame in frames:
-        yield cv2.remap(frame, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        yield remap(frame)
 
 
 def loader_from_checkpoint(path: str | Path) -> ImageLoader:

@@ -12,7 +12,7 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -68,17 +68,62 @@ def write_image(path: str | os.PathLike, image: np.ndarray, png_compression: int
     atomic_write_bytes(path, buf.tobytes())
 
 
-def read_image(path: str | os.PathLike, *, unchanged: bool = False) -> np.ndarray:
-    """Read an image as RGB uint8 (or as stored with ``unchanged``); a clear error if it cannot be."""
+def read_image(path: str | os.PathLike, *, unchanged: bool = False, grey: bool = False) -> np.ndarray:
+    """Read an image as RGB uint8 (or as stored with ``unchanged``; or as grey (H, W) uint8 with ``grey``, the same pixels
+    as ``cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)`` of its RGB read); a clear error if it cannot be."""
     path = Path(path)
     if not path.is_file():
         raise DataNotFoundError(f"image file not found: {path}")
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if unchanged else cv2.IMREAD_COLOR)
     if image is None:
         raise DataError(f"image file cannot be decoded (corrupt or not an image): {path}")
+    if grey and not unchanged:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)  # not IMREAD_GRAYSCALE: its decoder's grey differs from cvtColor's
     if image.ndim == 3:
         image = image[..., ::-1] if image.shape[2] == 3 else image[..., [2, 1, 0, 3]]
     return np.ascontiguousarray(image)
+
+
+def prefetched(fn: Callable[[Any], Any], items: Iterable[Any], depth: int = 16) -> Iterator[Any]:
+    """``fn(item)`` for each item, in order, computed ``depth`` items ahead on a thread of its own: a flight's frames are
+    decoded while the VO tracks the frame before (``cv2.imread`` releases the GIL), as a camera delivers its frames
+    while the VO works. An exception in ``fn`` is raised here, at its item; closing the iterator stops the thread."""
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=max(1, depth))
+    stop = threading.Event()
+    done = object()
+
+    def work() -> None:
+        try:
+            for item in items:
+                value = (True, fn(item))
+                while not stop.is_set():
+                    try:
+                        q.put(value, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+            q.put((True, done))
+        except BaseException as e:  # handed to the consumer, raised at its item
+            q.put((False, e))
+
+    thread = threading.Thread(target=work, name="prefetch", daemon=True)
+    thread.start()
+    try:
+        while True:
+            ok, value = q.get()
+            if not ok:
+                raise value
+            if value is done:
+                return
+            yield value
+    finally:
+        stop.set()
+        thread.join()
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:

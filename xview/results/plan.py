@@ -106,6 +106,7 @@ def is_validation(step: str) -> bool:
 
 def flight_step_of(step: str) -> str:
     """The data step that makes the flight a Table II step flies (its ``flight_name=``, else the paper flight's)."""
+    step = step.removeprefix("time_") if step.startswith("time_simulate") else step  # a timed step flies its step's flight
     names = {VAL_FLIGHT: "flight_val", VAL2_FLIGHT: "flight_val2", VAL3_FLIGHT: "flight_val3", **{name: data for data, (_, _, name) in DRIFT_FLIGHTS.items()}}
     sweep = next((fl for fl, _, sw, _, _ in VAL_STEPS if step == sw), None)
     if sweep:
@@ -114,11 +115,18 @@ def flight_step_of(step: str) -> str:
     return names[given[-1]] if given else "flight"
 
 
+#: The real-time factor's steps (issue 32): ``time_<step>`` flies each drift test flight's step again, VO + hybrid alone and
+#: its VO run again (``vo.cache=false``), into ``time_<its folder>``; ``run`` runs them after every other step and one at a time,
+#: never beside another (``--jobs``), so that their wall times are the flight's own on the whole machine.
+TIMED: dict[str, str] = {f"time_{name}": name for name in DRIFT_STEPS if not is_validation(name)}
+TIMED_OVERRIDES = ("variants=[vo_hybrid]", "vo.cache=false")
+
+
 #: Every step of ``run``, in its order (``--only`` takes these names).
 STEPS = (
     "data", "data_jitter", *(f"data_{d}" for d in SHARED_DATASETS), "flight", *(fl for fl, _, _, _, _ in VAL_STEPS), *DRIFT_FLIGHTS,
     PROCEDURAL_STEP, *(f"train_{k}{r}" for r in ROLES for k in ("", "paper_")), "evaluate", "evaluate_procedural", "evaluate_paper",
-    *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS),
+    *FLIGHTS, *(sweep for _, _, sweep, _, _ in VAL_STEPS), *TIMED,
 )  # fmt: skip
 
 
@@ -134,6 +142,7 @@ SUMMARIES: dict[str, str] = {
     "evaluate_procedural": "evaluate_procedural/metrics.json",
     "evaluate_paper": "evaluate_paper/metrics.json",
     **{name: f"{folder}/table_ii.json" for name, (folder, _) in FLIGHTS.items()},
+    **{name: f"time_{FLIGHTS[step][0]}/table_ii.json" for name, step in TIMED.items()},
     **{f"{sweep}_{i:02d}": f"{sweep}/{i:02d}/table_ii.json" for _, _, sweep, _, _ in VAL_STEPS for i in range(len(SEARCH_SWEEP))},
 }
 
@@ -184,6 +193,6 @@ def inputs_of(step: str) -> tuple[str, ...]:
         return CAMERA_STEPS
     if step == "evaluate_paper":
         return tuple(s.replace("train_", "train_paper_") for s in CAMERA_STEPS)
-    if step.startswith(("simulate", "sweep_search_val")):
+    if step.startswith(("simulate", "sweep_search_val", "time_")):
         return ("evaluate", *CAMERA_STEPS)
     return ()

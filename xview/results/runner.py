@@ -31,6 +31,8 @@ from xview.results.plan import (
     SHARED_DATASETS,
     STEPS,
     SUMMARIES,
+    TIMED,
+    TIMED_OVERRIDES,
     TRAIN_DATASET,
     VAL_FLIGHT_ARGS,
     VAL_STEPS,
@@ -306,7 +308,7 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
             needs.append(f"data_{TRAIN_DATASET}")
         elif step.startswith("evaluate"):
             needs += ["data", "data_jitter", *(f"data_{d}" for d in REAL_DATASETS)]
-        elif step.startswith(("simulate", "sweep_search_val")):
+        elif step.startswith(("simulate", "sweep_search_val", "time_")):
             needs.append(flight_step_of(step))
         for need in needs:
             if want(need):
@@ -343,6 +345,7 @@ def run(dataset: str, only: set[str] | None, out: Path = OUT, record: Path = REC
     _train_steps(r, want, dataset)
     _evaluate_steps(r, want, dataset)
     r.steps(_flight_steps(r, want, dataset) + _sweep_steps(r, want, dataset), jobs)
+    r.steps(_timed_steps(r, want, dataset), 1)  # alone on the machine: their wall times are the real-time factor
 
 
 def _checkpoints(r: "Runner", kind: str = "") -> list[str]:
@@ -490,4 +493,16 @@ def _sweep_steps(r: "Runner", want, dataset: str) -> list[tuple[str, list[str], 
                 f"hydra.run.dir={run_dir}",
             ]
             todo.append((f"{sweep}_{i:02d}", args, r.out / SUMMARIES[f"{sweep}_{i:02d}"]))
+    return todo
+
+
+def _timed_steps(r: "Runner", want, dataset: str) -> list[tuple[str, list[str], Path]]:
+    """The real-time factor's steps (:data:`TIMED`): each its drift test flight's command, VO + hybrid alone, the VO run again."""
+    names = [name for name in TIMED if want(name)]
+    base = {step: args for step, args, _ in _flight_steps(r, lambda n: n in {TIMED[t] for t in names}, dataset)}
+    todo = []
+    for name in names:
+        args = [a for a in base[TIMED[name]] if not a.startswith("hydra.run.dir=")]
+        done = r.out / SUMMARIES[name]
+        todo.append((name, [*args, *TIMED_OVERRIDES, f"hydra.run.dir={done.parent}"], done))
     return todo

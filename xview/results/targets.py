@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from xview.io import markdown_table
-from xview.results.plan import DRIFT_LABELS, DRIFT_STEPS, FLIGHTS, is_validation
+from xview.results.plan import DRIFT_LABELS, DRIFT_STEPS, FLIGHTS, SUMMARIES, TIMED, is_validation
 from xview.results.record import Source, _wall_text
 
 #: Issue 31's bar for the procedural test split: no worse than 1.2 x the record's figures before the real tiles (docs/RESULTS.md
@@ -96,18 +96,23 @@ def _robust_rows(src: "Source") -> Rows:
 
 
 def _real_time_rows(src: "Source") -> Rows:
-    """Each drift test flight's real-time factor, from its fusion's and its VO's own wall time (the validation flights'
-    are for choosing settings, not targets)."""
+    """Each drift test flight's real-time factor, from its timed step's wall times (:data:`TIMED`: VO + hybrid and its VO run
+    again, alone on the machine); a flight whose timed step has not run reads its Table II step's, said to be beside other
+    flights where it was (``--jobs``). The validation flights' are for choosing settings, not targets."""
     rows: Rows = []
+    timed = {step: name for name, step in TIMED.items()}
     for name in (n for n in DRIFT_STEPS if not is_validation(n)):
-        run = src(f"{FLIGHTS[name][0]}/table_ii.json")
+        alone = src(SUMMARIES[timed[name]]) if name in timed else None
+        run = alone or src(f"{FLIGHTS[name][0]}/table_ii.json")
         st = (run or {}).get("stats", {}).get("vo_hybrid")
         if st and run.get("duration_s"):
-            per_s = (st["wall_s"] + (run.get("vo_wall_s") or 0.0)) / run["duration_s"]
+            vo_s, fusion_s = run.get("vo_wall_s") or 0.0, st["wall_s"]
+            per_s = (fusion_s + vo_s) / run["duration_s"]
+            how = "alone" if alone else f"its Table II run's: `{timed.get(name, 'a timed step')}` has not run"
             rows.append(
                 (
                     f"{DRIFT_LABELS[name]}: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included)",
-                    f"{1 / per_s:.1f}×",
+                    f"{1 / per_s:.1f}× (VO {vo_s:.0f} s + fusion {fusion_s:.0f} s for {run['duration_s']:.0f} s, {how})",
                     per_s <= 0.5,
                 )
             )
