@@ -91,7 +91,8 @@ fusion:                    # DESIGN §6
                            #   pool (best | consensus), agree_deg (pooled estimates agree in heading too; null: any), max_jump_m,
                            #   hold_after (a kidnapped start's re-localization bounds the next by max_jump_m once this many corrections held),
                            #   grid_m (with geoloc.crops=map: crops cut from the map every grid_m metres are ranked, indexed before the flight;
-                           #   null: the database's), reset_sigma
+                           #   null: the database's), confirm_along (filter: a chain's re-localizations carried by the filter's motion; fix: by
+                           #   the VO's motion turned to each one's own heading), reset_sigma
   start:                   # the filter's first state: the true one (the paper), or a kidnapped start
     offset_m: 0.0          # this far from the true position, in a direction drawn from seed (300: issue 32's kidnapped start)
     heading_known: true    # false: a heading drawn from seed; with relocalize the filter starts lost

@@ -122,3 +122,28 @@ def test_bad_folders_fail_with_a_message_naming_them(run_dir, tmp_path):
         compare.main([str(run_dir), "--eval", str(run_dir)])
     with pytest.raises(UserError, match="--labels: 2 names for 1 runs"):
         compare.main([str(run_dir), "--labels", "a", "b"])
+
+
+def test_flight_runs_across_a_key_fill_columns_and_the_mean_can_average_the_error_after_a_relocalization(tmp_path):
+    """compare_flights --across fusion.start.seed: runs that differ in the start's seed share a row, a column each; a
+    re-localizing run's cell says when and how far off after; --metric after averages that."""
+    from xview.results.compare_flights import FlightRun, flights_markdown
+
+    def run(name: str, seed: int, confirm: str, after: float, found: float | None = 3.0) -> FlightRun:
+        res = {"position_rmse_m": 50.0, "horizontal_rmse_m": 49.0, "vertical_rmse_m": 2.0, "relocalized_s": found}
+        res["after_horizontal_rmse_m"] = None if found is None else after
+        summary = {"city": "boston", "flight": f"data/flights/{name}", "results": {"vo_hybrid": res}, "stats": {"vo_hybrid": {}}}
+        overrides = [f"flight_name={name}", f"fusion.start.seed={seed}", f"+r.confirm_along={confirm}"]
+        return FlightRun(tmp_path / f"{name}_{seed}_{confirm}", summary, overrides, ("fusion.start.seed",))
+
+    runs = [run("paper_val", s, c, a) for (s, c, a) in ((0, "filter", 10.0), (1, "filter", 30.0), (0, "fix", 8.0), (1, "fix", 12.0))]
+    text = flights_markdown(runs, "cmd", metric="after")
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
+    assert rows[0] == "| variant | keys | boston (paper_val) fusion.start.seed=0 | boston (paper_val) fusion.start.seed=1 | mean |"
+    fix = next(r for r in rows if "confirm_along=fix" in r)
+    assert "re-localized at 3 s, 8.0 m after" in fix and fix.endswith("| 10.00 |")  # (8 + 12) / 2
+    assert "horizontal RMSE after the first re-localization" in text
+    lost = flights_markdown([run("paper_val", 0, "fix", 8.0, found=None)], "cmd", metric="after")
+    assert "never re-localized" in lost and lost.count("| — |") == 1  # no figure to average
+    with pytest.raises(UserError, match="--metric nowhere"):
+        flights_markdown(runs, "cmd", metric="nowhere")

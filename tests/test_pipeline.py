@@ -396,6 +396,36 @@ def test_only_strikes_that_point_the_same_way_say_lost_and_confirmations_are_spa
         RelocalizeSettings.from_config({"confirm_gap_s": -1})
 
 
+def test_a_chain_carried_along_each_fixs_own_heading_confirms_the_place_whatever_the_filters_heading():
+    """confirm_along=fix: an earlier re-localization is carried by the VO's motion turned to its own heading (vo_carry), so
+    two fixes of the right place agree though the lost filter flies another way; a look-alike whose next fix is elsewhere
+    does not; the default (filter) carries them by the filter, which a wrong heading sends astray."""
+    from xview.fusion.filter import LostWatch, vo_carry
+    from xview.geoloc.relocalize import RelocalizeSettings
+    from xview.vo import VOTrajectory
+
+    n, heading = 101, 30.0  # the VO flies 1 m a frame on heading 30° (clockwise from +y)
+    along = np.array([np.sin(np.radians(heading)), np.cos(np.radians(heading))])
+    positions = np.column_stack([np.arange(n)[:, None] * along, np.full(n, 150.0)])
+    vo = VOTrajectory(positions, G.rotation_wc(np.full(n, heading), np.full(n, 20.0)), np.zeros(n, bool), np.arange(n))
+    carry = vo_carry(vo)
+    true_heading = 120.0  # the place found at (500, 0), its camera heading 120°: 100 frames on it lies 100 m along 120°
+    there = np.array([500.0, 0.0]) + 100.0 * np.array([np.sin(np.radians(true_heading)), np.cos(np.radians(true_heading))])
+    np.testing.assert_allclose(carry((np.array([500.0, 0.0]), true_heading, 0), 100), there, atol=1e-9)
+    fix = LostWatch(RelocalizeSettings(confirm=2, confirm_m=20.0, confirm_along="fix"), lost=True, carry=carry)
+    filter_xy = np.array([0.0, 0.0]) + 100.0 * along  # the lost filter flew the VO's way, 90° off the truth
+    assert not fix.confirmed([500.0, 0.0], [0.0, 0.0], 0.0, true_heading, 0)
+    assert fix.confirmed(there + 5.0, filter_xy, 5.0, true_heading, 100)  # the same place, 7 m from where it was carried
+    by_filter = LostWatch(RelocalizeSettings(confirm=2, confirm_m=20.0), lost=True)
+    assert not by_filter.confirmed([500.0, 0.0], [0.0, 0.0], 0.0)
+    assert not by_filter.confirmed(there + 5.0, filter_xy, 5.0)  # carried by the filter's wrong heading: 141 m apart
+    lookalike = LostWatch(RelocalizeSettings(confirm=2, confirm_m=20.0, confirm_along="fix"), lost=True, carry=carry)
+    assert not lookalike.confirmed([-400.0, 300.0], [0.0, 0.0], 0.0, 300.0, 0)
+    assert not lookalike.confirmed([-420.0, 240.0], filter_xy, 5.0, 300.0, 100)  # its next fix is not where its motion went
+    with pytest.raises(ConfigError, match="confirm_along='vo'"):
+        RelocalizeSettings.from_config({"confirm_along": "vo"})
+
+
 def test_a_kidnapped_starts_relocalization_bounds_the_next_only_once_it_has_held():
     """hold_after: lost again before hold_after corrections in a row held, the filter may restart anywhere (its first
     re-localization may have been a look-alike); once they have, only within max_jump_m of where its VO carried it."""

@@ -882,6 +882,8 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
     assert f"| {label} | 2.5 | 40.00 (32.00 / 24.00) |" in table and "| 0.25 | — |" in table
     assert "| a kidnapped start (300 m off, no heading) | 2.5 |" in table and "at 1 s, then 7.5 m |" in table
     assert "| the long flight (`flight=long`, 15 min) | not run: `python -m xview.results run --only simulate_long` |" in table
+    assert "| a kidnapped start (300 m off, no heading) | 200 | 60.0 | 50.0 (0, 0) | 0 ms | **1.82×** |" in table  # its timed step's
+    assert "| the clean paper flight | not run: `python -m xview.results run --only time_simulate_robust` |" in table
     targets = text.split("## Targets (issue 32, drift)")[1]
     assert "| realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts 1.6 %) | 10.00 vs 12.00 | met |" in targets
     assert (

@@ -147,7 +147,11 @@ def fuse(
         settings.travel_jacobian,
         settings.adaptive_bias,
     )
-    watch = LostWatch(settings.relocalize, lost=settings.start_offset_m > 0 or not settings.start_heading_known)
+    watch = LostWatch(
+        settings.relocalize,
+        lost=settings.start_offset_m > 0 or not settings.start_heading_known,
+        carry=vo_carry(vo) if settings.relocalize is not None and settings.relocalize.confirm_along == "fix" else None,
+    )
     relocalize = getattr(corrector, "relocalize", None) if settings.relocalize is not None else None
     every = max(1, int(round(float(flight.meta["rate_hz"]) / settings.correction_hz)))
     states = np.empty((len(flight.t), 6))
@@ -162,7 +166,7 @@ def fuse(
             if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found (once confirmed)
                 found = relocalize(flight, i) if watch.due(float(flight.t[i])) else None
                 reach = found is not None and watch.within_reach(found.position[:2], kf.state[:2])
-                if reach and watch.confirmed(found.position[:2], kf.state[:2], float(flight.t[i])):
+                if reach and watch.confirmed(found.position[:2], kf.state[:2], float(flight.t[i]), found.heading_deg, i):
                     kf.reset(np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0], np.square(settings.relocalize.reset_sigma))
                     watch.relocalized(flight, i, kf.state)
                 latency += time.perf_counter() - t0
@@ -202,6 +206,21 @@ def start_state(truth: np.ndarray, settings: FusionSettings) -> np.ndarray:
     return x0
 
 
+def vo_carry(vo: VOTrajectory) -> Callable[[tuple, int], np.ndarray]:
+    """``carry((xy, heading, j), i)``: where a pose found at frame ``j`` (horizontal ``xy``, heading in degrees) lies at frame
+    ``i`` by the VO's horizontal motion between the two, turned from the VO's heading at ``j`` to that pose's own (the
+    VO's motion as its camera saw it, whatever its world heading)."""
+    vo_heading = G.heading_tilt_roll(vo.rotations)[0]
+
+    def carry(found: tuple, i: int) -> np.ndarray:
+        xy, heading, j = found
+        d = vo.positions[i, :2] - vo.positions[j, :2]
+        a = np.radians(heading - vo_heading[j])  # headings clockwise from +y: (sin h, cos h) turned by a is (sin(h + a), cos(h + a))
+        return np.asarray(xy, float) + np.array([d[0] * np.cos(a) + d[1] * np.sin(a), -d[0] * np.sin(a) + d[1] * np.cos(a)])
+
+    return carry
+
+
 class LostWatch:
     """Whether the filter is lost (``fusion.relocalize``): ``lost_after`` corrections in a row rejected or with a squared
     Mahalanobis innovation past ``lost_chi2`` (with ``lost_agree_m``: and horizontal innovations that agree with each
@@ -209,8 +228,9 @@ class LostWatch:
     past ``lost_sigma_m``. ``events`` logs each change: ``{"t", "frame", "event": lost | relocalized, "error_m"}`` (the
     filter's horizontal error then)."""
 
-    def __init__(self, settings: RelocalizeSettings | None, lost: bool = False):
+    def __init__(self, settings: RelocalizeSettings | None, lost: bool = False, carry: Callable[[tuple, int], np.ndarray] | None = None):
         self.settings, self.strikes, self.events = settings, 0, []
+        self.carry = carry  # confirm_along=fix: (xy, heading, frame) of a re-localization -> its xy at another frame (vo_carry)
         self.lost = bool(lost and settings is not None)
         self.chain: list[np.ndarray] = []  # the re-localizations in a row that agree so far: each (found xy − the filter's xy then)
         self.chain_t: float | None = None  # the flight time of the chain's latest
@@ -260,15 +280,24 @@ class LostWatch:
         cap = self.settings.max_jump_m
         return self.from_start or cap is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
 
-    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray, t: float = 0.0) -> bool:
-        """Whether a re-localization (``found_xy``, the filter's own ``filter_xy`` at that frame, flight time ``t``) completes
-        ``confirm`` in a row that agree within ``confirm_m``: each earlier one carried to this frame by the filter's
-        VO-predicted motion since (:meth:`due` spaces them ``confirm_gap_s`` apart)."""
+    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray, t: float = 0.0, heading_deg: float = 0.0, frame: int = 0) -> bool:
+        """Whether a re-localization (``found_xy`` and ``heading_deg``, the filter's own ``filter_xy`` at that ``frame``, flight
+        time ``t``) completes ``confirm`` in a row that agree within ``confirm_m``: each earlier one carried to this frame by
+        the filter's VO-predicted motion since (``confirm_along=filter``), or by the VO's motion turned to its own heading
+        (``fix``: :attr:`carry`); :meth:`due` spaces them ``confirm_gap_s`` apart."""
         s = self.settings
-        offset = np.asarray(found_xy, float) - np.asarray(filter_xy, float)  # the VO moves the filter, not this offset
-        if self.chain and not np.hypot(*(offset - self.chain[-1])) <= s.confirm_m:
-            self.chain = []
-        self.chain.append(offset)
+        if s.confirm_along == "fix":
+            if self.carry is None:
+                raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO)")
+            here = (np.asarray(found_xy, float), float(heading_deg), int(frame))
+            if self.chain and not np.hypot(*(self.carry(self.chain[-1], frame) - here[0])) <= s.confirm_m:
+                self.chain = []
+            self.chain.append(here)
+        else:
+            offset = np.asarray(found_xy, float) - np.asarray(filter_xy, float)  # the VO moves the filter, not this offset
+            if self.chain and not np.hypot(*(offset - self.chain[-1])) <= s.confirm_m:
+                self.chain = []
+            self.chain.append(offset)
         self.chain_t = float(t)
         if len(self.chain) < s.confirm:
             return False

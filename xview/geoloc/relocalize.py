@@ -25,6 +25,10 @@ log = logging.getLogger(__name__)
 POOLS = ("best", "consensus")
 
 
+#: How a confirmation chain carries its re-localizations (``fusion.relocalize.confirm_along``).
+CONFIRM_ALONG = ("filter", "fix")
+
+
 @dataclass(frozen=True)
 class RelocalizeSettings:
     """``fusion.relocalize`` (beyond the paper; None: off): when the filter says it is lost, and how it finds itself again."""
@@ -44,6 +48,8 @@ class RelocalizeSettings:
     agree_deg: float | None = None  # pooled estimates must also agree in heading within this (deg; None: any): one place seen at two headings is two groups
     hold_after: int = 0  # a kidnapped start's re-localization bounds later ones by max_jump_m only once this many corrections in a row held (0: at once)
     grid_m: float | None = None  # rank crops cut from the map (geoloc.crops=map) every grid_m metres, indexed before the flight (None: the database's)
+    confirm_along: str = "filter"  # how an earlier re-localization of a chain is carried to the next: filter = by the filter's own predicted
+    #   motion (its heading, unknown while lost, turns it); fix = by the VO's motion turned to that re-localization's own heading
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
@@ -67,6 +73,7 @@ class RelocalizeSettings:
             agree_deg=None if cfg.get("agree_deg") is None else float(cfg["agree_deg"]),
             hold_after=whole_number("fusion.relocalize.hold_after", cfg.get("hold_after", d.hold_after), "corrections in a row, 0 for none", minimum=0),
             grid_m=None if cfg.get("grid_m") is None else float(cfg["grid_m"]),
+            confirm_along=str(cfg.get("confirm_along", d.confirm_along)),
         )  # fmt: skip
         ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
         ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0 and (out.agree_deg is None or 0 < out.agree_deg <= 180)
@@ -76,6 +83,8 @@ class RelocalizeSettings:
                 f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m, max_jump_m, lost_agree_m and grid_m (or null) must be > 0, "
                 "confirm_gap_s >= 0, agree_deg in (0, 180] or null, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
             )
+        if out.confirm_along not in CONFIRM_ALONG:
+            raise ConfigError(f"fusion.relocalize.confirm_along={out.confirm_along!r}: use one of {list(CONFIRM_ALONG)}")
         if out.pool not in POOLS:
             raise ConfigError(f"fusion.relocalize.pool={out.pool!r}: use one of {list(POOLS)}")
         return out

@@ -21,6 +21,7 @@ that made it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shlex
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -43,6 +44,7 @@ class FlightRun:
     path: Path
     summary: dict[str, Any]
     overrides: list[str]
+    across: tuple[str, ...] = ()  # keys that make columns, as the flight does (``--across``, e.g. fusion.start.seed)
 
     @property
     def folder(self) -> str:
@@ -51,13 +53,14 @@ class FlightRun:
 
     @property
     def flight(self) -> str:
-        """``<city> (<flight folder>)``: the column the run fills."""
-        return f"{self.summary.get('city') or '?'} ({self.folder})"
+        """``<city> (<flight folder>)``, and its ``--across`` keys' values: the column the run fills."""
+        own = [o.lstrip("+~") for o in self.overrides if _key(o) in self.across]
+        return " ".join([f"{self.summary.get('city') or '?'} ({self.folder})", *own])
 
     @property
     def config(self) -> tuple[str, ...]:
         """The overrides that make the run's configuration: all but the flight's and the output folder's."""
-        return tuple(o for o in self.overrides if _key(o) not in FLIGHT_KEYS + IGNORED_KEYS)
+        return tuple(o for o in self.overrides if _key(o) not in FLIGHT_KEYS + IGNORED_KEYS + self.across)
 
 
 def _key(override: str) -> str:
@@ -94,7 +97,14 @@ def _cell(result: dict[str, float] | None, stats: dict[str, Any] | None) -> str:
     text = rmse_cell(result)
     if stats and "vo_scale_final" in stats:
         text += f", k {stats['vo_scale_final']:.3f}"
+    if "relocalized_s" in result:  # a filter lost from the start (a kidnapped start) or in flight
+        found = result["relocalized_s"]
+        text += ", never re-localized" if found is None else f", re-localized at {found:.0f} s, {result['after_horizontal_rmse_m']:.1f} m after"
     return text
+
+
+#: What a row's mean averages (``--metric``): a variant's figure in table_ii.json, and how the table says it.
+METRICS = {"position": ("position_rmse_m", "position RMSE"), "after": ("after_horizontal_rmse_m", "horizontal RMSE after the first re-localization")}
 
 
 def _paper_line(variants: Sequence[str]) -> list[str]:
@@ -116,9 +126,14 @@ def _keys_label(config: Sequence[str], shared: set[str]) -> str:
     return " ".join(f"`{o}`" for o in own) or "(the shared overrides)"
 
 
-def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence[str] | None = None, report: Sequence[str] = ()) -> str:
-    """The table: one row a (variant, configuration), one column a flight, and the mean where a row ran every flight
-    but those of ``report`` (flight folder names), which come after the mean."""
+def flights_markdown(
+    runs: Sequence[FlightRun], command: str, variants: Sequence[str] | None = None, report: Sequence[str] = (), metric: str = "position"
+) -> str:
+    """The table: one row a (variant, configuration), one column a flight (and its ``--across`` keys), and the mean of
+    ``metric`` (:data:`METRICS`) where a row ran every flight but those of ``report`` (flight folder names), which come after the mean."""
+    if metric not in METRICS:
+        raise UserError(f"--metric {metric}: use one of {' '.join(METRICS)}")
+    figure, figure_label = METRICS[metric]
     from xview.fusion.table import LABELS
     from xview.geoloc.localizer import VARIANTS
 
@@ -127,7 +142,8 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
     if unknown_flights:
         raise UserError(f"--report {' '.join(unknown_flights)}: no run flew it; the runs flew {' '.join(sorted(folders))}")
     flights = list(dict.fromkeys(r.flight for r in runs))
-    reported = [f for f in flights if f.rsplit("(", 1)[-1].rstrip(")") in set(report)]
+    folder_of = {r.flight: r.folder for r in runs}
+    reported = [f for f in flights if folder_of[f] in set(report)]
     averaged = [f for f in flights if f not in reported]
     if not averaged:
         raise UserError(f"--report {' '.join(report)}: that is every flight, so nothing is left to average")
@@ -152,7 +168,8 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
         "",
         f"Every run: `python simulate_flight.py {' '.join(shlex.quote(o) for o in common)}` with the keys of its row and its flight "
         "(`flight_name` or `flight_dir`). "
-        "Position RMSE m (horizontal / vertical); k: the VO's scale at the end of the flight (`fusion.vo_scale`).",
+        "Position RMSE m (horizontal / vertical); k: the VO's scale at the end of the flight (`fusion.vo_scale`); a lost filter's first "
+        f"re-localization and the horizontal RMSE after it. The mean: of the {figure_label}.",
         *_paper_line(chosen),
         *([f"The mean is over {', '.join(averaged)}; {', '.join(reported)} only report{'s' if len(reported) == 1 else ''} (`--report`)."] if reported else []),
         "",
@@ -175,7 +192,8 @@ def flights_markdown(runs: Sequence[FlightRun], command: str, variants: Sequence
             results = [None if r is None else r.summary["results"][v] for r in picked]
             cells = [_cell(res, None if r is None else (r.summary.get("stats") or {}).get(v)) for r, res in zip(picked, results)]
             means = results[: len(averaged)]
-            mean = f"{sum(res['position_rmse_m'] for res in means) / len(means):.2f}" if all(means) else "—"
+            known = all(means) and all(res.get(figure) is not None for res in means)
+            mean = f"{sum(res[figure] for res in means) / len(means):.2f}" if known else "—"
             keys = "(every row's)" if c is None else _keys_label(c, shared)
             rows.append([LABELS.get(v, v), keys, *cells[: len(averaged)], mean, *cells[len(averaged) :]])
     lines += [markdown_table(["variant", "keys", *averaged, "mean", *reported], rows), "", "The runs:", ""]
@@ -190,12 +208,15 @@ def main(argv: Sequence[str] | None = None) -> str:
     p.add_argument(
         "--report", nargs="+", default=(), help="flights (their folder, e.g. paper) shown after the mean and left out of it: flights that only report"
     )
+    p.add_argument("--across", nargs="+", default=(), help="override keys whose runs fill columns beside the flight's, e.g. fusion.start.seed")
+    p.add_argument("--metric", default="position", choices=tuple(METRICS), help="what the mean averages: position (RMSE) or after (a re-localization)")
     p.add_argument("--out", type=Path, default=None, help="write the markdown here (default: print it)")
     args = p.parse_args(argv)
-    runs = [read_flight_run(r) for r in args.runs]
+    runs = [dataclasses.replace(read_flight_run(r), across=tuple(args.across)) for r in args.runs]
     from xview.io import command_line, print_or_write
 
-    return print_or_write(flights_markdown(runs, command_line("python -m xview.results.compare_flights", argv), args.variants, args.report), args.out)
+    command = command_line("python -m xview.results.compare_flights", argv)
+    return print_or_write(flights_markdown(runs, command, args.variants, args.report, args.metric), args.out)
 
 
 if __name__ == "__main__":

@@ -18,6 +18,8 @@ from xview.results.plan import (
     ROLES,
     SEARCH_SWEEP,
     SHARED_DATASETS,
+    SUMMARIES,
+    TIMED,
     TRAIN_DATASET,
     VAL_STEPS,
     is_validation,
@@ -326,6 +328,15 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "",
     ]
     lines += [_drift_table(runs), ""]
+    lines += [
+        "**Real time** (issue 32: at least 2× on the 2 cores, the networks at 1 Hz, re-localization included). Each test flight is flown "
+        "again alone on the machine (`python -m xview.results run --only time_<its step>`: VO + hybrid, the VO run again with "
+        "`vo.cache=false`, never beside another flight). The VO decodes its frames on a thread of its own; the re-localization's map "
+        "index is built before the flight, as a map is indexed before flying, and not counted. Wall times, s:",
+        "",
+        _real_time_table(src),
+        "",
+    ]
     for name, title in (("simulate_long", "the long flight"), ("simulate_kidnapped", "the kidnapped start"), ("simulate_weak", "the weak VO")):
         lines += _plot(out / FLIGHTS[name][0] / "errors.png", assets / f"{FLIGHTS[name][0]}_errors.png", f"position error over time, {title}")
     return lines + [""]
@@ -366,6 +377,31 @@ def _drift_table(runs: dict[str, Any]) -> str:
             else ("never" if h["relocalized_s"] is None else f"at {h['relocalized_s']:.0f} s, then {h['after_horizontal_rmse_m']:.1f} m")
         )
         rows.append([DRIFT_LABELS[name], f"{run['length_m'] / 1000:.1f}", *cells, ratio, found])
+    return markdown_table(header, rows)
+
+
+def _real_time_table(src: "Source") -> str:
+    """The timed steps (:data:`TIMED`): each flight's VO and fusion wall time alone on the machine, and its real-time factor."""
+    header = ["flight", "flight time", "VO", "fusion (corrections, re-localizations)", "a correction", "real-time factor"]
+    rows = []
+    for name, step in TIMED.items():
+        run = src(SUMMARIES[name])
+        st = (run or {}).get("stats", {}).get("vo_hybrid")
+        if not st or not run.get("vo_wall_s"):
+            rows.append([DRIFT_LABELS[step], f"not run: `python -m xview.results run --only {name}`", *[""] * 4])
+            continue
+        found = sum(e["event"] == "relocalized" for e in st.get("events", []))
+        wall = run["vo_wall_s"] + st["wall_s"]
+        rows.append(
+            [
+                DRIFT_LABELS[step],
+                f"{run['duration_s']:.0f}",
+                f"{run['vo_wall_s']:.1f}",
+                f"{st['wall_s']:.1f} ({st.get('attempted', 0)}, {found})",
+                f"{1000 * st.get('mean_correction_s', 0.0):.0f} ms",
+                f"**{run['duration_s'] / wall:.2f}×**",
+            ]
+        )
     return markdown_table(header, rows)
 
 
