@@ -107,4 +107,5 @@ vo:
                            #   frame before tracking, as a calibrated real VO does (beyond the paper); false: it knows no lens distortion
   seed: 0
   cache: true              # reuse the VO cached beside the flight (same flight, settings and VO code); false: run it again and time it
+                           #   (it rewrites the cache with the same poses: the VO is deterministic, its RANSACs seeded)
   params: {}               # the VO's settings (VOSettings, xview/vo/monocular.py), e.g. +vo.params.window=0: no local bundle adjustment

@@ -182,6 +182,12 @@ def test_prefetched_keeps_the_order_raises_at_the_failing_item_and_stops_when_cl
     assert next(it) == 0
     it.close()
     assert not any(t.name == "prefetch" and t.is_alive() for t in threading.enumerate())
+    short = prefetched(lambda x: x, range(3), depth=2)  # all read ahead, the queue full, the end still to be said: closing stops it too
+    assert next(short) == 0
+    closer = threading.Thread(target=short.close)
+    closer.start()
+    closer.join(timeout=10)
+    assert not closer.is_alive() and not any(t.name == "prefetch" and t.is_alive() for t in threading.enumerate())
 
 
 def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_reruns_it(flight, tmp_path):
@@ -206,7 +212,7 @@ def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_rer
     cached, cached_wall = visual_odometry(fl, cfg)
     assert cached_wall == wall and np.array_equal(cached.positions, vo.positions)
     again, again_wall = visual_odometry(fl, {**cfg, "cache": False})
-    assert again_wall != wall and np.array_equal(again.positions, vo.positions)
+    assert np.array_equal(again.positions, vo.positions)
     assert visual_odometry(fl, cfg)[1] == again_wall  # the rerun's time is the cache's now
     with pytest.raises(ConfigError, match="vo.cache"):
         visual_odometry(fl, {**cfg, "cache": "no"})

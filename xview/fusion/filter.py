@@ -210,7 +210,7 @@ def vo_carry(vo: VOTrajectory) -> Callable[[tuple, int], np.ndarray]:
     """``carry((xy, heading, j), i)``: where a pose found at frame ``j`` (horizontal ``xy``, heading in degrees) lies at frame
     ``i`` by the VO's horizontal motion between the two, turned from the VO's heading at ``j`` to that pose's own (the
     VO's motion as its camera saw it, whatever its world heading)."""
-    vo_heading = G.heading_tilt_roll(vo.rotations)[0]
+    vo_heading = np.degrees(np.arctan2(-vo.rotations[:, 1, 0], vo.rotations[:, 0, 0]))  # of the camera's x axis: well conditioned at nadir too
 
     def carry(found: tuple, i: int) -> np.ndarray:
         xy, heading, j = found
@@ -232,7 +232,7 @@ class LostWatch:
         self.settings, self.strikes, self.events = settings, 0, []
         self.carry = carry  # confirm_along=fix: (xy, heading, frame) of a re-localization -> its xy at another frame (vo_carry)
         self.lost = bool(lost and settings is not None)
-        self.chain: list[np.ndarray] = []  # the re-localizations in a row that agree so far: each (found xy − the filter's xy then)
+        self.chain: list = []  # the re-localizations in a row that agree so far: each found xy − the filter's xy then (fix: found xy, heading, frame)
         self.chain_t: float | None = None  # the flight time of the chain's latest
         self.strike_xy: np.ndarray | None = None  # the latest strike's horizontal innovation (lost_agree_m)
         self.from_start = self.lost  # lost from the start (a kidnapped start): where the filter is says nothing
@@ -280,15 +280,15 @@ class LostWatch:
         cap = self.settings.max_jump_m
         return self.from_start or cap is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
 
-    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray, t: float = 0.0, heading_deg: float = 0.0, frame: int = 0) -> bool:
+    def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray, t: float = 0.0, heading_deg: float | None = None, frame: int | None = None) -> bool:
         """Whether a re-localization (``found_xy`` and ``heading_deg``, the filter's own ``filter_xy`` at that ``frame``, flight
         time ``t``) completes ``confirm`` in a row that agree within ``confirm_m``: each earlier one carried to this frame by
         the filter's VO-predicted motion since (``confirm_along=filter``), or by the VO's motion turned to its own heading
         (``fix``: :attr:`carry`); :meth:`due` spaces them ``confirm_gap_s`` apart."""
         s = self.settings
         if s.confirm_along == "fix":
-            if self.carry is None:
-                raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO)")
+            if self.carry is None or heading_deg is None or frame is None:
+                raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO) and each re-localization's heading and frame")
             here = (np.asarray(found_xy, float), float(heading_deg), int(frame))
             if self.chain and not np.hypot(*(self.carry(self.chain[-1], frame) - here[0])) <= s.confirm_m:
                 self.chain = []

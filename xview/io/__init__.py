@@ -71,13 +71,15 @@ def write_image(path: str | os.PathLike, image: np.ndarray, png_compression: int
 def read_image(path: str | os.PathLike, *, unchanged: bool = False, grey: bool = False) -> np.ndarray:
     """Read an image as RGB uint8 (or as stored with ``unchanged``; or as grey (H, W) uint8 with ``grey``, the same pixels
     as ``cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)`` of its RGB read); a clear error if it cannot be."""
+    if grey and unchanged:
+        raise ValueError("read_image: grey and unchanged exclude each other")
     path = Path(path)
     if not path.is_file():
         raise DataNotFoundError(f"image file not found: {path}")
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED if unchanged else cv2.IMREAD_COLOR)
     if image is None:
         raise DataError(f"image file cannot be decoded (corrupt or not an image): {path}")
-    if grey and not unchanged:
+    if grey:
         return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)  # not IMREAD_GRAYSCALE: its decoder's grey differs from cvtColor's
     if image.ndim == 3:
         image = image[..., ::-1] if image.shape[2] == 3 else image[..., [2, 1, 0, 3]]
@@ -95,21 +97,23 @@ def prefetched(fn: Callable[[Any], Any], items: Iterable[Any], depth: int = 16) 
     stop = threading.Event()
     done = object()
 
+    def put(value: tuple) -> bool:  # False once the consumer has stopped: every put gives up then, the last ones too
+        while not stop.is_set():
+            try:
+                q.put(value, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
     def work() -> None:
         try:
             for item in items:
-                value = (True, fn(item))
-                while not stop.is_set():
-                    try:
-                        q.put(value, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
+                if not put((True, fn(item))):
                     return
-            q.put((True, done))
+            put((True, done))
         except BaseException as e:  # handed to the consumer, raised at its item
-            q.put((False, e))
+            put((False, e))
 
     thread = threading.Thread(target=work, name="prefetch", daemon=True)
     thread.start()

@@ -39,7 +39,8 @@ flight_realistic, flight_long and flight_orlando (issue 32's drift flights) and 
 the validation flights (simulate_robust*, simulate_realistic, simulate_long, simulate_weak*, simulate_kidnapped*; a
 ``*_val_tilt`` step is a candidate setting on a validation flight: xview/results/plan.yaml);
 sweep_search_val, sweep_search_val2 and sweep_search_val3 (the choices behind ``correction=search``, :data:`SEARCH_SWEEP`,
-on each validation flight).
+on each validation flight); time_<step> for each drift test flight's step (:data:`TIMED`: the real-time factor, VO + hybrid
+flown again alone on the machine with its VO rerun, after every other step and never beside another, whatever ``--jobs`` says).
 
 ``--jobs N`` runs the flight steps (simulate_* and the sweeps' rows, which read only the checkpoints, evaluate's
 figures and their flight) N at a time, each with the cores shared out (:data:`THREAD_VARS`) and its output in

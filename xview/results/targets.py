@@ -108,7 +108,9 @@ def _real_time_rows(src: "Source") -> Rows:
         if st and run.get("duration_s"):
             vo_s, fusion_s = run.get("vo_wall_s") or 0.0, st["wall_s"]
             per_s = (fusion_s + vo_s) / run["duration_s"]
-            how = "alone" if alone else f"its Table II run's: `{timed.get(name, 'a timed step')}` has not run"
+            beside = not alone and ((src("runs.json") or {}).get(name) or {}).get("threads")
+            where = ", beside other flights (`--jobs`)" if beside else ""
+            how = "alone" if alone else f"its Table II run's{where}: `{timed.get(name, 'a timed step')}` has not run"
             rows.append(
                 (
                     f"{DRIFT_LABELS[name]}: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included)",
