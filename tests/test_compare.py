@@ -132,7 +132,7 @@ def test_flight_runs_across_a_key_fill_columns_and_the_mean_can_average_the_erro
     def run(name: str, seed: int, confirm: str, after: float, found: float | None = 3.0) -> FlightRun:
         res = {"position_rmse_m": 50.0, "horizontal_rmse_m": 49.0, "vertical_rmse_m": 2.0, "relocalized_s": found}
         res["after_horizontal_rmse_m"] = None if found is None else after
-        summary = {"city": "boston", "flight": f"data/flights/{name}", "results": {"vo_hybrid": res}, "stats": {"vo_hybrid": {}}}
+        summary = {"city": "boston", "flight": f"data/flights/{name}", "results": {"vo_hybrid": res}, "stats": {"vo_hybrid": {"attempted": 199}}}
         overrides = [f"flight_name={name}", f"fusion.start.seed={seed}", f"+r.confirm_along={confirm}"]
         return FlightRun(tmp_path / f"{name}_{seed}_{confirm}", summary, overrides, ("fusion.start.seed",))
 

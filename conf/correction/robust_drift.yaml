@@ -15,5 +15,8 @@ fusion:
   process_noise_per_m: [1.0, 1.0, 0.2, 0.0, 0.0, 0.0]  # m^2 a metre of travel: ~3.5 m/s of drift at 12.5 m/s
   adaptive_bias: true           # Q also follows the innovations' mean: a steady drift, long before one fix is large
   travel_jacobian: true         # the travel follows the filter's heading and tilt, so the fixes correct them too
+  gate_chi2: 40.0               # robust's gate (16.3, chi2(3) at 0.999) rejected the fixes of five components that would hold such a VO, and each
+                                #   rejection let it drift further: with 40 the oracle and the hybrid gain on all three weak-VO validation flights
+                                #   (docs/notebook/training.md, twenty-fourth round)
 geoloc:
   surface_height_m: null      # the camera position is what the filter takes: the DEM moves only the look point

@@ -97,7 +97,7 @@ def _cell(result: dict[str, float] | None, stats: dict[str, Any] | None) -> str:
     text = rmse_cell(result)
     if stats and "vo_scale_final" in stats:
         text += f", k {stats['vo_scale_final']:.3f}"
-    if "relocalized_s" in result:  # a filter lost from the start (a kidnapped start) or in flight
+    if "relocalized_s" in result and (stats or {}).get("attempted"):  # a corrected filter that can re-localize (not VO alone)
         found = result["relocalized_s"]
         text += ", never re-localized" if found is None else f", re-localized at {found:.0f} s, {result['after_horizontal_rmse_m']:.1f} m after"
     return text
