@@ -117,6 +117,24 @@ def test_scene_polar_distance_is_rotation_invariant_and_starts_from_camera_trunk
         ScenePolar(pretrained=str(tmp_path / "other.ckpt"))
 
 
+def test_an_index_of_crops_ranks_them_by_the_same_distances_bit_for_bit():
+    """index_codes / index_distance (a map's crops ranked at every re-localization): the spectra kept and the crops taken
+    a chunk at a time give exactly ``distance``'s numbers, for the polar scene network and the paper's."""
+    from xview.models.scene import SceneModel
+
+    torch.manual_seed(0)
+    polar = ScenePolar(radii=16, widths=(8, 16), radial_strides=(1,)).eval()
+    with torch.no_grad():
+        uav = polar.uav_features(_smooth_image(1))
+        sats = polar.sat_features(torch.cat([_smooth_image(s) for s in range(2, 9)]))  # 7 crops
+        direct = polar.distance(uav, sats)
+        assert torch.equal(polar.index_distance(uav, polar.index_codes(sats), chunk=3), direct)  # chunks of 3, 3 and 1
+        assert torch.equal(polar.index_distance(uav, polar.index_codes(sats)), direct)
+        paper = SceneModel().eval()
+        f, g = paper.uav_features(torch.rand(1, 3, 224, 224)), paper.sat_features(torch.rand(3, 3, 224, 224))
+        assert torch.equal(paper.index_distance(f, paper.index_codes(g)), paper.distance(f, g))
+
+
 def _small_rendered_pairs(tmp_path, train: int, tilt: str, rotations: str):
     """A small fixed dataset of 64 px pairs over two cities (64 val pairs), set up in RAM with batches of 32."""
     from tests.conftest import ROOT, dataset_cfg

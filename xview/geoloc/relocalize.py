@@ -116,8 +116,8 @@ class Relocalizer:
         each: centres (k, 2) m, scene distances (k,), positions relative to the centres (k, 3) m, headings and tilts (k,) deg."""
         g = self.g
         view = g.network_view(uav_rgb)
-        scene_codes = g._codes(np.arange(len(g.db)))[0] if self.grid is None else self.grid[1]
-        d = g.scene.distance(g.scene.uav_features(g.scene_loader.tensor(view)[None]), scene_codes).numpy()
+        f_uav = g.scene.uav_features(g.scene_loader.tensor(view)[None])
+        d = (g.scene.distance(f_uav, g._codes(np.arange(len(g.db)))[0]) if self.grid is None else g.scene.index_distance(f_uav, self.grid[1])).numpy()
         best = np.argsort(d)[: min(self.settings.candidates, len(d))]
         if self.grid is None:
             centres, camera_codes = g.db.centres[best], g._codes(best)[1]
@@ -136,7 +136,7 @@ class Relocalizer:
 
 
 #: Map indexes built this process, oldest first: (the map's, grid_m, crop side and size, the scene network's and its loader's
-#: fingerprints) -> (centres, scene codes); at most _KEEP_INDEXES of them (one holds ~200 MB for a 12.5 m grid).
+#: fingerprints) -> (centres, scene codes as index_codes keeps them); at most _KEEP_INDEXES of them (~350 MB each for a 12.5 m grid).
 _INDEXES: dict[tuple, tuple[np.ndarray, torch.Tensor]] = {}
 _KEEP_INDEXES = 2
 
@@ -157,8 +157,9 @@ def map_fingerprint(sat_map) -> tuple:
 
 @torch.no_grad()
 def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]:
-    """Centres (n, 2) of crops cut from ``g``'s map every ``grid_m`` metres (each wholly inside it), and their scene codes:
-    the index a user builds of their map before the flight, once for every variant that shares the scene network."""
+    """Centres (n, 2) of crops cut from ``g``'s map every ``grid_m`` metres (each wholly inside it), and their scene codes
+    as the scene network indexes them (``index_codes``, ranked by ``index_distance``): the index a user builds of their
+    map before the flight, once for every variant that shares the scene network."""
     side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
     key = (map_fingerprint(g.sat_map), float(grid_m), side, size, network_fingerprint(g.scene), repr(vars(g.scene_loader)))
     if key not in _INDEXES:
@@ -172,7 +173,7 @@ def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]
         codes = [g.scene.sat_features(torch.stack([g.scene_loader.tensor(c) for c in g._map_crops(centres[i : i + 64])])) for i in range(0, len(centres), 64)]
         while len(_INDEXES) >= _KEEP_INDEXES:  # a long process (the tests) flies many maps: keep the latest few
             _INDEXES.pop(next(iter(_INDEXES)))
-        _INDEXES[key] = (centres, torch.cat(codes))
+        _INDEXES[key] = (centres, g.scene.index_codes(torch.cat(codes)))
         log.info("re-localization: %d map crops every %g m indexed in %.1f s (before the flight)", len(centres), grid_m, time.perf_counter() - t0)
     return _INDEXES[key]
 

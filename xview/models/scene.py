@@ -8,6 +8,8 @@ non-matching pairs.
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torchmetrics.classification import BinaryAUROC
 
@@ -51,6 +53,15 @@ class SceneModel(XviewModule):
     def distance(f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
         """Distances (B,) of feature pairs; a (1, …) UAV feature broadcasts over (k, …) satellite features."""
         return torch.linalg.vector_norm(f_uav.float() - f_sat.float(), dim=-1)
+
+    def index_codes(self, f_sat: torch.Tensor) -> Any:
+        """Satellite features (n, …) as an index keeps them for :meth:`index_distance` (a map's crops, ranked at every
+        re-localization): here as they are."""
+        return f_sat
+
+    def index_distance(self, f_uav: torch.Tensor, indexed: Any) -> torch.Tensor:
+        """:meth:`distance` of one UAV feature (1, …) to every crop of an index (:meth:`index_codes`), (n,): the same numbers."""
+        return self.distance(f_uav, indexed)
 
     def pairwise_distance(self, f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
         """(N, M) distances of every UAV feature to every satellite feature (retrieval)."""
