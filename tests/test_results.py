@@ -897,12 +897,12 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
     assert "| clean flight, Detroit, without the true height map: VO ≥ + scene ≥ + regression ≥ + hybrid | 12.00 ≥ 10.80 ≥ 6.00 ≥ 5.50 | met |" in targets
     assert "| clean flight, Detroit: VO + hybrid ≤ 0.5 × VO | 5.50 vs 6.00 | met |" in targets
     assert (
-        "the clean paper flight: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | 2.2× (VO 40 s + fusion "
+        "the clean paper flight: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | 2.22× (VO 40 s + fusion "
         "50 s for 200 s, its Table II run's: `time_simulate_robust` has not run) | met |"
     ) in targets
     assert (
         "a kidnapped start (300 m off, no heading): VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included) | "
-        "1.8× (VO 60 s + fusion 50 s for 200 s, alone) | **missed** |"
+        "1.82× (VO 60 s + fusion 50 s for 200 s, alone) | **missed** |"
     ) in targets
 
 

@@ -114,7 +114,7 @@ def _real_time_rows(src: "Source") -> Rows:
             rows.append(
                 (
                     f"{DRIFT_LABELS[name]}: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included)",
-                    f"{1 / per_s:.1f}× (VO {vo_s:.0f} s + fusion {fusion_s:.0f} s for {run['duration_s']:.0f} s, {how})",
+                    f"{1 / per_s:.2f}× (VO {vo_s:.0f} s + fusion {fusion_s:.0f} s for {run['duration_s']:.0f} s, {how})",
                     per_s <= 0.5,
                 )
             )
