@@ -323,7 +323,8 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "oracle reads the truth (plus Table I's errors). The weak VO's rows run `correction=robust_drift` (conf/correction/robust_drift.yaml, "
         "chosen on the weak-VO validation flights): robust for a VO that drifts by percent, the networks' camera position and tilt taken, a Q "
         "as large as that VO's errors, scaled by the innovations' mean too (`fusion.adaptive_bias`), a prediction whose Jacobian couples "
-        "the travel to the orientation (`fusion.travel_jacobian`), and a gate sized for five components (`fusion.gate_chi2=40`). Position RMSE, m (horizontal / vertical), over Detroit and Orlando (unseen); the "
+        "the travel to the orientation (`fusion.travel_jacobian`), and a gate sized for five components (`fusion.gate_chi2=40`). "
+        "Position RMSE, m (horizontal / vertical), over Detroit and Orlando (unseen); the "
         f"validation flights over a seen city, where the settings and the candidates are chosen, are on [the flights page](results/{FLIGHTS_PAGE}).",
         "",
     ]
