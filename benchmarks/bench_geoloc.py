@@ -7,7 +7,9 @@
    did); *cached* runs the UAV branches once and the heads for the k
    candidates, the satellite features computed once per database. Same run,
    same (random-init: latency does not depend on the weights) networks.
-2. A flight (``--flight``; the demo flight, generated when missing, by default): the wall time of the VO and the Kalman
+2. A re-localization's ranking of a map index of ``--index-crops`` crops: ``distance`` on the codes against
+   ``index_distance`` on the kept spectra (the same distances).
+3. A flight (``--flight``; the demo flight, generated when missing, by default): the wall time of the VO and the Kalman
    fusion without networks, and with the cpu_ recipes' networks (random init, the recipes' architectures and input
    size) correcting at 1 Hz, with the paper's correction, the one Table II's headline uses (``correction=search``:
    crops cut from the map about the predicted look point, the DEM's surfaces) and the one the drift flights use
@@ -55,6 +57,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--flight", help="a flight folder (python -m xview.sim.flight); default: the demo flight, generated when missing")
     ap.add_argument("--vo", default="opencv", choices=("opencv", "noise_model"), help="the VO: opencv (the real one) or noise_model (fast tests only)")
+    ap.add_argument("--index-crops", type=int, default=12096, help="the re-localization's index size (boston's map every 12.5 m: 12096)")
     args = ap.parse_args()
     torch.manual_seed(0)
     scene, hybrid = SceneModel().eval(), CameraHybrid(image_size=args.size).eval()
@@ -80,6 +83,7 @@ def main() -> None:
     print(f"  naive (k pairs through both full networks): {1000 * naive:8.1f} ms")
     print(f"  cached (UAV branches once + k heads):       {1000 * cached:8.1f} ms")
     print(f"  ratio naive / cached:                       {naive / cached:8.1f}x  (target >= 10x)")
+    index_ranking(args.index_crops, args.reps)
 
     flight_dir = Path(args.flight) if args.flight else ROOT / "data" / "demo" / "flights" / "demo"
     if not (flight_dir / "flight.json").exists():
@@ -88,6 +92,23 @@ def main() -> None:
         for cmd in (["-m", "xview.sim.generate", "dataset=demo"], ["-m", "xview.sim.flight", "dataset=demo", "flight=demo"]):
             subprocess.run([sys.executable, *cmd], cwd=ROOT, check=True)
     flight_rates(flight_dir, args.k, args.vo)
+
+
+def index_ranking(crops: int, reps: int) -> None:
+    """A re-localization's ranking of a map index (``fusion.relocalize.grid_m``) by the cpu_ scene network (random init, its
+    descriptor's shape; random unit descriptors): ``distance`` on the codes, every crop's spectrum computed anew, against
+    ``index_distance`` on what ``index_codes`` keeps, in chunks. Same run, the same distances."""
+    scene, _, loader = recipe_networks()
+    with torch.inference_mode():
+        f_uav = scene.uav_features(torch.rand(1, 3, loader.size, loader.size))
+        codes = torch.nn.functional.normalize(torch.rand(crops, *f_uav.shape[1:]), dim=1)
+        indexed = scene.index_codes(codes)
+        same = torch.equal(scene.distance(f_uav, codes), scene.index_distance(f_uav, indexed))
+        plain = latency(lambda: scene.distance(f_uav, codes), reps)
+        kept = latency(lambda: scene.index_distance(f_uav, indexed), reps)
+    print(f"a re-localization's ranking of {crops} indexed crops, the cpu_ scene network's descriptors {tuple(f_uav.shape[1:])}:")
+    print(f"  distance on the codes:            {1000 * plain:8.1f} ms")
+    print(f"  index_distance on the index:      {1000 * kept:8.1f} ms  ({plain / kept:.1f}x; the same distances: {same})")
 
 
 def recipe_networks() -> tuple[torch.nn.Module, torch.nn.Module, ImageLoader]:

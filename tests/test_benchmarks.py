@@ -68,12 +68,15 @@ def test_bench_geoloc_times_a_correction_and_the_flight_with_the_correction_it_u
         str(flight),
         "--vo",
         "noise_model",
+        "--index-crops",
+        "300",
     ]
     out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     text = out.stdout
     assert "ratio naive / cached:" in text and "correction=paper:" in text and "correction=search:" in text and "ms a correction" in text
     assert "correction=robust:" in text  # the drift flights' correction, re-localization included
+    assert "ranking of 300 indexed crops" in text and "the same distances: True" in text
 
 
 def test_bench_vo_tracks_a_flight_and_prints_orb_slam2_beside(tmp_path):

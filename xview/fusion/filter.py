@@ -232,7 +232,7 @@ class LostWatch:
         self.settings, self.strikes, self.events = settings, 0, []
         self.carry = carry  # confirm_along=fix: (xy, heading, frame) of a re-localization -> its xy at another frame (vo_carry)
         self.lost = bool(lost and settings is not None)
-        self.chain: list = []  # the re-localizations in a row that agree so far: each found xy − the filter's xy then (fix: found xy, heading, frame)
+        self.chain: list[tuple] = []  # the re-localizations in a row that agree so far: each (found xy, heading, frame, the filter's xy then)
         self.chain_t: float | None = None  # the flight time of the chain's latest
         self.strike_xy: np.ndarray | None = None  # the latest strike's horizontal innovation (lost_agree_m)
         self.from_start = self.lost  # lost from the start (a kidnapped start): where the filter is says nothing
@@ -286,23 +286,24 @@ class LostWatch:
         the filter's VO-predicted motion since (``confirm_along=filter``), or by the VO's motion turned to its own heading
         (``fix``: :attr:`carry`); :meth:`due` spaces them ``confirm_gap_s`` apart."""
         s = self.settings
-        if s.confirm_along == "fix":
-            if self.carry is None or heading_deg is None or frame is None:
-                raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO) and each re-localization's heading and frame")
-            here = (np.asarray(found_xy, float), float(heading_deg), int(frame))
-            if self.chain and not np.hypot(*(self.carry(self.chain[-1], frame) - here[0])) <= s.confirm_m:
-                self.chain = []
-            self.chain.append(here)
-        else:
-            offset = np.asarray(found_xy, float) - np.asarray(filter_xy, float)  # the VO moves the filter, not this offset
-            if self.chain and not np.hypot(*(offset - self.chain[-1])) <= s.confirm_m:
-                self.chain = []
-            self.chain.append(offset)
+        if s.confirm_along == "fix" and (self.carry is None or heading_deg is None or frame is None):
+            raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO) and each re-localization's heading and frame")
+        here = (np.asarray(found_xy, float), heading_deg, frame, np.asarray(filter_xy, float))
+        if self.chain and not np.hypot(*(self._carried(self.chain[-1], here) - here[0])) <= s.confirm_m:
+            self.chain = []
+        self.chain.append(here)
         self.chain_t = float(t)
         if len(self.chain) < s.confirm:
             return False
         self.chain, self.chain_t = [], None
         return True
+
+    def _carried(self, earlier: tuple, now: tuple) -> np.ndarray:
+        """Where an earlier re-localization of the chain, (xy, heading, frame, the filter's xy then), lies at ``now``'s frame:
+        moved as the filter moved since (``confirm_along=filter``), or by the VO turned to its own heading (``fix``)."""
+        if self.settings.confirm_along == "fix":
+            return self.carry(earlier[:3], now[2])
+        return earlier[0] + (now[3] - earlier[3])
 
     def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
         """The filter restarted from a re-localization. Lost from the start, it stays "from the start" (the next may lie

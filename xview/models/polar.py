@@ -149,11 +149,19 @@ def angular_descriptor(feature_map: torch.Tensor) -> torch.Tensor:
     return d / d.flatten(1).norm(dim=1).clamp_min(1e-6)[:, None, None]
 
 
+def angular_spectrum(u: torch.Tensor) -> torch.Tensor:
+    """(…, D, A) descriptors' spectra along the angle: what :func:`circular_correlation` correlates (an index keeps them)."""
+    return torch.fft.rfft(u.float(), dim=-1)
+
+
+def correlation_of_spectra(fu: torch.Tensor, fv: torch.Tensor, a: int) -> torch.Tensor:
+    """:func:`circular_correlation` from the spectra (:func:`angular_spectrum`) of ``u`` and ``v`` and the angle count ``a``."""
+    return torch.fft.irfft((fu.conj() * fv).sum(1), n=a, dim=-1)
+
+
 def circular_correlation(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     """``c[s] = Σ_{d,φ} u[d, φ]·v[d, φ + s]`` over every circular shift ``s``: (B, D, A) × (B, D, A) → (B, A)."""
-    a = u.shape[-1]
-    spec = torch.fft.rfft(u.float(), dim=-1).conj() * torch.fft.rfft(v.float(), dim=-1)
-    return torch.fft.irfft(spec.sum(1), n=a, dim=-1)
+    return correlation_of_spectra(angular_spectrum(u), angular_spectrum(v), u.shape[-1])
 
 
 def pairwise_circular_correlation(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:

@@ -28,7 +28,15 @@ import torch.nn.functional as F
 from xview.errors import ConfigError, DataError, DataNotFoundError, settings_from
 from xview.models.base import checkpoint_dict
 from xview.models.losses import contrastive_loss
-from xview.models.polar import PolarHeadingHead, PolarTrunkSettings, angular_descriptor, circular_correlation, pairwise_circular_correlation
+from xview.models.polar import (
+    PolarHeadingHead,
+    PolarTrunkSettings,
+    angular_descriptor,
+    angular_spectrum,
+    circular_correlation,
+    correlation_of_spectra,
+    pairwise_circular_correlation,
+)
 from xview.models.scene import SceneModel
 
 log = logging.getLogger(__name__)
@@ -84,16 +92,15 @@ class ScenePolar(SceneModel):
         return 1.0 - circular_correlation(f_uav, f_sat).amax(-1)
 
     def index_codes(self, f_sat: torch.Tensor) -> torch.Tensor:
-        """An index keeps its crops' angular spectra (``rfft`` along the angle), which :meth:`distance` would compute anew
+        """An index keeps its crops' angular spectra (:func:`angular_spectrum`), which :meth:`distance` would compute anew
         at every re-localization: half its cost over a map's 12 096 crops."""
-        return torch.fft.rfft(f_sat.float(), dim=-1)
+        return angular_spectrum(f_sat)
 
     def index_distance(self, f_uav: torch.Tensor, indexed: torch.Tensor, chunk: int = 512) -> torch.Tensor:
         """:meth:`distance` to every crop of an index (:meth:`index_codes`), bit for bit (each crop's product and sums are
         the same), ``chunk`` crops at a time so that the product stays in the cache (a third of the cost again)."""
-        a = f_uav.shape[-1]
-        fu = torch.fft.rfft(f_uav.float(), dim=-1).conj()
-        return torch.cat([1.0 - torch.fft.irfft((fu * indexed[i : i + chunk]).sum(1), n=a, dim=-1).amax(-1) for i in range(0, len(indexed), chunk)])
+        fu, a = angular_spectrum(f_uav), f_uav.shape[-1]
+        return torch.cat([1.0 - correlation_of_spectra(fu, indexed[i : i + chunk], a).amax(-1) for i in range(0, len(indexed), chunk)])
 
     def pairwise_distance(self, f_uav: torch.Tensor, f_sat: torch.Tensor) -> torch.Tensor:
         return 1.0 - pairwise_circular_correlation(f_uav, f_sat).amax(-1)

@@ -27,7 +27,7 @@ from xview.results.plan import (
 from xview.results.record import (
     Source,
 )
-from xview.results.targets import MATCHER_COLUMNS
+from xview.results.targets import MATCHER_COLUMNS, real_time
 
 #: The pages beside docs/RESULTS.md that its long sections go to (docs/results/<name>).
 FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE, TARGETS_PAGE = "flights.md", "runs.md", "real.md", "targets.md"
@@ -387,20 +387,21 @@ def _real_time_table(src: "Source") -> str:
     rows = []
     for name, step in TIMED.items():
         run = src(SUMMARIES[name])
-        st = (run or {}).get("stats", {}).get("vo_hybrid")
-        if not st or not run.get("vo_wall_s"):
+        timed = real_time(run)
+        if not timed or not run.get("vo_wall_s"):
             rows.append([DRIFT_LABELS[step], f"not run: `python -m xview.results run --only {name}`", *[""] * 4])
             continue
+        vo_s, fusion_s, factor = timed
+        st = run["stats"]["vo_hybrid"]
         found = sum(e["event"] == "relocalized" for e in st.get("events", []))
-        wall = run["vo_wall_s"] + st["wall_s"]
         rows.append(
             [
                 DRIFT_LABELS[step],
                 f"{run['duration_s']:.0f}",
-                f"{run['vo_wall_s']:.1f}",
-                f"{st['wall_s']:.1f} ({st.get('attempted', 0)}, {found})",
+                f"{vo_s:.1f}",
+                f"{fusion_s:.1f} ({st.get('attempted', 0)}, {found})",
                 f"{1000 * st.get('mean_correction_s', 0.0):.0f} ms",
-                f"**{run['duration_s'] / wall:.2f}×**",
+                f"**{factor:.2f}×**",
             ]
         )
     return markdown_table(header, rows)

@@ -95,6 +95,15 @@ def _robust_rows(src: "Source") -> Rows:
     return rows
 
 
+def real_time(run: dict | None) -> tuple[float, float, float] | None:
+    """A Table II run's VO + hybrid wall times and its real-time factor: (VO s, fusion s, flight s / their sum); None without them."""
+    st = (run or {}).get("stats", {}).get("vo_hybrid")
+    if not st or not run.get("duration_s"):
+        return None
+    vo_s, fusion_s = run.get("vo_wall_s") or 0.0, st["wall_s"]
+    return vo_s, fusion_s, run["duration_s"] / (vo_s + fusion_s)
+
+
 def _real_time_rows(src: "Source") -> Rows:
     """Each drift test flight's real-time factor, from its timed step's wall times (:data:`TIMED`: VO + hybrid and its VO run
     again, alone on the machine); a flight whose timed step has not run reads its Table II step's, said to be beside other
@@ -104,18 +113,17 @@ def _real_time_rows(src: "Source") -> Rows:
     for name in (n for n in DRIFT_STEPS if not is_validation(n)):
         alone = src(SUMMARIES[timed[name]]) if name in timed else None
         run = alone or src(f"{FLIGHTS[name][0]}/table_ii.json")
-        st = (run or {}).get("stats", {}).get("vo_hybrid")
-        if st and run.get("duration_s"):
-            vo_s, fusion_s = run.get("vo_wall_s") or 0.0, st["wall_s"]
-            per_s = (fusion_s + vo_s) / run["duration_s"]
+        timed_run = real_time(run)
+        if timed_run:
+            vo_s, fusion_s, factor = timed_run
             beside = not alone and ((src("runs.json") or {}).get(name) or {}).get("threads")
             where = ", beside other flights (`--jobs`)" if beside else ""
             how = "alone" if alone else f"its Table II run's{where}: `{timed.get(name, 'a timed step')}` has not run"
             rows.append(
                 (
                     f"{DRIFT_LABELS[name]}: VO + hybrid at ≥ 2× real time (its fusion, corrections and re-localization included)",
-                    f"{1 / per_s:.2f}× (VO {vo_s:.0f} s + fusion {fusion_s:.0f} s for {run['duration_s']:.0f} s, {how})",
-                    per_s <= 0.5,
+                    f"{factor:.2f}× (VO {vo_s:.0f} s + fusion {fusion_s:.0f} s for {run['duration_s']:.0f} s, {how})",
+                    factor >= 2.0,
                 )
             )
     return rows
