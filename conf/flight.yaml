@@ -88,11 +88,15 @@ fusion:                    # DESIGN §6
                            #   the camera network verifies the best candidates, and the filter restarts from their pose; null: off (the paper).
                            #   Its other keys (RelocalizeSettings): lost_agree_m (strikes count in a row only while their innovations agree within
                            #   it; null: any), confirm / confirm_m / confirm_gap_s (re-localizations in a row that agree, spaced in flight time),
-                           #   pool (best | consensus), agree_deg (pooled estimates agree in heading too; null: any), max_jump_m,
+                           #   pool (best | consensus), agree_deg (pooled estimates agree in heading too; null: any), max_jump_m, max_turn_deg
+                           #   (lost in flight, a restart lies within max_jump_m of the filter and heads within max_turn_deg of its heading),
                            #   hold_after (a kidnapped start's re-localization bounds the next by max_jump_m once this many corrections held),
                            #   grid_m (with geoloc.crops=map: crops cut from the map every grid_m metres are ranked, indexed before the flight;
                            #   null: the database's), confirm_along (filter: a chain's re-localizations carried by the filter's motion; fix: by
-                           #   the VO's motion turned to each one's own heading), reset_sigma
+                           #   the VO's motion turned to each one's own heading), start_confirm_gap_s / start_confirm_along (the same while
+                           #   lost from the start; null: as in flight), keep_within_m (lost in flight, a re-localization this near keeps the
+                           #   filter's pose), attitude (filter: a restart keeps the filter's roll, and its
+                           #   tilt unless fusion.components takes the tilt; found: the network's tilt and a level roll), reset_sigma
   start:                   # the filter's first state: the true one (the paper), or a kidnapped start
     offset_m: 0.0          # this far from the true position, in a direction drawn from seed (300: issue 32's kidnapped start)
     heading_known: true    # false: a heading drawn from seed; with relocalize the filter starts lost

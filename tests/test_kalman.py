@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from xview.errors import ConfigError
-from xview.fusion.kalman import PoseKalman, look_point_model
+from xview.fusion.kalman import ROLL, TILT, PoseKalman, look_point_model
 from xview.geoloc.estimate import GeolocEstimate, scene_only_pose
 from xview.geometry import ground_point, rotation_wc
 
@@ -525,3 +525,20 @@ def test_adaptive_bias_scales_q_for_innovations_that_keep_one_sign():
     assert kf._bias is None
     with pytest.raises(ConfigError, match="fusion.adaptive_bias"):
         PoseKalman(np.zeros(6), np.eye(6), adaptive_bias=True)  # without adaptive_noise
+
+
+def test_a_reset_can_keep_the_attitude_it_does_not_measure():
+    """reset(keep=...): the kept states keep their value, variance and correlation among themselves; the rest restart."""
+    p0 = np.diag([4.0, 4.0, 9.0, 2.0, 3.0, 5.0])
+    p0[4, 5] = p0[5, 4] = 1.5  # tilt and roll correlated
+    p0[0, 4] = p0[4, 0] = 0.7  # and the tilt with x
+    kf = PoseKalman([10.0, 20.0, 150.0, 30.0, 22.0, 3.0], p0)
+    kf.reset([0.0, 0.0, 140.0, -40.0, 35.0, 0.0], [1.0, 1.0, 2.0, 3.0, 4.0, 6.0], keep=(TILT, ROLL))
+    assert kf.state == pytest.approx([0.0, 0.0, 140.0, -40.0, 22.0, 3.0])
+    p = kf.covariance[:6, :6]
+    assert np.diag(p) == pytest.approx([1.0, 1.0, 2.0, 3.0, 3.0, 5.0]) and p[4, 5] == p[5, 4] == 1.5
+    assert p[0, 4] == p[4, 0] == 0.0  # the restarted x no longer correlates with the kept tilt
+    kf.reset([1.0, 2.0, 130.0, 10.0, 35.0, 0.0], 4.0)  # keep nothing: the whole pose restarts
+    assert kf.state == pytest.approx([1.0, 2.0, 130.0, 10.0, 35.0, 0.0]) and np.diag(kf.covariance[:6, :6]) == pytest.approx([4.0] * 6)
+    with pytest.raises(ValueError, match="keep"):
+        kf.reset(np.zeros(6), 1.0, keep=(6,))

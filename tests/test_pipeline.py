@@ -358,10 +358,52 @@ def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_
     capped.relocalized(_FakeFlight(), 0, np.zeros(6))
     capped.lost = True  # then lost in flight: the VO has carried it, so only near where it is
     assert capped.within_reach([100.0, 100.0], [0.0, 0.0]) and not capped.within_reach([900.0, 0.0], [0.0, 0.0])
+    turned = LostWatch(RelocalizeSettings(max_jump_m=150.0, max_turn_deg=45.0), lost=True)
+    assert turned.within_reach([900.0, 0.0], [0.0, 0.0], 170.0, 0.0)  # from the start: any place, any heading
+    turned.relocalized(_FakeFlight(), 0, np.zeros(6))
+    turned.lost = True
+    assert turned.within_reach([50.0, 0.0], [0.0, 0.0], 170.0, -170.0)  # 20 deg apart across the wrap: near enough
+    assert not turned.within_reach([50.0, 0.0], [0.0, 0.0], 120.0, 0.0)  # near, but turned 120 deg: a look-alike
+    assert not turned.within_reach([900.0, 0.0], [0.0, 0.0], 0.0, 0.0)
+    with pytest.raises(ConfigError, match="max_turn_deg"):
+        RelocalizeSettings.from_config({"max_turn_deg": 0})
+    keeping = LostWatch(RelocalizeSettings(keep_within_m=25.0), lost=True)
+    assert not keeping.where_it_was([10.0, 0.0], [0.0, 0.0])  # from the start: where the filter is says nothing
+    keeping.relocalized(_FakeFlight(), 0, np.zeros(6))
+    keeping.lost = True  # lost in flight: found 10 m from where the filter is, which was right and keeps its pose
+    assert keeping.where_it_was([10.0, 0.0], [0.0, 0.0]) and not keeping.where_it_was([30.0, 0.0], [0.0, 0.0])
+    keeping.relocalized(_FakeFlight(), 0, np.zeros(6), kept=True)
+    assert keeping.events[-1]["kept"] and not keeping.lost and "kept" not in keeping.events[-2]
+    assert not LostWatch(RelocalizeSettings(), lost=False).where_it_was([0.0, 0.0], [0.0, 0.0])  # off by default
+    spaced = LostWatch(RelocalizeSettings(confirm=2, start_confirm_gap_s=5.0, start_confirm_along="fix"), lost=True, carry=lambda found, i: found[0])
+    assert not spaced.confirmed([0.0, 0.0], [0.0, 0.0], 1.0, 10.0, 20)  # lost from the start: the chain is carried along each fix ...
+    assert not spaced.due(3.0) and spaced.due(6.0)  # ... and spaced 5 s apart
+    assert spaced.confirmed([5.0, 0.0], [0.0, 0.0], 6.0, 10.0, 120)
+    spaced.relocalized(_FakeFlight(), 0, np.zeros(6))
+    spaced.lost = True  # lost in flight: every correction, carried by the filter (no heading or frame needed)
+    assert not spaced.confirmed([0.0, 0.0], [0.0, 0.0], 7.0) and spaced.due(7.5)
+    with pytest.raises(ConfigError, match="start_confirm_along='vo'"):
+        RelocalizeSettings.from_config({"start_confirm_along": "vo"})
     with pytest.raises(ConfigError, match="fusion.relocalize.pool='vote'"):
         RelocalizeSettings.from_config({"pool": "vote"})
     with pytest.raises(ConfigError, match="fusion.relocalize.confirm=0"):
         RelocalizeSettings.from_config({"confirm": 0})
+
+
+def test_a_relocalization_keeps_the_filters_tilt_unless_the_filter_takes_the_tilt_and_always_its_roll():
+    """fusion.relocalize.attitude: filter keeps the roll (no correction measures it) and the tilt where fusion.components
+    leaves it out; found restarts both from the found pose (its tilt, a level roll)."""
+    from xview.fusion.filter import fusion_settings, kept_attitude
+    from xview.fusion.kalman import ROLL, TILT
+
+    base = {"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6}
+    settings = lambda **kw: fusion_settings({**base, **kw})  # noqa: E731
+    assert kept_attitude(settings(relocalize={}, components=["x", "y", "z", "heading"])) == ()  # {} is off, as null
+    assert kept_attitude(settings(relocalize={"lost_after": 2}, components=["x", "y", "z", "heading"])) == (TILT, ROLL)
+    assert kept_attitude(settings(relocalize={"lost_after": 2}, components=None)) == (ROLL,)  # all five: the tilt is measured
+    assert kept_attitude(settings(relocalize={"attitude": "found"}, components=["x", "y", "z", "heading"])) == ()
+    with pytest.raises(ConfigError, match="fusion.relocalize.attitude='imu'"):
+        settings(relocalize={"attitude": "imu"})
 
 
 def test_only_strikes_that_point_the_same_way_say_lost_and_confirmations_are_spaced_in_time():

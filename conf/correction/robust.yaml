@@ -22,8 +22,16 @@ fusion:
     reset_sigma: [15.0, 15.0, 10.0, 10.0, 5.0, 5.0]
     confirm: 2                  # the filter restarts once two re-localizations in a row agree within confirm_m, the VO carrying
     confirm_m: 50.0             #   the first to the second (one alone is often a look-alike place)
+    start_confirm_gap_s: 5.0    # lost from the start (a kidnapped start), the two lie 5 s of flight apart and the VO carries the first along
+    start_confirm_along: fix    #   its own heading (the filter never knew one): on miami's kidnapped validation start a look-alike 673 m off,
+                                #   seen from consecutive frames, confirmed itself at once; spaced, the place was found at 16 s, 12.6 m after
     pool: consensus             # the largest group of the candidates whose look points agree, not the best-ranked one's
-    max_jump_m: 150.0           # lost in flight, the filter restarts only within 150 m of where its VO has carried it ...
+    max_jump_m: 150.0           # lost in flight, the filter restarts only within 150 m of where its VO has carried it, and
+    max_turn_deg: 45.0          #   heading within 45 deg of its heading (miami's kidnapped validation start took a look-alike 140 m and 174 deg off) ...
     hold_after: 10              # ... once a kidnapped start's re-localization has held 10 corrections in a row (before that: anywhere)
+    keep_within_m: 25.0         # lost in flight, a re-localization within 25 m of the filter keeps the filter's pose (it was not lost: the
+                                #   corrections were wrong, and a re-localization errs by 10-20 m itself)
+    attitude: filter            # a restart keeps the filter's roll, and its tilt (the VO's) where the filter takes none: the network's tilt
+                                #   and a level roll (found) turned every later VO step on the long flight by the tilt's error
     grid_m: 12.5                # the scene network ranks crops cut from the map every 12.5 m (indexed once, before the flight), not the
                                 #   database's 50 m grid: on boston's plan its top candidate lies within 36 m of the truth 72 % of the time, not 29 %

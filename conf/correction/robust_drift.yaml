@@ -18,5 +18,9 @@ fusion:
   gate_chi2: 40.0               # robust's gate (16.3, chi2(3) at 0.999) rejected the fixes of five components that would hold such a VO, and each
                                 #   rejection let it drift further: with 40 the oracle and the hybrid gain on all three weak-VO validation flights
                                 #   (docs/notebook/training.md, twenty-fourth round)
+  relocalize:
+    max_turn_deg: null          # such a VO's heading drifts by degrees a second, so a filter lost for tens of seconds says little of the
+                                #   heading it will be found at
+    keep_within_m: null         # and its orientation is what drifts: a restart from the re-localization's heading and tilt, however near
 geoloc:
   surface_height_m: null      # the camera position is what the filter takes: the DEM moves only the look point

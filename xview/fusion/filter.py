@@ -17,6 +17,8 @@ from xview.fusion.flight import Flight
 from xview.fusion.kalman import (
     INCREMENT_FRAMES,
     POSITIONS,
+    ROLL,
+    TILT,
     PoseKalman,
     checked_adaptive_noise,
     checked_vo_scale,
@@ -150,7 +152,7 @@ def fuse(
     watch = LostWatch(
         settings.relocalize,
         lost=settings.start_offset_m > 0 or not settings.start_heading_known,
-        carry=vo_carry(vo) if settings.relocalize is not None and settings.relocalize.confirm_along == "fix" else None,
+        carry=vo_carry(vo) if "fix" in _carries(settings.relocalize) else None,
     )
     relocalize = getattr(corrector, "relocalize", None) if settings.relocalize is not None else None
     every = max(1, int(round(float(flight.meta["rate_hz"]) / settings.correction_hz)))
@@ -165,10 +167,16 @@ def fuse(
             t0 = time.perf_counter()
             if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found (once confirmed)
                 found = relocalize(flight, i) if watch.due(float(flight.t[i])) else None
-                reach = found is not None and watch.within_reach(found.position[:2], kf.state[:2])
+                reach = found is not None and watch.within_reach(found.position[:2], kf.state[:2], found.heading_deg, kf.state[3])
                 if reach and watch.confirmed(found.position[:2], kf.state[:2], float(flight.t[i]), found.heading_deg, i):
-                    kf.reset(np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0], np.square(settings.relocalize.reset_sigma))
-                    watch.relocalized(flight, i, kf.state)
+                    kept = watch.where_it_was(found.position[:2], kf.state[:2])
+                    if not kept:
+                        kf.reset(
+                            np.r_[found.position, found.heading_deg, found.tilt_deg, 0.0],
+                            np.square(settings.relocalize.reset_sigma),
+                            keep=kept_attitude(settings),
+                        )
+                    watch.relocalized(flight, i, kf.state, kept)
                 latency += time.perf_counter() - t0
                 states[i] = kf.state
                 continue
@@ -192,6 +200,22 @@ def fuse(
         stats["events"] = watch.events
     stats |= correction_quality(log)
     return states, stats, log
+
+
+def _carries(settings: RelocalizeSettings | None) -> tuple:
+    """How a confirmation chain may be carried over a flight: in flight, and while lost from the start."""
+    return () if settings is None else (settings.confirm_along, settings.start_confirm_along)
+
+
+def kept_attitude(settings: FusionSettings) -> tuple[int, ...]:
+    """The states a re-localization leaves as the filter has them (``fusion.relocalize.attitude``): with ``filter``, the
+    roll, which no correction measures, and the tilt unless ``fusion.components`` takes it. A filter lost in flight or
+    from a kidnapped start still has the VO's attitude to gravity, which the VO (or an IMU) keeps far better than the
+    camera network's tilt and a level roll would restore it (``found``); a filter that takes no tilt never corrects a
+    wrong one, and with body increments a wrong tilt or roll turns every later step of the VO."""
+    if settings.relocalize is None or settings.relocalize.attitude == "found":
+        return ()
+    return (ROLL,) if settings.take[TILT] else (TILT, ROLL)
 
 
 def start_state(truth: np.ndarray, settings: FusionSettings) -> np.ndarray:
@@ -271,14 +295,28 @@ class LostWatch:
             )
 
     def due(self, t: float) -> bool:
-        """Whether a re-localization is worth running at flight time ``t``: always, but ``confirm_gap_s`` after the chain's latest."""
-        return self.chain_t is None or t - self.chain_t >= self.settings.confirm_gap_s - 1e-9
+        """Whether a re-localization is worth running at flight time ``t``: always, but ``confirm_gap_s`` after the chain's latest
+        (``start_confirm_gap_s`` while lost from the start, where set)."""
+        s = self.settings
+        gap = s.start_confirm_gap_s if self.from_start and s.start_confirm_gap_s is not None else s.confirm_gap_s
+        return self.chain_t is None or t - self.chain_t >= gap - 1e-9
 
-    def within_reach(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
-        """Whether a re-localization lies within ``max_jump_m`` of the filter, where it was lost in flight (its VO has carried
-        it since); anywhere for a filter lost from the start, or without ``max_jump_m``."""
-        cap = self.settings.max_jump_m
-        return self.from_start or cap is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
+    def _along(self) -> str:
+        """How the chain is carried now: ``confirm_along``, or ``start_confirm_along`` while lost from the start where set."""
+        s = self.settings
+        return s.start_confirm_along if self.from_start and s.start_confirm_along is not None else s.confirm_along
+
+    def within_reach(self, found_xy: np.ndarray, filter_xy: np.ndarray, found_heading: float | None = None, filter_heading: float | None = None) -> bool:
+        """Whether a re-localization lies within ``max_jump_m`` of the filter, and (with ``max_turn_deg`` and both headings
+        given) heads within that of the filter's heading, where it was lost in flight (its VO has carried it since: a good
+        VO's heading is still nearly right when its position is tens of metres off); anywhere for a filter lost from the
+        start, or without the caps."""
+        s = self.settings
+        if self.from_start:
+            return True
+        near = s.max_jump_m is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= s.max_jump_m
+        turned = s.max_turn_deg is not None and found_heading is not None and filter_heading is not None
+        return near and not (turned and abs(float(G.angle_diff_deg(found_heading, filter_heading))) > s.max_turn_deg)
 
     def confirmed(self, found_xy: np.ndarray, filter_xy: np.ndarray, t: float = 0.0, heading_deg: float | None = None, frame: int | None = None) -> bool:
         """Whether a re-localization (``found_xy`` and ``heading_deg``, the filter's own ``filter_xy`` at that ``frame``, flight
@@ -286,7 +324,7 @@ class LostWatch:
         the filter's VO-predicted motion since (``confirm_along=filter``), or by the VO's motion turned to its own heading
         (``fix``: :attr:`carry`); :meth:`due` spaces them ``confirm_gap_s`` apart."""
         s = self.settings
-        if s.confirm_along == "fix" and (self.carry is None or heading_deg is None or frame is None):
+        if self._along() == "fix" and (self.carry is None or heading_deg is None or frame is None):
             raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO) and each re-localization's heading and frame")
         here = (np.asarray(found_xy, float), heading_deg, frame, np.asarray(filter_xy, float))
         if self.chain and not np.hypot(*(self._carried(self.chain[-1], here) - here[0])) <= s.confirm_m:
@@ -301,19 +339,34 @@ class LostWatch:
     def _carried(self, earlier: tuple, now: tuple) -> np.ndarray:
         """Where an earlier re-localization of the chain, (xy, heading, frame, the filter's xy then), lies at ``now``'s frame:
         moved as the filter moved since (``confirm_along=filter``), or by the VO turned to its own heading (``fix``)."""
-        if self.settings.confirm_along == "fix":
+        if self._along() == "fix":
             return self.carry(earlier[:3], now[2])
         return earlier[0] + (now[3] - earlier[3])
 
-    def relocalized(self, flight: Flight, i: int, state: np.ndarray) -> None:
-        """The filter restarted from a re-localization. Lost from the start, it stays "from the start" (the next may lie
-        anywhere) until ``hold_after`` corrections in a row have held, since a first re-localization may be a look-alike."""
+    def where_it_was(self, found_xy: np.ndarray, filter_xy: np.ndarray) -> bool:
+        """Whether a confirmed re-localization lies within ``keep_within_m`` of the filter lost in flight: the filter keeps
+        its pose, since it was where it is found and the corrections that struck it were wrong."""
+        cap = self.settings.keep_within_m
+        return not self.from_start and cap is not None and float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
+
+    def relocalized(self, flight: Flight, i: int, state: np.ndarray, kept: bool = False) -> None:
+        """The filter restarted from a re-localization (``kept``: found where it was, and kept its pose). Lost from the
+        start, it stays "from the start" (the next may lie anywhere) until ``hold_after`` corrections in a row have held,
+        since a first re-localization may be a look-alike."""
         self.unheld = self.settings.hold_after if self.from_start else 0
         self.lost, self.from_start = False, self.unheld > 0
         error = float(np.hypot(*(state[:2] - flight.positions[i, :2])))
         heading_error = float(abs(G.angle_diff_deg(state[3], flight.heading[i])))
-        self.events.append({"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error, "heading_error_deg": heading_error})
-        log.info("re-localized at t = %.1f s (frame %d), %.1f m and %.1f deg from the truth", flight.t[i], i, error, heading_error)
+        event = {"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error, "heading_error_deg": heading_error}
+        self.events.append(event | ({"kept": True} if kept else {}))
+        log.info(
+            "re-localized at t = %.1f s (frame %d), %.1f m and %.1f deg from the truth%s",
+            flight.t[i],
+            i,
+            error,
+            heading_error,
+            ": found where it was, its pose kept" if kept else "",
+        )
 
 
 def _correct(kf: PoseKalman, estimate: GeolocEstimate, settings: FusionSettings) -> tuple[bool, float]:

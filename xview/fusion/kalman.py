@@ -164,13 +164,24 @@ class PoseKalman:
         """The estimated scale factor ``k`` of the VO's travel, or None where it is not estimated."""
         return float(self._kf.x[6, 0]) if self._n == 7 else None
 
-    def reset(self, x: ArrayLike, p: ArrayLike) -> None:
+    def reset(self, x: ArrayLike, p: ArrayLike, keep: tuple[int, ...] = ()) -> None:
         """Restart the pose at ``x`` (6,) with covariance ``p`` (a scalar, (6,) or (6, 6)): a re-localization.
 
-        The VO scale state, where there is one, keeps its value and variance; its correlation with the pose is dropped.
-        ``adaptive_bias``'s average of the innovations starts again (they were against the pose left behind).
+        The states indexed by ``keep`` (e.g. ``(TILT, ROLL)``: an attitude the re-localization does not measure better)
+        keep their value and variance, and their correlation among themselves; ``x`` and ``p`` are not read there, and
+        their correlation with the restarted states is dropped. The VO scale state, where there is one, keeps its value
+        and variance; its correlation with the pose is dropped. ``adaptive_bias``'s average of the innovations starts
+        again (they were against the pose left behind).
         """
-        x, p = _vector("x", x, 6), covariance_matrix("p", p, 6)
+        x, p = _vector("x", x, 6).copy(), covariance_matrix("p", p, 6).copy()
+        keep = np.asarray(sorted(set(int(k) for k in keep)), int)
+        if keep.size and not ((keep >= 0) & (keep < 6)).all():
+            raise ValueError(f"keep={keep.tolist()}: pose state indices 0-5")
+        if keep.size:
+            x[keep] = self._kf.x[keep, 0]
+            p[keep, :] = 0.0
+            p[:, keep] = 0.0
+            p[np.ix_(keep, keep)] = self._kf.P[np.ix_(keep, keep)]
         self._kf.x[:6, 0] = x
         self._kf.P[:6, :] = 0.0
         self._kf.P[:, :6] = 0.0

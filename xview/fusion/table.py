@@ -91,10 +91,11 @@ def relocalization(flight: Flight, states: np.ndarray, events: list[dict]) -> di
     RMSE and largest error after it (m)."""
     found = next((e for e in events if e["event"] == "relocalized"), None)
     if found is None:
-        return {"relocalized_s": None, "after_horizontal_rmse_m": None, "after_horizontal_max_m": None, "relocalizations": 0}
+        return {"relocalized_s": None, "after_horizontal_rmse_m": None, "after_horizontal_max_m": None, "relocalizations": 0, "kept": 0}
     after = np.hypot(*(states[found["frame"] :, :2] - flight.positions[found["frame"] :, :2]).T)
     return {"relocalized_s": float(found["t"]), "after_horizontal_rmse_m": float(np.sqrt(np.mean(after**2))), "after_horizontal_max_m": float(after.max()),
-            "relocalizations": sum(e["event"] == "relocalized" for e in events)}  # fmt: skip
+            "relocalizations": sum(e["event"] == "relocalized" for e in events),
+            "kept": sum(e["event"] == "relocalized" and bool(e.get("kept")) for e in events)}  # fmt: skip
 
 
 def rmse_cell(result: dict[str, float], unit: str = "") -> str:
@@ -183,7 +184,9 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         said = lambda r: (
             "never re-localized"
             if r["relocalized_s"] is None
-            else f"re-localized at {r['relocalized_s']:.0f} s, then {r['after_horizontal_rmse_m']:.1f} m RMSE ({r['relocalizations']} times in all)"
+            else f"re-localized at {r['relocalized_s']:.0f} s, then {r['after_horizontal_rmse_m']:.1f} m RMSE ({r['relocalizations']} times in all"
+            + (f", {r['kept']} of them found where it was" if r.get("kept") else "")
+            + ")"
         )  # noqa: E731
         lines += ["", "Lost and found (`fusion.relocalize`): " + "; ".join(f"{LABELS[v]} {said(r)}" for v, r in found) + "."]
     shares = [(v, st["matched"], st["attempted"]) for v, st in (summary.get("stats") or {}).items() if st.get("matched") or v == "vo_matcher"]

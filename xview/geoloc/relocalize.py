@@ -28,6 +28,9 @@ POOLS = ("best", "consensus")
 #: How a confirmation chain carries its re-localizations (``fusion.relocalize.confirm_along``).
 CONFIRM_ALONG = ("filter", "fix")
 
+#: Where a restarted filter's tilt and roll come from (``fusion.relocalize.attitude``).
+ATTITUDES = ("filter", "found")
+
 
 @dataclass(frozen=True)
 class RelocalizeSettings:
@@ -43,6 +46,9 @@ class RelocalizeSettings:
     confirm_m: float = 50.0  # ... within this (m, horizontally)
     pool: str = "best"  # best: the estimates that agree with the best-ranked candidate's look point; consensus: the largest such group
     max_jump_m: float | None = None  # a filter lost in flight restarts only within this of where the VO has carried it (None: anywhere)
+    max_turn_deg: float | None = None  # ... and only with a heading within this of the filter's, which its VO has carried too (None: any)
+    keep_within_m: float | None = None  # lost in flight, a re-localization within this of the filter ends the episode but keeps the filter's
+    #   pose: the filter was where it is found, the corrections were wrong (None: every re-localization restarts the filter)
     lost_agree_m: float | None = None  # strikes count in a row only while their horizontal innovations agree within this (m; None: any)
     confirm_gap_s: float = 0.0  # the re-localizations a confirmation chains lie at least this far apart in flight time (s; 0: every correction)
     agree_deg: float | None = None  # pooled estimates must also agree in heading within this (deg; None: any): one place seen at two headings is two groups
@@ -50,44 +56,60 @@ class RelocalizeSettings:
     grid_m: float | None = None  # rank crops cut from the map (geoloc.crops=map) every grid_m metres, indexed before the flight (None: the database's)
     confirm_along: str = "filter"  # how an earlier re-localization of a chain is carried to the next: filter = by the filter's own predicted
     #   motion (its heading, unknown while lost, turns it); fix = by the VO's motion turned to that re-localization's own heading
+    start_confirm_gap_s: float | None = None  # lost from the start (a kidnapped start): confirm_gap_s then (None: confirm_gap_s) ...
+    start_confirm_along: str | None = None  # ... and confirm_along then (None: confirm_along): a filter that never knew its heading carries
+    #   a chain best along each re-localization's own (fix), and a look-alike seen from consecutive frames confirms itself unless spaced
+    attitude: str = "filter"  # the restarted filter's tilt and roll: filter = its own (the VO's), the tilt re-localized only where
+    #   fusion.components takes the tilt; found = the camera network's tilt and a level roll (before 2026-12-24)
 
     @classmethod
     def from_config(cls, cfg: Any) -> "RelocalizeSettings | None":
+        """``fusion.relocalize`` checked (None where null or empty): each key converted by its kind, and each bound named."""
         if not cfg:
             return None
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(cfg) - known)
         if unknown:
             raise ConfigError(f"fusion.relocalize: unknown keys {unknown}; its keys are {sorted(known)}")
-        d = cls()
-        out = cls(
-            candidates=whole_number("fusion.relocalize.candidates", cfg.get("candidates", d.candidates), "the best crops the camera network verifies"),
-            agree_m=float(cfg.get("agree_m", d.agree_m)), lost_chi2=float(cfg.get("lost_chi2", d.lost_chi2)),
-            lost_after=whole_number("fusion.relocalize.lost_after", cfg.get("lost_after", d.lost_after), "strikes in a row"),
-            lost_sigma_m=float(cfg.get("lost_sigma_m", d.lost_sigma_m)), reset_sigma=tuple(float(v) for v in cfg.get("reset_sigma", d.reset_sigma)),
-            confirm=whole_number("fusion.relocalize.confirm", cfg.get("confirm", d.confirm), "re-localizations in a row that must agree, 1 or more"),
-            confirm_m=float(cfg.get("confirm_m", d.confirm_m)), pool=str(cfg.get("pool", d.pool)),
-            max_jump_m=None if cfg.get("max_jump_m") is None else float(cfg["max_jump_m"]),
-            lost_agree_m=None if cfg.get("lost_agree_m") is None else float(cfg["lost_agree_m"]),
-            confirm_gap_s=float(cfg.get("confirm_gap_s", d.confirm_gap_s)),
-            agree_deg=None if cfg.get("agree_deg") is None else float(cfg["agree_deg"]),
-            hold_after=whole_number("fusion.relocalize.hold_after", cfg.get("hold_after", d.hold_after), "corrections in a row, 0 for none", minimum=0),
-            grid_m=None if cfg.get("grid_m") is None else float(cfg["grid_m"]),
-            confirm_along=str(cfg.get("confirm_along", d.confirm_along)),
-        )  # fmt: skip
-        ok = out.agree_m > 0 and out.lost_chi2 > 0 and out.lost_sigma_m > 0 and out.confirm_m > 0 and (out.max_jump_m is None or out.max_jump_m > 0)
-        ok = ok and (out.lost_agree_m is None or out.lost_agree_m > 0) and out.confirm_gap_s >= 0 and (out.agree_deg is None or 0 < out.agree_deg <= 180)
-        ok = ok and (out.grid_m is None or out.grid_m > 0)
-        if not ok or len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
-            raise ConfigError(
-                f"fusion.relocalize={dict(cfg)}: agree_m, lost_chi2, lost_sigma_m, confirm_m, max_jump_m, lost_agree_m and grid_m (or null) must be > 0, "
-                "confirm_gap_s >= 0, agree_deg in (0, 180] or null, reset_sigma six sigmas > 0 (x, y, z m; heading, tilt, roll deg)"
-            )
-        if out.confirm_along not in CONFIRM_ALONG:
-            raise ConfigError(f"fusion.relocalize.confirm_along={out.confirm_along!r}: use one of {list(CONFIRM_ALONG)}")
-        if out.pool not in POOLS:
-            raise ConfigError(f"fusion.relocalize.pool={out.pool!r}: use one of {list(POOLS)}")
+        counts = {
+            "candidates": ("the best crops the camera network verifies", 1),
+            "lost_after": ("strikes in a row", 1),
+            "confirm": ("re-localizations in a row that must agree, 1 or more", 1),
+            "hold_after": ("corrections in a row, 0 for none", 0),
+        }
+        values: dict[str, Any] = {}
+        for key, value in dict(cfg).items():
+            default = cls.__dataclass_fields__[key].default
+            if key in counts:
+                values[key] = whole_number(f"fusion.relocalize.{key}", value, counts[key][0], minimum=counts[key][1])
+            elif key == "reset_sigma":
+                values[key] = tuple(float(v) for v in value)
+            elif value is None or isinstance(default, str) or (default is None and key in _CHOICES):
+                values[key] = None if value is None else str(value)
+            else:
+                values[key] = float(value)
+        out = cls(**values)
+        for key, (ok, what) in _BOUNDS.items():
+            v, nullable = getattr(out, key), cls.__dataclass_fields__[key].default is None
+            if not ((v is None and nullable) or (v is not None and ok(v))):
+                raise ConfigError(f"fusion.relocalize.{key}={v!r}: must be {what}" + (" or null" if nullable else ""))
+        if len(out.reset_sigma) != 6 or not all(v > 0 for v in out.reset_sigma):
+            raise ConfigError(f"fusion.relocalize.reset_sigma={list(out.reset_sigma)}: six sigmas > 0 (x, y, z m; heading, tilt, roll deg)")
+        for key, choices in _CHOICES.items():
+            v = getattr(out, key)
+            if not (v in choices or (v is None and cls.__dataclass_fields__[key].default is None)):
+                raise ConfigError(f"fusion.relocalize.{key}={v!r}: use one of {list(choices)}")
         return out
+
+
+#: The number keys of :class:`RelocalizeSettings` and their bounds: (whether a value is allowed, what it must be).
+_BOUNDS = {
+    **{k: (lambda v: v > 0, "> 0") for k in ("agree_m", "lost_chi2", "lost_sigma_m", "confirm_m", "max_jump_m", "lost_agree_m", "grid_m", "keep_within_m")},
+    **{k: (lambda v: v >= 0, ">= 0") for k in ("confirm_gap_s", "start_confirm_gap_s")},
+    **{k: (lambda v: 0 < v <= 180, "in (0, 180]") for k in ("agree_deg", "max_turn_deg")},
+}
+#: The choice keys of :class:`RelocalizeSettings` and their values.
+_CHOICES = {"pool": POOLS, "confirm_along": CONFIRM_ALONG, "start_confirm_along": CONFIRM_ALONG, "attitude": ATTITUDES}
 
 
 class Relocalizer:

@@ -22,6 +22,8 @@ drift_flights:
   - {step: flight_orlando, preset: paper, overrides: [flight.city=orlando, flight.seed=2, flight.name=paper_orlando], name: paper_orlando}
   # the realistic camera over the validation flight's plan (boston), where the VO's settings for it are chosen
   - {step: flight_realistic_val, preset: realistic, overrides: [flight.city=boston, flight.name=realistic_val], name: realistic_val, validation: true}
+  # the long flight's plan over boston, where the long flight's settings are chosen (its test flight flies Detroit)
+  - {step: flight_long_val, preset: long, overrides: [flight.city=boston, flight.name=long_val], name: long_val, validation: true}
 
 # Table II: the flight with the cpu_ networks and the oracle at the cpu_ hybrid's validation errors (folder: under the
 # outputs). search: the look-point search (its oracle carries a look point, its floors are the centred val errors');
@@ -58,6 +60,8 @@ flights:
      overrides: [correction=robust, flight_name=realistic_val, vo.intrinsics_error=0.01, vo.undistort=true],
      label: "the same, the VO undistorting each frame with the lens's calibration (`vo.undistort`, a candidate): validation"}
   - {step: simulate_long, folder: flight_long, overrides: [correction=robust, flight_name=long], search: true, label: "the long flight (`flight=long`, 15 min)"}
+  - {step: simulate_long_val, folder: flight_long_val, overrides: [correction=robust, flight_name=long_val], search: true,
+     label: "the long flight's plan over boston: validation"}
   - {step: simulate_weak_val, folder: flight_weak_val, overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0], search: true,
      label: "a weak VO (`+vo.params.window=0`), over boston: validation"}
   - {step: simulate_weak_val_tilt, folder: flight_weak_val_tilt, search: true,
