@@ -384,6 +384,8 @@ def test_a_relocalization_is_taken_once_enough_in_a_row_agree_as_the_vo_carries_
     assert not spaced.confirmed([0.0, 0.0], [0.0, 0.0], 7.0) and spaced.due(7.5)
     with pytest.raises(ConfigError, match="start_confirm_along='vo'"):
         RelocalizeSettings.from_config({"start_confirm_along": "vo"})
+    with pytest.raises(ConfigError, match="fusion.relocalize.agree_m='far': give a number"):
+        RelocalizeSettings.from_config({"agree_m": "far"})
     with pytest.raises(ConfigError, match="fusion.relocalize.pool='vote'"):
         RelocalizeSettings.from_config({"pool": "vote"})
     with pytest.raises(ConfigError, match="fusion.relocalize.confirm=0"):

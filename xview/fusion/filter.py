@@ -15,6 +15,7 @@ from xview import geometry as G
 from xview.errors import ConfigError, whole_number
 from xview.fusion.flight import Flight
 from xview.fusion.kalman import (
+    HEADING,
     INCREMENT_FRAMES,
     POSITIONS,
     ROLL,
@@ -167,7 +168,7 @@ def fuse(
             t0 = time.perf_counter()
             if watch.lost and relocalize is not None:  # the whole database, then a fresh start from the pose found (once confirmed)
                 found = relocalize(flight, i) if watch.due(float(flight.t[i])) else None
-                reach = found is not None and watch.within_reach(found.position[:2], kf.state[:2], found.heading_deg, kf.state[3])
+                reach = found is not None and watch.within_reach(found.position[:2], kf.state[:2], found.heading_deg, kf.state[HEADING])
                 if reach and watch.confirmed(found.position[:2], kf.state[:2], float(flight.t[i]), found.heading_deg, i):
                     kept = watch.where_it_was(found.position[:2], kf.state[:2])
                     if not kept:
@@ -200,6 +201,11 @@ def fuse(
         stats["events"] = watch.events
     stats |= correction_quality(log)
     return states, stats, log
+
+
+def _apart(a: np.ndarray, b: np.ndarray) -> float:
+    """The horizontal distance between two (2,) points, m."""
+    return float(np.hypot(*(np.asarray(a, float)[:2] - np.asarray(b, float)[:2])))
 
 
 def _carries(settings: RelocalizeSettings | None) -> tuple:
@@ -249,8 +255,9 @@ class LostWatch:
     """Whether the filter is lost (``fusion.relocalize``): ``lost_after`` corrections in a row rejected or with a squared
     Mahalanobis innovation past ``lost_chi2`` (with ``lost_agree_m``: and horizontal innovations that agree with each
     other, so that scattered wrong corrections over a good VO are not taken for the filter being off), or a horizontal σ
-    past ``lost_sigma_m``. ``events`` logs each change: ``{"t", "frame", "event": lost | relocalized, "error_m"}`` (the
-    filter's horizontal error then)."""
+    past ``lost_sigma_m``; and which re-localizations it takes (:meth:`due`, :meth:`within_reach`, :meth:`confirmed`,
+    :meth:`where_it_was`). ``events`` logs each change: ``{"t", "frame", "event": lost | relocalized, "error_m"}`` (the
+    filter's horizontal error then; ``"kept": True`` where the filter was found where it was and kept its pose)."""
 
     def __init__(self, settings: RelocalizeSettings | None, lost: bool = False, carry: Callable[[tuple, int], np.ndarray] | None = None):
         self.settings, self.strikes, self.events = settings, 0, []
@@ -280,7 +287,7 @@ class LostWatch:
                 self.strikes += 1
             else:  # a strike extends the run only where it points the same way as the one before
                 xy = None if innovation_xy is None else np.asarray(innovation_xy, float)
-                agree = xy is not None and self.strike_xy is not None and float(np.hypot(*(xy - self.strike_xy))) <= s.lost_agree_m
+                agree = xy is not None and self.strike_xy is not None and _apart(xy, self.strike_xy) <= s.lost_agree_m
                 self.strikes = self.strikes + 1 if agree else 1
                 self.strike_xy = xy
         sigma = float(np.sqrt(max(covariance[0, 0], covariance[1, 1])))
@@ -314,7 +321,7 @@ class LostWatch:
         s = self.settings
         if self.from_start:
             return True
-        near = s.max_jump_m is None or float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= s.max_jump_m
+        near = s.max_jump_m is None or _apart(found_xy, filter_xy) <= s.max_jump_m
         turned = s.max_turn_deg is not None and found_heading is not None and filter_heading is not None
         return near and not (turned and abs(float(G.angle_diff_deg(found_heading, filter_heading))) > s.max_turn_deg)
 
@@ -327,7 +334,7 @@ class LostWatch:
         if self._along() == "fix" and (self.carry is None or heading_deg is None or frame is None):
             raise ValueError("LostWatch: confirm_along=fix needs carry (vo_carry of the flight's VO) and each re-localization's heading and frame")
         here = (np.asarray(found_xy, float), heading_deg, frame, np.asarray(filter_xy, float))
-        if self.chain and not np.hypot(*(self._carried(self.chain[-1], here) - here[0])) <= s.confirm_m:
+        if self.chain and not _apart(self._carried(self.chain[-1], here), here[0]) <= s.confirm_m:
             self.chain = []
         self.chain.append(here)
         self.chain_t = float(t)
@@ -347,7 +354,7 @@ class LostWatch:
         """Whether a confirmed re-localization lies within ``keep_within_m`` of the filter lost in flight: the filter keeps
         its pose, since it was where it is found and the corrections that struck it were wrong."""
         cap = self.settings.keep_within_m
-        return not self.from_start and cap is not None and float(np.hypot(*(np.asarray(found_xy, float) - np.asarray(filter_xy, float)))) <= cap
+        return not self.from_start and cap is not None and _apart(found_xy, filter_xy) <= cap
 
     def relocalized(self, flight: Flight, i: int, state: np.ndarray, kept: bool = False) -> None:
         """The filter restarted from a re-localization (``kept``: found where it was, and kept its pose). Lost from the
@@ -355,7 +362,7 @@ class LostWatch:
         since a first re-localization may be a look-alike."""
         self.unheld = self.settings.hold_after if self.from_start else 0
         self.lost, self.from_start = False, self.unheld > 0
-        error = float(np.hypot(*(state[:2] - flight.positions[i, :2])))
+        error = _apart(state[:2], flight.positions[i, :2])
         heading_error = float(abs(G.angle_diff_deg(state[3], flight.heading[i])))
         event = {"t": float(flight.t[i]), "frame": i, "event": "relocalized", "error_m": error, "heading_error_deg": heading_error}
         self.events.append(event | ({"kept": True} if kept else {}))

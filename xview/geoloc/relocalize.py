@@ -79,15 +79,17 @@ class RelocalizeSettings:
         }
         values: dict[str, Any] = {}
         for key, value in dict(cfg).items():
-            default = cls.__dataclass_fields__[key].default
             if key in counts:
                 values[key] = whole_number(f"fusion.relocalize.{key}", value, counts[key][0], minimum=counts[key][1])
             elif key == "reset_sigma":
                 values[key] = tuple(float(v) for v in value)
-            elif value is None or isinstance(default, str) or (default is None and key in _CHOICES):
+            elif value is None or key in _CHOICES:  # a choice (a name); null where that key allows it (checked below)
                 values[key] = None if value is None else str(value)
             else:
-                values[key] = float(value)
+                try:
+                    values[key] = float(value)
+                except (TypeError, ValueError):
+                    raise ConfigError(f"fusion.relocalize.{key}={value!r}: give a number ({_BOUNDS[key][1]})") from None
         out = cls(**values)
         for key, (ok, what) in _BOUNDS.items():
             v, nullable = getattr(out, key), cls.__dataclass_fields__[key].default is None
