@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from xview import geometry as G
+from xview.errors import ConfigError
 from xview.sim.cities import generate_city
 from xview.sim.render import Camera, Renderer
 from xview.sim.world import World
@@ -100,6 +101,24 @@ def test_alignment_needs_the_distance(flight):
         align_to_ground_truth(vo, flight["pos"][:50], distance_m=100.0)
 
 
+def test_every_landmark_is_observed_from_the_keyframe_it_was_born_in(flight):
+    """The refinement sees each track from its birth keyframe on: a keyframe whose older tracks all die before the next
+    would otherwise leave the window in two parts, one of them held by no fixed keyframe (its scale collapses)."""
+    seen: list[int] = []
+
+    class Checked(MonocularVO):
+        def _refine(self, cur, i, poses, plane):
+            born = cur.kf0 >= 0
+            for t, k0 in zip(cur.ids[born], cur.kf0[born]):
+                if int(k0) in self._map.observations:
+                    assert int(t) in set(self._map.observations[int(k0)][0].tolist()), f"track {t} not observed at its keyframe {k0}"
+                    seen.append(int(t))
+            super()._refine(cur, i, poses, plane)
+
+    Checked(flight["k"]).run(iter(flight["frames"]))
+    assert len(set(seen)) > 200  # tracks of many keyframes were checked, not only the first pair's
+
+
 @pytest.mark.parametrize("gap", [(100, 4, 2), (100, 14, 2)], ids=["short-bridged", "long-reinitialised"])
 def test_tracking_loss_is_detected_and_survived(flight, gap):
     start, black, noise = gap
@@ -161,6 +180,39 @@ def test_window_adjustment_recovers_perturbed_keyframes():
     assert np.median([np.linalg.norm(new_points[i] - points[i]) for i in new_points]) < 0.05
 
 
+@pytest.mark.parametrize("prior", ["relative", "fixed"])
+def test_the_plane_prior_keeps_the_scale_where_only_its_height_is_relative(prior):
+    """Ground with relief (σ 3 m) seen from six keyframes, the fixed one seeing 2 % of it, from the true poses, under a
+    prior of σ 0.02 camera heights (the default before 2026-12-24, where the bias is plainest). Over a
+    fixed height the plane prior pays for a smaller world (the shrunk distances to the plane) and the window shrinks;
+    over each landmark's camera height in the adjustment it does not."""
+    from xview.vo.refinement import WindowAdjustment
+
+    rng = np.random.default_rng(0)
+    k = G.intrinsics(60.0, 256, 256)
+    truth = {f: (np.array([12.0 * f, 2.0 * f, 100.0 + f]), G.rotation_wc(80.0 + 2 * f, 25.0)) for f in range(6)}
+    points = np.column_stack([rng.uniform(-20, 200, 600), rng.uniform(-60, 80, 600), rng.normal(0, 3.0, 600)])
+    observations = {}
+    for f, (c, r) in truth.items():
+        uv, depth = G.project(points, c, r, k)
+        seen = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 256) & (uv[:, 1] >= 0) & (uv[:, 1] < 256)
+        seen &= rng.random(len(seen)) < (0.02 if f == 0 else 1.0)
+        observations[f] = (np.flatnonzero(seen), uv[seen] + rng.normal(0, 0.3, (int(seen.sum()), 2)))
+    landmarks = {i: points[i].copy() for i in range(len(points))}
+    plane = (np.array([0.0, 0.0, 1.0]), 0.0)
+    new_poses, _ = WindowAdjustment(k, window=6, plane_sigma=0.02, plane_prior=prior).adjust(truth, observations, landmarks, set(landmarks), plane)
+    ratio = np.array([new_poses[f][0][2] / truth[f][0][2] for f in sorted(new_poses)])
+    if prior == "relative":
+        assert np.abs(ratio - 1).max() < 0.015  # measured 0.6 %
+    else:
+        assert ratio.mean() < 0.98  # measured 3.7 % smaller in one adjustment
+
+
+def test_an_unknown_plane_prior_is_refused():
+    with pytest.raises(ConfigError, match="vo.params.plane_prior='flat'"):
+        MonocularVO(G.intrinsics(60.0, 128, 128), plane_prior="flat")
+
+
 def test_prefetched_keeps_the_order_raises_at_the_failing_item_and_stops_when_closed():
     import threading
 
@@ -195,7 +247,6 @@ def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_rer
     second call reads the cache (and its wall time), ``cache: false`` runs it again, timed, with the same poses."""
     from types import SimpleNamespace
 
-    from xview.errors import ConfigError
     from xview.fusion.flight import visual_odometry
     from xview.io import read_image, write_image
 

@@ -41,6 +41,8 @@ class VOSettings:
         max_rotation_jump_deg: largest rotation from the constant-velocity guess accepted.
         window: keyframes of the local bundle adjustment (:mod:`~xview.vo.refinement`); 0 turns it off.
         plane_sigma: its prior on ground landmarks: σ of their distance to the plane, in camera heights.
+        plane_prior: ``relative`` (the height in the adjustment) or ``fixed`` (the newest keyframe's before it, as
+            before 2026-12-24): see :class:`~xview.vo.refinement.WindowAdjustment`.
         reference_width_px: the frame width the two scaled settings are given for. The
             resolution is a config value: the same settings hold a 128 px and a 512 px camera.
     """
@@ -59,7 +61,8 @@ class VOSettings:
     min_parallax_deg: float = 1.0
     max_rotation_jump_deg: float = 10.0
     window: int = 10
-    plane_sigma: float = 0.02
+    plane_sigma: float = 0.1
+    plane_prior: str = "relative"
     reference_width_px: int = 128
 
     def __post_init__(self) -> None:
@@ -86,7 +89,7 @@ class MonocularVO:
         self.pnp = PnPPose(self.k, s.min_tracked, s.pnp_threshold_px, s.max_reprojection_px, s.max_rotation_jump_deg)
         self.triangulator = Triangulator(self.k, s.min_parallax_deg)
         self.recovery = Recovery(s.max_gap)
-        self.refinement = WindowAdjustment(self.k, s.window, plane_sigma=s.plane_sigma)
+        self.refinement = WindowAdjustment(self.k, s.window, plane_sigma=s.plane_sigma, plane_prior=s.plane_prior)
         self.window = s.window
 
     def run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
@@ -138,7 +141,7 @@ class MonocularVO:
                     poses[i], kf, gap = pose, i, 0
                     self.triangulator.update(cur, poses, pose, plane)
                     self._refine(cur, i, poses, plane)
-                    ref = self._map.claim(keyframe_tracks(self.tracker, self.k, grey, cur, i, poses[i], plane, self._map.next_id))
+                    ref = self._keyframe(grey, cur, i, poses[i], plane)
                     continue
             lost[i] = True
             gap += 1
@@ -150,15 +153,28 @@ class MonocularVO:
             else:  # re-initialise from the last good motion and the known plane: scale and frame are kept
                 poses[i] = extrapolate(poses, i)
                 empty = Tracks(grey, np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32))
-                ref = self._map.claim(keyframe_tracks(self.tracker, self.k, grey, empty, i, poses[i], plane, self._map.next_id))
-                ref.fresh, kf, gap = True, i, 0
                 self._map.reset()  # the extrapolated pose shares no landmark with the keyframes before it
+                ref = self._keyframe(grey, empty, i, poses[i], plane)
+                ref.fresh, kf, gap = True, i, 0
         if plane is None or len(poses) < 2:
             raise RuntimeError(
                 f"visual odometry failed on all {len(lost)} frames: no pair of frames gave a valid pose "
                 f"(need >= {self.min_tracked} tracked corners and homography inliers; blank, textureless or too short a sequence?)"
             )
         return fill(poses, np.array(lost))
+
+    def _keyframe(self, grey: np.ndarray, cur: Tracks, i: int, pose, plane) -> Tracks:
+        """Keyframe ``i``'s tracks (the survivors and new corners, :func:`keyframe_tracks`), the new ones observed there.
+
+        A corner is seen first where it is detected: without that observation a landmark born at keyframe ``i`` would
+        enter the refinement only from the next keyframe on, and when none of ``i``'s older tracks survives to the next
+        keyframe, that keyframe and the ones after it would share no landmark with the window's fixed keyframe: a part
+        of the window whose scale nothing holds (the plane prior alone pulls it toward the plane; DESIGN §6).
+        """
+        ref = self._map.claim(keyframe_tracks(self.tracker, self.k, grey, cur, i, pose, plane, self._map.next_id))
+        if self.window >= 2:
+            self._map.observe(i, ref.ids, ref.pts)
+        return ref
 
     def _refine(self, cur: Tracks, i: int, poses: dict, plane) -> None:
         """Record keyframe ``i``'s observations, mark its ground tracks, and adjust the window (:mod:`~xview.vo.refinement`)."""

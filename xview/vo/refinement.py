@@ -8,8 +8,16 @@ the last ``window`` keyframes (the oldest held fixed: it fixes the frame) and
 the landmarks seen in at least two of them, minimising the reprojection
 errors (robust, soft-L1 with a scale of ``pixel_scale`` px) plus a prior
 that the landmarks marked as ground lie on the VO ground plane ``n·X = d``
-(σ = ``plane_sigma`` of the camera height). The plane, fixed at
-initialisation, holds the scale. Levenberg–Marquardt with analytic
+(σ = ``plane_sigma`` of the camera height). The plane does not hold the
+scale: a similarity about any point of it maps it onto itself. The scale is
+held by the tracks that link each keyframe to the fixed one, which is why
+every landmark is observed from the keyframe it was born in (a window split
+in two had a part held by nothing, and its scale collapsed: boston's long
+flight, 100 m to 11 m in 4 s), and why a landmark's distance to the plane is
+measured in the height of its own camera in the adjustment
+(``plane_prior=relative``): over a constant height, a smaller world pays less
+for the ground's relief, and each adjustment gave a little scale away.
+Levenberg–Marquardt with analytic
 Jacobians and the landmarks eliminated (the Schur complement: a 6·(W−1)
 system per step) does it in milliseconds, where a general sparse solver
 (scipy's ``least_squares``, tried first) took a third of a second.
@@ -21,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from xview.errors import ConfigError
 from xview.vo.trajectory import exp_so3
 
 Pose = tuple[np.ndarray, np.ndarray]
@@ -35,10 +44,20 @@ class WindowAdjustment:
         pixel_scale: reprojection error (px) where the robust loss starts to flatten.
         plane_sigma: σ of a ground landmark's distance to the plane, in camera heights.
         max_evaluations: cost evaluations per adjustment.
+        plane_prior: ``relative``: that distance over the height, in the adjustment, of the first keyframe of the window
+            that sees the landmark; ``fixed``: over the newest keyframe's height before it. A fixed height prefers a
+            smaller world: shrinking the window about a point of the plane shrinks every distance to it and no
+            reprojection, so each adjustment gave a little scale away (the long flights' VO travelled 0.61 of the
+            truth after 15 min). Over a relative height that shrinking costs nothing, and only the tracks hold the scale.
     """
 
-    def __init__(self, k: np.ndarray, window: int = 10, pixel_scale: float = 1.0, plane_sigma: float = 0.02, max_evaluations: int = 30):
+    def __init__(
+        self, k: np.ndarray, window: int = 10, pixel_scale: float = 1.0, plane_sigma: float = 0.1, max_evaluations: int = 30, plane_prior: str = "relative"
+    ):
+        if plane_prior not in ("relative", "fixed"):
+            raise ConfigError(f"vo.params.plane_prior={plane_prior!r}: use relative (over each landmark's camera height in the adjustment) or fixed")
         self.k, self.window, self.pixel_scale, self.plane_sigma, self.max_evaluations = k, window, pixel_scale, plane_sigma, max_evaluations
+        self.relative = plane_prior == "relative"
 
     def adjust(
         self,
@@ -66,6 +85,7 @@ class WindowAdjustment:
         free = frames[1:]
         n, d = plane
         height = abs(d - n @ poses[frames[-1]][0])
+        side = 1.0 if d - n @ poses[frames[0]][0] > 0 else -1.0  # the cameras' side of the plane: height = side·(d − n·C)
         on_plane = np.array([t in ground for t in ids])
         fixed = poses[frames[0]]
         # Parameters: a rotation perturbation δ (R_cw = exp(δ)·R_cw,0) and the centre of each free keyframe, then the landmarks.
@@ -73,9 +93,12 @@ class WindowAdjustment:
         x0 = np.concatenate([np.concatenate([np.zeros(3), poses[f][0]]) for f in free] + [np.array([landmarks[t] for t in ids]).ravel()])
         n_pose, n_obs = 6 * len(free), len(obs_f)
         fx, fy, cx, cy = self.k[0, 0], self.k[1, 1], self.k[0, 2], self.k[1, 2]
-        w_plane = self.pixel_scale / (self.plane_sigma * height)
+        w_plane = self.pixel_scale / self.plane_sigma  # a plane residual is (n·X − d) / h · w_plane, in pixels
         moving = obs_f > 0
         plane_idx = np.flatnonzero(on_plane)
+        first = np.full(len(ids), -1)
+        first[obs_l[::-1]] = np.arange(n_obs)[::-1]  # each landmark's first observation (the window's oldest keyframe that sees it)
+        anchor = first[plane_idx] if self.relative else np.full(len(plane_idx), -1)  # -1: the height is the constant below
 
         def unpack(x: np.ndarray):
             deltas = np.vstack([np.zeros(3), x[:n_pose].reshape(-1, 6)[:, :3]])
@@ -93,10 +116,18 @@ class WindowAdjustment:
         by_point = np.full((len(ids), len(frames)), -1)
         by_point[obs_l, obs_f] = np.arange(n_obs)
 
+        def inverse_heights(x: np.ndarray) -> np.ndarray:
+            """1 / the height over the plane each ground landmark's distance to it is measured in."""
+            if not self.relative:
+                return np.full(len(plane_idx), 1.0 / height)
+            centres = np.vstack([fixed[0], x[:n_pose].reshape(-1, 6)[:, 3:]])
+            return 1.0 / np.maximum(side * (d - centres[obs_f[anchor]] @ n), 1e-6 * height)
+
         def evaluate(x: np.ndarray, with_jacobian: bool):
             deltas, r_cw, pts, pc, z = project(x)
             r = np.column_stack([fx * pc[:, 0] / z + cx - obs_uv[:, 0], fy * pc[:, 1] / z + cy - obs_uv[:, 1]])
-            plane_r = (pts[plane_idx] @ n - d) * w_plane
+            inv_h = inverse_heights(x)
+            plane_r = (pts[plane_idx] @ n - d) * w_plane * inv_h
             if not with_jacobian:
                 return r, plane_r, None, None
             dproj = np.zeros((n_obs, 2, 3))  # ∂(u, v)/∂pc
@@ -105,13 +136,13 @@ class WindowAdjustment:
             j_point = dproj @ r_cw[obs_f]  # ∂/∂X = ∂/∂pc·R_cw; ∂/∂C is its negative
             jl = np.stack([_left_jacobian(dl) for dl in deltas])[obs_f]
             j_pose = np.concatenate([-dproj @ _skew(pc) @ jl, -j_point], axis=2)  # ∂pc/∂δ = −[pc]×·J_l(δ)
-            return r, plane_r, j_pose, j_point
+            return r, plane_r, j_pose, (j_point, inv_h)
 
         def cost(r: np.ndarray, plane_r: np.ndarray) -> float:
             e = np.linalg.norm(r, axis=1) / self.pixel_scale
             return float(np.sum(2 * (np.sqrt(1 + e**2) - 1))) * self.pixel_scale**2 + float(plane_r @ plane_r)
 
-        prob = _Problem(obs_f, obs_l, moving, plane_idx, by_point, n, w_plane, self.pixel_scale, n_free, len(frames), len(ids))
+        prob = _Problem(obs_f, obs_l, moving, plane_idx, anchor, by_point, n, side, w_plane, self.pixel_scale, n_free, len(frames), len(ids))
         x = _minimise(x0, evaluate, cost, prob, self.max_evaluations)
         _, centres, r_cw, pts = unpack(x)
         new_poses = {f: (centres[i + 1].copy(), r_cw[i + 1].T.copy()) for i, f in enumerate(free)}
@@ -161,9 +192,14 @@ def _left_jacobian(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + (1 - np.cos(theta)) / theta**2 * k + (theta - np.sin(theta)) / theta**3 * (k @ k)
 
 
-def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.ndarray, j_point: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray] | None:
+def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.ndarray, j_point, lam: float) -> tuple[np.ndarray, np.ndarray] | None:
     """One Levenberg-Marquardt step on the soft-L1 cost by reweighting, the landmarks eliminated (Schur complement):
-    the free keyframes' step (6 a keyframe) and the landmarks' (L, 3); None where the reduced system is singular."""
+    the free keyframes' step (6 a keyframe) and the landmarks' (L, 3); None where the reduced system is singular.
+
+    ``j_point`` is the reprojections' landmark Jacobian and each plane residual's inverse height. A plane residual
+    ρ = w·(n·X − d)/h, h = side·(d − n·C) of its anchor keyframe, has ∂ρ/∂X = w·n/h and ∂ρ/∂C = side·ρ·n/h: it couples its
+    landmark with that keyframe as an observation does, so it enters that observation's pose–landmark block."""
+    j_point, inv_h = j_point
     obs_f, obs_l, moving, plane_idx, n, w_plane = prob.obs_f, prob.obs_l, prob.moving, prob.plane_idx, prob.n, prob.w_plane
     n_free, n_obs, n_frames, by_point = prob.n_free, len(prob.obs_f), prob.n_frames, prob.by_point
     n_ids = prob.n_ids
@@ -178,9 +214,19 @@ def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.nd
     g_l = np.zeros((n_ids, 3))
     np.add.at(h_ll, obs_l, np.einsum("nai,naj->nij", jw_x, j_point))
     np.add.at(g_l, obs_l, np.einsum("nai,na->ni", jw_x, r))
-    h_ll[plane_idx] += w_plane**2 * np.outer(n, n)
-    g_l[plane_idx] += w_plane * plane_r[:, None] * n
+    jx = (w_plane * inv_h)[:, None] * n  # (L_g, 3): ∂ρ/∂X
+    h_ll[plane_idx] += np.einsum("li,lj->lij", jx, jx)
+    g_l[plane_idx] += plane_r[:, None] * jx
     h_pl = np.einsum("nai,naj->nij", jw_p, j_point)  # (n_obs, 6, 3): pose–landmark blocks
+    coupled = (prob.anchor >= 0) & (obs_f[np.maximum(prob.anchor, 0)] > 0)  # anchored to a free keyframe's height
+    if coupled.any():
+        jc = np.zeros((int(coupled.sum()), 6))
+        jc[:, 3:] = (prob.side * plane_r[coupled] * inv_h[coupled])[:, None] * n  # ∂ρ/∂C (the rotation does not enter)
+        o = prob.anchor[coupled]
+        f = obs_f[o] - 1
+        np.add.at(h_pp, f, np.einsum("li,lj->lij", jc, jc))
+        np.add.at(g_p, f, plane_r[coupled][:, None] * jc)
+        np.add.at(h_pl, o, np.einsum("li,lj->lij", jc, jx[coupled]))
     h_pp_d = h_pp + lam * np.einsum("nii->ni", h_pp)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
     h_ll_d = h_ll + lam * np.einsum("nii->ni", h_ll)[:, :, None] * np.eye(3) + 1e-9 * np.eye(3)
     inv_ll = np.linalg.inv(h_ll_d)
@@ -218,9 +264,11 @@ class _Problem:
     obs_l: np.ndarray  # each observation's landmark
     moving: np.ndarray  # observations by a free keyframe
     plane_idx: np.ndarray  # the landmarks on the ground plane
+    anchor: np.ndarray  # each one's observation whose keyframe's height its plane residual is over (−1: a constant height)
     by_point: np.ndarray  # (L, W) each landmark's observation in each keyframe (−1: none)
     n: np.ndarray  # the plane's normal
-    w_plane: float
+    side: float  # +1 where the cameras' height over the plane is d − n·C, −1 where it is n·C − d
+    w_plane: float  # pixels per camera height of distance to the plane
     pixel_scale: float
     n_free: int
     n_frames: int
