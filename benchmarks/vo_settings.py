@@ -4,9 +4,9 @@
         --row "as kept" --row "plane σ 0.05: plane_sigma=0.05" --out docs/notebook/rounds/<page>.md --jobs 2
 
 A row is ``label[: key=value[, key=value …]]`` with the keys of ``vo.params`` (VOSettings, xview/vo/monocular.py).
-Each run is xview's MonocularVO over every frame (or the first ``--frames``), its scale and frame fixed on the first
-100 m of ground truth (DESIGN §6), as the flights' own VO. Runs are kept under ``outputs/vo_settings/<flight>/`` by
-their settings and the VO's code, so a page is written again without running anything that has not changed.
+Each run is xview's MonocularVO over every frame, its scale and frame fixed on the first 100 m of ground truth
+(DESIGN §6): the flight's own VO (``visual_odometry``), cached beside the flight by its settings and the VO's code, so
+a page is written again without running anything that has not changed, and the kept settings reuse the flights' runs.
 Choose settings on validation flights only (paper_val*, long_val): the test flights report them.
 
 The scale column is the VO's travel over the truth's in the last minute, after the alignment on the first 100 m: a
@@ -16,9 +16,8 @@ monocular VO whose scale drifts shows it there before its position error does.
 from __future__ import annotations
 
 import argparse
-import hashlib
-import io
 import json
+import shlex
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -30,10 +29,10 @@ sys.path.insert(0, str(ROOT))
 
 from xview import geometry as G  # noqa: E402
 from xview.errors import ConfigError  # noqa: E402
-from xview.fusion.flight import load_flight  # noqa: E402
+from xview.fusion.flight import load_flight, visual_odometry  # noqa: E402
 from xview.fusion.table import errors  # noqa: E402
-from xview.io import atomic_write_bytes, prefetched, read_image  # noqa: E402
-from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth  # noqa: E402
+from xview.io import atomic_write_bytes  # noqa: E402
+from xview.vo import MonocularVO  # noqa: E402
 
 
 def parse_row(text: str) -> tuple[str, dict]:
@@ -51,39 +50,19 @@ def parse_row(text: str) -> tuple[str, dict]:
     return label.strip(), params
 
 
-def vo_code() -> str:
-    import xview.vo
-
-    return hashlib.sha1(b"".join(p.read_bytes() for p in sorted(Path(xview.vo.__file__).parent.glob("*.py")))).hexdigest()
-
-
-def run_one(folder: str, params: dict, frames: int, cache_root: str) -> dict:
-    """One (flight, setting): the VO's figures, from its kept run or a new one."""
+def run_one(folder: str, params: dict) -> dict:
+    """One (flight, setting): the VO's figures. The VO runs as a flight's own does (visual_odometry, conf/flight.yaml's
+    vo: with these params), and shares its cache beside the flight: the kept settings' row reuses simulate_flight's."""
     flight = load_flight(folder)
-    n = frames or len(flight.frames)
-    key = hashlib.sha1(json.dumps({"params": params, "frames": n, "code": vo_code()}, sort_keys=True).encode()).hexdigest()[:12]
-    cache = Path(cache_root) / Path(folder).name / f"{key}.npz"
-    if cache.exists():
-        z = np.load(cache)
-        raw = VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"])
-    else:
-        cam = flight.meta["camera"]
-        vo = MonocularVO(G.intrinsics(cam["hfov_deg"], cam["width_px"], cam["height_px"]), **params)
-        raw = vo.run(prefetched(lambda p: read_image(p, grey=True), flight.frames[:n]))
-        buf = io.BytesIO()
-        np.savez(buf, positions=raw.positions, rotations=raw.rotations, lost=raw.lost, keyframes=raw.keyframes)
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(cache, buf.getvalue())
-    positions, rotations = flight.positions[:n], flight.rotations[:n]
-    aligned = align_to_ground_truth(raw, positions, rotations, 100.0)
+    cfg = {"kind": "opencv", "align_distance_m": 100.0, "seed": 0, "cache": True, "params": params}
+    aligned, _ = visual_odometry(flight, cfg)
     states = np.column_stack([aligned.positions, np.column_stack(G.heading_tilt_roll(aligned.rotations))])
-    sub = type(flight)(flight.folder, flight.meta, flight.t[:n], positions, flight.heading[:n], flight.tilt[:n], flight.roll[:n], flight.frames[:n])
-    e = errors(sub, states)
-    last = sub.t >= sub.t[-1] - 60.0
+    e = errors(flight, states)
+    last = flight.t >= flight.t[-1] - 60.0
     travel = lambda p: float(np.linalg.norm(np.diff(p[last], axis=0), axis=1).sum())  # noqa: E731
-    e["scale_last_minute"] = travel(aligned.positions) / max(travel(positions), 1e-9)
+    e["scale_last_minute"] = travel(aligned.positions) / max(travel(flight.positions), 1e-9)
     e["lost"] = int(aligned.lost.sum())
-    e["length_m"], e["duration_s"], e["city"] = float(sub.length_m), float(sub.t[-1] - sub.t[0]), flight.meta["city"]
+    e["length_m"], e["duration_s"], e["city"] = float(flight.length_m), float(flight.t[-1] - flight.t[0]), flight.meta["city"]
     return e
 
 
@@ -92,7 +71,6 @@ def main() -> None:
     ap.add_argument("--flights", nargs="+", required=True, help="flight folders, or names under --data (e.g. paper_val long_val)")
     ap.add_argument("--data", default=str(ROOT / "data" / "cpu_film" / "flights"), help="where flight names are looked up")
     ap.add_argument("--row", action="append", required=True, help="'label' or 'label: key=value, …' (vo.params); repeat")
-    ap.add_argument("--frames", type=int, default=0, help="only the first N frames of each flight (0: all)")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time")
     ap.add_argument("--out", help="write the page here (markdown); else print it")
     ap.add_argument("--title", default="The VO's settings on the flights")
@@ -109,11 +87,11 @@ def main() -> None:
             MonocularVO(np.eye(3), **params)
         except (ConfigError, TypeError) as e:
             raise SystemExit(f"--row {label!r}: {e}") from e
-    cache_root = str(ROOT / "outputs" / "vo_settings")
-    jobs = [(str(f), p, args.frames, cache_root) for f in folders for _, p in rows]
+    jobs = [(str(f), p) for _, p in rows for f in folders]  # a row over every flight, then the next: list the kept settings last to reuse the flights' runs
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = list(pool.map(run_one, *zip(*jobs)))
-    command = "python benchmarks/vo_settings.py " + " ".join(sys.argv[1:])
+        done = list(pool.map(run_one, *zip(*jobs)))
+    results = [done[j * len(folders) + i] for i in range(len(folders)) for j in range(len(rows))]  # by flight, then row
+    command = shlex.join(["python", "benchmarks/vo_settings.py", *sys.argv[1:]])
     lines = [f"# {args.title}", "", f"Generated by `{command}`; never edited by hand.", ""]
     lines += ["| flight | VO setting | position RMSE | heading RMSE | tilt RMSE | scale, last minute | frames lost |", "|---|---|---|---|---|---|---|"]
     for i, folder in enumerate(folders):

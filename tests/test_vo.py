@@ -3,9 +3,9 @@
 Sequence: 128 px, 60° FOV, 20 Hz, 15 m/s, 140 m altitude, 25° tilt, sensor
 noise 2 grey levels; 140 frames (~105 m) of pure translation, then a 12°/s
 turn of ~36° with a 10 m descent and 5° more tilt. Measured on this sequence
-(defaults): direction of travel within ~1.4°, turn within ~2.5°, end
-position error ~2.1 m = 1.4 % of the ~150 m flown, tilt within ~0.8°, descent
-within ~0.6 m; with 6 or 16 bad frames at frame 100: 1.2 % and 1.6 %.
+(defaults, 2026-12-24): direction of travel within ~0.5°, turn within ~1.4°,
+end position error ~1.5 m = 1.0 % of the ~150 m flown, tilt within ~0.7°,
+descent within ~0.6 m; with 6 or 16 bad frames at frame 100: 1.0 % and 1.4 %.
 """
 
 from __future__ import annotations
@@ -56,14 +56,14 @@ def test_vo_recovers_direction_turn_and_position(flight, aligned):
     assert not traj.lost.any() and len(traj.keyframes) >= 8
     d_vo, d_gt = traj.positions[-1] - traj.positions[0], pos[-1] - pos[0]
     angle = np.degrees(np.arccos(d_vo @ d_gt / np.linalg.norm(d_vo) / np.linalg.norm(d_gt)))
-    assert angle < 5.0  # measured ~1.4°
+    assert angle < 5.0  # measured ~0.5°
     heading, tilt, _ = G.heading_tilt_roll(traj.rotations)
     turn_vo = G.angle_diff_deg(heading[-1], heading[STRAIGHT])
     turn_gt = flight["heading"][-1] - flight["heading"][STRAIGHT]
-    assert turn_gt > 30.0 and abs(turn_vo - turn_gt) < 5.0  # measured ~2.5°
-    assert np.abs(tilt - flight["tilt"]).max() < 3.0  # measured ~0.8°
+    assert turn_gt > 30.0 and abs(turn_vo - turn_gt) < 5.0  # measured ~1.4°
+    assert np.abs(tilt - flight["tilt"]).max() < 3.0  # measured ~0.7°
     end_err = np.linalg.norm(traj.positions[-1] - pos[-1])
-    assert end_err < 0.05 * _path_length(pos)  # measured ~1.4 %
+    assert end_err < 0.05 * _path_length(pos)  # measured ~1.0 %
     # The descent through the turn is seen (scale carried by the ground plane).
     assert abs((traj.positions[-1, 2] - traj.positions[STRAIGHT, 2]) - (pos[-1, 2] - pos[STRAIGHT, 2])) < 3.0
 
