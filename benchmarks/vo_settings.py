@@ -105,8 +105,11 @@ def main() -> None:
             )
     lines.append("")
     for j, (label, _) in enumerate(rows):
-        mean = np.mean([results[i * len(rows) + j]["position_rmse_pct"] for i in range(len(folders))])
-        lines.append(f"- {label}: mean drift {mean:.2f} % of the length over the {len(folders)} flights")
+        mean = {k: np.mean([results[i * len(rows) + j][k] for i in range(len(folders))]) for k in ("position_rmse_pct", "heading_rmse_deg", "tilt_rmse_deg")}
+        lines.append(
+            f"- {label}: over the {len(folders)} flights, mean drift {mean['position_rmse_pct']:.2f} % of the length, "
+            f"heading RMSE {mean['heading_rmse_deg']:.2f}°, tilt RMSE {mean['tilt_rmse_deg']:.2f}°"
+        )
     text = "\n".join(lines) + "\n"
     if args.out:
         atomic_write_bytes(Path(args.out), text.encode())
