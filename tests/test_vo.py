@@ -267,3 +267,45 @@ def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_rer
     assert visual_odometry(fl, cfg)[1] == again_wall  # the rerun's time is the cache's now
     with pytest.raises(ConfigError, match="vo.cache"):
         visual_odometry(fl, {**cfg, "cache": "no"})
+
+
+def test_the_reduced_step_is_the_full_damped_gauss_newton_step(monkeypatch):
+    """The landmarks eliminated (the Schur complement, one product over them) and back-substituted, a step equals the
+    solution of the whole damped, reweighted system of poses and landmarks, built densely from the same Jacobians: the
+    reprojections, the plane residuals and their coupling to the anchor keyframes (relative heights over relief)."""
+    from xview.vo import refinement
+
+    rng = np.random.default_rng(1)
+    k = G.intrinsics(60.0, 256, 256)
+    truth = {f: (np.array([12.0 * f, 2.0 * f, 100.0 + f]), G.rotation_wc(80.0 + 2 * f, 25.0)) for f in range(5)}
+    points = np.column_stack([rng.uniform(-20, 160, 300), rng.uniform(-40, 60, 300), rng.normal(0, 3.0, 300)])
+    observations = {}
+    for f, (c, r) in truth.items():
+        uv, depth = G.project(points, c, r, k)
+        seen = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 256) & (uv[:, 1] >= 0) & (uv[:, 1] < 256) & (rng.random(len(points)) < 0.7)
+        observations[f] = (np.flatnonzero(seen), uv[seen] + rng.normal(0, 2.0, (int(seen.sum()), 2)))  # some past the robust scale
+    landmarks = {i: points[i] + rng.normal(0, 1.0, 3) for i in range(len(points))}
+    calls = []
+    step = refinement._lm_step
+    monkeypatch.setattr(refinement, "_lm_step", lambda *a: calls.append((a, step(*a))) or calls[-1][1])
+    refinement.WindowAdjustment(k, window=5, max_evaluations=3).adjust(truth, observations, landmarks, set(range(0, 300, 2)), (np.array([0.0, 0.0, 1.0]), 0.0))
+    assert calls
+    for (prob, r, plane_r, j_pose, (j_point, inv_h), lam), (dp, dx) in calls:
+        n_p, n_obs = 6 * prob.n_free, len(prob.obs_f)
+        rows = np.zeros((2 * n_obs + len(plane_r), n_p + 3 * prob.n_ids))
+        for o in range(n_obs):
+            f, lm = prob.obs_f[o], prob.obs_l[o]
+            if f > 0:
+                rows[2 * o : 2 * o + 2, 6 * (f - 1) : 6 * f] = j_pose[o]
+            rows[2 * o : 2 * o + 2, n_p + 3 * lm : n_p + 3 * lm + 3] = j_point[o]
+        for g, lm in enumerate(prob.plane_idx):
+            rows[2 * n_obs + g, n_p + 3 * lm : n_p + 3 * lm + 3] = prob.w_plane * inv_h[g] * prob.n
+            f = prob.obs_f[prob.anchor[g]] if prob.anchor[g] >= 0 else 0
+            if f > 0:
+                rows[2 * n_obs + g, 6 * (f - 1) + 3 : 6 * f] = prob.side * plane_r[g] * inv_h[g] * prob.n
+        w = np.concatenate([np.repeat(1.0 / np.sqrt(1.0 + np.sum(r**2, axis=1) / prob.pixel_scale**2), 2), np.ones(len(plane_r))])
+        h = rows.T @ (w[:, None] * rows)
+        grad = rows.T @ (w * np.concatenate([r.ravel(), plane_r]))
+        full = np.linalg.solve(h + lam * np.diag(np.diag(h)) + 1e-9 * np.eye(len(h)), -grad)
+        np.testing.assert_allclose(dp, full[:n_p], rtol=1e-6, atol=1e-9 * np.abs(full[:n_p]).max())
+        np.testing.assert_allclose(dx.ravel(), full[n_p:], rtol=1e-6, atol=1e-9 * np.abs(full[n_p:]).max())

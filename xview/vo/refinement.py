@@ -19,8 +19,9 @@ measured in the height of its own camera in the adjustment
 for the ground's relief, and each adjustment gave a little scale away.
 Levenberg–Marquardt with analytic
 Jacobians and the landmarks eliminated (the Schur complement: a 6·(W−1)
-system per step) does it in milliseconds, where a general sparse solver
-(scipy's ``least_squares``, tried first) took a third of a second.
+system per step, formed as one matrix product over the landmarks) does it in
+milliseconds, where a general sparse solver (scipy's ``least_squares``, tried
+first) took a third of a second.
 """
 
 from __future__ import annotations
@@ -154,25 +155,18 @@ class WindowAdjustment:
         frames = [f for f in sorted(observations) if f in poses][-self.window :]
         if self.window < 2 or len(frames) < 3:
             return None
-        counts: dict[int, int] = {}
-        for f in frames:
-            for t in observations[f][0]:
-                if int(t) in landmarks:
-                    counts[int(t)] = counts.get(int(t), 0) + 1
-        ids = sorted(t for t, c in counts.items() if c >= 2)
-        if len(ids) < 20:
+        tids = [observations[f][0] for f in frames]
+        all_t = np.concatenate(tids).astype(np.int64)
+        known = np.fromiter((t in landmarks for t in all_t.tolist()), dtype=bool, count=len(all_t))
+        seen, counts = np.unique(all_t[known], return_counts=True)
+        ids_arr = seen[counts >= 2]  # sorted: the landmarks two of the window's keyframes see
+        if len(ids_arr) < 20:
             return None
-        col = {t: j for j, t in enumerate(ids)}
-        obs_f, obs_l, obs_uv = [], [], []
-        for fi, f in enumerate(frames):
-            tids, uv = observations[f]
-            for t, p in zip(tids, uv):
-                j = col.get(int(t))
-                if j is not None:
-                    obs_f.append(fi)
-                    obs_l.append(j)
-                    obs_uv.append(p)
-        return frames, ids, col, np.array(obs_f), np.array(obs_l), np.array(obs_uv, dtype=np.float64)
+        keep = np.isin(all_t, ids_arr)  # in keyframe order, each keyframe's in its own order
+        obs_f = np.repeat(np.arange(len(frames)), [len(t) for t in tids])[keep]
+        obs_uv = np.concatenate([observations[f][1] for f in frames]).astype(np.float64)[keep]
+        ids = ids_arr.tolist()
+        return frames, ids, dict(zip(ids, range(len(ids)))), obs_f, np.searchsorted(ids_arr, all_t[keep]), obs_uv
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -206,18 +200,21 @@ def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.nd
     e2 = np.sum(r**2, axis=1) / prob.pixel_scale**2
     w = 1.0 / np.sqrt(1.0 + e2)  # soft_l1's IRLS weight
     jw_p, jw_x = j_pose * w[:, None, None], j_point * w[:, None, None]
-    h_pp = np.zeros((n_free, 6, 6))
-    g_p = np.zeros((n_free, 6))
-    np.add.at(h_pp, obs_f[moving] - 1, np.einsum("nai,naj->nij", jw_p[moving], j_pose[moving]))
-    np.add.at(g_p, obs_f[moving] - 1, np.einsum("nai,na->ni", jw_p[moving], r[moving]))
-    h_ll = np.zeros((n_ids, 3, 3))
-    g_l = np.zeros((n_ids, 3))
-    np.add.at(h_ll, obs_l, np.einsum("nai,naj->nij", jw_x, j_point))
-    np.add.at(g_l, obs_l, np.einsum("nai,na->ni", jw_x, r))
+    jw_pt = jw_p.transpose(0, 2, 1)
+    # Sums over each keyframe's observations (a product with their one-hot rows) and over each landmark's (its own
+    # observation in each keyframe, by_point): the blocks of the normal equations.
+    per_frame = (obs_f[None, :] == np.arange(1, n_frames)[:, None]).astype(np.float64)
+    h_pp = (per_frame @ (jw_pt @ j_pose).reshape(n_obs, 36)).reshape(n_free, 6, 6)
+    g_p = per_frame @ (jw_pt @ r[:, :, None])[:, :, 0]
+    seen = by_point >= 0
+    at = np.maximum(by_point, 0)
+    jw_xt = jw_x.transpose(0, 2, 1)
+    h_ll = np.where(seen[:, :, None, None], (jw_xt @ j_point)[at], 0.0).sum(1)
+    g_l = np.where(seen[:, :, None], (jw_xt @ r[:, :, None])[:, :, 0][at], 0.0).sum(1)
     jx = (w_plane * inv_h)[:, None] * n  # (L_g, 3): ∂ρ/∂X
     h_ll[plane_idx] += np.einsum("li,lj->lij", jx, jx)
     g_l[plane_idx] += plane_r[:, None] * jx
-    h_pl = np.einsum("nai,naj->nij", jw_p, j_point)  # (n_obs, 6, 3): pose–landmark blocks
+    h_pl = jw_pt @ j_point  # (n_obs, 6, 3): pose–landmark blocks
     coupled = (prob.anchor >= 0) & (obs_f[np.maximum(prob.anchor, 0)] > 0)  # anchored to a free keyframe's height
     if coupled.any():
         jc = np.zeros((int(coupled.sum()), 6))
@@ -230,29 +227,25 @@ def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.nd
     h_pp_d = h_pp + lam * np.einsum("nii->ni", h_pp)[:, :, None] * np.eye(6) + 1e-9 * np.eye(6)
     h_ll_d = h_ll + lam * np.einsum("nii->ni", h_ll)[:, :, None] * np.eye(3) + 1e-9 * np.eye(3)
     inv_ll = np.linalg.inv(h_ll_d)
-    s_mat = np.zeros((n_free * 6, n_free * 6))
+    # The reduced system S = H_pp − Σ_l H_pl·H_ll⁻¹·H_lp, b = g_p − Σ_l H_pl·H_ll⁻¹·g_l, as one product over the landmarks:
+    # each landmark's blocks in each free keyframe (zero where it is not seen there), keyframe-major.
+    y = h_pl @ inv_ll[obs_l]  # H_pl·H_ll⁻¹ per observation
+    free_seen = seen[:, 1:, None, None]
+    y_m = np.where(free_seen, y[at[:, 1:]], 0.0).transpose(1, 2, 0, 3).reshape(6 * n_free, 3 * n_ids)
+    h_m = np.where(free_seen, h_pl[at[:, 1:]], 0.0).transpose(1, 2, 0, 3).reshape(6 * n_free, 3 * n_ids)
+    s_mat = y_m @ -h_m.T
     for f in range(n_free):
-        s_mat[6 * f : 6 * f + 6, 6 * f : 6 * f + 6] = h_pp_d[f]
-    b = g_p.ravel().copy()
-    y = np.einsum("nij,njk->nik", h_pl, inv_ll[obs_l])  # H_pl·H_ll⁻¹ per observation
-    for a in range(1, n_frames):
-        oa = by_point[:, a]
-        has_a = oa >= 0
-        b[6 * (a - 1) : 6 * a] -= np.einsum("nij,nj->i", y[oa[has_a]], g_l[has_a])
-        for c in range(1, n_frames):
-            oc = by_point[:, c]
-            both = has_a & (oc >= 0)
-            if both.any():
-                s_mat[6 * (a - 1) : 6 * a, 6 * (c - 1) : 6 * c] -= np.einsum("nij,nkj->ik", y[oa[both]], h_pl[oc[both]])
+        s_mat[6 * f : 6 * f + 6, 6 * f : 6 * f + 6] += h_pp_d[f]
+    b = g_p.ravel() - y_m @ g_l.ravel()
     try:
         dp = np.linalg.solve(s_mat, -b)
     except np.linalg.LinAlgError:
         return None
     dp_obs = np.zeros((n_obs, 6))
     dp_obs[moving] = dp.reshape(-1, 6)[obs_f[moving] - 1]
-    rhs = -g_l.copy()
-    np.add.at(rhs, obs_l, -np.einsum("nij,ni->nj", h_pl, dp_obs))
-    dx = np.einsum("nij,nj->ni", inv_ll, rhs)
+    back = (h_pl.transpose(0, 2, 1) @ dp_obs[:, :, None])[:, :, 0]  # H_lp·δp per observation
+    rhs = -g_l - np.where(seen[:, :, None], back[at], 0.0).sum(1)
+    dx = (inv_ll @ rhs[:, :, None])[:, :, 0]
     return dp, dx
 
 
