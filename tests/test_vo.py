@@ -119,6 +119,30 @@ def test_every_landmark_is_observed_from_the_keyframe_it_was_born_in(flight):
     assert len(set(seen)) > 200  # tracks of many keyframes were checked, not only the first pair's
 
 
+def test_the_vo_runs_its_numerics_on_one_blas_thread_and_gives_the_pool_back(flight):
+    """A BLAS pool's threads spin after each small product of the window adjustment and take the cores from KLT's: the VO
+    limits BLAS to one thread while it runs, and the caller's pool is as it was after it, a failing run too."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads() -> set[int]:
+        return {int(pool["num_threads"]) for pool in threadpool_info() if pool["user_api"] == "blas"}
+
+    during: list[set[int]] = []
+
+    class Watched(MonocularVO):
+        def _refine(self, cur, i, poses, plane):
+            during.append(blas_threads())
+            super()._refine(cur, i, poses, plane)
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        Watched(flight["k"]).run(iter(flight["frames"][:60]))
+        with pytest.raises(RuntimeError):
+            MonocularVO(flight["k"]).run(np.zeros((2, 128, 128), np.uint8))
+        assert blas_threads() == before == {2}
+    assert during and all(t == {1} for t in during)
+
+
 @pytest.mark.parametrize("gap", [(100, 4, 2), (100, 14, 2)], ids=["short-bridged", "long-reinitialised"])
 def test_tracking_loss_is_detected_and_survived(flight, gap):
     start, black, noise = gap

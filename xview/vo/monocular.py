@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from xview.errors import ConfigError, settings_from
 from xview.vo.initialisation import PlaneInitialiser, plane_points
@@ -101,6 +102,12 @@ class MonocularVO:
         Raises:
             RuntimeError: when no keyframe pair ever initialises (no trajectory).
         """
+        # One BLAS thread: the window adjustment's products are small, and a pool's threads spin after each one, taking
+        # the cores from KLT's (on the paper flight's frames, decoded: 41.9 s with one thread against 51.5–56.2 s).
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._run(frames)
+
+    def _run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
         poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe index -> (position, R_wc)
         self._map = _Map()
         lost: list[bool] = []
