@@ -51,7 +51,8 @@ THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "OP
 
 
 def machine() -> str:
-    """The CPU model, core count and torch version, for every figure's context."""
+    """The CPU model, core count, whether it has bf16 instructions (a fit's precision and its epochs in the budget depend
+    on it: the same "AMD EPYC" name has come both with and without) and torch version, for every figure's context."""
     model = platform.processor() or platform.machine()
     try:
         model = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("model name"))
@@ -59,7 +60,9 @@ def machine() -> str:
         pass
     import torch
 
-    return f"{model}, {os.cpu_count()} cores, torch {torch.__version__}, {platform.system()}"
+    from xview.training.precision import cpu_has_bf16
+
+    return f"{model}, {os.cpu_count()} cores, {'bf16' if cpu_has_bf16() else 'no bf16'}, torch {torch.__version__}, {platform.system()}"
 
 
 # ----------------------------------------------------------------------------
