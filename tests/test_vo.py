@@ -204,6 +204,21 @@ def test_window_adjustment_recovers_perturbed_keyframes():
     assert np.median([np.linalg.norm(new_points[i] - points[i]) for i in new_points]) < 0.05
 
 
+def _window_views(rng, frames: int, n: int, xs: tuple, ys: tuple, keep, pixel_sigma: float):
+    """A window's keyframes on a straight pass at 256 px over ``n`` points of a rough ground (σ 3 m): their true poses, the
+    points, and each keyframe's observations (ids, pixels with Gaussian noise of ``pixel_sigma``) of a share ``keep(f)``
+    of the points in its view."""
+    k = G.intrinsics(60.0, 256, 256)
+    truth = {f: (np.array([12.0 * f, 2.0 * f, 100.0 + f]), G.rotation_wc(80.0 + 2 * f, 25.0)) for f in range(frames)}
+    points = np.column_stack([rng.uniform(*xs, n), rng.uniform(*ys, n), rng.normal(0, 3.0, n)])
+    observations = {}
+    for f, (c, r) in truth.items():
+        uv, depth = G.project(points, c, r, k)
+        seen = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 256) & (uv[:, 1] >= 0) & (uv[:, 1] < 256) & (rng.random(n) < keep(f))
+        observations[f] = (np.flatnonzero(seen), uv[seen] + rng.normal(0, pixel_sigma, (int(seen.sum()), 2)))
+    return k, truth, points, observations
+
+
 @pytest.mark.parametrize("prior", ["relative", "fixed"])
 def test_the_plane_prior_keeps_the_scale_where_only_its_height_is_relative(prior):
     """Ground with relief (σ 3 m) seen from six keyframes, the fixed one seeing 2 % of it, from the true poses, under a
@@ -212,16 +227,7 @@ def test_the_plane_prior_keeps_the_scale_where_only_its_height_is_relative(prior
     over each landmark's camera height in the adjustment it does not."""
     from xview.vo.refinement import WindowAdjustment
 
-    rng = np.random.default_rng(0)
-    k = G.intrinsics(60.0, 256, 256)
-    truth = {f: (np.array([12.0 * f, 2.0 * f, 100.0 + f]), G.rotation_wc(80.0 + 2 * f, 25.0)) for f in range(6)}
-    points = np.column_stack([rng.uniform(-20, 200, 600), rng.uniform(-60, 80, 600), rng.normal(0, 3.0, 600)])
-    observations = {}
-    for f, (c, r) in truth.items():
-        uv, depth = G.project(points, c, r, k)
-        seen = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 256) & (uv[:, 1] >= 0) & (uv[:, 1] < 256)
-        seen &= rng.random(len(seen)) < (0.02 if f == 0 else 1.0)
-        observations[f] = (np.flatnonzero(seen), uv[seen] + rng.normal(0, 0.3, (int(seen.sum()), 2)))
+    k, truth, points, observations = _window_views(np.random.default_rng(0), 6, 600, (-20, 200), (-60, 80), lambda f: 0.02 if f == 0 else 1.0, 0.3)
     landmarks = {i: points[i].copy() for i in range(len(points))}
     plane = (np.array([0.0, 0.0, 1.0]), 0.0)
     new_poses, _ = WindowAdjustment(k, window=6, plane_sigma=0.02, plane_prior=prior).adjust(truth, observations, landmarks, set(landmarks), plane)
@@ -300,14 +306,7 @@ def test_the_reduced_step_is_the_full_damped_gauss_newton_step(monkeypatch):
     from xview.vo import refinement
 
     rng = np.random.default_rng(1)
-    k = G.intrinsics(60.0, 256, 256)
-    truth = {f: (np.array([12.0 * f, 2.0 * f, 100.0 + f]), G.rotation_wc(80.0 + 2 * f, 25.0)) for f in range(5)}
-    points = np.column_stack([rng.uniform(-20, 160, 300), rng.uniform(-40, 60, 300), rng.normal(0, 3.0, 300)])
-    observations = {}
-    for f, (c, r) in truth.items():
-        uv, depth = G.project(points, c, r, k)
-        seen = (depth > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < 256) & (uv[:, 1] >= 0) & (uv[:, 1] < 256) & (rng.random(len(points)) < 0.7)
-        observations[f] = (np.flatnonzero(seen), uv[seen] + rng.normal(0, 2.0, (int(seen.sum()), 2)))  # some past the robust scale
+    k, truth, points, observations = _window_views(rng, 5, 300, (-20, 160), (-40, 60), lambda f: 0.7, 2.0)  # some past the robust scale
     landmarks = {i: points[i] + rng.normal(0, 1.0, 3) for i in range(len(points))}
     calls = []
     step = refinement._lm_step
