@@ -16,6 +16,7 @@ from xview.sim.camera_effects import (
     distortion_maps,
     exposure_gains,
     jpeg,
+    jpeg_bytes,
     motion_blur,
     sensor_noise,
     undistort_points,
@@ -109,6 +110,22 @@ def test_jpeg_loses_detail_at_a_low_quality():
     img = np.repeat(np.clip((grey - grey.mean()) * 4 + 128, 0, 255).astype(np.uint8)[..., None], 3, -1)  # fine grey texture (no chroma to subsample)
     low, high = (np.abs(jpeg(img, q).astype(int) - img).mean() for q in (20, 100))
     assert low > 3 * high and low > 2.0
+
+
+def test_a_compressing_cameras_stored_file_decodes_to_the_frame_it_films(tmp_path):
+    """A flight stores a JPEG camera's frames as its encoder's files: read back, each is the frame ``film`` gives, bit for
+    bit (the sensor's frame, ``exposed``, through the same encoder and decoder)."""
+    from xview.io import read_image
+
+    rng = np.random.default_rng(4)
+    k = G.intrinsics(60.0, 96, 96)
+    frame = rng.integers(0, 255, (96, 96, 3), dtype=np.uint8)
+    camera = CameraEffects(vignetting=0.3, read_noise=3.0, jpeg_quality=70)
+    filmed = camera.film(frame, k, moving(), 0.0, 1.0, np.random.default_rng(5))
+    sensed = camera.exposed(frame, k, moving(), 0.0, 1.0, np.random.default_rng(5))
+    (tmp_path / "f.jpg").write_bytes(jpeg_bytes(sensed, 70))
+    np.testing.assert_array_equal(read_image(tmp_path / "f.jpg"), filmed)
+    assert np.abs(sensed.astype(int) - filmed).mean() > 1.0  # the encoder did change the pixels
 
 
 def test_the_camera_films_in_the_order_light_meets_it_and_the_defaults_change_nothing():

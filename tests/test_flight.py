@@ -205,11 +205,12 @@ def test_the_realistic_camera_films_the_same_flight_through_its_effects(flight, 
     """flight=realistic's effects: the same plan, trajectory and database, frames filmed through them; the effects recorded."""
     ds, fl = cfgs("flight=realistic", *FLIGHT, "flight.name=real_camera")
     real = generate_flight(ds, fl, flight.parent.parent, progress=False)
-    assert read_csv(real / "trajectory.csv") == [dict(r, image=r["image"]) for r in read_csv(flight / "trajectory.csv")]
+    assert read_csv(real / "trajectory.csv") == [dict(r, image=r["image"].replace(".png", ".jpg")) for r in read_csv(flight / "trajectory.csv")]
+    assert not any((real / "frames").glob("*.png"))  # the camera's JPEGs, as its encoder wrote them
     assert (real / "satdb.csv").read_text() == (flight / "satdb.csv").read_text()
     meta = read_json(real / "flight.json")
     assert meta["camera"]["effects"]["jpeg_quality"] == 70 and "effects" not in read_json(flight / "flight.json")["camera"]
-    clean, filmed = (read_image(f / "frames" / "000040.png").astype(float) for f in (flight, real))
+    clean, filmed = (read_image(f / "frames" / name).astype(float) for f, name in ((flight, "000040.png"), (real, "000040.jpg")))
     assert clean.shape == filmed.shape and np.abs(clean - filmed).mean() > 3.0
     h, w = filmed.shape[:2]
     corner, centre = (
@@ -217,6 +218,11 @@ def test_the_realistic_camera_films_the_same_flight_through_its_effects(flight, 
         filmed[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean() / clean[h // 2 - 3 : h // 2 + 3, w // 2 - 3 : w // 2 + 3].mean(),
     )
     assert corner < 0.85 * centre  # vignetted
+    from xview.errors import DataError
+
+    (real / "frames" / "000000.jpg").rename(real / "frames" / "000000.png")  # a folder of an older xview: PNG frames
+    with pytest.raises(DataError, match="PNG frames"):
+        generate_flight(ds, fl, flight.parent.parent, progress=False)
 
 
 def test_the_flight_writes_the_dem_a_user_would_have_and_the_search_reads_it(flight):

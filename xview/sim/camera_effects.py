@@ -88,7 +88,14 @@ class CameraEffects:
 
     def film(self, frame: np.ndarray, k: np.ndarray, pose_at: Callable[[float], tuple[np.ndarray, float, float]], t: float, gain: float,
              rng: np.random.Generator, maps: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
-        """A rendered frame ((H, W, 3) uint8, the ideal pinhole at time ``t``) as this camera films it.
+        """:meth:`exposed`, then through the encoder (JPEG at ``jpeg_quality``; none at 0): the frame as it is decoded."""
+        out = self.exposed(frame, k, pose_at, t, gain, rng, maps)
+        return jpeg(out, self.jpeg_quality) if self.jpeg_quality else out
+
+    def exposed(self, frame: np.ndarray, k: np.ndarray, pose_at: Callable[[float], tuple[np.ndarray, float, float]], t: float, gain: float,
+                rng: np.random.Generator, maps: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+        """A rendered frame ((H, W, 3) uint8, the ideal pinhole at time ``t``) as this camera's sensor records it, before
+        its encoder (:meth:`film`).
 
         ``pose_at(t)``: (position (3,) m, heading °, tilt °) at time ``t``; ``gain``: the auto-exposure's
         (:func:`exposure_gains`, 1 for a fixed exposure); ``maps``: :func:`distortion_maps` of ``k``
@@ -105,8 +112,7 @@ class CameraEffects:
         x = x * gain
         if self.noisy:
             x = sensor_noise(x, self.shot_noise, self.read_noise, rng)
-        out = np.clip(x + 0.5, 0, 255).astype(np.uint8)
-        return jpeg(out, self.jpeg_quality) if self.jpeg_quality else out
+        return np.clip(x + 0.5, 0, 255).astype(np.uint8)
 
 
 def motion_blur(
@@ -197,9 +203,14 @@ def sensor_noise(signal: np.ndarray, shot: float, read: float, rng: np.random.Ge
     return signal + sigma * rng.standard_normal(signal.shape, dtype=np.float32)
 
 
-def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
-    """An RGB uint8 image through JPEG at ``quality`` and back."""
+def jpeg_bytes(image: np.ndarray, quality: int) -> bytes:
+    """An RGB uint8 image as a JPEG file at ``quality``: what a camera's encoder delivers, and a flight stores."""
     ok, buf = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
     if not ok:
         raise RuntimeError("cv2.imencode failed to write a JPEG")
-    return cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    return buf.tobytes()
+
+
+def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
+    """An RGB uint8 image through JPEG at ``quality`` and back (the pixels :func:`jpeg_bytes`'s file decodes to)."""
+    return cv2.cvtColor(cv2.imdecode(np.frombuffer(jpeg_bytes(image, quality), np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)

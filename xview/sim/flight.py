@@ -5,7 +5,8 @@ A smooth UAV flight over an unseen test city of a generated dataset (DESIGN §6:
 rendered frames, and a satellite database of map crops every 50 m over the
 flight region. Written to ``<dataset>/flights/<flight.name>/`` (docs/DATASET.md):
 
-* ``frames/NNNNNN.png`` and ``trajectory.csv`` (``frame, image, t, x, y, z,
+* ``frames/NNNNNN.png`` (``.jpg``, the encoder's own files, where the camera
+  compresses: ``flight.camera.effects.jpeg_quality``) and ``trajectory.csv`` (``frame, image, t, x, y, z,
   heading_deg, tilt_deg, roll_deg``; world frame of the city, metres, degrees);
 * ``satdb/NNNNNN.png`` and ``satdb.csv`` (``sat_id, sat_x, sat_y, sat_image``);
 * ``satmap.png`` and ``satmap.json``: the same map as one georeferenced
@@ -34,8 +35,8 @@ import numpy as np
 from xview import geometry as G
 from xview.cli import run_task
 from xview.errors import ConfigError, DataError, DataNotFoundError
-from xview.io import read_json, write_csv, write_image, write_json
-from xview.sim.camera_effects import CameraEffects, distortion_maps, exposure_gains
+from xview.io import atomic_write_bytes, read_json, write_csv, write_image, write_json
+from xview.sim.camera_effects import CameraEffects, distortion_maps, exposure_gains, jpeg_bytes
 from xview.sim.dataset_spec import spec_from_config
 from xview.sim.generate import _bar, _stable_seed, config_diff, run_parallel, sampling_region, world_dir
 from xview.sim.render import Camera, Renderer
@@ -259,11 +260,17 @@ def exposure_means(renderer: Renderer, traj: Mapping[str, np.ndarray], camera: C
     return means
 
 
+def frame_name(i: int, effects: CameraEffects) -> str:
+    """Frame ``i``'s file in the flight's folder: the encoder's JPEG where the camera compresses (``jpeg_quality``), as a
+    camera delivers it (reading it costs a sixth of a PNG of the same pixels), else a lossless PNG."""
+    return f"frames/{i:06d}.{'jpg' if effects.jpeg_quality else 'png'}"
+
+
 def _render_frames(indices: tuple[int, ...]) -> int:
     out, traj, renderer, noise, seed = _STATE["out"], _STATE["traj"], _STATE["renderer"], _STATE["noise"], _STATE["seed"]
     effects, gains, maps = _STATE["effects"], _STATE["gains"], _STATE["maps"]
     for i in indices:
-        path = out / "frames" / f"{i:06d}.png"
+        path = out / frame_name(i, effects)
         if path.exists():
             continue
         rng = np.random.default_rng(_stable_seed(seed, "frame", i))
@@ -272,8 +279,11 @@ def _render_frames(indices: tuple[int, ...]) -> int:
         if not ok:
             raise ConfigError(f"frame {i} sees outside the city's imagery; lower flight.speed_mps or enlarge dataset.world.cuboid_m")
         if effects.active:
-            img = effects.film(img, renderer.camera.k, lambda t: pose_at(traj, t), float(traj["t"][i]), float(gains[i]), rng, maps)
-        write_image(path, img)
+            img = effects.exposed(img, renderer.camera.k, lambda t: pose_at(traj, t), float(traj["t"][i]), float(gains[i]), rng, maps)
+        if effects.jpeg_quality:  # the encoder's own file: it decodes to the pixels CameraEffects.film gives
+            atomic_write_bytes(path, jpeg_bytes(img, effects.jpeg_quality))
+        else:
+            write_image(path, img)
     return len(indices)
 
 
@@ -304,6 +314,11 @@ def generate_flight(
         diff = config_diff(read_json(meta_path).get("config", {}), dict(flight_cfg), "flight")
         if diff:
             raise DataError(f"{out} was made by a different flight config ({'; '.join(diff)}); use another flight.name or delete the folder")
+    if spec.effects.jpeg_quality and any((out / "frames").glob("*.png")):
+        raise DataError(
+            f"{out / 'frames'} holds PNG frames, made before a compressing camera's frames were stored as its JPEGs; "
+            "delete the folder (or use another flight.name) and run again"
+        )
     world = World.load(world_json)
     region = sampling_region(ds, world)
     traj = trajectory(spec, region)
@@ -359,7 +374,7 @@ def generate_flight(
         write_flight_dem(out, world, spec.dem_cell_m, spec.dem_noise_m, spec.seed)
     finally:
         _STATE.clear()
-    rows = [{"frame": i, "image": f"frames/{i:06d}.png", **{k: traj[k][i] for k in TRAJECTORY_COLUMNS[2:]}} for i in range(spec.frames)]
+    rows = [{"frame": i, "image": frame_name(i, fx), **{k: traj[k][i] for k in TRAJECTORY_COLUMNS[2:]}} for i in range(spec.frames)]
     write_csv(out / "trajectory.csv", TRAJECTORY_COLUMNS, rows)
     write_csv(out / "satdb.csv", SATDB_COLUMNS, sat_rows)
     write_image(out / "preview.png", preview(world, traj, centres))
