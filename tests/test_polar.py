@@ -592,3 +592,25 @@ def test_a_kept_tilt_net_is_what_the_pretrained_fit_left(tmp_path):
     torch.testing.assert_close(loaded.tilt_net.state_dict()["head.2.weight"], kept["head.2.weight"])
     with pytest.raises(ConfigError, match=r"model\.freeze_tilt_net=true with model\.tilt_head=pose"):
         CameraPolarSettings(freeze_tilt_net=True)
+
+
+def test_the_pose_head_convolves_one_uav_map_once_against_many_crops():
+    """In eval mode one UAV map against n crops takes its half of the first convolution once (it is linear in its input):
+    the same output as the concatenation of n copies, and the first convolution's module never runs on it."""
+    from xview.models.polar import AlignedPoseHead
+
+    torch.manual_seed(0)
+    head = AlignedPoseHead(2 * 6, 8, widths=(10, 7), angle_pool=2, hidden=16, scale_shifts=1, radii=8)
+    head.train()
+    head(torch.randn(5, 6, 8, 8), torch.randn(5, 6, 8, 8))  # running statistics away from 0 and 1
+    head.eval()
+    calls = []
+    head.convs[0].conv.register_forward_hook(lambda *_: calls.append(1))
+    uav, sat = torch.randn(1, 6, 8, 8), torch.randn(7, 6, 8, 8)
+    with torch.no_grad():
+        once = head(uav, sat)
+        assert not calls  # the UAV half computed once, through the weights' halves
+        copies = head(uav.expand(7, -1, -1, -1).contiguous(), sat)  # n UAV maps: the concatenation, as in training
+        assert calls == [1]
+    torch.testing.assert_close(once, copies, rtol=1e-5, atol=1e-5)
+    assert not torch.allclose(once[0], once[1])  # the crops differ, and so do their outputs

@@ -416,6 +416,19 @@ class AlignedPoseHead(nn.Module):
         self.cond = cond
         self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale + n_fine + cond, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
 
+    def _convolved(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
+        """The convolutions of the two maps, concatenated. One UAV map against many crops (a correction, in eval mode):
+        the first convolution is linear in its input, so its UAV half is computed once, not once a crop, and added to
+        each crop's half before its BatchNorm (a third of the head's products saved; the same output to rounding)."""
+        n = len(sat_aligned)
+        if self.training or uav_map.shape[0] != 1 or n == 1:
+            return self.convs(torch.cat([uav_map.expand(n, -1, -1, -1), sat_aligned], 1))
+        first, c = self.convs[0], uav_map.shape[1]
+        conv, p = first.conv, first.pad
+        uav = F.conv2d(F.pad(uav_map, (0, 0, p, p), mode="circular"), conv.weight[:, :c], conv.bias, conv.stride, conv.padding)  # (1, …)
+        sat = F.conv2d(F.pad(sat_aligned, (0, 0, p, p), mode="circular"), conv.weight[:, c:], None, conv.stride, conv.padding)
+        return self.convs[1:](F.relu(first.bn(sat + uav), inplace=True))
+
     def _pooled_correlation(self, u: torch.Tensor, v: torch.Tensor, shifts: int, offset: int, norm: nn.Module) -> torch.Tensor:
         """Per angle pool: the two maps averaged over its angles, correlated along the radius, normalised: (B, A/pool·(2S+1))."""
         pool = (self.angle_pool, 1)
@@ -431,8 +444,8 @@ class AlignedPoseHead(nn.Module):
     ) -> torch.Tensor:
         """``uav_fine``, ``sat_fine`` (aligned): an earlier layer's maps, for the fine radial correlation (``fine_shifts > 0``);
         ``cond`` (B, cond): the MLP's extra inputs (``cond > 0``)."""
+        x = self._convolved(uav_map, sat_aligned)
         uav_map = uav_map.expand(len(sat_aligned), -1, -1, -1)
-        x = self.convs(torch.cat([uav_map, sat_aligned], 1))
         x = x.permute(0, 1, 3, 2).flatten(1, 2) if self.keep_radius else x.mean(-1)  # (B, C·R'', A) or (B, C, A)
         feats = [F.avg_pool1d(x, self.angle_pool).flatten(1)]
         if self.scale_norm is not None:
