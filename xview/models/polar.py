@@ -94,6 +94,18 @@ class CircularConv(nn.Module):
         p = self.pad
         return F.relu(self.bn(self.conv(F.pad(x, (0, 0, p, p), mode="circular"))), inplace=True)
 
+    def forward_pair(self, first: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
+        """The layer on ``cat([first expanded to second's batch, second], 1)``, the convolution of ``first`` at its own batch:
+        the convolution is linear in its input, so each half of it runs on its own channels and the two add before the
+        BatchNorm (one UAV map against many crops: its half once, not once a crop; the same output to rounding)."""
+        c, w = first.shape[1], self.conv.weight
+        return F.relu(self.bn(self._conv(second, w[:, c:], None) + self._conv(first, w[:, :c], self.conv.bias)), inplace=True)
+
+    def _conv(self, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+        """``self.conv`` with these weights (a slice of its input channels): circular along the angle, as :meth:`forward`."""
+        p = self.pad
+        return F.conv2d(F.pad(x, (0, 0, p, p), mode="circular"), weight, bias, self.conv.stride, self.conv.padding)
+
 
 class PolarTrunk(nn.Module):
     """A small CNN on one image's polar view: (B, 3, S, S) → (B, D, A, R') feature map.
@@ -417,17 +429,12 @@ class AlignedPoseHead(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(c * (angles // angle_pool) + n_scale + n_fine + cond, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 4 + extra))
 
     def _convolved(self, uav_map: torch.Tensor, sat_aligned: torch.Tensor) -> torch.Tensor:
-        """The convolutions of the two maps, concatenated. One UAV map against many crops (a correction, in eval mode):
-        the first convolution is linear in its input, so its UAV half is computed once, not once a crop, and added to
-        each crop's half before its BatchNorm (a third of the head's products saved; the same output to rounding)."""
+        """The convolutions of the two maps, concatenated. One UAV map against many crops (a correction, in eval mode)
+        takes its half of the first layer once (:meth:`CircularConv.forward_pair`: over a third of the head's products)."""
         n = len(sat_aligned)
         if self.training or uav_map.shape[0] != 1 or n == 1:
             return self.convs(torch.cat([uav_map.expand(n, -1, -1, -1), sat_aligned], 1))
-        first, c = self.convs[0], uav_map.shape[1]
-        conv, p = first.conv, first.pad
-        uav = F.conv2d(F.pad(uav_map, (0, 0, p, p), mode="circular"), conv.weight[:, :c], conv.bias, conv.stride, conv.padding)  # (1, …)
-        sat = F.conv2d(F.pad(sat_aligned, (0, 0, p, p), mode="circular"), conv.weight[:, c:], None, conv.stride, conv.padding)
-        return self.convs[1:](F.relu(first.bn(sat + uav), inplace=True))
+        return self.convs[1:](self.convs[0].forward_pair(uav_map, sat_aligned))
 
     def _pooled_correlation(self, u: torch.Tensor, v: torch.Tensor, shifts: int, offset: int, norm: nn.Module) -> torch.Tensor:
         """Per angle pool: the two maps averaged over its angles, correlated along the radius, normalised: (B, A/pool·(2S+1))."""

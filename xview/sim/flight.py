@@ -6,8 +6,9 @@ rendered frames, and a satellite database of map crops every 50 m over the
 flight region. Written to ``<dataset>/flights/<flight.name>/`` (docs/DATASET.md):
 
 * ``frames/NNNNNN.png`` (``.jpg``, the encoder's own files, where the camera
-  compresses: ``flight.camera.effects.jpeg_quality``) and ``trajectory.csv`` (``frame, image, t, x, y, z,
-  heading_deg, tilt_deg, roll_deg``; world frame of the city, metres, degrees);
+  compresses: ``flight.camera.effects.jpeg_quality``) and ``trajectory.csv``
+  (``frame, image, t, x, y, z, heading_deg, tilt_deg, roll_deg``; world frame
+  of the city, metres, degrees);
 * ``satdb/NNNNNN.png`` and ``satdb.csv`` (``sat_id, sat_x, sat_y, sat_image``);
 * ``satmap.png`` and ``satmap.json``: the same map as one georeferenced
   north-up orthophoto over the database's extent, at the crops' metres per

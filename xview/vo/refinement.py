@@ -208,9 +208,14 @@ def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.nd
     g_p = per_frame @ (jw_pt @ r[:, :, None])[:, :, 0]
     seen = by_point >= 0
     at = np.maximum(by_point, 0)
+
+    def per_landmark(v: np.ndarray) -> np.ndarray:
+        """(n_obs, …) values summed over each landmark's observations: (n_ids, …)."""
+        return np.where(seen.reshape(seen.shape + (1,) * (v.ndim - 1)), v[at], 0.0).sum(1)
+
     jw_xt = jw_x.transpose(0, 2, 1)
-    h_ll = np.where(seen[:, :, None, None], (jw_xt @ j_point)[at], 0.0).sum(1)
-    g_l = np.where(seen[:, :, None], (jw_xt @ r[:, :, None])[:, :, 0][at], 0.0).sum(1)
+    h_ll = per_landmark(jw_xt @ j_point)
+    g_l = per_landmark((jw_xt @ r[:, :, None])[:, :, 0])
     jx = (w_plane * inv_h)[:, None] * n  # (L_g, 3): ∂ρ/∂X
     h_ll[plane_idx] += np.einsum("li,lj->lij", jx, jx)
     g_l[plane_idx] += plane_r[:, None] * jx
@@ -230,10 +235,13 @@ def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.nd
     # The reduced system S = H_pp − Σ_l H_pl·H_ll⁻¹·H_lp, b = g_p − Σ_l H_pl·H_ll⁻¹·g_l, as one product over the landmarks:
     # each landmark's blocks in each free keyframe (zero where it is not seen there), keyframe-major.
     y = h_pl @ inv_ll[obs_l]  # H_pl·H_ll⁻¹ per observation
-    free_seen = seen[:, 1:, None, None]
-    y_m = np.where(free_seen, y[at[:, 1:]], 0.0).transpose(1, 2, 0, 3).reshape(6 * n_free, 3 * n_ids)
-    h_m = np.where(free_seen, h_pl[at[:, 1:]], 0.0).transpose(1, 2, 0, 3).reshape(6 * n_free, 3 * n_ids)
-    s_mat = y_m @ -h_m.T
+
+    def by_free_keyframe(v: np.ndarray) -> np.ndarray:
+        """(n_obs, 6, 3) blocks as the (6·free keyframes, 3·landmarks) matrix they tile, zero where a landmark is unseen."""
+        return np.where(seen[:, 1:, None, None], v[at[:, 1:]], 0.0).transpose(1, 2, 0, 3).reshape(6 * n_free, 3 * n_ids)
+
+    y_m = by_free_keyframe(y)
+    s_mat = y_m @ -by_free_keyframe(h_pl).T
     for f in range(n_free):
         s_mat[6 * f : 6 * f + 6, 6 * f : 6 * f + 6] += h_pp_d[f]
     b = g_p.ravel() - y_m @ g_l.ravel()
@@ -244,7 +252,7 @@ def _lm_step(prob: "_Problem", r: np.ndarray, plane_r: np.ndarray, j_pose: np.nd
     dp_obs = np.zeros((n_obs, 6))
     dp_obs[moving] = dp.reshape(-1, 6)[obs_f[moving] - 1]
     back = (h_pl.transpose(0, 2, 1) @ dp_obs[:, :, None])[:, :, 0]  # H_lp·δp per observation
-    rhs = -g_l - np.where(seen[:, :, None], back[at], 0.0).sum(1)
+    rhs = -g_l - per_landmark(back)
     dx = (inv_ll @ rhs[:, :, None])[:, :, 0]
     return dp, dx
 
