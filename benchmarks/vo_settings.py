@@ -3,7 +3,9 @@
     .venv/bin/python benchmarks/vo_settings.py --flights paper_val paper_val2 \\
         --row "as kept" --row "plane σ 0.05: plane_sigma=0.05" --out docs/notebook/rounds/<page>.md --jobs 2
 
-A row is ``label[: key=value[, key=value …]]`` with the keys of ``vo.params`` (VOSettings, xview/vo/monocular.py).
+A row is ``label[: key=value[, key=value …]]`` with the keys of ``vo.params`` (VOSettings, xview/vo/monocular.py), and
+``output`` (``vo.output``: ``final``, the run's refined and interpolated trajectory, or ``online``, each frame's pose as
+the VO gave it then); the two outputs of one setting come from one run.
 Each run is xview's MonocularVO over every frame, its scale and frame fixed on the first 100 m of ground truth
 (DESIGN §6): the flight's own VO (``visual_odometry``), cached beside the flight by its settings and the VO's code, so
 a page is written again without running anything that has not changed, and the kept settings reuse the flights' runs.
@@ -29,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from xview import geometry as G  # noqa: E402
 from xview.errors import ConfigError  # noqa: E402
-from xview.fusion.flight import load_flight, visual_odometry  # noqa: E402
+from xview.fusion.flight import VO_OUTPUTS, load_flight, visual_odometry  # noqa: E402
 from xview.fusion.table import errors  # noqa: E402
 from xview.io import atomic_write_bytes  # noqa: E402
 from xview.vo import MonocularVO  # noqa: E402
@@ -50,11 +52,16 @@ def parse_row(text: str) -> tuple[str, dict]:
     return label.strip(), params
 
 
+VO_KEYS = ("output",)  # a row's keys of conf/flight.yaml's vo: itself, not of vo.params
+
+
 def run_one(folder: str, params: dict) -> dict:
     """One (flight, setting): the VO's figures. The VO runs as a flight's own does (visual_odometry, conf/flight.yaml's
     vo: with these params), and shares its cache beside the flight: the kept settings' row reuses simulate_flight's."""
     flight = load_flight(folder)
-    cfg = {"kind": "opencv", "align_distance_m": 100.0, "seed": 0, "cache": True, "params": params}
+    own = {k: params[k] for k in VO_KEYS if k in params}
+    params = {k: v for k, v in params.items() if k not in VO_KEYS}
+    cfg = {"kind": "opencv", "align_distance_m": 100.0, "seed": 0, "cache": True, "params": params, **own}
     aligned, _ = visual_odometry(flight, cfg)
     states = np.column_stack([aligned.positions, np.column_stack(G.heading_tilt_roll(aligned.rotations))])
     e = errors(flight, states)
@@ -84,7 +91,9 @@ def main() -> None:
         folders.append(folder)
     for label, params in rows:  # a bad key fails here, before any run
         try:
-            MonocularVO(np.eye(3), **params)
+            MonocularVO(np.eye(3), **{k: v for k, v in params.items() if k not in VO_KEYS})
+            if params.get("output", "final") not in VO_OUTPUTS:
+                raise ConfigError(f"output={params['output']!r}: use one of {', '.join(VO_OUTPUTS)} (vo.output)")
         except (ConfigError, TypeError) as e:
             raise SystemExit(f"--row {label!r}: {e}") from e
     jobs = [(str(f), p) for _, p in rows for f in folders]  # a row over every flight, then the next: list the kept settings last to reuse the flights' runs

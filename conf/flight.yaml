@@ -109,6 +109,8 @@ vo:
   intrinsics_error: 0.0    # the VO's calibration: the nominal pinhole with its focal length off by this share (0.01: 1 % long)
   undistort: false         # true: the VO also knows the lens's radial distortion (the flight's camera.effects.distortion) and undistorts each
                            #   frame before tracking, as a calibrated real VO does (beyond the paper); false: it knows no lens distortion
+  output: final            # which trajectory the filter reads: final (the paper's: the keyframes as the run ended with them, the frames
+                           #   between interpolated: not causal) or online (each frame's pose as the VO gave it then: causal, beyond the paper)
   seed: 0
   cache: true              # reuse the VO cached beside the flight (same flight, settings and VO code); false: run it again and time it
                            #   (it rewrites the cache with the same poses: the VO is deterministic, its RANSACs seeded)

@@ -18,7 +18,7 @@ from xview.errors import ConfigError
 from xview.sim.cities import generate_city
 from xview.sim.render import Camera, Renderer
 from xview.sim.world import World
-from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
+from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, apply_similarity, ground_truth_similarity, noise_model_vo
 
 RATE_HZ, SPEED, STRAIGHT, TURN = 20.0, 15.0, 140, 60
 
@@ -161,6 +161,35 @@ def test_tracking_loss_is_detected_and_survived(flight, gap):
     assert err[-1] < 0.10 * _path_length(flight["pos"])
 
 
+def test_the_online_trajectory_is_causal_and_never_revised(flight):
+    """vo.output=online: each frame's pose from that frame and those before it only. A run stopped at frame m gave the
+    same first m poses, to the bit, as the full run did, while the full run's final trajectory revised them."""
+    m = 120
+    full = MonocularVO(flight["k"]).trajectories(iter(flight["frames"]))
+    short = MonocularVO(flight["k"]).trajectories(iter(flight["frames"][:m]))
+    assert np.array_equal(short.online.positions, full.online.positions[:m])
+    assert np.array_equal(short.online.rotations, full.online.rotations[:m])
+    assert not np.allclose(short.final.positions, full.final.positions[:m], atol=1e-6)  # the later adjustments moved them
+    assert np.array_equal(full.final.positions, MonocularVO(flight["k"]).run(iter(flight["frames"])).positions)
+    assert np.array_equal(full.online.lost, full.final.lost) and np.array_equal(full.online.keyframes, full.final.keyframes)
+    similarity = ground_truth_similarity(full.final, flight["pos"], flight["rot"], distance_m=100.0)  # as the flights' VO
+    err = np.linalg.norm(apply_similarity(full.online, similarity).positions - flight["pos"], axis=1)
+    assert err[-1] < 0.03 * _path_length(flight["pos"])  # causal, and still a VO: measured 1.8 m (final: 1.5 m)
+    assert err[: full.final.keyframes[1]].max() > 10.0  # the start held until the VO initialised (a VO has no motion before)
+    assert not np.allclose(full.online.positions, full.final.positions)
+
+
+def test_without_the_window_the_online_keyframes_are_the_final_ones(flight):
+    """With no window adjustment nothing revises a keyframe: the online trajectory is the final one there, and between
+    keyframes it is the constant-velocity prediction where the final one interpolates."""
+    run = MonocularVO(flight["k"], window=0).trajectories(iter(flight["frames"]))
+    kf = run.final.keyframes
+    assert np.array_equal(run.online.positions[kf], run.final.positions[kf])
+    assert np.array_equal(run.online.rotations[kf], run.final.rotations[kf])
+    between = np.setdiff1d(np.arange(kf[0], kf[-1]), kf)
+    assert len(between) and not np.allclose(run.online.positions[between], run.final.positions[between])
+
+
 def test_total_failure_raises(flight):
     blank = [np.zeros_like(f) for f in flight["frames"][:30]]
     with pytest.raises(RuntimeError, match="failed on all 30 frames"):
@@ -297,6 +326,13 @@ def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_rer
     assert visual_odometry(fl, cfg)[1] == again_wall  # the rerun's time is the cache's now
     with pytest.raises(ConfigError, match="vo.cache"):
         visual_odometry(fl, {**cfg, "cache": "no"})
+    online, online_wall = visual_odometry(fl, {**cfg, "output": "online"})  # the same run's other trajectory, from the cache
+    run = MonocularVO(flight["k"]).trajectories(iter(flight["frames"]))  # one similarity, the final trajectory's
+    expected = apply_similarity(run.online, ground_truth_similarity(run.final, flight["pos"], flight["rot"], distance_m=100.0))
+    assert online_wall == again_wall and np.array_equal(online.positions, expected.positions) and np.array_equal(online.rotations, expected.rotations)
+    assert np.array_equal(visual_odometry(fl, {**cfg, "output": "online", "cache": False})[0].positions, expected.positions)
+    with pytest.raises(ConfigError, match="vo.output"):
+        visual_odometry(fl, {**cfg, "output": "causal"})
 
 
 def test_the_reduced_step_is_the_full_damped_gauss_newton_step(monkeypatch):

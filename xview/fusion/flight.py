@@ -20,7 +20,7 @@ from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError, DataNotFoundError
 from xview.io import atomic_write_bytes, prefetched, read_csv, read_image, read_json
 from xview.models.base import checkpoint_dict
-from xview.vo import MonocularVO, VOTrajectory, align_to_ground_truth, noise_model_vo
+from xview.vo import MonocularVO, VOTrajectory, apply_similarity, ground_truth_similarity, noise_model_vo
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +69,9 @@ def load_flight(folder: str | Path) -> Flight:
     )
 
 
+VO_OUTPUTS = ("final", "online")  # vo.output: the trajectories of a VO run (xview.vo.VOTrajectories)
+
+
 def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajectory, float | None]:
     """VO of the flight, scaled and framed on the first ``align_distance_m`` of ground truth (DESIGN §6), and the seconds
     it took when it ran (a cache keeps them; None for a cache made before it did).
@@ -78,9 +81,18 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     camera, its focal length off by ``intrinsics_error`` (a share), and no lens distortion; with ``undistort``
     (beyond the paper) it also has the lens's calibrated radial distortion (the flight's ``camera.effects.distortion``)
     and undistorts each frame before tracking, as a real VO does with its calibration. Cached beside the flight; ``cache: false``
-    runs it again, timed, and rewrites the cache (a real-time measurement).
+    runs it again, timed, and rewrites the cache (a real-time measurement). ``output`` picks which of the run's two
+    trajectories the filter reads (:class:`~xview.vo.VOTrajectories`): ``final`` (the paper's practice: the keyframes
+    as the run ended with them, the frames between interpolated) or ``online`` (each frame's pose as the VO gave it at that
+    frame: causal, what a filter flying with it reads); one run gives both, and the cache keeps both.
     """
     kind = cfg["kind"]
+    output = cfg.get("output", "final")
+    if output not in VO_OUTPUTS:
+        raise ConfigError(
+            f"vo.output={output!r}: use final (the VO's trajectory as it ends the run, refined and interpolated: the paper's) "
+            "or online (each frame's pose as the VO gave it at that frame: causal)"
+        )
     params = dict(cfg.get("params") or {})
     import xview.vo
 
@@ -110,7 +122,8 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
         raise ConfigError(f"vo.cache={reuse!r}: use true (reuse the VO cached beside the flight) or false (run it again and time it)")
     if reuse and cache.exists():
         z = np.load(cache)
-        return VOTrajectory(z["positions"], z["rotations"], z["lost"], z["keyframes"]), (
+        prefix = "online_" if output == "online" and "online_positions" in z else ""  # a noise model's are one
+        return VOTrajectory(z[prefix + "positions"], z[prefix + "rotations"], z["lost"], z["keyframes"]), (
             float(z["wall_s"]) if "wall_s" in z else None
         )  # caches made before it was kept: unknown
     t0 = time.perf_counter()
@@ -123,20 +136,27 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
             read = lambda p: cv2.cvtColor(remap(read_image(p)), cv2.COLOR_RGB2GRAY)  # noqa: E731
         else:
             read = lambda p: read_image(p, grey=True)  # noqa: E731
-        raw = MonocularVO(k, **params).run(prefetched(read, flight.frames))  # decoded on a thread of its own, ahead of the VO
-        vo = align_to_ground_truth(raw, flight.positions, flight.rotations, float(cfg["align_distance_m"]))
-    elif kind == "noise_model":
-        vo = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
+        raw = MonocularVO(k, **params).trajectories(prefetched(read, flight.frames))  # decoded on a thread of its own, ahead of the VO
+        # One similarity for both, fitted on the final trajectory's first align_distance_m: those keyframes leave the
+        # window a few keyframes later and are never revised after, so a flight knows the fit then (the online poses
+        # of the first frames hold the start until the VO initialises: no fit of their own).
+        similarity = ground_truth_similarity(raw.final, flight.positions, flight.rotations, float(cfg["align_distance_m"]))
+        vo, online = apply_similarity(raw.final, similarity), apply_similarity(raw.online, similarity)
+    elif kind == "noise_model":  # a model of increments: nothing is revised, so both outputs are the one trajectory
+        vo = online = noise_model_vo(flight.positions, flight.rotations, np.random.default_rng(int(cfg.get("seed", 0))), **params)
     else:
         raise ConfigError(f"vo.kind={kind!r}: use opencv (the real VO) or noise_model (fast tests only)")
-    if not np.isfinite(vo.positions).all():
+    if not (np.isfinite(vo.positions).all() and np.isfinite(online.positions).all()):
         raise RuntimeError(f"visual odometry of {flight.folder} produced non-finite poses")
     wall = time.perf_counter() - t0
     log.info("VO (%s): %d frames in %.1f s, %d lost", kind, len(vo.positions), wall, int(vo.lost.sum()))
     buf = io.BytesIO()
-    np.savez(buf, positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes, wall_s=wall)
+    arrays = dict(positions=vo.positions, rotations=vo.rotations, lost=vo.lost, keyframes=vo.keyframes, wall_s=wall)
+    if online is not vo:
+        arrays.update(online_positions=online.positions, online_rotations=online.rotations)
+    np.savez(buf, **arrays)
     atomic_write_bytes(cache, buf.getvalue())
-    return vo, wall
+    return (online if output == "online" else vo), wall
 
 
 def _undistorter(k: np.ndarray, camera: Mapping[str, Any], distortion) -> Callable[[np.ndarray], np.ndarray]:

@@ -42,12 +42,35 @@ run by :mod:`~xview.vo.monocular`:
   constant velocity of the last keyframes, with landmarks on the known plane
   (scale and frame are kept, the plane is not re-estimated).
 
+* **Two outputs** (:class:`VOTrajectories`, ``vo.output``): ``final``, the
+  trajectory as the run ends with it (keyframes as the window adjustments left
+  them, the frames between interpolated: what the paper's ORB-SLAM2 output is,
+  and not causal), and ``online``, each frame's pose as the VO gave it at that
+  frame (a keyframe's as adjusted then, the frames after it extrapolated at
+  constant velocity; the first pose held until the VO initialises): what a
+  filter flying with the VO reads.
+
 The VO frame is the first camera's frame (OpenCV axes) with the unit above;
 :func:`align_to_ground_truth` maps it to the world frame. :func:`noise_model_vo`
 is a separate, synthetic stand-in for fast tests only.
 """
 
 from xview.vo.monocular import MonocularVO
-from xview.vo.trajectory import VOTrajectory, align_to_ground_truth, noise_model_vo
+from xview.vo.trajectory import (
+    VOTrajectories,
+    VOTrajectory,
+    align_to_ground_truth,
+    apply_similarity,
+    ground_truth_similarity,
+    noise_model_vo,
+)
 
-__all__ = ["MonocularVO", "VOTrajectory", "align_to_ground_truth", "noise_model_vo"]
+__all__ = [
+    "MonocularVO",
+    "VOTrajectories",
+    "VOTrajectory",
+    "align_to_ground_truth",
+    "apply_similarity",
+    "ground_truth_similarity",
+    "noise_model_vo",
+]

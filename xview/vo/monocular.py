@@ -13,10 +13,10 @@ from xview.errors import ConfigError, settings_from
 from xview.vo.initialisation import PlaneInitialiser, plane_points
 from xview.vo.keyframes import RESTART, WAIT, KeyframePolicy, keyframe_tracks
 from xview.vo.pose import PnPPose, Triangulator
-from xview.vo.recovery import Recovery, extrapolate, predict
+from xview.vo.recovery import Recovery, extrapolate, given_pose, predict
 from xview.vo.refinement import WindowAdjustment
 from xview.vo.tracking import FeatureTracker, Tracks
-from xview.vo.trajectory import VOTrajectory, fill
+from xview.vo.trajectory import VOTrajectories, VOTrajectory, as_given, fill
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,8 @@ class MonocularVO:
         self.window = s.window
 
     def run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
-        """Run over a sequence of RGB uint8 (H, W, 3) or grey (H, W) frames (streamed).
+        """Run over a sequence of RGB uint8 (H, W, 3) or grey (H, W) frames (streamed): the final trajectory
+        (:meth:`trajectories`).
 
         Returns:
             The trajectory in the VO frame (first camera's axes, unit = its
@@ -102,73 +103,86 @@ class MonocularVO:
         Raises:
             RuntimeError: when no keyframe pair ever initialises (no trajectory).
         """
+        return self.trajectories(frames).final
+
+    def trajectories(self, frames: Iterable[np.ndarray]) -> VOTrajectories:
+        """Run over the frames (as :meth:`run`): the trajectory as the VO ends with it, and as it gave it frame by frame."""
         # One BLAS thread: the window adjustment's products are small, and a pool's threads spin after each one, taking
         # the cores from KLT's (on the paper flight's frames, decoded: 41.9 s with one thread against 51.5–56.2 s).
         with threadpool_limits(limits=1, user_api="blas"):
             return self._run(frames)
 
-    def _run(self, frames: Iterable[np.ndarray]) -> VOTrajectory:
+    def _run(self, frames: Iterable[np.ndarray]) -> VOTrajectories:
         poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe index -> (position, R_wc)
         self._map = _Map()
         lost: list[bool] = []
+        given: list[tuple[np.ndarray, np.ndarray] | None] = []  # each frame's pose as the VO gave it at that frame
         plane: tuple[np.ndarray, float] | None = None
         ref: Tracks | None = None
         kf, gap = -1, 0
         for i, frame in enumerate(frames):
-            grey = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY) if frame.ndim == 3 else np.asarray(frame, np.uint8)
-            lost.append(False)
-            if ref is None:
-                ref, kf = self._start(grey, i, poses), i
-                continue
-            pts, ok = self.tracker.track(ref.grey, grey, ref.pts)
-            cur = ref.take(grey, pts[ok], ok)
-            if len(cur.pts) >= self.min_tracked:
-                decision = self.keyframes.decide(cur, plane is not None, i - kf, gap)
-                if decision == WAIT:
-                    ref = cur
-                    continue
-                if decision == RESTART:  # too short a baseline to initialise and too few corners to wait: start over here
-                    poses.clear()
-                    ref, kf, gap = self._start(grey, i, poses), i, 0
-                    continue
-                pose = None
-                if plane is None:
-                    init = self.initialiser.initialise(cur.pts_kf, cur.pts)
-                    if init is not None:
-                        r, t, n = init
-                        pose, plane = (-r.T @ t, r.T), (n, 1.0)
-                        cur.xyz = plane_points(self.k, cur.pts_kf, *poses[kf], plane)
-                        cur.kf0[:] = kf
-                        self._map.observe(kf, cur.ids, cur.pts_kf)
-                else:
-                    pose, inl = self.pnp.solve(cur, predict(poses, kf, i), plane)
-                    if pose is not None:
-                        cur = cur.take(grey, cur.pts[inl], inl)
-                if pose is not None:
-                    poses[i], kf, gap = pose, i, 0
-                    self.triangulator.update(cur, poses, pose, plane)
-                    self._refine(cur, i, poses, plane)
-                    ref = self._keyframe(grey, cur, i, poses[i], plane)
-                    continue
-            lost[i] = True
-            gap += 1
-            if self.recovery.bridge(gap, ref):
-                continue
-            if plane is None:
-                poses.clear()
-                ref, kf, gap = self._start(grey, i, poses), i, 0
-            else:  # re-initialise from the last good motion and the known plane: scale and frame are kept
-                poses[i] = extrapolate(poses, i)
-                empty = Tracks(grey, np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32))
-                self._map.reset()  # the extrapolated pose shares no landmark with the keyframes before it
-                ref = self._keyframe(grey, empty, i, poses[i], plane)
-                ref.fresh, kf, gap = True, i, 0
+            ref, kf, gap, plane = self._frame(frame, i, poses, lost, ref, kf, gap, plane)
+            pose = given_pose(poses, i)  # copied: a later adjustment revises the keyframes, never what was given
+            given.append(None if pose is None else (pose[0].copy(), pose[1].copy()))
         if plane is None or len(poses) < 2:
             raise RuntimeError(
                 f"visual odometry failed on all {len(lost)} frames: no pair of frames gave a valid pose "
                 f"(need >= {self.min_tracked} tracked corners and homography inliers; blank, textureless or too short a sequence?)"
             )
-        return fill(poses, np.array(lost))
+        final = fill(poses, np.array(lost))
+        return VOTrajectories(final, as_given(given, final))
+
+    def _frame(self, frame: np.ndarray, i: int, poses: dict, lost: list, ref: Tracks | None, kf: int, gap: int, plane):
+        """One frame of the loop: tracking, a keyframe's pose and refinement, or a loss; the loop's state after it."""
+        grey = cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY) if frame.ndim == 3 else np.asarray(frame, np.uint8)
+        lost.append(False)
+        if ref is None:
+            ref, kf = self._start(grey, i, poses), i
+            return ref, kf, gap, plane
+        pts, ok = self.tracker.track(ref.grey, grey, ref.pts)
+        cur = ref.take(grey, pts[ok], ok)
+        if len(cur.pts) >= self.min_tracked:
+            decision = self.keyframes.decide(cur, plane is not None, i - kf, gap)
+            if decision == WAIT:
+                ref = cur
+                return ref, kf, gap, plane
+            if decision == RESTART:  # too short a baseline to initialise and too few corners to wait: start over here
+                poses.clear()
+                ref, kf, gap = self._start(grey, i, poses), i, 0
+                return ref, kf, gap, plane
+            pose = None
+            if plane is None:
+                init = self.initialiser.initialise(cur.pts_kf, cur.pts)
+                if init is not None:
+                    r, t, n = init
+                    pose, plane = (-r.T @ t, r.T), (n, 1.0)
+                    cur.xyz = plane_points(self.k, cur.pts_kf, *poses[kf], plane)
+                    cur.kf0[:] = kf
+                    self._map.observe(kf, cur.ids, cur.pts_kf)
+            else:
+                pose, inl = self.pnp.solve(cur, predict(poses, kf, i), plane)
+                if pose is not None:
+                    cur = cur.take(grey, cur.pts[inl], inl)
+            if pose is not None:
+                poses[i], kf, gap = pose, i, 0
+                self.triangulator.update(cur, poses, pose, plane)
+                self._refine(cur, i, poses, plane)
+                ref = self._keyframe(grey, cur, i, poses[i], plane)
+                return ref, kf, gap, plane
+        lost[i] = True
+        gap += 1
+        if self.recovery.bridge(gap, ref):
+            return ref, kf, gap, plane
+        if plane is None:
+            poses.clear()
+            ref, kf, gap = self._start(grey, i, poses), i, 0
+        else:  # re-initialise from the last good motion and the known plane: scale and frame are kept
+            poses[i] = extrapolate(poses, i)
+            empty = Tracks(grey, np.zeros((0, 2), np.float32), np.zeros((0, 2), np.float32))
+            self._map.reset()  # the extrapolated pose shares no landmark with the keyframes before it
+            ref = self._keyframe(grey, empty, i, poses[i], plane)
+            ref.fresh, kf, gap = True, i, 0
+        return ref, kf, gap, plane
 
     def _keyframe(self, grey: np.ndarray, cur: Tracks, i: int, pose, plane) -> Tracks:
         """Keyframe ``i``'s tracks (the survivors and new corners, :func:`keyframe_tracks`), the new ones observed there.

@@ -11,19 +11,32 @@ re-estimated.
 
 from __future__ import annotations
 
+import heapq
+
 from xview.vo.tracking import Tracks
 from xview.vo.trajectory import interpolate
 
 
 def extrapolate(poses: dict, i: int):
     """Constant-velocity pose at frame ``i`` from the last two keyframes."""
-    (a, (pa, ra)), (b, (pb, rb)) = sorted(poses.items())[-2:]
-    return interpolate(pa, ra, pb, rb, (i - a) / (b - a))
+    b, a = heapq.nlargest(2, poses)
+    return interpolate(*poses[a], *poses[b], (i - a) / (b - a))
 
 
 def predict(poses: dict, kf: int, i: int):
     """Constant-velocity guess of frame ``i``'s pose (the last keyframe's pose while there is one keyframe)."""
     return extrapolate(poses, i) if len(poses) >= 2 else poses[kf]
+
+
+def given_pose(poses: dict, i: int):
+    """Frame ``i``'s pose from what the VO knows once it has taken frame ``i`` and none after it: a keyframe's own (refined
+    as far as the window has refined it then), else constant velocity from the last two keyframes (the one keyframe's pose
+    while there is one); None before the first."""
+    if i in poses:
+        return poses[i]
+    if len(poses) < 2:
+        return next(iter(poses.values()), None)
+    return extrapolate(poses, i)
 
 
 class Recovery:

@@ -44,6 +44,22 @@ class VOTrajectory:
         return delta_p, self.rotations[1:] @ r_t
 
 
+@dataclass(frozen=True)
+class VOTrajectories:
+    """One VO run's two trajectories of the same frames (``vo.output``, DESIGN §6).
+
+    Attributes:
+        final: each frame's pose as the VO ends the run with it: every keyframe as the later window adjustments left
+            it, the frames between keyframes interpolated (a batch VO's trajectory, as the paper's ORB-SLAM2 output is).
+        online: each frame's pose as the VO gave it at that frame, from that frame and those before it only: what a
+            filter flying with it reads. A keyframe's pose as adjusted then, the frames after it extrapolated at constant
+            velocity; never revised.
+    """
+
+    final: VOTrajectory
+    online: VOTrajectory
+
+
 def log_so3(r: np.ndarray) -> np.ndarray:
     """(3,) axis-angle vector of a rotation matrix."""
     return cv2.Rodrigues(np.ascontiguousarray(r, dtype=np.float64))[0].ravel()
@@ -65,6 +81,9 @@ def fill(poses: dict, lost: np.ndarray) -> VOTrajectory:
     idx = np.array(sorted(poses))
     pos, rot = np.empty((n, 3)), np.empty((n, 3, 3))
     for i in range(n):
+        if i in poses:  # a keyframe's own pose, bit for bit (the last one's interpolation at s = 1 rounds its rotation)
+            pos[i], rot[i] = poses[i]
+            continue
         j = int(np.clip(np.searchsorted(idx, i, side="right") - 1, 0, len(idx) - 2))
         a, b = idx[j], idx[j + 1]
         pos[i], rot[i] = interpolate(*poses[a], *poses[b], (i - a) / (b - a))
@@ -73,8 +92,30 @@ def fill(poses: dict, lost: np.ndarray) -> VOTrajectory:
     return VOTrajectory(pos, rot, lost, idx[~lost[idx]])
 
 
+def as_given(given: list, final: VOTrajectory) -> VOTrajectory:
+    """The trajectory of the poses given frame by frame (``given``: ``(position, R_wc)`` or None before the VO's first),
+    lost where ``final`` is; the frames before the first given pose hold it (no motion known yet)."""
+    first = next(g for g in given if g is not None)
+    poses = [first if g is None else g for g in given]
+    return replace(final, positions=np.array([p for p, _ in poses], dtype=np.float64), rotations=np.array([r for _, r in poses], dtype=np.float64))
+
+
 def align_to_ground_truth(vo: VOTrajectory, gt_positions: np.ndarray, gt_rotations: np.ndarray | None = None, distance_m: float = 100.0) -> VOTrajectory:
-    """Map a VO trajectory into the world by the similarity fitted on the first ``distance_m`` metres.
+    """Map a VO trajectory into the world by the similarity fitted on its first ``distance_m`` metres
+    (:func:`ground_truth_similarity`)."""
+    return apply_similarity(vo, ground_truth_similarity(vo, gt_positions, gt_rotations, distance_m))
+
+
+def apply_similarity(vo: VOTrajectory, similarity: tuple[float, np.ndarray, np.ndarray]) -> VOTrajectory:
+    """The trajectory mapped by ``(s, Q, t)``: positions ``s·Q·p + t``, rotations ``Q·R``."""
+    scale, rot, trans = similarity
+    return replace(vo, positions=scale * vo.positions @ rot.T + trans, rotations=rot @ vo.rotations)
+
+
+def ground_truth_similarity(
+    vo: VOTrajectory, gt_positions: np.ndarray, gt_rotations: np.ndarray | None = None, distance_m: float = 100.0
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The similarity ``(s, Q, t)`` that maps a VO trajectory into the world, fitted on the first ``distance_m`` metres.
 
     Umeyama fit of ``gt ≈ s·Q·vo + t`` over the frames until the ground-truth
     path length reaches ``distance_m``. The paper's first 100 m are a straight
@@ -87,8 +128,7 @@ def align_to_ground_truth(vo: VOTrajectory, gt_positions: np.ndarray, gt_rotatio
         gt_positions: (N, 3) world frame, metres.
         gt_rotations: (N, 3, 3) camera-to-world, or None.
     Returns:
-        The whole trajectory in the world frame: positions ``s·Q·p + t``,
-        rotations ``Q·R``.
+        ``(s, Q, t)``: scale, (3, 3) rotation and (3,) translation (:func:`apply_similarity`).
     """
     gt = np.asarray(gt_positions, dtype=np.float64)
     if gt.shape != vo.positions.shape:
@@ -110,7 +150,7 @@ def align_to_ground_truth(vo: VOTrajectory, gt_positions: np.ndarray, gt_rotatio
     rot = u @ d @ vt
     scale = float(np.sum(qc * (pc @ rot.T)) / np.sum(pc**2))
     trans = q.mean(0) - scale * rot @ p.mean(0)
-    return replace(vo, positions=scale * vo.positions @ rot.T + trans, rotations=rot @ vo.rotations)
+    return scale, rot, trans
 
 
 def noise_model_vo(
