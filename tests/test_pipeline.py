@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
 from tests.conftest import ROOT, cfgs, train_cfg
 from xview import geometry as G
@@ -911,6 +912,8 @@ def test_simulate_flight_entry_point_sweeps_k(world, tmp_path):
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     sweep = next((tmp_path / "outputs" / "simulate_flight" / "multiruns").iterdir())
+    assert "no job of the sweep finished" not in res.stdout + res.stderr and "4 of 4 jobs completed" in res.stdout + res.stderr
+    assert [j["completed"] for j in OmegaConf.load(sweep / "best.yaml").jobs] == [True] * 4
     runs = [json.loads((d / "table_ii.json").read_text()) for d in sweep.iterdir() if (d / "table_ii.json").exists()]
     assert sorted((r["k"], r["position"]) for r in runs) == [(1, "camera"), (1, "look_point"), (2, "camera"), (2, "look_point")]
     search = next(r for r in runs if r["position"] == "look_point" and r["k"] == 2)  # conf/correction/search.yaml, through Hydra

@@ -3,7 +3,8 @@
 Every job of a multirun writes ``metrics.json`` (train.py: the optimised
 metric's name, direction and value); at the end of the sweep this callback
 ranks them and writes ``<sweep dir>/best.yaml`` with the best job's overrides,
-value and folder, plus every job's result. Failed jobs (NaN) rank last.
+value and folder, plus every job's result. Failed jobs (NaN) rank last. A sweep whose jobs write no metric
+(simulate_flight.py's) still gets its list of jobs, each marked completed or not.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class BestResult(Callback):
         self.sweep_dir: Path | None = None
 
     def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        from hydra.core.utils import JobStatus
         from hydra.types import RunMode
 
         if job_return.hydra_cfg.hydra.mode != RunMode.MULTIRUN:
@@ -36,6 +38,7 @@ class BestResult(Callback):
         out = Path(job_return.hydra_cfg.hydra.runtime.output_dir)
         self.sweep_dir = out.parent  # jobs run in <sweep dir>/<job number>
         entry: dict[str, Any] = {"job": out.name, "dir": str(out), "overrides": list(job_return.overrides or [])}
+        entry["completed"] = job_return.status == JobStatus.COMPLETED
         metrics = out / "metrics.json"
         m = json.loads(metrics.read_text()) if metrics.exists() else {}
         if "metric" in m:  # written by train.py
@@ -66,6 +69,13 @@ class BestResult(Callback):
                 ranked[0]["value"],
                 " ".join(ranked[0]["overrides"]),
                 ranked[0]["dir"],
+            )
+        elif any(j["completed"] for j in self.jobs):  # e.g. simulate_flight.py's: each writes its table_ii.json, not a metric
+            log.info(
+                "%d of %d jobs completed, none with a metric to rank (train.py's metrics.json); side by side: python -m xview.results.compare_flights %s/*",
+                sum(j["completed"] for j in self.jobs),
+                len(self.jobs),
+                sweep_dir,
             )
         else:
             log.warning("no job of the sweep finished; see %s", sweep_dir / self.filename)
