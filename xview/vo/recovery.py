@@ -11,15 +11,14 @@ re-estimated.
 
 from __future__ import annotations
 
-import heapq
-
 from xview.vo.tracking import Tracks
 from xview.vo.trajectory import interpolate
 
 
 def extrapolate(poses: dict, i: int):
     """Constant-velocity pose at frame ``i`` from the last two keyframes."""
-    b, a = heapq.nlargest(2, poses)
+    newest = reversed(poses)  # the VO adds keyframes in frame order (an adjustment only revises them): the last two, in O(1)
+    b, a = next(newest), next(newest)
     return interpolate(*poses[a], *poses[b], (i - a) / (b - a))
 
 
