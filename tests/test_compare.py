@@ -147,3 +147,10 @@ def test_flight_runs_across_a_key_fill_columns_and_the_mean_can_average_the_erro
     assert "never re-localized" in lost and lost.count("| — |") == 1  # no figure to average
     with pytest.raises(UserError, match="--metric nowhere"):
         flights_markdown(runs, "cmd", metric="nowhere")
+    # Runs in a shell glob's order (job 10 before job 2), two flights interleaved: each flight's columns together, in
+    # the order the flights first came, its seeds as numbers.
+    globbed = [run(name, seed, "fix", 8.0) for name, seed in (("paper_val2", 10), ("paper_val", 2), ("paper_val2", 2), ("paper_val", 10))]
+    header = next(line for line in flights_markdown(globbed, "cmd").splitlines() if line.startswith("| variant"))
+    assert [c.strip() for c in header.split("|")[3:-2]] == [
+        f"boston ({name}) fusion.start.seed={seed}" for name, seed in (("paper_val2", 2), ("paper_val2", 10), ("paper_val", 2), ("paper_val", 10))
+    ]

@@ -169,13 +169,15 @@ def test_the_online_trajectory_is_causal_and_never_revised(flight):
     short = MonocularVO(flight["k"]).trajectories(iter(flight["frames"][:m]))
     assert np.array_equal(short.online.positions, full.online.positions[:m])
     assert np.array_equal(short.online.rotations, full.online.rotations[:m])
-    assert not np.allclose(short.final.positions, full.final.positions[:m], atol=1e-6)  # the later adjustments moved them
+    kf = short.final.keyframes  # the short run's keyframes, as its end left them: the full run's later adjustments moved them
+    assert not np.allclose(short.final.positions[kf], full.final.positions[kf], atol=1e-6)
     assert np.array_equal(full.final.positions, MonocularVO(flight["k"]).run(iter(flight["frames"])).positions)
     assert np.array_equal(full.online.lost, full.final.lost) and np.array_equal(full.online.keyframes, full.final.keyframes)
     similarity = ground_truth_similarity(full.final, flight["pos"], flight["rot"], distance_m=100.0)  # as the flights' VO
     err = np.linalg.norm(apply_similarity(full.online, similarity).positions - flight["pos"], axis=1)
     assert err[-1] < 0.03 * _path_length(flight["pos"])  # causal, and still a VO: measured 1.8 m (final: 1.5 m)
-    assert err[: full.final.keyframes[1]].max() > 10.0  # the start held until the VO initialised (a VO has no motion before)
+    held = full.final.keyframes[1] - 1  # the start held until the VO initialised (a VO has no motion before): off by the way flown
+    assert err[held] > 0.8 * _path_length(flight["pos"][: held + 1])
     assert not np.allclose(full.online.positions, full.final.positions)
 
 
@@ -333,6 +335,9 @@ def test_the_flights_vo_reads_its_frames_ahead_as_the_vo_would_and_caches_or_rer
     assert np.array_equal(visual_odometry(fl, {**cfg, "output": "online", "cache": False})[0].positions, expected.positions)
     with pytest.raises(ConfigError, match="vo.output"):
         visual_odometry(fl, {**cfg, "output": "causal"})
+    assert np.array_equal(visual_odometry(fl, cfg)[0].positions, vo.positions)  # the online run's cache serves final too
+    noise = {"kind": "noise_model", "align_distance_m": 100.0}  # a model of increments: its two outputs are one
+    assert np.array_equal(visual_odometry(fl, {**noise, "output": "online"})[0].positions, visual_odometry(fl, noise)[0].positions)
 
 
 def test_the_reduced_step_is_the_full_damped_gauss_newton_step(monkeypatch):

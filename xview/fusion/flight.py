@@ -120,9 +120,9 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     reuse = cfg.get("cache", True)
     if not isinstance(reuse, bool):
         raise ConfigError(f"vo.cache={reuse!r}: use true (reuse the VO cached beside the flight) or false (run it again and time it)")
-    if reuse and cache.exists():
-        z = np.load(cache)
-        prefix = "online_" if output == "online" and "online_positions" in z else ""  # a noise model's are one
+    z = np.load(cache) if reuse and cache.exists() else None
+    prefix = "online_" if output == "online" and kind == "opencv" else ""  # a noise model's two outputs are one
+    if z is not None and prefix + "positions" in z:  # (a cache without the online poses is run again)
         return VOTrajectory(z[prefix + "positions"], z[prefix + "rotations"], z["lost"], z["keyframes"]), (
             float(z["wall_s"]) if "wall_s" in z else None
         )  # caches made before it was kept: unknown

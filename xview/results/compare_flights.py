@@ -63,6 +63,19 @@ class FlightRun:
         return tuple(o for o in self.overrides if _key(o) not in FLIGHT_KEYS + IGNORED_KEYS + self.across)
 
 
+def _across_values(run: FlightRun) -> tuple:
+    """The run's ``--across`` values in the order of the keys, each as a number where it is one (seed 10 after seed 2)."""
+    values = {_key(o): o.split("=", 1)[1] for o in run.overrides if _key(o) in run.across}
+
+    def ordered(v: str | None) -> tuple:
+        try:
+            return (0, float(v), "")
+        except (TypeError, ValueError):
+            return (1, 0.0, str(v))
+
+    return tuple(ordered(values.get(k)) for k in run.across)
+
+
 def _key(override: str) -> str:
     """An override's key, without Hydra's ``+``/``++``/``~`` prefix."""
     return override.split("=", 1)[0].lstrip("+~")
@@ -141,7 +154,9 @@ def flights_markdown(
     unknown_flights = sorted(set(report) - folders)
     if unknown_flights:
         raise UserError(f"--report {' '.join(unknown_flights)}: no run flew it; the runs flew {' '.join(sorted(folders))}")
-    flights = list(dict.fromkeys(r.flight for r in runs))
+    folder_order = list(dict.fromkeys(r.folder for r in runs))
+    by_flight = {r.flight: r for r in runs}  # a flight's columns together, its --across values in order (numbers as numbers)
+    flights = sorted(by_flight, key=lambda f: (folder_order.index(by_flight[f].folder), _across_values(by_flight[f])))
     folder_of = {r.flight: r.folder for r in runs}
     reported = [f for f in flights if folder_of[f] in set(report)]
     averaged = [f for f in flights if f not in reported]

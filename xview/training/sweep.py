@@ -72,7 +72,7 @@ class BestResult(Callback):
             )
         elif any(j["completed"] for j in self.jobs):  # e.g. simulate_flight.py's: each writes its table_ii.json, not a metric
             log.info(
-                "%d of %d jobs completed, none with a metric to rank (train.py's metrics.json); side by side: python -m xview.results.compare_flights %s/*",
+                "%d of %d jobs completed, none with a metric to rank (train.py's metrics.json); side by side: python -m xview.results.compare_flights %s/*/",
                 sum(j["completed"] for j in self.jobs),
                 len(self.jobs),
                 sweep_dir,
