@@ -228,6 +228,7 @@ def test_simulate_flight_end_to_end_with_k_2(world, tmp_path):
     for f in ("table_ii.json", "table_ii.md", "trajectories.png", "errors.png", "trajectories.csv"):
         assert (tmp_path / f).exists(), f
     assert "VO + camera hybrid" in (tmp_path / "table_ii.md").read_text()
+    assert summary["vo_output"] == "final" and "the filter read its final trajectory" in (tmp_path / "table_ii.md").read_text()
     assert list((tmp_path / "tensorboard").glob("events.*"))
 
 
@@ -235,7 +236,10 @@ def test_the_matcher_rows_run_the_flight_and_say_how_many_corrections_it_made(wo
     geoloc = {"k": 2, "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0], "matcher": "sift", "matcher_min_inliers": 8}
     summary = simulate(
         _flight_cfg(
-            world, variants=["vo", "vo_matcher", "vo_hybrid"], geoloc=geoloc, vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}}
+            world,
+            variants=["vo", "vo_matcher", "vo_hybrid"],
+            geoloc=geoloc,
+            vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}, "output": "online"},
         ),
         tmp_path,
     )
@@ -246,6 +250,7 @@ def test_the_matcher_rows_run_the_flight_and_say_how_many_corrections_it_made(wo
     assert summary["matcher"]["kind"] == "sift" and summary["matcher"]["min_inliers"] == 8
     table = (tmp_path / "table_ii.md").read_text()
     assert "VO + matcher" in table and "Corrections from the matcher" in table and "with the matcher (sift" in table
+    assert summary["vo_output"] == "online" and "`vo.output=online`" in table  # what the filter read, said beside the table
 
 
 @pytest.mark.parametrize(

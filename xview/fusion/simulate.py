@@ -141,6 +141,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     summary = {
         **flight_summary(flight),
         **recorded,
+        "vo_output": cfg["vo"].get("output", "final"),
         "vo_lost_frames": int(vo.lost.sum()),
         "vo_wall_s": vo_wall,
         "results": results,

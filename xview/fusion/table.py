@@ -178,7 +178,13 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
             [LABELS[v], f"{r['position_rmse_m']:.1f} m ({r['position_rmse_pct']:.1f} %)", f"{r['heading_rmse_deg']:.1f}°", f"{r['tilt_rmse_deg']:.1f}°", paper]
         )
     lines += [markdown_table(["method", "position RMSE", "heading RMSE", "tilt RMSE", "paper"], rows)]
-    lines += ["", f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames. Paper: Detroit, Google Earth, ORB-SLAM2."]
+    name = summary.get("vo_output", "final")  # runs made before vo.output existed read the final trajectory
+    read = {"final": "its final trajectory, refined and interpolated as the paper's", "online": "each frame's pose as the VO gave it then, causal"}
+    lines += [
+        "",
+        f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames; the filter read {read.get(name, name)} (`vo.output={name}`). "
+        "Paper: Detroit, Google Earth, ORB-SLAM2.",
+    ]
     found = [(v, r) for v, r in summary["results"].items() if "relocalized_s" in r]
     if found:
         said = lambda r: (
