@@ -22,7 +22,8 @@ matcher_confirm_m: 80.0            #   (all three chosen on the val pairs: docs/
 matcher_max_roll_deg: 10.0         # every matcher's pose (the classical rows too) is refused where its rotation lies further than this
                                    #   from a camera without roll (a wrong match's homography often needs a rolled camera)
 splits: [val, test]        # val: seen cities; test: unseen cities (paper Table I)
-baselines: true            # the chance rows (from each split's labels)
+baselines: true            # the reference rows: chance (from each split's labels) and, with classical, SIFT + RANSAC; false drops
+                           #   them all, and with them the networks' rows with the matcher (they take the classical runs' poses)
 classical: true            # the classical rows: SIFT + RANSAC homography (about a minute per split)
 progress: true
 batch_size: 32
