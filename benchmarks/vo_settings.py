@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from xview import geometry as G  # noqa: E402
 from xview.errors import ConfigError  # noqa: E402
-from xview.fusion.flight import VO_OUTPUTS, load_flight, visual_odometry  # noqa: E402
+from xview.fusion.flight import load_flight, visual_odometry, vo_output  # noqa: E402
 from xview.fusion.table import errors  # noqa: E402
 from xview.io import atomic_write_bytes  # noqa: E402
 from xview.vo import MonocularVO  # noqa: E402
@@ -55,13 +55,23 @@ def parse_row(text: str) -> tuple[str, dict]:
 VO_KEYS = ("output",)  # a row's keys of conf/flight.yaml's vo: itself, not of vo.params
 
 
+def vo_config(row: dict) -> dict:
+    """The flight's ``vo`` config node for a row's keys (conf/flight.yaml's, the row's ``vo.params`` and :data:`VO_KEYS`)."""
+    params = {k: v for k, v in row.items() if k not in VO_KEYS}
+    own = {k: row[k] for k in VO_KEYS if k in row}
+    return {"kind": "opencv", "align_distance_m": 100.0, "seed": 0, "cache": True, "params": params, **own}
+
+
+def run_vo(folder: str, row: dict) -> None:
+    """The VO of a (flight, setting), into its cache beside the flight (where it is not there yet)."""
+    visual_odometry(load_flight(folder), vo_config(row))
+
+
 def run_one(folder: str, params: dict) -> dict:
     """One (flight, setting): the VO's figures. The VO runs as a flight's own does (visual_odometry, conf/flight.yaml's
     vo: with these params), and shares its cache beside the flight: the kept settings' row reuses simulate_flight's."""
     flight = load_flight(folder)
-    own = {k: params[k] for k in VO_KEYS if k in params}
-    params = {k: v for k, v in params.items() if k not in VO_KEYS}
-    cfg = {"kind": "opencv", "align_distance_m": 100.0, "seed": 0, "cache": True, "params": params, **own}
+    cfg = vo_config(params)
     aligned, _ = visual_odometry(flight, cfg)
     states = np.column_stack([aligned.positions, np.column_stack(G.heading_tilt_roll(aligned.rotations))])
     e = errors(flight, states)
@@ -91,17 +101,17 @@ def main() -> None:
         folders.append(folder)
     for label, params in rows:  # a bad key fails here, before any run
         try:
-            MonocularVO(np.eye(3), **{k: v for k, v in params.items() if k not in VO_KEYS})
-            if params.get("output", "final") not in VO_OUTPUTS:
-                raise ConfigError(f"output={params['output']!r}: use one of {', '.join(VO_OUTPUTS)} (vo.output)")
+            cfg = vo_config(params)
+            MonocularVO(np.eye(3), **cfg["params"])
+            vo_output(cfg)
         except (ConfigError, TypeError) as e:
             raise SystemExit(f"--row {label!r}: {e}") from e
     jobs = [(str(f), p) for _, p in rows for f in folders]  # a row over every flight, then the next: list the kept settings last to reuse the flights' runs
     runs = {}  # one VO run per (flight, setting): the outputs of a setting share its run's cache, so run it once first
     for folder, p in jobs:
-        runs.setdefault((folder, json.dumps({k: v for k, v in p.items() if k not in VO_KEYS}, sort_keys=True)), (folder, p))
+        runs.setdefault((folder, json.dumps(vo_config(p)["params"], sort_keys=True)), (folder, p))
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        list(pool.map(run_one, *zip(*runs.values())))
+        list(pool.map(run_vo, *zip(*runs.values())))
         done = list(pool.map(run_one, *zip(*jobs)))  # read from the caches
     results = [done[j * len(folders) + i] for i in range(len(folders)) for j in range(len(rows))]  # by flight, then row
     command = shlex.join(["python", "benchmarks/vo_settings.py", *sys.argv[1:]])

@@ -69,7 +69,19 @@ def load_flight(folder: str | Path) -> Flight:
     )
 
 
-VO_OUTPUTS = ("final", "online")  # vo.output: the trajectories of a VO run (xview.vo.VOTrajectories)
+#: vo.output: the trajectories of a VO run (xview.vo.VOTrajectories), each with what the filter reads in it.
+VO_OUTPUTS = {
+    "final": "its final trajectory, refined and interpolated as the paper's",
+    "online": "each frame's pose as the VO gave it at that frame, causal",
+}
+
+
+def vo_output(cfg: Mapping[str, Any]) -> str:
+    """The ``vo.output`` a ``vo`` config node names (``final`` where it names none), refused unless it is one of :data:`VO_OUTPUTS`."""
+    output = cfg.get("output", "final")
+    if output not in VO_OUTPUTS:
+        raise ConfigError(f"vo.output={output!r}: use " + " or ".join(f"{k} ({v})" for k, v in VO_OUTPUTS.items()))
+    return output
 
 
 def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajectory, float | None]:
@@ -87,12 +99,7 @@ def visual_odometry(flight: Flight, cfg: Mapping[str, Any]) -> tuple[VOTrajector
     frame: causal, what a filter flying with it reads); one run gives both, and the cache keeps both.
     """
     kind = cfg["kind"]
-    output = cfg.get("output", "final")
-    if output not in VO_OUTPUTS:
-        raise ConfigError(
-            f"vo.output={output!r}: use final (the VO's trajectory as it ends the run, refined and interpolated: the paper's) "
-            "or online (each frame's pose as the VO gave it at that frame: causal)"
-        )
+    output = vo_output(cfg)
     params = dict(cfg.get("params") or {})
     import xview.vo
 

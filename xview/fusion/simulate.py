@@ -26,7 +26,7 @@ from xview.fusion.filter import (
     fuse,
     fusion_settings,
 )
-from xview.fusion.flight import Flight, load_flight, visual_odometry
+from xview.fusion.flight import Flight, load_flight, visual_odometry, vo_output
 from xview.fusion.table import (
     LABELS,
     correction_figure,
@@ -141,7 +141,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     summary = {
         **flight_summary(flight),
         **recorded,
-        "vo_output": cfg["vo"].get("output", "final"),
+        "vo_output": vo_output(cfg["vo"]),
         "vo_lost_frames": int(vo.lost.sum()),
         "vo_wall_s": vo_wall,
         "results": results,

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from xview import geometry as G
-from xview.fusion.flight import Flight
+from xview.fusion.flight import VO_OUTPUTS, Flight
 from xview.fusion.kalman import (
     DEFAULT_PROCESS_NOISE,
     covariance_matrix,
@@ -179,10 +179,9 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
         )
     lines += [markdown_table(["method", "position RMSE", "heading RMSE", "tilt RMSE", "paper"], rows)]
     name = summary.get("vo_output", "final")  # runs made before vo.output existed read the final trajectory
-    read = {"final": "its final trajectory, refined and interpolated as the paper's", "online": "each frame's pose as the VO gave it then, causal"}
     lines += [
         "",
-        f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames; the filter read {read.get(name, name)} (`vo.output={name}`). "
+        f"VO lost {summary['vo_lost_frames']} of {summary['frames']} frames; the filter read {VO_OUTPUTS.get(name, name)} (`vo.output={name}`). "
         "Paper: Detroit, Google Earth, ORB-SLAM2.",
     ]
     found = [(v, r) for v, r in summary["results"].items() if "relocalized_s" in r]

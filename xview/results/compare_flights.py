@@ -157,7 +157,7 @@ def flights_markdown(
     folder_order = list(dict.fromkeys(r.folder for r in runs))
     by_flight = {r.flight: r for r in runs}  # a flight's columns together, its --across values in order (numbers as numbers)
     flights = sorted(by_flight, key=lambda f: (folder_order.index(by_flight[f].folder), _across_values(by_flight[f])))
-    folder_of = {r.flight: r.folder for r in runs}
+    folder_of = {f: r.folder for f, r in by_flight.items()}
     reported = [f for f in flights if folder_of[f] in set(report)]
     averaged = [f for f in flights if f not in reported]
     if not averaged:
