@@ -219,6 +219,8 @@ def test_failed_job_does_not_stop_the_sweep(data_dir, tmp_path):
     failed = (sweep / "0" / "failed.txt").read_text()
     assert failed.startswith("error: model.num_cells=15") and "Traceback" not in failed  # a user error: one line
     assert (sweep / "1" / "metrics.json").exists()
+    jobs = OmegaConf.load(sweep / "best.yaml").jobs  # the failed job is not counted as completed, though Hydra's status says so
+    assert [(j.job, j.completed, j.failed) for j in jobs] == [("0", False, True), ("1", True, False)]
 
 
 def test_tensorboard_shows_pairs_histograms_and_hparams(data_dir, tmp_path):

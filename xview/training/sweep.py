@@ -38,7 +38,9 @@ class BestResult(Callback):
         out = Path(job_return.hydra_cfg.hydra.runtime.output_dir)
         self.sweep_dir = out.parent  # jobs run in <sweep dir>/<job number>
         entry: dict[str, Any] = {"job": out.name, "dir": str(out), "overrides": list(job_return.overrides or [])}
-        entry["completed"] = job_return.status == JobStatus.COMPLETED
+        # a job whose task failed is scored NaN and writes failed.txt (xview.cli.run_task): Hydra still says COMPLETED
+        entry["failed"] = (out / "failed.txt").exists()
+        entry["completed"] = job_return.status == JobStatus.COMPLETED and not entry["failed"]
         metrics = out / "metrics.json"
         m = json.loads(metrics.read_text()) if metrics.exists() else {}
         if "metric" in m:  # written by train.py
@@ -79,3 +81,8 @@ class BestResult(Callback):
             )
         else:
             log.warning("no job of the sweep finished; see %s", sweep_dir / self.filename)
+        failed = [j["job"] for j in self.jobs if j["failed"]]
+        if failed:
+            log.warning(
+                "%d of %d jobs failed (jobs %s): each one's reason is in its failed.txt under %s", len(failed), len(self.jobs), ", ".join(failed), sweep_dir
+            )
