@@ -574,7 +574,11 @@ def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path
     assert n >= 10 and abs(st["correction_horizontal_m"] - 2.0) < 2.0 * 0.52 / np.sqrt(n) * 3 + 0.1
     assert abs(st["correction_sigma_m"] - 2.0 / np.sqrt(np.pi / 2)) < 1e-9
     assert abs(st["correction_heading_deg"] - 1.0) < 0.5
+    # Against the predictions they corrected: the oracle's fixes do not depend on where the filter is, so those nearer the
+    # truth than their prediction are the share of predictions further off than the fixes (most, over this VO's drift).
+    assert st["correction_prior_m"] > st["correction_horizontal_m"] and 0.5 < st["correction_closer"] <= 1.0
     assert "σ claimed by M" in (tmp_path / "table_ii.md").read_text()
+    assert f"{100 * st['correction_closer']:.0f} %" in (tmp_path / "table_ii.md").read_text()
     assert "correction_horizontal_m" not in summary["stats"]["vo"]
     # The correction log: one row per correction, the truth of its frame beside the estimate, and its plot.
     rows = read_csv(tmp_path / "corrections.csv")

@@ -46,9 +46,11 @@ def ring_label(radii: float | list[float]) -> str:
 
 def log_columns(log: np.ndarray) -> dict[str, np.ndarray]:
     """A correction log's columns by name (:data:`CORRECTION_COLUMNS`), with the derived ones: ``horizontal_m`` (the estimate's
-    error), ``sigma_m`` (√ of the mean of M's x and y variances) and ``look_point_m`` (the look point's error)."""
+    error), ``prior_m`` (the horizontal error of the prediction it corrected), ``sigma_m`` (√ of the mean of M's x and y
+    variances) and ``look_point_m`` (the look point's error)."""
     col = {c: log[:, j] for j, c in enumerate(CORRECTION_COLUMNS)}
     col["horizontal_m"] = np.hypot(col["x_est"] - col["x_true"], col["y_est"] - col["y_true"])
+    col["prior_m"] = np.hypot(col["x_prior"] - col["x_true"], col["y_prior"] - col["y_true"])
     col["sigma_m"] = np.sqrt(0.5 * (col["x_sigma"] ** 2 + col["y_sigma"] ** 2))
     col["look_point_m"] = np.hypot(col["look_x_est"] - col["look_x_true"], col["look_y_est"] - col["look_y_true"])
     return col
@@ -56,13 +58,18 @@ def log_columns(log: np.ndarray) -> dict[str, np.ndarray]:
 
 def correction_quality(log: np.ndarray) -> dict[str, float]:
     """What a correction log's corrections are worth: mean horizontal, look point and heading errors against the truth,
-    and the mean σ that M claims (:func:`log_columns`)."""
+    and the mean σ that M claims (:func:`log_columns`); and against the predictions they corrected: the mean horizontal
+    error of those (``correction_prior_m``) and the share of corrections that lay nearer the truth than their prediction
+    (``correction_closer``: a correction that only repeats a filter that is off, as a search cut about a prediction tens of
+    metres off does, lies as far off as the filter)."""
     col = log_columns(log)
     out: dict[str, float] = {}
     horizontal = np.isfinite(col["x_est"])
     if horizontal.any():
         out["correction_horizontal_m"] = float(np.mean(col["horizontal_m"][horizontal]))
         out["correction_sigma_m"] = float(np.mean(col["sigma_m"][horizontal]))
+        out["correction_prior_m"] = float(np.mean(col["prior_m"][horizontal]))
+        out["correction_closer"] = float(np.mean(col["horizontal_m"][horizontal] < col["prior_m"][horizontal]))
     look = np.isfinite(col["look_x_est"])
     if look.any():
         out["correction_look_point_m"] = float(np.mean(col["look_point_m"][look]))
@@ -204,13 +211,23 @@ def table_ii_markdown(summary: Mapping[str, Any]) -> str:
     if quality:
         look = any("correction_look_point_m" in st for _, st in quality)
         lines += ["", "The corrections themselves (the filter weighs each by the σ its covariance M claims):", ""]
-        header = ["method", "mean horizontal error", "σ claimed by M", "mean heading error", *(["mean look point error"] if look else [])]
+        prior = any("correction_prior_m" in st for _, st in quality)  # runs recorded before these two columns have neither
+        header = [
+            "method",
+            "mean horizontal error",
+            "σ claimed by M",
+            "mean heading error",
+            *(["mean look point error"] if look else []),
+            *(["the predictions' mean horizontal error", "nearer the truth than the prediction"] if prior else []),
+        ]
         rows = []
         for v, st in quality:
             heading = f"{st['correction_heading_deg']:.1f}°" if "correction_heading_deg" in st else "—"
             row = [LABELS[v], f"{st['correction_horizontal_m']:.1f} m", f"{st['correction_sigma_m']:.1f} m", heading]
             if look:
                 row.append(f"{st['correction_look_point_m']:.1f} m" if "correction_look_point_m" in st else "—")
+            if prior:
+                row += [f"{st['correction_prior_m']:.1f} m", f"{100 * st['correction_closer']:.0f} %"] if "correction_prior_m" in st else ["—", "—"]
             rows.append(row)
         lines.append(markdown_table(header, rows))
     return "\n".join(lines) + "\n"
@@ -258,15 +275,17 @@ def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
 
 def correction_figure(logs: Mapping[str, np.ndarray]):
     """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud),
-    and horizontal error over time beside the σ that M claims (and the look point's, for the camera networks)."""
+    horizontal error over time beside the σ that M claims (and the look point's, for the camera networks), and each
+    correction's error against the error of the prediction it corrected (below the diagonal: it pulls the filter toward the
+    truth; on it: it repeats where the filter is, as corrections cut about a prediction too far off do)."""
     from xview.io.plots import pyplot
 
     plt = pyplot()
-    fig, axes = plt.subplots(2, len(logs), figsize=(3.6 * len(logs), 6.6), squeeze=False)
+    fig, axes = plt.subplots(3, len(logs), figsize=(3.6 * len(logs), 9.9), squeeze=False)
     for j, (v, log) in enumerate(logs.items()):
         col = log_columns(log)
         ex, ey = col["x_est"] - col["x_true"], col["y_est"] - col["y_true"]
-        top, bottom = axes[0, j], axes[1, j]
+        top, bottom, capture = axes[0, j], axes[1, j], axes[2, j]
         applied = col["applied"] > 0.5
         rejected = ~applied & np.isfinite(col["mahalanobis2"])  # gated out; the rest were not taken (fusion.components)
         top.scatter(ex[applied], ey[applied], s=6, alpha=0.6, label="applied")
@@ -290,5 +309,14 @@ def correction_figure(logs: Mapping[str, np.ndarray]):
         bottom.set_xlabel("time (s)")
         bottom.set_ylabel("m")
         bottom.legend(fontsize=7)
+        prior, fix = col["prior_m"], col["horizontal_m"]
+        capture.scatter(prior[applied], fix[applied], s=6, alpha=0.6, label="applied")
+        if rejected.any():
+            capture.scatter(prior[rejected], fix[rejected], s=6, alpha=0.6, c="tab:red", label="rejected by the gate")
+        top_m = float(np.nanmax(np.r_[prior, fix, 1.0]))
+        capture.plot([0.0, top_m], [0.0, top_m], c="0.5", lw=0.8, ls="--", label="as far off as the prediction")
+        capture.set_xlabel("the prediction's horizontal error (m)")
+        capture.set_ylabel("the correction's horizontal error (m)")
+        capture.legend(fontsize=7)
     fig.tight_layout()
     return fig
