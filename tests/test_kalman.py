@@ -85,6 +85,26 @@ def test_gating_rejects_an_outlier_and_accepts_an_inlier():
     assert kf.num_applied == 1 and kf.state[0] == pytest.approx(0.5)
 
 
+def test_the_heading_gate_rejects_a_heading_outlier_that_the_chi2_gate_takes():
+    """gate_heading_deg: a fix whose heading lies further than the gate from the filter's is rejected, across the seam too,
+    before adaptive_noise reads it, even where the filter's P is wide enough for the chi2 gate to take it."""
+    wide = np.diag([400.0, 400.0, 100.0, 900.0, 100.0, 1.0])  # a drifting VO's filter: 20 m and 30 deg of sigma
+    kf = PoseKalman([0.0, 0.0, 100.0, 170.0, 10.0, 0.0], wide, gate_chi2=40.0, adaptive_noise=[10, 100], gate_heading_deg=20.0)
+    before = kf.state
+    outlier = _estimate([40.0, 0.0, 100.0], 135.0, 10.0, np.eye(5))  # 35 deg off: the chi2 gate alone would take it
+    assert not kf.update(outlier)
+    assert kf.last_mahalanobis2 < 40.0 and kf.num_rejected == 1 and kf.q_scale == 1.0
+    np.testing.assert_array_equal(kf.state, before)
+    assert kf.update(_estimate([0.0, 0.0, 100.0], -175.0, 10.0, np.eye(5)))  # 15 deg off across the seam: taken
+    assert kf.num_applied == 1
+    ungated = PoseKalman([0.0, 0.0, 100.0, 170.0, 10.0, 0.0], wide, gate_chi2=40.0)
+    assert ungated.update(outlier)
+    with pytest.raises(ConfigError, match="gate_heading_deg"):
+        PoseKalman(np.zeros(6), np.eye(6), gate_heading_deg=0.0)
+    with pytest.raises(ConfigError, match="gate_heading_deg"):
+        PoseKalman(np.zeros(6), np.eye(6), gate_heading_deg=True)
+
+
 def test_scene_only_update_corrects_horizontal_position_only():
     kf = PoseKalman([0.0, 0.0, 100.0, 30.0, 10.0, 0.0], np.diag([100.0, 100.0, 50.0, 50.0, 50.0, 50.0]))
     est = scene_only_pose(np.array([[40.0, 0.0], [60.0, 0.0], [50.0, 10.0], [50.0, -10.0]]), np.ones(4))

@@ -53,6 +53,7 @@ class FusionSettings:
     start_seed: int = 0  # the direction of the start's offset and its heading
     adaptive_bias: bool = False  # adaptive_noise follows the innovations' mean too (a steady drift); False: their size alone
     travel_jacobian: bool = False  # body increments: the prediction's F couples the travel to the orientation (an EKF); False: F = I (the paper)
+    gate_heading_deg: float | None = None  # a correction whose heading lies further than this from the filter's is rejected; None: no such gate
 
 
 def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
@@ -98,6 +99,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
         adaptive_noise=fusion.get("adaptive_noise"),
         travel_jacobian=jacobian,
         adaptive_bias=bias,
+        gate_heading_deg=fusion.get("gate_heading_deg"),
     )  # the filter checks these, each a ConfigError naming its key
     start = dict(fusion.get("start") or {})
     unknown = sorted(set(start) - {"offset_m", "heading_known", "seed"})
@@ -110,7 +112,8 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
                           [str(n) for n in _key(fusion, "components", COMPONENTS)], None if scale is None else list(scale),
                           None if per_m is None else np.asarray(per_m, float).tolist(), RelocalizeSettings.from_config(fusion.get("relocalize")),
                           None if adaptive is None else list(adaptive), offset, heading_known,
-                          whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0), bias, jacobian)  # fmt: skip
+                          whole_number("fusion.start.seed", start.get("seed", 0), "any seed", minimum=0), bias, jacobian,
+                          None if fusion.get("gate_heading_deg") is None else float(fusion["gate_heading_deg"]))  # fmt: skip
 
 
 def fuse(
@@ -149,6 +152,7 @@ def fuse(
         settings.adaptive_noise,
         settings.travel_jacobian,
         settings.adaptive_bias,
+        settings.gate_heading_deg,
     )
     watch = LostWatch(
         settings.relocalize,

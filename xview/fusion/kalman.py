@@ -95,6 +95,14 @@ class PoseKalman:
             that cross-covariance (an extended Kalman prediction). A VO whose
             rotation drifts faster than any orientation correction holds it
             is steered back by where the fixes find it.
+        gate_heading_deg: beyond the paper (None: off): a correction whose
+            heading lies further than this (degrees) from the filter's is
+            rejected, before ``adaptive_noise`` reads its innovation. A camera
+            network's heading errs by a degree or two on most pairs and by tens
+            of degrees on a few; with ``fusion.position=camera`` such a heading
+            also puts its camera position tens of metres off (it turns the look
+            offset ``z·tanθ`` about the look point), and a filter whose ``P``
+            the drift has grown takes both within ``gate_chi2``.
 
     Counters ``num_applied`` and ``num_rejected`` count corrections;
     ``last_mahalanobis2`` is the gate statistic of the latest ``update``.
@@ -111,8 +119,14 @@ class PoseKalman:
         adaptive_noise: ArrayLike | None = None,
         travel_jacobian: bool = False,
         adaptive_bias: bool = False,
+        gate_heading_deg: float | None = None,
     ) -> None:
         x0 = _vector("x0", x0, 6)
+        if gate_heading_deg is not None and (
+            isinstance(gate_heading_deg, bool) or not isinstance(gate_heading_deg, (int, float)) or not 0 < gate_heading_deg <= 180
+        ):
+            raise ConfigError(f"fusion.gate_heading_deg={gate_heading_deg!r}: give degrees in (0, 180], or null (no heading gate)")
+        self.gate_heading_deg = None if gate_heading_deg is None else float(gate_heading_deg)
         if not isinstance(travel_jacobian, bool):
             raise ConfigError(f"fusion.travel_jacobian={travel_jacobian!r}: use true or false")
         self.travel_jacobian = travel_jacobian
@@ -297,6 +311,9 @@ class PoseKalman:
         x = self._kf.x[:, 0]
         s = h @ self._kf.P @ h.T + r
         self.last_mahalanobis2 = float(y @ np.linalg.solve(s, y))
+        if self.gate_heading_deg is not None and (np.abs(y[idx == HEADING]) > self.gate_heading_deg).any():
+            self.num_rejected += 1  # an outlier's heading: not evidence of how fast the VO drifts (adaptive_noise), nor a fix
+            return False
         if self.adaptive is not None:
             n, top = self.adaptive
             self._nis += (self.last_mahalanobis2 / len(y) - self._nis) / n

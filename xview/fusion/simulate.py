@@ -97,6 +97,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "adaptive_noise": settings.adaptive_noise,
         "adaptive_bias": settings.adaptive_bias,
         "travel_jacobian": settings.travel_jacobian,
+        "gate_heading_deg": settings.gate_heading_deg,
         "relocalize": None if settings.relocalize is None else dataclasses.asdict(settings.relocalize),
         "start": {"offset_m": settings.start_offset_m, "heading_known": settings.start_heading_known, "seed": settings.start_seed},
         "matcher": dataclasses.asdict(MatcherSettings.from_config(dict(geoloc))),
