@@ -74,7 +74,9 @@ fusion:                    # DESIGN §6
                            #   corrections steer the travel too
   gate_chi2: null          # Mahalanobis gate on corrections (off in the paper); e.g. 20.5 = chi2(5) at 0.999
   gate_heading_deg: null   # beyond the paper: a correction whose heading lies further than this (deg) from the filter's is rejected
-                           #   (a network's heading outlier, which position=camera turns into a camera position tens of metres off); null: off
+                           #   (a network's heading outlier, which position=camera turns into a camera position tens of metres off); null: off.
+                           #   Only where fusion.components takes the heading. A rejection is a strike toward fusion.relocalize's lost:
+                           #   without relocalize, a filter whose heading is off by more than the gate rejects every later fix
   position: camera         # what a correction's horizontal measurement is: camera = the network's camera position (the paper);
                            #   look_point = its look point, an EKF update through g(p, psi, theta) (beyond the paper)
   components: null         # which of a correction's components the filter takes: null = all measured (the paper); e.g. [x, y, z]:

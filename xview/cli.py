@@ -52,6 +52,10 @@ def run_task(task: Callable[[Any], Any], cfg: Any, output_dir: str | os.PathLike
     * Any other exception is a bug: it propagates with its full traceback.
     """
     multirun = _multirun()
+    if multirun and output_dir is None:  # the entry points that do not name it: Hydra's job folder
+        from hydra.core.hydra_config import HydraConfig
+
+        output_dir = HydraConfig.get().runtime.output_dir
     if multirun and output_dir is not None:
         (Path(output_dir) / "failed.txt").unlink(missing_ok=True)  # a job run again into its folder: an earlier failure is not this one's
     try:

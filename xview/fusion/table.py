@@ -64,12 +64,13 @@ def correction_quality(log: np.ndarray) -> dict[str, float]:
     metres off does, lies as far off as the filter)."""
     col = log_columns(log)
     out: dict[str, float] = {}
-    horizontal = np.isfinite(col["x_est"])
+    horizontal = np.isfinite(col["horizontal_m"])
     if horizontal.any():
         out["correction_horizontal_m"] = float(np.mean(col["horizontal_m"][horizontal]))
         out["correction_sigma_m"] = float(np.mean(col["sigma_m"][horizontal]))
         out["correction_prior_m"] = float(np.mean(col["prior_m"][horizontal]))
-        out["correction_closer"] = float(np.mean(col["horizontal_m"][horizontal] < col["prior_m"][horizontal]))
+        prior = horizontal & np.isfinite(col["prior_m"])
+        out["correction_closer"] = float(np.mean(col["horizontal_m"][prior] < col["prior_m"][prior])) if prior.any() else float("nan")
     look = np.isfinite(col["look_x_est"])
     if look.any():
         out["correction_look_point_m"] = float(np.mean(col["look_point_m"][look]))
@@ -276,8 +277,8 @@ def error_figure(flight: Flight, estimates: Mapping[str, np.ndarray]):
 def correction_figure(logs: Mapping[str, np.ndarray]):
     """Each variant's corrections against the truth: their east/north errors (a bias shows as an off-centre cloud),
     horizontal error over time beside the σ that M claims (and the look point's, for the camera networks), and each
-    correction's error against the error of the prediction it corrected (below the diagonal: it pulls the filter toward the
-    truth; on it: it repeats where the filter is, as corrections cut about a prediction too far off do)."""
+    correction's error against the error of the prediction it corrected (below the diagonal: nearer the truth than the
+    prediction; on it: as far off, where corrections cut about a prediction too far off lie)."""
     from xview.io.plots import pyplot
 
     plt = pyplot()
@@ -315,6 +316,8 @@ def correction_figure(logs: Mapping[str, np.ndarray]):
             capture.scatter(prior[rejected], fix[rejected], s=6, alpha=0.6, c="tab:red", label="rejected by the gate")
         top_m = float(np.nanmax(np.r_[prior, fix, 1.0]))
         capture.plot([0.0, top_m], [0.0, top_m], c="0.5", lw=0.8, ls="--", label="as far off as the prediction")
+        if (~applied & ~rejected).any():
+            capture.scatter(prior[~applied & ~rejected], fix[~applied & ~rejected], s=6, alpha=0.6, c="0.5", label="not taken (fusion.components)")
         capture.set_xlabel("the prediction's horizontal error (m)")
         capture.set_ylabel("the correction's horizontal error (m)")
         capture.legend(fontsize=7)

@@ -3,8 +3,9 @@
 Every job of a multirun writes ``metrics.json`` (train.py: the optimised
 metric's name, direction and value); at the end of the sweep this callback
 ranks them and writes ``<sweep dir>/best.yaml`` with the best job's overrides,
-value and folder, plus every job's result. Failed jobs (NaN) rank last. A sweep whose jobs write no metric
-(simulate_flight.py's) still gets its list of jobs, each marked completed or not.
+value and folder, plus every job's result. A failed job (its failed.txt, scored NaN) is not ranked, even where an earlier
+run left a metrics.json in its folder. A sweep whose jobs write no metric (simulate_flight.py's) still gets its list of
+jobs, each marked completed or failed.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class BestResult(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         if not self.jobs or self.sweep_dir is None:
             return
-        done = [j for j in self.jobs if j["metric"] and not math.isnan(j["value"])]
+        done = [j for j in self.jobs if j["completed"] and j["metric"] and not math.isnan(j["value"])]
         mode = done[0]["mode"] if done else "min"
         ranked = sorted(done, key=lambda j: j["value"], reverse=mode == "max")
         sweep_dir = self.sweep_dir
