@@ -154,3 +154,32 @@ def test_flight_runs_across_a_key_fill_columns_and_the_mean_can_average_the_erro
     assert [c.strip() for c in header.split("|")[3:-2]] == [
         f"boston ({name}) fusion.start.seed={seed}" for name, seed in (("paper_val2", 2), ("paper_val2", 10), ("paper_val", 2), ("paper_val", 10))
     ]
+
+
+def test_capture_bins_each_correction_by_its_prediction_and_measures_the_gain(tmp_path):
+    """python -m xview.results.capture: a correction 2 m off a prediction 6 m off, the filter moved half way to it; one
+    as far off as its prediction (50 m), not applied; and the VO's heading error growing 2 deg a second."""
+    from xview.fusion.table import CORRECTION_COLUMNS
+    from xview.results import capture
+
+    flight, run = tmp_path / "flight", tmp_path / "run"
+    flight.mkdir()
+    run.mkdir()
+    (flight / "trajectory.csv").write_text("t,heading_deg\n" + "".join(f"{i * 0.5},10.0\n" for i in range(5)))
+    (run / "table_ii.json").write_text(json.dumps({"flight": str(flight), "city": "testville", "results": {"vo_hybrid": {"position_rmse_m": 12.0}}}))
+    heading = [10.0 + i for i in range(5)]  # 1 deg every half second
+    (run / "trajectories.csv").write_text(
+        "frame,t,vo_heading_deg,vo_hybrid_x,vo_hybrid_y\n" + "".join(f"{i},{i * 0.5},{heading[i]},{[0, 0, 4.0, 0, 0][i]},0\n" for i in range(5))
+    )
+    rows = []
+    for frame, applied, est, prior in ((2, 1.0, 8.0, 0.0), (4, 0.0, 150.0, 150.0)):  # truth at x = 6 m, then 100 m
+        truth = {2: 6.0, 4: 100.0}[frame]
+        row = dict.fromkeys(CORRECTION_COLUMNS, 0.0) | {"frame": frame, "applied": applied, "x_est": est, "x_true": truth, "x_prior": prior}
+        rows.append("vo_hybrid," + ",".join(str(row[c]) for c in CORRECTION_COLUMNS))
+    (run / "corrections.csv").write_text("variant," + ",".join(CORRECTION_COLUMNS) + "\n" + "\n".join(rows) + "\n")
+    text = capture.main([str(run), "--bins", "0", "10", "40"])
+    assert "| 0–10 m | 1 | 2.0 m | 100 % | 0.50 |" in text  # moved 4 m of the 8 m step
+    assert "| over 40 m | 1 | 50.0 m | 0 % | — |" in text  # as far off as its prediction; not applied: no gain
+    assert "10–40 m" not in text and "2.00° RMS over one second" in text and "position RMSE 12.0 m" in text
+    with pytest.raises(DataNotFoundError, match="corrections.csv"):
+        capture.main([str(tmp_path)])

@@ -68,8 +68,8 @@ def correction_quality(log: np.ndarray) -> dict[str, float]:
     if horizontal.any():
         out["correction_horizontal_m"] = float(np.mean(col["horizontal_m"][horizontal]))
         out["correction_sigma_m"] = float(np.mean(col["sigma_m"][horizontal]))
-        out["correction_prior_m"] = float(np.mean(col["prior_m"][horizontal]))
-        prior = horizontal & np.isfinite(col["prior_m"])
+        prior = horizontal & np.isfinite(col["prior_m"])  # every logged correction has its prediction: the mask is a guard
+        out["correction_prior_m"] = float(np.mean(col["prior_m"][prior])) if prior.any() else float("nan")
         out["correction_closer"] = float(np.mean(col["horizontal_m"][prior] < col["prior_m"][prior])) if prior.any() else float("nan")
     look = np.isfinite(col["look_x_est"])
     if look.any():
@@ -289,11 +289,12 @@ def correction_figure(logs: Mapping[str, np.ndarray]):
         top, bottom, capture = axes[0, j], axes[1, j], axes[2, j]
         applied = col["applied"] > 0.5
         rejected = ~applied & np.isfinite(col["mahalanobis2"])  # gated out; the rest were not taken (fusion.components)
+        untaken = ~applied & ~rejected
         top.scatter(ex[applied], ey[applied], s=6, alpha=0.6, label="applied")
         if rejected.any():
             top.scatter(ex[rejected], ey[rejected], s=6, alpha=0.6, c="tab:red", label="rejected by the gate")
-        if (~applied & ~rejected).any():
-            top.scatter(ex[~applied & ~rejected], ey[~applied & ~rejected], s=6, alpha=0.6, c="0.5", label="not taken (fusion.components)")
+        if untaken.any():
+            top.scatter(ex[untaken], ey[untaken], s=6, alpha=0.6, c="0.5", label="not taken (fusion.components)")
         top.plot(np.nanmean(ex), np.nanmean(ey), "k+", ms=14, mew=2, label=f"mean ({np.nanmean(ex):.1f}, {np.nanmean(ey):.1f}) m")
         top.axhline(0, c="0.7", lw=0.8)
         top.axvline(0, c="0.7", lw=0.8)
@@ -316,8 +317,8 @@ def correction_figure(logs: Mapping[str, np.ndarray]):
             capture.scatter(prior[rejected], fix[rejected], s=6, alpha=0.6, c="tab:red", label="rejected by the gate")
         top_m = float(np.nanmax(np.r_[prior, fix, 1.0]))
         capture.plot([0.0, top_m], [0.0, top_m], c="0.5", lw=0.8, ls="--", label="as far off as the prediction")
-        if (~applied & ~rejected).any():
-            capture.scatter(prior[~applied & ~rejected], fix[~applied & ~rejected], s=6, alpha=0.6, c="0.5", label="not taken (fusion.components)")
+        if untaken.any():
+            capture.scatter(prior[untaken], fix[untaken], s=6, alpha=0.6, c="0.5", label="not taken (fusion.components)")
         capture.set_xlabel("the prediction's horizontal error (m)")
         capture.set_ylabel("the correction's horizontal error (m)")
         capture.legend(fontsize=7)
