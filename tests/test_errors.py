@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -118,3 +119,22 @@ def test_multirun_job_failure_is_logged_and_the_sweep_goes_on(tmp_path, kind):
         assert failed[0].startswith("error: hybrid_ckpt=a.ckpt") and "Traceback" not in failed[0]
     else:
         assert "Traceback" in failed[0] and "ZeroDivisionError" in failed[0]
+
+
+def test_a_job_run_again_drops_its_earlier_failure(tmp_path, monkeypatch):
+    """run_task in a multirun: a job rerun into a folder whose failed.txt an earlier run left loses it when it succeeds,
+    and a job that fails again writes its own reason, not the earlier one's."""
+    import xview.cli as cli
+
+    monkeypatch.setattr(cli, "_multirun", lambda: True)
+    stale = tmp_path / "failed.txt"
+    stale.write_text("error: an earlier run's reason\n")
+    assert cli.run_task(lambda cfg: 1.5, None, tmp_path) == 1.5
+    assert not stale.exists()
+
+    def fails(cfg):
+        raise ConfigError("model.num_cells=15: not a square")
+
+    stale.write_text("error: an earlier run's reason\n")
+    assert math.isnan(cli.run_task(fails, None, tmp_path))
+    assert stale.read_text().startswith("error: model.num_cells=15")

@@ -210,6 +210,32 @@ def test_fuse_hands_keep_look_offset_to_the_filter():
     assert np.linalg.norm(moved[i, :2] - flight.positions[i, :2]) > 3.0 and abs(moved[i, 4] - flight.tilt[i]) < 1e-3
 
 
+def test_fuse_hands_gate_heading_deg_to_the_filter():
+    """fusion.gate_heading_deg through fuse: an exact VO and fixes at the true position 1 m east but 40° off in heading;
+    with a 15° gate every one is rejected and the filter is the VO's, without it they are taken and pull its heading."""
+    from xview.fusion.filter import fuse
+
+    flight, vo = _yawed_vo_flight(0.0)
+
+    def corrector(fl, i, state):
+        return GeolocEstimate(
+            flight.positions[i] + [1.0, 0.0, 0.0],
+            float(flight.heading[i] + 40.0),
+            float(flight.tilt[i]),
+            np.diag([1.0, 1.0, 1.0, 4.0, 4.0]),
+            np.array([True, True, True, True, False]),
+        )
+
+    fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 4.0, "position": "camera", "components": ["x", "y", "z", "heading"]}
+    alone, _, _ = fuse(flight, vo, None, fusion)
+    gated, stats, _ = fuse(flight, vo, corrector, {**fusion, "gate_heading_deg": 15.0})
+    taken, open_stats, _ = fuse(flight, vo, corrector, fusion)
+    assert stats["attempted"] == open_stats["attempted"] > 0
+    assert stats["rejected"] == stats["attempted"] and open_stats["rejected"] == 0
+    np.testing.assert_allclose(gated, alone, atol=1e-9)
+    assert (taken[-1, 3] - alone[-1, 3]) > 10.0 and taken[-1, 0] - alone[-1, 0] > 0.3
+
+
 @pytest.mark.parametrize(
     ("fusion", "match"),
     [({"keep_look_offset": True}, "needs fusion.position=look_point"), ({"keep_look_offset": "yes", "position": "look_point"}, "use true or false")],
