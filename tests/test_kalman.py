@@ -1,5 +1,7 @@
 """VO + geolocalization Kalman filter (DESIGN §6)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -588,3 +590,34 @@ def test_a_reset_can_keep_the_attitude_it_does_not_measure():
     assert kf.state == pytest.approx([1.0, 2.0, 130.0, 10.0, 35.0, 0.0]) and np.diag(kf.covariance[:6, :6]) == pytest.approx([4.0] * 6)
     with pytest.raises(ValueError, match="keep"):
         kf.reset(np.zeros(6), 1.0, keep=(6,))
+
+
+def test_fusion_refuses_a_key_it_does_not_have_and_knows_every_key_of_the_config():
+    """A misspelt fusion key is a ConfigError naming it (not a flight run without it); FUSION_KEYS is conf/flight.yaml's group."""
+    from omegaconf import OmegaConf
+
+    from xview.fusion.filter import FUSION_KEYS, fusion_settings
+
+    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "flight.yaml")
+    assert set(conf.fusion) == FUSION_KEYS
+    fusion = {"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0}
+    fusion_settings(fusion)
+    with pytest.raises(ConfigError, match=r"fusion\.gate_heading: not a key of fusion"):
+        fusion_settings({**fusion, "gate_heading": 15.0})
+
+
+def test_geoloc_refuses_a_key_it_does_not_have_and_knows_every_key_of_the_config():
+    """A misspelt geoloc key is a ConfigError naming it, before the flight's VO runs; GEOLOC_KEYS is conf/flight.yaml's group."""
+    from omegaconf import OmegaConf
+
+    from xview.fusion.filter import fusion_settings
+    from xview.fusion.simulate import correction_settings
+    from xview.geoloc.localizer import GEOLOC_KEYS
+
+    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "flight.yaml")
+    assert set(conf.geoloc) == GEOLOC_KEYS
+    geoloc = OmegaConf.to_container(conf.geoloc)
+    settings = fusion_settings({"init_variance": [1.0] * 6, "process_noise": 0.01, "correction_hz": 1.0})
+    assert correction_settings(geoloc, settings)["k"] == geoloc["k"]
+    with pytest.raises(ConfigError, match=r"geoloc\.softmin_tao: not a key of geoloc"):
+        correction_settings({**geoloc, "softmin_tao": 0.3}, settings)

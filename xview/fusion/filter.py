@@ -56,6 +56,15 @@ class FusionSettings:
     gate_heading_deg: float | None = None  # a correction whose heading lies further than this from the filter's is rejected; None: no such gate
 
 
+#: Every key of the ``fusion`` config group (conf/flight.yaml): :func:`fusion_settings` refuses any other.
+FUSION_KEYS = frozenset(
+    {
+        "correction_hz", "process_noise", "process_noise_per_m", "adaptive_noise", "adaptive_bias", "init_variance", "increments",
+        "gate_chi2", "gate_heading_deg", "position", "components", "travel_jacobian", "keep_look_offset", "relocalize", "start", "vo_scale",
+    }
+)  # fmt: skip
+
+
 def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     """Check every key of the ``fusion`` config and return it as :class:`FusionSettings`.
 
@@ -63,6 +72,9 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     at once with a :class:`ConfigError` naming its key; :func:`fuse` calls it again for callers
     that fuse directly.
     """
+    unknown = sorted(set(fusion) - FUSION_KEYS)
+    if unknown:  # a misspelt key (+fusion.gate_heading=15) would otherwise run the flight without it
+        raise ConfigError(f"fusion.{unknown[0]}: not a key of fusion (conf/flight.yaml); its keys: {', '.join(sorted(FUSION_KEYS))}")
     frame = str(fusion.get("increments", "world"))
     if frame not in INCREMENT_FRAMES:
         raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")

@@ -37,7 +37,7 @@ from xview.fusion.table import (
     trajectory_figure,
 )
 from xview.geoloc.database import SatelliteDatabase
-from xview.geoloc.localizer import VARIANTS, checked_search_passes, ring_m
+from xview.geoloc.localizer import VARIANTS, check_geoloc_keys, checked_search_passes, ring_m
 from xview.geoloc.localizer import config_value as _key
 from xview.geoloc.matcher import MatcherSettings
 from xview.geoloc.surface import SurfaceHeight
@@ -75,6 +75,7 @@ def check_surface(recorded: Mapping[str, Any], settings: FusionSettings, variant
 
 def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> dict[str, Any]:
     """What a Table II summary records of the corrections' settings (``geoloc`` and the checked ``fusion``), each key with its default filled in."""
+    check_geoloc_keys(geoloc)
     surface, window = SurfaceHeight.checked(geoloc.get("surface_height_m"), geoloc.get("surface_window_m"))
     return {
         "k": int(geoloc["k"]),

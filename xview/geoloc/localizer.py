@@ -75,9 +75,27 @@ def ring_m(geoloc_cfg: Mapping[str, Any]) -> float | list[float]:
     return float(value) if np.ndim(value) == 0 else [float(v) for v in value]
 
 
+#: Every key of the ``geoloc`` config group (conf/flight.yaml): :func:`check_geoloc_keys` refuses any other.
+GEOLOC_KEYS = frozenset(
+    {
+        "k", "min_variance", "max_offset_m", "crops", "ring_m", "weights", "softmin_tau", "look_point_from", "view_interpolation",
+        "search_passes", "look_point_min_variance", "surface_height_m", "surface_window_m", "dem", "matcher", "matcher_crops",
+        "matcher_min_inliers", "matcher_max_error_px", "matcher_confirm_min_inliers", "matcher_confirm_heading_deg", "matcher_confirm_m",
+        "matcher_max_roll_deg", "matcher_sigma",
+    }
+)  # fmt: skip
+
+
+def check_geoloc_keys(geoloc: Mapping[str, Any]) -> None:
+    """A key of ``geoloc`` that the group does not have is a ConfigError naming it (a misspelt key would run without it)."""
+    unknown = sorted(set(geoloc) - GEOLOC_KEYS)
+    if unknown:
+        raise ConfigError(f"geoloc.{unknown[0]}: not a key of geoloc (conf/flight.yaml); its keys: {', '.join(sorted(GEOLOC_KEYS))}")
+
+
 @dataclass(frozen=True)
 class LocalizerSettings:
-    """The ``geoloc`` keys of one correction (conf/geoloc/default.yaml; :class:`Geolocalizer` says what each does)."""
+    """The ``geoloc`` keys of one correction (the geoloc group of conf/flight.yaml; :class:`Geolocalizer` says what each does)."""
 
     k: int = 9
     min_variance: Sequence[float] | None = None
