@@ -53,7 +53,7 @@ bench-vo: $(STAMP)
 	$(PY) benchmarks/bench_vo.py
 
 # docs/RESULTS.md from the runs under outputs/results/, or their figures kept in docs/results/record/
-# (results-run makes them on the record's dataset: about 4 h on 2 cores, resumable, the flights two at a time;
+# (results-run makes them on the record's dataset: about 8 h on 2 cores, resumable, the flights two at a time;
 #  `python -m xview.results run --only <step> ...` reruns some)
 results: $(STAMP)
 	$(PY) -m xview.results
