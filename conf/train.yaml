@@ -21,7 +21,6 @@ seed: 42
 train: true
 test: true                 # test on the best checkpoint after training (unseen cities)
 ckpt_path: null            # "last" (this run folder's last.ckpt) or a checkpoint path: resume
-run_dir: null              # resume into this earlier run folder (with ckpt_path=last)
 optimized_metric: null     # null: the model's own (camera: val/horizontal_m_mean, scene: val/auroc)
 optimized_mode: null       # min | max; null: the model's own
 bf16_fallback: true        # bf16 precision on a CPU without bf16 instructions (AMX, AVX512-BF16) runs as 32-true: emulated bf16 is

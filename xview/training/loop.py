@@ -33,6 +33,7 @@ RUNTIME_KEYS = (
     "trainer.max_epochs", "trainer.min_epochs", "trainer.accelerator", "trainer.devices", "trainer.num_nodes",
     "trainer.strategy", "trainer.log_every_n_steps", "trainer.default_root_dir", "trainer.enable_progress_bar",
     "callbacks.progress_bar", "callbacks.early_stopping", "callbacks.last_checkpoint", "logger",
+    "run_dir",  # a key the configs of runs before 2026-12-25 carry (null, never read): resuming one is not a change
 )  # fmt: skip
 RUN_CONFIG = "run_config.yaml"
 
