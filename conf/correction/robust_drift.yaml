@@ -18,7 +18,12 @@ fusion:
   gate_chi2: 40.0               # robust's gate (16.3, chi2(3) at 0.999) rejected the fixes of five components that would hold such a VO, and each
                                 #   rejection let it drift further: with 40 the oracle and the hybrid gain on all three weak-VO validation flights
                                 #   (docs/notebook/training.md, twenty-fourth round)
+  gate_heading_deg: 15.0        # a fix whose heading lies > 15 deg from the filter's is rejected: with the camera position taken, a heading
+                                #   outlier swings the look offset z tan(tilt) about the look point, 90-135 m on miami's weak-VO flight, and
+                                #   gate_chi2 40 took those fixes (twenty-ninth and thirtieth rounds: the three weak-VO validation flights)
   relocalize:
+    max_jump_m: 300.0           # such a VO outruns robust's 150 m reach in the tens of seconds a filter is lost; with the gate (which
+                                #   makes it lost sooner) the two hold the weak VO on all three validation flights, neither alone does
     max_turn_deg: null          # such a VO's heading drifts by degrees a second, so a filter lost for tens of seconds says little of the
                                 #   heading it will be found at
     keep_within_m: null         # and its orientation is what drifts: a restart from the re-localization's heading and tilt, however near

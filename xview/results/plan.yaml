@@ -69,7 +69,23 @@ flights:
      label: "the same, the networks' tilt taken too (a candidate): validation"}
   - {step: simulate_weak_val_drift, folder: flight_weak_val_drift, search: true,
      overrides: [correction=robust_drift, flight_name=paper_val, +vo.params.window=0],
-     label: "the same, `correction=robust_drift` (the camera position and tilt taken, a drifting VO's Q; adopted for the weak VO): validation"}
+     label: "the same, `correction=robust_drift` (the camera position and tilt taken, a drifting VO's Q, a 15° heading gate, a 300 m reach; adopted for the weak VO): validation"}
+  - {step: simulate_weak_val2_drift, folder: flight_weak_val2_drift, search: true,
+     overrides: [correction=robust_drift, flight_name=paper_val2, +vo.params.window=0],
+     label: "the same over springfield: validation"}
+  - {step: simulate_weak_val3_drift, folder: flight_weak_val3_drift, search: true,
+     overrides: [correction=robust_drift, flight_name=paper_val3, +vo.params.window=0],
+     label: "the same over miami: validation"}
+  # robust_drift as kept before the thirtieth round (no heading gate, robust's 150 m reach), on the same three flights
+  - {step: simulate_weak_val_drift_open, folder: flight_weak_val_drift_open, search: true,
+     overrides: [correction=robust_drift, flight_name=paper_val, +vo.params.window=0, fusion.gate_heading_deg=null, fusion.relocalize.max_jump_m=150],
+     label: "the weak VO over boston, `robust_drift` without the heading gate and with a 150 m reach (kept before the thirtieth round): validation"}
+  - {step: simulate_weak_val2_drift_open, folder: flight_weak_val2_drift_open, search: true,
+     overrides: [correction=robust_drift, flight_name=paper_val2, +vo.params.window=0, fusion.gate_heading_deg=null, fusion.relocalize.max_jump_m=150],
+     label: "the same over springfield: validation"}
+  - {step: simulate_weak_val3_drift_open, folder: flight_weak_val3_drift_open, search: true,
+     overrides: [correction=robust_drift, flight_name=paper_val3, +vo.params.window=0, fusion.gate_heading_deg=null, fusion.relocalize.max_jump_m=150],
+     label: "the same over miami: validation"}
   - {step: simulate_weak, folder: flight_weak, overrides: [correction=robust_drift, +vo.params.window=0], search: true,
      label: "a weak VO (`+vo.params.window=0`, `correction=robust_drift`)"}
   - {step: simulate_weak_orlando, folder: flight_weak_orlando, overrides: [correction=robust_drift, flight_name=paper_orlando, +vo.params.window=0], search: true,

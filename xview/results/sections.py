@@ -326,7 +326,9 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "The weak VO's rows run `correction=robust_drift` (conf/correction/robust_drift.yaml, "
         "chosen on the weak-VO validation flights): robust for a VO that drifts by percent, the networks' camera position and tilt taken, a Q "
         "as large as that VO's errors, scaled by the innovations' mean too (`fusion.adaptive_bias`), a prediction whose Jacobian couples "
-        "the travel to the orientation (`fusion.travel_jacobian`), and a gate sized for five components (`fusion.gate_chi2=40`). "
+        "the travel to the orientation (`fusion.travel_jacobian`), a gate sized for five components (`fusion.gate_chi2=40`), a heading gate "
+        "(`fusion.gate_heading_deg=15`: a heading outlier would put the camera position it comes with tens of metres off) and, lost in flight, "
+        "a reach of 300 m (`fusion.relocalize.max_jump_m`: robust's 150 m, which the weak VO outruns while lost). "
         "Position RMSE, m (horizontal / vertical), over Detroit and Orlando (unseen); the "
         f"validation flights over a seen city, where the settings and the candidates are chosen, are on [the flights page](results/{FLIGHTS_PAGE}).",
         "",
