@@ -138,9 +138,10 @@ def _summary(p: _Page, targets: list[tuple[str, list[tuple[str, str, bool | None
     stale = _stale(p.runs)
     if stale:  # a figure beside those it depends on, made before them: said where the figure is shown
         steps = sorted({re.sub(r"_\d\d$", "", name) if name.startswith("sweep_") else name for name in stale})  # a sweep's rows: the sweep
+        named = ", ".join(steps) if len(steps) <= 6 else f"{len(steps)} steps ({', '.join(steps[:3])}, …: [the Runs page](results/runs.md) marks each)"
         lines += [
-            f"**Stale:** {', '.join(steps)} ran before {', '.join(sorted({d for ds in stale.values() for d in ds}))}, whose outputs "
-            f"they read: their figures come from the networks before (`python -m xview.results run --only {' '.join(steps)}`).",
+            f"**Stale:** {named} ran before {', '.join(sorted({d for ds in stale.values() for d in ds}))}, whose outputs "
+            "they read: their figures are the networks' before (rerun: `python -m xview.results run --only`).",
             "",
         ]
     lines.append(markdown_table(["targets", "met", "missed", "not measured"], counts))
