@@ -43,6 +43,13 @@ def whole_number(key: str, value: Any, hint: str, minimum: int = 1) -> int:
     return int(value)
 
 
+def refuse_unknown_keys(group: str, keys: Any, known: Any, where: str) -> None:
+    """A key of config group ``group`` outside ``known`` is a ConfigError naming it, ``where`` the group is written, and the keys it has."""
+    unknown = sorted(set(keys) - set(known))
+    if unknown:
+        raise ConfigError(f"{group}.{unknown[0]}: not a key of {group} ({where}); its keys: {', '.join(sorted(known))}")
+
+
 def settings_from(cls: type, keys: Mapping[str, Any], where: str) -> Any:
     """The settings dataclass ``cls`` built from a config group's keys (``where``: e.g. ``model=scene_polar``); a key it does
     not have is a :class:`ConfigError` that names it and the keys it has. The dataclass checks its values itself."""

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from xview import geometry as G
-from xview.errors import ConfigError, whole_number
+from xview.errors import ConfigError, refuse_unknown_keys, whole_number
 from xview.fusion.flight import Flight
 from xview.fusion.kalman import (
     HEADING,
@@ -72,9 +72,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     at once with a :class:`ConfigError` naming its key; :func:`fuse` calls it again for callers
     that fuse directly.
     """
-    unknown = sorted(set(fusion) - FUSION_KEYS)
-    if unknown:  # a misspelt key (+fusion.gate_heading=15) would otherwise run the flight without it
-        raise ConfigError(f"fusion.{unknown[0]}: not a key of fusion (conf/flight.yaml); its keys: {', '.join(sorted(FUSION_KEYS))}")
+    refuse_unknown_keys("fusion", fusion, FUSION_KEYS, "conf/flight.yaml")  # a misspelt key would otherwise run the flight without it
     frame = str(fusion.get("increments", "world"))
     if frame not in INCREMENT_FRAMES:
         raise ConfigError(f"fusion.increments={frame!r}: use one of {INCREMENT_FRAMES}")

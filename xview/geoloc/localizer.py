@@ -22,7 +22,7 @@ import torch
 from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.data.views import network_view, view_interpolation_flag
-from xview.errors import ConfigError, DataError, whole_number
+from xview.errors import ConfigError, DataError, refuse_unknown_keys, whole_number
 from xview.geoloc.database import SatelliteDatabase, SatelliteMap, ring_centres
 from xview.geoloc.estimate import (
     LOOK_POINTS,
@@ -88,9 +88,7 @@ GEOLOC_KEYS = frozenset(
 
 def check_geoloc_keys(geoloc: Mapping[str, Any]) -> None:
     """A key of ``geoloc`` that the group does not have is a ConfigError naming it (a misspelt key would run without it)."""
-    unknown = sorted(set(geoloc) - GEOLOC_KEYS)
-    if unknown:
-        raise ConfigError(f"geoloc.{unknown[0]}: not a key of geoloc (conf/flight.yaml); its keys: {', '.join(sorted(GEOLOC_KEYS))}")
+    refuse_unknown_keys("geoloc", geoloc, GEOLOC_KEYS, "conf/flight.yaml")
 
 
 @dataclass(frozen=True)
