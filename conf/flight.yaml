@@ -49,6 +49,10 @@ geoloc:                    # DESIGN §5
   surface_window_m: 60.0   # surface_height_m=dsm or dem: the side (m) of that square
   dem: null                # surface_height_m=dem: a DEM as a user has one, a single-band GeoTIFF of heights above the ground (m); null: the
                            #   flight's own dem.tif, which python -m xview.sim.flight writes from the world's height map: 30 m cells, 4 m of noise
+  scene_only: paper        # the scene-only variant (vo_scene): paper = the camera position, the 1/d-weighted centre of the k database crops
+                           #   nearest the predicted position; search = the look point, the weighted centre of the crops a camera variant's
+                           #   search cuts about the predicted look point (crops=map: its rings, weights, surface, look-point floors), less
+                           #   the predicted look offset for the camera (beyond the paper: the scene network matches crops centred on the look point)
   matcher: null            # beyond the paper: sift = each camera variant also runs SIFT + RANSAC on its best crops (by scene distance) and takes
                            #   that pose where it passes the thresholds below, its network's estimate elsewhere; variant vo_matcher is SIFT alone
   matcher_crops: 3         # how many of the candidates the matcher tries, best scene distance first

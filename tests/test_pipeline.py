@@ -787,6 +787,55 @@ def test_map_crops_centre_on_the_search_centre_and_equal_the_full_networks(world
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "max_offset_m": 40.0})
 
 
+def test_the_scene_only_search_finds_the_look_point_the_hybrids_search_finds(world, tmp_path):
+    """geoloc.scene_only=search: the scene-only variant cuts the crops a camera variant's search cuts about the predicted
+    look point (on raised surfaces too) and weighs them as it does, so its look point is the hybrid's with
+    look_point_from=centres (an identity); it measures x and y only, the camera the predicted look offset short of it."""
+    c = world["ckpts"]
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": c["scene_polar"]["path"], "hybrid_ckpt": c["camera_polar_hybrid"]["path"]}
+    cfg = {"k": 5, "crops": "map", "ring_m": [8.0, 16.0], "weights": "softmin", "softmin_tau": 0.3, "look_point_from": "centres",
+           "surface_height_m": 12.0, "look_point_min_variance": [9.0, 9.0]}  # fmt: skip
+    hybrid = make_geolocalizer("vo_hybrid", db, ckpts, cfg)
+    scene = make_geolocalizer("vo_scene", db, {"scene_ckpt": ckpts["scene_ckpt"]}, {**cfg, "scene_only": "search"})
+    paper = make_geolocalizer("vo_scene", db, {"scene_ckpt": ckpts["scene_ckpt"]}, cfg)
+    flight = load_flight(world["flight"])
+    i = 40
+    state = np.array([*flight.positions[i], flight.heading[i], 25.0])
+    state[:2] += [9.0, -6.0]  # the filter a few metres off
+    img = read_image(flight.frames[i])
+    np.testing.assert_allclose(scene.search_centre(state), hybrid.search_centre(state), atol=1e-9)
+    np.testing.assert_allclose(paper.search_centre(state), state[:2])  # the paper's: about the predicted camera
+    found, searched = scene.correct_at(img, state), hybrid.correct_at(img, state)
+    np.testing.assert_allclose(found.look_point, searched.look_point, atol=1e-9)
+    np.testing.assert_allclose(found.look_point_covariance, searched.look_point_covariance, atol=1e-9)
+    assert list(found.measured) == [True, True, False, False, False]
+    g = G.ground_point(state[:3], state[3], state[4])
+    np.testing.assert_allclose(found.position[:2], found.look_point - (g - state[:2]), atol=1e-9)
+    assert np.linalg.norm(found.look_point - scene.search_centre(state)) > 1.0  # the surface shift undone: it is not the search centre
+    centre = scene.search_centre(state)
+    np.testing.assert_allclose(scene.correct_naive(img, centre).look_point, scene.correct(img, centre).look_point, rtol=1e-4, atol=1e-3)
+    assert np.all(np.linalg.eigvalsh(found.look_point_covariance) >= 9.0 - 1e-9)
+    with pytest.raises(ConfigError, match="geoloc.scene_only=search"):
+        make_geolocalizer("vo_scene", db, {"scene_ckpt": ckpts["scene_ckpt"]}, {"k": 3, "scene_only": "search"})  # the grid's crops
+    with pytest.raises(ConfigError, match="geoloc.scene_only"):
+        make_geolocalizer("vo_scene", db, {"scene_ckpt": ckpts["scene_ckpt"]}, {**cfg, "scene_only": "camera"})
+    # Through the flight: the look-point filter takes the scene's look point, and the title says so.
+    summary = simulate(
+        _flight_cfg(
+            world,
+            variants=["vo", "vo_scene"],
+            geoloc={**cfg, "scene_only": "search", "min_variance": [25.0, 25.0, 25.0, 4.0, 1.0]},
+            fusion={"correction_hz": 1.0, "process_noise": 0.01, "init_variance": [1.0] * 6, "gate_chi2": None, "position": "look_point"},
+            vo={"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {}},
+            **ckpts,
+        ),
+        tmp_path,
+    )
+    assert summary["scene_only"] == "search" and summary["stats"]["vo_scene"]["corrections"] > 0
+    assert "the scene-only variant searches the same crops for the look point" in (tmp_path / "table_ii.md").read_text()
+
+
 def test_a_second_search_pass_is_the_first_pass_about_its_own_look_point(world):
     """geoloc.search_passes=2: the estimate of one pass cut about the look point that the first pass found; the full networks agree."""
     c = world["ckpts"]

@@ -13,6 +13,8 @@ geoloc:
   look_point_from: centres      # the look point is where the weights put it among the crop centres (the networks' own offsets shrink toward the crop centre)
   view_interpolation: area      # area (a frame's pixels averaged) | linear (bilinear samples): area did better on the validation flights' mean
   look_point_min_variance: [16.0, 16.0]   # m^2 (x, y): sigma >= 4 m per axis, about the validation flights' mean look-point error
+  scene_only: search            # the scene-only variant searches the same crops for the look point (the paper's: the grid's crops about the
+                                #   predicted camera): on the validation flights' mean, VO + scene 7.8 m against 14.5 m (VO 14.2 m)
   search_passes: 1              # crop passes, each about the previous one's look point: a second pass ties with one at twice the cost
   surface_height_m: dem         # the crops that look nearest lie short of the flat-ground look point by the height of the roofs and crowns the
                                 #   image's centre shows times tan(tilt): the search is cut where the predicted axis meets the mean height of a

@@ -64,7 +64,9 @@ def geolocalizer_for(
     ``make bench-geoloc``'s on networks it builds itself); ``matcher_only``: the vo_matcher variant (SIFT whatever geoloc.matcher says)."""
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
     crops = str(geoloc_cfg.get("crops", "grid"))
-    sat_map = SatelliteMap.load(db.folder) if crops == "map" and camera is not None else None
+    settings = LocalizerSettings.from_config(geoloc_cfg)
+    searches = camera is not None or (settings.scene_only == "search" and not matcher_only)  # the variant cuts crops about the look point
+    sat_map = SatelliteMap.load(db.folder) if crops == "map" and searches else None
     matching = MatcherSettings.from_config(geoloc_cfg)
     if matcher_only and matching.kind is None:
         matching = dataclasses.replace(matching, kind="sift")  # the matcher's own row
@@ -76,9 +78,8 @@ def geolocalizer_for(
                 "regenerate the flight (python -m xview.sim.flight)"
             )
         matcher = CropMatcher(matching, meta["network_camera"], meta["satellite"])
-    settings = LocalizerSettings.from_config(geoloc_cfg)
     surface = None
-    if camera is not None:
+    if searches:
         surface = SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder, geoloc_cfg.get("dem"))
     flight = FlightContext(meta.get("camera"), meta.get("network_camera"), sat_map, meta.get("satellite"))
     return Geolocalizer(db, scene, scene_loader, camera, camera_loader, settings, flight=flight, surface=surface, matcher=matcher)

@@ -85,6 +85,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "min_variance": list(geoloc.get("min_variance") or []),
         "weights": _key(geoloc, "weights", "inverse"),
         "look_point_from": _key(geoloc, "look_point_from", "network"),
+        "scene_only": str(_key(geoloc, "scene_only", "paper")),
         "view_interpolation": str(_key(geoloc, "view_interpolation", "area")),
         "search_passes": checked_search_passes(geoloc.get("search_passes"), str(geoloc.get("crops", "grid"))),
         "surface_height_m": surface,

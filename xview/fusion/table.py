@@ -143,6 +143,8 @@ def _settings_text(summary: Mapping[str, Any]) -> str:
     if summary.get("surface_height_m"):
         h = summary["surface_height_m"]
         res += f", on the surfaces {'of the true height map' if h == 'dsm' else 'of the DEM' if h == 'dem' else f'{float(h):g} m'} above the ground"
+    if summary.get("scene_only") == "search" and summary.get("crops") == "map":
+        res += "; the scene-only variant searches the same crops for the look point"
     if summary.get("position") == "look_point":
         res += "; the filter takes the camera variants' look point"
     if summary.get("components") and list(summary["components"]) != list(COMPONENTS):

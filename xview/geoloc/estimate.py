@@ -217,6 +217,41 @@ def scene_only_pose(
     )
 
 
+def scene_search_pose(
+    centres: np.ndarray,
+    distances: np.ndarray,
+    weights: np.ndarray | None = None,
+    look_point_min_variance: Sequence[float] = DEFAULT_MIN_VARIANCE[:2],
+) -> GeolocEstimate:
+    """Scene-network-only estimate of a look-point search (beyond the paper; ``geoloc.scene_only=search``): the crops were
+    cut about the predicted look point, so their weighted centre estimates the look point, not the camera.
+
+    ``look_point`` is the ``weights``-weighted mean of the centres (None: ``1/d_i``), its covariance their weighted
+    covariance floored by ``look_point_min_variance`` (m², x and y): what a camera variant's search gives with
+    ``look_point_from=centres``. Only x and y are measured; ``position[:2]`` is the look point itself until the caller
+    takes the predicted look offset off it (:meth:`~xview.geoloc.Geolocalizer.correct_at`).
+    """
+    w = _weights(distances) if weights is None else _check_shape("weights", weights, np.shape(distances))
+    if not (np.all(np.isfinite(w)) and np.all(w >= 0) and w.sum() > 0):
+        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {w}")
+    centres = _check_shape("centres", centres, (w.shape[0], 2))
+    floors = _check_shape("look_point_min_variance", look_point_min_variance, (2,))
+    look = w @ centres / w.sum()
+    dev = centres - look
+    look_cov = _floor_eigenvalues((w[:, None] * dev).T @ dev / w.sum(), floors)
+    cov = np.full((5, 5), np.nan)
+    cov[:2, :2] = look_cov
+    return GeolocEstimate(
+        position=np.array([*look, np.nan]),
+        heading_deg=float("nan"),
+        tilt_deg=float("nan"),
+        covariance=cov,
+        measured=np.array([True, True, False, False, False]),
+        look_point=look,
+        look_point_covariance=look_cov,
+    )
+
+
 def _weights(distances: np.ndarray) -> np.ndarray:
     """(k,) weights ``1/d_i`` of paper eq. 3, with ``d_i`` floored at :data:`DISTANCE_EPS`."""
     d = np.asarray(distances, dtype=np.float64)

@@ -29,6 +29,7 @@ from xview.geoloc.estimate import (
     GeolocEstimate,
     nearest_satellites,
     scene_only_pose,
+    scene_search_pose,
     softmin_weights,
     weighted_pose,
 )
@@ -57,6 +58,12 @@ CROPS = ("grid", "map")
 RING_M = 15.0  #: geoloc.ring_m's default: half the cpu_ hybrid's training jitter (data.sat_jitter_m = 30 m)
 
 
+#: What the scene-only variant (vo_scene) estimates: ``paper``, the camera position from the k database crops nearest the
+#: predicted position (1/d); ``search`` (beyond the paper), the look point from the crops a camera variant's search cuts
+#: about the predicted look point, weighed as it weighs them.
+SCENE_ONLY = ("paper", "search")
+
+
 #: How a correction weighs its candidates: paper eq. 3's 1/d, or a softmin of the standardised distances (beyond the paper).
 WEIGHTS = ("inverse", "softmin")
 
@@ -81,7 +88,7 @@ GEOLOC_KEYS = frozenset(
         "k", "min_variance", "max_offset_m", "crops", "ring_m", "weights", "softmin_tau", "look_point_from", "view_interpolation",
         "search_passes", "look_point_min_variance", "surface_height_m", "surface_window_m", "dem", "matcher", "matcher_crops",
         "matcher_min_inliers", "matcher_max_error_px", "matcher_confirm_min_inliers", "matcher_confirm_heading_deg", "matcher_confirm_m",
-        "matcher_max_roll_deg", "matcher_sigma",
+        "matcher_max_roll_deg", "matcher_sigma", "scene_only",
     }
 )  # fmt: skip
 
@@ -106,6 +113,7 @@ class LocalizerSettings:
     look_point_from: str = "network"
     view_interpolation: str = "area"
     search_passes: int | None = 1
+    scene_only: str = "paper"
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "LocalizerSettings":
@@ -124,6 +132,7 @@ class LocalizerSettings:
             look_point_from=key("look_point_from", "network"),
             view_interpolation=str(key("view_interpolation", "area")),
             search_passes=cfg.get("search_passes"),
+            scene_only=str(key("scene_only", "paper")),
         )
 
 
@@ -161,7 +170,7 @@ class Geolocalizer:
             one centred on the search centre and k − 1 on each circle of
             ``ring_m`` about it (one radius or several), each of the database crops' side and size
             (``satellite``: {side_m, size_px}). The scene-only variant always
-            uses the grid: its estimate is the crops' weighted centre.
+            uses the grid (with ``scene_only=paper``): its estimate is the crops' weighted centre.
         weights: camera variants: ``inverse`` (paper eq. 3: ``1/d_i``) or
             ``softmin`` (beyond the paper: :func:`~xview.geoloc.estimate.softmin_weights`
             with ``softmin_tau``): the scene network's distance tells a crop
@@ -180,7 +189,17 @@ class Geolocalizer:
             each pass after the first cuts its crops about the look point of
             the pass before, so a look point beyond the outer ring is followed
             instead of lost; the last pass gives the estimate.
-        surface: camera variants with ``look_point_from="centres"`` (beyond the
+        scene_only: what the scene-only variant estimates (:data:`SCENE_ONLY`).
+            ``paper``: the camera position, the ``1/d``-weighted centre of the
+            k database crops nearest the predicted position. ``search``
+            (beyond the paper; needs ``crops=map``): the look point, the
+            weighted centre of the crops a camera variant's search cuts about
+            the predicted look point (its rings, ``weights``, surface and
+            ``look_point_min_variance``), as that search's look point is with
+            ``look_point_from=centres``; the camera position is it less the
+            predicted look offset (:meth:`correct_at`). The scene network
+            matched crops centred on the look point, not below the camera.
+        surface: camera variants and ``scene_only=search`` with ``look_point_from="centres"`` (beyond the
             paper; None: flat ground): the height of the surfaces the search
             finds (:class:`SurfaceHeight`). The search is cut about where the
             predicted optical axis meets them, and the look point it finds is
@@ -218,7 +237,12 @@ class Geolocalizer:
             raise ConfigError(f"geoloc.k={k}: must be in [1, {len(db)}], the size of the satellite database in {db.folder}")
         if crops not in CROPS:
             raise ConfigError(f"geoloc.crops={crops!r}: use one of {CROPS}")
-        if crops == "map" and camera is not None:
+        if s.scene_only not in SCENE_ONLY:
+            raise ConfigError(f"geoloc.scene_only={s.scene_only!r}: use one of {SCENE_ONLY}")
+        self.scene_search = camera is None and s.scene_only == "search" and matcher is None
+        if self.scene_search and crops != "map":
+            raise ConfigError("geoloc.scene_only=search cuts the scene-only variant's crops from the flight's map: set geoloc.crops=map, or scene_only=paper")
+        if crops == "map" and (camera is not None or self.scene_search):
             if sat_map is None or satellite is None:
                 raise ConfigError("geoloc.crops=map needs the flight's satellite map (satmap.json) and its crops' side and size (flight.json 'satellite')")
             rings = np.atleast_1d(np.asarray(ring_m, dtype=np.float64))
@@ -238,7 +262,8 @@ class Geolocalizer:
         self.search_passes = checked_search_passes(search_passes, crops)
         if camera is not None:
             SurfaceHeight.check_use(None if surface is None else (surface.height_m if surface.dsm is None else "dsm"), look_point_from)
-        self.surface = surface if camera is not None else None  # the scene-only variant's estimate is a camera position, not a look point
+        searches = camera is not None or self.scene_search  # the paper's scene-only estimate is a camera position, not a look point
+        self.surface = surface if searches else None
         if weights not in WEIGHTS:
             raise ConfigError(f"geoloc.weights={weights!r}: use one of {WEIGHTS}")
         if weights == "softmin" and not softmin_tau > 0:
@@ -296,7 +321,7 @@ class Geolocalizer:
             state: (≥ 5,) the filter's (x, y, z, ψ, θ, …): metres, world frame; degrees.
         """
         state = np.asarray(state, dtype=np.float64)
-        if self.camera is None and self.matcher is None:
+        if self.camera is None and self.matcher is None and not self.scene_search:
             return state[:2].copy()
         g, shift = self._ground_and_shift(state)
         return g if shift is None else g - shift
@@ -314,13 +339,15 @@ class Geolocalizer:
         ground, ``h·tanθ`` ahead along the predicted heading, by the shift the search centre took (a matcher's pose
         is on the ground already)."""
         state = np.asarray(state, dtype=np.float64)
-        if self.camera is None:
+        if self.camera is None and not self.scene_search:
             return self.correct(uav_rgb, self.search_centre(state))
         g, shift = self._ground_and_shift(state)
-        if shift is None:
-            return self.correct(uav_rgb, g)
-        estimate = self.correct(uav_rgb, g - shift)
-        return estimate if estimate.look_point is None or estimate.source == "matcher" else replace(estimate, look_point=estimate.look_point + shift)
+        estimate = self.correct(uav_rgb, g if shift is None else g - shift)
+        if shift is not None and estimate.look_point is not None and estimate.source != "matcher":
+            estimate = replace(estimate, look_point=estimate.look_point + shift)
+        if self.scene_search:  # the camera lies the predicted look offset short of the look point found
+            estimate = replace(estimate, position=np.array([*(estimate.look_point - (g - state[:2])), np.nan]))
+        return estimate
 
     def network_view(self, frame: np.ndarray) -> np.ndarray:
         """What the networks see of a flight frame (:func:`network_view`, ``geoloc.view_interpolation``)."""
@@ -347,7 +374,7 @@ class Geolocalizer:
     @property
     def uses_map(self) -> bool:
         """Whether the corrections cut their crops from the satellite map (``geoloc.crops=map``, camera variants)."""
-        return self.crops == "map" and self.camera is not None
+        return self.crops == "map" and (self.camera is not None or self.scene_search)
 
     def map_centres(self, prior_xy: np.ndarray) -> np.ndarray:
         """Centres (1 + (k − 1)·rings, 2) of the crops cut from the map: ``prior_xy`` and k − 1 on each ring about it (:func:`ring_centres`),
@@ -377,6 +404,11 @@ class Geolocalizer:
                 if matched is not None or self.camera is None:
                     return matched
             return scene_only_pose(centres, d, **self._floor()) if estimate is None else estimate
+        if self.camera is None:  # scene_only=search: the crops about the look point, weighed by the scene network alone
+            centres = self.map_centres(prior_xy)
+            sat_scene = self.scene.sat_features(torch.stack([self.scene_loader.tensor(c) for c in self._map_crops(centres)]))
+            d = self.scene.distance(f_uav, sat_scene).numpy()
+            return scene_search_pose(centres, d, self._weights(d), self._look_floors())
         code_uav = self.camera.encode_uav(self.camera_loader.tensor(uav_rgb)[None])
         for _ in range(self.search_passes):  # each pass about the look point of the one before
             centres = self.map_centres(prior_xy)
@@ -414,15 +446,24 @@ class Geolocalizer:
         uav = self.scene_loader.tensor(uav_rgb)[None].expand(len(crops), -1, -1, -1)
         d = self.scene(uav, sats).numpy()
         if self.camera is None:
-            return scene_only_pose(centres, d, **self._floor())
+            return scene_search_pose(centres, d, self._weights(d), self._look_floors()) if self.scene_search else scene_only_pose(centres, d, **self._floor())
         sats_c = torch.stack([self.camera_loader.tensor(c) for c in crops])
         uav_c = self.camera_loader.tensor(uav_rgb)[None].expand(len(crops), -1, -1, -1)
         return self._estimate(centres, d, self.camera(uav_c, sats_c))
 
     def _estimate(self, centres: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
         rel, heading, tilt = (t.double().numpy() for t in self.camera.pose(out))
-        w = softmin_weights(d, self.softmin_tau) if self.weights == "softmin" else None
+        w = self._weights(d)
         return weighted_pose(centres, rel, heading, tilt, d, **self._floor(), **self._look_floor, weights=w, look_point_from=self.look_point_from)
+
+    def _weights(self, d: np.ndarray) -> np.ndarray | None:
+        """The candidates' weights (``geoloc.weights``): a softmin of the scene distances ``d``, or None for paper eq. 3's 1/d."""
+        return softmin_weights(d, self.softmin_tau) if self.weights == "softmin" else None
+
+    def _look_floors(self) -> tuple[float, float]:
+        """The look point's variance floors: ``look_point_min_variance``, else those of x and y in ``min_variance`` (else 1 m²)."""
+        floors = self._look_floor.get("look_point_min_variance") or (tuple(self.min_variance[:2]) if self.min_variance is not None else (1.0, 1.0))
+        return tuple(float(v) for v in floors)
 
     def _floor(self) -> dict:
         return {} if self.min_variance is None else {"min_variance": tuple(self.min_variance)}

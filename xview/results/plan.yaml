@@ -48,6 +48,19 @@ flights:
      label: the clean paper flight plan over Orlando}
   - {step: simulate_robust_val, folder: flight_robust_val, overrides: [correction=robust, flight_name=paper_val], search: true,
      label: "the clean paper flight plan over boston: validation"}
+  - {step: simulate_robust_val_scene_paper, folder: flight_robust_val_scene_paper, search: true,
+     overrides: [correction=robust, flight_name=paper_val, geoloc.scene_only=paper, "variants=[vo,vo_scene]"],
+     label: "the same, the paper's scene-only variant (`geoloc.scene_only=paper`: the grid's crops about the predicted camera, kept before the thirty-first round): validation"}
+  - {step: simulate_robust_val2, folder: flight_robust_val2, overrides: [correction=robust, flight_name=paper_val2], search: true,
+     label: "the clean paper flight plan over springfield: validation"}
+  - {step: simulate_robust_val2_scene_paper, folder: flight_robust_val2_scene_paper, search: true,
+     overrides: [correction=robust, flight_name=paper_val2, geoloc.scene_only=paper, "variants=[vo,vo_scene]"],
+     label: "the same, the paper's scene-only variant: validation"}
+  - {step: simulate_robust_val3, folder: flight_robust_val3, overrides: [correction=robust, flight_name=paper_val3], search: true,
+     label: "the clean paper flight plan over miami: validation"}
+  - {step: simulate_robust_val3_scene_paper, folder: flight_robust_val3_scene_paper, search: true,
+     overrides: [correction=robust, flight_name=paper_val3, geoloc.scene_only=paper, "variants=[vo,vo_scene]"],
+     label: "the same, the paper's scene-only variant: validation"}
   - {step: simulate_robust_val_tilt, folder: flight_robust_val_tilt, search: true,
      overrides: [correction=robust, flight_name=paper_val, "fusion.components=[x,y,z,heading,tilt]"],
      label: "the same, the networks' tilt taken too (a candidate): validation"}
