@@ -172,6 +172,17 @@ def _table_i(p: _Page) -> list[str]:
     return lines
 
 
+def _scene_only_clause(summary: dict) -> str:
+    """What the search's scene-only row is: the paper's, or (``geoloc.scene_only=search``) the same search by the scene network alone."""
+    if summary.get("scene_only") == "search":
+        return (
+            "The scene-only row searches the same crops (`geoloc.scene_only=search`): its look point is where the scene network's weights put it, "
+            "as the camera variants' is, and the filter takes it alone, the VO keeping the altitude and the orientation "
+            "(the paper's scene-only variant, the grid's crops about the predicted camera, beside it on the validation flights: the flights page); "
+        )
+    return "The scene-only row is the paper's; "
+
+
 def _search_text(p: _Page) -> str:
     """What ``correction=search`` does beyond the paper, from its runs' own settings: written once, on the main page."""
     from xview.fusion.table import process_noise_label, ring_label
@@ -190,7 +201,7 @@ def _search_text(p: _Page) -> str:
         f"{'' if 'z' in comps else ', and its altitude'} (`fusion.components=[{','.join(comps)}]`; {q_text}). "
         f"{_VO_SCALE_TEXT if summary.get('vo_scale') else ''}{_surface_text(summary)}"
         f"{_KEEP_OFFSET_TEXT if summary.get('keep_look_offset') and 'z' in comps else ''}"
-        f"{_altitude_floor_clause(summary, p.ev) if 'z' in comps else ''}The scene-only row is the paper's; "
+        f"{_altitude_floor_clause(summary, p.ev) if 'z' in comps else ''}{_scene_only_clause(summary)}"
         + (
             f"the oracle measures what the search measures: the look point, the true one plus Gaussian noise of the hybrid's Table I look-point error "
             f"({summary['oracle_look_point_m']:.1f} m on val, `oracle.look_point_m`){', and the altitude with its Table I error' if 'z' in comps else ''}; "

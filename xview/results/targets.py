@@ -37,7 +37,9 @@ def _drift_ratio_rows(src: "Source") -> Rows:
     r = lambda name: _flight_results(src, name)  # noqa: E731
     real = r("simulate_realistic")
     if "vo" in real and "vo_hybrid" in real:
-        rows.append(_share_row(f"realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts {real['vo']['position_rmse_pct']:.1f} %)", real, "vo_hybrid", 0.3))
+        oracle = f"; the oracle, the truth with Table I's errors, {_rmse(real, 'vo_oracle') / _rmse(real, 'vo'):.2f} × VO" if "vo_oracle" in real else ""
+        label = f"realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts {real['vo']['position_rmse_pct']:.1f} %{oracle})"
+        rows.append(_share_row(label, real, "vo_hybrid", 0.3))
     for name, city in (("simulate_weak", "Detroit"), ("simulate_weak_orlando", "Orlando")):
         w = r(name)
         if "vo" in w and "vo_hybrid" in w:
