@@ -885,7 +885,8 @@ def test_the_drift_flights_get_their_table_and_issue_32s_targets(tmp_path: Path)
     assert "| a kidnapped start (300 m off, no heading) | 200 | 60.0 | 50.0 (0, 0) | 0 ms | **1.82×** |" in table  # its timed step's
     assert "| the clean paper flight | not run: `python -m xview.results run --only time_simulate_robust` |" in table
     targets = text.split("## Targets (issue 32, drift)")[1]
-    assert "| realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts 1.6 %; the oracle, the truth with Table I's errors, 0.12 × VO) | 10.00 vs 12.00 | met |" in targets
+    oracle = "the oracle, the truth with Table I's errors, 0.12 × VO"
+    assert f"| realistic camera: VO + hybrid ≤ 0.3 × VO (the VO drifts 1.6 %; {oracle}) | 10.00 vs 12.00 | met |" in targets
     assert (
         "| weak VO, Detroit (11.2 % drift): VO + hybrid ≤ 0.3 × VO | 60.00 vs 84.00 | met |" in targets
         and "| weak VO, Detroit: the oracle ≤ 0.15 × VO | 30.00 vs 42.00 | met |" in targets
