@@ -175,11 +175,7 @@ def _table_i(p: _Page) -> list[str]:
 def _scene_only_clause(summary: dict) -> str:
     """What the search's scene-only row is: the paper's, or (``geoloc.scene_only=search``) the same search by the scene network alone."""
     if summary.get("scene_only") == "search":
-        return (
-            "The scene-only row searches the same crops (`geoloc.scene_only=search`): its look point is where the scene network's weights put it, "
-            "as the camera variants' is, and the filter takes it alone, the VO keeping the altitude and the orientation "
-            "(the paper's scene-only variant, the grid's crops about the predicted camera, beside it on the validation flights: the flights page); "
-        )
+        return "The scene-only row searches the same crops for the look point alone (`geoloc.scene_only=search`); "
     return "The scene-only row is the paper's; "
 
 
