@@ -339,6 +339,12 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
     )
     named = head.split("**Incomplete:** no run of ")[1].split(" here or")[0].split(", ")
     assert "evaluate_paper" in named and "evaluate" not in named  # evaluate ran here
+    # The command it gives runs: a sweep's rows (sweep_search_val_00 …) are named by their sweep's step, which --only takes.
+    from xview.results.plan import STEPS
+
+    assert "sweep_search_val_00" in named
+    command = head.split("`python -m xview.results run --only ")[1].split("`")[0].split()
+    assert set(command) <= set(STEPS) and "sweep_search_val" in command and len(command) == len(set(command))
 
 
 def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Path):

@@ -18,6 +18,7 @@ from xview.results.plan import (
     OUT,
     ROOT,
     VAL_STEPS,
+    _step_of,
     dataset_of,
     inputs_of,
 )
@@ -120,7 +121,7 @@ def _header(p: _Page, absent: list[str]) -> list[str]:
     if absent:  # written with --partial
         lines += [
             f"**Incomplete:** no run of {', '.join(absent)} here or in docs/results/record; the sections that need them say so "
-            f"(`python -m xview.results run --only {' '.join(absent)}`).",
+            f"(`python -m xview.results run --only {' '.join(dict.fromkeys(_step_of(n) for n in absent))}`: a sweep's row is made by its sweep's step).",
             "",
         ]
     return lines
