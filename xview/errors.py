@@ -45,19 +45,20 @@ def whole_number(key: str, value: Any, hint: str, minimum: int = 1) -> int:
 
 def refuse_unknown_keys(group: str, keys: Any, known: Any, where: str) -> None:
     """A key of config group ``group`` outside ``known`` is a ConfigError naming it, ``where`` the group is written, and the keys it has."""
+    _refuse_unknown(group, keys, known, f"{group} ({where})")
+
+
+def _refuse_unknown(group: str, keys: Any, known: Any, of: str) -> None:
+    """The ConfigError of a key of ``group`` outside ``known``: ``group.key: not a key of <of>; its keys: …``."""
     unknown = sorted(set(keys) - set(known))
     if unknown:
-        raise ConfigError(f"{group}.{unknown[0]}: not a key of {group} ({where}); its keys: {', '.join(sorted(known))}")
+        raise ConfigError(f"{group}.{unknown[0]}: not a key of {of}; its keys: {', '.join(sorted(known))}")
 
 
 def settings_from(cls: type, keys: Mapping[str, Any], where: str) -> Any:
     """The settings dataclass ``cls`` built from a config group's keys (``where``: e.g. ``model=scene_polar``); a key it does
     not have is a :class:`ConfigError` that names it and the keys it has. The dataclass checks its values itself."""
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(keys) - known)
-    if unknown:
-        group = where.split("=", 1)[0]
-        raise ConfigError(f"{group}.{unknown[0]}: not a key of {where}; its keys: {', '.join(sorted(known))}")
+    _refuse_unknown(where.split("=", 1)[0], keys, {f.name for f in fields(cls)}, where)
     return cls(**keys)
 
 

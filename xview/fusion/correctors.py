@@ -65,7 +65,7 @@ def geolocalizer_for(
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
     crops = str(geoloc_cfg.get("crops", "grid"))
     settings = LocalizerSettings.from_config(geoloc_cfg)
-    searches = camera is not None or (settings.scene_only == "search" and not matcher_only)  # the variant cuts crops about the look point
+    searches = camera is not None or settings.scene_searches(False, matcher_only)  # the variant cuts its crops about the look point
     sat_map = SatelliteMap.load(db.folder) if crops == "map" and searches else None
     matching = MatcherSettings.from_config(geoloc_cfg)
     if matcher_only and matching.kind is None:

@@ -135,9 +135,7 @@ def weighted_pose(
     """
     if look_point_from not in LOOK_POINTS:
         raise ConfigError(f"geoloc.look_point_from={look_point_from!r}: use one of {LOOK_POINTS}")
-    w = _weights(distances) if weights is None else _check_shape("weights", weights, np.shape(distances))
-    if not (np.all(np.isfinite(w)) and np.all(w >= 0) and w.sum() > 0):
-        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {w}")
+    w = _candidate_weights(distances, weights)
     k = w.shape[0]
     centres = _check_shape("centres", centres, (k, 2))
     rel = _check_shape("rel", rel, (k, 3))
@@ -148,8 +146,7 @@ def weighted_pose(
     positions = np.column_stack([centres + rel[:, :2], rel[:, 2]])
     look_points = centres + look_point_offset(rel, heading, tilt) if look_point_from == "network" else centres
     look_floors = floors[:2] if look_point_min_variance is None else _check_shape("look_point_min_variance", look_point_min_variance, (2,))
-    look_point = w @ look_points / w.sum()
-    look_dev = look_points - look_point
+    look_point, look_cov = _weighted_look_point(look_points, w, look_floors)
     heading_dev = angle_diff_deg(heading, circular_mean_deg(heading))
     cov = np.zeros((5, 5))
     cov[:3, :3] = _floored_covariance(positions, floors[:3])
@@ -162,7 +159,7 @@ def weighted_pose(
         covariance=cov,
         measured=np.ones(5, dtype=bool),
         look_point=look_point,
-        look_point_covariance=_floor_eigenvalues((w[:, None] * look_dev).T @ look_dev / w.sum(), look_floors),
+        look_point_covariance=look_cov,
     )
 
 
@@ -231,14 +228,10 @@ def scene_search_pose(
     ``look_point_from=centres``. Only x and y are measured; ``position[:2]`` is the look point itself until the caller
     takes the predicted look offset off it (:meth:`~xview.geoloc.Geolocalizer.correct_at`).
     """
-    w = _weights(distances) if weights is None else _check_shape("weights", weights, np.shape(distances))
-    if not (np.all(np.isfinite(w)) and np.all(w >= 0) and w.sum() > 0):
-        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {w}")
+    w = _candidate_weights(distances, weights)
     centres = _check_shape("centres", centres, (w.shape[0], 2))
     floors = _check_shape("look_point_min_variance", look_point_min_variance, (2,))
-    look = w @ centres / w.sum()
-    dev = centres - look
-    look_cov = _floor_eigenvalues((w[:, None] * dev).T @ dev / w.sum(), floors)
+    look, look_cov = _weighted_look_point(centres, w, floors)
     cov = np.full((5, 5), np.nan)
     cov[:2, :2] = look_cov
     return GeolocEstimate(
@@ -250,6 +243,21 @@ def scene_search_pose(
         look_point=look,
         look_point_covariance=look_cov,
     )
+
+
+def _candidate_weights(distances: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
+    """(k,) weights of the candidates: ``weights`` as given (checked against ``distances``' shape), else paper eq. 3's ``1/d_i``."""
+    w = _weights(distances) if weights is None else _check_shape("weights", weights, np.shape(distances))
+    if not (np.all(np.isfinite(w)) and np.all(w >= 0) and w.sum() > 0):
+        raise ValueError(f"weights must be finite, >= 0 and not all 0, got {w}")
+    return w
+
+
+def _weighted_look_point(points: np.ndarray, w: np.ndarray, floors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ``w``-weighted mean of (k, 2) look points and their weighted covariance, floored by ``floors`` (m², x and y)."""
+    look = w @ points / w.sum()
+    dev = points - look
+    return look, _floor_eigenvalues((w[:, None] * dev).T @ dev / w.sum(), floors)
 
 
 def _weights(distances: np.ndarray) -> np.ndarray:

@@ -115,6 +115,10 @@ class LocalizerSettings:
     search_passes: int | None = 1
     scene_only: str = "paper"
 
+    def scene_searches(self, has_camera: bool, has_matcher: bool) -> bool:
+        """Whether a variant searches as the scene-only one does with ``scene_only=search``: no camera network, no matcher."""
+        return not has_camera and not has_matcher and self.scene_only == "search"
+
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "LocalizerSettings":
         """From a ``geoloc`` config node; a key absent or null keeps its default (a config written before the key existed),
@@ -239,7 +243,7 @@ class Geolocalizer:
             raise ConfigError(f"geoloc.crops={crops!r}: use one of {CROPS}")
         if s.scene_only not in SCENE_ONLY:
             raise ConfigError(f"geoloc.scene_only={s.scene_only!r}: use one of {SCENE_ONLY}")
-        self.scene_search = camera is None and s.scene_only == "search" and matcher is None
+        self.scene_search = s.scene_searches(camera is not None, matcher is not None)
         if self.scene_search and crops != "map":
             raise ConfigError("geoloc.scene_only=search cuts the scene-only variant's crops from the flight's map: set geoloc.crops=map, or scene_only=paper")
         if crops == "map" and (camera is not None or self.scene_search):
