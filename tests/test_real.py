@@ -179,6 +179,31 @@ def test_the_appearance_gap_changes_the_uav_images_and_nothing_else(tmp_path):
             assert diff > 2.0, row["pair_id"]
 
 
+def test_the_appearance_can_be_kept_to_the_orthophotos_views(tmp_path):
+    """``dataset.appearance_worlds=orthophotos``: a tile's views get the gap, a procedural city's keep its renderer's look."""
+    path = wedge_raster(tmp_path)
+    mixed = [*tile_overrides(path, pairs=6), "dataset.world.train=[tile,boston]", "dataset.world.cuboid_m=60"]
+    runs = {
+        name: gen.generate(real_cfg(preset, *mixed, *extra), tmp_path / name, root=ROOT, progress=False)
+        for name, preset, extra in [("plain", "real", []), ("all", "real_gap", []), ("tiles", "real_gap", ["dataset.appearance_worlds=orthophotos"])]
+    }
+    rows = read_csv(runs["plain"] / "train" / "labels.csv")
+    assert {r["city"] for r in rows} == {"tile", "boston"}
+    for r in rows:
+        plain, every, tiles = (read_image(runs[n] / r["uav_image"]).astype(int) for n in ("plain", "all", "tiles"))
+        assert np.abs(every - plain).mean() > 2.0, r["pair_id"]  # every view gets the gap
+        if r["city"] == "tile":
+            np.testing.assert_array_equal(tiles, every)  # the tile's views: the same gap
+        else:
+            np.testing.assert_array_equal(tiles, plain)  # the city's views: none
+    for name in ("all", "tiles"):
+        assert (runs[name] / "train" / "labels.csv").read_bytes() == (runs["plain"] / "train" / "labels.csv").read_bytes()
+    with pytest.raises(ConfigError, match="dataset.appearance_worlds"):
+        spec_from_config(real_cfg("real_gap", "dataset.appearance_worlds=cities"))
+    old = gen.with_added_defaults({k: v for k, v in real_cfg("real_gap").items() if k != "appearance_worlds"})
+    assert old["appearance_worlds"] == "all"  # a dataset made before the key reads as every world's views
+
+
 def test_an_appearance_is_drawn_per_view_and_repeats_with_its_seed():
     look = Appearance.from_config(real_cfg("real_gap")["appearance"], "dataset.appearance")
     img = textured_world(64, 1.0, seed=4).map_rgb

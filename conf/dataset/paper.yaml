@@ -42,3 +42,5 @@ appearance:                  # the UAV views' own look, drawn per view (xview/si
   blur_px: [0.0, 0.0]        # Gaussian sigma, view pixels
   shadow: 0.0                # dark end lifted (+) or deepened (−) by up to this share of its distance to mid-grey
   light_field: 0.0           # smooth multiplicative light field (cloud shadows), 1 ± this at its extremes
+appearance_worlds: all       # whose UAV views get that look: all, or orthophotos (the worlds built from an orthophoto, whose views and
+                             #   crops come from one raster; a procedural city renders its views from an earth appearance of its own)

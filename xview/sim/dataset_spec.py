@@ -46,13 +46,18 @@ class DatasetSpec:
     noise_std: float
     supersample: int = 1
     appearance: Appearance = Appearance()
+    appearance_worlds: str = "all"
 
     def for_world(self, name: str) -> "DatasetSpec":
-        """The spec world ``name`` is sampled with: an orthophoto may set its own ``z_m`` and ``tilt_deg``."""
+        """The spec world ``name`` is sampled with: an orthophoto may set its own ``z_m`` and ``tilt_deg``; with
+        ``appearance_worlds=orthophotos`` a procedural city's views keep the look its renderer gives them."""
+        spec = self
+        if self.appearance_worlds == "orthophotos" and name not in self.orthophotos and self.appearance.active:
+            spec = dataclasses.replace(spec, appearance=Appearance())
         o = self.orthophotos.get(name, {})
         if o.get("z_m") is None and o.get("tilt_deg") is None:
-            return self
-        return dataclasses.replace(self, z_range=tuple(o.get("z_m") or self.z_range), tilt_range=tuple(o.get("tilt_deg") or self.tilt_range))
+            return spec
+        return dataclasses.replace(spec, z_range=tuple(o.get("z_m") or self.z_range), tilt_range=tuple(o.get("tilt_deg") or self.tilt_range))
 
     @property
     def reach_m(self) -> float:
@@ -189,7 +194,22 @@ def spec_from_config(cfg: Mapping[str, Any]) -> DatasetSpec:
         noise_std=noise,
         supersample=checked_supersample(render.get("supersample", 1)),
         appearance=Appearance.from_config(cfg.get("appearance"), "dataset.appearance"),
+        appearance_worlds=_appearance_worlds(cfg.get("appearance_worlds", "all")),
     )
+
+
+#: Which worlds' UAV views ``dataset.appearance`` applies to.
+APPEARANCE_WORLDS = ("all", "orthophotos")
+
+
+def _appearance_worlds(value: Any) -> str:
+    _need(
+        value in APPEARANCE_WORLDS,
+        "appearance_worlds",
+        f"{value!r}: use all (every world's UAV views) or orthophotos (only the worlds built from an orthophoto, whose views and crops come "
+        "from one raster; a procedural city renders its views from an appearance of its own)",
+    )
+    return str(value)
 
 
 def resolve_path(path: str | Path, root: str | Path) -> Path:

@@ -353,6 +353,8 @@ def _start(out: Path, cfg: Mapping[str, Any]) -> dict[str, Any]:
 
 #: Dataset keys added after format version 1 and the value every older dataset was made with.
 ADDED_KEYS = {("satellite", "jitter_m"): 0.0, ("render", "supersample"): 1, ("world", "val"): None}
+#: Top-level keys added since, and the value every older dataset was made with.
+ADDED_TOP_KEYS = {"appearance_worlds": "all"}
 #: Whole groups added since, and the values every older dataset was made with (the appearance: none).
 ADDED_GROUPS = {"appearance": dataclasses.asdict(Appearance())}
 
@@ -365,6 +367,8 @@ def with_added_defaults(cfg: Mapping[str, Any]) -> dict[str, Any]:
             out[group].setdefault(key, value)
     for group, value in ADDED_GROUPS.items():
         out.setdefault(group, dict(value))
+    for key, value in ADDED_TOP_KEYS.items():
+        out.setdefault(key, value)
     return out
 
 
