@@ -287,13 +287,17 @@ def test_a_partial_rerun_checks_its_inputs_before_it_runs(tmp_path: Path):
     ):
         preflight(lambda n: n in only, out, data, "cpu")
     with pytest.raises(SystemExit, match=r"train_camera_hybrid needs train_procedural_camera_hybrid's outputs.*add train_procedural_camera_hybrid to --only"):
-        preflight(lambda n: n in {"train_camera_hybrid", "data_mixed"}, out, data, "cpu")
+        preflight(lambda n: n in {"train_camera_hybrid", "data_mixed_tiles_gap"}, out, data, "cpu")
+    with pytest.raises(SystemExit, match=r"train_camera_hybrid needs data_mixed_tiles_gap's outputs"):  # the hybrid's own mix
+        preflight(lambda n: n in {"train_camera_hybrid", "data_mixed", "train_procedural_camera_hybrid"}, out, data, "cpu")
     (data / "mixed").mkdir(parents=True)
     (data / "mixed" / "manifest.json").write_text(json.dumps({"complete": False}))  # a generation interrupted: not there yet
     datasets = {"data", "data_jitter", "data_real", "data_real_gap", "train_procedural_camera_hybrid"}
     with pytest.raises(SystemExit, match="train_scene needs data_mixed's outputs"):
         preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"} | datasets, out, data, "cpu")
     (data / "mixed" / "manifest.json").write_text(json.dumps({"complete": True}))
+    (data / "mixed_tiles_gap").mkdir()
+    (data / "mixed_tiles_gap" / "manifest.json").write_text(json.dumps({"complete": True}))
     with pytest.raises(SystemExit, match="evaluate needs data_real_gap's outputs"):
         preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"} | datasets - {"data_real_gap"}, out, data, "cpu")
     preflight(lambda n: n in only | {"train_camera_hybrid", "train_camera_regression"} | datasets, out, data, "cpu")
@@ -334,7 +338,7 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
     )
     head = write(out, doc).split("\n## ")[0]
     assert (
-        "**Incomplete:** no run of data, data_jitter, data_real, data_real_gap, data_mixed, flight, " in head
+        "**Incomplete:** no run of data, data_jitter, data_real, data_real_gap, data_mixed, data_mixed_tiles_gap, flight, " in head
         and "`python -m xview.results run --only data data_jitter data_real " in head
     )
     named = head.split("**Incomplete:** no run of ")[1].split(" here or")[0].split(", ")
@@ -345,6 +349,18 @@ def test_the_ablation_says_which_recipes_have_no_run_and_how_to_make_them(tmp_pa
     assert "sweep_search_val_00" in named
     command = head.split("`python -m xview.results run --only ")[1].split("`")[0].split()
     assert set(command) <= set(STEPS) and "sweep_search_val" in command and len(command) == len(set(command))
+
+    # A fit whose role's recipe has moved to other data since is named, with the step that refits it.
+    runs = json.loads((out / "runs.json").read_text())
+    runs["train_paper_camera_hybrid"] = {**runs["evaluate"], "command": "python train.py experiment=cpu_paper_camera_hybrid dataset=mixed"}
+    runs["train_scene"] = {**runs["evaluate"], "command": "python train.py experiment=cpu_scene dataset=mixed"}
+    (out / "runs.json").write_text(json.dumps(runs))
+    head = write(out, doc).split("\n## ")[0]
+    assert (
+        "**Old training data:** train_paper_camera_hybrid (`dataset=mixed`, now `mixed_tiles_gap`) trained on other data than their recipes' "
+        "now (rerun: `python -m xview.results run --only train_paper_camera_hybrid`)." in head
+    )
+    assert "train_scene (" not in head  # the scene's recipe still trains on mixed
 
 
 def test_the_search_flight_says_its_q_and_view_from_its_own_summary(tmp_path: Path):
@@ -411,8 +427,9 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
     assert train_args("camera_hybrid", "", "cpu") == [
         "train.py",
         "experiment=cpu_camera_hybrid",
-        "dataset=mixed",
-    ]  # the cpu_ and paper_ recipes: the mixed data
+        "dataset=mixed_tiles_gap",
+    ]  # the cpu_ and paper_ recipes: their role's mixed data (the hybrids': the gap on the tiles' views only)
+    assert train_args("camera_hybrid", "paper_", "cpu") == ["train.py", "experiment=cpu_paper_camera_hybrid", "dataset=mixed_tiles_gap"]
     assert train_args("scene", "paper_", "cpu_film") == ["train.py", "experiment=cpu_paper_scene", "dataset=mixed"]
     assert train_args("camera_hybrid", "procedural_", "cpu_film") == [
         "train.py",
@@ -423,7 +440,8 @@ def test_the_pipeline_trains_the_cpu_recipes_on_another_dataset_and_never_mixes_
         cfg = compose("train", overrides=train_args("camera_hybrid", "procedural_", "cpu")[1:])
         mixed = compose("train", overrides=train_args("camera_hybrid", "", "cpu_film")[1:])
     assert cfg.dataset.name == "cpu" and cfg.model._target_.endswith("CameraPolarHybrid")  # the command line's dataset wins over the recipe's
-    assert mixed.dataset.name == "mixed" and mixed.data.batch_size == cfg.data.batch_size  # the procedural recipe on the mixed data
+    assert mixed.dataset.name == "mixed_tiles_gap" and mixed.data.batch_size == cfg.data.batch_size  # the procedural recipe on the mixed data
+    assert mixed.dataset.appearance_worlds == "orthophotos" and mixed.dataset.appearance.haze == [0.0, 0.3]
     for command, dataset in (
         ("python train.py experiment=cpu_scene hydra.run.dir=x", "cpu"),
         ("python -m xview.sim.generate dataset=cpu_film_jitter25", "cpu_film"),
@@ -491,7 +509,7 @@ def test_run_defaults_to_the_records_dataset(tmp_path: Path):
     )
     text = write(out, doc, record=tmp_path / "no_record") + linked_pages(doc)
     assert "**Mixed datasets:** train_camera_hybrid ran on another dataset than the data step's (cpu_film)" in text
-    assert "same data (mixed), each fit ≤ 30 min (wall times: the Runs page), evaluated on cpu_film" in text
+    assert "same data (mixed; the hybrids: mixed_tiles_gap), each fit ≤ 30 min (wall times: the Runs page), evaluated on cpu_film" in text
     assert (
         "| train_camera_hybrid | `python train.py experiment=cpu_camera_hybrid` | 1.0 min | test cpu | — | "
         "2026-12-18 08:50:00 **(on dataset cpu, not cpu_film: rerun it)** |" in text

@@ -6,7 +6,7 @@
 # Only how fast it runs differs from experiment=paper_camera_hybrid: bf16 autocast with channels_last,
 # and decoded images in RAM.
 defaults:
-  - override /dataset: mixed      # the procedural cities and the real tiles with the appearance gap
+  - override /dataset: mixed_tiles_gap   # the cpu_ hybrid's data: the procedural cities, and the real tiles with the appearance gap
   - override /optimizer: sgd
   - override /model: camera_hybrid
   - override /trainer: cpu

@@ -21,6 +21,7 @@ from xview.results.plan import (
     _step_of,
     dataset_of,
     inputs_of,
+    old_training_data,
 )
 from xview.results.record import (
     Source,
@@ -118,6 +119,14 @@ def _header(p: _Page, absent: list[str]) -> list[str]:
             f"(`python -m xview.results run --dataset {p.dataset}` reruns them).",
             "",
         ]
+    old = old_training_data(p.runs)
+    if old:  # a role's recipe moved to other data since its fit
+        lines += [
+            "**Old training data:** "
+            + ", ".join(f"{n} (`dataset={was}`, now `{now}`)" for n, was, now in old)
+            + f" trained on other data than their recipes' now (rerun: `python -m xview.results run --only {' '.join(n for n, _, _ in old)}`).",
+            "",
+        ]
     if absent:  # written with --partial
         lines += [
             f"**Incomplete:** no run of {', '.join(absent)} here or in docs/results/record; the sections that need them say so "
@@ -191,7 +200,7 @@ def _search_text(p: _Page) -> str:
     text = (
         "Beyond the paper (`correction=search`, conf/correction/search.yaml): the camera variants cut their crops from the map about the predicted look "
         f"point on {ring_label(summary.get('ring_m', [10.0, 20.0]))}, weight them by the softmin of the scene network's distances "
-        "(standardised within each correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
+        "(standardised per correction), which tell a crop centred on the look point from one a few metres off, and put the look point where the "
         f"weights put it among the crop centres: the camera networks' own offsets shrink toward the crop centre{_slope_clause(p.ev)}. "
         "The filter takes that look point through g(p, ψ, θ) in an extended Kalman update"
         f"{', with the altitude,' if 'z' in comps else ''} and keeps the VO's orientation, which drifts less than the networks err"

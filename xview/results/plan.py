@@ -41,7 +41,17 @@ REAL_DATASETS = ("real", "real_gap")
 TRAIN_DATASET = "mixed"
 
 
-SHARED_DATASETS = (*REAL_DATASETS, TRAIN_DATASET)
+#: The roles whose recipes train on another mix, with the paper's recipe for the role beside them (the ablation's same data): the
+#: hybrid on the cities' views without the appearance gap, the real tiles' with it (conf/dataset/mixed_tiles_gap.yaml).
+ROLE_TRAIN_DATASETS = {"camera_hybrid": "mixed_tiles_gap"}
+
+
+SHARED_DATASETS = (*REAL_DATASETS, TRAIN_DATASET, *ROLE_TRAIN_DATASETS.values())
+
+
+def train_dataset(role: str) -> str:
+    """The mixed data a role's cpu_ and paper_ recipes train on."""
+    return ROLE_TRAIN_DATASETS.get(role, TRAIN_DATASET)
 
 
 #: The procedural-only hybrid (``cpu_procedural_camera_hybrid`` on ``--dataset``): the ablation's row on the real tiles, and the
@@ -157,10 +167,23 @@ def data_done(data_root: Path, dataset: str) -> dict[str, Path]:
 
 
 def train_args(role: str, kind: str, dataset: str) -> list[str]:
-    """``python train.py``'s arguments for a role's recipe: ``kind`` "" or "paper_" on the mixed data (:data:`TRAIN_DATASET`, the
-    recipes' own), "procedural_" on the procedural ``dataset``; each named on the command line."""
-    data = dataset if kind == "procedural_" else TRAIN_DATASET
+    """``python train.py``'s arguments for a role's recipe: ``kind`` "" or "paper_" on the role's mixed data (:func:`train_dataset`),
+    "procedural_" on the procedural ``dataset``; each named on the command line."""
+    data = dataset if kind == "procedural_" else train_dataset(role)
     return ["train.py", f"experiment={RECIPES}_{kind}{role}", f"dataset={data}"]
+
+
+def old_training_data(runs: dict[str, dict]) -> list[tuple[str, str, str]]:
+    """The recorded cpu_ and paper_ fits whose command trained on other data than their role's now (:func:`train_dataset`):
+    (step, the data it trained on, the role's data now)."""
+    out = []
+    for role in ROLES:
+        for kind in ("", "paper_"):
+            name = f"train_{kind}{role}"
+            words = [w.split("=", 1)[1] for w in (runs.get(name) or {}).get("command", "").split() if w.startswith("dataset=")]
+            if words and words[-1] != train_dataset(role):
+                out.append((name, words[-1], train_dataset(role)))
+    return out
 
 
 def dataset_of(command: str) -> str | None:

@@ -33,7 +33,6 @@ from xview.results.plan import (
     SUMMARIES,
     TIMED,
     TIMED_OVERRIDES,
-    TRAIN_DATASET,
     VAL_FLIGHT_ARGS,
     VAL_STEPS,
     _step_of,
@@ -43,6 +42,7 @@ from xview.results.plan import (
     inputs_of,
     search_floors,
     train_args,
+    train_dataset,
 )
 from xview.results.record import _load
 
@@ -308,7 +308,7 @@ def preflight(want, out: Path, data_root: Path, dataset: str) -> None:
         if step == PROCEDURAL_STEP:
             needs.append("data")
         elif step.startswith("train_"):
-            needs.append(f"data_{TRAIN_DATASET}")
+            needs.append(f"data_{train_dataset(step.removeprefix('train_').removeprefix('paper_'))}")
         elif step.startswith("evaluate"):
             needs += ["data", "data_jitter", *(f"data_{d}" for d in REAL_DATASETS)]
         elif step.startswith(("simulate", "sweep_search_val", "time_")):

@@ -15,6 +15,7 @@ from xview.results.plan import (
     DRIFT_STEPS,
     FLIGHTS,
     JITTER_FLOORS,
+    ROLE_TRAIN_DATASETS,
     ROLES,
     SEARCH_SWEEP,
     SHARED_DATASETS,
@@ -34,10 +35,7 @@ FLIGHTS_PAGE, RUNS_PAGE, REAL_PAGE, TARGETS_PAGE = "flights.md", "runs.md", "rea
 
 
 #: The search text's clause for ``fusion.vo_scale``.
-_VO_SCALE_TEXT = (
-    "It also estimates the VO's scale factor as a seventh state (`fusion.vo_scale`): the monocular VO's scale, fixed on the first 100 m, "
-    "drifts by several percent over a flight, and the corrections measure it through the travel it multiplies (docs/notebook/training.md, thirteenth round). "
-)
+_VO_SCALE_TEXT = "It also estimates the monocular VO's scale factor, which drifts by percent over a flight, as a seventh state (`fusion.vo_scale`). "
 
 
 def _surface_text(summary: dict[str, Any]) -> str:
@@ -53,8 +51,7 @@ def _surface_text(summary: dict[str, Any]) -> str:
     where = rasters[h] if h in rasters else f"surfaces {float(h):g} m above the ground (`geoloc.surface_height_m={h}`)"
     return (
         "The crops that look nearest lie short of the flat-ground look point, by the height of the roofs and crowns the image's centre shows times tanθ, "
-        f"so the search is cut where the predicted optical axis meets {where} and the look point it finds is moved ahead by h·tanθ to the ground "
-        "(docs/notebook/training.md, fourteenth round). "
+        f"so the search is cut where the predicted optical axis meets {where} and the look point it finds is moved ahead by h·tanθ to the ground. "
     )
 
 
@@ -87,7 +84,7 @@ def _slope_clause(ev: dict | None) -> str:
     slope = ((ev or {}).get("camera", {}).get("hybrid", {}).get("val_jitter") or {}).get("look_point_slope")
     if slope is None:
         return ""
-    return f" (on the 25 m-jitter val set the hybrid's estimated offset has a slope of {slope:.2f} against the true one: `look_point_slope`, evaluate.py)"
+    return f" (the hybrid's estimated offset against the true one, on the 25 m-jitter val set: a slope of {slope:.2f}, `look_point_slope` of evaluate.py)"
 
 
 def _altitude_floor_clause(summary: dict[str, Any], ev: dict | None) -> str:
@@ -218,10 +215,15 @@ def sweep_markdown(src: "Source") -> list[str]:
     return lines + [markdown_table(header, rows), ""]
 
 
+def _training_data_label() -> str:
+    """The roles' training data, e.g. ``mixed; the hybrids: mixed_tiles_gap``."""
+    return "; ".join([TRAIN_DATASET, *(f"the {role.removeprefix('camera_')}s: {d}" for role, d in ROLE_TRAIN_DATASETS.items())])
+
+
 def ablation_markdown(ev: dict | None, ev_paper: dict | None, dataset: str = DEFAULT_DATASET, ev_procedural: dict | None = None) -> str:
     """Each role's paper recipe against its cpu_ recipe, on the same data and budget, and the procedural-only hybrid; evaluated on ``dataset``."""
     lines = [
-        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({TRAIN_DATASET}), each fit ≤ 30 min "
+        f"## Ablation — the paper's recipe and the cpu_ recipe, same data ({_training_data_label()}), each fit ≤ 30 min "
         f"(wall times: the Runs page), evaluated on {dataset}",
         "",
         "Camera roles: horizontal / vertical (m), heading / tilt (°), means. Scene: ROC-AUC, Recall@1 among the city's crops. "
@@ -287,7 +289,8 @@ def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets
         "z 100–150 m and tilt 0–30°, which a 1.5 km tile holds. `real`: the UAV views and the crops from the same raster; `real_gap`: every UAV view with "
         "an appearance of its own (white balance, grade, gamma, contrast, saturation, haze, blur, shadows, a light field; `conf/dataset/real_gap.yaml`), "
         "as a photo of another day and sensor differs from the map. A pair whose view is at least half over open water has nothing to match: such "
-        "pairs are rows of their own (over land, over open water), beside the whole split. The cpu_ networks train on `dataset=mixed`, the camera "
+        "pairs are rows of their own (over land, over open water), beside the whole split. The cpu_ networks train on `dataset=mixed` (the hybrid on "
+        "`mixed_tiles_gap`), the camera "
         "networks starting from the procedural-only hybrid (`model.pretrained`), which is the ablation's row here. The rows with the matcher take "
         "SIFT + RANSAC's pose where it has enough inliers within the error threshold (`matcher_min_inliers`, `matcher_max_error_px` of evaluate.py), "
         "the network's elsewhere. The paper has no real-imagery figure (its own Table I is above). Each split over land and over open "
@@ -318,10 +321,8 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "innovations' size (`fusion.adaptive_noise`), and a filter that tells when it is lost and finds itself again over the whole database "
         "(`fusion.relocalize`: the scene network ranks crops cut from the map every 12.5 m, indexed once before the flight (`grid_m`), the camera "
         "network's poses on the best are grouped, two in a row must agree). "
-        "The search reads the flight's DEM "
-        "(30 m cells, 4 m of noise), as a user has one: the map, that DEM, the camera and the frames are all that any row but the oracle reads; the "
-        "oracle reads the truth (plus Table I's errors). Every row's VO is its final trajectory, as the paper's (`vo.output=final`; the causal "
-        "`vo.output=online`: the training notebook's twenty-eighth round). "
+        "Every row but the oracle reads only what a user has: the map, the flight's DEM (30 m cells, 4 m of noise), the camera and the "
+        "frames; the oracle reads the truth plus Table I's errors. Every row's VO is its final trajectory, as the paper's (`vo.output=final`). "
         "The weak VO's rows run `correction=robust_drift` (conf/correction/robust_drift.yaml, "
         "chosen on the weak-VO validation flights): robust for a VO that drifts by percent, the networks' camera position and tilt taken, a Q "
         "as large as that VO's errors, scaled by the innovations' mean too (`fusion.adaptive_bias`), a prediction whose Jacobian couples "
