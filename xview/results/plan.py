@@ -180,19 +180,25 @@ def old_training_data(runs: dict[str, dict]) -> list[tuple[str, str, str]]:
     for role in ROLES:
         for kind in ("", "paper_"):
             name = f"train_{kind}{role}"
-            words = [w.split("=", 1)[1] for w in (runs.get(name) or {}).get("command", "").split() if w.startswith("dataset=")]
-            if words and words[-1] != train_dataset(role):
-                out.append((name, words[-1], train_dataset(role)))
+            was = _dataset_word((runs.get(name) or {}).get("command", ""))
+            if was is not None and was != train_dataset(role):
+                out.append((name, was, train_dataset(role)))
     return out
+
+
+def _dataset_word(command: str) -> str | None:
+    """The last ``dataset=`` of a recorded command, or None."""
+    words = [w.split("=", 1)[1] for w in command.split() if w.startswith("dataset=")]
+    return words[-1] if words else None
 
 
 def dataset_of(command: str) -> str | None:
     """The procedural dataset a recorded step's command ran on: its ``dataset=`` (a jitter set's base: cpu_jitter25 is cpu's), else
     the recipes' own; None for the datasets every run shares (:data:`SHARED_DATASETS`: the real tiles, the mixed training data)."""
-    words = [w.split("=", 1)[1] for w in command.split() if w.startswith("dataset=")]
-    if not words:
+    word = _dataset_word(command)
+    if word is None:
         return RECIPES
-    name = words[-1].removesuffix("_jitter25")
+    name = word.removesuffix("_jitter25")
     return None if name in SHARED_DATASETS else name
 
 

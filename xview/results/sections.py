@@ -24,6 +24,7 @@ from xview.results.plan import (
     TRAIN_DATASET,
     VAL_STEPS,
     is_validation,
+    train_dataset,
 )
 from xview.results.record import (
     Source,
@@ -84,7 +85,7 @@ def _slope_clause(ev: dict | None) -> str:
     slope = ((ev or {}).get("camera", {}).get("hybrid", {}).get("val_jitter") or {}).get("look_point_slope")
     if slope is None:
         return ""
-    return f" (the hybrid's estimated offset against the true one, on the 25 m-jitter val set: a slope of {slope:.2f}, `look_point_slope` of evaluate.py)"
+    return f" (on the 25 m-jitter val set the hybrid's estimated offset has a slope of {slope:.2f} against the true one: `look_point_slope`, evaluate.py)"
 
 
 def _altitude_floor_clause(summary: dict[str, Any], ev: dict | None) -> str:
@@ -289,8 +290,8 @@ def real_markdown(ev: dict | None, ev_procedural: dict | None, out: Path, assets
         "z 100–150 m and tilt 0–30°, which a 1.5 km tile holds. `real`: the UAV views and the crops from the same raster; `real_gap`: every UAV view with "
         "an appearance of its own (white balance, grade, gamma, contrast, saturation, haze, blur, shadows, a light field; `conf/dataset/real_gap.yaml`), "
         "as a photo of another day and sensor differs from the map. A pair whose view is at least half over open water has nothing to match: such "
-        "pairs are rows of their own (over land, over open water), beside the whole split. The cpu_ networks train on `dataset=mixed` (the hybrid on "
-        "`mixed_tiles_gap`), the camera "
+        "pairs are rows of their own (over land, over open water), beside the whole split. The cpu_ networks train on "
+        f"`dataset={TRAIN_DATASET}` (the hybrid on `{train_dataset('camera_hybrid')}`), the camera "
         "networks starting from the procedural-only hybrid (`model.pretrained`), which is the ablation's row here. The rows with the matcher take "
         "SIFT + RANSAC's pose where it has enough inliers within the error threshold (`matcher_min_inliers`, `matcher_max_error_px` of evaluate.py), "
         "the network's elsewhere. The paper has no real-imagery figure (its own Table I is above). Each split over land and over open "
