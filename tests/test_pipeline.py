@@ -185,6 +185,34 @@ def test_the_flight_config_chooses_the_networks_view(world):
         make_geolocalizer("vo_hybrid", db, ckpts, {"k": 2, "view_interpolation": "cubic"})
 
 
+def test_a_camera_network_can_be_floored_at_its_own_errors(world):
+    """geoloc.network_min_variance gives one camera network floors of its own: its M never claims less than they say, the
+    other network keeps geoloc.min_variance's; a misnamed network or a bad floor names the key."""
+    ckpts = {
+        "scene_ckpt": world["ckpts"]["scene"]["path"],
+        "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"],
+        "regression_ckpt": world["ckpts"]["camera_regression"]["path"],
+    }
+    db = SatelliteDatabase.load(world["flight"])
+    frame = read_image(load_flight(world["flight"]).frames[5])
+    shared, own = [1.0, 1.0, 1.0, 1.0, 1.0], [400.0, 400.0, 900.0, 100.0, 25.0]
+    geoloc = {"k": 3, "min_variance": shared, "network_min_variance": {"regression": own}}
+    variances = {}
+    for variant in ("vo_hybrid", "vo_regression"):
+        estimate = make_geolocalizer(variant, db, ckpts, geoloc).correct(frame, db.centres[0])
+        variances[variant] = np.diag(estimate.covariance)
+    assert np.all(variances["vo_regression"] >= np.array(own) - 1e-6)
+    assert np.any(variances["vo_hybrid"] < np.array(own))  # the hybrid's spread, floored at the shared 1s only
+    refused = (
+        ({"scene": own}, r"network_min_variance\.scene: not a camera network"),
+        ({"hybrid": [1.0, 2.0]}, r"network_min_variance\.hybrid=.*five floors"),
+        ([1.0], "a mapping"),
+    )
+    for bad, match in refused:
+        with pytest.raises(ConfigError, match=match):
+            make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "network_min_variance": bad})
+
+
 def test_k_larger_than_the_database_is_refused(world):
     db = SatelliteDatabase.load(world["flight"])
     with pytest.raises(ValueError, match=r"geoloc\.k=.*size of the satellite database"):

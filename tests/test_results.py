@@ -521,7 +521,7 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     the look point); the nearest-crops and map flights, and the sweep's marked row, from its 25 m-jitter val errors."""
     import xview.results.runner as R  # where run() reads preflight and Runner
     from xview.fusion.correctors import floor_overrides
-    from xview.results.plan import JITTER_FLOORS, ROLES, SEARCH_SWEEP, search_floors
+    from xview.results.plan import JITTER_FLOORS, ROLES, SEARCH_SWEEP, regression_floors, search_floors
     from xview.results.sections import _altitude_floor_clause
 
     out = tmp_path / "outputs"
@@ -531,7 +531,9 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
         (out / f"train_{role}" / "metrics.json").write_text(json.dumps({"best_ckpt": str(out / f"train_{role}" / "best.ckpt")}))
     split = lambda h, z: {**_camera(h, z, 4.0, 3.0), "look_point_m_mean": 6.0}  # noqa: E731
     (out / "evaluate").mkdir()
-    (out / "evaluate" / "metrics.json").write_text(json.dumps({"camera": {"hybrid": {"val": split(13.0, 9.0), "val_jitter": split(20.0, 13.0)}}}))
+    (out / "evaluate" / "metrics.json").write_text(
+        json.dumps({"camera": {"hybrid": {"val": split(13.0, 9.0), "val_jitter": split(20.0, 13.0)}, "regression": {"val": split(19.0, 13.0)}}})
+    )
     ran: dict[str, list[str]] = {}
     monkeypatch.setattr(R, "preflight", lambda *a, **k: None)
     monkeypatch.setattr(R.Runner, "step", lambda self, name, args, done: ran.__setitem__(name, args))
@@ -540,6 +542,10 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     assert centred == floor_overrides(out / "evaluate" / "metrics.json", split="val") and centred != jitter
     assert centred[0] in ran["simulate_search"] and jitter[0] not in ran["simulate_search"]
     assert jitter[0] in ran["simulate_map"] and centred[0] not in ran["simulate_map"]
+    # The regression network's M is floored at its own centred val errors on the search's flights (the sweep runs the hybrid alone).
+    (own,) = regression_floors(out / "evaluate" / "metrics.json")
+    assert own == "geoloc.network_min_variance={regression:" + floor_overrides(out / "evaluate" / "metrics.json", "regression", "val")[0].split("=", 1)[1] + "}"
+    assert own in ran["simulate_search"] and own not in ran["simulate_map"] and own not in ran["sweep_search_val_00"]
     marked = next(i for i, (_, extra) in enumerate(SEARCH_SWEEP) if JITTER_FLOORS in extra)
     for i in range(len(SEARCH_SWEEP)):
         args = ran[f"sweep_search_val_{i:02d}"]
@@ -565,6 +571,9 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     assert (
         _altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0]}, ev) == "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`). "
     )  # neither split's
+    assert _altitude_floor_clause({"min_variance": [1.0, 1.0, 4.0, 1.0, 1.0], "network_min_variance": {"regression": [1.0, 1.0, 9.0, 1.0, 1.0]}}, ev) == (
+        "M never claims the altitude better than σ = 2.0 m (`geoloc.min_variance`; the regression's σ = 3.0 m, its own, `geoloc.network_min_variance`). "
+    )
     assert _altitude_floor_clause({}, ev) == ""
 
 

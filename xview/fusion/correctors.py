@@ -48,7 +48,36 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
             raise ConfigError(f"variant {variant} needs {camera_slot}")
         camera = load_checkpoint(camera_path, SLOT_CLASSES[camera_slot], camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
+    own = network_min_variance(geoloc_cfg).get(camera_slot.removesuffix("_ckpt")) if camera_slot is not None else None
+    if own is not None:  # this camera network's M floored at its own errors, not the shared geoloc.min_variance
+        geoloc_cfg = {**geoloc_cfg, "min_variance": own}
     return geolocalizer_for(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, geoloc_cfg, matcher_only=variant == "vo_matcher")
+
+
+#: The camera networks ``geoloc.network_min_variance`` may name.
+CAMERA_NETWORKS = tuple(camera.removesuffix("_ckpt") for _, camera in SLOTS.values() if camera is not None)
+
+
+def network_min_variance(geoloc_cfg: Mapping[str, Any]) -> dict[str, list[float]]:
+    """``geoloc.network_min_variance``: camera network (hybrid, regression) -> its own five floors of M, in place of
+    ``geoloc.min_variance`` for its variant (beyond the paper; absent or null: none); a ConfigError naming the key otherwise."""
+    given = geoloc_cfg.get("network_min_variance")
+    if given is None:
+        return {}
+    if not isinstance(given, Mapping):
+        raise ConfigError(f"geoloc.network_min_variance={given!r}: give a mapping of camera network to its floors, e.g. {{regression: [...]}}")
+    floors: dict[str, list[float]] = {}
+    for name, values in given.items():
+        if name not in CAMERA_NETWORKS:
+            raise ConfigError(f"geoloc.network_min_variance.{name}: not a camera network; use any of {list(CAMERA_NETWORKS)}")
+        try:
+            vals = [float(v) for v in values]
+        except (TypeError, ValueError):
+            vals = []
+        if len(vals) != 5 or not all(v > 0 for v in vals):
+            raise ConfigError(f"geoloc.network_min_variance.{name}={values!r}: give five floors > 0 (m² for x, y, z; deg² for heading, tilt)")
+        floors[str(name)] = vals
+    return floors
 
 
 def geolocalizer_for(
@@ -168,13 +197,13 @@ def oracle_look_point_m(oracle: Mapping[str, Any]) -> float | None:
     return float(value)
 
 
-def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter") -> list[str]:
-    """``geoloc.min_variance=`` from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
+def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter", key: str = "geoloc.min_variance") -> list[str]:
+    """``geoloc.min_variance=`` (or ``key=``) from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
 
     The mean errors become σ as the oracle reads them (:func:`sigma_from_mean_errors`), the floors σ².
     """
     sigma = sigma_from_mean_errors(_mean_errors(evaluate_metrics, row, split))
-    return ["geoloc.min_variance=[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"]
+    return [f"{key}=[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"]
 
 
 def _mean_errors(evaluate_metrics: str | Path, row: str, split: str) -> dict[str, float]:

@@ -19,6 +19,7 @@ from xview.fusion.correctors import (
     NetworkCorrector,
     OracleCorrector,
     make_geolocalizer,
+    network_min_variance,
 )
 from xview.fusion.filter import (
     CORRECTION_COLUMNS,
@@ -83,6 +84,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "crops": geoloc.get("crops", "grid"),
         "ring_m": ring_m(geoloc),
         "min_variance": list(geoloc.get("min_variance") or []),
+        "network_min_variance": network_min_variance(geoloc),
         "weights": _key(geoloc, "weights", "inverse"),
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "scene_only": str(_key(geoloc, "scene_only", "paper")),

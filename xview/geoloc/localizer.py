@@ -88,7 +88,7 @@ GEOLOC_KEYS = frozenset(
         "k", "min_variance", "max_offset_m", "crops", "ring_m", "weights", "softmin_tau", "look_point_from", "view_interpolation",
         "search_passes", "look_point_min_variance", "surface_height_m", "surface_window_m", "dem", "matcher", "matcher_crops",
         "matcher_min_inliers", "matcher_max_error_px", "matcher_confirm_min_inliers", "matcher_confirm_heading_deg", "matcher_confirm_m",
-        "matcher_max_roll_deg", "matcher_sigma", "scene_only",
+        "matcher_max_roll_deg", "matcher_sigma", "scene_only", "network_min_variance",
     }
 )  # fmt: skip
 

@@ -93,6 +93,20 @@ def search_floors(evaluate_metrics: Path) -> list[str]:
     return floor_overrides(evaluate_metrics, split="val")
 
 
+def regression_floors(evaluate_metrics: Path) -> list[str]:
+    """``geoloc.network_min_variance=`` of the look-point search's flights: the regression network's M floored at its own
+    centred val errors, not the hybrid's (:func:`search_floors`), which it errs past by half again.
+
+    With the hybrid's floors its altitude and heading were taken as if they were the hybrid's: on the robust validation
+    flights (boston, springfield, miami) VO + regression 6.89 / 4.70 / 21.71 m, its own floors 5.7 / 4.1 / 12.0 m
+    (docs/notebook/training.md, thirty-third round). The sweep's rows run the hybrid alone and keep :func:`search_floors`.
+    """
+    from xview.fusion.correctors import floor_overrides
+
+    (own,) = floor_overrides(evaluate_metrics, row="regression", split="val")
+    return ["geoloc.network_min_variance={regression:" + own.split("=", 1)[1] + "}"]
+
+
 #: Table II's steps: step -> (folder under the outputs, overrides of simulate_flight.py).
 FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {f["step"]: (f["folder"], tuple(f["overrides"])) for f in PLAN["flights"]}
 #: The look-point search's Table II steps: their oracle carries a look point too (``oracle.look_point_m``), their floors are the centred val errors'.

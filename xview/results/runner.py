@@ -40,6 +40,7 @@ from xview.results.plan import (
     dataset_of,
     flight_step_of,
     inputs_of,
+    regression_floors,
     search_floors,
     train_args,
     train_dataset,
@@ -449,7 +450,7 @@ def _flight_steps(r: "Runner", want, dataset: str) -> list[tuple[str, list[str],
         for name in ("simulate_nearest", "simulate_map"):
             flights[name][1].extend(floors)
         for name in SEARCH_FLIGHTS:  # the search's crops are centred within a few metres of the look point: its centred val errors
-            flights[name][1].extend(search_floors(r.out / "evaluate" / "metrics.json"))
+            flights[name][1].extend(search_floors(r.out / "evaluate" / "metrics.json") + regression_floors(r.out / "evaluate" / "metrics.json"))
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
