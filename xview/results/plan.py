@@ -100,9 +100,14 @@ def regression_floors(evaluate_metrics: Path) -> list[str]:
     With the hybrid's floors its altitude and heading were taken as if they were the hybrid's: on the robust validation
     flights (boston, springfield, miami) VO + regression 6.89 / 4.70 / 21.71 m, its own floors 5.7 / 4.1 / 12.0 m
     (docs/notebook/training.md, thirty-third round). The sweep's rows run the hybrid alone and keep :func:`search_floors`.
+    Nothing where evaluate.py had no regression network (its flights then take the shared floors).
     """
     from xview.fusion.correctors import floor_overrides
 
+    from xview.io import read_json
+
+    if "regression" not in read_json(evaluate_metrics).get("camera", {}):
+        return []
     (own,) = floor_overrides(evaluate_metrics, row="regression", split="val")
     return ["geoloc.network_min_variance={regression:" + own.split("=", 1)[1] + "}"]
 

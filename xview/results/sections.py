@@ -325,7 +325,7 @@ def drift_markdown(src: "Source", out: Path, assets: Path) -> list[str]:
         "(`fusion.relocalize`: the scene network ranks crops cut from the map every 12.5 m, indexed once before the flight (`grid_m`), the camera "
         "network's poses on the best are grouped, two in a row must agree). "
         "Every row but the oracle reads only what a user has: the map, the flight's DEM (30 m cells, 4 m of noise), the camera and the "
-        "frames; the oracle reads the truth plus Table I's errors. Every row's VO is its final trajectory, as the paper's (`vo.output=final`). "
+        "frames; the oracle reads the truth plus Table I's errors; each VO its final trajectory (`vo.output=final`). "
         "The weak VO's rows run `correction=robust_drift` (conf/correction/robust_drift.yaml, "
         "chosen on the weak-VO validation flights): robust for a VO that drifts by percent, the networks' camera position and tilt taken, a Q "
         "as large as that VO's errors, scaled by the innovations' mean too (`fusion.adaptive_bias`), a prediction whose Jacobian couples "
