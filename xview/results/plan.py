@@ -103,7 +103,6 @@ def regression_floors(evaluate_metrics: Path) -> list[str]:
     Nothing where evaluate.py had no regression network (its flights then take the shared floors).
     """
     from xview.fusion.correctors import floor_overrides
-
     from xview.io import read_json
 
     if "regression" not in read_json(evaluate_metrics).get("camera", {}):
