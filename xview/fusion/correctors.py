@@ -197,13 +197,13 @@ def oracle_look_point_m(oracle: Mapping[str, Any]) -> float | None:
     return float(value)
 
 
-def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter", key: str = "geoloc.min_variance") -> list[str]:
-    """``geoloc.min_variance=`` (or ``key=``) from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
+def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter") -> list[str]:
+    """``geoloc.min_variance=`` from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
 
     The mean errors become σ as the oracle reads them (:func:`sigma_from_mean_errors`), the floors σ².
     """
     sigma = sigma_from_mean_errors(_mean_errors(evaluate_metrics, row, split))
-    return [f"{key}=[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"]
+    return ["geoloc.min_variance=[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"]
 
 
 def _mean_errors(evaluate_metrics: str | Path, row: str, split: str) -> dict[str, float]:
