@@ -28,7 +28,7 @@ geoloc:                    # DESIGN §5
   k: 9                     # paper: the 9 nearest satellite images (a 50 m grid)
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   network_min_variance: null   # a camera network's own floors in place of min_variance, e.g. {regression: [...]} (beyond the paper;
-                               #   null: every network min_variance's): a network that errs more should never claim the hybrid's floors
+                               #   null: every network takes min_variance): a network that errs more should never claim the hybrid's floors
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
   crops: grid              # camera variants: grid = the database's crops (the paper); map = crops cut from the flight's satmap.png,
                            #   one on the look point, k-1 on each ring of ring_m (beyond the paper)

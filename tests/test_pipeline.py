@@ -195,22 +195,23 @@ def test_a_camera_network_can_be_floored_at_its_own_errors(world):
     }
     db = SatelliteDatabase.load(world["flight"])
     frame = read_image(load_flight(world["flight"]).frames[5])
-    shared, own = [1.0, 1.0, 1.0, 1.0, 1.0], [400.0, 400.0, 900.0, 100.0, 25.0]
+    shared, own = [1e-3] * 5, [1e6, 2e6, 3e6, 4e6, 5e6]  # own: far above any spread of k = 3 estimates, so M is the floors
     geoloc = {"k": 3, "min_variance": shared, "network_min_variance": {"regression": own}}
-    variances = {}
-    for variant in ("vo_hybrid", "vo_regression"):
-        estimate = make_geolocalizer(variant, db, ckpts, geoloc).correct(frame, db.centres[0])
-        variances[variant] = np.diag(estimate.covariance)
-    assert np.all(variances["vo_regression"] >= np.array(own) - 1e-6)
-    assert np.any(variances["vo_hybrid"] < np.array(own))  # the hybrid's spread, floored at the shared 1s only
+    variance = lambda variant, cfg: np.diag(make_geolocalizer(variant, db, ckpts, cfg).correct(frame, db.centres[0]).covariance)  # noqa: E731
+    np.testing.assert_allclose(variance("vo_regression", geoloc), own)
+    without = variance("vo_regression", {"k": 3, "min_variance": shared})
+    assert np.all(without < np.array(own)) and not np.allclose(without, own)  # without the key: its own spread, the shared floors
+    assert np.all(variance("vo_hybrid", geoloc) < np.array(own))  # the hybrid keeps the shared floors
     refused = (
         ({"scene": own}, r"network_min_variance\.scene: not a camera network"),
         ({"hybrid": [1.0, 2.0]}, r"network_min_variance\.hybrid=.*five floors"),
         ([1.0], "a mapping"),
+        ({"regression": "12345"}, r"network_min_variance\.regression=.*five floors"),
+        ({"regression": [1.0, 1.0, 1.0, 1.0, float("inf")]}, r"network_min_variance\.regression=.*five floors"),
     )
     for bad, match in refused:
         with pytest.raises(ConfigError, match=match):
-            make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "network_min_variance": bad})
+            make_geolocalizer("vo_scene", db, ckpts, {"k": 3, "network_min_variance": bad})  # refused whichever variant runs
 
 
 def test_k_larger_than_the_database_is_refused(world):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,8 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
             raise ConfigError(f"variant {variant} needs {camera_slot}")
         camera = load_checkpoint(camera_path, SLOT_CLASSES[camera_slot], camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
-    own = network_min_variance(geoloc_cfg).get(camera_slot.removesuffix("_ckpt")) if camera_slot is not None else None
+    floors = network_min_variance(geoloc_cfg)  # checked for every variant: a bad value fails whichever variant runs
+    own = floors.get(camera_slot.removesuffix("_ckpt")) if camera_slot is not None else None
     if own is not None:  # this camera network's M floored at its own errors, not the shared geoloc.min_variance
         geoloc_cfg = {**geoloc_cfg, "min_variance": own}
     return geolocalizer_for(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, geoloc_cfg, matcher_only=variant == "vo_matcher")
@@ -71,10 +73,10 @@ def network_min_variance(geoloc_cfg: Mapping[str, Any]) -> dict[str, list[float]
         if name not in CAMERA_NETWORKS:
             raise ConfigError(f"geoloc.network_min_variance.{name}: not a camera network; use any of {list(CAMERA_NETWORKS)}")
         try:
-            vals = [float(v) for v in values]
+            vals = [] if isinstance(values, (str, Mapping)) else [float(v) for v in values]
         except (TypeError, ValueError):
             vals = []
-        if len(vals) != 5 or not all(v > 0 for v in vals):
+        if len(vals) != 5 or not all(0 < v < math.inf for v in vals):
             raise ConfigError(f"geoloc.network_min_variance.{name}={values!r}: give five floors > 0 (m² for x, y, z; deg² for heading, tilt)")
         floors[str(name)] = vals
     return floors
@@ -90,7 +92,8 @@ def geolocalizer_for(
     matcher_only: bool = False,
 ) -> Geolocalizer:
     """The Geolocalizer of given networks over a flight's database with the ``geoloc`` config (``make_geolocalizer``'s, and
-    ``make bench-geoloc``'s on networks it builds itself); ``matcher_only``: the vo_matcher variant (SIFT whatever geoloc.matcher says)."""
+    ``make bench-geoloc``'s on networks it builds itself); ``matcher_only``: the vo_matcher variant (SIFT whatever geoloc.matcher says).
+    It reads ``geoloc.min_variance`` as given: ``geoloc.network_min_variance`` is applied by :func:`make_geolocalizer`, which knows the network."""
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
     crops = str(geoloc_cfg.get("crops", "grid"))
     settings = LocalizerSettings.from_config(geoloc_cfg)

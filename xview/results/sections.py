@@ -104,8 +104,10 @@ def _altitude_floor_clause(summary: dict[str, Any], ev: dict | None) -> str:
             and abs(float(sigma_from_mean_errors({k: m[f"{k}_mean"] for k in ("horizontal_m", "vertical_m", "heading_deg", "tilt_deg")})[2]) - sigma) < 0.05
         ):
             named = f", the hybrid's {what}"
-    own = (summary.get("network_min_variance") or {}).get("regression")
-    own = f"; the regression's σ = {float(own[2]) ** 0.5:.1f} m, its own, `geoloc.network_min_variance`" if own else ""
+    own = "".join(
+        f"; the {name}'s σ = {float(floors[2]) ** 0.5:.1f} m, its own, `geoloc.network_min_variance`"
+        for name, floors in sorted((summary.get("network_min_variance") or {}).items())
+    )
     return f"M never claims the altitude better than σ = {sigma:.1f} m (`geoloc.min_variance`{named}{own}). "
 
 
