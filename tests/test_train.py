@@ -309,6 +309,11 @@ def test_pair_errors_metric_means_medians_recalls():
     assert torch.isclose(out["vertical_m_mean"], torch.tensor(0.75))
     assert torch.isclose(out["recall_25m"], torch.tensor(0.75)) and torch.isclose(out["recall_50m"], torch.tensor(1.0))
     assert torch.isclose(out["tilt_deg_median"], torch.tensor(1.0))
+    # The signed errors: their means are the biases (the altitude's +2 and -1 m do not cancel in the unsigned mean).
+    assert torch.isclose(out["vertical_bias_m_mean"], torch.tensor((0 + 2 - 1 + 0) / 4)) and torch.isclose(out["tilt_bias_deg_mean"], torch.tensor(1.0))
+    m.reset()
+    m.update(rel_hat[2:], rel[2:], torch.zeros(2), torch.zeros(2), torch.zeros(2), torch.ones(2))
+    assert torch.isclose(m.compute()["tilt_bias_deg_mean"], torch.tensor(-1.0))
 
 
 def test_contrastive_loss_on_known_distances():

@@ -12,8 +12,9 @@ from torchmetrics import Metric
 from xview import geometry as G
 
 ERROR_NAMES = ("horizontal_m", "vertical_m", "error3d_m", "heading_deg", "tilt_deg")
-#: Every error the metric keeps: Table I's, and the look point's (beyond the paper: what a look-point correction measures, xview.fusion.kalman).
-METRIC_NAMES = (*ERROR_NAMES, "look_point_m")
+#: Every error the metric keeps: Table I's, the look point's (beyond the paper: what a look-point correction measures, xview.fusion.kalman),
+#: and the signed altitude and tilt errors, whose means are the biases a filter cannot average away (a flight's are in corrections.csv).
+METRIC_NAMES = (*ERROR_NAMES, "look_point_m", "vertical_bias_m", "tilt_bias_deg")
 RECALL_THRESHOLDS_M = (25.0, 50.0)
 
 
@@ -21,7 +22,8 @@ def pair_errors(
     rel_hat: torch.Tensor, rel: torch.Tensor, heading_hat: torch.Tensor, heading: torch.Tensor, tilt_hat: torch.Tensor, tilt: torch.Tensor
 ) -> dict[str, torch.Tensor]:
     """Per-sample errors: horizontal ``‖r̂_xy − r_xy‖``, vertical ``|ẑ − z|``, 3D ``‖r̂ − r‖`` (m), heading ``|wrap(ψ̂ − ψ)|``, tilt ``|θ̂ − θ|`` (°),
-    and the look point's ``‖ĝ − g‖`` (m; :func:`xview.geometry.look_point_offset` of the estimate and of the label)."""
+    the look point's ``‖ĝ − g‖`` (m; :func:`xview.geometry.look_point_offset` of the estimate and of the label), and the signed
+    ``ẑ − z`` (m) and ``θ̂ − θ`` (°), whose means are the estimates' biases."""
     d = rel_hat - rel
     return {
         "horizontal_m": torch.linalg.vector_norm(d[:, :2], dim=1),
@@ -30,6 +32,8 @@ def pair_errors(
         "heading_deg": G.angle_diff_deg(heading_hat, heading).abs(),
         "tilt_deg": (tilt_hat - tilt).abs(),
         "look_point_m": torch.linalg.vector_norm(G.look_point_offset(rel_hat, heading_hat, tilt_hat) - G.look_point_offset(rel, heading, tilt), dim=1),
+        "vertical_bias_m": d[:, 2],
+        "tilt_bias_deg": tilt_hat - tilt,
     }
 
 
