@@ -546,6 +546,8 @@ def test_the_search_floors_its_altitude_at_the_centred_val_errors_and_its_sweep_
     (own,) = regression_floors(out / "evaluate" / "metrics.json")
     assert own == "geoloc.network_min_variance={regression:" + floor_overrides(out / "evaluate" / "metrics.json", "regression", "val")[0].split("=", 1)[1] + "}"
     assert own in ran["simulate_search"] and own not in ran["simulate_map"] and own not in ran["sweep_search_val_00"]
+    (tmp_path / "no_regression.json").write_text(json.dumps({"camera": {"hybrid": {"val": split(13.0, 9.0)}}}))
+    assert regression_floors(tmp_path / "no_regression.json") == []  # no regression network evaluated: the shared floors
     marked = next(i for i, (_, extra) in enumerate(SEARCH_SWEEP) if JITTER_FLOORS in extra)
     for i in range(len(SEARCH_SWEEP)):
         args = ran[f"sweep_search_val_{i:02d}"]

@@ -94,7 +94,7 @@ def view_errors(flight_dir: str | Path, ckpt: str | Path, every: int = 80, first
     for n, rows in est.items():
         e = torch.stack(rows)
         errs = pair_errors(e[:, :3], rel, e[:, 3], heading, e[:, 4], tilt)
-        dz, dt = e[:, 2] - rel[:, 2], e[:, 4] - tilt
+        dz, dt = errs["vertical_bias_m"], errs["tilt_bias_deg"]
         out[n] = {
             "frames": len(e),
             "altitude_bias_m": float(dz.mean()),

@@ -201,12 +201,16 @@ def oracle_look_point_m(oracle: Mapping[str, Any]) -> float | None:
 
 
 def floor_overrides(evaluate_metrics: str | Path, row: str = "hybrid", split: str = "val_jitter") -> list[str]:
-    """``geoloc.min_variance=`` from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``.
+    """``geoloc.min_variance=`` from an evaluate.py ``metrics.json``: M never claims less than ``row`` erred on ``split``
+    (:func:`floors_list`)."""
+    return [f"geoloc.min_variance={floors_list(evaluate_metrics, row, split)}"]
 
-    The mean errors become σ as the oracle reads them (:func:`sigma_from_mean_errors`), the floors σ².
-    """
+
+def floors_list(evaluate_metrics: str | Path, row: str, split: str) -> str:
+    """``[σx², σy², σz², σψ², σθ²]`` (two decimals, as an override writes it) of ``row``'s mean errors on ``split``: the mean
+    errors become σ as the oracle reads them (:func:`sigma_from_mean_errors`)."""
     sigma = sigma_from_mean_errors(_mean_errors(evaluate_metrics, row, split))
-    return ["geoloc.min_variance=[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"]
+    return "[" + ",".join(f"{s**2:.2f}" for s in sigma) + "]"
 
 
 def _mean_errors(evaluate_metrics: str | Path, row: str, split: str) -> dict[str, float]:

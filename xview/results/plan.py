@@ -102,13 +102,12 @@ def regression_floors(evaluate_metrics: Path) -> list[str]:
     (docs/notebook/training.md, thirty-third round). The sweep's rows run the hybrid alone and keep :func:`search_floors`.
     Nothing where evaluate.py had no regression network (its flights then take the shared floors).
     """
-    from xview.fusion.correctors import floor_overrides
+    from xview.fusion.correctors import floors_list
     from xview.io import read_json
 
     if "regression" not in read_json(evaluate_metrics).get("camera", {}):
         return []
-    (own,) = floor_overrides(evaluate_metrics, row="regression", split="val")
-    return ["geoloc.network_min_variance={regression:" + own.split("=", 1)[1] + "}"]
+    return [f"geoloc.network_min_variance={{regression:{floors_list(evaluate_metrics, 'regression', 'val')}}}"]
 
 
 #: Table II's steps: step -> (folder under the outputs, overrides of simulate_flight.py).
