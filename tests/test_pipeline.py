@@ -585,6 +585,31 @@ def test_the_relocalizer_can_rank_map_crops_on_a_grid_indexed_once(world):
         RelocalizeSettings.from_config({"grid_m": 0})
 
 
+def test_a_map_index_is_kept_beside_the_map_and_read_by_a_later_run(world, monkeypatch):
+    """The crops' scene features go beside the map (one file per map, grid and network): a later process (here: the
+    in-process indexes cleared) reads the same codes without running the network, and a damaged file is built again."""
+    import xview.geoloc.relocalize as R
+
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
+    g = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 12.0})
+    monkeypatch.setattr(R, "_INDEXES", {})
+    centres, codes = R.map_index(g, 30.0)
+    kept = list(Path(world["flight"]).glob("relocalize_index_*.npz"))
+    assert kept and not list(Path(world["flight"]).glob(".relocalize_index_*"))  # written whole, no temporary left
+    monkeypatch.setattr(R, "_INDEXES", {})
+    monkeypatch.setattr(g.scene, "sat_features", lambda *a: pytest.fail("the kept index was not read"))
+    centres2, codes2 = R.map_index(g, 30.0)
+    np.testing.assert_array_equal(centres2, centres)
+    assert torch.equal(codes2, codes)
+    monkeypatch.undo()
+    monkeypatch.setattr(R, "_INDEXES", {})
+    path = R._index_file(g.sat_map, R._index_key(g, 30.0))
+    path.write_bytes(b"not an index")
+    assert torch.equal(R.map_index(g, 30.0)[1], codes)  # built again, and kept again
+    assert np.load(path)["centres"].shape == centres.shape
+
+
 def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path):
     """Truth + Table I noise at 1 Hz: the filter must pull a drifting VO back (a test of the fusion alone)."""
     drift = {"kind": "noise_model", "align_distance_m": 100.0, "seed": 0, "params": {"sigma_p": 1.0, "sigma_deg": 0.3, "scale_bias": 0.2}}

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import logging
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,7 @@ from xview.geoloc.estimate import (
     weighted_pose,
 )
 from xview.geoloc.localizer import Geolocalizer
+from xview.io import atomic_write_bytes
 
 log = logging.getLogger(__name__)
 
@@ -179,26 +182,68 @@ def map_fingerprint(sat_map) -> tuple:
     return (str(sat_map.path), sat_map.x_left, sat_map.y_top, sat_map.m_per_px, sat_map.image.shape, hashlib.sha256(sat_map.image.tobytes()).hexdigest())
 
 
+def _index_key(g: Geolocalizer, grid_m: float) -> tuple:
+    """What a map's index depends on: the map, the grid, the crops' side and size, the scene network and its loader."""
+    side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
+    return (map_fingerprint(g.sat_map), float(grid_m), side, size, network_fingerprint(g.scene), repr(vars(g.scene_loader)))
+
+
+def _index_file(sat_map, key: tuple) -> Path | None:
+    """Where a map's index is kept between runs: beside the map's file, named by a digest of ``key`` (the map's pixels,
+    the grid, the crops and the scene network's weights), so that any change makes another file; None for a map read
+    from no file."""
+    if getattr(sat_map, "path", None) is None:
+        return None
+    return Path(sat_map.path).parent / f"relocalize_index_{hashlib.sha1(repr(key).encode()).hexdigest()[:16]}.npz"
+
+
+def _load_index(path: Path | None) -> tuple[np.ndarray, torch.Tensor] | None:
+    if path is None or not path.is_file():
+        return None
+    try:
+        with np.load(path) as z:
+            return z["centres"], torch.from_numpy(z["features"])
+    except (OSError, ValueError, KeyError) as e:  # a damaged cache is built again, never trusted
+        log.warning("re-localization: the map index %s cannot be read (%s); building it again", path, e)
+        return None
+
+
 @torch.no_grad()
 def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]:
     """Centres (n, 2) of crops cut from ``g``'s map every ``grid_m`` metres (each wholly inside it), and their scene codes
     as the scene network indexes them (``index_codes``, ranked by ``index_distance``): the index a user builds of their
-    map before the flight, once for every variant that shares the scene network."""
-    side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
-    key = (map_fingerprint(g.sat_map), float(grid_m), side, size, network_fingerprint(g.scene), repr(vars(g.scene_loader)))
+    map before the flight, once for every variant that shares the scene network. The crops' scene features are kept
+    beside the map (``relocalize_index_<digest>.npz``, written through a temporary file), so that later flights over
+    the same map with the same network read them instead of running the network over every crop again."""
+    side, key = float(g.satellite["side_m"]), _index_key(g, grid_m)
     if key not in _INDEXES:
         m, t0 = g.sat_map, time.perf_counter()
-        h, w = m.image.shape[:2]
-        xs = np.arange(m.x_left + side / 2, m.x_left + w * m.m_per_px - side / 2 + 1e-6, grid_m)
-        ys = np.arange(m.y_top - h * m.m_per_px + side / 2, m.y_top - side / 2 + 1e-6, grid_m)
-        if not (len(xs) and len(ys)):
-            raise ConfigError(f"fusion.relocalize.grid_m: the map {m.path} is smaller than one {side:g} m crop")
-        centres = np.array([(x, y) for y in ys for x in xs])
-        codes = [g.scene.sat_features(torch.stack([g.scene_loader.tensor(c) for c in g._map_crops(centres[i : i + 64])])) for i in range(0, len(centres), 64)]
+        path = _index_file(m, key)
+        kept = _load_index(path)
+        if kept is not None:
+            centres, features = kept
+            how = f"read from {path}"
+        else:
+            h, w = m.image.shape[:2]
+            xs = np.arange(m.x_left + side / 2, m.x_left + w * m.m_per_px - side / 2 + 1e-6, grid_m)
+            ys = np.arange(m.y_top - h * m.m_per_px + side / 2, m.y_top - side / 2 + 1e-6, grid_m)
+            if not (len(xs) and len(ys)):
+                raise ConfigError(f"fusion.relocalize.grid_m: the map {m.path} is smaller than one {side:g} m crop")
+            centres = np.array([(x, y) for y in ys for x in xs])
+            batches = (torch.stack([g.scene_loader.tensor(c) for c in g._map_crops(centres[i : i + 64])]) for i in range(0, len(centres), 64))
+            features = torch.cat([g.scene.sat_features(b) for b in batches])
+            how = "indexed"
+            if path is not None:
+                try:
+                    buf = io.BytesIO()
+                    np.savez(buf, centres=centres, features=features.numpy())
+                    atomic_write_bytes(path, buf.getvalue())
+                except OSError as e:  # a read-only map folder: the index is only not kept
+                    log.warning("re-localization: the map index could not be kept at %s (%s)", path, e)
         while len(_INDEXES) >= _KEEP_INDEXES:  # a long process (the tests) flies many maps: keep the latest few
             _INDEXES.pop(next(iter(_INDEXES)))
-        _INDEXES[key] = (centres, g.scene.index_codes(torch.cat(codes)))
-        log.info("re-localization: %d map crops every %g m indexed in %.1f s (before the flight)", len(centres), grid_m, time.perf_counter() - t0)
+        _INDEXES[key] = (centres, g.scene.index_codes(features))
+        log.info("re-localization: %d map crops every %g m %s in %.1f s (before the flight)", len(centres), grid_m, how, time.perf_counter() - t0)
     return _INDEXES[key]
 
 
