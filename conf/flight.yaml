@@ -29,6 +29,9 @@ geoloc:                    # DESIGN §5
   min_variance: [25.0, 25.0, 25.0, 4.0, 1.0]   # floors of M: m^2 (x, y, z), deg^2 (heading, tilt)
   network_min_variance: null   # a camera network's own floors in place of min_variance, e.g. {regression: [...]} (beyond the paper;
                                #   null: every network takes min_variance): a network that errs more should never claim the hybrid's floors
+  network_bias: null           # a camera network's altitude and tilt biases taken off its estimates (beyond the paper; null: none), e.g.
+                               #   {hybrid: {at_tilt_deg: [5, 15, 25, 35, 45], z_m: [...], tilt_deg: [...]}}: the mean estimate less the truth
+                               #   over validation pairs by estimated tilt (xview/geoloc/calibration.py; python -m xview.geoloc.calibration fits them)
   max_offset_m: null       # camera variants: only the candidates centred within this of the look point (beyond the paper; null = all k)
   crops: grid              # camera variants: grid = the database's crops (the paper); map = crops cut from the flight's satmap.png,
                            #   one on the look point, k-1 on each ring of ring_m (beyond the paper)
@@ -89,7 +92,8 @@ fusion:                    # DESIGN §6
                            #   position only, the VO keeps the orientation (beyond the paper)
   travel_jacobian: false   # increments=body only; true: the prediction's Jacobian couples the travel to the orientation (an extended Kalman
                            #   prediction, F = I + d(R dp)/d(heading, tilt, roll)), so the position fixes correct a drifting heading and tilt
-                           #   too (beyond the paper); false: F = I (the paper)
+                           #   too (beyond the paper); angles: the same, only for a variant whose fixes measure an angle (not the scene
+                           #   network's look point alone, whose innovations would turn the heading and tilt unchecked); false: F = I (the paper)
   keep_look_offset: false  # position=look_point only; true: a measured altitude keeps the look offset z*tan(tilt) and moves the tilt, not
                            #   the camera (beyond the paper); false: it moves the camera by dz*tan(tilt) and keeps the VO's tilt
   relocalize: null         # beyond the paper: lost detection and wide-area re-localization (xview/geoloc/relocalize.py, RelocalizeSettings), e.g.

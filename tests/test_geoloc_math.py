@@ -140,3 +140,48 @@ def test_localizer_settings_from_a_geoloc_config_keep_the_defaults_of_absent_and
     given = LocalizerSettings.from_config({"k": "3", "ring_m": 15, "crops": "map", "weights": "softmin", "softmin_tau": "0.5", "search_passes": 2})
     assert (given.k, given.ring_m, given.crops, given.softmin_tau, given.search_passes) == (3, 15.0, "map", 0.5, 2)
     assert LocalizerSettings.from_config({"k": 9, "ring_m": [10, 20]}).ring_m == [10.0, 20.0]
+
+
+def test_network_bias_fits_the_biases_by_estimated_tilt_and_takes_them_off():
+    """Pairs whose altitude estimate is 4 m low and tilt 1.5° high below 20° of estimated tilt, and 2 m high above: the
+    fit finds each window's mean, and taking it off leaves each window's mean error at zero (an identity at the windows'
+    tilts, the linear interpolation between them)."""
+    from xview.geoloc.calibration import AT_TILT_DEG, NetworkBias, bias_override, fit_bias
+
+    rng = np.random.default_rng(0)
+    tilt_true = rng.uniform(0.0, 45.0, 4000)
+    z_true = rng.uniform(100.0, 200.0, 4000)
+    tilt_hat = np.clip(tilt_true + 1.5 * (tilt_true < 20) + rng.normal(0, 0.3, 4000), 0, 50)
+    z_hat = z_true + np.where(tilt_hat < 20, -4.0, 2.0) + rng.normal(0, 1.0, 4000)
+    bias = fit_bias(tilt_hat, tilt_true, z_hat, z_true)
+    assert bias.at_tilt_deg == AT_TILT_DEG
+    np.testing.assert_allclose(bias.z_m, [-4.0, -4.0, 2.0, 2.0, 2.0], atol=0.25)
+    np.testing.assert_allclose(bias.tilt_deg[:2], [1.5, 1.5], atol=0.1)
+    rel = np.column_stack([np.zeros(5), np.zeros(5), np.full(5, 150.0)])
+    fixed_rel, fixed_tilt = bias.apply(rel, np.array(AT_TILT_DEG))
+    np.testing.assert_allclose(fixed_rel[:, 2], 150.0 - np.array(bias.z_m))
+    np.testing.assert_allclose(fixed_tilt, np.array(AT_TILT_DEG) - np.array(bias.tilt_deg))
+    np.testing.assert_array_equal(rel[:, 2], 150.0)  # the caller's array is left as it was
+    again = NetworkBias.from_config("hybrid", bias.as_config())
+    assert again == bias and bias_override({"hybrid": bias}).startswith("geoloc.network_bias={hybrid:{at_tilt_deg:[5,15,25,35,45],z_m:[")
+
+
+@pytest.mark.parametrize(
+    ("given", "match"),
+    [
+        ({"hybrid": [1, 2]}, "network_bias.hybrid=.*give"),
+        ({"hybrid": {"at_tilt_deg": [5, 15], "z_m": [1.0], "tilt_deg": [0.0, 0.0]}}, "one bias at each"),
+        ({"hybrid": {"at_tilt_deg": [15, 5], "z_m": [1.0, 1.0], "tilt_deg": [0.0, 0.0]}}, "must increase"),
+        ({"hybrid": {"at_tilt_deg": [5, 15], "z_m": "1,2", "tilt_deg": [0.0, 0.0]}}, "z_m=.*finite numbers"),
+        ({"hybrid": {"at_tilt_deg": [5, 15], "z_m": [1.0, float("nan")], "tilt_deg": [0.0, 0.0]}}, "z_m=.*finite numbers"),
+        ({"scene": {"at_tilt_deg": [5], "z_m": [1.0], "tilt_deg": [0.0]}}, "network_bias.scene: not a camera network"),
+        ([1.0], "give a mapping"),
+    ],
+)
+def test_a_bad_network_bias_is_a_config_error_naming_the_key(given, match):
+    from xview.errors import ConfigError
+    from xview.geoloc.calibration import network_bias
+
+    with pytest.raises(ConfigError, match=match):
+        network_bias({"network_bias": given}, ("hybrid", "regression"))
+    assert network_bias({"network_bias": None}, ("hybrid",)) == {}

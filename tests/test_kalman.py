@@ -621,3 +621,31 @@ def test_geoloc_refuses_a_key_it_does_not_have_and_knows_every_key_of_the_config
     assert correction_settings(geoloc, settings)["k"] == geoloc["k"]
     with pytest.raises(ConfigError, match=r"geoloc\.softmin_tao: not a key of geoloc"):
         correction_settings({**geoloc, "softmin_tao": 0.3}, settings)
+
+
+def test_travel_jacobian_angles_couples_only_a_variant_whose_fixes_measure_an_angle():
+    """fusion.travel_jacobian=angles through fuse: the scene-only variant (its fixes: a position, no angle) is fused as with
+    the key off, every other variant as with it on; a yawed VO and position fixes 2 m off, so that coupling shows."""
+    from xview.errors import ConfigError
+    from xview.fusion.filter import couples_travel, fuse, fusion_settings
+
+    flight, vo = _yawed_vo_flight(5.0)
+
+    def corrector(fl, i, state):
+        return GeolocEstimate(flight.positions[i] + [2.0, 0.0, 0.0], float("nan"), float("nan"), np.diag([1.0, 1.0, 1.0, np.nan, np.nan]),
+                              np.array([True, True, True, False, False]))  # fmt: skip
+
+    fusion = {"init_variance": [1.0, 1.0, 1.0, 25.0, 4.0, 1.0], "process_noise": 0.01, "correction_hz": 4.0, "increments": "body"}
+    off, _, _ = fuse(flight, vo, corrector, {**fusion, "travel_jacobian": False})
+    on, _, _ = fuse(flight, vo, corrector, {**fusion, "travel_jacobian": True})
+    assert np.abs(on - off).max() > 1e-3  # the coupling changes this flight
+    for variant, same in (("vo_scene", off), ("vo_hybrid", on), ("vo_oracle", on), (None, on)):
+        got, _, _ = fuse(flight, vo, corrector, {**fusion, "travel_jacobian": "angles"}, variant)
+        np.testing.assert_array_equal(got, same)
+    settings = fusion_settings({**fusion, "travel_jacobian": "angles"})
+    assert not couples_travel(settings, "vo_scene") and couples_travel(settings, "vo_regression")
+    for bad, match in (("sometimes", "use true, false or angles"), (1, "use true, false or angles")):
+        with pytest.raises(ConfigError, match=match):
+            fusion_settings({**fusion, "travel_jacobian": bad})
+    with pytest.raises(ConfigError, match="needs fusion.increments=body"):
+        fusion_settings({**fusion, "travel_jacobian": "angles", "increments": "world"})

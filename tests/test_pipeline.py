@@ -1121,3 +1121,32 @@ def test_relocalize_check_counts_the_frames_whose_best_crop_is_the_place(world, 
     assert out.read_text() == text and "python -m xview.evaluation.relocalize_check --flight" in text and text.count("\n| ") == 3
     with pytest.raises(UserError, match="radius"):
         recall(world["flight"], scene, camera, [0.0], radius_m=0.0)
+
+
+def test_network_bias_is_taken_off_the_camera_networks_poses_in_a_correction(world, tmp_path):
+    """geoloc.network_bias through make_geolocalizer: the hybrid's poses come out with its biases at their estimated tilt
+    taken off (here constant: 3 m and 1°), for the hybrid alone; fit_bias_from_pairs names a pair the labels lack."""
+    from xview.errors import DataError
+    from xview.geoloc.calibration import fit_bias_from_pairs
+
+    db = SatelliteDatabase.load(world["flight"])
+    ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
+    cfg = {"k": 3, "crops": "map", "ring_m": 12.0}
+    bias = {"hybrid": {"at_tilt_deg": [5.0, 45.0], "z_m": [3.0, 3.0], "tilt_deg": [1.0, 1.0]}}
+    plain, biased = make_geolocalizer("vo_hybrid", db, ckpts, cfg), make_geolocalizer("vo_hybrid", db, ckpts, {**cfg, "network_bias": bias})
+    frame = plain.network_view(read_image(load_flight(world["flight"]).frames[10]))
+    centres = plain.map_centres(np.asarray(db.centres[0]))
+    crops = plain._map_crops(centres)
+    with torch.no_grad():
+        out = plain.camera(plain.camera_loader.tensor(frame)[None].expand(len(crops), -1, -1, -1), torch.stack([plain.camera_loader.tensor(c) for c in crops]))
+    rel, heading, tilt = plain.camera_pose(out)
+    rel_b, heading_b, tilt_b = biased.camera_pose(out)
+    np.testing.assert_allclose(rel_b[:, 2], rel[:, 2] - 3.0)
+    np.testing.assert_allclose(rel_b[:, :2], rel[:, :2])
+    np.testing.assert_allclose(tilt_b, tilt - 1.0)
+    np.testing.assert_allclose(heading_b, heading)
+    assert make_geolocalizer("vo_scene", db, ckpts, {**cfg, "network_bias": bias}).bias is None
+    (tmp_path / "pairs.csv").write_text("pair_id,tilt_hat,rel_z_hat\nval_9,20.0,150.0\n")
+    (tmp_path / "labels.csv").write_text("pair_id,tilt_deg,rel_z\nval_1,20.0,150.0\n")
+    with pytest.raises(DataError, match="val_9 is not in"):
+        fit_bias_from_pairs(tmp_path / "pairs.csv", tmp_path / "labels.csv")

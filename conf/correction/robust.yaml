@@ -6,8 +6,18 @@
 defaults:
   - search
   - _self_
+# The hybrid's altitude and tilt biases come off its fixes where given (geoloc.network_bias: `python -m xview.results run` passes those
+# fitted on its validation pairs; `python -m xview.geoloc.calibration` prints them for a user's own evaluate.py run).
 fusion:
-  components: [x, y, z, heading]  # a VO that drifts drifts in heading too: the networks' heading is taken (search keeps the VO's)
+  components: [x, y, z, heading, tilt]  # a VO that drifts drifts in heading too: the networks' heading is taken (search keeps the VO's);
+                                #   and its tilt: a look point places the camera h/cos^2(tilt) (3.4 m at 150 m) off per degree of the
+                                #   filter's tilt error, and the VO's wanders by 1-2 deg (the oracle on miami's validation flight: 8.9 m
+                                #   with the VO's tilt, 4.8 m with the tilt taken, the Q and the Jacobian below)
+  process_noise: [0.02, 0.02, 0.01, 0.01, 0.0001, 0.01]   # Q a frame: search's, but the tilt's 100 x smaller, so that the filter averages
+                                #   the networks' tilt (sigma 3-4 deg a fix) over tens of seconds instead of following each fix
+  travel_jacobian: angles       # the travel follows the filter's heading and tilt, so the look points correct them too (an EKF prediction),
+                                #   for the variants whose fixes measure an angle; the scene-only variant's look points alone would turn
+                                #   its heading and tilt unchecked (boston's realistic validation flight: 9.9 -> 71.2 m coupled)
   increments: body              # the VO's motion follows the filter's corrected heading, not the VO's own drifted one
   adaptive_noise: [10, 100]     # Q scaled by the innovations' mean size over about 10 corrections (1 to 100 x): a VO that drifts
                                 #   faster than Q says no longer makes the filter reject the corrections that would hold it

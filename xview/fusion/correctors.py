@@ -15,6 +15,7 @@ from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError
 from xview.fusion.flight import Flight, loader_from_checkpoint
+from xview.geoloc.calibration import NetworkBias, network_bias
 from xview.geoloc.database import SatelliteDatabase, SatelliteMap
 from xview.geoloc.estimate import GeolocEstimate
 from xview.geoloc.localizer import FlightContext, Geolocalizer, LocalizerSettings
@@ -50,10 +51,14 @@ def make_geolocalizer(variant: str, db: SatelliteDatabase, ckpts: Mapping[str, s
         camera = load_checkpoint(camera_path, SLOT_CLASSES[camera_slot], camera_slot)
         camera_loader = loader_from_checkpoint(camera_path)
     floors = network_min_variance(geoloc_cfg)  # checked for every variant: a bad value fails whichever variant runs
-    own = floors.get(camera_slot.removesuffix("_ckpt")) if camera_slot is not None else None
+    biases = network_bias(geoloc_cfg, CAMERA_NETWORKS)  # checked for every variant too
+    network = camera_slot.removesuffix("_ckpt") if camera_slot is not None else None
+    own = floors.get(network) if network is not None else None
     if own is not None:  # this camera network's M floored at its own errors, not the shared geoloc.min_variance
         geoloc_cfg = {**geoloc_cfg, "min_variance": own}
-    return geolocalizer_for(db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, geoloc_cfg, matcher_only=variant == "vo_matcher")
+    return geolocalizer_for(
+        db, scene, loader_from_checkpoint(scene_path), camera, camera_loader, geoloc_cfg, matcher_only=variant == "vo_matcher", bias=biases.get(network)
+    )
 
 
 #: The camera networks ``geoloc.network_min_variance`` may name.
@@ -90,10 +95,12 @@ def geolocalizer_for(
     camera_loader: ImageLoader | None,
     geoloc_cfg: Mapping[str, Any],
     matcher_only: bool = False,
+    bias: NetworkBias | None = None,
 ) -> Geolocalizer:
     """The Geolocalizer of given networks over a flight's database with the ``geoloc`` config (``make_geolocalizer``'s, and
     ``make bench-geoloc``'s on networks it builds itself); ``matcher_only``: the vo_matcher variant (SIFT whatever geoloc.matcher says).
-    It reads ``geoloc.min_variance`` as given: ``geoloc.network_min_variance`` is applied by :func:`make_geolocalizer`, which knows the network."""
+    It reads ``geoloc.min_variance`` as given: ``geoloc.network_min_variance`` is applied by :func:`make_geolocalizer`, which knows the network,
+    and passes the camera network's ``geoloc.network_bias`` as ``bias``."""
     meta = read_json(db.folder / "flight.json") if (db.folder / "flight.json").exists() else {}
     crops = str(geoloc_cfg.get("crops", "grid"))
     settings = LocalizerSettings.from_config(geoloc_cfg)
@@ -114,7 +121,7 @@ def geolocalizer_for(
     if searches:
         surface = SurfaceHeight.from_config(geoloc_cfg.get("surface_height_m"), geoloc_cfg.get("surface_window_m"), db.folder, geoloc_cfg.get("dem"))
     flight = FlightContext(meta.get("camera"), meta.get("network_camera"), sat_map, meta.get("satellite"))
-    return Geolocalizer(db, scene, scene_loader, camera, camera_loader, settings, flight=flight, surface=surface, matcher=matcher)
+    return Geolocalizer(db, scene, scene_loader, camera, camera_loader, settings, flight=flight, surface=surface, matcher=matcher, bias=bias)
 
 
 class NetworkCorrector:

@@ -52,8 +52,25 @@ class FusionSettings:
     start_heading_known: bool = True  # false: the filter starts with a random heading
     start_seed: int = 0  # the direction of the start's offset and its heading
     adaptive_bias: bool = False  # adaptive_noise follows the innovations' mean too (a steady drift); False: their size alone
-    travel_jacobian: bool = False  # body increments: the prediction's F couples the travel to the orientation (an EKF); False: F = I (the paper)
+    travel_jacobian: bool | str = False  # body increments: the prediction's F couples the travel to the orientation (an EKF); "angles": only
+    #   for a variant whose fixes measure an angle (ANGLELESS_VARIANTS measure none); False: F = I (the paper)
     gate_heading_deg: float | None = None  # a correction whose heading lies further than this from the filter's is rejected; None: no such gate
+
+
+#: ``fusion.travel_jacobian``'s values: off (the paper), on, or on only for a variant whose fixes measure an angle.
+TRAVEL_JACOBIANS = (False, True, "angles")
+
+#: The variants whose fixes measure no angle: the scene network's, a look point or a camera position alone. Coupled
+#: (``fusion.travel_jacobian=angles`` leaves them uncoupled), their position innovations would turn the heading and tilt
+#: with nothing to hold them: on boston's realistic validation flight the scene row went from 9.9 to 71.2 m.
+ANGLELESS_VARIANTS = ("vo_scene",)
+
+
+def couples_travel(settings: "FusionSettings", variant: str | None) -> bool:
+    """Whether ``variant``'s filter couples the travel to the orientation (``fusion.travel_jacobian``; None: any variant)."""
+    if settings.travel_jacobian == "angles":
+        return variant not in ANGLELESS_VARIANTS
+    return bool(settings.travel_jacobian)
 
 
 #: Every key of the ``fusion`` config group (conf/flight.yaml): :func:`fusion_settings` refuses any other.
@@ -84,8 +101,10 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     if not isinstance(keep_offset, bool):
         raise ConfigError(f"fusion.keep_look_offset={keep_offset!r}: use true or false")
     bias, jacobian = _key(fusion, "adaptive_bias", False), _key(fusion, "travel_jacobian", False)  # PoseKalman below checks each
-    if jacobian is True and frame != "body":
-        raise ConfigError("fusion.travel_jacobian=true needs fusion.increments=body (world increments do not depend on the filter's orientation)")
+    if jacobian not in TRAVEL_JACOBIANS or isinstance(jacobian, (int, float)) and not isinstance(jacobian, bool):
+        raise ConfigError(f"fusion.travel_jacobian={jacobian!r}: use true, false or angles (only for a variant whose fixes measure an angle)")
+    if jacobian is not False and frame != "body":
+        raise ConfigError(f"fusion.travel_jacobian={jacobian}: needs fusion.increments=body (world increments do not depend on the filter's orientation)")
     if keep_offset and position != "look_point":
         raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
     try:
@@ -107,7 +126,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
         fusion.get("gate_chi2"),
         process_noise_per_m=per_m,
         adaptive_noise=fusion.get("adaptive_noise"),
-        travel_jacobian=jacobian,
+        travel_jacobian=jacobian is not False,
         adaptive_bias=bias,
         gate_heading_deg=fusion.get("gate_heading_deg"),
     )  # the filter checks these, each a ConfigError naming its key
@@ -127,7 +146,11 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
 
 
 def fuse(
-    flight: Flight, vo: VOTrajectory, corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None, fusion: Mapping[str, Any]
+    flight: Flight,
+    vo: VOTrajectory,
+    corrector: Callable[[Flight, int, np.ndarray], GeolocEstimate] | None,
+    fusion: Mapping[str, Any],
+    variant: str | None = None,
 ) -> tuple[np.ndarray, dict[str, Any], np.ndarray]:
     """Kalman filter over the flight (DESIGN §6): predict with VO increments every frame,
     correct with ``corrector(flight, i, predicted state)`` at ``fusion.correction_hz``.
@@ -140,6 +163,8 @@ def fuse(
     re-expressed in the filter's orientation (``p += R̂·R_VOᵀ·Δp_VO``,
     ``R̂ ← R̂·R_VOᵀ·R'_VO``: :meth:`PoseKalman.predict` with ``frame="body"``), so a corrected heading also corrects the
     direction of travel).
+
+    ``variant`` names the Table II variant fused (``fusion.travel_jacobian=angles`` reads it: :func:`couples_travel`).
 
     Returns (N, 6) estimated states (x, y, z, ψ, θ, φ); run statistics, among
     them what the corrections themselves are worth: their mean horizontal and
@@ -160,7 +185,7 @@ def fuse(
         settings.vo_scale,
         settings.process_noise_per_m,
         settings.adaptive_noise,
-        settings.travel_jacobian,
+        couples_travel(settings, variant),
         settings.adaptive_bias,
         settings.gate_heading_deg,
     )

@@ -15,6 +15,7 @@ from typing import Any
 
 from xview.errors import ConfigError
 from xview.fusion.correctors import (
+    CAMERA_NETWORKS,
     SLOTS,
     NetworkCorrector,
     OracleCorrector,
@@ -37,6 +38,7 @@ from xview.fusion.table import (
     table_ii_markdown,
     trajectory_figure,
 )
+from xview.geoloc.calibration import network_bias
 from xview.geoloc.database import SatelliteDatabase
 from xview.geoloc.localizer import VARIANTS, check_geoloc_keys, checked_search_passes, ring_m
 from xview.geoloc.localizer import config_value as _key
@@ -85,6 +87,7 @@ def correction_settings(geoloc: Mapping[str, Any], settings: FusionSettings) -> 
         "ring_m": ring_m(geoloc),
         "min_variance": list(geoloc.get("min_variance") or []),
         "network_min_variance": network_min_variance(geoloc),
+        "network_bias": {n: b.as_config() for n, b in network_bias(geoloc, CAMERA_NETWORKS).items()},
         "weights": _key(geoloc, "weights", "inverse"),
         "look_point_from": _key(geoloc, "look_point_from", "network"),
         "scene_only": str(_key(geoloc, "scene_only", "paper")),
@@ -127,7 +130,7 @@ def simulate(cfg: Mapping[str, Any], out: Path, command: str = "python simulate_
     estimates, results, stats, logs = {}, {}, {}, {}
     for v in variants:
         t0 = time.perf_counter()
-        estimates[v], stats[v], logs[v] = fuse(flight, vo, correctors.get(v), cfg["fusion"])
+        estimates[v], stats[v], logs[v] = fuse(flight, vo, correctors.get(v), cfg["fusion"], v)
         stats[v]["wall_s"] = time.perf_counter() - t0
         results[v] = errors(flight, estimates[v])
         if "events" in stats[v]:

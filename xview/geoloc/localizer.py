@@ -23,6 +23,7 @@ from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.data.views import network_view, view_interpolation_flag
 from xview.errors import ConfigError, DataError, refuse_unknown_keys, whole_number
+from xview.geoloc.calibration import NetworkBias
 from xview.geoloc.database import SatelliteDatabase, SatelliteMap, ring_centres
 from xview.geoloc.estimate import (
     LOOK_POINTS,
@@ -88,7 +89,7 @@ GEOLOC_KEYS = frozenset(
         "k", "min_variance", "max_offset_m", "crops", "ring_m", "weights", "softmin_tau", "look_point_from", "view_interpolation",
         "search_passes", "look_point_min_variance", "surface_height_m", "surface_window_m", "dem", "matcher", "matcher_crops",
         "matcher_min_inliers", "matcher_max_error_px", "matcher_confirm_min_inliers", "matcher_confirm_heading_deg", "matcher_confirm_m",
-        "matcher_max_roll_deg", "matcher_sigma", "scene_only", "network_min_variance",
+        "matcher_max_roll_deg", "matcher_sigma", "scene_only", "network_min_variance", "network_bias",
     }
 )  # fmt: skip
 
@@ -229,6 +230,7 @@ class Geolocalizer:
         flight: FlightContext | None = None,
         surface: SurfaceHeight | None = None,
         matcher: CropMatcher | None = None,
+        bias: NetworkBias | None = None,
     ):
         s = LocalizerSettings() if settings is None else settings
         fc = FlightContext() if flight is None else flight
@@ -295,6 +297,9 @@ class Geolocalizer:
             raise ConfigError(f"geoloc.max_offset_m={max_offset_m}: must be > 0 metres, or null (all k candidates, the paper)")
         self.max_offset_m = max_offset_m
         self.matcher = matcher
+        if bias is not None and camera is None:
+            raise ConfigError("geoloc.network_bias: the biases of a camera network, given to a variant without one")
+        self.bias = bias
         self._scene_codes: dict[int, torch.Tensor] = {}
         self._camera_codes: dict[int, dict[str, torch.Tensor]] = {}
 
@@ -455,8 +460,16 @@ class Geolocalizer:
         uav_c = self.camera_loader.tensor(uav_rgb)[None].expand(len(crops), -1, -1, -1)
         return self._estimate(centres, d, self.camera(uav_c, sats_c))
 
-    def _estimate(self, centres: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
+    def camera_pose(self, out: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The camera network's poses from its outputs: positions relative to the crops (k, 3) m, headings and tilts (k,)
+        deg, with its ``bias`` (``geoloc.network_bias``, fitted on validation pairs) taken off the altitude and tilt."""
         rel, heading, tilt = (t.double().numpy() for t in self.camera.pose(out))
+        if self.bias is not None:
+            rel, tilt = self.bias.apply(rel, tilt)
+        return rel, heading, tilt
+
+    def _estimate(self, centres: np.ndarray, d: np.ndarray, out: dict) -> GeolocEstimate:
+        rel, heading, tilt = self.camera_pose(out)
         w = self._weights(d)
         return weighted_pose(centres, rel, heading, tilt, d, **self._floor(), **self._look_floor, weights=w, look_point_from=self.look_point_from)
 

@@ -152,7 +152,7 @@ class Relocalizer:
             centres = self.grid[0][best]
             camera_codes = g.camera.encode_sat(torch.stack([g.camera_loader.tensor(c) for c in g._map_crops(centres)]))
         out = g.camera.decode(g.camera.encode_uav(g.camera_loader.tensor(view)[None]), camera_codes)
-        rel, heading, tilt = (t.double().numpy() for t in g.camera.pose(out))
+        rel, heading, tilt = g.camera_pose(out)
         return centres, d[best], rel, heading, tilt
 
     def __call__(self, uav_rgb: np.ndarray) -> GeolocEstimate:

@@ -37,7 +37,7 @@ simulate_search_val2 and simulate_search_val3 on them and simulate_search (``cor
 the hybrid's centred val errors), simulate_matcher (the search with ``geoloc.matcher=sift`` and the matcher's own row);
 flight_realistic, flight_long and flight_orlando (issue 32's drift flights) and the robust correction's steps over them and
 the validation flights (simulate_robust*, simulate_realistic, simulate_long, simulate_weak*, simulate_kidnapped*; a
-``*_val_tilt`` step is a candidate setting on a validation flight: xview/results/plan.yaml);
+``*_val_heading``, ``*_val_agree`` or ``*_val_gap`` step is a candidate setting on a validation flight: xview/results/plan.yaml);
 sweep_search_val, sweep_search_val2 and sweep_search_val3 (the choices behind ``correction=search``, :data:`SEARCH_SWEEP`,
 on each validation flight); time_<step> for each drift test flight's step (:data:`TIMED`: the real-time factor, VO + hybrid
 flown again alone on the machine with its VO rerun, after every other step and never beside another, whatever ``--jobs`` says).

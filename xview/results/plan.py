@@ -110,6 +110,25 @@ def regression_floors(evaluate_metrics: Path) -> list[str]:
     return [f"geoloc.network_min_variance={{regression:{floors_list(evaluate_metrics, 'regression', 'val')}}}"]
 
 
+def hybrid_bias(evaluate_dir: Path, labels_csv: Path) -> list[str]:
+    """``geoloc.network_bias=`` of the robust correction's flights (``correction=robust``): the hybrid's altitude and tilt
+    biases by estimated tilt, fitted on its validation pairs (evaluate.py's ``pairs_hybrid_val.csv`` and the split's
+    labels, :func:`~xview.geoloc.calibration.fit_bias_from_pairs`), taken off its estimates.
+
+    On cpu_film's validation pairs the hybrid errs by -3.6 m and +1.8° at the 10-30° of tilt a paper flight holds; on
+    the robust validation flights (boston, springfield, miami, the realistic camera over boston) its fixes' altitude
+    and tilt errors were -4.3 m and +1.3° on average, -2.0 m and +0.4° with the biases off. With the tilt taken (as
+    conf/correction/robust.yaml now does), VO + hybrid 6.35 m on average on those four flights against 6.93 m without
+    the biases. The regression's biases did not carry to the flights (its tilt +2.0° became +0.8°, its altitude -2.6 m
+    became -3.5 m; VO + regression 7.78 m against 7.28 m without): it takes none (docs/notebook/training.md, the
+    thirty-fourth round). Nothing where evaluate.py wrote no hybrid pairs of the validation split.
+    """
+    from xview.geoloc.calibration import bias_override, fit_bias_from_pairs
+
+    pairs = evaluate_dir / "pairs_hybrid_val.csv"
+    return [bias_override({"hybrid": fit_bias_from_pairs(pairs, labels_csv)})] if pairs.is_file() else []
+
+
 #: Table II's steps: step -> (folder under the outputs, overrides of simulate_flight.py).
 FLIGHTS: dict[str, tuple[str, tuple[str, ...]]] = {f["step"]: (f["folder"], tuple(f["overrides"])) for f in PLAN["flights"]}
 #: The look-point search's Table II steps: their oracle carries a look point too (``oracle.look_point_m``), their floors are the centred val errors'.
@@ -120,6 +139,10 @@ DRIFT_LABELS = {f["step"]: f["label"] for f in PLAN["flights"] if "label" in f}
 
 #: The robust corrections' Table II steps (issue 32: correction=robust and robust_drift), in RESULTS.md's order.
 DRIFT_STEPS = tuple(name for name in FLIGHTS if FLIGHTS[name][1][:1] in (("correction=robust",), ("correction=robust_drift",)))
+
+
+#: The steps of the robust correction itself (``correction=robust``, not robust_drift): they take the hybrid's biases (:func:`hybrid_bias`).
+ROBUST_STEPS = tuple(name for name in FLIGHTS if "correction=robust" in FLIGHTS[name][1])
 
 
 #: The drift flights over a seen city's plan (``validation: true``), where their settings are chosen.

@@ -61,9 +61,6 @@ flights:
   - {step: simulate_robust_val3_scene_paper, folder: flight_robust_val3_scene_paper, search: true,
      overrides: [correction=robust, flight_name=paper_val3, geoloc.scene_only=paper, "variants=[vo,vo_scene]"],
      label: "the same, the paper's scene-only variant: validation"}
-  - {step: simulate_robust_val_tilt, folder: flight_robust_val_tilt, search: true,
-     overrides: [correction=robust, flight_name=paper_val, "fusion.components=[x,y,z,heading,tilt]"],
-     label: "the same, the networks' tilt taken too (a candidate): validation"}
   - {step: simulate_realistic, folder: flight_realistic, overrides: [correction=robust, flight_name=realistic, vo.intrinsics_error=0.01, vo.undistort=true],
      search: true, label: "the realistic camera (`flight=realistic`, the VO's focal length 1 % off, its frames undistorted by the lens's calibration)"}
   - {step: simulate_realistic_val, folder: flight_realistic_val, search: true,
@@ -77,9 +74,6 @@ flights:
      label: "the long flight's plan over boston: validation"}
   - {step: simulate_weak_val, folder: flight_weak_val, overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0], search: true,
      label: "a weak VO (`+vo.params.window=0`), over boston: validation"}
-  - {step: simulate_weak_val_tilt, folder: flight_weak_val_tilt, search: true,
-     overrides: [correction=robust, flight_name=paper_val, +vo.params.window=0, "fusion.components=[x,y,z,heading,tilt]"],
-     label: "the same, the networks' tilt taken too (a candidate): validation"}
   - {step: simulate_weak_val_drift, folder: flight_weak_val_drift, search: true,
      overrides: [correction=robust_drift, flight_name=paper_val, +vo.params.window=0],
      label: "the same, `correction=robust_drift` (the camera position and tilt taken, a drifting VO's Q, a 15° heading gate, a 300 m reach; adopted for the weak VO): validation"}
@@ -105,10 +99,6 @@ flights:
      label: "a weak VO over Orlando (`correction=robust_drift`)"}
   - {step: simulate_kidnapped_val, folder: flight_kidnapped_val, search: true, label: "a kidnapped start (300 m off, no heading), over boston: validation",
      overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false]}
-  - {step: simulate_kidnapped_val_tilt, folder: flight_kidnapped_val_tilt, search: true,
-     label: "the same, the networks' tilt taken too (a candidate): validation",
-     overrides: [correction=robust, flight_name=paper_val, fusion.start.offset_m=300, fusion.start.heading_known=false,
-                 "fusion.components=[x,y,z,heading,tilt]"]}
   # candidates of the re-localization, each on the validation flights before correction=robust changes (off in it today)
   - {step: simulate_robust_val_heading, folder: flight_robust_val_heading, search: true,
      label: "the clean plan over boston, the pooled estimates agreeing in heading within 30° (`agree_deg`, a candidate): validation",

@@ -24,6 +24,7 @@ from xview.results.plan import (
     PROCEDURAL_STEP,
     REAL_DATASETS,
     RECORD,
+    ROBUST_STEPS,
     ROLES,
     ROOT,
     SEARCH_FLIGHTS,
@@ -39,6 +40,7 @@ from xview.results.plan import (
     data_done,
     dataset_of,
     flight_step_of,
+    hybrid_bias,
     inputs_of,
     regression_floors,
     search_floors,
@@ -451,6 +453,9 @@ def _flight_steps(r: "Runner", want, dataset: str) -> list[tuple[str, list[str],
             flights[name][1].extend(floors)
         for name in SEARCH_FLIGHTS:  # the search's crops are centred within a few metres of the look point: its centred val errors
             flights[name][1].extend(search_floors(r.out / "evaluate" / "metrics.json") + regression_floors(r.out / "evaluate" / "metrics.json"))
+        bias = hybrid_bias(r.out / "evaluate", ROOT / "data" / dataset / "val" / "labels.csv") if any(n in ROBUST_STEPS for n in wanted) else []
+        for name in ROBUST_STEPS:  # the robust correction takes the tilt: the hybrid's biases, fitted on its validation pairs, off its fixes
+            flights[name][1].extend(bias)
         for name in wanted:
             folder, extra = flights[name]
             run_dir = r.out / folder
