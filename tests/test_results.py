@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from xview.results.page import write
@@ -974,3 +975,38 @@ def test_the_main_page_is_its_template_with_the_sections_in_place():
         from_template("$one", {"one": [], "two": ["x"]})
     with pytest.raises(KeyError, match=r"\$three is no section"):
         from_template("$one\n$three", {"one": []})
+
+
+def test_the_robust_steps_take_the_hybrids_biases_fitted_on_its_validation_pairs(tmp_path: Path, monkeypatch):
+    """correction=robust's flights get geoloc.network_bias for the hybrid, fitted on evaluate.py's validation pairs and the
+    split's labels; the search's and the weak VO's (robust_drift) flights do not; without the pairs, nothing."""
+    import xview.results.runner as R
+    from xview.geoloc.calibration import bias_override, fit_bias_from_pairs
+    from xview.results.plan import ROLES, hybrid_bias
+
+    out = tmp_path / "outputs"
+    for role in ROLES:
+        (out / f"train_{role}").mkdir(parents=True)
+        (out / f"train_{role}" / "best.ckpt").write_bytes(b"")
+        (out / f"train_{role}" / "metrics.json").write_text(json.dumps({"best_ckpt": str(out / f"train_{role}" / "best.ckpt")}))
+    split = {**_camera(13.0, 9.0, 4.0, 3.0), "look_point_m_mean": 6.0}
+    (out / "evaluate").mkdir()
+    (out / "evaluate" / "metrics.json").write_text(json.dumps({"camera": {"hybrid": {"val": split, "val_jitter": split}}}))
+    labels = tmp_path / "data" / "cpu_film" / "val" / "labels.csv"
+    labels.parent.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    tilt, z = rng.uniform(0, 45, 60), rng.uniform(100, 200, 60)
+    labels.write_text("pair_id,tilt_deg,rel_z\n" + "".join(f"val_{i:06d},{t:.3f},{h:.3f}\n" for i, (t, h) in enumerate(zip(tilt, z))))
+    (out / "evaluate" / "pairs_hybrid_val.csv").write_text(
+        "pair_id,tilt_hat,rel_z_hat\n" + "".join(f"val_{i:06d},{t + 1.0:.3f},{h - 3.0:.3f}\n" for i, (t, h) in enumerate(zip(tilt, z)))
+    )
+    assert hybrid_bias(tmp_path / "nowhere", labels) == []
+    (want,) = hybrid_bias(out / "evaluate", labels)
+    assert want == bias_override({"hybrid": fit_bias_from_pairs(out / "evaluate" / "pairs_hybrid_val.csv", labels)})
+    assert "z_m:[-3,-3,-3,-3,-3],tilt_deg:[1,1,1,1,1]" in want
+    ran: dict[str, list[str]] = {}
+    monkeypatch.setattr(R, "ROOT", tmp_path)
+    monkeypatch.setattr(R, "preflight", lambda *a, **k: None)
+    monkeypatch.setattr(R.Runner, "step", lambda self, name, args, done: ran.__setitem__(name, args))
+    R.run("cpu_film", {"simulate_robust", "simulate_weak", "simulate_search"}, out=out, record=tmp_path / "record")
+    assert want in ran["simulate_robust"] and want not in ran["simulate_weak"] and want not in ran["simulate_search"]

@@ -118,13 +118,39 @@ def bias_override(fits: Mapping[str, NetworkBias]) -> str:
     return f"geoloc.network_bias={{{inner}}}"
 
 
+def flight_check(fits: Mapping[str, NetworkBias], runs: Sequence[str]) -> str:
+    """A markdown table: each flight run's (simulate_flight.py's corrections.csv) mean altitude and tilt errors of each
+    network's fixes, as the fixes were and with the fitted biases taken off them, to see whether pairs' biases carry to a flight.
+    Read the fixes of a run made without ``geoloc.network_bias``."""
+    from pathlib import Path
+
+    from xview.io import read_csv
+
+    rows = ["| flight run | network | fixes | altitude error m: as fixed / biases off | tilt error °: as fixed / biases off |", "|---|---|---|---|---|"]
+    for run in runs:
+        log = read_csv(Path(run) / "corrections.csv")
+        for name, bias in sorted(fits.items()):
+            fixes = [r for r in log if r["variant"] == f"vo_{name}" and all(np.isfinite(float(r[k])) for k in ("z_est", "tilt_est"))]
+            if not fixes:
+                continue
+            col = lambda key: np.array([float(r[key]) for r in fixes])  # noqa: E731
+            tilt_est = col("tilt_est")
+            dz, dt = col("z_est") - col("z_true"), tilt_est - col("tilt_true")
+            dz_off = dz - np.interp(tilt_est, bias.at_tilt_deg, bias.z_m)
+            dt_off = dt - np.interp(tilt_est, bias.at_tilt_deg, bias.tilt_deg)
+            rows.append(f"| {run} | {name} | {len(fixes)} | {dz.mean():+.2f} / {dz_off.mean():+.2f} | {dt.mean():+.2f} / {dt_off.mean():+.2f} |")
+    return "\n".join(rows) + "\n"
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m xview.geoloc.calibration <network>=<pairs_csv> ... --labels <labels.csv>``: print the override."""
+    """``python -m xview.geoloc.calibration <network>=<pairs_csv> ... --labels <labels.csv> [--flights RUN ...]``: print
+    the override, and with ``--flights`` what the biases do to those flights' fixes (:func:`flight_check`)."""
     import argparse
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("pairs", nargs="+", help="network=pairs csv of evaluate.py on the validation split, e.g. hybrid=outputs/evaluate/pairs_hybrid_val.csv")
     p.add_argument("--labels", required=True, help="the split's labels.csv, e.g. data/cpu_film/val/labels.csv")
+    p.add_argument("--flights", nargs="*", default=[], help="simulate_flight.py run folders (made without geoloc.network_bias) whose fixes to check")
     a = p.parse_args(argv)
     fits = {}
     for item in a.pairs:
@@ -133,6 +159,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             p.error(f"{item}: give network=path")
         fits[name] = fit_bias_from_pairs(path, a.labels)
     print(bias_override(fits))
+    if a.flights:
+        print("\n" + flight_check(fits, a.flights), end="")
 
 
 if __name__ == "__main__":
