@@ -133,9 +133,8 @@ def flight_check(fits: Mapping[str, NetworkBias], runs: Sequence[str]) -> str:
             fixes = [r for r in log if r["variant"] == f"vo_{name}" and all(np.isfinite(float(r[k])) for k in ("z_est", "tilt_est"))]
             if not fixes:
                 continue
-            col = lambda key: np.array([float(r[key]) for r in fixes])  # noqa: E731
-            tilt_est = col("tilt_est")
-            dz, dt = col("z_est") - col("z_true"), tilt_est - col("tilt_true")
+            z_est, z_true, tilt_est, tilt_true = (np.array([float(r[key]) for r in fixes]) for key in ("z_est", "z_true", "tilt_est", "tilt_true"))
+            dz, dt = z_est - z_true, tilt_est - tilt_true
             dz_off = dz - np.interp(tilt_est, bias.at_tilt_deg, bias.z_m)
             dt_off = dt - np.interp(tilt_est, bias.at_tilt_deg, bias.tilt_deg)
             rows.append(f"| {run} | {name} | {len(fixes)} | {dz.mean():+.2f} / {dz_off.mean():+.2f} | {dt.mean():+.2f} / {dt_off.mean():+.2f} |")
