@@ -162,6 +162,7 @@ def test_network_bias_fits_the_biases_by_estimated_tilt_and_takes_them_off():
     np.testing.assert_allclose(fixed_rel[:, 2], 150.0 - np.array(bias.z_m))
     np.testing.assert_allclose(fixed_tilt, np.array(AT_TILT_DEG) - np.array(bias.tilt_deg))
     np.testing.assert_array_equal(rel[:, 2], 150.0)  # the caller's array is left as it was
+    assert bias.apply(rel[:1], np.array([0.5]))[1][0] == 0.0  # 0.5° less a bias of ~1.5°: no tilt below nadir
     again = NetworkBias.from_config("hybrid", bias.as_config())
     assert again == bias and bias_override({"hybrid": bias}).startswith("geoloc.network_bias={hybrid:{at_tilt_deg:[5,15,25,35,45],z_m:[")
 

@@ -644,7 +644,7 @@ def test_travel_jacobian_angles_couples_only_a_variant_whose_fixes_measure_an_an
         np.testing.assert_array_equal(got, same)
     settings = fusion_settings({**fusion, "travel_jacobian": "angles"})
     assert not couples_travel(settings, "vo_scene") and couples_travel(settings, "vo_regression")
-    for bad, match in (("sometimes", "use true, false or angles"), (1, "use true, false or angles")):
+    for bad, match in (("sometimes", "use true, false or angles"), (1, "use true, false or angles"), ("true", "use true"), (1.0, "use true")):
         with pytest.raises(ConfigError, match=match):
             fusion_settings({**fusion, "travel_jacobian": bad})
     with pytest.raises(ConfigError, match="needs fusion.increments=body"):

@@ -593,6 +593,8 @@ def test_a_map_index_is_kept_beside_the_map_and_read_by_a_later_run(world, monke
     db = SatelliteDatabase.load(world["flight"])
     ckpts = {"scene_ckpt": world["ckpts"]["scene"]["path"], "hybrid_ckpt": world["ckpts"]["camera_hybrid"]["path"]}
     g = make_geolocalizer("vo_hybrid", db, ckpts, {"k": 3, "crops": "map", "ring_m": 12.0})
+    for old in Path(world["flight"]).glob("relocalize_index_*.npz"):  # another test's index: this one must write its own
+        old.unlink()
     monkeypatch.setattr(R, "_INDEXES", {})
     centres, codes = R.map_index(g, 30.0)
     kept = list(Path(world["flight"]).glob("relocalize_index_*.npz"))
@@ -605,9 +607,12 @@ def test_a_map_index_is_kept_beside_the_map_and_read_by_a_later_run(world, monke
     monkeypatch.undo()
     monkeypatch.setattr(R, "_INDEXES", {})
     path = R._index_file(g.sat_map, R._index_key(g, 30.0))
-    path.write_bytes(b"not an index")
-    assert torch.equal(R.map_index(g, 30.0)[1], codes)  # built again, and kept again
-    assert np.load(path)["centres"].shape == centres.shape
+    whole = path.read_bytes()
+    for damaged in (b"not an index", whole[: len(whole) // 2]):  # not a zip; a zip cut short (an interrupted copy)
+        monkeypatch.setattr(R, "_INDEXES", {})
+        path.write_bytes(damaged)
+        assert torch.equal(R.map_index(g, 30.0)[1], codes)  # built again, and kept again
+        assert np.load(path)["centres"].shape == centres.shape
 
 
 def test_the_oracle_row_beats_a_drifting_vo_and_needs_no_network(world, tmp_path):

@@ -104,7 +104,7 @@ def fusion_settings(fusion: Mapping[str, Any]) -> FusionSettings:
     if jacobian not in TRAVEL_JACOBIANS or isinstance(jacobian, (int, float)) and not isinstance(jacobian, bool):
         raise ConfigError(f"fusion.travel_jacobian={jacobian!r}: use true, false or angles (only for a variant whose fixes measure an angle)")
     if jacobian is not False and frame != "body":
-        raise ConfigError(f"fusion.travel_jacobian={jacobian}: needs fusion.increments=body (world increments do not depend on the filter's orientation)")
+        raise ConfigError(f"fusion.travel_jacobian={jacobian!r}: needs fusion.increments=body (world increments do not depend on the filter's orientation)")
     if keep_offset and position != "look_point":
         raise ConfigError("fusion.keep_look_offset=true needs fusion.position=look_point (it changes the look-point update)")
     try:

@@ -56,10 +56,11 @@ class NetworkBias:
         return cls(at, values["z_m"], values["tilt_deg"])
 
     def apply(self, rel: np.ndarray, tilt_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Positions relative to their crops (k, 3) and tilts (k,) with the biases at each estimated tilt taken off."""
+        """Positions relative to their crops (k, 3) and tilts (k,) with the biases at each estimated tilt taken off; a tilt
+        stays >= 0 (from nadir: a negative one would turn the look offset about)."""
         rel, tilt = np.array(rel, dtype=np.float64), np.asarray(tilt_deg, dtype=np.float64)
         rel[:, 2] -= np.interp(tilt, self.at_tilt_deg, self.z_m)
-        return rel, tilt - np.interp(tilt, self.at_tilt_deg, self.tilt_deg)
+        return rel, np.maximum(tilt - np.interp(tilt, self.at_tilt_deg, self.tilt_deg), 0.0)
 
     def as_config(self) -> dict[str, list[float]]:
         return {"at_tilt_deg": list(self.at_tilt_deg), "z_m": list(self.z_m), "tilt_deg": list(self.tilt_deg)}

@@ -6,6 +6,7 @@ import hashlib
 import io
 import logging
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -182,10 +183,24 @@ def map_fingerprint(sat_map) -> tuple:
     return (str(sat_map.path), sat_map.x_left, sat_map.y_top, sat_map.m_per_px, sat_map.image.shape, hashlib.sha256(sat_map.image.tobytes()).hexdigest())
 
 
+def _features_code() -> str:
+    """A digest of the code that turns a crop into scene features (the models, the crops' cutting, this module): a changed
+    network or crop never reuses an index kept before it (as the VO's cache hashes the VO's code)."""
+    import xview.geoloc.database
+    import xview.models
+
+    files = sorted(Path(xview.models.__file__).parent.glob("*.py")) + [Path(xview.geoloc.database.__file__), Path(__file__)]
+    return hashlib.sha1(b"".join(p.read_bytes() for p in files)).hexdigest()
+
+
 def _index_key(g: Geolocalizer, grid_m: float) -> tuple:
-    """What a map's index depends on: the map, the grid, the crops' side and size, the scene network and its loader."""
+    """What a map's index depends on: the map, the grid, the crops' side and size, the scene network (its class and
+    weights) and its loader, and the code that computes the features."""
     side, size = float(g.satellite["side_m"]), int(g.satellite["size_px"])
-    return (map_fingerprint(g.sat_map), float(grid_m), side, size, network_fingerprint(g.scene), repr(vars(g.scene_loader)))
+    return (
+        map_fingerprint(g.sat_map), float(grid_m), side, size, type(g.scene).__qualname__, network_fingerprint(g.scene),
+        repr(vars(g.scene_loader)), _features_code(),
+    )  # fmt: skip
 
 
 def _index_file(sat_map, key: tuple) -> Path | None:
@@ -202,8 +217,11 @@ def _load_index(path: Path | None) -> tuple[np.ndarray, torch.Tensor] | None:
         return None
     try:
         with np.load(path) as z:
-            return z["centres"], torch.from_numpy(z["features"])
-    except (OSError, ValueError, KeyError) as e:  # a damaged cache is built again, never trusted
+            centres, features = z["centres"], torch.from_numpy(z["features"])
+        if centres.ndim != 2 or centres.shape[1] != 2 or len(centres) != len(features):
+            raise ValueError(f"{len(centres)} centres for {len(features)} crops' features")
+        return centres, features
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:  # a damaged cache is built again, never trusted
         log.warning("re-localization: the map index %s cannot be read (%s); building it again", path, e)
         return None
 
@@ -236,7 +254,7 @@ def map_index(g: Geolocalizer, grid_m: float) -> tuple[np.ndarray, torch.Tensor]
             if path is not None:
                 try:
                     buf = io.BytesIO()
-                    np.savez(buf, centres=centres, features=features.numpy())
+                    np.savez(buf, centres=centres, features=features.detach().float().cpu().numpy())  # bf16 or a GPU's: kept as float32
                     atomic_write_bytes(path, buf.getvalue())
                 except OSError as e:  # a read-only map folder: the index is only not kept
                     log.warning("re-localization: the map index could not be kept at %s (%s)", path, e)
