@@ -644,6 +644,9 @@ def test_travel_jacobian_angles_couples_only_a_variant_whose_fixes_measure_an_an
         np.testing.assert_array_equal(got, same)
     settings = fusion_settings({**fusion, "travel_jacobian": "angles"})
     assert not couples_travel(settings, "vo_scene") and couples_travel(settings, "vo_regression")
+    position_only = fusion_settings({**fusion, "travel_jacobian": "angles", "components": ["x", "y", "z"]})
+    assert not couples_travel(position_only, "vo_hybrid")  # no angle taken: nothing would hold the coupled orientation
+    assert couples_travel(fusion_settings({**fusion, "travel_jacobian": "angles", "components": ["x", "y", "tilt"]}), "vo_hybrid")
     for bad, match in (("sometimes", "use true, false or angles"), (1, "use true, false or angles"), ("true", "use true"), (1.0, "use true")):
         with pytest.raises(ConfigError, match=match):
             fusion_settings({**fusion, "travel_jacobian": bad})

@@ -1155,3 +1155,30 @@ def test_network_bias_is_taken_off_the_camera_networks_poses_in_a_correction(wor
     (tmp_path / "labels.csv").write_text("pair_id,tilt_deg,rel_z\nval_1,20.0,150.0\n")
     with pytest.raises(DataError, match="val_9 is not in"):
         fit_bias_from_pairs(tmp_path / "pairs.csv", tmp_path / "labels.csv")
+
+
+def test_track_errors_split_a_known_offset_along_and_across_the_heading(world, tmp_path):
+    """python -m xview.results.track_errors: a track 2 m ahead along the true heading and 1 m to its left, its tilt 1°
+    high, reads +2 / +1 m and δθ +1° in every window, and the shift column is −h·(1°)/cos²θ averaged over the window."""
+    from xview.results.track_errors import main as track_errors
+
+    flight = load_flight(world["flight"])
+    psi, theta = np.radians(flight.heading), np.radians(flight.tilt)
+    ahead, right = np.stack([np.sin(psi), np.cos(psi)], 1), np.stack([np.cos(psi), -np.sin(psi)], 1)
+    xy = flight.positions[:, :2] + 2.0 * ahead - 1.0 * right
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "table_ii.json").write_text(json.dumps({"flight": str(flight.folder)}))
+    lines = ["frame,t,vo_x,vo_y,vo_z,vo_heading_deg,vo_tilt_deg"] + [
+        f"{i},{flight.t[i]:.3f},{xy[i, 0]:.4f},{xy[i, 1]:.4f},{flight.positions[i, 2]:.3f},{flight.heading[i]:.3f},{flight.tilt[i] + 1.0:.4f}"
+        for i in range(len(flight.t))
+    ]
+    (run / "trajectories.csv").write_text("\n".join(lines) + "\n")
+    window = float(flight.t[-1]) / 2 + 1e-3  # two windows
+    track_errors([str(run), "--window", str(window), "--out", str(tmp_path / "t.md")])
+    row = next(line for line in (tmp_path / "t.md").read_text().splitlines() if line.startswith("| vo |"))
+    first = flight.t < window
+    want = float(np.mean(-flight.positions[first, 2] * np.radians(1.0) / np.cos(theta[first]) ** 2))
+    assert row.split(" | ")[1] == f"+2.0 / +1.0, δθ +1.0°: {want:+.1f}"
+    with pytest.raises(SystemExit, match="no variant vo_hybrid"):
+        track_errors([str(run), "--variants", "vo_hybrid"])

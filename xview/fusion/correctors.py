@@ -15,7 +15,7 @@ from xview import geometry as G
 from xview.data.datasets import ImageLoader
 from xview.errors import ConfigError, DataError
 from xview.fusion.flight import Flight, loader_from_checkpoint
-from xview.geoloc.calibration import NetworkBias, network_bias
+from xview.geoloc.calibration import NetworkBias, network_bias, per_network
 from xview.geoloc.database import SatelliteDatabase, SatelliteMap
 from xview.geoloc.estimate import GeolocEstimate
 from xview.geoloc.localizer import FlightContext, Geolocalizer, LocalizerSettings
@@ -68,22 +68,15 @@ CAMERA_NETWORKS = tuple(camera.removesuffix("_ckpt") for _, camera in SLOTS.valu
 def network_min_variance(geoloc_cfg: Mapping[str, Any]) -> dict[str, list[float]]:
     """``geoloc.network_min_variance``: camera network (hybrid, regression) -> its own five floors of M, in place of
     ``geoloc.min_variance`` for its variant (beyond the paper; absent or null: none); a ConfigError naming the key otherwise."""
-    given = geoloc_cfg.get("network_min_variance")
-    if given is None:
-        return {}
-    if not isinstance(given, Mapping):
-        raise ConfigError(f"geoloc.network_min_variance={given!r}: give a mapping of camera network to its floors, e.g. {{regression: [...]}}")
     floors: dict[str, list[float]] = {}
-    for name, values in given.items():
-        if name not in CAMERA_NETWORKS:
-            raise ConfigError(f"geoloc.network_min_variance.{name}: not a camera network; use any of {list(CAMERA_NETWORKS)}")
+    for name, values in per_network(geoloc_cfg, "network_min_variance", CAMERA_NETWORKS, "{regression: [...]}").items():
         try:
             vals = [] if isinstance(values, (str, Mapping)) else [float(v) for v in values]
         except (TypeError, ValueError):
             vals = []
         if len(vals) != 5 or not all(0 < v < math.inf for v in vals):
             raise ConfigError(f"geoloc.network_min_variance.{name}={values!r}: give five floors > 0 (m² for x, y, z; deg² for heading, tilt)")
-        floors[str(name)] = vals
+        floors[name] = vals
     return floors
 
 

@@ -67,9 +67,11 @@ ANGLELESS_VARIANTS = ("vo_scene",)
 
 
 def couples_travel(settings: "FusionSettings", variant: str | None) -> bool:
-    """Whether ``variant``'s filter couples the travel to the orientation (``fusion.travel_jacobian``; None: any variant)."""
+    """Whether ``variant``'s filter couples the travel to the orientation (``fusion.travel_jacobian``; None: any variant).
+    With ``angles``: where its fixes measure an angle the filter takes (the heading or the tilt in ``fusion.components``),
+    which then holds the orientation the coupling lets the position fixes turn."""
     if settings.travel_jacobian == "angles":
-        return variant not in ANGLELESS_VARIANTS
+        return variant not in ANGLELESS_VARIANTS and bool(settings.take[HEADING] or settings.take[TILT])
     return bool(settings.travel_jacobian)
 
 

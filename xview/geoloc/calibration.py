@@ -66,17 +66,24 @@ class NetworkBias:
         return {"at_tilt_deg": list(self.at_tilt_deg), "z_m": list(self.z_m), "tilt_deg": list(self.tilt_deg)}
 
 
-def network_bias(geoloc_cfg: Mapping[str, Any], networks: Sequence[str]) -> dict[str, NetworkBias]:
-    """``geoloc.network_bias``: camera network (one of ``networks``) -> its :class:`NetworkBias` (absent or null: none)."""
-    given = geoloc_cfg.get("network_bias")
+def per_network(geoloc_cfg: Mapping[str, Any], key: str, networks: Sequence[str], example: str) -> dict[str, Any]:
+    """``geoloc.<key>``, a mapping of camera network (one of ``networks``) to its own value, as given (absent or null: {});
+    a ConfigError naming the key where it is not a mapping or names another network. Each value is the caller's to check."""
+    given = geoloc_cfg.get(key)
     if given is None:
         return {}
     if not isinstance(given, Mapping):
-        raise ConfigError(f"geoloc.network_bias={given!r}: give a mapping of camera network to its biases, e.g. {{hybrid: {{at_tilt_deg: ...}}}}")
+        raise ConfigError(f"geoloc.{key}={given!r}: give a mapping of camera network to its value, e.g. {example}")
     unknown = [n for n in given if n not in networks]
     if unknown:
-        raise ConfigError(f"geoloc.network_bias.{unknown[0]}: not a camera network; use any of {list(networks)}")
-    return {str(n): NetworkBias.from_config(str(n), v) for n, v in given.items()}
+        raise ConfigError(f"geoloc.{key}.{unknown[0]}: not a camera network; use any of {list(networks)}")
+    return {str(n): v for n, v in given.items()}
+
+
+def network_bias(geoloc_cfg: Mapping[str, Any], networks: Sequence[str]) -> dict[str, NetworkBias]:
+    """``geoloc.network_bias``: camera network (one of ``networks``) -> its :class:`NetworkBias` (absent or null: none)."""
+    given = per_network(geoloc_cfg, "network_bias", networks, "{hybrid: {at_tilt_deg: [...], z_m: [...], tilt_deg: [...]}}")
+    return {n: NetworkBias.from_config(n, v) for n, v in given.items()}
 
 
 def fit_bias(tilt_hat: np.ndarray, tilt_true: np.ndarray, z_hat: np.ndarray, z_true: np.ndarray) -> NetworkBias:
@@ -128,6 +135,7 @@ def flight_check(fits: Mapping[str, NetworkBias], runs: Sequence[str]) -> str:
     from xview.io import read_csv
 
     rows = ["| flight run | network | fixes | altitude error m: as fixed / biases off | tilt error °: as fixed / biases off |", "|---|---|---|---|---|"]
+    means: dict[str, list[np.ndarray]] = {}
     for run in runs:
         log = read_csv(Path(run) / "corrections.csv")
         for name, bias in sorted(fits.items()):
@@ -139,6 +147,10 @@ def flight_check(fits: Mapping[str, NetworkBias], runs: Sequence[str]) -> str:
             dz_off = dz - np.interp(tilt_est, bias.at_tilt_deg, bias.z_m)
             dt_off = dt - np.interp(tilt_est, bias.at_tilt_deg, bias.tilt_deg)
             rows.append(f"| {run} | {name} | {len(fixes)} | {dz.mean():+.2f} / {dz_off.mean():+.2f} | {dt.mean():+.2f} / {dt_off.mean():+.2f} |")
+            means.setdefault(name, []).append(np.array([dz.mean(), dz_off.mean(), dt.mean(), dt_off.mean()]))
+    for name, per_flight in sorted(means.items()):  # each flight weighs the same, whatever its length
+        m = np.mean(per_flight, axis=0)
+        rows.append(f"| mean of the {len(per_flight)} flights | {name} | | {m[0]:+.2f} / {m[1]:+.2f} | {m[2]:+.2f} / {m[3]:+.2f} |")
     return "\n".join(rows) + "\n"
 
 

@@ -116,9 +116,9 @@ def hybrid_bias(evaluate_dir: Path, labels_csv: Path) -> list[str]:
     labels, :func:`~xview.geoloc.calibration.fit_bias_from_pairs`), taken off its estimates.
 
     On cpu_film's validation pairs the hybrid errs by -3.6 m and +1.8° at the 10-30° of tilt a paper flight holds; on
-    the robust validation flights (boston, springfield, miami, the realistic camera over boston) its fixes' altitude
-    and tilt errors were -4.3 m and +1.3° on average, -2.0 m and +0.4° with the biases off. With the tilt taken (as
-    conf/correction/robust.yaml now does), VO + hybrid 6.33 m on average on those four flights against 6.93 m without
+    the five robust validation flights (boston, springfield, miami, the realistic camera and the long flight over boston)
+    its fixes' altitude and tilt errors were -4.3 m and +1.3° on average, -2.0 m and +0.4° with the biases off. With the
+    tilt taken (as conf/correction/robust.yaml now does), VO + hybrid 6.33 m on average on the first four against 6.93 m without
     the biases. The regression's biases did not carry to the flights (its tilt +2.0° became +0.8°, its altitude -2.6 m
     became -3.5 m; VO + regression 7.78 m against 7.28 m without): it takes none (docs/notebook/training.md, the
     thirty-fourth round). Nothing where evaluate.py wrote no hybrid pairs of the validation split.
